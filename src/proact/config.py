@@ -1,0 +1,90 @@
+"""Typed, validated configuration loaded from YAML.
+
+Every configuration is a frozen pydantic model deriving from `Config`, which rejects
+unknown keys. `load_config(path, Model)` reads YAML and turns any fault into one
+`ConfigError` that names the file, the key (as a dotted path) and what was expected::
+
+    class PlannerConfig(Config):
+        horizon: int = Field(20, gt=0)
+
+    cfg = load_config("planner.yaml", PlannerConfig)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+from proact.errors import ConfigError
+
+__all__ = ["Config", "ConfigT", "config_from_mapping", "format_validation_error", "load_config"]
+
+
+class Config(BaseModel):
+    """Base of all proact configs: frozen, unknown keys rejected, values validated."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+ConfigT = TypeVar("ConfigT", bound=BaseModel)
+
+
+def format_validation_error(exc: ValidationError, source: str) -> str:
+    """One readable message per fault: `source: key 'a.b': expectation (got value)`."""
+    lines = []
+    for err in exc.errors():
+        key = ".".join(str(part) for part in err["loc"]) or "<root>"
+        if err["type"] == "extra_forbidden":
+            what = "unknown key"
+        elif err["type"] == "missing":
+            what = "required key is missing"
+        else:
+            what = err["msg"]
+        got = err.get("input")
+        got_txt = "" if err["type"] in ("missing", "extra_forbidden") else f" (got {got!r})"
+        lines.append(f"{source}: key '{key}': {what}{got_txt}")
+    return "\n".join(lines)
+
+
+def config_from_mapping(
+    data: Mapping[str, Any] | None, model: type[ConfigT], *, source: str = "<config>"
+) -> ConfigT:
+    """Validate a mapping into `model`; faults raise `ConfigError` naming `source` and key."""
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(
+            f"{source}: expected a mapping of keys to values at the top level, "
+            f"got {type(data).__name__}"
+        )
+    try:
+        return model.model_validate(dict(data))
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, source)) from None
+
+
+def read_yaml(path: str | Path) -> Any:
+    """Parse a YAML file; a missing file or a syntax error raises `ConfigError` naming it."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: file not found") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read file ({exc.strerror})") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ConfigError(f"{path}: invalid YAML{where}: {problem}") from None
+
+
+def load_config(path: str | Path, model: type[ConfigT]) -> ConfigT:
+    """Load and validate a YAML file into the config class `model`."""
+    return config_from_mapping(read_yaml(path), model, source=str(path))

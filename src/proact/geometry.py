@@ -1,0 +1,231 @@
+"""Capsules and exact, batched capsule-capsule distances.
+
+A capsule is the set of points within `radius` of the segment [a, b]; a zero-length
+segment is a sphere. Robot links and human body parts are both modelled this way
+(Liu & Tomizuka, "Algorithmic safety measures for intelligent industrial co-robots").
+
+`capsule_distance(A, B)` returns all n x m surface-to-surface distances (negative when two
+capsules overlap) and the witness points on both surfaces, so that
+``pa - pb == dist[..., None] * normal`` where `normal` points from B toward A.
+
+The segment-segment closest points follow the classical clamped-parameter solution
+(see Ericson, "Real-Time Collision Detection", sec. 5.1.9), vectorised over all pairs; it
+is exact for parallel, crossing, touching and zero-length segments.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from proact.errors import GeometryError
+
+__all__ = [
+    "CapsuleDistance",
+    "Capsules",
+    "capsule_distance",
+    "closest_points_segments",
+    "point_segment_distance",
+]
+
+FloatArray = NDArray[np.float64]
+
+# Relative threshold below which a segment counts as a point, or two segments as parallel.
+_EPS = 1e-12
+
+
+@dataclass(frozen=True)
+class Capsules:
+    """n capsules: segment end points `a`, `b` of shape (n, 3) [m], `radius` (n,) [m].
+
+    `names` (optional) label each capsule, e.g. ``"head"`` or ``"forearm_link"``.
+    Arrays are read-only views; build a new `Capsules` to change them.
+    """
+
+    a: FloatArray
+    b: FloatArray
+    radius: FloatArray
+    names: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        a = np.asarray(self.a, dtype=np.float64)
+        b = np.asarray(self.b, dtype=np.float64)
+        r = np.asarray(self.radius, dtype=np.float64)
+        if a.ndim == 1 and a.shape == (3,):
+            a, b, r = a[None], b.reshape(1, 3), r.reshape(1)
+        if a.ndim != 2 or a.shape[1] != 3 or b.shape != a.shape:
+            raise GeometryError(
+                f"Capsules: a and b must both have shape (n, 3); got {a.shape} and {b.shape}"
+            )
+        if r.shape != (a.shape[0],):
+            raise GeometryError(f"Capsules: radius must have shape ({a.shape[0]},); got {r.shape}")
+        if not (np.isfinite(a).all() and np.isfinite(b).all() and np.isfinite(r).all()):
+            raise GeometryError("Capsules: end points and radii must be finite (no NaN/inf)")
+        if (r < 0).any():
+            raise GeometryError(f"Capsules: radii must be >= 0; got {r.tolist()}")
+        if self.names is not None and len(self.names) != a.shape[0]:
+            raise GeometryError(
+                f"Capsules: {len(self.names)} names given for {a.shape[0]} capsules"
+            )
+        for arr in (a, b, r):
+            arr.flags.writeable = False
+        object.__setattr__(self, "a", a)
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "radius", r)
+        if self.names is not None:
+            object.__setattr__(self, "names", tuple(self.names))
+
+    def __len__(self) -> int:
+        return int(self.a.shape[0])
+
+    @classmethod
+    def empty(cls) -> Capsules:
+        """No capsules (shape (0, 3))."""
+        z = np.zeros((0, 3))
+        return cls(z, z.copy(), np.zeros(0), ())
+
+    @classmethod
+    def concatenate(cls, parts: Iterable[Capsules]) -> Capsules:
+        """Join several capsule sets; names are kept when every part has them."""
+        parts = list(parts)
+        if not parts:
+            return cls.empty()
+        names: tuple[str, ...] | None = ()
+        for p in parts:
+            if p.names is None:
+                names = None
+                break
+            names = (*names, *p.names)  # type: ignore[misc]
+        return cls(
+            np.concatenate([p.a for p in parts]),
+            np.concatenate([p.b for p in parts]),
+            np.concatenate([p.radius for p in parts]),
+            names,
+        )
+
+    def subset(self, index: Sequence[int] | NDArray[np.intp] | NDArray[np.bool_]) -> Capsules:
+        """The capsules at `index` (integer indices or a boolean mask)."""
+        idx = np.asarray(index)
+        if idx.dtype == bool:
+            idx = np.flatnonzero(idx)
+        names = None if self.names is None else tuple(self.names[i] for i in idx)
+        return Capsules(self.a[idx], self.b[idx], self.radius[idx], names)
+
+    def transformed(self, T: ArrayLike) -> Capsules:
+        """The same capsules under the rigid transform `T` (4, 4)."""
+        T = np.asarray(T, dtype=np.float64)
+        R, p = T[:3, :3], T[:3, 3]
+        return Capsules(self.a @ R.T + p, self.b @ R.T + p, self.radius, self.names)
+
+    def index(self, name: str) -> int:
+        """Position of the capsule called `name`."""
+        if self.names is None or name not in self.names:
+            raise GeometryError(f"Capsules: no capsule named {name!r}; have {self.names}")
+        return self.names.index(name)
+
+
+class CapsuleDistance(NamedTuple):
+    """Result of `capsule_distance`: arrays over all pairs (i in A, j in B)."""
+
+    dist: FloatArray  # (n, m) surface distance [m]; negative on overlap
+    pa: FloatArray  # (n, m, 3) witness point on the surface of A[i]
+    pb: FloatArray  # (n, m, 3) witness point on the surface of B[j]
+    normal: FloatArray  # (n, m, 3) unit vector from B[j] toward A[i]
+    sa: FloatArray  # (n, m) segment parameter in [0, 1] of the closest point on A[i]'s axis
+    sb: FloatArray  # (n, m) same on B[j]
+
+
+def closest_points_segments(
+    a1: FloatArray, d1: FloatArray, a2: FloatArray, d2: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Parameters (s, t) in [0, 1] of the closest points a1 + s d1 and a2 + t d2.
+
+    All inputs broadcast to (..., 3); the outputs have the broadcast shape without the last
+    axis. Degenerate segments (zero length) and parallel segments are handled exactly.
+    """
+    r = a1 - a2
+    a = np.einsum("...i,...i->...", d1, d1)
+    e = np.einsum("...i,...i->...", d2, d2)
+    f = np.einsum("...i,...i->...", d2, r)
+    c = np.einsum("...i,...i->...", d1, r)
+    b = np.einsum("...i,...i->...", d1, d2)
+    a, e, f, c, b = np.broadcast_arrays(a, e, f, c, b)
+    point1 = a <= _EPS
+    point2 = e <= _EPS
+    denom = a * e - b * b
+    safe_a = np.where(point1, 1.0, a)
+    safe_e = np.where(point2, 1.0, e)
+    # General case: unconstrained minimiser of s, clamped; parallel segments take s = 0.
+    parallel = denom <= _EPS * np.maximum(a * e, _EPS)
+    s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0, 1))
+    t = (b * s + f) / safe_e
+    # If t falls outside [0, 1], clamp it and recompute s for that t.
+    t_lo, t_hi = t < 0.0, t > 1.0
+    s = np.where(t_lo, np.clip(-c / safe_a, 0, 1), s)
+    s = np.where(t_hi, np.clip((b - c) / safe_a, 0, 1), s)
+    t = np.clip(t, 0.0, 1.0)
+    # Degenerate segments.
+    s = np.where(point1, 0.0, s)
+    t = np.where(point1, np.clip(f / safe_e, 0, 1), t)
+    s = np.where(point2 & ~point1, np.clip(-c / safe_a, 0, 1), s)
+    t = np.where(point2, 0.0, t)
+    return s, t
+
+
+def _fallback_normal(d1: FloatArray, d2: FloatArray) -> FloatArray:
+    """A unit vector for pairs whose axes touch: normal to both axes where possible."""
+    n = np.cross(d1, d2)
+    norm = np.linalg.norm(n, axis=-1, keepdims=True)
+    # Perpendicular to d1 alone when the axes are parallel or d2 is a point.
+    alt = np.cross(d1, np.array([0.0, 0.0, 1.0]))
+    alt_norm = np.linalg.norm(alt, axis=-1, keepdims=True)
+    alt = np.where(alt_norm > 1e-9, alt, np.cross(d1, np.array([1.0, 0.0, 0.0])))
+    alt_norm = np.linalg.norm(alt, axis=-1, keepdims=True)
+    z = np.broadcast_to(np.array([0.0, 0.0, 1.0]), n.shape)
+    alt = np.where(alt_norm > 1e-12, alt / np.maximum(alt_norm, 1e-300), z)
+    return np.where(norm > 1e-12, n / np.maximum(norm, 1e-300), alt)
+
+
+def capsule_distance(A: Capsules, B: Capsules) -> CapsuleDistance:
+    """All pairwise surface distances between capsules A (n) and B (m), with witness points.
+
+    Returns a `CapsuleDistance` with ``dist`` (n, m) [m], negative on overlap; witness
+    points ``pa``, ``pb`` (n, m, 3) on the two surfaces; the unit ``normal`` (n, m, 3) from
+    B toward A; and the axis parameters ``sa``, ``sb`` (n, m).
+    """
+    a1 = A.a[:, None, :]
+    d1 = (A.b - A.a)[:, None, :]
+    a2 = B.a[None, :, :]
+    d2 = (B.b - B.a)[None, :, :]
+    s, t = closest_points_segments(a1, d1, a2, d2)
+    p = a1 + s[..., None] * d1
+    q = a2 + t[..., None] * d2
+    diff = p - q
+    axis_dist = np.sqrt(np.einsum("...i,...i->...", diff, diff))
+    touching = axis_dist <= 1e-12
+    normal = np.where(
+        touching[..., None],
+        _fallback_normal(np.broadcast_to(d1, diff.shape), np.broadcast_to(d2, diff.shape)),
+        diff / np.where(touching, 1.0, axis_dist)[..., None],
+    )
+    ra = A.radius[:, None]
+    rb = B.radius[None, :]
+    dist = axis_dist - ra - rb
+    pa = p - ra[..., None] * normal
+    pb = q + rb[..., None] * normal
+    return CapsuleDistance(dist, pa, pb, normal, s, t)
+
+
+def point_segment_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Distance from points p (..., 3) to segments [a, b] (..., 3), broadcast."""
+    p = np.asarray(p, dtype=np.float64)
+    a = np.asarray(a, dtype=np.float64)
+    d = np.asarray(b, dtype=np.float64) - a
+    dd = np.einsum("...i,...i->...", d, d)
+    t = np.clip(np.einsum("...i,...i->...", p - a, d) / np.where(dd > _EPS, dd, 1.0), 0, 1)
+    t = np.where(dd > _EPS, t, 0.0)
+    return np.linalg.norm(p - (a + t[..., None] * d), axis=-1)

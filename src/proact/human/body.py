@@ -1,0 +1,176 @@
+"""Human upper-body geometry: keypoints -> named capsules.
+
+Keypoints follow OpenPose BODY_25 for the upper body, in this order (BODY_25 indices 0-8):
+
+    0 nose, 1 neck, 2 r_shoulder, 3 r_elbow, 4 r_wrist,
+    5 l_shoulder, 6 l_elbow, 7 l_wrist, 8 mid_hip
+
+A frame of keypoints is a (9, 3) array [m] in the world frame; a missing keypoint is a row of
+NaN. `BodyModel.capsules(keypoints)` builds the parts
+
+    head, torso, r_upper_arm, r_forearm, r_hand, l_upper_arm, l_forearm, l_hand
+
+and leaves out (never guesses) any part whose keypoints are missing; `missing_parts` says which.
+Hands are not in BODY_25's first nine points: each hand extends from its wrist along the
+forearm direction.
+
+Radii and lengths (defaults, for an adult of stature ~1.75 m; all scale with `scale`):
+segment proportions after Drillis & Contini (1966) as tabulated by Winter, "Biomechanics and
+Motor Control of Human Movement": hand length 0.108 H (~0.19 m), forearm 0.146 H, upper arm
+0.186 H. Girths from anthropometric surveys (ANSUR II means, rounded up): upper arm
+circumference ~0.31 m (radius 0.05 m), forearm ~0.27 m (0.045 m), hand breadth ~0.09 m
+(0.045 m, capsule length 0.10 m beyond the wrist so it reaches the fingertips), head breadth
+~0.155 m and length ~0.20 m (radius 0.12 m around the neck-nose axis), chest depth ~0.25 m
+(torso radius 0.15 m around the neck-hip axis).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from proact.errors import BodyModelError
+from proact.geometry import Capsules
+
+__all__ = ["KEYPOINTS", "PARTS", "BodyModel", "keypoint_index"]
+
+KEYPOINTS: tuple[str, ...] = (
+    "nose",
+    "neck",
+    "r_shoulder",
+    "r_elbow",
+    "r_wrist",
+    "l_shoulder",
+    "l_elbow",
+    "l_wrist",
+    "mid_hip",
+)
+PARTS: tuple[str, ...] = (
+    "head",
+    "torso",
+    "r_upper_arm",
+    "r_forearm",
+    "r_hand",
+    "l_upper_arm",
+    "l_forearm",
+    "l_hand",
+)
+_K = {n: i for i, n in enumerate(KEYPOINTS)}
+
+# Keypoints each part is built from.
+_PART_KEYPOINTS: dict[str, tuple[str, ...]] = {
+    "head": ("neck", "nose"),
+    "torso": ("neck", "mid_hip"),
+    "r_upper_arm": ("r_shoulder", "r_elbow"),
+    "r_forearm": ("r_elbow", "r_wrist"),
+    "r_hand": ("r_elbow", "r_wrist"),
+    "l_upper_arm": ("l_shoulder", "l_elbow"),
+    "l_forearm": ("l_elbow", "l_wrist"),
+    "l_hand": ("l_elbow", "l_wrist"),
+}
+
+
+def keypoint_index(name: str) -> int:
+    """Row of keypoint `name` in a (9, 3) keypoint array."""
+    try:
+        return _K[name]
+    except KeyError:
+        raise BodyModelError(f"unknown keypoint {name!r}; keypoints are {KEYPOINTS}") from None
+
+
+@dataclass(frozen=True)
+class BodyModel:
+    """Capsule radii [m] and hand length [m] of one person; `scale` multiplies all of them."""
+
+    head_radius: float = 0.12
+    torso_radius: float = 0.15
+    upper_arm_radius: float = 0.05
+    forearm_radius: float = 0.045
+    hand_radius: float = 0.045
+    hand_length: float = 0.10  # wrist to the far end of the hand capsule's axis
+    head_axis_start: float = 0.35  # head axis starts this fraction of the way from neck to nose
+    scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "head_radius",
+            "torso_radius",
+            "upper_arm_radius",
+            "forearm_radius",
+            "hand_radius",
+            "hand_length",
+            "scale",
+        ):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise BodyModelError(f"BodyModel: {name} must be positive, got {v}")
+
+    def radius(self, part: str) -> float:
+        """Capsule radius [m] of `part`."""
+        table = {
+            "head": self.head_radius,
+            "torso": self.torso_radius,
+            "r_upper_arm": self.upper_arm_radius,
+            "l_upper_arm": self.upper_arm_radius,
+            "r_forearm": self.forearm_radius,
+            "l_forearm": self.forearm_radius,
+            "r_hand": self.hand_radius,
+            "l_hand": self.hand_radius,
+        }
+        if part not in table:
+            raise BodyModelError(f"unknown body part {part!r}; parts are {PARTS}")
+        return table[part] * self.scale
+
+    @staticmethod
+    def _check(keypoints: ArrayLike) -> NDArray[np.float64]:
+        k = np.asarray(keypoints, dtype=np.float64)
+        if k.shape != (len(KEYPOINTS), 3):
+            raise BodyModelError(
+                f"keypoints must have shape ({len(KEYPOINTS)}, 3) in the order {KEYPOINTS}; "
+                f"got {k.shape}"
+            )
+        return k
+
+    def missing_parts(self, keypoints: ArrayLike) -> tuple[str, ...]:
+        """Parts that cannot be built because a keypoint they need is missing (NaN/inf)."""
+        k = self._check(keypoints)
+        ok: NDArray[np.bool_] = np.asarray(np.isfinite(k).all(axis=1))
+        return tuple(p for p in PARTS if not all(ok[_K[n]] for n in _PART_KEYPOINTS[p]))
+
+    def segments(
+        self, keypoints: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Axis end points a, b (8, 3) and radii (8,) of every part in `PARTS` order.
+
+        Rows of parts that cannot be built are NaN.
+        """
+        k = self._check(keypoints)
+        a = np.full((len(PARTS), 3), np.nan)
+        b = np.full((len(PARTS), 3), np.nan)
+        nose, neck = k[_K["nose"]], k[_K["neck"]]
+        a[0] = neck + self.head_axis_start * (nose - neck)
+        b[0] = nose
+        a[1], b[1] = neck, k[_K["mid_hip"]]
+        for row, side in ((2, "r"), (5, "l")):
+            sh, el, wr = k[_K[f"{side}_shoulder"]], k[_K[f"{side}_elbow"]], k[_K[f"{side}_wrist"]]
+            a[row], b[row] = sh, el
+            a[row + 1], b[row + 1] = el, wr
+            fore = wr - el
+            n = np.linalg.norm(fore)
+            direction = fore / n if np.isfinite(n) and n > 1e-9 else np.zeros(3)
+            a[row + 2] = wr
+            b[row + 2] = wr + self.hand_length * self.scale * direction
+        r = np.array([self.radius(p) for p in PARTS])
+        bad = ~(np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1))
+        a[bad] = np.nan
+        b[bad] = np.nan
+        return a, b, r
+
+    def capsules(self, keypoints: ArrayLike) -> Capsules:
+        """Named capsules of every part that can be built from `keypoints` (9, 3) [m]."""
+        a, b, r = self.segments(keypoints)
+        ok: NDArray[np.bool_] = np.asarray(np.isfinite(a).all(axis=1))
+        names = tuple(p for p, good in zip(PARTS, ok.tolist(), strict=True) if good)
+        return Capsules(a[ok], b[ok], r[ok], names)

@@ -1,0 +1,331 @@
+"""A serial arm on pinocchio: forward kinematics, Jacobians, limits and capsules.
+
+`Robot.from_urdf(path, capsules=...)` loads any URDF. Joint coordinates `q` are always one
+angle (or displacement) per joint: pinocchio stores a continuous joint as (cos, sin), and
+this class converts, so callers never see that. Continuous joints have infinite position
+limits (`q_min = -inf`, `q_max = +inf`); code that builds constraints must skip them
+(`robot.bounded` is the mask of joints with finite limits).
+
+Frames: every pose is in the world frame, which is the URDF root link (`base_link`).
+Jacobians are (6, dof), linear rows first, of a point given in world coordinates and with
+world-aligned axes (pinocchio's LOCAL_WORLD_ALIGNED, shifted to the point).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from proact.errors import RobotModelError
+from proact.geometry import Capsules
+
+__all__ = ["CapsuleSpec", "Robot"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class CapsuleSpec:
+    """One capsule rigidly attached to `link`: segment a-b in the link frame [m], radius [m]."""
+
+    link: str
+    a: tuple[float, float, float]
+    b: tuple[float, float, float]
+    radius: float
+    name: str | None = None
+
+    @property
+    def label(self) -> str:
+        return self.name if self.name is not None else self.link
+
+
+def _skew(v: FloatArray) -> FloatArray:
+    """(..., 3) -> (..., 3, 3) cross-product matrices."""
+    z = np.zeros(v.shape[:-1])
+    return np.stack(
+        [
+            np.stack([z, -v[..., 2], v[..., 1]], -1),
+            np.stack([v[..., 2], z, -v[..., 0]], -1),
+            np.stack([-v[..., 1], v[..., 0], z], -1),
+        ],
+        -2,
+    )
+
+
+class Robot:
+    """A kinematic arm with joint limits and a capsule model of its links.
+
+    Attributes (arrays have shape (dof,), SI units):
+        dof: number of joints (each one coordinate).
+        joint_names, link_names: as in the URDF.
+        q_min, q_max [rad or m]: position limits; +-inf for continuous joints.
+        v_max [rad/s], a_max [rad/s^2]: symmetric velocity and acceleration limits.
+        bounded: True where the position limits are finite.
+        continuous: True for continuous (unlimited revolute) joints.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        *,
+        capsules: Sequence[CapsuleSpec] = (),
+        v_max: ArrayLike | None = None,
+        a_max: ArrayLike | None = None,
+        name: str = "robot",
+        source: str = "<model>",
+    ) -> None:
+        self.name = name
+        self.source = source
+        self._model = model
+        self._data = model.createData()
+        if model.nq == 0 or model.nv == 0:
+            raise RobotModelError(f"{source}: the model has no movable joints")
+        # Each actuated joint: its q-index, and whether pinocchio stores it as (cos, sin).
+        joint_names: list[str] = []
+        qi: list[int] = []
+        cont: list[bool] = []
+        q_min: list[float] = []
+        q_max: list[float] = []
+        vel: list[float] = []
+        for jid in range(1, model.njoints):
+            j = model.joints[jid]
+            if j.nv != 1 or j.nq not in (1, 2):
+                raise RobotModelError(
+                    f"{source}: joint {model.names[jid]!r} has {j.nv} degrees of freedom; "
+                    "only 1-DOF joints (revolute, continuous, prismatic) are supported"
+                )
+            joint_names.append(str(model.names[jid]))
+            qi.append(j.idx_q)
+            is_cont = j.nq == 2
+            cont.append(is_cont)
+            if is_cont:
+                q_min.append(-np.inf)
+                q_max.append(np.inf)
+            else:
+                lo = float(model.lowerPositionLimit[j.idx_q])
+                hi = float(model.upperPositionLimit[j.idx_q])
+                q_min.append(lo if np.isfinite(lo) and abs(lo) < 1e10 else -np.inf)
+                q_max.append(hi if np.isfinite(hi) and abs(hi) < 1e10 else np.inf)
+            vel.append(float(model.velocityLimit[j.idx_v]))
+        self.dof = len(joint_names)
+        self.joint_names: tuple[str, ...] = tuple(joint_names)
+        self._qi = np.asarray(qi, dtype=np.intp)
+        self.continuous = np.asarray(cont, dtype=bool)
+        self.q_min = np.asarray(q_min)
+        self.q_max = np.asarray(q_max)
+        self.bounded = np.isfinite(self.q_min) & np.isfinite(self.q_max)
+        v = np.asarray(vel) if v_max is None else np.asarray(v_max, dtype=np.float64)
+        self.v_max = self._check_limit(v, "v_max")
+        a = np.full(self.dof, np.inf) if a_max is None else np.asarray(a_max, dtype=np.float64)
+        self.a_max = self._check_limit(a, "a_max", allow_inf=True)
+        for arr in (self.q_min, self.q_max, self.v_max, self.a_max, self.continuous, self.bounded):
+            arr.flags.writeable = False
+
+        self.link_names: tuple[str, ...] = tuple(
+            str(f.name) for f in model.frames if f.type == pin.FrameType.BODY
+        )
+        self._frame_id = {n: model.getFrameId(n) for n in self.link_names}
+        self._set_capsules(tuple(capsules))
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | Path,
+        capsules: Sequence[CapsuleSpec] = (),
+        *,
+        v_max: ArrayLike | None = None,
+        a_max: ArrayLike | None = None,
+    ) -> Robot:
+        """Load a URDF (kinematics only: meshes are ignored) with an optional capsule model."""
+        path = Path(path)
+        if not path.is_file():
+            raise RobotModelError(f"{path}: URDF file not found")
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except (RuntimeError, ValueError) as exc:
+            msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise RobotModelError(f"{path}: not a valid URDF ({msg})") from None
+        return cls(
+            model, capsules=capsules, v_max=v_max, a_max=a_max, name=model.name, source=str(path)
+        )
+
+    def _check_limit(self, v: FloatArray, what: str, *, allow_inf: bool = False) -> FloatArray:
+        v = np.array(v, dtype=np.float64).reshape(-1)
+        if v.shape != (self.dof,):
+            raise RobotModelError(f"{self.source}: {what} needs {self.dof} values, got {v.shape}")
+        ok = (v > 0) & (np.isfinite(v) | allow_inf)
+        if not ok.all():
+            raise RobotModelError(f"{self.source}: {what} must be positive, got {v.tolist()}")
+        return v
+
+    def _set_capsules(self, specs: tuple[CapsuleSpec, ...]) -> None:
+        for s in specs:
+            if s.link not in self._frame_id:
+                raise RobotModelError(
+                    f"{self.source}: capsule {s.label!r} is attached to unknown link {s.link!r}; "
+                    f"links are {list(self.link_names)}"
+                )
+            if not (s.radius >= 0 and np.isfinite(s.radius)):
+                raise RobotModelError(f"{self.source}: capsule {s.label!r} has bad radius")
+        self.capsule_specs = specs
+        self.capsule_links: tuple[str, ...] = tuple(s.link for s in specs)
+        self.capsule_names: tuple[str, ...] = tuple(s.label for s in specs)
+        self._caps_frame_list = [int(self._frame_id[s.link]) for s in specs]
+        self._caps_frame = np.asarray(self._caps_frame_list, dtype=np.intp)
+        self._caps_a = np.asarray([s.a for s in specs], dtype=np.float64).reshape(-1, 3)
+        self._caps_b = np.asarray([s.b for s in specs], dtype=np.float64).reshape(-1, 3)
+        self._caps_r = np.asarray([s.radius for s in specs], dtype=np.float64)
+        # Unique frames carrying capsules, and each capsule's position in that list.
+        self._uframes, self._caps_uidx = np.unique(self._caps_frame, return_inverse=True)
+
+    def with_capsules(self, extra: Sequence[CapsuleSpec], *, replace: bool = False) -> Robot:
+        """A copy of this robot with `extra` capsules added (e.g. a held payload)."""
+        specs = tuple(extra) if replace else (*self.capsule_specs, *extra)
+        return Robot(
+            self._model.copy(),
+            capsules=specs,
+            v_max=self.v_max,
+            a_max=self.a_max,
+            name=self.name,
+            source=self.source,
+        )
+
+    # ------------------------------------------------------------------ coordinates
+    def _q(self, q: ArrayLike) -> FloatArray:
+        q = np.asarray(q, dtype=np.float64).reshape(-1)
+        if q.shape != (self.dof,):
+            raise RobotModelError(f"{self.name}: q needs {self.dof} values, got shape {q.shape}")
+        return q
+
+    def to_pinocchio(self, q: ArrayLike) -> FloatArray:
+        """Joint angles (dof,) -> pinocchio configuration (nq,)."""
+        q = self._q(q)
+        out = np.zeros(self._model.nq)
+        out[self._qi[~self.continuous]] = q[~self.continuous]
+        qc = q[self.continuous]
+        out[self._qi[self.continuous]] = np.cos(qc)
+        out[self._qi[self.continuous] + 1] = np.sin(qc)
+        return out
+
+    def from_pinocchio(self, qp: ArrayLike) -> FloatArray:
+        """Pinocchio configuration (nq,) -> joint angles (dof,), continuous ones in (-pi, pi]."""
+        qp = np.asarray(qp, dtype=np.float64)
+        q = qp[self._qi].copy()
+        c = self._qi[self.continuous]
+        q[self.continuous] = np.arctan2(qp[c + 1], qp[c])
+        return q
+
+    def wrap(self, q: ArrayLike) -> FloatArray:
+        """q with continuous joints wrapped to (-pi, pi]; other joints unchanged."""
+        q = self._q(q).copy()
+        qc = q[self.continuous]
+        q[self.continuous] = qc - 2 * np.pi * np.ceil((qc - np.pi) / (2 * np.pi))
+        return q
+
+    def clip(self, q: ArrayLike) -> FloatArray:
+        """q clipped to the position limits."""
+        return np.clip(self._q(q), self.q_min, self.q_max)
+
+    def within_limits(self, q: ArrayLike, tol: float = 1e-9) -> bool:
+        q = self._q(q)
+        return bool(np.all(q >= self.q_min - tol) and np.all(q <= self.q_max + tol))
+
+    def random_q(self, rng: np.random.Generator, *, margin: float = 0.0) -> FloatArray:
+        """A random configuration: uniform within limits (shrunk by `margin`), (-pi, pi] else."""
+        lo = np.where(self.bounded, self.q_min + margin, -np.pi)
+        hi = np.where(self.bounded, self.q_max - margin, np.pi)
+        return rng.uniform(lo, hi)
+
+    # ------------------------------------------------------------------ kinematics
+    def _update(self, q: ArrayLike) -> None:
+        pin.framesForwardKinematics(self._model, self._data, self.to_pinocchio(q))
+
+    def _frame(self, link: str) -> int:
+        try:
+            return self._frame_id[link]
+        except KeyError:
+            raise RobotModelError(
+                f"{self.name}: unknown link {link!r}; links are {list(self.link_names)}"
+            ) from None
+
+    def fk(self, q: ArrayLike) -> dict[str, FloatArray]:
+        """Poses T_world_link (4, 4) of every link for joint angles q (dof,)."""
+        self._update(q)
+        return {n: self._data.oMf[f].homogeneous.copy() for n, f in self._frame_id.items()}
+
+    def link_pose(self, q: ArrayLike, link: str) -> FloatArray:
+        """T_world_link (4, 4) of one link."""
+        fid = self._frame(link)
+        self._update(q)
+        return np.asarray(self._data.oMf[fid].homogeneous.copy())
+
+    def jacobian(self, q: ArrayLike, link: str, point: ArrayLike | None = None) -> FloatArray:
+        """(6, dof) Jacobian [linear; angular] of a point rigidly attached to `link`.
+
+        `point` is in world coordinates (default: the link frame origin); axes are world-aligned.
+        """
+        fid = self._frame(link)
+        qp = self.to_pinocchio(q)
+        J = pin.computeFrameJacobian(
+            self._model, self._data, qp, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        J = np.array(J)
+        if point is not None:
+            pin.updateFramePlacement(self._model, self._data, fid)
+            r = np.asarray(point, dtype=np.float64) - self._data.oMf[fid].translation
+            J[:3] -= _skew(r) @ J[3:]
+        return J
+
+    # ------------------------------------------------------------------ capsules
+    @property
+    def n_capsules(self) -> int:
+        return len(self.capsule_specs)
+
+    def capsules(self, q: ArrayLike) -> Capsules:
+        """The robot's capsules in the world frame for joint angles q."""
+        self._update(q)
+        return self._capsules_from_data()
+
+    def _capsules_from_data(self) -> Capsules:
+        R = np.empty((self.n_capsules, 3, 3))
+        p = np.empty((self.n_capsules, 3))
+        for k, f in enumerate(self._caps_frame_list):
+            M = self._data.oMf[f]
+            R[k] = M.rotation
+            p[k] = M.translation
+        a = np.einsum("kij,kj->ki", R, self._caps_a) + p
+        b = np.einsum("kij,kj->ki", R, self._caps_b) + p
+        return Capsules(a, b, self._caps_r, self.capsule_names)
+
+    def capsules_and_jacobians(self, q: ArrayLike) -> tuple[Capsules, FloatArray, FloatArray]:
+        """World capsules and, per capsule, its link's Jacobian at the link origin.
+
+        Returns (capsules, J (n_capsules, 6, dof), origins (n_capsules, 3)). The Jacobian of a
+        world point p on capsule k is ``J[k, :3] - skew(p - origins[k]) @ J[k, 3:]``.
+        """
+        qp = self.to_pinocchio(q)
+        pin.computeJointJacobians(self._model, self._data, qp)
+        pin.updateFramePlacements(self._model, self._data)
+        Ju = np.empty((len(self._uframes), 6, self._model.nv))
+        for u, f in enumerate(self._uframes):
+            Ju[u] = pin.getFrameJacobian(
+                self._model, self._data, int(f), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            )
+        caps = self._capsules_from_data()
+        origins = np.asarray([self._data.oMf[f].translation for f in self._caps_frame_list])
+        return caps, Ju[self._caps_uidx], origins.reshape(-1, 3)
+
+    def capsule_point_jacobian(self, q: ArrayLike, index: int, point: ArrayLike) -> FloatArray:
+        """(3, dof) linear Jacobian of world `point` moving with robot capsule `index`."""
+        if not 0 <= index < self.n_capsules:
+            raise RobotModelError(f"{self.name}: no capsule {index} (have {self.n_capsules})")
+        return self.jacobian(q, self.capsule_links[index], point)[:3]
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, dof={self.dof}, capsules={self.n_capsules})"
