@@ -1,0 +1,109 @@
+"""The container the robot holds: its surfaces, holes, capsule model and mounting.
+
+Frames: the container frame C has its origin at the box centre and its z axis along the
+robot's tool axis (the end effector's z); the four side surfaces j = 1..4 have outward
+normals at 0, 90, 180, 270 degrees about z: +x, +y, -x, -y. Block i (1..12) goes into hole
+(i - 1) % 3 of surface ceil(i / 3); a surface's three holes lie along z on its face.
+
+The robot "displays surface j" by turning the container so that n_j points at the worker
+(see `proact.planning.goals`). The container is modelled, for distances, as one capsule
+around its z axis that encloses the box.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from proact.robot.model import CapsuleSpec
+
+__all__ = ["N_BLOCKS", "N_SURFACES", "ContainerModel", "surface_of_block"]
+
+N_SURFACES = 4
+N_BLOCKS = 12
+FloatArray = NDArray[np.float64]
+
+
+def surface_of_block(block: int) -> int:
+    """Surface (1..4) of block (1..12): ceil(block / 3)."""
+    if not 1 <= block <= N_BLOCKS:
+        raise ValueError(f"block must be in 1..{N_BLOCKS}, got {block}")
+    return (block - 1) // 3 + 1
+
+
+@dataclass(frozen=True)
+class ContainerModel:
+    """A box of `width` x `width` cross-section and `length` along its axis [m].
+
+    `mount_offset` [m] is the distance along the tool z axis from the end-effector frame to
+    the container centre (gripper plus half the box).
+    """
+
+    width: float = 0.20  # [m] side of the square cross-section
+    length: float = 0.24  # [m] along the axis
+    mount_offset: float = 0.18  # [m] from end_effector_link origin to the box centre
+    hole_spacing: float = 0.07  # [m] between holes along the axis
+
+    @property
+    def T_ee_container(self) -> FloatArray:
+        """(4, 4) pose of the container frame in the end-effector frame."""
+        T = np.eye(4)
+        T[2, 3] = self.mount_offset
+        return T
+
+    def surface_normal(self, surface: int) -> FloatArray:
+        """Outward unit normal (3,) of `surface` (1..4) in the container frame."""
+        if not 1 <= surface <= N_SURFACES:
+            raise ValueError(f"surface must be in 1..{N_SURFACES}, got {surface}")
+        ang = (surface - 1) * np.pi / 2
+        return np.array([np.cos(ang), np.sin(ang), 0.0])
+
+    def surface_center(self, surface: int) -> FloatArray:
+        """Centre (3,) of `surface` in the container frame."""
+        return 0.5 * self.width * self.surface_normal(surface)
+
+    def hole_position(self, block: int) -> FloatArray:
+        """Position (3,) of block's hole in the container frame."""
+        s = surface_of_block(block)
+        k = (block - 1) % 3
+        return self.surface_center(s) + np.array([0.0, 0.0, (k - 1) * self.hole_spacing])
+
+    def hole_positions(self) -> FloatArray:
+        """(12, 3) hole positions of blocks 1..12 in the container frame."""
+        return np.stack([self.hole_position(i) for i in range(1, N_BLOCKS + 1)])
+
+    def capsule_spec(self, link: str = "end_effector_link") -> CapsuleSpec:
+        """One capsule enclosing the box, attached to `link` (the end effector)."""
+        half_w = 0.5 * self.width
+        corner = np.hypot(half_w, half_w)  # farthest point of the cross-section from the axis
+        # Choose the axis half-length h so that a radius r = corner + margin covers the box
+        # corners at +-length/2: need (length/2 - h)^2 + corner^2 <= r^2.
+        r = corner + 0.01
+        h = max(0.0, 0.5 * self.length - float(np.sqrt(max(r**2 - corner**2, 0.0))))
+        z0 = self.mount_offset
+        return CapsuleSpec(link, (0.0, 0.0, z0 - h), (0.0, 0.0, z0 + h), r, name="container")
+
+    def world_surface_normals(self, T_world_container: ArrayLike) -> FloatArray:
+        """(4, 3) outward normals of surfaces 1..4 in the world frame."""
+        R = np.asarray(T_world_container, dtype=np.float64)[:3, :3]
+        return np.stack([R @ self.surface_normal(j) for j in range(1, N_SURFACES + 1)])
+
+    def world_hole_positions(self, T_world_container: ArrayLike) -> FloatArray:
+        """(12, 3) hole positions in the world frame."""
+        T = np.asarray(T_world_container, dtype=np.float64)
+        return self.hole_positions() @ T[:3, :3].T + T[:3, 3]
+
+    def facing_surface(
+        self, T_world_container: ArrayLike, viewer: ArrayLike, *, max_angle: float = 0.35
+    ) -> int | None:
+        """The surface whose normal points at `viewer` (3,) within `max_angle` [rad], if any."""
+        T = np.asarray(T_world_container, dtype=np.float64)
+        to_viewer = np.asarray(viewer, dtype=np.float64) - T[:3, 3]
+        n = np.linalg.norm(to_viewer)
+        if n < 1e-9:
+            return None
+        cosines = self.world_surface_normals(T) @ (to_viewer / n)
+        j = int(np.argmax(cosines))
+        return j + 1 if cosines[j] >= np.cos(max_angle) else None
