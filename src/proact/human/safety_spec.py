@@ -1,64 +1,175 @@
 """Safety specification: per body part, contact allowed or to be avoided, and d_min.
 
-The paper's default: the right forearm and right hand may come close (they do the insertion);
-every other part is avoided with d_min = 0.35 m. A left-handed worker gets the mirror image.
+The paper's default (its Fig. safety_specification): the right forearm and right hand may come
+close (they do the insertion); every other part is avoided with d_min = 0.35 m. A left-handed
+worker gets the mirror image (`SafetySpec.default("left")`, `spec.mirrored()`).
+
+A spec is a frozen, validated `proact.config.Config`, loadable from YAML::
+
+    # my_spec.yaml: parts not listed get `default_rule` (avoided, d_min 0.35 m)
+    default_rule: {avoid: true, d_min: 0.35}
+    rules:
+      r_forearm: {avoid: false, max_approach_speed: 1.1}
+      r_hand: {avoid: false}
+      head: {avoid: true, d_min: 0.5}
+
+    spec = SafetySpec.from_yaml("my_spec.yaml")
+
+Unknown part names, a bad `d_min` or speed raise `ConfigError` naming the file and the key.
+
+Approach-speed cap of allowed parts (`PartRule.max_approach_speed` [m/s]): contact with an allowed
+part is permitted, but the robot should then approach it no faster than a transient contact can
+tolerate. The defaults follow the transient-contact model of ISO/TS 15066:2016, Annex A
+(eq. A.6, v_rel,max = F_max / sqrt(mu k), with the reduced mass mu = (1/m_H + 1/m_R)^-1):
+
+- hand (Table A.2 "hands and fingers"): quasi-static force 140 N, transient limit 2 x 140 =
+  280 N; effective spring constant k = 75 N/mm; effective body mass m_H = 0.6 kg (Table A.3).
+  Taking the conservative limit m_R -> inf (mu = m_H, the largest mu and so the lowest speed):
+  v = 280 / sqrt(0.6 * 75e3) = 1.32 m/s.  -> `HAND_MAX_APPROACH_SPEED = 1.3`
+- forearm ("lower arm and wrist"): 160 N quasi-static, 320 N transient; k = 40 N/mm;
+  m_H = 2 kg: v = 320 / sqrt(2 * 40e3) = 1.13 m/s.  -> `FOREARM_MAX_APPROACH_SPEED = 1.1`
+
+These are force-based figures; the pressure limits of Table A.2 can be lower for sharp
+contact geometry, which the container's rounded edges are assumed to avoid. Avoided parts have no
+speed cap (`None`): the robot must not come within d_min of them at all.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
 
+from pydantic import Field, field_validator, model_validator
+
+from proact.config import Config, load_config
 from proact.errors import ConfigError
 from proact.human.body import PARTS
 
-__all__ = ["PartRule", "SafetySpec"]
+__all__ = [
+    "DEFAULT_D_MIN",
+    "FOREARM_MAX_APPROACH_SPEED",
+    "HAND_MAX_APPROACH_SPEED",
+    "PartRule",
+    "SafetySpec",
+    "mirror_part",
+]
+
+DEFAULT_D_MIN = 0.35  # [m] the paper's safety margin
+HAND_MAX_APPROACH_SPEED = 1.3  # [m/s] ISO/TS 15066 transient contact, hand (see module docstring)
+FOREARM_MAX_APPROACH_SPEED = 1.1  # [m/s] same, lower arm
 
 
-@dataclass(frozen=True)
-class PartRule:
-    """Rule for one body part: `avoid` it (keep >= d_min [m]) or allow contact."""
+class PartRule(Config):
+    """Rule for one body part: `avoid` it (keep >= `d_min` [m]) or allow contact.
+
+    `max_approach_speed` [m/s] caps the robot's approach speed toward an allowed part; it must be
+    None for an avoided part.
+    """
 
     avoid: bool
-    d_min: float = 0.35  # [m]
+    d_min: float = Field(DEFAULT_D_MIN, gt=0.0, le=2.0)  # [m]
+    max_approach_speed: float | None = Field(None, gt=0.0, le=5.0)  # [m/s]
+
+    @model_validator(mode="after")
+    def _speed_only_for_allowed(self) -> PartRule:
+        if self.avoid and self.max_approach_speed is not None:
+            raise ValueError(
+                "max_approach_speed applies only to parts where contact is allowed (avoid: false)"
+            )
+        return self
 
 
-def _default_rules() -> dict[str, PartRule]:
-    allowed = {"r_forearm", "r_hand"}
-    return {p: PartRule(avoid=p not in allowed) for p in PARTS}
+def mirror_part(part: str) -> str:
+    """The same part on the other side: ``"r_hand" -> "l_hand"``; head and torso unchanged."""
+    if part.startswith("r_"):
+        return "l_" + part[2:]
+    if part.startswith("l_"):
+        return "r_" + part[2:]
+    return part
 
 
-@dataclass(frozen=True)
-class SafetySpec:
-    """Per-part rules; `avoided_parts` are the ones the safety controller constrains."""
+def _paper_rules() -> dict[str, PartRule]:
+    allowed = {
+        "r_forearm": PartRule(avoid=False, max_approach_speed=FOREARM_MAX_APPROACH_SPEED),
+        "r_hand": PartRule(avoid=False, max_approach_speed=HAND_MAX_APPROACH_SPEED),
+    }
+    return {p: allowed.get(p, PartRule(avoid=True)) for p in PARTS}
 
-    rules: dict[str, PartRule] = field(default_factory=_default_rules)
 
-    def __post_init__(self) -> None:
-        unknown = set(self.rules) - set(PARTS)
-        if unknown:
-            raise ConfigError(f"SafetySpec: unknown body parts {sorted(unknown)}; parts: {PARTS}")
+class SafetySpec(Config):
+    """Per-part rules; `avoided_parts` are the ones the safety controller constrains.
+
+    `rules` maps part names (from `proact.human.body.PARTS`) to `PartRule`; parts it leaves out
+    get `default_rule` (avoided unless the default says otherwise), so after construction `rules`
+    covers every part.
+    """
+
+    rules: dict[str, PartRule] = Field(default_factory=_paper_rules)
+    default_rule: PartRule = PartRule(avoid=True)
+    handedness: Literal["right", "left"] = "right"  # which hand inserts (informational)
+
+    @field_validator("rules", mode="before")
+    @classmethod
+    def _known_parts(cls, value: object) -> object:
+        if isinstance(value, dict):
+            unknown = sorted(str(k) for k in value if k not in PARTS)
+            if unknown:
+                raise ValueError(f"unknown body part(s) {unknown}; parts are {list(PARTS)}")
+        return value
+
+    @model_validator(mode="after")
+    def _fill_missing_parts(self) -> SafetySpec:
+        if set(self.rules) != set(PARTS):
+            full = {p: self.rules.get(p, self.default_rule) for p in PARTS}
+            object.__setattr__(self, "rules", full)
+        return self
 
     @property
     def avoided_parts(self) -> tuple[str, ...]:
-        return tuple(p for p in PARTS if p in self.rules and self.rules[p].avoid)
+        """Parts the robot must keep at least `d_min(part)` away from, in `PARTS` order."""
+        return tuple(p for p in PARTS if self.rules[p].avoid)
 
     @property
     def allowed_parts(self) -> tuple[str, ...]:
-        return tuple(p for p in PARTS if p in self.rules and not self.rules[p].avoid)
+        """Parts that may come close (contact allowed), in `PARTS` order."""
+        return tuple(p for p in PARTS if not self.rules[p].avoid)
+
+    def rule(self, part: str) -> PartRule:
+        """The rule of `part`; an unknown name raises `ConfigError`."""
+        try:
+            return self.rules[part]
+        except KeyError:
+            raise ConfigError(
+                f"SafetySpec: unknown body part {part!r}; parts are {PARTS}"
+            ) from None
 
     def d_min(self, part: str) -> float:
-        return self.rules[part].d_min
+        """Minimum distance [m] to keep from `part`."""
+        return self.rule(part).d_min
+
+    def max_approach_speed(self, part: str) -> float | None:
+        """Approach-speed cap [m/s] toward an allowed `part`; None for avoided parts."""
+        return self.rule(part).max_approach_speed
 
     @classmethod
     def default(cls, handedness: str = "right") -> SafetySpec:
         """The paper's specification for a right-handed worker, or its mirror image."""
+        if handedness not in ("right", "left"):
+            raise ConfigError(
+                f"SafetySpec: handedness must be 'right' or 'left', got {handedness!r}"
+            )
         spec = cls()
         return spec if handedness == "right" else spec.mirrored()
 
     def mirrored(self) -> SafetySpec:
         """Left and right swapped (for a worker who inserts with the other hand)."""
+        return SafetySpec(
+            rules={mirror_part(p): r for p, r in self.rules.items()},
+            default_rule=self.default_rule,
+            handedness="left" if self.handedness == "right" else "right",
+        )
 
-        def swap(p: str) -> str:
-            return "l_" + p[2:] if p.startswith("r_") else "r_" + p[2:] if p.startswith("l_") else p
-
-        return SafetySpec({swap(p): r for p, r in self.rules.items()})
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> SafetySpec:
+        """Load and validate a spec file; faults raise `ConfigError` naming file and key."""
+        return load_config(path, cls)
