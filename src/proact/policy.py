@@ -1,0 +1,277 @@
+"""The collaboration policy x_G = f(H, S): from predicted intention and task progress to a goal.
+
+The paper's policy (Sec. III-B) for the container task has two levels, read off the task state:
+
+- f0, a surface is in progress (started, unfinished): reaching a block of that surface keeps
+  the current robot task (x_G = x_C); reaching any other block raises an Alert.
+- f1, no surface in progress (the start, or a surface just finished): reaching block i shows
+  its surface, DS_ceil(i/3); anything else keeps the current task.
+
+Here the same rules are read from the task graph, so any plan works: "in progress" is a
+one-at-a-time group started but unfinished, the goal of an operation is the `goal` given in the
+plan's YAML (on the operation or its group), the intention class of an operation is its
+`intention`, and an Alert is raised whenever the predicted operation breaks the plan's rules
+in the current state (wrong surface mid-surface, precedence not met, already done). Class 0
+(`proact.human.scene.OTHER`) and classes the plan does not name keep the current task.
+
+On top of f (the raw goal of one frame), `CollaborationPolicy.step` adds hysteresis: a frame
+counts only when the predicted class has probability >= `threshold`, and a goal is adopted only
+after `k` consecutive frames agree, so one noisy frame does not send the robot across the
+workspace. Anticipation (beyond the paper, off by default): when no group is in progress and
+no reach has been confirmed yet in this state, the next group is predicted from the state
+(one group left) or from the worker's habit (`HabitModel`, counts of group orders over earlier
+trials); above `anticipation_threshold` the robot pre-positions for it before the reach starts.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+from pydantic import Field
+
+from proact.config import Config
+from proact.errors import ConfigError
+from proact.task.graph import StateRef, TaskGraph
+
+__all__ = [
+    "KEEP",
+    "Alert",
+    "CollaborationPolicy",
+    "Decision",
+    "DisplaySurface",
+    "Goal",
+    "HabitModel",
+    "Keep",
+    "PolicyConfig",
+    "group_order",
+]
+
+
+@dataclass(frozen=True)
+class DisplaySurface:
+    """DS_j: turn the held object so that `surface` (1..4, or a named side) faces the worker."""
+
+    surface: int | str
+
+    def __str__(self) -> str:
+        return f"DS_{self.surface}"
+
+
+@dataclass(frozen=True)
+class Alert:
+    """The predicted action breaks the task rules; `reason` says how."""
+
+    reason: str
+    operation: str | None = None
+
+    def __str__(self) -> str:
+        return f"Alert({self.reason})"
+
+
+@dataclass(frozen=True)
+class Keep:
+    """x_G = x_C: keep the current robot task."""
+
+    def __str__(self) -> str:
+        return "Keep"
+
+
+KEEP = Keep()
+Goal = DisplaySurface | Alert | Keep
+
+
+def _key(goal: Goal) -> tuple[object, ...]:
+    """Goals that agree for hysteresis: any two alerts agree (both say "stop, wrong")."""
+    if isinstance(goal, DisplaySurface):
+        return ("display", goal.surface)
+    if isinstance(goal, Alert):
+        return ("alert",)
+    return ("keep",)
+
+
+class PolicyConfig(Config):
+    """Hysteresis and anticipation settings of `CollaborationPolicy`."""
+
+    threshold: float = Field(0.6, ge=0.0, le=1.0)  # min probability of the predicted class
+    k: int = Field(3, ge=1)  # consecutive agreeing frames before a goal is adopted
+    anticipate: bool = False  # pre-position for the predicted next group
+    anticipation_threshold: float = Field(0.7, gt=0.0, le=1.0)
+    habit_prior: float = Field(0.5, ge=0.0)  # pseudo-count per candidate group (Laplace)
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The policy's output for one frame.
+
+    `goal` is what to act on now: the active Alert, else the new DisplaySurface on the frame
+    the target changes, else KEEP. `target` is the surface the robot should be at (None until
+    the first decision), `raw` the unfiltered f(H, S) of this frame.
+    """
+
+    goal: Goal
+    raw: Goal
+    target: DisplaySurface | None
+    alert: Alert | None
+    changed: bool  # the target changed on this frame
+    anticipated: bool  # the current target came from anticipation, not from a reach
+    streak: int  # consecutive agreeing frames of the current candidate
+
+
+class HabitModel:
+    """A worker's habit over the order of one-at-a-time groups, learned by counting.
+
+    P(next = g | groups done D) = (n(D, g) + prior) / (sum_g' n(D, g') + prior * |open|) over
+    the open (unstarted) groups; with one group left it is 1 whatever the data.
+    """
+
+    def __init__(self, prior: float = 0.5) -> None:
+        if prior < 0:
+            raise ConfigError(f"HabitModel: prior must be >= 0, got {prior}")
+        self.prior = prior
+        self._counts: dict[frozenset[str], dict[str, float]] = defaultdict(
+            lambda: defaultdict(float)
+        )
+        self.n_trials = 0
+
+    def observe(self, order: Sequence[str]) -> None:
+        """Learn from one trial's order of groups (first to last)."""
+        for t, g in enumerate(order):
+            self._counts[frozenset(order[:t])][g] += 1.0
+        self.n_trials += 1
+
+    def probabilities(self, done: Iterable[str], open_groups: Sequence[str]) -> dict[str, float]:
+        """P(next group) over `open_groups` given the groups `done`."""
+        if not open_groups:
+            return {}
+        counts = self._counts.get(frozenset(done), {})
+        raw = np.array([counts.get(g, 0.0) + self.prior for g in open_groups])
+        total = raw.sum()
+        if total <= 0:
+            raw, total = np.ones(len(open_groups)), float(len(open_groups))
+        return {g: float(v / total) for g, v in zip(open_groups, raw, strict=True)}
+
+
+def group_order(graph: TaskGraph, ops: Iterable[object]) -> list[str]:
+    """Order in which the one-at-a-time groups were started by the operation sequence `ops`."""
+    order: list[str] = []
+    for op in ops:
+        op_id = graph.resolve(op)
+        g = graph.group_of(op_id, exclusive_only=True) if op_id is not None else None
+        if g is not None and g not in order:
+            order.append(g)
+    return order
+
+
+class CollaborationPolicy:
+    """f(H, S) of the paper with hysteresis and optional anticipation (module docstring)."""
+
+    def __init__(
+        self,
+        graph: TaskGraph,
+        config: PolicyConfig | None = None,
+        habits: HabitModel | None = None,
+    ) -> None:
+        self.graph = graph
+        self.config = config if config is not None else PolicyConfig()
+        self.habits = habits if habits is not None else HabitModel(self.config.habit_prior)
+        self.reset()
+
+    def reset(self, target: DisplaySurface | None = None) -> None:
+        """Start a trial (the habit model is kept)."""
+        self.target = target
+        self.alert: Alert | None = None
+        self.anticipated = False
+        self._last: tuple[object, ...] = _key(KEEP)
+        self._streak = 0
+        self._confirmed_state = -1  # state in which a reach was last confirmed
+
+    # ------------------------------------------------------------------ the paper's f
+    def level(self, state: StateRef) -> str:
+        """'f0' when a one-at-a-time group is in progress in `state`, else 'f1'."""
+        return "f0" if self.graph.group_in_progress(state) is not None else "f1"
+
+    def f(self, intention: int, state: StateRef) -> Goal:
+        """The raw goal for intention class `intention` in task state `state`."""
+        g = self.graph
+        op = g.operation_of_intention(intention) if intention != 0 else None
+        if op is None:
+            return KEEP
+        why = g.violation(state, op)
+        if why is not None:
+            return Alert(f"reaching for {op}: {why}", op)
+        if g.group_in_progress(state) is not None:
+            return KEEP  # f0: a reach within the current group, x_G = x_C
+        spec = g.goal_of(op)
+        return DisplaySurface(spec.display) if spec is not None else KEEP
+
+    # ------------------------------------------------------------------ anticipation
+    def predict_next_group(self, state: StateRef) -> tuple[str, float] | None:
+        """(group, probability) of the most likely next group when none is in progress."""
+        g = self.graph
+        st = g.state(state)
+        if st == g.goal or g.group_in_progress(st) is not None:
+            return None
+        open_groups = g.groups_open(st)
+        probs = self.habits.probabilities(g.groups_done(st), open_groups)
+        if not probs:
+            return None
+        best = max(open_groups, key=lambda k: (probs[k], -open_groups.index(k)))
+        return best, probs[best]
+
+    def end_trial(self, ops: Iterable[object]) -> None:
+        """Learn this worker's group order from the operations of a finished trial."""
+        order = group_order(self.graph, ops)
+        if order:
+            self.habits.observe(order)
+
+    # ------------------------------------------------------------------ filtered decisions
+    def step_proba(self, proba: ArrayLike, state: StateRef) -> Decision:
+        """`step` from a class probability vector (n_classes,): H = argmax, p = max."""
+        p = np.asarray(proba, dtype=np.float64).reshape(-1)
+        h = int(np.argmax(p))
+        return self.step(h, float(p[h]), state)
+
+    def step(self, intention: int, probability: float, state: StateRef) -> Decision:
+        """One frame: predicted class `intention` with `probability`, task state `state`."""
+        cfg = self.config
+        st = self.graph.state(state)
+        raw = self.f(intention, st)
+        ok = bool(np.isfinite(probability)) and probability >= cfg.threshold
+        cand = raw if ok else KEEP
+        key = _key(cand)
+        self._streak = self._streak + 1 if key == self._last else 1
+        self._last = key
+        changed = False
+        if self._streak >= cfg.k:
+            if isinstance(cand, DisplaySurface):
+                self._confirmed_state = st.index
+                if cand != self.target:
+                    self.target, changed, self.anticipated = cand, True, False
+            self.alert = cand if isinstance(cand, Alert) else None
+        if (
+            cfg.anticipate
+            and isinstance(cand, Keep)
+            and not changed
+            and st.index != self._confirmed_state
+        ):
+            guess = self.predict_next_group(st)
+            if guess is not None and guess[1] >= cfg.anticipation_threshold:
+                spec = self.graph.group(guess[0]).goal
+                if spec is not None and DisplaySurface(spec.display) != self.target:
+                    self.target, changed, self.anticipated = (
+                        DisplaySurface(spec.display),
+                        True,
+                        True,
+                    )
+        goal: Goal
+        if self.alert is not None:
+            goal = self.alert
+        elif changed and self.target is not None:
+            goal = self.target
+        else:
+            goal = KEEP
+        return Decision(goal, raw, self.target, self.alert, changed, self.anticipated, self._streak)
