@@ -140,44 +140,70 @@ class CapsuleDistance(NamedTuple):
 
 
 def closest_points_segments(
-    a1: FloatArray, d1: FloatArray, a2: FloatArray, d2: FloatArray
+    a1: ArrayLike, d1: ArrayLike, a2: ArrayLike, d2: ArrayLike
 ) -> tuple[FloatArray, FloatArray]:
     """Parameters (s, t) in [0, 1] of the closest points a1 + s d1 and a2 + t d2.
 
     All inputs broadcast to (..., 3); the outputs have the broadcast shape without the last
-    axis. Degenerate segments (zero length) and parallel segments are handled exactly.
+    axis. Degenerate segments (zero length) and parallel segments are handled exactly: for
+    parallel segments one of the (many) closest pairs is returned.
     """
+    a1, d1, a2, d2 = (np.asarray(x, dtype=np.float64) for x in (a1, d1, a2, d2))
     r = a1 - a2
     a = np.einsum("...i,...i->...", d1, d1)
     e = np.einsum("...i,...i->...", d2, d2)
-    f = np.einsum("...i,...i->...", d2, r)
-    c = np.einsum("...i,...i->...", d1, r)
     b = np.einsum("...i,...i->...", d1, d2)
-    a, e, f, c, b = np.broadcast_arrays(a, e, f, c, b)
-    point1 = a <= _EPS
-    point2 = e <= _EPS
-    denom = a * e - b * b
-    safe_a = np.where(point1, 1.0, a)
-    safe_e = np.where(point2, 1.0, e)
-    # General case: unconstrained minimiser of s, clamped; parallel segments take s = 0.
-    parallel = denom <= _EPS * np.maximum(a * e, _EPS)
-    s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0, 1))
-    t = (b * s + f) / safe_e
-    # If t falls outside [0, 1], clamp it and recompute s for that t.
-    t_lo, t_hi = t < 0.0, t > 1.0
-    s = np.where(t_lo, np.clip(-c / safe_a, 0, 1), s)
-    s = np.where(t_hi, np.clip((b - c) / safe_a, 0, 1), s)
-    t = np.clip(t, 0.0, 1.0)
-    # Degenerate segments.
-    s = np.where(point1, 0.0, s)
-    t = np.where(point1, np.clip(f / safe_e, 0, 1), t)
-    s = np.where(point2 & ~point1, np.clip(-c / safe_a, 0, 1), s)
-    t = np.where(point2, 0.0, t)
+    c = np.einsum("...i,...i->...", d1, r)
+    f = np.einsum("...i,...i->...", d2, r)
+    a, e, b, c, f = np.broadcast_arrays(a, e, b, c, f)
+    return _clamped_params(a, e, b, c, f)
+
+
+# Smallest positive divisor used in place of an exact zero (see `_clamped_params`).
+_TINY = 1e-300
+
+
+def _clamped_params(
+    a: FloatArray, e: FloatArray, b: FloatArray, c: FloatArray, f: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Closest-point parameters from the dot products of two segments (Ericson, 5.1.9).
+
+    With r = a1 - a2: a = d1.d1, e = d2.d2, b = d1.d2, c = d1.r, f = d2.r (broadcast).
+    The squared axis distance |r + s d1 - t d2|^2 is a convex quadratic on [0, 1]^2. Its
+    minimiser: s0 = the unconstrained optimum clamped to [0, 1]; t = the optimum for s0,
+    clamped; s = the optimum for that t, clamped. (When t needs no clamping the last step
+    returns s0 again.) This holds for any s0 when the segments are parallel, so a parallel or
+    degenerate pair needs no branch: where a divisor is exactly zero, its numerator is exactly
+    zero too (a = 0 means d1 = 0, hence b = c = 0; likewise for e), and dividing by `_TINY`
+    gives 0. Zero-length segments (points) are thus exact, and near-parallel ones are stable.
+    """
+    denom = a * e
+    denom -= b * b
+    np.maximum(denom, _TINY, out=denom)
+    s = b * f
+    s -= c * e
+    s /= denom
+    np.maximum(s, 0.0, out=s)
+    np.minimum(s, 1.0, out=s)
+    t = b * s
+    t += f
+    t /= np.maximum(e, _TINY)
+    np.maximum(t, 0.0, out=t)
+    np.minimum(t, 1.0, out=t)
+    s = b * t
+    s -= c
+    s /= np.maximum(a, _TINY)
+    np.maximum(s, 0.0, out=s)
+    np.minimum(s, 1.0, out=s)
     return s, t
 
 
 def _fallback_normal(d1: FloatArray, d2: FloatArray) -> FloatArray:
-    """A unit vector for pairs whose axes touch: normal to both axes where possible."""
+    """Unit vectors (k, 3) for pairs whose axes touch: normal to both axes where possible.
+
+    `d1`, `d2` (k, 3) are the axis directions. When the axes are parallel (or one is a point)
+    the vector is normal to d1 alone; when both are points it is +z.
+    """
     n = np.cross(d1, d2)
     norm = np.linalg.norm(n, axis=-1, keepdims=True)
     # Perpendicular to d1 alone when the axes are parallel or d2 is a point.
@@ -186,8 +212,62 @@ def _fallback_normal(d1: FloatArray, d2: FloatArray) -> FloatArray:
     alt = np.where(alt_norm > 1e-9, alt, np.cross(d1, np.array([1.0, 0.0, 0.0])))
     alt_norm = np.linalg.norm(alt, axis=-1, keepdims=True)
     z = np.broadcast_to(np.array([0.0, 0.0, 1.0]), n.shape)
-    alt = np.where(alt_norm > 1e-12, alt / np.maximum(alt_norm, 1e-300), z)
-    return np.where(norm > 1e-12, n / np.maximum(norm, 1e-300), alt)
+    alt = np.where(alt_norm > 1e-12, alt / np.maximum(alt_norm, _TINY), z)
+    return np.where(norm > 1e-12, n / np.maximum(norm, _TINY), alt)
+
+
+# Axis distances [m] at or below this count as touching axes: their normal is `_fallback_normal`.
+_TOUCH = 1e-12
+
+
+def _distance_arrays(
+    a1: FloatArray,
+    b1: FloatArray,
+    r1: FloatArray,
+    a2: FloatArray,
+    b2: FloatArray,
+    r2: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The core of `capsule_distance` on raw arrays, for callers that skip `Capsules`.
+
+    a1, b1 (n, 3), r1 (n,); a2, b2 (m, 3), r2 (m,). Returns (dist, pa, pb, normal, s, t, p):
+    `p` (n, m, 3) is the closest point on A's axis (``pa = p - r1 * normal``).
+    All scalar products come from (n, 3) x (3, m) matrix products, so the only (n, m, 3)
+    arrays formed are the points themselves.
+    """
+    d1 = b1 - a1
+    d2 = b2 - a2
+    a = np.vecdot(d1, d1)[:, None]  # (n, 1)
+    e = np.vecdot(d2, d2)  # (m,)
+    b = d1 @ d2.T  # (n, m)
+    # c = d1.(a1 - a2), f = d2.(a1 - a2)
+    c = d1 @ a2.T
+    np.subtract(np.vecdot(d1, a1)[:, None], c, out=c)
+    f = a1 @ d2.T
+    f -= np.vecdot(d2, a2)
+    s, t = _clamped_params(a, e, b, c, f)
+    p = s[:, :, None] * d1[:, None, :]
+    p += a1[:, None, :]
+    q = t[:, :, None] * d2
+    q += a2
+    diff = p - q
+    axis_dist = np.sqrt(np.vecdot(diff, diff))
+    touching = axis_dist <= _TOUCH
+    if touching.any():
+        normal = diff / np.where(touching, 1.0, axis_dist)[:, :, None]
+        ii, jj = np.nonzero(touching)
+        normal[ii, jj] = _fallback_normal(d1[ii], d2[jj])
+    else:
+        normal = diff
+        normal /= axis_dist[:, :, None]
+    ra = r1[:, None]
+    dist = axis_dist - ra
+    dist -= r2
+    pa = ra[:, :, None] * normal
+    np.subtract(p, pa, out=pa)
+    pb = r2[:, None] * normal
+    pb += q
+    return dist, pa, pb, normal, s, t, p
 
 
 def capsule_distance(A: Capsules, B: Capsules) -> CapsuleDistance:
@@ -195,28 +275,11 @@ def capsule_distance(A: Capsules, B: Capsules) -> CapsuleDistance:
 
     Returns a `CapsuleDistance` with ``dist`` (n, m) [m], negative on overlap; witness
     points ``pa``, ``pb`` (n, m, 3) on the two surfaces; the unit ``normal`` (n, m, 3) from
-    B toward A; and the axis parameters ``sa``, ``sb`` (n, m).
+    B toward A, so that ``pa - pb == dist[..., None] * normal``; and the axis parameters
+    ``sa``, ``sb`` (n, m). Where the two axes touch (distance 0) the normal is perpendicular
+    to both axes (or to A's axis when they are parallel).
     """
-    a1 = A.a[:, None, :]
-    d1 = (A.b - A.a)[:, None, :]
-    a2 = B.a[None, :, :]
-    d2 = (B.b - B.a)[None, :, :]
-    s, t = closest_points_segments(a1, d1, a2, d2)
-    p = a1 + s[..., None] * d1
-    q = a2 + t[..., None] * d2
-    diff = p - q
-    axis_dist = np.sqrt(np.einsum("...i,...i->...", diff, diff))
-    touching = axis_dist <= 1e-12
-    normal = np.where(
-        touching[..., None],
-        _fallback_normal(np.broadcast_to(d1, diff.shape), np.broadcast_to(d2, diff.shape)),
-        diff / np.where(touching, 1.0, axis_dist)[..., None],
-    )
-    ra = A.radius[:, None]
-    rb = B.radius[None, :]
-    dist = axis_dist - ra - rb
-    pa = p - ra[..., None] * normal
-    pb = q + rb[..., None] * normal
+    dist, pa, pb, normal, s, t, _ = _distance_arrays(A.a, A.b, A.radius, B.a, B.b, B.radius)
     return CapsuleDistance(dist, pa, pb, normal, s, t)
 
 

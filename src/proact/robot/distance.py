@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from proact.geometry import Capsules, capsule_distance
+from proact.geometry import Capsules, _distance_arrays
 from proact.robot.model import Robot
 
 __all__ = ["PairDistances", "min_distance_and_gradient", "pair_distances"]
@@ -36,33 +36,56 @@ class PairDistances(NamedTuple):
     J_points: FloatArray  # (n, m, 3, dof) linear Jacobian of each robot witness point
 
 
+def _joint_cross_matrix(Jw: FloatArray) -> FloatArray:
+    """(3, 3 * dof) matrix Q with ``(p @ Q).reshape(3, dof)[:, k] == Jw[:, k] x p``."""
+    dof = Jw.shape[1]
+    Q = np.zeros((3, 3, dof))
+    w0, w1, w2 = Jw
+    # (w x p)_a = sum_b skew(w)[a, b] p_b; Q[b, a] = skew(w)[a, b]
+    Q[0, 1], Q[0, 2] = w2, -w1
+    Q[1, 0], Q[1, 2] = -w2, w0
+    Q[2, 0], Q[2, 1] = w1, -w0
+    return Q.reshape(3, 3 * dof)
+
+
 def pair_distances(robot: Robot, q: ArrayLike, obstacles: Capsules) -> PairDistances:
-    """Distances and gradients between every robot capsule and every obstacle capsule."""
-    caps, J, origins = robot.capsules_and_jacobians(q)
-    res = capsule_distance(caps, obstacles)
-    r = res.pa - origins[:, None, :]  # (n, m, 3) lever arm from link origin to witness
-    Jv = J[:, None, :3, :]  # (n, 1, 3, dof)
-    Jw = J[:, None, 3:, :]
-    # v_p = v_o + w x r  =>  J_p = Jv - [r]x Jw
-    cross = np.stack(
-        [
-            r[..., 1, None] * Jw[..., 2, :] - r[..., 2, None] * Jw[..., 1, :],
-            r[..., 2, None] * Jw[..., 0, :] - r[..., 0, None] * Jw[..., 2, :],
-            r[..., 0, None] * Jw[..., 1, :] - r[..., 1, None] * Jw[..., 0, :],
-        ],
-        axis=-2,
-    )  # r x (Jw qdot) as a matrix acting on qdot
-    J_points = Jv - cross  # w x r = -(r x w)
-    grad = np.einsum("nmi,nmid->nmd", res.normal, J_points)
-    return PairDistances(res.dist, grad, res.pa, res.pb, res.normal, J_points)
+    """Distances and gradients between every robot capsule and every obstacle capsule.
+
+    One kinematics pass (`Robot.capsule_kinematics`) and one batched distance query; the
+    witness-point Jacobians come from the joints' world Jacobian: the velocity of a world point
+    p moving with link i is ``sum_k support[i, k] (v_k + w_k x p) qdot_k``.
+    """
+    kin = robot.capsule_kinematics(q)
+    dist, pa, pb, normal, _, _, _ = _distance_arrays(
+        kin.a, kin.b, kin.radius, obstacles.a, obstacles.b, obstacles.radius
+    )
+    n, m = dist.shape
+    dof = robot.dof
+    Q = _joint_cross_matrix(kin.J[3:])
+    J_points = (pa.reshape(n * m, 3) @ Q).reshape(n, m, 3, dof)
+    J_points += kin.J[:3]
+    J_points *= kin.support[:, None, None, :]
+    grad = np.matmul(normal[:, :, None, :], J_points).reshape(n, m, dof)
+    return PairDistances(dist, grad, pa, pb, normal, J_points)
 
 
 def min_distance_and_gradient(
     robot: Robot, q: ArrayLike, obstacles: Capsules
 ) -> tuple[float, FloatArray, tuple[int, int]]:
-    """The minimum distance over all pairs, its joint gradient (dof,), and the pair (i, j)."""
+    """The minimum distance over all pairs, its joint gradient (dof,), and the pair (i, j).
+
+    With no robot or obstacle capsules the distance is +inf, the gradient zero and the pair
+    (-1, -1). Only the minimising pair's gradient is formed.
+    """
     if len(obstacles) == 0 or robot.n_capsules == 0:
         return float("inf"), np.zeros(robot.dof), (-1, -1)
-    pd = pair_distances(robot, q, obstacles)
-    i, j = np.unravel_index(int(np.argmin(pd.dist)), pd.dist.shape)
-    return float(pd.dist[i, j]), pd.grad[i, j].copy(), (int(i), int(j))
+    kin = robot.capsule_kinematics(q)
+    dist, pa, _, normal, _, _, _ = _distance_arrays(
+        kin.a, kin.b, kin.radius, obstacles.a, obstacles.b, obstacles.radius
+    )
+    flat = int(dist.argmin())
+    i, j = divmod(flat, dist.shape[1])
+    n_ij = normal[i, j]
+    # d dist / dq_k = n . (v_k + w_k x p) = n . v_k + w_k . (p x n)
+    grad = (n_ij @ kin.J[:3] + np.cross(pa[i, j], n_ij) @ kin.J[3:]) * kin.support[i]
+    return float(dist[i, j]), grad, (i, j)

@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from proact.errors import RobotModelError
 from proact.robot.model import Robot
 
 __all__ = ["IKResult", "solve_ik"]
@@ -43,8 +44,8 @@ def _pose_error(
     Full pose: e = log6(M^-1 M_target) (local frame), Jd = Jlog6(M_target^-1 M) J_local.
     Position only: e = p_target - p (world), Jd = linear rows of the world Jacobian.
     """
-    M = pin.SE3(robot.link_pose(q, link))
-    J_world = robot.jacobian(q, link)  # LOCAL_WORLD_ALIGNED at the link origin
+    T, J_world = robot.link_pose_and_jacobian(q, link)  # J: LOCAL_WORLD_ALIGNED at the origin
+    M = pin.SE3(T)
     if position_only:
         e = np.concatenate([M_target.translation - M.translation, np.zeros(3)])
         return e, np.vstack([J_world[:3], np.zeros_like(J_world[3:])])
@@ -77,9 +78,20 @@ def solve_ik(
     """
     T_target = np.asarray(T_target, dtype=np.float64)
     if T_target.shape != (4, 4) or not np.isfinite(T_target).all():
-        raise ValueError(
-            f"solve_ik: T_target must be a finite (4, 4) transform, got {T_target.shape}"
+        raise RobotModelError(
+            f"solve_ik: T_target must be a finite (4, 4) transform, got shape {T_target.shape}"
         )
+    R = T_target[:3, :3]
+    if (
+        np.abs(R.T @ R - np.eye(3)).max() > 1e-6
+        or np.linalg.det(R) < 0
+        or np.abs(T_target[3] - (0, 0, 0, 1)).max() > 1e-12
+    ):
+        raise RobotModelError(
+            "solve_ik: T_target must be a rigid transform (orthonormal rotation with det +1, "
+            f"last row 0 0 0 1), got {T_target.tolist()}"
+        )
+    robot.link_pose(np.zeros(robot.dof) if q0 is None else q0, link)  # checks link and q0
     M_target = pin.SE3(T_target[:3, :3], T_target[:3, 3])
     starts = [robot.clip(np.zeros(robot.dof) if q0 is None else q0)]
     if rng is not None:
@@ -106,14 +118,11 @@ def solve_ik(
                 break  # stuck against limits or at a singular point
             q = q_new
         e, _ = _pose_error(robot, q, link, M_target, position_only)
-        res = IKResult(
-            robot.wrap(q),
-            False,
-            float(np.linalg.norm(e[:3])),
-            float(np.linalg.norm(e[3:])),
-            total,
-            "",
-        )
+        pe = float(np.linalg.norm(e[:3]))
+        re = float(np.linalg.norm(e[3:]))
+        if pe < tol_position and re < tol_rotation:  # converged on the last step
+            return IKResult(robot.wrap(q), True, pe, re, total, "converged")
+        res = IKResult(robot.wrap(q), False, pe, re, total, "")
         if best is None or res.position_error + 0.1 * res.rotation_error < (
             best.position_error + 0.1 * best.rotation_error
         ):

@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -24,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from proact.errors import RobotModelError
 from proact.geometry import Capsules
 
-__all__ = ["CapsuleSpec", "Robot"]
+__all__ = ["CapsuleKinematics", "CapsuleSpec", "Robot"]
 
 FloatArray = NDArray[np.float64]
 
@@ -42,6 +43,23 @@ class CapsuleSpec:
     @property
     def label(self) -> str:
         return self.name if self.name is not None else self.link
+
+
+class CapsuleKinematics(NamedTuple):
+    """Everything a distance query needs at one configuration, from one kinematics pass.
+
+    The velocity of a world point p (3,) moving rigidly with capsule k is
+    ``(J[:3] + cross(J[3:], p, axis=0)) * support[k]`` times qdot: `J` is the spatial Jacobian
+    of every joint in the world frame (pinocchio's WORLD convention: linear rows are the
+    velocity of the point at the world origin), and `support` masks the joints that move the
+    capsule's link. `Robot.point_jacobian_world` evaluates it.
+    """
+
+    a: FloatArray  # (n, 3) segment start in the world frame [m]
+    b: FloatArray  # (n, 3) segment end in the world frame [m]
+    radius: FloatArray  # (n,) [m]
+    J: FloatArray  # (6, dof) world-frame spatial Jacobian of the joints
+    support: FloatArray  # (n, dof) 1.0 where the joint moves capsule k's link, else 0.0
 
 
 def _skew(v: FloatArray) -> FloatArray:
@@ -111,7 +129,9 @@ class Robot:
                 hi = float(model.upperPositionLimit[j.idx_q])
                 q_min.append(lo if np.isfinite(lo) and abs(lo) < 1e10 else -np.inf)
                 q_max.append(hi if np.isfinite(hi) and abs(hi) < 1e10 else np.inf)
-            vel.append(float(model.velocityLimit[j.idx_v]))
+            v_urdf = float(model.velocityLimit[j.idx_v])
+            # A URDF may omit the velocity limit (continuous joints): that is "unknown" = inf.
+            vel.append(v_urdf if np.isfinite(v_urdf) and v_urdf > 0 else np.inf)
         self.dof = len(joint_names)
         self.joint_names: tuple[str, ...] = tuple(joint_names)
         self._qi = np.asarray(qi, dtype=np.intp)
@@ -120,7 +140,7 @@ class Robot:
         self.q_max = np.asarray(q_max)
         self.bounded = np.isfinite(self.q_min) & np.isfinite(self.q_max)
         v = np.asarray(vel) if v_max is None else np.asarray(v_max, dtype=np.float64)
-        self.v_max = self._check_limit(v, "v_max")
+        self.v_max = self._check_limit(v, "v_max", allow_inf=True)
         a = np.full(self.dof, np.inf) if a_max is None else np.asarray(a_max, dtype=np.float64)
         self.a_max = self._check_limit(a, "a_max", allow_inf=True)
         for arr in (self.q_min, self.q_max, self.v_max, self.a_max, self.continuous, self.bounded):
@@ -129,7 +149,20 @@ class Robot:
         self.link_names: tuple[str, ...] = tuple(
             str(f.name) for f in model.frames if f.type == pin.FrameType.BODY
         )
-        self._frame_id = {n: model.getFrameId(n) for n in self.link_names}
+        # BODY frames only: a URDF may give a joint the same name as a link.
+        self._frame_id = {n: model.getFrameId(n, pin.FrameType.BODY) for n in self.link_names}
+        # to_pinocchio gathers from [q, cos q, sin q]: index of each pinocchio coordinate.
+        gather = np.empty(model.nq, dtype=np.intp)
+        for k, (i, c) in enumerate(zip(qi, cont, strict=True)):
+            if c:
+                gather[i], gather[i + 1] = self.dof + k, 2 * self.dof + k
+            else:
+                gather[i] = k
+        self._gather = gather
+        self._any_continuous = bool(self.continuous.any())
+        # Column of each joint in pinocchio's (6, nv) Jacobians, in our joint order.
+        self._vi = np.asarray([model.joints[j].idx_v for j in range(1, model.njoints)])
+        self._vi_identity = bool((self._vi == np.arange(self.dof)).all())
         self._set_capsules(tuple(capsules))
 
     # ------------------------------------------------------------------ construction
@@ -166,13 +199,27 @@ class Robot:
 
     def _set_capsules(self, specs: tuple[CapsuleSpec, ...]) -> None:
         for s in specs:
+            if not isinstance(s, CapsuleSpec):
+                raise RobotModelError(
+                    f"{self.source}: capsules must be CapsuleSpec objects, got {type(s).__name__}"
+                )
             if s.link not in self._frame_id:
                 raise RobotModelError(
                     f"{self.source}: capsule {s.label!r} is attached to unknown link {s.link!r}; "
                     f"links are {list(self.link_names)}"
                 )
-            if not (s.radius >= 0 and np.isfinite(s.radius)):
-                raise RobotModelError(f"{self.source}: capsule {s.label!r} has bad radius")
+            for what, pt in (("a", s.a), ("b", s.b)):
+                arr = np.asarray(pt, dtype=np.float64)
+                if arr.shape != (3,) or not np.isfinite(arr).all():
+                    raise RobotModelError(
+                        f"{self.source}: capsule {s.label!r}: end point {what} must be 3 finite "
+                        f"numbers [m], got {pt!r}"
+                    )
+            if not (np.isfinite(s.radius) and s.radius >= 0):
+                raise RobotModelError(
+                    f"{self.source}: capsule {s.label!r}: radius must be finite and >= 0 [m], "
+                    f"got {s.radius!r}"
+                )
         self.capsule_specs = specs
         self.capsule_links: tuple[str, ...] = tuple(s.link for s in specs)
         self.capsule_names: tuple[str, ...] = tuple(s.label for s in specs)
@@ -183,6 +230,30 @@ class Robot:
         self._caps_r = np.asarray([s.radius for s in specs], dtype=np.float64)
         # Unique frames carrying capsules, and each capsule's position in that list.
         self._uframes, self._caps_uidx = np.unique(self._caps_frame, return_inverse=True)
+        # Fast path (`capsule_kinematics`): each capsule's parent joint; its end points and its
+        # link's origin in that joint's frame as homogeneous columns (n, 4, 3); the joints that
+        # move it.
+        model = self._model
+        n = len(specs)
+        joints: list[int] = []
+        pts = np.ones((n, 4, 3))
+        support = np.zeros((n, self.dof))
+        col_of_v = {int(v): k for k, v in enumerate(self._vi)}
+        for k, f in enumerate(self._caps_frame_list):
+            frame = model.frames[f]
+            jid = int(frame.parentJoint)
+            joints.append(jid)
+            T_joint_link = frame.placement.homogeneous
+            pts[k, :3, 0] = T_joint_link[:3, :3] @ self._caps_a[k] + T_joint_link[:3, 3]
+            pts[k, :3, 1] = T_joint_link[:3, :3] @ self._caps_b[k] + T_joint_link[:3, 3]
+            pts[k, :3, 2] = T_joint_link[:3, 3]  # the link frame's origin
+            for sj in model.supports[jid]:
+                if sj > 0:
+                    support[k, col_of_v[int(model.joints[sj].idx_v)]] = 1.0
+        self._caps_joint_list = joints
+        self._caps_pts_joint = pts
+        self._caps_support = support
+        self._caps_support.flags.writeable = False
 
     def with_capsules(self, extra: Sequence[CapsuleSpec], *, replace: bool = False) -> Robot:
         """A copy of this robot with `extra` capsules added (e.g. a held payload)."""
@@ -198,20 +269,22 @@ class Robot:
 
     # ------------------------------------------------------------------ coordinates
     def _q(self, q: ArrayLike) -> FloatArray:
-        q = np.asarray(q, dtype=np.float64).reshape(-1)
+        q = np.asarray(q, dtype=np.float64)
         if q.shape != (self.dof,):
-            raise RobotModelError(f"{self.name}: q needs {self.dof} values, got shape {q.shape}")
+            raise RobotModelError(
+                f"{self.name}: q must have shape ({self.dof},) (one value per joint "
+                f"{self.joint_names}), got shape {q.shape}"
+            )
+        if not np.isfinite(q @ q):
+            raise RobotModelError(f"{self.name}: q must be finite, got {q.tolist()}")
         return q
 
     def to_pinocchio(self, q: ArrayLike) -> FloatArray:
         """Joint angles (dof,) -> pinocchio configuration (nq,)."""
         q = self._q(q)
-        out = np.zeros(self._model.nq)
-        out[self._qi[~self.continuous]] = q[~self.continuous]
-        qc = q[self.continuous]
-        out[self._qi[self.continuous]] = np.cos(qc)
-        out[self._qi[self.continuous] + 1] = np.sin(qc)
-        return out
+        if not self._any_continuous:
+            return q[self._gather]
+        return np.concatenate((q, np.cos(q), np.sin(q)))[self._gather]
 
     def from_pinocchio(self, qp: ArrayLike) -> FloatArray:
         """Pinocchio configuration (nq,) -> joint angles (dof,), continuous ones in (-pi, pi]."""
@@ -265,6 +338,17 @@ class Robot:
         self._update(q)
         return np.asarray(self._data.oMf[fid].homogeneous.copy())
 
+    def link_pose_and_jacobian(self, q: ArrayLike, link: str) -> tuple[FloatArray, FloatArray]:
+        """T_world_link (4, 4) and the (6, dof) Jacobian of the link origin, in one pass."""
+        fid = self._frame(link)
+        qp = self.to_pinocchio(q)
+        J = pin.computeFrameJacobian(
+            self._model, self._data, qp, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        J = np.array(J) if self._vi_identity else np.asarray(J)[:, self._vi]
+        T = pin.updateFramePlacement(self._model, self._data, fid).homogeneous
+        return np.array(T), J
+
     def jacobian(self, q: ArrayLike, link: str, point: ArrayLike | None = None) -> FloatArray:
         """(6, dof) Jacobian [linear; angular] of a point rigidly attached to `link`.
 
@@ -275,10 +359,15 @@ class Robot:
         J = pin.computeFrameJacobian(
             self._model, self._data, qp, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         )
-        J = np.array(J)
+        J = np.array(J) if self._vi_identity else np.asarray(J)[:, self._vi]
         if point is not None:
+            p = np.asarray(point, dtype=np.float64)
+            if p.shape != (3,) or not np.isfinite(p).all():
+                raise RobotModelError(
+                    f"{self.name}: point must be 3 finite world coordinates [m], got {point!r}"
+                )
             pin.updateFramePlacement(self._model, self._data, fid)
-            r = np.asarray(point, dtype=np.float64) - self._data.oMf[fid].translation
+            r = p - self._data.oMf[fid].translation
             J[:3] -= _skew(r) @ J[3:]
         return J
 
@@ -289,19 +378,37 @@ class Robot:
 
     def capsules(self, q: ArrayLike) -> Capsules:
         """The robot's capsules in the world frame for joint angles q."""
-        self._update(q)
-        return self._capsules_from_data()
+        qp = self.to_pinocchio(q)
+        pin.forwardKinematics(self._model, self._data, qp)
+        pts = self._capsule_points_from_joints()
+        return Capsules(pts[:, :3, 0], pts[:, :3, 1], self._caps_r, self.capsule_names)
 
-    def _capsules_from_data(self) -> Capsules:
-        R = np.empty((self.n_capsules, 3, 3))
-        p = np.empty((self.n_capsules, 3))
-        for k, f in enumerate(self._caps_frame_list):
-            M = self._data.oMf[f]
-            R[k] = M.rotation
-            p[k] = M.translation
-        a = np.einsum("kij,kj->ki", R, self._caps_a) + p
-        b = np.einsum("kij,kj->ki", R, self._caps_b) + p
-        return Capsules(a, b, self._caps_r, self.capsule_names)
+    def _capsule_points_from_joints(self) -> FloatArray:
+        """World end points a, b and link origin, (n, 4, 3) columns, from `_data.oMi`."""
+        if not self._caps_joint_list:
+            return np.zeros((0, 4, 3))
+        oMi = self._data.oMi
+        T_world_joint = np.array([oMi[j].homogeneous for j in self._caps_joint_list])
+        return T_world_joint @ self._caps_pts_joint
+
+    def capsule_kinematics(self, q: ArrayLike) -> CapsuleKinematics:
+        """World capsules and the joints' world Jacobian from one kinematics pass (fast path).
+
+        This is what a per-tick distance query needs: one pinocchio call, no per-link
+        Jacobians. See `CapsuleKinematics` for how to get the Jacobian of a point.
+        """
+        qp = self.to_pinocchio(q)
+        J = pin.computeJointJacobians(self._model, self._data, qp)  # also updates oMi
+        pts = self._capsule_points_from_joints()
+        J = np.array(J) if self._vi_identity else np.asarray(J)[:, self._vi]
+        return CapsuleKinematics(pts[:, :3, 0], pts[:, :3, 1], self._caps_r, J, self._caps_support)
+
+    @staticmethod
+    def point_jacobian_world(kin: CapsuleKinematics, index: int, point: ArrayLike) -> FloatArray:
+        """(3, dof) linear Jacobian of the world `point` (3,) moving with capsule `index`."""
+        p = np.asarray(point, dtype=np.float64)
+        Jv, Jw = kin.J[:3], kin.J[3:]
+        return (Jv + np.cross(Jw, p, axis=0)) * kin.support[index]
 
     def capsules_and_jacobians(self, q: ArrayLike) -> tuple[Capsules, FloatArray, FloatArray]:
         """World capsules and, per capsule, its link's Jacobian at the link origin.
@@ -310,16 +417,18 @@ class Robot:
         world point p on capsule k is ``J[k, :3] - skew(p - origins[k]) @ J[k, 3:]``.
         """
         qp = self.to_pinocchio(q)
-        pin.computeJointJacobians(self._model, self._data, qp)
-        pin.updateFramePlacements(self._model, self._data)
-        Ju = np.empty((len(self._uframes), 6, self._model.nv))
-        for u, f in enumerate(self._uframes):
-            Ju[u] = pin.getFrameJacobian(
-                self._model, self._data, int(f), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-            )
-        caps = self._capsules_from_data()
-        origins = np.asarray([self._data.oMf[f].translation for f in self._caps_frame_list])
-        return caps, Ju[self._caps_uidx], origins.reshape(-1, 3)
+        J0 = pin.computeJointJacobians(self._model, self._data, qp)
+        J0 = np.array(J0) if self._vi_identity else np.asarray(J0)[:, self._vi]
+        pts = self._capsule_points_from_joints()
+        origins = np.ascontiguousarray(pts[:, :3, 2])
+        Jv, Jw = J0[:3], J0[3:]
+        # Linear velocity of the link origin o: v + w x o (world convention), joints masked.
+        J = np.empty((self.n_capsules, 6, self.dof))
+        J[:, :3] = Jv + np.cross(Jw.T[None, :, :], origins[:, None, :]).transpose(0, 2, 1)
+        J[:, 3:] = Jw
+        J *= self._caps_support[:, None, :]
+        caps = Capsules(pts[:, :3, 0], pts[:, :3, 1], self._caps_r, self.capsule_names)
+        return caps, J, origins
 
     def capsule_point_jacobian(self, q: ArrayLike, index: int, point: ArrayLike) -> FloatArray:
         """(3, dof) linear Jacobian of world `point` moving with robot capsule `index`."""
