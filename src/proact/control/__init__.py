@@ -1,7 +1,7 @@
 """Control: PD tracking of the planned reference and safety filters (SSA, robust SSA, baselines).
 
 Interfaces live in `proact.control.base`: `RobotState`, `SafetyFilter.filter(state, human,
-u_nominal, dt) -> (u, FilterInfo)`.
+u_nominal, dt) -> (u, FilterInfo)`. Every filter is built as ``Filter(robot, spec, config)``.
 """
 
 from proact.control.base import (
@@ -13,16 +13,38 @@ from proact.control.base import (
     acceleration_bounds,
     braking_control,
 )
+from proact.control.baselines import (
+    NoFilter,
+    NoFilterConfig,
+    SpeedSeparationMonitoring,
+    SSMConfig,
+    StopInZone,
+    StopInZoneConfig,
+)
+from proact.control.safety_index import SafetyIndex
+from proact.control.ssa import SSA, RobustSSA, RobustSSAConfig, SSAConfig, solve_projection
 from proact.control.tracking import PDTracker, TrackingConfig
 
 __all__ = [
+    "SSA",
     "FilterInfo",
     "FilterStats",
     "FilterStatus",
+    "NoFilter",
+    "NoFilterConfig",
     "PDTracker",
     "RobotState",
+    "RobustSSA",
+    "RobustSSAConfig",
+    "SSAConfig",
+    "SSMConfig",
     "SafetyFilter",
+    "SafetyIndex",
+    "SpeedSeparationMonitoring",
+    "StopInZone",
+    "StopInZoneConfig",
     "TrackingConfig",
     "acceleration_bounds",
     "braking_control",
+    "solve_projection",
 ]

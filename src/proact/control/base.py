@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -41,11 +41,13 @@ __all__ = [
     "FilterInfo",
     "FilterStats",
     "FilterStatus",
+    "HumanColumns",
     "HumanSplit",
     "RobotState",
     "SafetyFilter",
     "acceleration_bounds",
     "braking_control",
+    "human_columns",
     "split_human",
 ]
 
@@ -204,44 +206,58 @@ class HumanSplit:
 
 
 def split_human(spec: SafetySpec, human: HumanEstimate) -> HumanSplit:
-    """Split `human` into the avoided and the allowed parts of `spec`.
+    """Split `human` into the avoided and the allowed parts of `spec` (see `human_columns`)."""
+    cols = human_columns(spec, human.capsules.names, len(human.capsules))
+    av, al = cols.avoid, cols.allow
+    return HumanSplit(
+        human.capsules.subset(av),
+        cols.d_min,
+        human.vel_a[av],
+        human.vel_b[av],
+        human.pos_bound[av],
+        human.vel_bound[av],
+        human.capsules.subset(al),
+        human.vel_a[al],
+        human.vel_b[al],
+        human.pos_bound[al],
+        cols.speed_cap,
+    )
+
+
+class HumanColumns(NamedTuple):
+    """Which capsules of an estimate are avoided or allowed under a spec (`human_columns`)."""
+
+    avoid: NDArray[np.intp]  # (n_avoided,) indices into the estimate's capsules
+    allow: NDArray[np.intp]  # (n_allowed,)
+    d_min: FloatArray  # (n_avoided,) [m]
+    speed_cap: FloatArray  # (n_allowed,) [m/s], NaN where the spec sets none
+
+
+def human_columns(spec: SafetySpec, names: tuple[str, ...] | None, n: int) -> HumanColumns:
+    """Indices of the avoided and allowed parts among `n` capsules called `names`.
 
     Capsules without names, or with names the spec does not know, count as avoided with the
     largest d_min of the spec (the safe side).
     """
-    names = human.capsules.names
-    n = len(human.capsules)
     worst_d_min = max(r.d_min for r in spec.rules.values())
     if names is None:
-        avoid_idx = list(range(n))
-        allow_idx: list[int] = []
+        avoid = list(range(n))
+        allow: list[int] = []
     else:
-        avoid_idx = [i for i, p in enumerate(names) if p not in spec.rules or spec.rules[p].avoid]
-        allow_idx = [i for i, p in enumerate(names) if p in spec.rules and not spec.rules[p].avoid]
-    d_min = np.array(
-        [
-            spec.rules[names[i]].d_min
-            if names is not None and names[i] in spec.rules
-            else worst_d_min
-            for i in avoid_idx
-        ],
-        dtype=np.float64,
-    ).reshape(-1)
+        avoid = [i for i, p in enumerate(names) if p not in spec.rules or spec.rules[p].avoid]
+        allow = [i for i, p in enumerate(names) if p in spec.rules and not spec.rules[p].avoid]
+    d_min = [
+        spec.rules[names[i]].d_min if names is not None and names[i] in spec.rules else worst_d_min
+        for i in avoid
+    ]
     caps = []
-    for i in allow_idx:
+    for i in allow:
         v = spec.rules[names[i]].max_approach_speed if names is not None else None
         caps.append(np.nan if v is None else float(v))
-    return HumanSplit(
-        human.capsules.subset(avoid_idx),
-        d_min,
-        human.vel_a[avoid_idx],
-        human.vel_b[avoid_idx],
-        human.pos_bound[avoid_idx],
-        human.vel_bound[avoid_idx],
-        human.capsules.subset(allow_idx),
-        human.vel_a[allow_idx],
-        human.vel_b[allow_idx],
-        human.pos_bound[allow_idx],
+    return HumanColumns(
+        np.asarray(avoid, dtype=np.intp),
+        np.asarray(allow, dtype=np.intp),
+        np.asarray(d_min, dtype=np.float64).reshape(-1),
         np.asarray(caps, dtype=np.float64).reshape(-1),
     )
 

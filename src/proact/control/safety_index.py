@@ -1,0 +1,200 @@
+"""The safety index of the paper and its time derivative, per robot capsule x human part.
+
+For a pair (robot capsule i, avoided human part j) with surface distance D [m] (from
+`proact.robot.pair_distances`), unit normal n (human -> robot), robot witness point p with
+linear Jacobian J_p, and human witness point velocity v_h [m/s]:
+
+    Ddot     = n . (J_p dq - v_h) = g . dq - n . v_h,          g = n^T J_p  (dof,)
+    phi      = d_min^2 - D^2 - lambda * Ddot                     [m^2]
+    phi_dot  = -2 D Ddot - lambda * Dddot                        [m^2/s]
+    Dddot    = g . u + c - n . a_h
+
+where u = ddq is the joint acceleration (the control), a_h the acceleration of the human
+witness point, and c the *drift*: the second derivative of D along the current motion with
+u = 0 and a_h = 0 (robot coasting at constant joint velocity dq, human end points at constant
+velocity). c holds every velocity-squared term: the derivative of the gradient along dq
+(Jdot dq, centripetal terms), the turning of the normal and the sliding of the witness points
+along the capsule axes.
+
+What this module uses for c (`drift="finite_difference"`, the default): one forward
+difference of Ddot along that coasting motion,
+
+    c = (Ddot(q + h dq, x_h + h v_h; dq, v_h) - Ddot(q, x_h; dq, v_h)) / h,
+
+with h = `fd_step` [s] (default 1e-4 s; truncation error O(h |dddD/dt^3|), far below the other
+terms). It costs one more FK + distance evaluation and is exact up to that error for every
+pair, including sliding witness points, wherever the pair distance is smooth (it is not where
+the closest points jump, e.g. parallel axes). `drift="none"` sets c = 0 (the first-order
+formulation common in SSA implementations; it ignores the centripetal terms, so the index can
+rise faster than predicted on a rotating arm) and skips the extra evaluation.
+
+Robust bounds (`robust_terms`): with the human end points known to within `pos_bound` eps_p [m]
+and their velocities within `vel_bound` eps_v [m/s], the true D lies in [D - eps_p, D + eps_p]
+and the true Ddot in [Ddot - eps_v', Ddot + eps_v'], where eps_v' = eps_v + (eps_p / r) |v_rel|
+adds the effect of the normal turning by up to ~eps_p / r (r the axis distance) on the relative
+velocity v_rel. Details and the remaining assumptions are in `proact.control.ssa`.
+
+The class `SafetyIndex` follows pink's Barrier layout: `compute_barrier` (phi per pair),
+`compute_jacobian` (d phi_dot / d u per pair); the QP inequalities are built in
+`proact.control.ssa`.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from proact.geometry import Capsules
+from proact.robot.distance import pair_distances
+from proact.robot.model import Robot
+
+__all__ = ["PairState", "RobustTerms", "SafetyIndex", "evaluate_pairs", "robust_terms"]
+
+FloatArray = NDArray[np.float64]
+DriftMethod = Literal["finite_difference", "none"]
+
+
+class PairState(NamedTuple):
+    """Distances and rates of every robot capsule (n) x human capsule (m) pair."""
+
+    D: FloatArray  # (n, m) surface distance [m]
+    Ddot: FloatArray  # (n, m) its rate [m/s]
+    grad: FloatArray  # (n, m, dof) dD/dq
+    normal: FloatArray  # (n, m, 3) unit normal, human -> robot
+    v_rel: FloatArray  # (n, m, 3) robot witness velocity minus human witness velocity [m/s]
+    axis_dist: FloatArray  # (n, m) distance between the capsule axes [m]
+
+
+def _human_axis_param(caps: Capsules, pb: FloatArray, normal: FloatArray) -> FloatArray:
+    """Axis parameter t (n, m) in [0, 1] of the human witness point of every pair."""
+    axis_pt = pb - caps.radius[None, :, None] * normal
+    d = caps.b - caps.a  # (m, 3)
+    dd = np.einsum("mi,mi->m", d, d)
+    t = np.einsum("nmi,mi->nm", axis_pt - caps.a[None], d) / np.where(dd > 1e-18, dd, 1.0)
+    return np.where(dd > 1e-18, np.clip(t, 0.0, 1.0), 0.0)
+
+
+def evaluate_pairs(
+    robot: Robot,
+    q: ArrayLike,
+    dq: ArrayLike,
+    caps: Capsules,
+    vel_a: FloatArray,
+    vel_b: FloatArray,
+) -> PairState:
+    """`PairState` of all robot capsules x `caps` (m); end points move at vel_a, vel_b (m, 3)."""
+    dq = np.asarray(dq, dtype=np.float64)
+    pd = pair_distances(robot, q, caps)
+    t = _human_axis_param(caps, pd.pb, pd.normal)
+    v_h = vel_a[None] + t[..., None] * (vel_b - vel_a)[None]  # (n, m, 3)
+    v_r = np.einsum("nmid,d->nmi", pd.J_points, dq)
+    v_rel = v_r - v_h
+    Ddot = np.einsum("nmi,nmi->nm", pd.normal, v_rel)
+    r_robot = np.asarray([s.radius for s in robot.capsule_specs], dtype=np.float64)
+    axis_dist = pd.dist + r_robot[:, None] + caps.radius[None, :]
+    return PairState(pd.dist, Ddot, pd.grad, pd.normal, v_rel, axis_dist)
+
+
+class RobustTerms(NamedTuple):
+    """Worst-case pieces over the human-state uncertainty, per pair (n, m)."""
+
+    D_lo: FloatArray  # [m] lower bound of the true distance
+    D_hi: FloatArray  # [m] upper bound
+    Ddot_lo: FloatArray  # [m/s]
+    Ddot_hi: FloatArray  # [m/s]
+    drift_margin: FloatArray  # [m/s^2] subtracted from the drift c (velocity error effect)
+
+
+def robust_terms(
+    pairs: PairState, pos_bound: FloatArray, vel_bound: FloatArray, r_min: float = 0.05
+) -> RobustTerms:
+    """Bounds of D and Ddot (and the drift) over human end points within `pos_bound` (m,) [m]
+    and velocities within `vel_bound` (m,) [m/s] of the estimate.
+
+    `r_min` [m] floors the axis distance in the normal-turning estimate eps_p / r.
+    """
+    eps_p = np.broadcast_to(np.asarray(pos_bound, dtype=np.float64)[None, :], pairs.D.shape)
+    eps_v = np.broadcast_to(np.asarray(vel_bound, dtype=np.float64)[None, :], pairs.D.shape)
+    r = np.maximum(pairs.axis_dist, r_min)
+    v_rel = np.linalg.norm(pairs.v_rel, axis=-1)
+    v_tan = np.sqrt(np.maximum(v_rel**2 - pairs.Ddot**2, 0.0))
+    eps_vn = eps_v + np.minimum(eps_p / r, 2.0) * v_rel
+    # The drift's centripetal part |v_tan|^2 / r changes by at most (2 |v_tan| eps_v + eps_v^2) / r
+    # when the relative velocity is off by eps_v (exact for two points, first order otherwise).
+    drift_margin = (2.0 * v_tan * eps_v + eps_v**2) / r
+    return RobustTerms(
+        pairs.D - eps_p, pairs.D + eps_p, pairs.Ddot - eps_vn, pairs.Ddot + eps_vn, drift_margin
+    )
+
+
+class SafetyIndex:
+    """phi = d_min^2 - D^2 - lambda * Ddot over robot capsules x human parts (module docstring).
+
+    lam [m s] is the paper's lambda; `drift` and `fd_step` [s] choose how the velocity-squared
+    part c of Dddot is computed.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        lam: float,
+        *,
+        drift: DriftMethod = "finite_difference",
+        fd_step: float = 1e-4,
+    ) -> None:
+        if not (np.isfinite(lam) and lam >= 0):
+            raise ValueError(f"SafetyIndex: lambda must be >= 0, got {lam}")
+        if not (np.isfinite(fd_step) and fd_step > 0):
+            raise ValueError(f"SafetyIndex: fd_step must be positive, got {fd_step}")
+        self.robot = robot
+        self.lam = float(lam)
+        self.drift_method: DriftMethod = drift
+        self.fd_step = float(fd_step)
+
+    def pairs(
+        self, q: ArrayLike, dq: ArrayLike, caps: Capsules, vel_a: FloatArray, vel_b: FloatArray
+    ) -> PairState:
+        """`evaluate_pairs` for this robot."""
+        return evaluate_pairs(self.robot, q, dq, caps, vel_a, vel_b)
+
+    def compute_barrier(self, D: FloatArray, Ddot: FloatArray, d_min: FloatArray) -> FloatArray:
+        """phi (n, m) [m^2] from distances D, rates Ddot (n, m), d_min (m,) [m] per human part."""
+        return np.asarray(d_min)[None, :] ** 2 - D**2 - self.lam * Ddot
+
+    def compute_jacobian(self, pairs: PairState) -> FloatArray:
+        """d phi_dot / d u (n, m, dof): ``-lambda * g``."""
+        return -self.lam * pairs.grad
+
+    def compute_drift(
+        self,
+        q: ArrayLike,
+        dq: ArrayLike,
+        caps: Capsules,
+        vel_a: FloatArray,
+        vel_b: FloatArray,
+        pairs: PairState,
+    ) -> FloatArray:
+        """The drift c (n, m) [m/s^2] of Dddot (zeros for ``drift="none"``)."""
+        if self.drift_method == "none":
+            return np.zeros_like(pairs.D)
+        h = self.fd_step
+        q = np.asarray(q, dtype=np.float64)
+        dq = np.asarray(dq, dtype=np.float64)
+        moved = Capsules(caps.a + h * vel_a, caps.b + h * vel_b, caps.radius, caps.names)
+        ahead = evaluate_pairs(self.robot, q + h * dq, dq, moved, vel_a, vel_b)
+        return (ahead.Ddot - pairs.Ddot) / h
+
+    def phi_dot(
+        self,
+        pairs: PairState,
+        drift: FloatArray,
+        u: ArrayLike,
+        a_normal: FloatArray | float = 0.0,
+    ) -> FloatArray:
+        """phi_dot (n, m) [m^2/s] for joint acceleration u (dof,) and human witness acceleration
+        along the normal `a_normal` [m/s^2] (n, m) or scalar."""
+        Dddot = np.einsum("nmd,d->nm", pairs.grad, np.asarray(u, dtype=np.float64))
+        Dddot = Dddot + drift - a_normal
+        return -2.0 * pairs.D * pairs.Ddot - self.lam * Dddot

@@ -1,0 +1,428 @@
+"""The safe set algorithm (SSA) and robust SSA: the safety controller of the paper.
+
+Each tick, for every robot capsule x avoided human part (the allowed parts of the
+`SafetySpec` are not constrained) the safety index phi = d_min^2 - D^2 - lambda Ddot and its
+derivative phi_dot = -2 D Ddot - lambda (g . u + c - n . a_h) are evaluated
+(`proact.control.safety_index`). Pairs with phi >= -`activation_margin` give one linear
+inequality on the joint acceleration u each:
+
+    phi_dot(u) <= b(phi),   b = -eta            if phi >= 0     (the index must decrease)
+                            b = -phi / dt       if phi <  0     (phi_{k+1} = phi + dt phi_dot <= 0)
+
+and the filter solves  u_s = argmin (u_s - u)^T W (u_s - u)  s.t. those rows, the approach-speed
+rows below, and the acceleration box of `acceleration_bounds` (|u| <= a_max, v_max after one
+step, position-limit braking). W = diag(`weights`), identity by default.
+
+Solving, exactly: if the box projection of u meets every row it is the answer; if one row is
+violated and the closed-form projection onto it, u - W^-1 a (a.u - h) / (a^T W^-1 a), lies in the
+box and meets the other rows, it is the answer (it solves the relaxed problem, so the full one);
+otherwise quadprog (dense active set) solves the QP. The problem is built apart from its
+solution: `SSA.build(state, human, dt) -> SSAProblem` holds (G, h) and the box, testable alone;
+`solve_projection` solves any such problem.
+
+Safe actions when the problem cannot be solved (never the nominal control):
+- a violated row with no control authority (zero gradient, e.g. the fixed base link, or a
+  pair at a singular configuration) -> "degenerate": that row is dropped and the others are
+  solved as usual (least-violation if they conflict); with `fallback="brake"`, or when no
+  other row is left, maximum braking. The nominal is never returned as is in this case unless
+  it already meets every remaining row;
+- no u meets all rows within the box -> "infeasible": `fallback="least_violation"` (default)
+  solves  min (u - u_nom)^T W (u - u_nom) + rho |s|^2  s.t.  G_n u <= h_n + s, s >= 0, box,
+  with the rows normalised to unit gradient norm (so s is an acceleration shortfall [rad/s^2]
+  and rho = `slack_weight` makes the violation nearly minimal); `fallback="brake"` brakes;
+- an invalid human estimate -> "no_human": maximum braking (`SafetyFilter.filter`).
+All are counted in `SafetyFilter.stats`.
+
+Beyond the paper: approach-speed cap near the allowed parts. Within `approach_distance` [m] of
+an allowed part (the working hand and forearm), the speed of the robot witness point toward it
+after the step is capped, -g . (dq + u dt) <= v_cap, with v_cap from
+`SafetySpec.max_approach_speed(part)` (ISO/TS 15066 Annex A transient-contact figures: 1.3 m/s
+for the hand, 1.1 m/s for the forearm, derived in `proact.human.safety_spec`), or
+`approach_speed_default` [m/s] when the spec sets none.
+
+Robust SSA (`RobustSSA`): the rows hold for the worst case over the uncertainty the
+`HumanEstimate` reports. Assumptions:
+1. the true human capsule end points lie within `pos_bound` eps_p [m] of the estimate and their
+   velocities within `vel_bound` eps_v [m/s] (the perception filter's contract), and these bounds
+   hold over the step;
+2. the human witness point accelerates at most `a_h_max` [m/s^2] (default 2 m/s^2, a brisk
+   reach; a larger value makes the index more conservative and the problem infeasible sooner);
+3. a position error eps_p turns the contact normal by at most eps_p / r (r the axis distance);
+   its effect on Ddot is bounded (eps_v' = eps_v + (eps_p / r) |v_rel|), its effect on the
+   control term g . u is neglected (first order in eps_p / r times the step's velocity change);
+4. the velocity error changes the drift c by at most (2 |v_tan| eps_v + eps_v^2) / r (exact for
+   two points; first order for sliding witness points on segments).
+Then with D in [D - eps_p, D + eps_p] and Ddot in [Ddot - eps_v', Ddot + eps_v'], the index used is
+the upper bound phi_r = d_min^2 - max(D - eps_p, 0)^2 - lambda (Ddot - eps_v') >= phi_true, and the
+row uses the worst -2 D Ddot over the four corners of that box and the drift lowered by the
+margin and by a_h_max. phi_r <= 0 implies phi_true <= 0. Plain `SSA` uses eps = 0 and a_h = 0.
+
+Discrete time: u is held for dt, so the continuous-time decrease holds to O(dt^2) per step; the
+closed-loop tests state the tolerance they allow.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, NamedTuple
+
+import numpy as np
+import quadprog
+from numpy.typing import NDArray
+from pydantic import Field
+
+from proact.config import Config
+from proact.control.base import (
+    FilterInfo,
+    FilterStatus,
+    HumanColumns,
+    RobotState,
+    SafetyFilter,
+    acceleration_bounds,
+    braking_control,
+    human_columns,
+)
+from proact.control.safety_index import PairState, SafetyIndex, evaluate_pairs, robust_terms
+from proact.errors import ConfigError
+from proact.human.estimate import HumanEstimate
+from proact.human.safety_spec import SafetySpec
+from proact.robot.model import Robot
+
+__all__ = [
+    "SSA",
+    "RobustSSA",
+    "RobustSSAConfig",
+    "SSAConfig",
+    "SSAProblem",
+    "SolveResult",
+    "solve_projection",
+]
+
+FloatArray = NDArray[np.float64]
+
+_GRAD_EPS = 1e-9  # rows with a smaller gradient norm have no control authority
+
+
+class SSAConfig(Config):
+    """Settings of the SSA filter (units in the comments)."""
+
+    lam: float = Field(0.2, ge=0.0)  # [m s] lambda of the safety index
+    eta: float = Field(0.02, ge=0.0)  # [m^2/s] required decrease rate when phi >= 0
+    activation_margin: float = Field(0.05, ge=0.0)  # [m^2] pairs with phi >= -margin get a row
+    drift: Literal["finite_difference", "none"] = "finite_difference"
+    fd_step: float = Field(1e-4, gt=0.0, le=1e-2)  # [s] step of the drift's finite difference
+    weights: tuple[float, ...] | None = None  # (dof,) diagonal of W; None: identity
+    fallback: Literal["least_violation", "brake"] = "least_violation"
+    slack_weight: float = Field(1e6, gt=0.0)  # rho of the least-violation QP
+    approach_cap: bool = True  # cap the approach speed toward allowed parts
+    approach_distance: float = Field(0.15, ge=0.0)  # [m] the cap applies below this distance
+    approach_speed_default: float | None = Field(None, gt=0.0)  # [m/s] when the spec has none
+    position_margin: float = Field(0.02, ge=0.0)  # [rad] kept from bounded joint limits
+    tol: float = Field(1e-9, ge=0.0)  # feasibility tolerance of a row
+
+
+class RobustSSAConfig(SSAConfig):
+    """SSA settings plus the human acceleration bound of robust SSA."""
+
+    a_h_max: float = Field(2.0, ge=0.0)  # [m/s^2] worst human witness-point acceleration
+    r_min: float = Field(0.05, gt=0.0)  # [m] floor of the axis distance in eps_p / r
+
+
+class SSAProblem(NamedTuple):
+    """One tick's QP: min (u - u_nom)^T W (u - u_nom) s.t. G u <= h, lo <= u <= hi.
+
+    `rows` (k, 2) holds (robot capsule, human capsule) per row, `kind` (k,) 0 for a safety-index
+    row and 1 for an approach-speed row; `pairs`, `phi` (n, m) are the avoided-pair evaluation.
+    """
+
+    G: FloatArray  # (k, dof)
+    h: FloatArray  # (k,)
+    lo: FloatArray  # (dof,) [rad/s^2]
+    hi: FloatArray  # (dof,)
+    rows: NDArray[np.intp]  # (k, 2)
+    kind: NDArray[np.intp]  # (k,)
+    pairs: PairState | None
+    phi: FloatArray  # (n, m) [m^2] (robust upper bound for RobustSSA)
+
+
+class SolveResult(NamedTuple):
+    u: FloatArray  # (dof,)
+    status: FilterStatus
+    solver: str
+    violation: float  # largest normalised row violation of u [rad/s^2]
+
+
+def _normalise(G: FloatArray, h: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    norm = np.linalg.norm(G, axis=1)
+    safe = np.where(norm > _GRAD_EPS, norm, 1.0)
+    return G / safe[:, None], h / safe, norm
+
+
+def solve_projection(
+    u_nom: FloatArray,
+    G: FloatArray,
+    h: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    *,
+    weights: FloatArray | None = None,
+    fallback: Literal["least_violation", "brake"] = "least_violation",
+    brake: FloatArray | None = None,
+    slack_weight: float = 1e6,
+    tol: float = 1e-9,
+) -> SolveResult:
+    """argmin (u - u_nom)^T W (u - u_nom) s.t. G u <= h (k, dof), lo <= u <= hi (module docstring).
+
+    `brake` (dof,) is the braking control used for degenerate rows and `fallback="brake"`.
+    """
+    dof = u_nom.shape[0]
+    w = np.ones(dof) if weights is None else weights
+    brake_u = np.clip(np.zeros(dof) if brake is None else brake, lo, hi)
+    if G.shape[0] == 0:
+        u = np.clip(u_nom, lo, hi)
+        return SolveResult(u, "idle", "none", 0.0)
+    Gn, hn, norm = _normalise(G, h)
+    dead = norm <= _GRAD_EPS
+    degenerate = bool((h[dead] < -tol).any())
+    if dead.any():
+        Gn, hn = Gn[~dead], hn[~dead]
+    if degenerate and (fallback == "brake" or Gn.shape[0] == 0):
+        v = float(np.max(np.maximum(Gn @ brake_u - hn, 0.0), initial=0.0))
+        return SolveResult(brake_u, "degenerate", "brake", v)
+    ok_status: FilterStatus = "degenerate" if degenerate else "active"
+    u_c = np.clip(u_nom, lo, hi)
+    viol = Gn @ u_c - hn
+    if (viol <= tol).all():
+        return SolveResult(u_c, "degenerate" if degenerate else "idle", "none", 0.0)
+    # One violated row: closed-form projection of u_nom onto it.
+    if int((viol > tol).sum()) == 1:
+        i = int(np.argmax(viol))
+        a = Gn[i]
+        ex = a @ u_nom - hn[i]
+        u = u_nom - (a / w) * (max(ex, 0.0) / float(a @ (a / w)))
+        box_ok = bool(np.all(u >= lo - 1e-12) and np.all(u <= hi + 1e-12))
+        if box_ok and bool(np.all(Gn @ u - hn <= tol)):
+            return SolveResult(np.clip(u, lo, hi), ok_status, "closed_form", 0.0)
+    # Several rows or the box binds: quadprog on  C^T x >= b.
+    W = np.diag(w)
+    C = np.concatenate([-Gn, np.eye(dof), -np.eye(dof)], axis=0).T
+    b = np.concatenate([-hn, lo, -hi])
+    try:
+        x = quadprog.solve_qp(W, w * u_nom, C, b, 0)[0]
+    except ValueError:
+        x = None
+    if x is not None:
+        v = float(np.max(Gn @ x - hn, initial=0.0))
+        if v <= max(tol, 1e-7):
+            return SolveResult(np.clip(x, lo, hi), ok_status, "quadprog", max(v, 0.0))
+    if fallback == "brake":
+        v = float(np.max(np.maximum(Gn @ brake_u - hn, 0.0), initial=0.0))
+        return SolveResult(brake_u, "infeasible", "brake", v)
+    k = Gn.shape[0]
+    H = np.zeros((dof + k, dof + k))
+    H[:dof, :dof] = W
+    H[dof:, dof:] = slack_weight * np.eye(k)
+    a_lin = np.concatenate([w * u_nom, np.zeros(k)])
+    C2 = np.zeros((dof + k, 2 * k + 2 * dof))
+    C2[:dof, :k] = -Gn.T
+    C2[dof:, :k] = np.eye(k)
+    C2[dof:, k : 2 * k] = np.eye(k)
+    C2[:dof, 2 * k : 2 * k + dof] = np.eye(dof)
+    C2[:dof, 2 * k + dof :] = -np.eye(dof)
+    b2 = np.concatenate([-hn, np.zeros(k), lo, -hi])
+    try:
+        x2 = quadprog.solve_qp(H, a_lin, C2, b2, 0)[0]
+        u = np.clip(x2[:dof], lo, hi)
+    except ValueError:  # numerically hopeless: brake
+        u = brake_u
+    v = float(np.max(np.maximum(Gn @ u - hn, 0.0), initial=0.0))
+    return SolveResult(u, "degenerate" if degenerate else "infeasible", "least_violation", v)
+
+
+def _cols(p: PairState, idx: NDArray[np.intp]) -> PairState:
+    """The pairs of the human capsules `idx` (columns)."""
+    return PairState(*(a[:, idx] for a in p))
+
+
+class SSA(SafetyFilter):
+    """Safe set algorithm on the paper's safety index (module docstring)."""
+
+    config: SSAConfig
+
+    def __init__(self, robot: Robot, spec: SafetySpec, config: SSAConfig | None = None) -> None:
+        cfg = config if config is not None else self._default_config()
+        super().__init__(robot, spec, cfg)
+        self.index = SafetyIndex(robot, cfg.lam, drift=cfg.drift, fd_step=cfg.fd_step)
+        if cfg.weights is None:
+            self._w = np.ones(robot.dof)
+        else:
+            w = np.asarray(cfg.weights, dtype=np.float64)
+            if w.shape != (robot.dof,) or not (w > 0).all():
+                raise ConfigError(
+                    f"{type(self).__name__}: weights need {robot.dof} positive values, "
+                    f"got {list(cfg.weights)}"
+                )
+            self._w = w
+        self._columns: dict[tuple[tuple[str, ...] | None, int], HumanColumns] = {}
+
+    @staticmethod
+    def _default_config() -> SSAConfig:
+        return SSAConfig()
+
+    def _human_columns(self, human: HumanEstimate) -> HumanColumns:
+        key = (human.capsules.names, len(human.capsules))
+        cols = self._columns.get(key)
+        if cols is None:
+            cols = human_columns(self.spec, key[0], key[1])
+            self._columns[key] = cols
+        return cols
+
+    # ------------------------------------------------------------------ uncertainty hook
+    def _index_terms(
+        self, pairs: PairState, d_min: FloatArray, pos_bound: FloatArray, vel_bound: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(phi, worst -2 D Ddot, drift reduction incl. human acceleration), each (n, m)."""
+        phi = self.index.compute_barrier(pairs.D, pairs.Ddot, d_min)
+        return phi, -2.0 * pairs.D * pairs.Ddot, np.zeros_like(pairs.D)
+
+    # ------------------------------------------------------------------ problem
+    def build(self, state: RobotState, human: HumanEstimate, dt: float) -> SSAProblem:
+        """The tick's QP pieces (G, h) and box; no solving."""
+        cfg = self.config
+        dof = self.robot.dof
+        lo, hi = acceleration_bounds(
+            self.robot, state.q, state.dq, dt, position_margin=cfg.position_margin
+        )
+        cols = self._human_columns(human)
+        G_parts: list[FloatArray] = []
+        h_parts: list[FloatArray] = []
+        rows: list[NDArray[np.intp]] = []
+        kinds: list[NDArray[np.intp]] = []
+        pairs: PairState | None = None
+        phi = np.zeros((self.robot.n_capsules, 0))
+        want_cap = cfg.approach_cap and cols.allow.size > 0
+        if cols.avoid.size or want_cap:
+            caps = human.capsules
+            everything = evaluate_pairs(
+                self.robot, state.q, state.dq, caps, human.vel_a, human.vel_b
+            )
+        if cols.avoid.size:
+            av = cols.avoid
+            pairs = _cols(everything, av)
+            phi, worst_2DDdot, drift_cut = self._index_terms(
+                pairs, cols.d_min, human.pos_bound[av], human.vel_bound[av]
+            )
+            cand = phi >= -cfg.activation_margin
+            if cand.any():
+                c = self.index.compute_drift(
+                    state.q, state.dq, caps, human.vel_a, human.vel_b, everything
+                )[:, av]
+                ii, jj = np.nonzero(cand)
+                p = phi[ii, jj]
+                bound = np.where(p >= 0.0, -cfg.eta, -p / dt)
+                lam = self.index.lam
+                # phi_dot = worst(-2 D Ddot) - lam (g.u + c - cut) <= bound
+                G_parts.append(-lam * pairs.grad[ii, jj])
+                h_parts.append(bound - worst_2DDdot[ii, jj] + lam * (c[ii, jj] - drift_cut[ii, jj]))
+                rows.append(np.stack([ii, av[jj]], axis=1))
+                kinds.append(np.zeros(ii.size, dtype=np.intp))
+        if want_cap:
+            al = cols.allow
+            cap = np.where(
+                np.isnan(cols.speed_cap),
+                np.inf if cfg.approach_speed_default is None else cfg.approach_speed_default,
+                cols.speed_cap,
+            )
+            ap = _cols(everything, al)
+            near = (ap.D - human.pos_bound[al][None, :] < cfg.approach_distance) & (
+                np.isfinite(cap)[None, :]
+            )
+            if near.any():
+                ii, jj = np.nonzero(near)
+                g = ap.grad[ii, jj]
+                # robot-point speed toward the part after the step: -g.(dq + u dt) <= cap
+                G_parts.append(-dt * g)
+                h_parts.append(cap[jj] + g @ state.dq)
+                rows.append(np.stack([ii, al[jj]], axis=1))
+                kinds.append(np.ones(ii.size, dtype=np.intp))
+        if G_parts:
+            G = np.concatenate(G_parts, axis=0)
+            h = np.concatenate(h_parts)
+            r = np.concatenate(rows, axis=0)
+            kd = np.concatenate(kinds)
+        else:
+            G, h = np.zeros((0, dof)), np.zeros(0)
+            r, kd = np.zeros((0, 2), dtype=np.intp), np.zeros(0, dtype=np.intp)
+        return SSAProblem(G, h, lo, hi, r, kd, pairs, phi)
+
+    # ------------------------------------------------------------------ filter
+    def _filter(
+        self, state: RobotState, human: HumanEstimate, u_nominal: FloatArray, dt: float
+    ) -> tuple[FloatArray, FilterInfo]:
+        cfg = self.config
+        prob = self.build(state, human, dt)
+        brake = braking_control(self.robot, state.dq, dt)
+        res = solve_projection(
+            u_nominal,
+            prob.G,
+            prob.h,
+            prob.lo,
+            prob.hi,
+            weights=self._w,
+            fallback=cfg.fallback,
+            brake=brake,
+            slack_weight=cfg.slack_weight,
+            tol=cfg.tol,
+        )
+        min_d, phi_max, nearest = float("inf"), float("-inf"), None
+        if prob.pairs is not None and prob.pairs.D.size:
+            D = prob.pairs.D
+            i, j = np.unravel_index(int(np.argmin(D)), D.shape)
+            min_d = float(D[i, j])
+            phi_max = float(prob.phi.max())
+            names = human.capsules.names
+            jh = int(self._human_columns(human).avoid[j])
+            nearest = (self.robot.capsule_names[i], names[jh] if names is not None else str(jh))
+        modified = not np.array_equal(res.u, u_nominal)
+        capped = False
+        if res.status != "idle" and (prob.kind == 1).any():
+            Gc, hc = prob.G[prob.kind == 1], prob.h[prob.kind == 1]
+            capped = bool(np.any(Gc @ res.u - hc >= -1e-6 * (1 + np.abs(hc))))
+        info = FilterInfo(
+            status=res.status,
+            min_distance=min_d,
+            phi_max=phi_max,
+            n_active=int(prob.G.shape[0]),
+            nearest_pair=nearest,
+            modified=modified,
+            solver=res.solver,
+            violation=res.violation,
+            approach_capped=capped,
+        )
+        return res.u, info
+
+
+class RobustSSA(SSA):
+    """SSA whose rows hold for the worst case over the estimate's bounds (module docstring)."""
+
+    config: RobustSSAConfig
+
+    def __init__(
+        self, robot: Robot, spec: SafetySpec, config: RobustSSAConfig | None = None
+    ) -> None:
+        super().__init__(robot, spec, config if config is not None else RobustSSAConfig())
+
+    @staticmethod
+    def _default_config() -> SSAConfig:
+        return RobustSSAConfig()
+
+    def _index_terms(
+        self, pairs: PairState, d_min: FloatArray, pos_bound: FloatArray, vel_bound: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        cfg = self.config
+        rt = robust_terms(pairs, pos_bound, vel_bound, cfg.r_min)
+        D_lo = np.maximum(rt.D_lo, 0.0)
+        D_hi = np.maximum(rt.D_hi, 0.0)
+        phi = self.index.compute_barrier(D_lo, rt.Ddot_lo, d_min)
+        corners = np.stack([-2.0 * D * Dd for D in (D_lo, D_hi) for Dd in (rt.Ddot_lo, rt.Ddot_hi)])
+        worst = corners.max(axis=0)
+        return phi, worst, rt.drift_margin + cfg.a_h_max
