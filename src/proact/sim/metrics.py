@@ -1,0 +1,328 @@
+"""Metrics of an episode: pure functions of an `EpisodeLog` (no simulation, no state).
+
+Definitions (times in seconds; the episode starts at t = 0 with the worker at rest):
+
+- task time: time of the last accepted insertion of the task; NaN if the episode did not
+  complete (`log.completed` is False).
+- surface time: for each surface in the order it was finished, the time from the previous
+  surface's last insertion (or the start) to this surface's last insertion. The surface times
+  add up to the task time (the paper's "single surface" row).
+- block time: for each block in the order inserted, the time from the previous accepted
+  insertion (or the start) to this block's insertion; they add up to the task time (the paper's
+  "single block" row: the time to insert one piece, including the robot's motion before it).
+- robot idle time: time before the task ends during which the robot is still (every joint
+  slower than `STILL_SPEED`).
+- worker waiting time: time before the task ends that the worker spends in a phase whose name
+  starts with "wait" (waiting for the robot).
+- distance profile: per tick, the smallest robot-to-part distance over a set of parts;
+  minimum distance: its minimum over the episode.
+- contacts: a contact is a maximal run of ticks with distance <= 0; counted separately for the
+  avoided and the contact-allowed parts.
+- filter activity: ticks whose filter status is not "idle" (fraction, number of onsets,
+  counts per status) and ticks where the filter changed the command.
+- prediction accuracy: argmax of the logged probabilities equals the true intention (over all
+  ticks, and over the ticks of reaches only).
+- lead time of a reach (a maximal run of ticks with true intention i > 0): the time from the
+  moment the prediction becomes i and stays i to the end of the reach (the grasp); a reach
+  whose prediction is not i at its end has no lead time (it is counted as not recognised).
+- alerts: an alert is needed for a reach toward a block whose surface the task does not allow
+  at that moment (another surface is in progress); it is missed when no alert is up during that
+  reach. Raised alerts are counted by onsets; false alerts are onsets outside any such reach.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from proact.container import surface_of_block
+from proact.sim.episode import EpisodeLog
+
+__all__ = [
+    "STILL_SPEED",
+    "Alerts",
+    "Contacts",
+    "FilterActivity",
+    "alerts",
+    "block_times",
+    "contacts",
+    "distance_profile",
+    "filter_activity",
+    "insert_times",
+    "lead_times",
+    "min_distance",
+    "prediction_accuracy",
+    "reaches",
+    "robot_idle_time",
+    "summarize",
+    "surface_times",
+    "task_time",
+    "worker_wait_time",
+]
+
+STILL_SPEED = 0.02  # [rad/s]
+FloatArray = NDArray[np.float64]
+
+
+def insert_times(log: EpisodeLog) -> dict[int, float]:
+    """Block -> time [s] of its accepted insertion, in insertion order."""
+    out: dict[int, float] = {}
+    for e in log.events:
+        if e["kind"] == "insert" and e.get("accepted", True) and e["block"] not in out:
+            out[int(e["block"])] = float(e["t"])
+    return out
+
+
+def task_time(log: EpisodeLog) -> float:
+    """Time of the last insertion of a completed task; NaN when incomplete."""
+    ins = insert_times(log)
+    if not log.completed or not ins:
+        return float("nan")
+    return max(ins.values())
+
+
+def block_times(log: EpisodeLog) -> dict[int, float]:
+    """Block -> time since the previous insertion (or the start), in insertion order."""
+    out: dict[int, float] = {}
+    prev = 0.0
+    for b, t in sorted(insert_times(log).items(), key=lambda kv: kv[1]):
+        out[b] = t - prev
+        prev = t
+    return out
+
+
+def surface_times(log: EpisodeLog) -> dict[int, float]:
+    """Surface -> time from the previous surface's end (or the start) to its last insertion.
+
+    Only surfaces whose task blocks were all inserted are listed, in the order finished.
+    """
+    task = [int(b) for b in log.meta["task_blocks"]]
+    ins = insert_times(log)
+    ends: dict[int, float] = {}
+    for s in sorted({surface_of_block(b) for b in task}):
+        blocks = [b for b in task if surface_of_block(b) == s]
+        if all(b in ins for b in blocks):
+            ends[s] = max(ins[b] for b in blocks)
+    out: dict[int, float] = {}
+    prev = 0.0
+    for s, t in sorted(ends.items(), key=lambda kv: kv[1]):
+        out[s] = t - prev
+        prev = t
+    return out
+
+
+def _end_index(log: EpisodeLog) -> int:
+    """Ticks [0, end) before the task ended (all ticks if incomplete)."""
+    t = log["t"]
+    tt = task_time(log)
+    return len(t) if not np.isfinite(tt) else int(np.searchsorted(t, tt, side="left"))
+
+
+def _dt(log: EpisodeLog) -> float:
+    return float(log.meta["control_dt"])
+
+
+def robot_idle_time(log: EpisodeLog) -> float:
+    """[s] the robot stood still before the task ended."""
+    n = _end_index(log)
+    still = np.max(np.abs(log["dq"][:n]), axis=1) < STILL_SPEED
+    return float(np.count_nonzero(still)) * _dt(log)
+
+
+def worker_wait_time(log: EpisodeLog) -> float:
+    """[s] the worker spent in a 'wait*' phase before the task ended."""
+    n = _end_index(log)
+    waiting = [i for i, p in enumerate(log.meta["phases"]) if str(p).startswith("wait")]
+    return float(np.count_nonzero(np.isin(log["phase"][:n], waiting))) * _dt(log)
+
+
+def _part_columns(log: EpisodeLog, parts: list[str] | tuple[str, ...] | None) -> list[int]:
+    names = list(log.meta["parts"])
+    chosen = log.meta["avoided_parts"] if parts is None else parts
+    return [names.index(p) for p in chosen]
+
+
+def distance_profile(
+    log: EpisodeLog, parts: list[str] | tuple[str, ...] | None = None
+) -> FloatArray:
+    """(N,) [m] per tick, the smallest distance to `parts` (default: the avoided parts).
+
+    NaN on ticks where none of the parts is present.
+    """
+    cols = _part_columns(log, parts)
+    d = log["part_distance"][:, cols]
+    out = np.full(d.shape[0], np.nan)
+    ok = np.isfinite(d).any(axis=1)
+    out[ok] = np.nanmin(d[ok], axis=1)
+    return out
+
+
+def min_distance(log: EpisodeLog, parts: list[str] | tuple[str, ...] | None = None) -> float:
+    """[m] the minimum over the episode of `distance_profile` (inf if never seen)."""
+    prof = distance_profile(log, parts)
+    return float(np.nanmin(prof)) if np.isfinite(prof).any() else float("inf")
+
+
+def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """Maximal runs [start, stop) of True."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    d = np.diff(m.astype(np.int8))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """Contacts (runs of distance <= 0) with avoided and with allowed parts."""
+
+    avoided: int
+    avoided_time: float  # [s]
+    allowed: int
+    allowed_time: float  # [s]
+
+
+def contacts(log: EpisodeLog) -> Contacts:
+    """Count contacts with the avoided and, separately, the contact-allowed parts."""
+    dt = _dt(log)
+    res = []
+    for parts in (log.meta["avoided_parts"], log.meta["allowed_parts"]):
+        prof = distance_profile(log, parts) if parts else np.full(len(log["t"]), np.nan)
+        touch = np.nan_to_num(prof, nan=np.inf) <= 0.0
+        res += [len(_runs(touch)), float(np.count_nonzero(touch)) * dt]
+    return Contacts(int(res[0]), res[1], int(res[2]), res[3])
+
+
+@dataclass(frozen=True)
+class FilterActivity:
+    """How much the safety filter acted."""
+
+    active_fraction: float  # of ticks with status != idle
+    activations: int  # onsets of non-idle runs
+    modified_fraction: float  # of ticks where u != u_nominal
+    counts: dict[str, int]  # ticks per status name
+
+
+def filter_activity(log: EpisodeLog) -> FilterActivity:
+    status = log["filter_status"]
+    names = list(log.meta["filter_statuses"])
+    n = max(len(status), 1)
+    active = status != names.index("idle")
+    counts = {name: int(np.count_nonzero(status == i)) for i, name in enumerate(names)}
+    return FilterActivity(
+        float(np.count_nonzero(active)) / n,
+        len(_runs(active)),
+        float(np.count_nonzero(log["filter_modified"])) / n,
+        counts,
+    )
+
+
+def prediction_accuracy(log: EpisodeLog) -> tuple[float, float]:
+    """(accuracy over all ticks, accuracy over reach ticks); NaN where there are none."""
+    pred = np.argmax(log["probs"], axis=1)
+    true = log["true_intention"]
+    if len(true) == 0:
+        return float("nan"), float("nan")
+    reach = true > 0
+    acc_all = float(np.mean(pred == true))
+    acc_reach = float(np.mean(pred[reach] == true[reach])) if reach.any() else float("nan")
+    return acc_all, acc_reach
+
+
+def reaches(log: EpisodeLog) -> list[tuple[int, int, int]]:
+    """Reaches as (block, start tick, stop tick): maximal runs of one true intention i > 0."""
+    true = np.asarray(log["true_intention"])
+    out = []
+    for b in np.unique(true[true > 0]).tolist():
+        for s, e in _runs(true == b):
+            out.append((int(b), s, e))
+    return sorted(out, key=lambda r: r[1])
+
+
+def lead_times(log: EpisodeLog) -> list[float | None]:
+    """Per reach (in order), the lead time [s] of the prediction; None if not recognised."""
+    pred = np.argmax(log["probs"], axis=1)
+    dt = _dt(log)
+    out: list[float | None] = []
+    for b, s, e in reaches(log):
+        ok = pred[s:e] == b
+        if not ok[-1]:
+            out.append(None)
+            continue
+        wrong = np.flatnonzero(~ok)
+        first = 0 if len(wrong) == 0 else int(wrong[-1]) + 1
+        out.append((e - s - first) * dt)
+    return out
+
+
+@dataclass(frozen=True)
+class Alerts:
+    raised: int  # alert onsets
+    needed: int  # reaches that break the one-surface rule
+    missed: int  # needed but no alert during the reach
+    false: int  # onsets outside any needed reach
+
+
+def _in_progress(log: EpisodeLog, t: float) -> int | None:
+    task = [int(b) for b in log.meta["task_blocks"]]
+    done = [b for b, ti in insert_times(log).items() if ti < t]
+    for s in sorted({surface_of_block(b) for b in task}):
+        n_task = sum(1 for b in task if surface_of_block(b) == s)
+        n_done = sum(1 for b in done if surface_of_block(b) == s)
+        if 0 < n_done < n_task:
+            return s
+    return None
+
+
+def alerts(log: EpisodeLog) -> Alerts:
+    alert = np.asarray(log["alert"], dtype=bool)
+    t = log["t"]
+    onsets = [s for s, _ in _runs(alert)]
+    needed = []
+    for b, s, e in reaches(log):
+        cur = _in_progress(log, float(t[s]))
+        if cur is not None and surface_of_block(b) != cur:
+            needed.append((s, e))
+    missed = sum(1 for s, e in needed if not alert[s:e].any())
+    false = sum(1 for o in onsets if not any(s <= o < e for s, e in needed))
+    return Alerts(len(onsets), len(needed), missed, false)
+
+
+def summarize(log: EpisodeLog) -> dict[str, Any]:
+    """A flat record of the main metrics (for tables and CSV)."""
+    bt = list(block_times(log).values())
+    st = list(surface_times(log).values())
+    c = contacts(log)
+    f = filter_activity(log)
+    acc_all, acc_reach = prediction_accuracy(log)
+    lt = [x for x in lead_times(log) if x is not None]
+    al = alerts(log)
+    allowed = log.meta["allowed_parts"]
+    return {
+        "system": log.meta["system"],
+        "controller": log.meta["controller"],
+        "seed": log.meta["seed"],
+        "completed": log.completed,
+        "task_time": task_time(log),
+        "surface_time_mean": float(np.mean(st)) if st else float("nan"),
+        "block_time_mean": float(np.mean(bt)) if bt else float("nan"),
+        "robot_idle_time": robot_idle_time(log),
+        "worker_wait_time": worker_wait_time(log),
+        "min_distance_avoided": min_distance(log),
+        "min_distance_allowed": min_distance(log, allowed) if allowed else float("inf"),
+        **{f"contacts_{k}": v for k, v in asdict(c).items()},
+        "filter_active_fraction": f.active_fraction,
+        "filter_activations": f.activations,
+        "filter_modified_fraction": f.modified_fraction,
+        "filter_infeasible_ticks": f.counts.get("infeasible", 0),
+        "prediction_accuracy": acc_all,
+        "prediction_accuracy_reach": acc_reach,
+        "lead_time_mean": float(np.mean(lt)) if lt else float("nan"),
+        "reaches_recognised": len(lt),
+        "reaches": len(reaches(log)),
+        "alerts_raised": al.raised,
+        "alerts_needed": al.needed,
+        "alerts_missed": al.missed,
+        "alerts_false": al.false,
+    }

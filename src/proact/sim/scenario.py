@@ -1,0 +1,208 @@
+"""The typed scenario of one co-assembly episode, loaded from YAML.
+
+A `Scenario` says everything an episode needs apart from the seed: which system drives the
+robot (`baseline`, `proactive`, `oracle`), which safety controller filters it, which worker
+stands at the table, how the blocks lie, which blocks make up the task, the rates of the loop
+and the time limit. Studies vary these fields (``scenario.model_copy(update=...)``) and seeds.
+
+Rates (chosen so that a 12-block episode runs well over 50x faster than real time on one
+core; each slower rate is an integer multiple of the control period):
+
+    physics       500 Hz  (physics_dt = 0.002 s): the robot's joint-space double integrator
+    control        50 Hz  (control_dt = 0.02 s): worker, policy, planner reference, PD, filter
+    perception     25 Hz  (every 2 control ticks): sensor frame -> human estimate
+    intention      10 Hz  (every 5 control ticks): intention classifier update
+
+The paper's tracking controller runs at about 30 Hz; 50 Hz is at least as fast.
+
+`load_scenario(path)` turns any fault in a file into one `ScenarioError` that names the file
+and the key. Shipped presets live in `proact/sim/scenarios/*.yaml` (`preset_path(name)`).
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from proact.config import Config, config_from_mapping, read_yaml
+from proact.errors import ConfigError, ScenarioError
+
+__all__ = [
+    "ControllerName",
+    "LayoutConfig",
+    "PerceptionConfig",
+    "RatesConfig",
+    "SafetyConfig",
+    "Scenario",
+    "SystemName",
+    "WorkerConfig",
+    "load_scenario",
+    "preset_names",
+    "preset_path",
+]
+
+SystemName = Literal["baseline", "proactive", "oracle"]
+ControllerName = Literal["none", "stop_in_zone", "iso_ssm", "ssa", "robust_ssa"]
+
+
+class RatesConfig(Config):
+    """Loop rates (see the module docstring)."""
+
+    physics_dt: float = Field(0.002, gt=0, le=0.01)  # [s]
+    control_dt: float = Field(0.02, gt=0, le=0.1)  # [s]
+    perception_every: int = Field(2, ge=1)  # control ticks per perception frame
+    intention_every: int = Field(5, ge=1)  # control ticks per intention update
+
+    @model_validator(mode="after")
+    def _integer_substeps(self) -> RatesConfig:
+        n = self.control_dt / self.physics_dt
+        if abs(n - round(n)) > 1e-9 or round(n) < 1:
+            raise ValueError(
+                f"control_dt ({self.control_dt}) must be a whole multiple of "
+                f"physics_dt ({self.physics_dt})"
+            )
+        return self
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control tick."""
+        return round(self.control_dt / self.physics_dt)
+
+
+class SafetyConfig(Config):
+    """Which safety controller filters the robot's commands, and its margin."""
+
+    controller: ControllerName = "ssa"
+    d_min: float = Field(0.35, gt=0, le=2.0)  # [m] margin to avoided body parts
+    lam: float = Field(0.5, gt=0)  # [s] lambda of the safety index phi = d^2_min - D^2 - lam*Ddot
+    eta: float = Field(0.0, ge=0)  # [m^2/s] required decrease of phi when phi >= 0
+
+
+class PerceptionConfig(Config):
+    """How the robot sees the worker: `exact` (ground truth) or `simulated` sensor faults."""
+
+    kind: Literal["exact", "simulated"] = "simulated"
+
+
+class WorkerConfig(Config):
+    """The worker at the table.
+
+    `model`: `default` (the nominal worker), `population` (member `index` of a population
+    sampled with `population_seed`), `scripted` (keypoints from `file`), `recorded` (real
+    recorded arm motion from `file`, placed at the worker's position).
+    Fields left `None` take the model's own value.
+    """
+
+    model: Literal["default", "population", "scripted", "recorded"] = "default"
+    index: int = Field(0, ge=0)
+    population_seed: int = 0
+    population_size: int = Field(50, ge=1)
+    posture: Literal["upright", "lean"] | None = None
+    handedness: Literal["right", "left"] | None = None
+    speed: float | None = Field(None, gt=0)  # multiplies the worker's motion speed
+    surface_order: list[int] | None = None
+    early_start: bool | None = None  # reaches before the container has settled
+    touch: bool | None = None  # touches toward the robot with the free hand once
+    change_mind: bool | None = None
+    file: Path | None = None
+
+    @field_validator("surface_order")
+    @classmethod
+    def _order(cls, v: list[int] | None) -> list[int] | None:
+        if (v is not None and sorted(v) != sorted(set(v))) or (v is not None and not v):
+            raise ValueError("surface_order must list distinct surfaces")
+        if v is not None and any(not 1 <= s <= 4 for s in v):
+            raise ValueError("surfaces are numbered 1..4")
+        return v
+
+    @model_validator(mode="after")
+    def _file_needed(self) -> WorkerConfig:
+        if self.model in ("scripted", "recorded") and self.file is None:
+            raise ValueError(f"worker model {self.model!r} needs 'file'")
+        return self
+
+
+class LayoutConfig(Config):
+    """Where the 4 block clusters lie on the table.
+
+    One of: `clusters` (4 (x, y) centres [m], cluster j holds the blocks of surface j),
+    `file` (a YAML file with a `clusters` key), `seed` (a random layout: the clusters are
+    permuted over the table slots and jittered). None of them: the default layout.
+    """
+
+    seed: int | None = None
+    file: Path | None = None
+    clusters: list[tuple[float, float]] | None = None
+    jitter: float = Field(0.03, ge=0, le=0.1)  # [m] random shift of each cluster (seeded layouts)
+
+    @model_validator(mode="after")
+    def _one_source(self) -> LayoutConfig:
+        given = [k for k in ("seed", "file", "clusters") if getattr(self, k) is not None]
+        if len(given) > 1:
+            raise ValueError(f"give at most one of seed, file, clusters (got {given})")
+        if self.clusters is not None and len(self.clusters) != 4:
+            raise ValueError(f"clusters needs 4 (x, y) centres, got {len(self.clusters)}")
+        return self
+
+
+class Scenario(Config):
+    """Everything an episode needs apart from its seed."""
+
+    name: str = "scenario"
+    system: SystemName = "proactive"
+    safety: SafetyConfig = SafetyConfig()
+    worker: WorkerConfig = WorkerConfig()
+    layout: LayoutConfig = LayoutConfig()
+    perception: PerceptionConfig = PerceptionConfig()
+    rates: RatesConfig = RatesConfig()
+    blocks: list[int] = Field(default_factory=lambda: list(range(1, 13)))
+    time_limit: float = Field(300.0, gt=0)  # [s] simulated; the episode stops 'incomplete'
+    intention_model: Path | None = None  # None: the shipped default model
+    settle_time: float = Field(0.3, ge=0)  # [s] still this long -> the container has settled
+
+    @field_validator("blocks")
+    @classmethod
+    def _blocks(cls, v: list[int]) -> list[int]:
+        if not v:
+            raise ValueError("blocks must not be empty")
+        if any(not 1 <= b <= 12 for b in v) or len(set(v)) != len(v):
+            raise ValueError("blocks must be distinct numbers in 1..12")
+        return sorted(v)
+
+    @classmethod
+    def preset(cls, name: str) -> Scenario:
+        """A shipped preset by name (`demo`, `test_short`, ...)."""
+        return load_scenario(preset_path(name))
+
+
+def preset_path(name: str) -> Path:
+    """Path of the shipped scenario `name` (`proact/sim/scenarios/<name>.yaml`)."""
+    path = Path(str(resources.files("proact.sim") / "scenarios" / f"{name}.yaml"))
+    if not path.is_file():
+        raise ScenarioError(f"no scenario preset {name!r}; presets: {', '.join(preset_names())}")
+    return path
+
+
+def preset_names() -> list[str]:
+    """Names of the shipped scenario presets."""
+    folder = Path(str(resources.files("proact.sim") / "scenarios"))
+    return sorted(p.stem for p in folder.glob("*.yaml"))
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load a scenario YAML; any fault raises one `ScenarioError` naming the file and key."""
+    try:
+        data = read_yaml(path)
+        scenario = config_from_mapping(data, Scenario, source=str(path))
+    except ScenarioError:
+        raise
+    except ConfigError as exc:
+        raise ScenarioError(str(exc)) from None
+    layout_file = scenario.layout.file
+    if layout_file is not None and not layout_file.is_absolute():
+        layout = scenario.layout.model_copy(update={"file": Path(path).parent / layout_file})
+        scenario = scenario.model_copy(update={"layout": layout})
+    return scenario

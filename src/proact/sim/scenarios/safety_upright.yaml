@@ -1,0 +1,5 @@
+# Safety (paper Fig. small_dist, top): the conservative, upright worker.
+name: safety_upright
+system: proactive
+safety: {controller: ssa}
+worker: {model: default, posture: upright}

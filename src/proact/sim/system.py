@@ -1,0 +1,308 @@
+"""One control tick of the co-assembly system, behind small robot and sensor interfaces.
+
+    sensor frame -> perception -> human estimate ─┬─> intention ─┐
+                                                   └─> progress ─┴─> decider (policy) -> goal
+    goal -> planner (asynchronous) -> reference -> PD -> safety filter -> robot
+
+`System.tick` runs that chain once. It talks to the world only through `RobotInterface`
+(read the joint state, send a joint acceleration) and `SensorInterface` (read a frame of
+keypoints and task events), so the same wiring can drive a real arm with a real camera;
+`SimRobot` and `SimSensor` are the simulated implementations.
+
+Slow parts run at a fraction of the control rate (`proact.sim.scenario.RatesConfig`):
+perception every `perception_every` ticks, the intention model every `intention_every`
+ticks; between updates the last result is held.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Protocol, get_args
+
+import numpy as np
+from numpy.typing import NDArray
+
+from proact.container import N_BLOCKS, surface_of_block
+from proact.control import FilterInfo, FilterStatus, PDTracker, RobotState, TrackingConfig
+from proact.geometry import Capsules, capsule_distance
+from proact.human.body import BodyModel
+from proact.human.estimate import HumanEstimate
+from proact.human.safety_spec import SafetySpec
+from proact.robot import Robot
+from proact.sim.baseline import Decider
+from proact.sim.standins import StandinGoals, StandinPlanner
+from proact.sim.world import World
+from proact.task import ProgressTracker, container_task
+
+__all__ = [
+    "FILTER_STATUSES",
+    "RobotInterface",
+    "SensorFrame",
+    "SensorInterface",
+    "SimRobot",
+    "SimSensor",
+    "StandinExactPerception",
+    "StandinNoFilter",
+    "StandinOracleIntention",
+    "System",
+    "TickInfo",
+]
+
+FloatArray = NDArray[np.float64]
+N_CLASSES = N_BLOCKS + 1  # 0 other, 1..12 reach block i
+
+
+# ---------------------------------------------------------------------- interfaces
+class RobotInterface(Protocol):
+    """The arm as the system sees it (simulated here; a driver on the real Gen3)."""
+
+    def read(self) -> RobotState: ...
+
+    def command(self, u: FloatArray) -> None:
+        """Joint acceleration (dof,) [rad/s^2] to hold for the next control period."""
+        ...
+
+
+@dataclass(frozen=True)
+class SensorFrame:
+    """One perception frame: observed keypoints (9, 3) [m] (NaN rows: not seen) at `stamp`."""
+
+    keypoints: FloatArray
+    stamp: float  # [s]
+    inserted: tuple[int, ...] = ()  # insertion events detected since the last frame
+    commands: tuple[int, ...] = ()  # surfaces the worker commanded (baseline's button)
+    true_capsules: Capsules | None = None  # simulation only: the true body capsules
+
+
+class SensorInterface(Protocol):
+    """The cameras (and the worker's command button) as the system sees them."""
+
+    def read(self, t: float) -> SensorFrame | None: ...
+
+
+class SimRobot:
+    """The simulated arm: the world's double integrator at the physics step."""
+
+    def __init__(self, world: World, control_dt: float, substeps: int) -> None:
+        self.world = world
+        self.control_dt = control_dt
+        self.substeps = substeps
+
+    def read(self) -> RobotState:
+        arm = self.world.arm
+        return RobotState(arm.q.copy(), arm.dq.copy(), self.world.t)
+
+    def command(self, u: FloatArray) -> None:
+        self.world.step_robot(u, self.control_dt, self.substeps)
+
+
+class SimSensor:
+    """Simulated sensing: the episode pushes the truth in, `read` returns what is seen."""
+
+    def __init__(self) -> None:
+        self._keypoints: FloatArray = np.full((9, 3), np.nan)
+        self._inserted: list[int] = []
+        self._commands: list[int] = []
+        self.true_capsules: Capsules | None = None  # set by the simulator with the truth
+
+    def observe(
+        self, keypoints: FloatArray, inserted: Sequence[int], commands: Sequence[int]
+    ) -> None:
+        self._keypoints = keypoints
+        self._inserted.extend(inserted)
+        self._commands.extend(commands)
+
+    def read(self, t: float) -> SensorFrame:
+        frame = SensorFrame(
+            self._keypoints.copy(),
+            t,
+            tuple(self._inserted),
+            tuple(self._commands),
+            self.true_capsules,
+        )
+        self._inserted.clear()
+        self._commands.clear()
+        return frame
+
+
+# ---------------------------------------------------------------------- stand-ins
+@dataclass
+class StandinExactPerception:
+    """Stand-in for `proact.perception`: exact capsules, velocities by finite differences."""
+
+    body: BodyModel = field(default_factory=BodyModel)
+    _last: Capsules | None = None
+    _last_t: float = 0.0
+
+    def update(self, frame: SensorFrame) -> HumanEstimate:
+        caps = (
+            frame.true_capsules
+            if frame.true_capsules is not None
+            else self.body.capsules(frame.keypoints)
+        )
+        va = np.zeros((len(caps), 3))
+        vb = np.zeros((len(caps), 3))
+        if self._last is not None and self._last.names == caps.names and frame.stamp > self._last_t:
+            h = frame.stamp - self._last_t
+            va = (caps.a - self._last.a) / h
+            vb = (caps.b - self._last.b) / h
+        self._last, self._last_t = caps, frame.stamp
+        return HumanEstimate.exact(caps, va, vb, stamp=frame.stamp)
+
+
+@dataclass
+class StandinOracleIntention:
+    """Stand-in for `proact.intention`: the true intention as a one-hot distribution."""
+
+    def update(self, *, t: float, estimate: HumanEstimate, true_intention: int) -> FloatArray:
+        del t, estimate
+        p = np.zeros(N_CLASSES)
+        p[true_intention] = 1.0
+        return p
+
+
+FILTER_STATUSES: tuple[str, ...] = get_args(FilterStatus)  # log code = index in this tuple
+
+
+@dataclass
+class StandinNoFilter:
+    """Stand-in for `proact.control.baselines.NoFilter`: passes the command through."""
+
+    def filter(
+        self, state: RobotState, human: HumanEstimate, u_nominal: FloatArray, dt: float
+    ) -> tuple[FloatArray, FilterInfo]:
+        del state, human, dt
+        return np.asarray(u_nominal), FilterInfo("idle")
+
+
+# ---------------------------------------------------------------------- the tick
+@dataclass(frozen=True)
+class TickInfo:
+    """What the system did in one tick (logged)."""
+
+    u_nominal: FloatArray  # (dof,) [rad/s^2]
+    u: FloatArray  # (dof,) [rad/s^2] after the safety filter
+    filter_status: int  # index in FILTER_STATUSES
+    filter_modified: bool  # u differs from u_nominal
+    phi: float  # [m^2] largest safety index over avoided pairs (NaN when not computed)
+    probs: FloatArray  # (13,) intention probabilities (last update)
+    goal_surface: int  # 0: none yet
+    alert: bool
+    replanned: bool
+
+
+@dataclass
+class System:
+    """The robot side of the co-assembly: perception to command, one tick at a time."""
+
+    robot_model: Robot
+    decider: Decider
+    spec: SafetySpec
+    control_dt: float  # [s]
+    perception_every: int
+    intention_every: int
+    task_blocks: frozenset[int]
+    goals: StandinGoals = field(default_factory=StandinGoals)
+    tracker: PDTracker | None = None
+    perception: StandinExactPerception = field(default_factory=StandinExactPerception)
+    intention: StandinOracleIntention = field(default_factory=StandinOracleIntention)
+    safety: StandinNoFilter = field(default_factory=StandinNoFilter)
+    planner: StandinPlanner | None = None
+    progress: ProgressTracker = field(default_factory=lambda: ProgressTracker(container_task()))
+    _tick: int = 0
+    _estimate: HumanEstimate = field(default_factory=HumanEstimate.none)
+    _avoided: HumanEstimate = field(default_factory=HumanEstimate.none)
+    _probs: FloatArray = field(default_factory=lambda: np.eye(N_CLASSES)[0])
+    _goal_surface: int = 0
+    _command: int | None = None
+    _q_hold: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        if self.planner is None:
+            self.planner = StandinPlanner(
+                np.asarray(self.robot_model.v_max), np.asarray(self.robot_model.a_max)
+            )
+        if self.tracker is None:
+            self.tracker = PDTracker(self.robot_model, TrackingConfig(rate=1.0 / self.control_dt))
+
+    @property
+    def estimate(self) -> HumanEstimate:
+        return self._estimate
+
+    def tick(
+        self, robot: RobotInterface, sensor: SensorInterface, *, true_intention: int = 0
+    ) -> TickInfo:
+        """Run one control tick: read, decide, plan, track, filter, command."""
+        assert self.planner is not None and self.tracker is not None
+        state = robot.read()
+        t = state.t
+        if self._q_hold is None:
+            self._q_hold = state.q.copy()
+        if self._tick % self.perception_every == 0:
+            frame = sensor.read(t)
+            if frame is not None:
+                self._estimate = self.perception.update(frame)
+                self._avoided = self._estimate.parts(self.spec.avoided_parts)
+                for b in frame.inserted:
+                    self.progress.update(b)
+                if frame.commands:
+                    self._command = frame.commands[-1]
+        new_frame = self._tick % self.intention_every == 0
+        if self.decider.wants_truth_every_tick:
+            self._probs = np.eye(N_CLASSES)[true_intention]
+            new_frame = True
+        elif new_frame:
+            self._probs = self.intention.update(
+                t=t, estimate=self._estimate, true_intention=true_intention
+            )
+        self._tick += 1
+        decision = self.decider.decide(
+            probs=self._probs,
+            task_state=self.progress.state,
+            command=self._command,
+            new_frame=new_frame,
+        )
+        replanned = False
+        if decision.goal_surface is not None and decision.goal_surface != self._goal_surface:
+            goal = self.goals.surface_goal(decision.goal_surface, state.q)
+            self.planner.request(t, state.q, state.dq, goal)
+            self._goal_surface = decision.goal_surface
+            replanned = True
+        if self.planner.active:
+            ref = self.planner.reference(t + self.control_dt)
+        else:
+            z = np.zeros_like(state.q)
+            ref = (self._q_hold, z, z)
+        u_nom = self.tracker.control(state, ref[0], ref[1], ref[2], dt=self.control_dt)
+        u, info = self.safety.filter(state, self._avoided, u_nom, self.control_dt)
+        robot.command(u)
+        return TickInfo(
+            u_nom,
+            np.asarray(u),
+            FILTER_STATUSES.index(info.status),
+            bool(info.modified),
+            float(info.phi_max) if np.isfinite(info.phi_max) else float("nan"),
+            self._probs,
+            self._goal_surface,
+            decision.alert,
+            replanned,
+        )
+
+
+def part_distances(robot_capsules: Capsules, human: Capsules, parts: Sequence[str]) -> FloatArray:
+    """(len(parts),) [m] minimum robot-to-part distance per named part; NaN if absent."""
+    out = np.full(len(parts), np.nan)
+    if len(human) == 0:
+        return out
+    d = capsule_distance(robot_capsules, human).dist.min(axis=0)
+    names = human.names or ()
+    index = {n: i for i, n in enumerate(names)}
+    for k, p in enumerate(parts):
+        if p in index:
+            out[k] = d[index[p]]
+    return out
+
+
+def surfaces_of(blocks: frozenset[int]) -> frozenset[int]:
+    return frozenset(surface_of_block(b) for b in blocks)

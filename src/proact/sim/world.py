@@ -1,0 +1,307 @@
+"""The simulated co-assembly world: table, blocks, the robot holding the container, the worker.
+
+Frames and layout (world = robot `base_link`, z up, table top z = 0, the worker across the
+table on +x facing -x):
+
+- The robot base sits at the origin on the table. The container (`proact.container`) is held
+  on the end effector; the robot model used everywhere carries the container capsule.
+- Blocks 1..12 lie in 4 clusters on the worker's side of the table; cluster j holds the
+  three blocks of surface j. The four cluster slots are at x = `SLOT_X`, y = `SLOT_Y`;
+  a seeded layout permutes which surface's cluster sits in which slot and jitters them.
+- The robot is a joint-space double integrator: the command is a joint acceleration u held
+  constant over a control period and integrated exactly at the physics step, with u clipped
+  to the Gen3's acceleration limits, the velocity saturating at its limits (exactly: the
+  joint accelerates until it reaches the limit and then cruises) and the bounded joints
+  stopping at their position limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from proact.config import config_from_mapping, read_yaml
+from proact.container import N_BLOCKS, ContainerModel, surface_of_block
+from proact.errors import ScenarioError
+from proact.geometry import Capsules
+from proact.human.scene import SceneView
+from proact.robot import Robot, gen3
+from proact.sim.scenario import LayoutConfig
+
+__all__ = [
+    "BLOCK_HEIGHT",
+    "SLOT_X",
+    "SLOT_Y",
+    "WORKER_VIEWPOINT",
+    "DoubleIntegrator",
+    "World",
+    "block_positions",
+    "cluster_centres",
+    "robot_with_container",
+]
+
+FloatArray = NDArray[np.float64]
+
+SLOT_X = 0.62  # [m] x of the cluster slots (on the worker's side of the table)
+SLOT_Y = (-0.45, -0.15, 0.15, 0.45)  # [m] y of the four cluster slots
+BLOCK_HEIGHT = 0.03  # [m] block centres lie this high above the table
+BLOCK_OFFSETS = np.array([[0.0, -0.045, 0.0], [0.0, 0.0, 0.0], [0.0, 0.045, 0.0]])  # in a cluster
+WORKER_VIEWPOINT = np.array([1.05, 0.0, 0.55])  # [m] where the worker looks from (facing test)
+FACING_MAX_ANGLE = 0.35  # [rad] a surface faces the worker within this angle
+
+
+def robot_with_container(container: ContainerModel | None = None) -> Robot:
+    """The Gen3 with the held container's capsule appended (the last capsule)."""
+    c = ContainerModel() if container is None else container
+    return gen3().with_capsules([c.capsule_spec()])
+
+
+class _ClusterFile(LayoutConfig):
+    """Schema of a layout file: just `clusters`."""
+
+
+def cluster_centres(cfg: LayoutConfig) -> FloatArray:
+    """(4, 2) [m] centre (x, y) of the cluster of surface j (row j - 1)."""
+    if cfg.clusters is not None:
+        return np.asarray(cfg.clusters, dtype=np.float64)
+    if cfg.file is not None:
+        data = read_yaml(cfg.file)
+        layout = config_from_mapping(data, _ClusterFile, source=str(cfg.file))
+        if layout.clusters is None:
+            raise ScenarioError(f"{cfg.file}: key 'clusters': required key is missing")
+        return np.asarray(layout.clusters, dtype=np.float64)
+    slots = np.array([[SLOT_X, y] for y in SLOT_Y])
+    if cfg.seed is None:
+        return slots
+    rng = np.random.default_rng(cfg.seed)
+    order = rng.permutation(4)
+    return slots[order] + rng.uniform(-cfg.jitter, cfg.jitter, size=(4, 2))
+
+
+def block_positions(cfg: LayoutConfig) -> FloatArray:
+    """(12, 3) [m] positions of blocks 1..12 on the table for a layout."""
+    c = cluster_centres(cfg)
+    pos = np.empty((N_BLOCKS, 3))
+    for i in range(1, N_BLOCKS + 1):
+        j = surface_of_block(i)
+        pos[i - 1] = np.array([c[j - 1, 0], c[j - 1, 1], BLOCK_HEIGHT]) + BLOCK_OFFSETS[(i - 1) % 3]
+    return pos
+
+
+@dataclass
+class DoubleIntegrator:
+    """Joint-space double integrator with the arm's limits, integrated exactly.
+
+    Per physics step h with constant acceleration a (clipped to +-a_max): a joint whose
+    velocity reaches +-v_max during the step accelerates until it does and then cruises;
+    a bounded joint that would pass a position limit stops at it (velocity set to zero).
+    """
+
+    q: FloatArray  # (dof,) [rad]
+    dq: FloatArray  # (dof,) [rad/s]
+    q_min: FloatArray
+    q_max: FloatArray
+    v_max: FloatArray
+    a_max: FloatArray
+
+    def step(self, u: FloatArray, h: float, n: int = 1) -> None:
+        """Advance `n` physics steps of `h` [s] each with joint acceleration `u` (dof,).
+
+        When no joint reaches a velocity or position limit within the n steps, the n steps of
+        constant acceleration are one parabola: it is evaluated once (the same motion, exactly,
+        without the loop). Otherwise the steps are taken one by one.
+        """
+        a = np.clip(u, -self.a_max, self.a_max)
+        T = h * n
+        v1 = self.dq + a * T
+        if n > 1 and np.all(np.abs(v1) <= self.v_max):
+            q1 = self.q + self.dq * T + 0.5 * a * T * T
+            # v is linear in time, so |v| peaks at an end: the limits hold at every step too;
+            # the position is checked at every physics step through the parabola's extremes.
+            if np.all(q1 >= self.q_min) and np.all(q1 <= self.q_max) and self._inside(a, T):
+                self.q, self.dq = q1, v1
+                return
+        for _ in range(n):
+            self._step(a, h)
+
+    def _inside(self, a: FloatArray, T: float) -> bool:
+        """The parabola q + dq s + a s^2 / 2 stays within the position limits for s in [0, T]."""
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            s_star = np.where(a != 0.0, -self.dq / a, -1.0)
+        turn = (s_star > 0.0) & (s_star < T)
+        if not turn.any():
+            return True
+        q_ext = self.q + self.dq * s_star + 0.5 * a * s_star * s_star
+        return bool(np.all(~turn | ((q_ext >= self.q_min) & (q_ext <= self.q_max))))
+
+    def _step(self, a: FloatArray, h: float) -> None:
+        q, v = self.q, self.dq
+        v1 = v + a * h
+        over = np.abs(v1) > self.v_max
+        if not over.any():
+            q_new = q + v * h + 0.5 * a * h * h
+            v_new = v1
+        else:
+            v_lim = np.sign(v1) * self.v_max
+            # time to reach the limit (a != 0 where over, since |v| <= v_max at the start)
+            safe_a = np.where(a == 0.0, 1.0, a)
+            t1 = np.clip((v_lim - v) / safe_a, 0.0, h)
+            q_sat = q + v * t1 + 0.5 * a * t1 * t1 + v_lim * (h - t1)
+            q_new = np.where(over, q_sat, q + v * h + 0.5 * a * h * h)
+            v_new = np.where(over, v_lim, v1)
+        lo = q_new < self.q_min
+        hi = q_new > self.q_max
+        if lo.any() or hi.any():
+            q_new = np.clip(q_new, self.q_min, self.q_max)
+            v_new = np.where(lo | hi, 0.0, v_new)
+        self.q = q_new
+        self.dq = v_new
+
+
+@dataclass
+class World:
+    """The physical state of one episode (robot, container, blocks) and the scene views."""
+
+    robot: Robot  # the Gen3 with the container capsule
+    container: ContainerModel
+    blocks_home: FloatArray  # (12, 3) [m] initial block positions
+    arm: DoubleIntegrator
+    task_blocks: frozenset[int]
+    settle_time: float = 0.3  # [s]
+    t: float = 0.0  # [s]
+    inserted: set[int] = field(default_factory=set)
+    held: int | None = None
+    still_for: float = 0.0  # [s] how long the robot has been still
+    _T_world_container: FloatArray = field(default_factory=lambda: np.eye(4))
+    _capsules: Capsules | None = None
+    _holes_C: FloatArray = field(default_factory=lambda: np.zeros((N_BLOCKS, 3)))
+    _normals_C: FloatArray = field(default_factory=lambda: np.zeros((4, 3)))
+    _facing: int | None = None
+
+    @classmethod
+    def create(
+        cls,
+        *,
+        layout: LayoutConfig,
+        q0: FloatArray,
+        task_blocks: frozenset[int],
+        settle_time: float = 0.3,
+        container: ContainerModel | None = None,
+    ) -> World:
+        c = ContainerModel() if container is None else container
+        robot = robot_with_container(c)
+        arm = DoubleIntegrator(
+            np.array(q0, dtype=np.float64),
+            np.zeros(robot.dof),
+            np.asarray(robot.q_min),
+            np.asarray(robot.q_max),
+            np.asarray(robot.v_max),
+            np.asarray(robot.a_max),
+        )
+        w = cls(robot, c, block_positions(layout), arm, task_blocks, settle_time)
+        w._holes_C = c.hole_positions()
+        w._normals_C = np.stack([c.surface_normal(j) for j in range(1, 5)])
+        w._refresh()
+        return w
+
+    # ------------------------------------------------------------------ dynamics
+    def step_robot(self, u: FloatArray, control_dt: float, substeps: int) -> None:
+        """Hold acceleration `u` (dof,) for one control period, integrated at the physics step."""
+        self.arm.step(u, control_dt / substeps, substeps)
+        self.t += control_dt
+        moving = bool(np.max(np.abs(self.arm.dq)) > 0.02)  # [rad/s]
+        self.still_for = 0.0 if moving else self.still_for + control_dt
+        self._refresh()
+
+    def _refresh(self) -> None:
+        self._capsules = self.robot.capsules(self.arm.q)
+        T_ee = self.robot.link_pose(self.arm.q, "end_effector_link")
+        T = T_ee @ self.container.T_ee_container
+        self._T_world_container = T
+        # the facing test of ContainerModel.facing_surface (max angle 0.35 rad), on cached normals
+        to_viewer = WORKER_VIEWPOINT - T[:3, 3]
+        cosines = (self._normals_C @ T[:3, :3].T) @ (to_viewer / np.linalg.norm(to_viewer))
+        j = int(np.argmax(cosines))
+        self._facing = j + 1 if cosines[j] >= np.cos(FACING_MAX_ANGLE) else None
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def robot_capsules(self) -> Capsules:
+        assert self._capsules is not None
+        return self._capsules
+
+    @property
+    def T_world_container(self) -> FloatArray:
+        return self._T_world_container
+
+    @property
+    def settled(self) -> bool:
+        return self.still_for >= self.settle_time
+
+    @property
+    def robot_moving(self) -> bool:
+        return self.still_for == 0.0
+
+    def facing_surface(self) -> int | None:
+        """The surface turned toward the worker (`ContainerModel.facing_surface`), or None."""
+        return self._facing
+
+    def block_positions_now(self) -> FloatArray:
+        """(12, 3) blocks on the table; NaN rows: held, inserted or not part of the task."""
+        pos = self.blocks_home.copy()
+        gone = [i - 1 for i in range(1, N_BLOCKS + 1) if i not in self.task_blocks]
+        gone += [i - 1 for i in self.inserted]
+        if self.held is not None:
+            gone.append(self.held - 1)
+        pos[gone] = np.nan
+        return pos
+
+    def view(self) -> SceneView:
+        """What the worker sees now."""
+        T = self._T_world_container
+        return SceneView(
+            t=self.t,
+            block_positions=self.block_positions_now(),
+            hole_positions=self._holes_C @ T[:3, :3].T + T[:3, 3],
+            surface_normals=self._normals_C @ T[:3, :3].T,
+            facing_surface=self.facing_surface(),
+            container_settled=self.settled,
+            robot_capsules=self.robot_capsules,
+            inserted=frozenset(self.inserted),
+            robot_moving=self.robot_moving,
+        )
+
+    # ------------------------------------------------------------------ task events
+    def grasp(self, block: int) -> bool:
+        """The worker picks `block` up; False if it is not on the table."""
+        if block in self.inserted or block not in self.task_blocks or self.held is not None:
+            return False
+        self.held = block
+        return True
+
+    def drop(self, block: int) -> None:
+        if self.held == block:
+            self.held = None
+
+    def insert_allowed(self, block: int) -> bool:
+        """The block's surface faces the worker, the container is still, and the task allows it.
+
+        The task rule (one surface at a time) is enforced by the progress model; here only
+        the physical conditions are checked.
+        """
+        return self.facing_surface() == surface_of_block(block) and self.settled
+
+    def insert(self, block: int) -> bool:
+        """Insert `block`; returns whether it went in (physically possible now)."""
+        if block in self.inserted or not self.insert_allowed(block):
+            return False
+        self.inserted.add(block)
+        if self.held == block:
+            self.held = None
+        return True
+
+    @property
+    def complete(self) -> bool:
+        return self.task_blocks <= self.inserted

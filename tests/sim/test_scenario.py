@@ -1,0 +1,60 @@
+"""Scenario files: every preset loads; a bad file gives one clear ScenarioError."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from proact.errors import ScenarioError
+from proact.sim import Scenario, load_scenario, preset_names
+
+
+@pytest.mark.parametrize("name", preset_names())
+def test_every_preset_loads(name: str) -> None:
+    sc = Scenario.preset(name)
+    assert isinstance(sc, Scenario)
+
+
+def test_presets_include_demo_and_short() -> None:
+    assert {"demo", "short"} <= set(preset_names())
+
+
+def test_typo_key_names_file_and_key(tmp_path: Path) -> None:
+    f = tmp_path / "bad.yaml"
+    f.write_text("system: proactive\nsafety: {controler: ssa}\n")
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(f)
+    msg = str(exc.value)
+    assert str(f) in msg and "safety.controler" in msg and "unknown key" in msg
+
+
+def test_bad_value_names_the_key(tmp_path: Path) -> None:
+    f = tmp_path / "bad.yaml"
+    f.write_text("system: psychic\n")
+    with pytest.raises(ScenarioError, match=r"key 'system'"):
+        load_scenario(f)
+
+
+def test_bad_blocks_and_rates_are_rejected(tmp_path: Path) -> None:
+    f = tmp_path / "bad.yaml"
+    f.write_text("blocks: [1, 1, 13]\n")
+    with pytest.raises(ScenarioError, match="blocks"):
+        load_scenario(f)
+    f.write_text("rates: {physics_dt: 0.003, control_dt: 0.02}\n")
+    with pytest.raises(ScenarioError, match="whole multiple"):
+        load_scenario(f)
+
+
+def test_missing_file_and_bad_yaml(tmp_path: Path) -> None:
+    with pytest.raises(ScenarioError, match="not found"):
+        load_scenario(tmp_path / "nope.yaml")
+    f = tmp_path / "broken.yaml"
+    f.write_text("system: [proactive\n")
+    with pytest.raises(ScenarioError, match="invalid YAML"):
+        load_scenario(f)
+
+
+def test_unknown_preset_lists_the_presets() -> None:
+    with pytest.raises(ScenarioError, match="demo"):
+        Scenario.preset("no_such_preset")
