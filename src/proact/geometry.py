@@ -34,9 +34,6 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-# Relative threshold below which a segment counts as a point, or two segments as parallel.
-_EPS = 1e-12
-
 
 @dataclass(frozen=True)
 class Capsules:
@@ -156,7 +153,9 @@ def closest_points_segments(
     c = np.einsum("...i,...i->...", d1, r)
     f = np.einsum("...i,...i->...", d2, r)
     a, e, b, c, f = np.broadcast_arrays(a, e, b, c, f)
-    return _clamped_params(a, e, b, c, f)
+    shape = a.shape
+    s, t = _clamped_params(*(x.reshape(-1) for x in (a, e, b, c, f)))
+    return s.reshape(shape), t.reshape(shape)
 
 
 # Smallest positive divisor used in place of an exact zero (see `_clamped_params`).
@@ -199,21 +198,27 @@ def _clamped_params(
 
 
 def _fallback_normal(d1: FloatArray, d2: FloatArray) -> FloatArray:
-    """Unit vectors (k, 3) for pairs whose axes touch: normal to both axes where possible.
+    """Unit vectors (k, 3) for pairs whose axes touch, perpendicular to both axes.
 
-    `d1`, `d2` (k, 3) are the axis directions. When the axes are parallel (or one is a point)
-    the vector is normal to d1 alone; when both are points it is +z.
+    `d1`, `d2` (k, 3) are the axis directions (either may be zero: a sphere). The vector is
+    d1 x d2 when the axes are not parallel; otherwise it is perpendicular to whichever axis
+    is a segment (d1 first); for two spheres it is +z. A witness point moved along it by the
+    radius from a point of its axis therefore stays on that capsule's surface.
     """
-    n = np.cross(d1, d2)
-    norm = np.linalg.norm(n, axis=-1, keepdims=True)
-    # Perpendicular to d1 alone when the axes are parallel or d2 is a point.
-    alt = np.cross(d1, np.array([0.0, 0.0, 1.0]))
-    alt_norm = np.linalg.norm(alt, axis=-1, keepdims=True)
-    alt = np.where(alt_norm > 1e-9, alt, np.cross(d1, np.array([1.0, 0.0, 0.0])))
-    alt_norm = np.linalg.norm(alt, axis=-1, keepdims=True)
+    l1 = np.linalg.norm(d1, axis=-1, keepdims=True)
+    l2 = np.linalg.norm(d2, axis=-1, keepdims=True)
+    u1 = d1 / np.maximum(l1, _TINY)
+    u2 = d2 / np.maximum(l2, _TINY)
+    n = np.cross(u1, u2)
+    n_len = np.linalg.norm(n, axis=-1, keepdims=True)
+    ref = np.where(l1 > 0, u1, u2)  # unit, or zero for two spheres
+    alt = np.cross(ref, np.array([0.0, 0.0, 1.0]))
+    alt_len = np.linalg.norm(alt, axis=-1, keepdims=True)
+    alt = np.where(alt_len > 0.5, alt, np.cross(ref, np.array([1.0, 0.0, 0.0])))
+    alt_len = np.linalg.norm(alt, axis=-1, keepdims=True)
     z = np.broadcast_to(np.array([0.0, 0.0, 1.0]), n.shape)
-    alt = np.where(alt_norm > 1e-12, alt / np.maximum(alt_norm, _TINY), z)
-    return np.where(norm > 1e-12, n / np.maximum(norm, _TINY), alt)
+    alt = np.where(alt_len > 0.5, alt / np.maximum(alt_len, _TINY), z)
+    return np.where(n_len > 1e-9, n / np.maximum(n_len, _TINY), alt)
 
 
 # Axis distances [m] at or below this count as touching axes: their normal is `_fallback_normal`.
@@ -289,6 +294,6 @@ def point_segment_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArr
     a = np.asarray(a, dtype=np.float64)
     d = np.asarray(b, dtype=np.float64) - a
     dd = np.einsum("...i,...i->...", d, d)
-    t = np.clip(np.einsum("...i,...i->...", p - a, d) / np.where(dd > _EPS, dd, 1.0), 0, 1)
-    t = np.where(dd > _EPS, t, 0.0)
+    # Exact for any length: a zero-length segment has d = 0, so the numerator is 0 too.
+    t = np.clip(np.einsum("...i,...i->...", p - a, d) / np.maximum(dd, _TINY), 0.0, 1.0)
     return np.linalg.norm(p - (a + t[..., None] * d), axis=-1)
