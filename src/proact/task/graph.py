@@ -15,6 +15,7 @@ goal; plans larger than `max_states`.
 
 from __future__ import annotations
 
+import functools
 from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -391,6 +392,12 @@ class TaskGraph:
         """Bit mask of the operations done in `state` (bit k: `op_ids[k]`)."""
         return self._masks[self.state(state).index]
 
+    def done_matrix(self) -> NDArray[np.bool_]:
+        """(N, n_ops) indicator: entry [k, j] is True when `op_ids[j]` is done in state k."""
+        masks = np.array(self._masks, dtype=object)[:, None]
+        bits = np.array([1 << j for j in range(self.n_operations)], dtype=object)[None, :]
+        return np.asarray((masks & bits) != 0, dtype=bool)
+
     def allowed_operations(self, state: StateRef) -> tuple[str, ...]:
         """Operations that may be performed next in `state` (ids, in `op_ids` order)."""
         s = self.state(state).index
@@ -573,12 +580,16 @@ def task_path(name: str) -> Path:
     return path
 
 
+@functools.cache
 def container_task() -> TaskGraph:
     """The paper's co-assembly task: 12 blocks, 4 surfaces (block i on surface ceil(i/3)),
-    one surface at a time, any surface order, any block order within a surface."""
+    one surface at a time, any surface order, any block order within a surface.
+
+    Built once and shared (a `TaskGraph` is not changed by any of its methods)."""
     return TaskGraph.from_yaml(task_path("container"))
 
 
+@functools.cache
 def engine_task() -> TaskGraph:
     """An engine-style plan: two independent sub-assemblies, then a cover before four screws
     that go in any order."""

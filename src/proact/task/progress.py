@@ -6,20 +6,21 @@ whose steps are observations) on the expanded state graph of a `TaskGraph`:
 
 Generative model between observation i-1 and observation i, from the true state s:
   repeat:
-    if s is terminal (no operation allowed): the observation is a false alarm;
-    else with probability `p_false`: the observation is a false alarm, state unchanged;
+    with probability `p_false`: the observation is a false alarm, state unchanged;
+    else, if s is terminal (no operation allowed), the stream ends (no more observations);
     else the worker performs an allowed operation a ~ pi(a | s) (uniform over the allowed
     ones), s <- s + a; with probability 1 - `p_miss` it is detected (the observation is a),
     otherwise it is missed and the loop goes on.
 A false alarm names an operation uniformly among all operations of the graph.
 
-With d_s the false-alarm probability in s (1 if terminal, else p_false), a_s = 1 - d_s,
+With d = p_false, a_s = 1 - d for non-terminal states and 0 for terminal ones,
 P[s, s'] = pi(s -> s'), the missed-step matrix M = diag(a) p_miss P and G = (I - M)^-1 (sum
 over any number of missed operations), the observation kernel of operation o is
 
-    T_o = G (diag(d) / n_ops + diag(a) (1 - p_miss) P_o),
+    T_o = G (d I / n_ops + diag(a) (1 - p_miss) P_o),
 
-rows of sum_o T_o sum to one, and the filter is alpha_i = alpha_{i-1} T_{o_i} (normalised):
+rows of sum_o T_o sum to one except for the chance that the stream ends, and the filter is
+alpha_i = alpha_{i-1} T_{o_i} (normalised):
 alpha_i(S) = P(S | s_1:i) where S is the state right after observation i. States are numbered
 level by level, so M is strictly upper triangular and G is exact.
 
@@ -96,8 +97,8 @@ class ProgressTracker:
         n_out = np.bincount(src, minlength=n).astype(np.float64)
         terminal = n_out == 0
         pf, pm = self.config.p_false, self.config.p_miss
-        self._d = np.where(terminal, 1.0, pf)  # false-alarm probability per state
-        a = 1.0 - self._d
+        self._d = np.full(n, pf)  # false-alarm probability per state
+        a = np.where(terminal, 0.0, 1.0 - pf)  # probability the worker acts next
         pi = 1.0 / np.maximum(n_out[src], 1.0)  # uniform choice among allowed operations
         self._u = 1.0 / n_ops  # label distribution of a false alarm
         # Per operation: source and target states and the weight a_s (1 - p_miss) pi(o | s).
@@ -122,9 +123,7 @@ class ProgressTracker:
             eye = sp.identity(n, format="csr")
             M = sp.csr_matrix((m_vals, (src, dst)), shape=(n, n))
             self._ImMT = (eye - M).T.tocsr()
-        self._masks = np.array(
-            [[(graph.mask(s) >> j) & 1 for j in range(n_ops)] for s in range(n)], dtype=np.float64
-        )  # (N, n_ops) done indicator
+        self._masks = graph.done_matrix().astype(np.float64)  # (N, n_ops)
         self.reset()
 
     # ------------------------------------------------------------------ state
