@@ -1,0 +1,111 @@
+"""Populations of workers and block layouts, sampled with a seed.
+
+`sample_population(n, rng)` draws n `WorkerParams`: body size (stature ~ N(1.73, 0.08) m,
+clipped), handedness (10 % left), posture (conservative / proactive, half each), speed
+(log-normal, sd ~15 %), dwell times (each log-normal around the calibrated means, sd ~20 %),
+preferences (surface order: a fixed habit for 60 % of workers, random per episode for the
+rest; block order: habit / random / nearest) and standing position. Disturbances are off
+unless `disturbances=True`, in which case each is switched on with a per-worker rate.
+
+`sample_block_layout(rng)` places the 12 blocks on the table in 4 clusters (one per surface),
+between the worker and the robot: cluster centres at x ~ 0.98 m, y in {-0.36, -0.12, 0.12,
+0.36} m in a random order (the environment setup), 3 blocks per cluster ~6 cm apart.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from proact.container import N_BLOCKS, N_SURFACES
+from proact.human.worker import WorkerParams
+
+__all__ = ["sample_block_layout", "sample_population", "sample_worker"]
+
+FloatArray = NDArray[np.float64]
+
+
+def _lognormal(rng: np.random.Generator, mean: float, sd_rel: float) -> float:
+    """A log-normal draw with the given mean and relative sd."""
+    s2 = np.log1p(sd_rel**2)
+    return float(mean * np.exp(np.sqrt(s2) * rng.standard_normal() - 0.5 * s2))
+
+
+def sample_worker(
+    rng: np.random.Generator,
+    *,
+    disturbances: bool = False,
+    base: WorkerParams | None = None,
+) -> WorkerParams:
+    """One worker's parameters (see the module docstring); `base` gives the population means."""
+    b = base if base is not None else WorkerParams()
+    u = rng.random(16)
+    stature = float(np.clip(rng.normal(1.73, 0.08), 1.50, 1.98))
+    habit = u[0] < 0.6
+    order = tuple(int(s) for s in rng.permutation(N_SURFACES) + 1) if habit else None
+    block_order = ("habit", "random", "nearest")[int(u[1] * 3) % 3]
+    block_habit = tuple(int(k) for k in rng.permutation(3))
+    fields = {
+        "handedness": "left" if u[2] < 0.1 else "right",
+        "stature": stature,
+        "posture": "proactive" if u[3] < 0.5 else "conservative",
+        "stand_x": float(b.stand_x + rng.normal(0.0, 0.02)),
+        "stand_y": float(rng.normal(0.0, 0.03)),
+        "speed": _lognormal(rng, b.speed, 0.25),
+        "grasp_time": _lognormal(rng, b.grasp_time, 0.3),
+        "insert_time": _lognormal(rng, b.insert_time, 0.3),
+        "think_time": _lognormal(rng, b.think_time, 0.3),
+        "command_delay": _lognormal(rng, b.command_delay, 0.4),
+        "curvature": _lognormal(rng, b.curvature, 0.3),
+        "lean_insert_proactive": float(
+            np.clip(rng.normal(b.lean_insert_proactive, 0.05), 0.4, 0.7)
+        ),
+        "surface_order": order,
+        "block_order": block_order,
+        "block_habit": block_habit,
+        "p_return_rest": float(np.clip(rng.normal(b.p_return_rest, 0.1), 0.0, 1.0)),
+    }
+    if disturbances:
+        fields |= {
+            "p_change_mind": float(0.15 * u[4]),
+            "p_early_start": float(0.3 * u[5]),
+            "p_touch": float(0.1 * u[6]),
+            "p_wrong_block": float(0.1 * u[7]),
+            "p_hesitate": float(0.2 * u[8]),
+        }
+    data = b.model_dump() | fields
+    return WorkerParams.model_validate(data)
+
+
+def sample_population(
+    n: int, rng: np.random.Generator, *, disturbances: bool = False
+) -> list[WorkerParams]:
+    """n workers' parameters; same generator state -> same population."""
+    if n < 0:
+        raise ValueError(f"sample_population: n must be >= 0, got {n}")
+    return [sample_worker(rng, disturbances=disturbances) for _ in range(n)]
+
+
+def sample_block_layout(
+    rng: np.random.Generator,
+    *,
+    x: float = 1.14,
+    spacing: float = 0.06,
+    block_height: float = 0.05,
+) -> FloatArray:
+    """(12, 3) block centres [m] on the table in 4 clusters; block i in cluster ceil(i / 3)."""
+    slots = np.array([-0.30, -0.10, 0.10, 0.30])
+    order = rng.permutation(N_SURFACES)
+    pos = np.empty((N_BLOCKS, 3))
+    tri = spacing * np.array([[0.0, -0.5], [0.0, 0.5], [-0.85, 0.0]])
+    for s in range(N_SURFACES):
+        cx = x + rng.normal(0.0, 0.015)
+        cy = slots[order[s]] + rng.normal(0.0, 0.015)
+        rot = rng.uniform(0.0, 2 * np.pi)
+        c, si = np.cos(rot), np.sin(rot)
+        R = np.array([[c, -si], [si, c]])
+        perm = rng.permutation(3)
+        for k in range(3):
+            dxy = R @ tri[perm[k]] + rng.normal(0.0, 0.005, 2)
+            pos[3 * s + k] = (cx + dxy[0], cy + dxy[1], 0.5 * block_height)
+    return pos

@@ -1,0 +1,1108 @@
+"""Simulated workers: generative models of upper-body keypoints doing the co-assembly task.
+
+A `SimulatedWorker(params, mode)` implements the `proact.human.scene.Worker` protocol: each
+tick it reads a `SceneView` and returns a `WorkerStep` with its (9, 3) keypoints (order
+`proact.human.body.KEYPOINTS`, world frame), its true intention and the events it caused.
+
+The task, per block: reach for the block, grasp, carry it to the container, insert when the
+block's surface faces the worker and the container is settled, go on. One surface at a time
+(the worker finishes a surface before starting the next). When the container is not ready
+the worker waits: holding the block in front of the body (proactive mode) or with the hands
+at rest (baseline mode, before picking).
+
+Modes (the paper's two conditions):
+
+- ``"proactive"``: the worker just reaches for the block it wants; the robot must follow.
+- ``"baseline"``: at the start of each surface the worker commands the robot (event
+  ``command`` with the surface, after a reaction/operation delay drawn around
+  `WorkerParams.command_delay`), then waits until the container shows that surface and is
+  settled, then picks the block (the paper's operator controlled the robot manually).
+
+Movement model: every hand movement is a minimum-jerk `Segment` whose duration follows Fitts'
+law scaled by the worker's speed, with log-normal trial-to-trial variability, a random
+via-point offset (path curvature) and end-point scatter; the trunk leans as far as needed to
+reach (and, for a ``"proactive"`` posture, toward the container while inserting); hip sway and
+the free arm's drift on the table are Ornstein-Uhlenbeck processes; elbows follow from a
+two-link IK with the shoulder on the trunk. Every random draw comes from the generator given
+to `reset`, so the same seed and the same scene give the same trajectory bit for bit.
+
+Geometry (defaults, stature 1.75 m, table 0.85 m high; the robot base at the origin): the
+worker's mid-hip stands at x = 1.32 m, shoulders 0.52 m above the table top, 0.18 m either
+side. At a container presented with its centre at (0.65, 0, 0.35) m (front face x = 0.75 m)
+an upright worker inserts with the wrist 0.22 m in front of the hole, which keeps head, torso,
+upper arms and the free arm > 0.35 m from the container capsule (measured in
+tests/human/test_worker_geometry.py); a ``"proactive"`` posture leans the trunk 0.55 rad while
+inserting, which brings the head and torso ~0.25 m closer, inside 0.35 m.
+
+`ScriptedWorker` plays back any keypoint array; `standalone_rollout` runs a worker against an
+idealised robot without the simulator (for training data and timing calibration).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pydantic import Field, field_validator
+
+from proact.config import Config
+from proact.container import N_BLOCKS, N_SURFACES, ContainerModel, surface_of_block
+from proact.errors import BodyModelError, ConfigError
+from proact.geometry import Capsules
+from proact.human.body import KEYPOINTS
+from proact.human.motion import BodyDims, Segment, elbow_position, movement_time, trunk_keypoints
+from proact.human.scene import OTHER, EventKind, SceneView, WorkerEvent, WorkerStep
+
+__all__ = [
+    "IdealRobot",
+    "Mode",
+    "ScriptedWorker",
+    "SimulatedWorker",
+    "TaskTimes",
+    "WorkerParams",
+    "standalone_rollout",
+    "task_times",
+]
+
+FloatArray = NDArray[np.float64]
+Mode = Literal["proactive", "baseline"]
+
+_TARGET_W = 0.05  # [m] Fitts target width of a block / the hole approach region
+
+
+class WorkerParams(Config):
+    """One worker's individual parameters (all SI units; frozen, validated)."""
+
+    handedness: Literal["right", "left"] = "right"
+    stature: float = Field(1.75, ge=1.45, le=2.05)  # [m] scales every body dimension
+    table_height: float = Field(0.95, ge=0.6, le=1.1)  # [m] floor to table top
+    posture: Literal["conservative", "proactive"] = "conservative"
+    lean_rest: float = Field(0.06, ge=0.0, le=0.5)  # [rad] trunk flexion at rest
+    # [rad] trunk flexion while inserting, posture "proactive" (leaning in)
+    lean_insert_proactive: float = Field(0.55, ge=0.0, le=0.9)
+    stand_x: float = Field(1.50, ge=0.9, le=1.8)  # [m] mid-hip x
+    stand_y: float = Field(0.0, ge=-0.5, le=0.5)  # [m] mid-hip y
+
+    # Timing. Durations of movements: Fitts' law a + b log2(D/W + 1), divided by `speed`,
+    # times a log-normal factor with sigma `duration_cv`.
+    speed: float = Field(1.0, gt=0.3, le=3.0)
+    fitts_a: float = Field(0.45, ge=0.0, le=2.0)  # [s]
+    fitts_b: float = Field(0.17, ge=0.0, le=1.0)  # [s/bit]
+    duration_cv: float = Field(0.12, ge=0.0, le=0.6)
+    # Dwell means [s] (each drawn log-normal with sigma `dwell_cv`).
+    grasp_time: float = Field(0.5, ge=0.05, le=5.0)
+    insert_time: float = Field(0.9, ge=0.05, le=5.0)  # aligning and pushing the block in
+    think_time: float = Field(0.4, ge=0.0, le=5.0)  # between blocks
+    command_delay: float = Field(1.15, ge=0.1, le=5.0)  # baseline: deciding and operating
+    dwell_cv: float = Field(0.25, ge=0.0, le=1.0)
+
+    # Path shape.
+    curvature: float = Field(0.04, ge=0.0, le=0.2)  # [m] sd of the via-point offset
+    endpoint_sd: float = Field(0.008, ge=0.0, le=0.05)  # [m] sd of the end-point scatter
+    insert_standoff: float = Field(0.24, ge=0.08, le=0.4)  # [m] wrist in front of the hole
+    approach_distance: float = Field(0.10, ge=0.02, le=0.3)  # [m] extra, before pushing in
+
+    # Preferences.
+    surface_order: tuple[int, int, int, int] | None = None  # habit; None: random per episode
+    block_order: Literal["habit", "random", "nearest"] = "random"
+    block_habit: tuple[int, int, int] = (0, 1, 2)  # hole indices in the habitual order
+    p_return_rest: float = Field(0.25, ge=0.0, le=1.0)  # hand back to rest between blocks
+
+    # Body motion noise.
+    sway_sd: float = Field(0.012, ge=0.0, le=0.1)  # [m] hip sway
+    sway_tau: float = Field(1.5, gt=0.05, le=20.0)  # [s]
+    free_arm_sd: float = Field(0.012, ge=0.0, le=0.1)  # [m] free wrist drift
+    free_arm_moves: float = Field(0.15, ge=0.0, le=2.0)  # [1/s] rate of free-arm adjustments
+
+    # Disturbances: probability per block (0 = off).
+    p_change_mind: float = Field(0.0, ge=0.0, le=1.0)
+    p_early_start: float = Field(0.0, ge=0.0, le=1.0)
+    p_touch: float = Field(0.0, ge=0.0, le=1.0)
+    p_wrong_block: float = Field(0.0, ge=0.0, le=1.0)
+    p_hesitate: float = Field(0.0, ge=0.0, le=1.0)
+
+    @field_validator("surface_order")
+    @classmethod
+    def _perm4(cls, v: tuple[int, int, int, int] | None) -> tuple[int, int, int, int] | None:
+        if v is not None and sorted(v) != [1, 2, 3, 4]:
+            raise ValueError("must be a permutation of the surfaces 1, 2, 3, 4")
+        return v
+
+    @field_validator("block_habit")
+    @classmethod
+    def _perm3(cls, v: tuple[int, int, int]) -> tuple[int, int, int]:
+        if sorted(v) != [0, 1, 2]:
+            raise ValueError("must be a permutation of the hole indices 0, 1, 2")
+        return v
+
+    @property
+    def side(self) -> float:
+        """+1 for a right-handed worker, -1 for a left-handed one (mirror in y)."""
+        return 1.0 if self.handedness == "right" else -1.0
+
+    @property
+    def dims(self) -> BodyDims:
+        return BodyDims.from_stature(self.stature, self.table_height)
+
+
+def _canon(p: FloatArray, side: float) -> FloatArray:
+    """World <-> canonical frame (y times the side sign); its own inverse. Works on (..., 3)."""
+    if side > 0:
+        return p
+    q = np.array(p, dtype=np.float64, copy=True)
+    q[..., 1] *= -1.0
+    return q
+
+
+_ROW = {n: i for i, n in enumerate(KEYPOINTS)}
+
+
+@dataclass
+class _Stage:
+    """What the worker is doing now: a named stage that ends at `until` [s] or on a condition."""
+
+    name: str
+    until: float = math.inf  # [s]
+    block: int | None = None  # the block it concerns
+
+
+@dataclass
+class _Plan:
+    """Per-block decisions drawn when the block is chosen."""
+
+    block: int
+    wrong: int | None = None
+    change_to: int | None = None
+    change_frac: float = 0.5
+    hesitate: float = 0.0  # [s] pause length, 0 = none
+    hesitate_frac: float = 0.5
+    early: bool = False
+    touch: bool = False
+
+
+class SimulatedWorker:
+    """A simulated worker (module docstring); `mode` is ``"proactive"`` or ``"baseline"``."""
+
+    def __init__(self, params: WorkerParams | None = None, mode: Mode = "proactive") -> None:
+        if mode not in ("proactive", "baseline"):
+            raise ConfigError(
+                f"SimulatedWorker: mode must be 'proactive' or 'baseline', got {mode!r}"
+            )
+        self.params = params if params is not None else WorkerParams()
+        self.mode: Mode = mode
+        self._dims = self.params.dims
+        self._side = self.params.side
+        self._rng = np.random.default_rng(0)
+        self._reset_state()
+
+    # ------------------------------------------------------------------ set-up
+    def _reset_state(self) -> None:
+        p, d = self.params, self._dims
+        self._t = 0.0
+        self._hip0 = np.array([p.stand_x, p.stand_y * self._side, d.hip_height])
+        self._rest_work = np.array([p.stand_x - 0.20, 0.17 * p.stature / 1.75, 0.03])
+        self._rest_free = np.array([p.stand_x - 0.20, -0.17 * p.stature / 1.75, 0.03])
+        self._ou = np.zeros(6)  # OU states: hip dx, dy [m], flexion [rad]; free wrist xyz [m]
+        self._sway = self._ou[:3]
+        self._free_jit = self._ou[3:]
+        self._noise_dt = -1.0
+        self._noise_a = np.zeros(6)
+        self._noise_b = np.zeros(6)
+        self._dom = Segment.hold(0.0, self._rest_work)
+        self._free = Segment.hold(0.0, self._rest_free)
+        self._post = Segment.hold(0.0, np.array([p.lean_rest, 0.0, 0.0, 0.35, 0.0, 0.0]))
+        self._stage = _Stage("idle", 0.0)
+        self._plan: _Plan | None = None
+        self._held: int | None = None
+        self._surface: int | None = None  # surface being worked on
+        self._commanded: int | None = None
+        self._surface_order: tuple[int, ...] = (1, 2, 3, 4)
+        self._events: list[WorkerEvent] = []
+        self._intention = OTHER
+        self._phase = "idle"
+        self._done = False
+        self._free_touch = False
+        self._carry_goal = np.zeros(3)
+
+    def reset(self, rng: np.random.Generator) -> WorkerStep:
+        self._rng = rng
+        self._reset_state()
+        p = self.params
+        order = p.surface_order
+        self._surface_order = (
+            tuple(int(s) for s in rng.permutation(N_SURFACES) + 1) if order is None else order
+        )
+        self._stage = _Stage("idle", float(rng.uniform(0.2, 0.6)))
+        return self._output()
+
+    # ------------------------------------------------------------------ random draws
+    def _dwell(self, mean: float) -> float:
+        cv = self.params.dwell_cv
+        return float(mean * math.exp(cv * self._rng.standard_normal() - 0.5 * cv * cv))
+
+    def _duration(self, distance: float) -> float:
+        p = self.params
+        base = movement_time(distance, _TARGET_W, p.fitts_a, p.fitts_b) / p.speed
+        cv = p.duration_cv
+        return float(max(0.15, base * math.exp(cv * self._rng.standard_normal() - 0.5 * cv * cv)))
+
+    def _move(self, target: FloatArray, *, scatter: bool = True, curved: bool = True) -> None:
+        """Start a new working-hand movement from the current state to `target` (canonical)."""
+        t = self._t
+        p0 = self._dom.pos(t)
+        v0, a0 = self._dom.vel(t), self._dom.acc(t)
+        p1 = target + (self._rng.normal(0.0, self.params.endpoint_sd, 3) if scatter else 0.0)
+        dist = float(np.linalg.norm(p1 - p0))
+        T = self._duration(dist)
+        bump = None
+        if curved and dist > 0.05:
+            # Via-point offset perpendicular to the path, mostly upward (lifting over the table).
+            u = (p1 - p0) / dist
+            off = self._rng.normal(0.0, self.params.curvature, 3) * (dist / 0.4)
+            off[2] = abs(off[2]) + 0.3 * self.params.curvature * dist / 0.4
+            bump = off - u * float(off @ u)
+        self._dom = Segment(t, T, p0, p1, v0, a0, bump)
+        self._lean_for(p1, T)
+
+    def _lean_for(self, target: FloatArray, T: float, insert: bool = False) -> None:
+        """Start a trunk movement toward a posture suited to reaching `target` (canonical).
+
+        Posture vector: (flexion, bend, twist [rad], head pitch [rad], hip shift in y [m],
+        elbow-out blend in [0, 1]: the working elbow is held out to the side when inserting).
+        The hip shifts and the trunk turns toward far lateral targets; the trunk then leans
+        forward as far as needed (<= 0.8 rad) for the shoulder to be within reach.
+        """
+        p, d = self.params, self._dims
+        hip = self._hip0.copy()
+        sh_y = hip[1] + d.shoulder_half_width
+        shift = min(max(0.7 * (target[1] - sh_y), -0.28), 0.12)
+        hip[1] += shift
+        twist = -0.5 * math.atan2(target[1] - hip[1], max(hip[0] - target[0], 0.05))
+        twist = min(max(twist, -0.6), 0.6)
+        base = p.lean_rest
+        if insert and p.posture == "proactive":
+            base = max(base, p.lean_insert_proactive)
+        flex = base
+        while flex < 0.8:
+            _, _, sh, _ = trunk_keypoints(d, hip, flex, 0.0, twist, 0.0)
+            if float(np.linalg.norm(target - sh)) <= 0.95 * d.reach:
+                break
+            flex += 0.025
+        pitch = 0.35 if target[2] < 0.15 else (0.0 if insert else 0.2)
+        q1 = np.array([flex, 0.0, twist, pitch, shift, 1.0 if insert else 0.0])
+        t = self._t
+        self._post = Segment(t, max(T, 0.3), self._post.pos(t), q1, self._post.vel(t))
+
+    # ------------------------------------------------------------------ scene helpers
+    def _block_pos(self, view: SceneView, b: int) -> FloatArray:
+        return _canon(view.block_positions[b - 1], self._side)
+
+    def _available(self, view: SceneView) -> list[int]:
+        """Blocks still on the table (finite position, not inserted, not held)."""
+        pos = view.block_positions
+        ok: NDArray[np.bool_] = np.asarray(np.isfinite(pos).all(axis=1))
+        return [
+            b
+            for b in range(1, N_BLOCKS + 1)
+            if ok[b - 1] and b not in view.inserted and b != self._held
+        ]
+
+    def _ready(self, view: SceneView, surface: int) -> bool:
+        return view.facing_surface == surface and view.container_settled
+
+    def _grasp_target(self, view: SceneView, b: int) -> FloatArray:
+        # Wrist above and slightly behind the block (the hand comes from above).
+        return self._block_pos(view, b) + np.array([0.05, 0.0, 0.06])
+
+    def _container_center(self, view: SceneView) -> FloatArray:
+        return _canon(np.asarray(view.hole_positions, dtype=np.float64).mean(axis=0), self._side)
+
+    def _insert_targets(self, view: SceneView, b: int) -> tuple[FloatArray, FloatArray]:
+        """(wrist at insertion, wrist at the approach point) for block `b` (canonical)."""
+        p = self.params
+        s = surface_of_block(b)
+        if view.facing_surface == s:
+            hole = _canon(view.hole_positions[b - 1], self._side)
+            n = _canon(view.surface_normals[s - 1], self._side)
+        else:  # not shown yet: hover in front of the container, at hole height
+            c = self._container_center(view)
+            to_me = self._hip0 - c
+            to_me[2] = 0.0
+            n = to_me / max(float(np.linalg.norm(to_me)), 1e-9)
+            hole = c + 0.5 * ContainerModel().width * n
+        n = n / max(float(np.linalg.norm(n)), 1e-9)
+        standoff = p.insert_standoff
+        if p.posture == "conservative":  # shorter arms keep the elbow as far from the box
+            standoff += max(0.0, 0.15 * (1.75 - p.stature))
+        ins = hole + n * standoff
+        return ins, ins + n * p.approach_distance
+
+    def _hold_pose(self) -> FloatArray:
+        p = self.params
+        return np.array([p.stand_x - 0.34, 0.10, 0.20 * p.stature / 1.75])
+
+    # ------------------------------------------------------------------ choices
+    def _next_surface(self, view: SceneView, avail: list[int]) -> int:
+        surfaces = {surface_of_block(b) for b in avail}
+        if self._surface in surfaces:
+            return int(self._surface)
+        started = [s for s in surfaces if any(surface_of_block(b) == s for b in view.inserted)]
+        if started:
+            return min(started)
+        for s in self._surface_order:
+            if s in surfaces:
+                return s
+        return min(surfaces)
+
+    def _choose_block(self, view: SceneView, avail: list[int], surface: int) -> int:
+        cands = [b for b in avail if surface_of_block(b) == surface]
+        p = self.params
+        if p.block_order == "habit":
+            rank = {k: i for i, k in enumerate(p.block_habit)}
+            return min(cands, key=lambda b: rank[(b - 1) % 3])
+        if p.block_order == "nearest":
+            hand = self._dom.pos(self._t)
+            return min(cands, key=lambda b: float(np.linalg.norm(self._block_pos(view, b) - hand)))
+        return int(cands[int(self._rng.integers(len(cands)))])
+
+    def _make_plan(self, view: SceneView, avail: list[int], b: int) -> _Plan:
+        """Draw this block's disturbances (one uniform per switch, always drawn: determinism)."""
+        p, rng = self.params, self._rng
+        u = rng.random(5)
+        plan = _Plan(block=b)
+        s = surface_of_block(b)
+        surface_started = any(surface_of_block(i) == s for i in view.inserted)
+        if u[0] < p.p_wrong_block:
+            others = [i for i in avail if surface_of_block(i) != s]
+            if others:
+                plan.wrong = int(others[int(rng.integers(len(others)))])
+        if u[1] < p.p_change_mind:
+            same = [i for i in avail if surface_of_block(i) == s and i != b]
+            alt = same if surface_started else [i for i in avail if i != b]
+            if alt:
+                # The block reached first is a different one; the worker switches to `b`.
+                first = int(alt[int(rng.integers(len(alt)))])
+                plan.change_to = b
+                plan.block = first
+                plan.change_frac = float(rng.uniform(0.3, 0.65))
+        if u[2] < p.p_hesitate:
+            plan.hesitate = float(rng.uniform(0.3, 1.2))
+            plan.hesitate_frac = float(rng.uniform(0.35, 0.7))
+        plan.early = bool(u[3] < p.p_early_start)
+        plan.touch = bool(u[4] < p.p_touch)
+        return plan
+
+    # ------------------------------------------------------------------ events
+    def _emit(self, kind: EventKind, block: int | None = None, surface: int | None = None) -> None:
+        self._events.append(WorkerEvent(kind, self._t, block, surface))
+
+    # ------------------------------------------------------------------ the state machine
+    def step(self, view: SceneView, dt: float) -> WorkerStep:
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ConfigError(f"SimulatedWorker.step: dt must be positive and finite, got {dt}")
+        self._t += dt
+        self._events = []
+        self._noise(dt)
+        for _ in range(12):  # several stages may end within one tick
+            if not self._update(view):
+                break
+        return self._output()
+
+    def _noise(self, dt: float) -> None:
+        p, rng = self.params, self._rng
+        z = rng.standard_normal(7)
+        if dt != self._noise_dt:  # OU decay and innovation scale for this dt
+            a = math.exp(-dt / p.sway_tau)
+            a2 = math.exp(-dt / 2.0)
+            self._noise_dt = dt
+            self._noise_a = np.array([a, a, a, a2, a2, a2])
+            sd = np.array([p.sway_sd, p.sway_sd, 0.6 * p.sway_sd])  # hip x, y [m]; flexion [rad]
+            fsd = p.free_arm_sd * np.array([1.0, 1.0, 0.3])
+            self._noise_b = np.concatenate(
+                [math.sqrt(1.0 - a * a) * sd, math.sqrt(1.0 - a2 * a2) * fsd]
+            )
+        self._ou = self._noise_a * self._ou + self._noise_b * z[:6]
+        self._sway = self._ou[:3]
+        self._free_jit = self._ou[3:]
+        # Occasional repositioning of the free hand on the table.
+        if (
+            not self._free_touch
+            and self._free.done(self._t)
+            and 0.5 * math.erfc(-z[6] / math.sqrt(2.0)) < p.free_arm_moves * dt
+        ):
+            off = rng.normal(0.0, 0.03, 3)
+            off[2] = 0.0
+            tgt = self._rest_free + off
+            dist = float(np.linalg.norm(tgt - self._free.pos(self._t)))
+            self._free = Segment(
+                self._t, max(0.4, self._duration(dist)), self._free.pos(self._t), tgt
+            )
+
+    def _update(self, view: SceneView) -> bool:
+        """Advance the stage machine once; True if the stage changed (check again)."""
+        st, t = self._stage, self._t
+        name = st.name
+        if name in ("idle", "think", "command", "grasp", "insert", "hesitate", "touch_hold"):
+            if t < st.until:
+                return False
+            if name == "command":
+                assert st.block is not None
+                self._emit("command", surface=st.block)
+                self._commanded = st.block
+                return self._decide(view)
+            if name == "grasp":
+                return self._after_grasp(view)
+            if name == "insert":
+                b = st.block
+                assert b is not None
+                self._emit("insert", block=b)
+                self._held = None
+                ins, app = self._insert_targets(view, b)
+                self._move(app, curved=False)
+                self._stage = _Stage("retract", block=b)
+                self._phase = "return"
+                return True
+            if name == "hesitate":
+                assert self._plan is not None
+                self._move(self._grasp_target(view, self._plan.block))
+                self._stage = _Stage("reach", block=self._plan.block)
+                self._phase = "reach"
+                return True
+            if name == "touch_hold":
+                self._free_move(self._rest_free)
+                self._stage = _Stage("touch_back")
+                return True
+            return self._decide(view)
+        if name == "wait_robot":
+            assert st.block is not None
+            if not self._ready(view, st.block):
+                return False
+            return self._decide(view)
+        if name == "touch_out":
+            if not self._free.done(t):
+                return False
+            self._stage = _Stage("touch_hold", t + self._dwell(0.8))
+            return True
+        if name == "touch_back":
+            if not self._free.done(t):
+                return False
+            self._emit("touch_end")
+            self._free_touch = False
+            assert self._plan is not None
+            self._plan.touch = False
+            return self._start_reach(view)
+        if name == "reach":
+            return self._update_reach(view)
+        if name == "reach_to_pause":
+            if not self._dom.done(t):
+                return False
+            assert self._plan is not None
+            self._stage = _Stage("hesitate", t + self._plan.hesitate, block=st.block)
+            self._plan.hesitate = 0.0
+            self._phase = "hesitate"
+            return True
+        if name == "lift":
+            if not self._dom.done(t):
+                return False
+            assert st.block is not None
+            self._move(self._grasp_target(view, st.block) + np.array([0.0, 0.0, -0.01]))
+            self._stage = _Stage("put_back", block=st.block)
+            self._phase = "drop"
+            return True
+        if name == "put_back":
+            if not self._dom.done(t):
+                return False
+            self._emit("drop", block=st.block)
+            self._held = None
+            assert self._plan is not None
+            self._plan.wrong = None
+            return self._start_reach(view)
+        if name == "to_hold":
+            b = self._held
+            assert b is not None
+            if self._ready(view, surface_of_block(b)):
+                return self._start_carry(view)
+            return False
+        if name == "carry":
+            b = self._held
+            assert b is not None
+            ins, app = self._insert_targets(view, b)
+            if float(np.linalg.norm(app - self._carry_goal)) > 0.01:
+                # The hole moved (the container turned or settled): re-plan from the current
+                # state, smoothly (position, velocity and acceleration continuous).
+                self._carry_goal = app
+                rest = max(self._dom.t_end - t, 0.35 / self.params.speed)
+                self._dom = Segment(
+                    t, rest, self._dom.pos(t), app, self._dom.vel(t), self._dom.acc(t)
+                )
+                return False
+            if not self._dom.done(t):
+                return False
+            if self._ready(view, surface_of_block(b)):
+                self._dom = Segment(t, self._push_time(), self._dom.pos(t), ins)
+                self._lean_for(ins, self._dom.T, insert=True)
+                self._stage = _Stage("push", block=b)
+                self._phase = "insert"
+                return True
+            self._phase = "wait"
+            return False
+        if name == "push":
+            b = self._held
+            assert b is not None
+            if not self._dom.done(t):
+                return False
+            self._stage = _Stage("insert", t + self._dwell(self.params.insert_time), block=b)
+            return True
+        if name == "retract":
+            if not self._dom.done(t):
+                return False
+            if self._rng.random() < self.params.p_return_rest:
+                self._move(self._rest_work)
+                self._phase = "return"
+            self._stage = _Stage("think", t + self._dwell(self.params.think_time))
+            return True
+        if name == "return":
+            if not self._dom.done(t):
+                return False
+            self._stage = _Stage("rest")
+            self._phase = "idle"
+            self._done = True
+            return False
+        if name == "rest":
+            if self._available(view):  # blocks came back (a drop by the simulator)
+                self._done = False
+                return self._decide(view)
+            return False
+        return False
+
+    def _push_time(self) -> float:
+        return max(0.2, 0.45 / self.params.speed * math.exp(0.15 * self._rng.standard_normal()))
+
+    def _decide(self, view: SceneView) -> bool:
+        """Choose what to do next with empty hands."""
+        t = self._t
+        avail = self._available(view)
+        if not avail:
+            self._surface = None
+            self._move(self._rest_work)
+            self._post = Segment(
+                t,
+                self._dom.T,
+                self._post.pos(t),
+                np.array([self.params.lean_rest, 0, 0, 0.35, 0, 0]),
+            )
+            self._stage = _Stage("return")
+            self._phase = "return"
+            self._intention = OTHER
+            return True
+        s = self._next_surface(view, avail)
+        self._surface = s
+        if self.mode == "baseline" and not self._ready(view, s):
+            if self._commanded != s:
+                # Hands go to rest while the worker operates the robot.
+                if float(np.linalg.norm(self._dom.p1 - self._rest_work)) > 0.05:
+                    self._move(self._rest_work)
+                self._stage = _Stage("command", t + self._dwell(self.params.command_delay), s)
+                self._phase = "command"
+                self._intention = OTHER
+                return True
+            if self._plan is None or self._plan.block not in avail:
+                self._plan = self._make_plan(view, avail, self._choose_block(view, avail, s))
+            if not self._plan.early:
+                self._stage = _Stage("wait_robot", block=s)
+                self._phase = "wait"
+                return True
+        if self._plan is None or (self._plan.block not in avail):
+            self._plan = self._make_plan(view, avail, self._choose_block(view, avail, s))
+        return self._start_reach(view)
+
+    def _start_reach(self, view: SceneView) -> bool:
+        plan = self._plan
+        assert plan is not None
+        if plan.touch:
+            self._start_touch(view)
+            return True
+        b = plan.wrong if plan.wrong is not None else plan.block
+        target = self._grasp_target(view, b)
+        if plan.hesitate > 0.0 and plan.wrong is None and plan.change_to is None:
+            p0 = self._dom.pos(self._t)
+            mid = p0 + plan.hesitate_frac * (target - p0)
+            self._move(mid)
+            self._stage = _Stage("reach_to_pause", block=b)
+        else:
+            self._move(target)
+            self._stage = _Stage("reach", block=b)
+        self._emit("reach_start", block=b)
+        self._intention = b
+        self._phase = "reach"
+        return True
+
+    def _update_reach(self, view: SceneView) -> bool:
+        st, t, plan = self._stage, self._t, self._plan
+        assert plan is not None and st.block is not None
+        if plan.change_to is not None and st.block != plan.change_to:
+            t_switch = self._dom.t0 + plan.change_frac * self._dom.T
+            if t >= t_switch:
+                b = plan.change_to
+                self._emit("change_mind", block=b)
+                self._move(self._grasp_target(view, b))
+                plan.block, plan.change_to = b, None
+                self._stage = _Stage("reach", block=b)
+                self._intention = b
+                return True
+        if not self._dom.done(t):
+            return False
+        self._stage = _Stage("grasp", t + self._dwell(self.params.grasp_time), block=st.block)
+        self._phase = "grasp"
+        return True
+
+    def _after_grasp(self, view: SceneView) -> bool:
+        st, plan = self._stage, self._plan
+        assert st.block is not None and plan is not None
+        b = st.block
+        self._emit("grasp", block=b)
+        self._held = b
+        self._intention = OTHER
+        if plan.wrong is not None and b == plan.wrong:
+            # Notices the block is for another surface: lifts it, puts it back.
+            self._move(self._dom.pos(self._t) + np.array([0.0, 0.0, 0.08]), curved=False)
+            self._stage = _Stage("lift", block=b)
+            self._phase = "grasp"
+            return True
+        s = surface_of_block(b)
+        if self._ready(view, s) or plan.early:
+            return self._start_carry(view)
+        self._move(self._hold_pose())
+        self._stage = _Stage("to_hold", block=b)
+        self._phase = "wait"
+        return True
+
+    def _start_carry(self, view: SceneView) -> bool:
+        b = self._held
+        assert b is not None
+        ins, app = self._insert_targets(view, b)
+        self._move(app)
+        self._carry_goal = self._dom.p1.copy()
+        self._lean_for(ins, self._dom.T, insert=True)
+        self._stage = _Stage("carry", block=b)
+        self._phase = "carry"
+        return True
+
+    def _free_move(self, target: FloatArray) -> None:
+        t = self._t
+        p0 = self._free.pos(t)
+        T = self._duration(float(np.linalg.norm(target - p0)))
+        self._free = Segment(t, T, p0, target, self._free.vel(t), self._free.acc(t))
+
+    def _start_touch(self, view: SceneView) -> None:
+        """The free hand reaches toward the nearest robot capsule (the paper's 'touch' case)."""
+        sh_f = self._trunk(self._t)[3]
+        caps = view.robot_capsules
+        target = self._rest_free + np.array([-0.3, 0.0, 0.2])
+        if len(caps) > 0:
+            a = _canon(caps.a, self._side)
+            b = _canon(caps.b, self._side)
+            d = b - a
+            L2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-12)
+            s = np.clip(np.einsum("ij,ij->i", sh_f - a, d) / L2, 0.0, 1.0)
+            q = a + s[:, None] * d
+            gap = np.linalg.norm(sh_f - q, axis=1) - caps.radius
+            i = int(np.argmin(gap))
+            u = (sh_f - q[i]) / max(float(np.linalg.norm(sh_f - q[i])), 1e-9)
+            # Fingertips on the capsule surface: the wrist ~0.12 m back along the approach.
+            target = q[i] + u * (caps.radius[i] + 0.12)
+        self._free_touch = True
+        self._free_move(target)
+        self._emit("touch_start")
+        self._stage = _Stage("touch_out")
+        self._phase = "touch"
+        self._intention = OTHER
+
+    # ------------------------------------------------------------------ keypoints
+    def _trunk(
+        self, t: float, q: FloatArray | None = None
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        if q is None:
+            q = self._post.pos(t)
+        return trunk_keypoints(self._dims, self._hip(q), q[0] + self._sway[2], q[1], q[2], q[3])
+
+    def _hip(self, q: FloatArray) -> FloatArray:
+        """Mid-hip (3,) [m] (canonical) for the posture vector `q`, with sway."""
+        return self._hip0 + np.array([self._sway[0], self._sway[1] + q[4], 0.0])
+
+    def keypoints(self) -> FloatArray:
+        """Current (9, 3) keypoints [m] in the world frame."""
+        t, d = self._t, self._dims
+        q = self._post.pos(t)
+        nose, neck, sh_w, sh_f = self._trunk(t, q)
+        hip = self._hip(q)
+        wr_w = self._dom.pos(t)
+        wr_f = self._free.pos(t) + self._free_jit
+        wr_f[2] = max(wr_f[2], 0.02)
+        hint = np.array([0.35, 0.6 + 0.5 * q[5], -1.0 + 0.6 * q[5]])
+        el_w, wr_w = elbow_position(sh_w, wr_w, d.upper_arm, d.forearm, hint)
+        el_f, wr_f = elbow_position(
+            sh_f, wr_f, d.upper_arm, d.forearm, np.array([0.35, -0.6, -1.0])
+        )
+        k = np.empty((len(KEYPOINTS), 3))
+        w, f = ("r", "l") if self._side > 0 else ("l", "r")
+        k[_ROW["nose"]] = nose
+        k[_ROW["neck"]] = neck
+        k[_ROW["mid_hip"]] = hip
+        k[_ROW[f"{w}_shoulder"]], k[_ROW[f"{w}_elbow"]], k[_ROW[f"{w}_wrist"]] = sh_w, el_w, wr_w
+        k[_ROW[f"{f}_shoulder"]], k[_ROW[f"{f}_elbow"]], k[_ROW[f"{f}_wrist"]] = sh_f, el_f, wr_f
+        return _canon(k, self._side)
+
+    def _output(self) -> WorkerStep:
+        return WorkerStep(
+            keypoints=self.keypoints(),
+            intention=self._intention,
+            phase=self._phase,
+            events=tuple(self._events),
+            held_block=self._held,
+            done=self._done,
+        )
+
+
+# ---------------------------------------------------------------------- scripted worker
+class ScriptedWorker:
+    """Plays back a keypoint array (T, 9, 3) [m] sampled every `dt` [s]; no events, intention 0.
+
+    Between samples the keypoints are interpolated linearly; after the last sample the last
+    frame is held and `done` is True. NaN keypoints (missing) are passed through as they are.
+    `intention` (T,) optionally gives ground-truth labels per sample.
+    """
+
+    def __init__(self, keypoints: ArrayLike, dt: float, intention: ArrayLike | None = None) -> None:
+        k = np.asarray(keypoints, dtype=np.float64)
+        if k.ndim != 3 or k.shape[1:] != (len(KEYPOINTS), 3) or k.shape[0] < 1:
+            raise BodyModelError(
+                f"ScriptedWorker: keypoints must have shape (T, {len(KEYPOINTS)}, 3), got {k.shape}"
+            )
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ConfigError(f"ScriptedWorker: dt must be positive, got {dt}")
+        self._k = k
+        self._dt = float(dt)
+        lab = np.zeros(k.shape[0], dtype=np.int64) if intention is None else np.asarray(intention)
+        if lab.shape != (k.shape[0],):
+            raise BodyModelError(f"ScriptedWorker: intention must have shape ({k.shape[0]},)")
+        self._lab = lab.astype(np.int64)
+        self._t = 0.0
+
+    @classmethod
+    def from_file(cls, path: str, dt: float) -> ScriptedWorker:
+        """Load a `.npy` array (T, 9, 3) or a text file with 27 columns per row."""
+        from pathlib import Path
+
+        p = Path(path)
+        try:
+            arr = np.load(p) if p.suffix == ".npy" else np.loadtxt(p, ndmin=2)
+        except (OSError, ValueError) as exc:
+            raise BodyModelError(f"{p}: cannot read keypoints ({exc})") from None
+        if arr.ndim == 2:
+            if arr.shape[1] != 3 * len(KEYPOINTS):
+                raise BodyModelError(
+                    f"{p}: expected {3 * len(KEYPOINTS)} columns, got {arr.shape[1]}"
+                )
+            arr = arr.reshape(-1, len(KEYPOINTS), 3)
+        return cls(arr, dt)
+
+    @property
+    def duration(self) -> float:
+        """Time [s] of the last sample."""
+        return (self._k.shape[0] - 1) * self._dt
+
+    def _at(self, t: float) -> WorkerStep:
+        x = t / self._dt
+        n = self._k.shape[0]
+        if x >= n - 1:
+            return WorkerStep(self._k[-1].copy(), int(self._lab[-1]), "scripted", done=True)
+        i = math.floor(x)
+        f = x - i
+        k = self._k[i] if f == 0.0 else (1.0 - f) * self._k[i] + f * self._k[i + 1]
+        lab = int(self._lab[i] if f < 0.5 else self._lab[i + 1])
+        return WorkerStep(np.array(k, dtype=np.float64), lab, "scripted")
+
+    def reset(self, rng: np.random.Generator) -> WorkerStep:
+        self._t = 0.0
+        return self._at(0.0)
+
+    def step(self, view: SceneView, dt: float) -> WorkerStep:
+        self._t += dt
+        return self._at(self._t)
+
+
+# ---------------------------------------------------------------------- idealised robot
+@dataclass
+class IdealRobot:
+    """A container that turns to the needed surface in `move_time` [s], at a fixed pose.
+
+    The container's axis is vertical with its centre at `center` [m]; showing surface j turns
+    it about the vertical so that n_j points at +x (the worker). It starts turned 45 degrees
+    (no surface facing). `mode` "baseline" moves on `command` events; "proactive" moves on
+    the worker's `reach_start`/`change_mind` toward a block of another surface, after
+    `latency` [s] (0 = an oracle). It counts as settled `settle_time` [s] after arriving.
+    """
+
+    center: tuple[float, float, float] = (0.65, 0.0, 0.35)
+    move_time: float = 2.5  # [s] mean time of a move
+    move_spread: float = 0.0  # [s] each move takes move_time + U(-spread, spread)
+    seed: int = 0  # of the move-time draws
+    settle_time: float = 0.2  # [s]
+    latency: float = 0.0  # [s]
+    mode: Mode = "proactive"
+    container: ContainerModel = field(default_factory=ContainerModel)
+
+    def __post_init__(self) -> None:
+        self._angle = math.pi / 4
+        self._from = self._angle
+        self._to = self._angle
+        self._t_start = -math.inf
+        self._t_arrive = -math.inf
+        self._target: int | None = None
+        self._pending: list[tuple[float, int]] = []
+        self._c = self.container.capsule_spec()
+        self._rng = np.random.default_rng(self.seed)
+        self._move_T = self.move_time
+        self._holes_c = self.container.hole_positions()
+        self._normals_c = np.stack(
+            [self.container.surface_normal(j) for j in range(1, N_SURFACES + 1)]
+        )
+        self._T_static: tuple[float, FloatArray] | None = None
+        self._cache: tuple[FloatArray, FloatArray, FloatArray, int | None, Capsules] | None = None
+
+    @staticmethod
+    def _angle_for(surface: int) -> float:
+        # Container frame: z down (tool axis), so R = Rz(psi) Rx(pi) maps n_j = (cos a, sin a, 0)
+        # to (cos(psi - a), sin(psi - a), 0); it faces +x when psi = a.
+        return (surface - 1) * math.pi / 2
+
+    def T_world_container(self, t: float) -> FloatArray:
+        """(4, 4) container pose at time `t` [s] (read-only when static)."""
+        if t >= self._t_arrive:
+            if self._T_static is not None and self._T_static[0] == self._to:
+                return self._T_static[1]
+            ang = self._to
+        else:
+            from proact.human.motion import min_jerk
+
+            s, _, _ = min_jerk((t - self._t_start) / self._move_T)
+            ang = self._from + (self._to - self._from) * s
+        c, s_ = math.cos(ang), math.sin(ang)
+        Rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        Rx = np.diag([1.0, -1.0, -1.0])
+        T = np.eye(4)
+        T[:3, :3] = Rz @ Rx
+        T[:3, 3] = self.center
+        if t >= self._t_arrive:
+            T.flags.writeable = False
+            self._T_static = (ang, T)
+        return T
+
+    def command(self, t: float, surface: int) -> None:
+        """Start turning to `surface` at time `t` [s] (no-op if already going there)."""
+        if surface == self._target:
+            return
+        T = self.T_world_container(t)
+        cur = math.atan2(T[1, 0], T[0, 0])
+        goal = self._angle_for(surface)
+        delta = (goal - cur + math.pi) % (2 * math.pi) - math.pi  # shortest turn
+        self._from, self._to = cur, cur + delta
+        self._move_T = self.move_time + self.move_spread * float(self._rng.uniform(-1.0, 1.0))
+        self._t_start, self._t_arrive = t, t + self._move_T
+        self._target = surface
+
+    def on_events(self, events: tuple[WorkerEvent, ...]) -> None:
+        for e in events:
+            if self.mode == "baseline" and e.kind == "command" and e.surface is not None:
+                self.command(e.t, e.surface)
+            if self.mode == "proactive" and e.kind in ("reach_start", "change_mind") and e.block:
+                self._pending.append((e.t + self.latency, surface_of_block(e.block)))
+
+    def update(self, t: float) -> None:
+        keep = []
+        for tt, s in self._pending:
+            if tt <= t + 1e-9:
+                self.command(tt, s)
+            else:
+                keep.append((tt, s))
+        self._pending = keep
+
+    def _geometry(
+        self, T: FloatArray, viewer: FloatArray
+    ) -> tuple[FloatArray, FloatArray, int | None, Capsules]:
+        """Hole positions (12, 3), normals (4, 3), facing surface and capsules at pose `T`."""
+        R, p = T[:3, :3], T[:3, 3]
+        holes = self._holes_c @ R.T + p
+        normals = self._normals_c @ R.T
+        # Facing test from the worker's direction, level with the container.
+        to_me = np.array([viewer[0] - p[0], viewer[1] - p[1], 0.0])
+        to_me /= max(float(np.linalg.norm(to_me)), 1e-9)
+        cos = normals @ to_me
+        j = int(np.argmax(cos))
+        facing = j + 1 if cos[j] >= math.cos(0.35) else None
+        ca, cb = np.asarray(self._c.a, float), np.asarray(self._c.b, float)
+        off = np.array([0.0, 0.0, self.container.mount_offset])
+        ee = R @ (-off) + p  # end-effector origin (above the box: tool z points down)
+        elbow = np.array([0.30, 0.0, 0.80])
+        caps = Capsules(
+            np.stack([R @ (ca - off) + p, ee, elbow]),
+            np.stack([R @ (cb - off) + p, elbow, np.array([0.0, 0.0, 0.25])]),
+            np.array([self._c.radius, 0.06, 0.07]),
+            ("container", "forearm_link", "upper_arm_link"),
+        )
+        for arr in (holes, normals):
+            arr.flags.writeable = False
+        return holes, normals, facing, caps
+
+    def view(
+        self,
+        t: float,
+        block_positions: FloatArray,
+        inserted: frozenset[int],
+        viewer: FloatArray,
+    ) -> SceneView:
+        T = self.T_world_container(t)
+        moving = t < self._t_arrive
+        settled = t >= self._t_arrive + self.settle_time
+        if self._cache is None or (
+            self._cache[0] is not T and not np.array_equal(self._cache[0], T)
+        ):
+            self._cache = (T, *self._geometry(T, viewer))
+        _, holes, normals, facing, caps = self._cache
+        return SceneView(
+            t=t,
+            block_positions=block_positions,
+            hole_positions=holes,
+            surface_normals=normals,
+            facing_surface=facing,
+            container_settled=bool(settled and facing is not None),
+            robot_capsules=caps,
+            inserted=inserted,
+            robot_moving=moving,
+        )
+
+
+def standalone_rollout(
+    worker: SimulatedWorker | ScriptedWorker,
+    block_positions: ArrayLike,
+    rng: np.random.Generator,
+    *,
+    mode: Mode | None = None,
+    robot_move_time: float = 2.5,
+    robot_move_spread: float = 0.5,
+    robot_latency: float = 0.0,
+    blocks: tuple[int, ...] | None = None,
+    dt: float = 1.0 / 30.0,
+    t_max: float = 300.0,
+    robot: IdealRobot | None = None,
+) -> list[WorkerStep]:
+    """Run `worker` against an `IdealRobot`, without the simulator; returns one step per tick.
+
+    `block_positions` (12, 3) [m] are the blocks on the table (e.g. from
+    `proact.human.population.sample_block_layout`). `blocks` restricts the task to a subset
+    (the others count as absent); `mode` is the robot's condition (defaults to the worker's).
+    The robot shows the needed surface `robot_move_time` +- U(`robot_move_spread`) [s] after a
+    command (baseline; the paper: "it generally takes 2-3 seconds for the robot to move") or
+    after the worker starts reaching for a block of another surface plus `robot_latency` [s]
+    (proactive). Grasped blocks leave the table; `insert` events are accepted when the
+    block's surface faces the worker and the container is settled, otherwise the block goes
+    back to the table (a bad insert is logged as a drop). Stops when the worker is done or at
+    `t_max` [s]. Step i is at time i * dt; step 0 is `reset`. About 0.2 s per 12-block
+    episode at 30 Hz on one core.
+    """
+    pos0 = np.array(block_positions, dtype=np.float64)
+    if pos0.shape != (N_BLOCKS, 3):
+        raise ConfigError(f"standalone_rollout: block_positions must be (12, 3), got {pos0.shape}")
+    m: Mode = mode if mode is not None else getattr(worker, "mode", "proactive")
+    bot = robot
+    if bot is None:
+        bot = IdealRobot(
+            move_time=robot_move_time,
+            move_spread=robot_move_spread,
+            latency=robot_latency,
+            mode=m,
+            seed=int(rng.integers(2**62)),
+        )
+    pos = pos0.copy()
+    if blocks is not None:
+        for b in range(1, N_BLOCKS + 1):
+            if b not in blocks:
+                pos[b - 1] = np.nan
+    inserted: set[int] = set()
+    pos_view = pos.copy()
+    pos_view.flags.writeable = False
+    steps = [worker.reset(rng)]
+    viewer = steps[0].keypoints[_ROW["neck"]]
+    n = math.ceil(t_max / dt)
+    for i in range(1, n + 1):
+        t = i * dt
+        bot.update(t)
+        view = bot.view(t, pos_view, frozenset(inserted), viewer)
+        st = worker.step(view, dt)
+        steps.append(st)
+        for e in st.events:
+            if e.kind == "grasp" and e.block is not None:
+                pos[e.block - 1] = np.nan
+            elif e.kind == "drop" and e.block is not None:
+                pos[e.block - 1] = pos0[e.block - 1]
+            elif e.kind == "insert" and e.block is not None:
+                if view.facing_surface == surface_of_block(e.block) and view.container_settled:
+                    inserted.add(e.block)
+                else:
+                    pos[e.block - 1] = pos0[e.block - 1]
+        if st.events:
+            pos_view = pos.copy()
+            pos_view.flags.writeable = False
+        bot.on_events(st.events)
+        if st.done:
+            break
+    return steps
+
+
+@dataclass(frozen=True)
+class TaskTimes:
+    """Timing of one episode [s], defined from its insert events (the paper's Table I).
+
+    - `task`: episode start to the last insertion (12 blocks on 4 surfaces).
+    - `surfaces`: per surface, from the previous surface's last insertion (or the start) to
+      this surface's last insertion (3 blocks on 1 surface; they sum to `task`).
+    - `first_blocks`: per surface, from the previous surface's last insertion (or the start) to
+      this surface's first insertion: "1 block on 1 surface", which includes commanding and
+      waiting for the robot in the baseline.
+    - `next_blocks`: the other insertions, each from the previous insertion (no robot move).
+    """
+
+    task: float
+    surfaces: tuple[float, ...]
+    first_blocks: tuple[float, ...]
+    next_blocks: tuple[float, ...]
+
+
+def task_times(steps: list[WorkerStep]) -> TaskTimes:
+    """`TaskTimes` of an episode from its steps' insert events (blocks in surface order)."""
+    inserts = [(e.t, e.block) for s in steps for e in s.events if e.kind == "insert" and e.block]
+    if not inserts:
+        raise ConfigError("task_times: the episode has no insert events")
+    surfaces: list[float] = []
+    first: list[float] = []
+    nxt: list[float] = []
+    t_prev_surface = 0.0
+    t_prev = 0.0
+    cur: int | None = None
+    for i, (t, b) in enumerate(inserts):
+        s = surface_of_block(b)
+        if s != cur:
+            first.append(t - t_prev_surface)
+            cur = s
+        else:
+            nxt.append(t - t_prev)
+        last_of_surface = i + 1 == len(inserts) or surface_of_block(inserts[i + 1][1]) != s
+        if last_of_surface:
+            surfaces.append(t - t_prev_surface)
+            t_prev_surface = t
+        t_prev = t
+    return TaskTimes(inserts[-1][0], tuple(surfaces), tuple(first), tuple(nxt))
