@@ -42,6 +42,8 @@ def test_container_states_are_the_subsets_with_at_most_one_partial_surface() -> 
         for op, t in g.successors(s).items():
             assert t.done == s.done | {op}
     assert len(g.transitions) == 384
+    # Numbered level by level: every transition goes to a higher index (the tracker relies on it).
+    assert (g.transitions[:, 0] < g.transitions[:, 2]).all()
 
 
 def test_container_blocks_belong_to_surface_ceil_i_over_3() -> None:

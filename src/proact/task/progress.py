@@ -105,17 +105,17 @@ class ProgressTracker:
         w = a[src] * (1.0 - pm) * pi
         order = np.argsort(op, kind="stable")
         bounds = np.searchsorted(op[order], np.arange(n_ops + 1))
-        self._edges = [
-            (src[order[bounds[k] : bounds[k + 1]]], dst[order[bounds[k] : bounds[k + 1]]],
-             w[order[bounds[k] : bounds[k + 1]]])
-            for k in range(n_ops)
-        ]  # fmt: skip
+        self._edges: list[tuple[NDArray[np.int64], NDArray[np.int64], FloatArray]] = []
+        for k in range(n_ops):
+            sel = order[bounds[k] : bounds[k + 1]]
+            self._edges.append((src[sel], dst[sel], w[sel]))
         m_vals = a[src] * pm * pi
         self._dense = n <= _DENSE_MAX
         if self._dense:
             I_minus_M = np.eye(n)
             np.add.at(I_minus_M, (src, dst), -m_vals)
-            # G = (I - M)^-1, unit upper triangular; alpha @ G is one product per update.
+            # States are numbered level by level, so every edge goes from a lower to a higher
+            # index: I - M is unit upper triangular and G = (I - M)^-1 is exact.
             self._G = scipy.linalg.solve_triangular(I_minus_M, np.eye(n), unit_diagonal=True)
         else:
             import scipy.sparse as sp

@@ -70,16 +70,14 @@ def render_task_graph(
     at most 40 states unless `labels` says otherwise. Returns the path of the file written.
     """
     import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
+    from matplotlib.figure import Figure  # no pyplot: no global figure state, any backend
 
     pos = layout_levels(graph)
     n = graph.n_states
     show_labels = n <= 40 if labels is None else labels
     groups = [gid for s in graph.exclusive_sets for gid in s]
-    cmap = plt.get_cmap("tab10")
+    cmap = matplotlib.colormaps["tab10"]
     colours = []
     for st in graph.states:
         g = graph.group_in_progress(st)
@@ -88,7 +86,8 @@ def render_task_graph(
     n_levels = graph.n_operations + 1
     width = min(max(6.0, 0.9 * n_levels), 18.0)
     height = min(max(3.5, 0.12 * max(len(lvl) for lvl in graph.levels())), 12.0)
-    fig, ax = plt.subplots(figsize=(width, height))
+    fig = Figure(figsize=(width, height))
+    ax = fig.subplots()
     segs = [(pos[int(s)], pos[int(t)]) for s, _, t in graph.transitions]
     ax.add_collection(LineCollection(segs, colors=(0.75, 0.75, 0.75), linewidths=0.5, zorder=1))
     size = 160 if show_labels else max(8.0, 2400.0 / max(n, 1))
@@ -109,7 +108,7 @@ def render_task_graph(
         ax.scatter([], [], c=[cmap(groups.index(gid) % 10)], label=f"{gid} in progress")
     ax.scatter([], [], c=[(0.6, 0.6, 0.6)], label="no group in progress")
     if groups:
-        ax.legend(loc="upper left", fontsize=7, frameon=False)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
     ax.set_xlabel("operations done")
     ax.set_xticks(range(n_levels))
     ax.set_yticks([])
@@ -125,7 +124,6 @@ def render_task_graph(
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(out, dpi=dpi)
-    plt.close(fig)
     return out
 
 
