@@ -149,9 +149,9 @@ def acceleration_bounds(
 
     The box lies inside ``[-a_max, a_max]`` and, where compatible with it,
     - keeps ``|dq + u dt| <= v_max``;
-    - for bounded joints, keeps the velocity toward a position limit at most
-      ``sqrt(2 a_max (distance to the limit - position_margin))``, the speed from which
-      braking at a_max still stops before the limit (accounting for the step travel).
+    - for bounded joints, keeps the velocity after the step low enough that braking at a_max
+      still stops `position_margin` before the position limit, counting the step's own travel
+      (in discrete time, for the double integrator held over dt).
     When the velocity limits ask for more deceleration than `a_max` allows, the box collapses
     to the full braking value, so ``lo <= hi`` always holds.
     """
@@ -163,11 +163,15 @@ def acceleration_bounds(
     b = robot.bounded
     if b.any():
         a_b = np.where(np.isfinite(a[b]), a[b], 1e6)
-        room_hi = np.maximum(robot.q_max[b] - q[b] - position_margin, 0.0)
-        room_lo = np.maximum(q[b] - robot.q_min[b] - position_margin, 0.0)
-        # Largest v with (v dt + v^2 / (2 a)) <= room: travel this step plus braking distance.
-        v_hi = -a_b * dt + np.sqrt((a_b * dt) ** 2 + 2.0 * a_b * room_hi)
-        v_lo = -a_b * dt + np.sqrt((a_b * dt) ** 2 + 2.0 * a_b * room_lo)
+        # Largest next velocity v from which braking at a_max still stops before the limit:
+        # this step's travel (dq + v) dt / 2 plus the braking distance, bounded in discrete time
+        # by v^2 / (2 a) + v dt / 2 (the last, partial step), must fit in the room:
+        #     v dt + v^2 / (2 a) <= room - dq dt / 2.
+        room_hi = np.maximum(robot.q_max[b] - q[b] - position_margin - 0.5 * dq[b] * dt, 0.0)
+        room_lo = np.maximum(q[b] - robot.q_min[b] - position_margin + 0.5 * dq[b] * dt, 0.0)
+        adt = a_b * dt
+        v_hi = -adt + np.sqrt(adt**2 + 2.0 * a_b * room_hi)
+        v_lo = -adt + np.sqrt(adt**2 + 2.0 * a_b * room_lo)
         hi[b] = np.minimum(hi[b], (v_hi - dq[b]) / dt)
         lo[b] = np.maximum(lo[b], (-v_lo - dq[b]) / dt)
     # Inconsistent (e.g. already too fast): brake as hard as a_max allows.

@@ -48,13 +48,17 @@ Robust SSA (`RobustSSA`): the rows hold for the worst case over the uncertainty 
 2. the human witness point accelerates at most `a_h_max` [m/s^2] (default 2 m/s^2, a brisk
    reach; a larger value makes the index more conservative and the problem infeasible sooner);
 3. a position error eps_p turns the contact normal by at most eps_p / r (r the axis distance);
-   its effect on Ddot is bounded (eps_v' = eps_v + (eps_p / r) |v_rel|), its effect on the
-   control term g . u is neglected (first order in eps_p / r times the step's velocity change);
-4. the velocity error changes the drift c by at most (2 |v_tan| eps_v + eps_v^2) / r (exact for
+   its effect on Ddot is bounded (eps_p / r) |v_rel|; its effect on the control term g . u is
+   neglected (first order in eps_p / r times the step's velocity change);
+4. with eps_p > 0 the true human witness may lie anywhere on its capsule, so its normal velocity
+   is bounded by that of the capsule's end points (exact: the velocity is linear along a
+   capsule); the robot witness point shifts by about 2 eps_p (axes not near-parallel), changing
+   its velocity by at most 2 eps_p sum|dq| (a link turns at most at sum|dq|);
+5. the velocity error changes the drift c by at most (2 |v_tan| eps_v + eps_v^2) / r (exact for
    two points; first order for sliding witness points on segments).
-Then with D in [D - eps_p, D + eps_p] and Ddot in [Ddot - eps_v', Ddot + eps_v'], the index used is
-the upper bound phi_r = d_min^2 - max(D - eps_p, 0)^2 - lambda (Ddot - eps_v') >= phi_true, and the
-row uses the worst -2 D Ddot over the four corners of that box and the drift lowered by the
+Then with D in [D - eps_p, D + eps_p] and Ddot in [Ddot_lo, Ddot_hi] (these terms added), the
+index used is the upper bound phi_r = d_min^2 - max(D - eps_p, 0)^2 - lambda Ddot_lo >= phi_true,
+and the row uses the worst -2 D Ddot over the four corners of that box and the drift lowered by the
 margin and by a_h_max. phi_r <= 0 implies phi_true <= 0. Plain `SSA` uses eps = 0 and a_h = 0.
 
 Discrete time: u is held for dt, so the continuous-time decrease holds to O(dt^2) per step; the
@@ -109,7 +113,7 @@ class SSAConfig(Config):
     eta: float = Field(0.02, ge=0.0)  # [m^2/s] required decrease rate when phi >= 0
     activation_margin: float = Field(0.05, ge=0.0)  # [m^2] pairs with phi >= -margin get a row
     drift: Literal["finite_difference", "none"] = "finite_difference"
-    fd_step: float = Field(1e-4, gt=0.0, le=1e-2)  # [s] step of the drift's finite difference
+    fd_step: float = Field(1e-6, gt=0.0, le=1e-2)  # [s] step of the drift finite difference
     weights: tuple[float, ...] | None = None  # (dof,) diagonal of W; None: identity
     fallback: Literal["least_violation", "brake"] = "least_violation"
     slack_weight: float = Field(1e6, gt=0.0)  # rho of the least-violation QP
@@ -278,7 +282,12 @@ class SSA(SafetyFilter):
 
     # ------------------------------------------------------------------ uncertainty hook
     def _index_terms(
-        self, pairs: PairState, d_min: FloatArray, pos_bound: FloatArray, vel_bound: FloatArray
+        self,
+        pairs: PairState,
+        d_min: FloatArray,
+        pos_bound: FloatArray,
+        vel_bound: FloatArray,
+        dq: FloatArray,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(phi, worst -2 D Ddot, drift reduction incl. human acceleration), each (n, m)."""
         phi = self.index.compute_barrier(pairs.D, pairs.Ddot, d_min)
@@ -309,7 +318,7 @@ class SSA(SafetyFilter):
             av = cols.avoid
             pairs = _cols(everything, av)
             phi, worst_2DDdot, drift_cut = self._index_terms(
-                pairs, cols.d_min, human.pos_bound[av], human.vel_bound[av]
+                pairs, cols.d_min, human.pos_bound[av], human.vel_bound[av], state.dq
             )
             cand = phi >= -cfg.activation_margin
             if cand.any():
@@ -416,10 +425,15 @@ class RobustSSA(SSA):
         return RobustSSAConfig()
 
     def _index_terms(
-        self, pairs: PairState, d_min: FloatArray, pos_bound: FloatArray, vel_bound: FloatArray
+        self,
+        pairs: PairState,
+        d_min: FloatArray,
+        pos_bound: FloatArray,
+        vel_bound: FloatArray,
+        dq: FloatArray,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         cfg = self.config
-        rt = robust_terms(pairs, pos_bound, vel_bound, cfg.r_min)
+        rt = robust_terms(pairs, pos_bound, vel_bound, cfg.r_min, float(np.abs(dq).sum()))
         D_lo = np.maximum(rt.D_lo, 0.0)
         D_hi = np.maximum(rt.D_hi, 0.0)
         phi = self.index.compute_barrier(D_lo, rt.Ddot_lo, d_min)

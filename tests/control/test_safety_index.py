@@ -1,0 +1,154 @@
+"""The safety index and its derivatives against finite differences along exact trajectories."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from proact.control.safety_index import SafetyIndex, evaluate_pairs, robust_terms
+from proact.geometry import Capsules
+from proact.robot import pair_distances
+from tests.control.scenes import BODY, Q_HOME, container_robot, worker_keypoints
+
+ROBOT = container_robot()
+LAM = 0.2
+
+
+def _scene(seed: int):
+    """Robot state, control, and a worker whose capsule end points move with constant accel."""
+    rng = np.random.default_rng(seed)
+    q = Q_HOME + rng.uniform(-0.3, 0.3, ROBOT.dof)
+    dq = rng.uniform(-1.0, 1.0, ROBOT.dof)
+    u = rng.uniform(-3.0, 3.0, ROBOT.dof)
+    caps = BODY.capsules(worker_keypoints(1.0 + 0.1 * rng.uniform(), 0.1 * rng.uniform(-1, 1)))
+    m = len(caps)
+    va, vb = rng.uniform(-0.5, 0.5, (m, 3)), rng.uniform(-0.5, 0.5, (m, 3))
+    aa, ab = rng.uniform(-2, 2, (m, 3)), rng.uniform(-2, 2, (m, 3))
+    return q, dq, u, caps, va, vb, aa, ab
+
+
+def _at(t, q, dq, u, caps, va, vb, aa, ab):
+    """The exact state at time t [s] under constant u and constant human accelerations."""
+    qt = q + dq * t + 0.5 * u * t**2
+    dqt = dq + u * t
+    ct = Capsules(
+        caps.a + va * t + 0.5 * aa * t**2,
+        caps.b + vb * t + 0.5 * ab * t**2,
+        caps.radius,
+        caps.names,
+    )
+    return qt, dqt, ct, va + aa * t, vb + ab * t
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_distance_rate_matches_finite_difference(seed: int) -> None:
+    """Ddot = g.dq - n.v_h equals the central difference of D along the motion (all pairs)."""
+    q, dq, u, caps, va, vb, aa, ab = _scene(seed)
+    p0 = evaluate_pairs(ROBOT, q, dq, caps, va, vb)
+    h = 1e-6
+    Dp = pair_distances(ROBOT, *_at(h, q, dq, u, caps, va, vb, aa, ab)[0:3:2]).dist
+    Dm = pair_distances(ROBOT, *_at(-h, q, dq, u, caps, va, vb, aa, ab)[0:3:2]).dist
+    np.testing.assert_allclose(p0.Ddot, (Dp - Dm) / (2 * h), atol=1e-6)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_phi_dot_matches_finite_difference_along_trajectory(seed: int) -> None:
+    """phi_dot(u, n.a_h) with the finite-difference drift equals d phi / dt along the exact
+    trajectory with joint acceleration u and accelerating human end points, for every pair."""
+    q, dq, u, caps, va, vb, aa, ab = _scene(seed)
+    idx = SafetyIndex(ROBOT, LAM)
+    d_min = np.full(len(caps), 0.35)
+    p0 = idx.pairs(q, dq, caps, va, vb)
+    drift = idx.compute_drift(q, dq, caps, va, vb, p0)
+    # Human witness acceleration along the normal (the witness parameter t of each pair).
+    pd = pair_distances(ROBOT, q, caps)
+    axis_pt = pd.pb - caps.radius[None, :, None] * pd.normal
+    d = caps.b - caps.a
+    t = np.clip(np.einsum("nmi,mi->nm", axis_pt - caps.a[None], d) / (d * d).sum(1), 0, 1)
+    a_h = aa[None] + t[..., None] * (ab - aa)[None]
+    a_normal = np.einsum("nmi,nmi->nm", pd.normal, a_h)
+    predicted = idx.phi_dot(p0, drift, u, a_normal)
+
+    def phi(tau: float) -> np.ndarray:
+        qt, dqt, ct, vat, vbt = _at(tau, q, dq, u, caps, va, vb, aa, ab)
+        p = evaluate_pairs(ROBOT, qt, dqt, ct, vat, vbt)
+        return idx.compute_barrier(p.D, p.Ddot, d_min)
+
+    h = 1e-5
+    fd = (phi(h) - phi(-h)) / (2 * h)
+    np.testing.assert_allclose(predicted, fd, atol=2e-4 * (1 + np.abs(fd).max()))
+
+
+def test_first_order_drift_misses_velocity_terms() -> None:
+    """With drift="none" (c = 0) phi_dot is off on a fast-turning arm; the default is not."""
+    q, dq, u, caps, va, vb, _, _ = _scene(5)
+    dq = 3.0 * dq
+    full = SafetyIndex(ROBOT, LAM)
+    none = SafetyIndex(ROBOT, LAM, drift="none")
+    p0 = full.pairs(q, dq, caps, va, vb)
+    d_min = np.full(len(caps), 0.35)
+    zero = np.zeros((len(caps), 3))
+
+    def phi(tau: float) -> np.ndarray:
+        qt, dqt, ct, vat, vbt = _at(tau, q, dq, u, caps, va, vb, zero, zero)
+        p = evaluate_pairs(ROBOT, qt, dqt, ct, vat, vbt)
+        return full.compute_barrier(p.D, p.Ddot, d_min)
+
+    fd = (phi(1e-5) - phi(-1e-5)) / 2e-5
+    err_full = np.abs(full.phi_dot(p0, full.compute_drift(q, dq, caps, va, vb, p0), u) - fd)
+    err_none = np.abs(none.phi_dot(p0, none.compute_drift(q, dq, caps, va, vb, p0), u) - fd)
+    assert err_full.max() < 1e-3
+    assert err_none.max() > 100 * err_full.max()
+
+
+def test_jacobian_is_minus_lambda_gradient() -> None:
+    """d phi_dot / d u = -lambda g: phi_dot is affine in u with that slope."""
+    q, dq, u, caps, va, vb, _, _ = _scene(7)
+    idx = SafetyIndex(ROBOT, LAM)
+    p0 = idx.pairs(q, dq, caps, va, vb)
+    c = idx.compute_drift(q, dq, caps, va, vb, p0)
+    du = np.random.default_rng(0).normal(size=ROBOT.dof)
+    diff = idx.phi_dot(p0, c, u + du) - idx.phi_dot(p0, c, u)
+    np.testing.assert_allclose(
+        diff, np.einsum("nmd,d->nm", idx.compute_jacobian(p0), du), atol=1e-12
+    )
+
+
+def test_robust_bounds_contain_perturbed_truth() -> None:
+    """Every human within pos_bound / vel_bound of the estimate has D and Ddot inside the
+    robust intervals (sampled perturbations of every capsule end point)."""
+    rng = np.random.default_rng(3)
+    q, dq, _, caps, va, vb, _, _ = _scene(3)
+    m = len(caps)
+    eps_p, eps_v = np.full(m, 0.03), np.full(m, 0.2)
+    p0 = evaluate_pairs(ROBOT, q, dq, caps, va, vb)
+    rt = robust_terms(p0, eps_p, eps_v, omega_bound=float(np.abs(dq).sum()))
+
+    def ball(shape: tuple[int, ...], r: float) -> np.ndarray:
+        x = rng.normal(size=shape)
+        x /= np.linalg.norm(x, axis=-1, keepdims=True)
+        return x * r * rng.uniform(0, 1, (*shape[:-1], 1)) ** (1 / 3)
+
+    for _ in range(60):
+        true = Capsules(
+            caps.a + ball((m, 3), 0.03), caps.b + ball((m, 3), 0.03), caps.radius, caps.names
+        )
+        p = evaluate_pairs(ROBOT, q, dq, true, va + ball((m, 3), 0.2), vb + ball((m, 3), 0.2))
+        assert (p.D >= rt.D_lo - 1e-12).all() and (p.D <= rt.D_hi + 1e-12).all()
+        assert (p.Ddot >= rt.Ddot_lo - 1e-9).all() and (p.Ddot <= rt.Ddot_hi + 1e-9).all()
+
+
+def test_barrier_formula() -> None:
+    """phi = d_min^2 - D^2 - lambda Ddot, per human column d_min."""
+    idx = SafetyIndex(ROBOT, 0.5)
+    D = np.array([[0.3, 0.5]])
+    Ddot = np.array([[-1.0, 0.2]])
+    phi = idx.compute_barrier(D, Ddot, np.array([0.35, 0.4]))
+    np.testing.assert_allclose(phi, [[0.35**2 - 0.09 + 0.5, 0.16 - 0.25 - 0.1]])
+
+
+def test_bad_parameters_raise() -> None:
+    with pytest.raises(ValueError, match="lambda"):
+        SafetyIndex(ROBOT, -1.0)
+    with pytest.raises(ValueError, match="fd_step"):
+        SafetyIndex(ROBOT, 0.1, fd_step=0.0)

@@ -1,0 +1,370 @@
+"""SSA and robust SSA: the QP pieces, exact solutions, safe fallbacks and closed-loop safety."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import quadprog
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+from scipy.optimize import minimize
+
+from proact.config import config_from_mapping
+from proact.control import (
+    SSA,
+    PDTracker,
+    RobotState,
+    RobustSSA,
+    RobustSSAConfig,
+    SSAConfig,
+    braking_control,
+    solve_projection,
+)
+from proact.control.safety_index import evaluate_pairs
+from proact.errors import ConfigError
+from proact.geometry import Capsules
+from proact.human.estimate import HumanEstimate
+from proact.human.safety_spec import PartRule, SafetySpec
+from tests.control.scenes import (
+    Q_HOME,
+    avoided_distance,
+    container_robot,
+    estimate,
+    simulate,
+    worker_keypoints,
+)
+
+ROBOT = container_robot()
+SPEC = SafetySpec.default()
+DOF = ROBOT.dof
+BIG = np.full(DOF, 50.0)
+
+
+# ---------------------------------------------------------------------- solve_projection
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_closed_form_single_constraint_equals_quadprog(seed: int) -> None:
+    """One violated row, box inactive: the closed-form projection equals quadprog's QP."""
+    rng = np.random.default_rng(seed)
+    a = rng.normal(size=(1, DOF))
+    u_nom = rng.normal(size=DOF)
+    h = a @ u_nom - rng.uniform(0.1, 2.0, 1)  # violated at u_nom
+    w = rng.uniform(0.5, 2.0, DOF)
+    res = solve_projection(u_nom, a, h, -BIG, BIG, weights=w)
+    assert res.solver == "closed_form" and res.status == "active"
+    C = np.concatenate([-a, np.eye(DOF), -np.eye(DOF)]).T
+    b = np.concatenate([-h, -BIG, -BIG])
+    ref = quadprog.solve_qp(np.diag(w), w * u_nom, C, b, 0)[0]
+    np.testing.assert_allclose(res.u, ref, atol=1e-9)
+    assert a[0] @ res.u <= h[0] + 1e-9
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_several_rows_and_box_match_slsqp(seed: int) -> None:
+    """Several rows with a binding box: the answer equals SciPy SLSQP on the same QP."""
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(2, 6))
+    G = rng.normal(size=(k, DOF))
+    u_nom = rng.normal(scale=3.0, size=DOF)
+    h = G @ u_nom - rng.uniform(0.0, 3.0, k)
+    lo, hi = np.full(DOF, -2.0), np.full(DOF, 2.0)
+    res = solve_projection(u_nom, G, h, lo, hi)
+    assume(res.status == "active")
+    ref = minimize(
+        lambda x: float((x - u_nom) @ (x - u_nom)),
+        np.zeros(DOF),
+        jac=lambda x: 2 * (x - u_nom),
+        bounds=list(zip(lo, hi, strict=True)),
+        constraints=[{"type": "ineq", "fun": lambda x: h - G @ x, "jac": lambda x: -G}],
+        method="SLSQP",
+        options={"ftol": 1e-12, "maxiter": 500},
+    )
+    assert ref.success
+    f = float((res.u - u_nom) @ (res.u - u_nom))
+    assert f <= ref.fun + 1e-6 * (1 + ref.fun)
+    assert (G @ res.u <= h + 1e-7).all() and (res.u >= lo).all() and (res.u <= hi).all()
+
+
+def test_nominal_that_meets_all_rows_passes() -> None:
+    """Rows already met: the (box-clipped) nominal is returned, status idle."""
+    u_nom = np.ones(DOF)
+    res = solve_projection(u_nom, np.eye(DOF)[:2], np.array([5.0, 5.0]), -BIG, BIG)
+    assert res.status == "idle" and np.array_equal(res.u, u_nom)
+
+
+def test_contradictory_rows_take_the_least_violating_control() -> None:
+    """a.u <= -1 and -a.u <= -1 cannot both hold: least violation splits the difference
+    (u along a at 0), status infeasible; with fallback="brake" the braking control."""
+    a = np.zeros(DOF)
+    a[0] = 1.0
+    G = np.stack([a, -a])
+    h = np.array([-1.0, -1.0])
+    u_nom = np.full(DOF, 0.5)
+    res = solve_projection(u_nom, G, h, -BIG, BIG)
+    assert res.status == "infeasible" and res.solver == "least_violation"
+    assert abs(res.u[0]) < 1e-4 and np.allclose(res.u[1:], 0.5, atol=1e-4)
+    assert res.violation == pytest.approx(1.0, abs=1e-3)
+    brake = -np.full(DOF, 0.25)
+    res_b = solve_projection(u_nom, G, h, -BIG, BIG, fallback="brake", brake=brake)
+    assert res_b.status == "infeasible" and np.array_equal(res_b.u, brake)
+
+
+def test_violated_row_without_gradient_is_degenerate() -> None:
+    """A violated row with zero gradient: status degenerate; alone, the robot brakes."""
+    brake = np.full(DOF, -0.3)
+    res = solve_projection(
+        np.ones(DOF), np.zeros((1, DOF)), np.array([-1.0]), -BIG, BIG, brake=brake
+    )
+    assert res.status == "degenerate" and np.array_equal(res.u, brake)
+    # With another (satisfiable) row, that one is still enforced.
+    G = np.stack([np.zeros(DOF), np.eye(DOF)[0]])
+    res2 = solve_projection(np.ones(DOF), G, np.array([-1.0, 0.0]), -BIG, BIG, brake=brake)
+    assert res2.status == "degenerate" and res2.u[0] <= 1e-12
+
+
+# ---------------------------------------------------------------------- building the problem
+def _near_scene(v: float = -0.5, x0: float = 1.02) -> tuple[RobotState, HumanEstimate]:
+    state = RobotState(Q_HOME, np.zeros(DOF))
+    return state, estimate(worker_keypoints(x0), np.array([v, 0.0, 0.0]))
+
+
+def test_rows_are_the_safety_index_condition() -> None:
+    """For every row, G u <= h holds exactly when phi_dot(u) <= bound(phi) for that pair."""
+    filt = SSA(ROBOT, SPEC)
+    state, human = _near_scene()
+    dt = 0.01
+    prob = filt.build(state, human, dt)
+    index_rows = prob.kind == 0  # (approach-speed rows for the allowed hand have kind 1)
+    assert index_rows.sum() > 0
+    idx = filt.index
+    caps, va, vb = human.capsules, human.vel_a, human.vel_b
+    pairs = evaluate_pairs(ROBOT, state.q, state.dq, caps, va, vb)
+    drift = idx.compute_drift(state.q, state.dq, caps, va, vb, pairs)
+    d_min = np.full(len(caps), 0.35)
+    phi = idx.compute_barrier(pairs.D, pairs.Ddot, d_min)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        u = rng.uniform(-5, 5, DOF)
+        phid = idx.phi_dot(pairs, drift, u)
+        rows = zip(prob.rows[index_rows], prob.G[index_rows], prob.h[index_rows], strict=True)
+        for (i, j), g, h in rows:
+            bound = -filt.config.eta if phi[i, j] >= 0 else -phi[i, j] / dt
+            assert g @ u - h == pytest.approx(phid[i, j] - bound, abs=1e-9)
+    # Only avoided parts appear, and only pairs near or above phi = 0.
+    names = caps.names or ()
+    r = prob.rows[index_rows]
+    assert {names[j] for j in r[:, 1]} <= set(SPEC.avoided_parts)
+    assert {names[j] for j in prob.rows[~index_rows, 1]} <= set(SPEC.allowed_parts)
+    assert (phi[r[:, 0], r[:, 1]] >= -filt.config.activation_margin).all()
+
+
+def test_far_human_gives_no_rows_and_passes_nominal() -> None:
+    """Nothing near: no rows, the nominal passes, status idle."""
+    filt = SSA(ROBOT, SPEC)
+    state, human = _near_scene(v=0.0, x0=2.5)
+    u_nom = np.full(DOF, 0.1)
+    u, info = filt.filter(state, human, u_nom, 0.01)
+    assert info.status == "idle" and info.n_active == 0 and np.array_equal(u, u_nom)
+    assert info.min_distance > 1.0 and info.phi_max < 0
+
+
+def test_active_filter_decreases_the_index() -> None:
+    """An approaching worker: the filtered u makes phi_dot <= -eta for every pair at phi >= 0."""
+    filt = SSA(ROBOT, SPEC)
+    state, human = _near_scene(v=-0.3, x0=1.05)
+    u_nom = np.zeros(DOF)
+    u, info = filt.filter(state, human, u_nom, 0.01)
+    assert info.status == "active" and info.modified and info.phi_max >= 0
+    caps, va, vb = human.capsules, human.vel_a, human.vel_b
+    pairs = evaluate_pairs(ROBOT, state.q, state.dq, caps, va, vb)
+    drift = filt.index.compute_drift(state.q, state.dq, caps, va, vb, pairs)
+    phi = filt.index.compute_barrier(pairs.D, pairs.Ddot, np.full(len(caps), 0.35))
+    phid = filt.index.phi_dot(pairs, drift, u)
+    avoided = [j for j, n in enumerate(caps.names or ()) if n in SPEC.avoided_parts]
+    sel = phi[:, avoided] >= 0
+    assert sel.any() and (phid[:, avoided][sel] <= -filt.config.eta + 1e-7).all()
+    assert (np.abs(u) <= ROBOT.a_max + 1e-12).all()
+
+
+def test_infeasible_tick_is_flagged_counted_and_not_nominal() -> None:
+    """A worker already deep inside d_min and rushing in: infeasible, counted, u != nominal."""
+    filt = SSA(ROBOT, SPEC)
+    state, human = _near_scene(v=-1.5, x0=0.9)
+    u_nom = np.full(DOF, 1.0)
+    u, info = filt.filter(state, human, u_nom, 0.01)
+    assert info.status == "infeasible" and info.solver == "least_violation"
+    assert filt.stats.infeasible == 1 and filt.stats.ticks == 1
+    assert not np.allclose(u, u_nom) and info.violation > 0
+    brake_filt = SSA(ROBOT, SPEC, SSAConfig(fallback="brake"))
+    moving = RobotState(Q_HOME, np.full(DOF, 0.2))
+    u_b, info_b = brake_filt.filter(moving, human, u_nom, 0.01)
+    assert info_b.status == "infeasible"
+    np.testing.assert_array_equal(u_b, braking_control(ROBOT, moving.dq, 0.01))
+
+
+def test_head_at_the_fixed_base_is_degenerate() -> None:
+    """A part within d_min of the immovable base capsule only: degenerate, counted, brakes."""
+    filt = SSA(ROBOT, SPEC, SSAConfig(fallback="brake"))
+    head = Capsules(np.array([[-0.25, 0.0, 0.1]]), np.array([[-0.25, 0.0, 0.1]]), [0.05], ("head",))
+    human = HumanEstimate.exact(head)
+    state = RobotState(Q_HOME, np.full(DOF, 0.3))
+    u, info = filt.filter(state, human, np.ones(DOF), 0.01)
+    assert info.status == "degenerate" and filt.stats.degenerate == 1
+    np.testing.assert_array_equal(u, braking_control(ROBOT, state.dq, 0.01))
+
+
+def test_invalid_estimate_brakes_and_counts() -> None:
+    """No human estimate: maximum braking, status no_human, counted."""
+    filt = RobustSSA(ROBOT, SPEC)
+    state = RobotState(Q_HOME, np.linspace(-1, 1, DOF))
+    u, info = filt.filter(state, HumanEstimate.none(), np.ones(DOF), 0.01)
+    assert info.status == "no_human" and filt.stats.no_human == 1
+    np.testing.assert_array_equal(u, braking_control(ROBOT, state.dq, 0.01))
+
+
+def test_approach_speed_toward_the_working_hand_is_capped() -> None:
+    """Near the allowed right hand, the robot point's speed toward it after the step is at most
+    the spec's max_approach_speed; without the cap the nominal would exceed it."""
+    rules = dict(SPEC.rules)
+    rules["r_hand"] = PartRule(avoid=False, max_approach_speed=0.05)
+    spec = SafetySpec(rules=rules)
+    ee = ROBOT.fk(Q_HOME)["end_effector_link"][:3, 3]
+    hand_pt = ee + np.array([0.2, 0.0, 0.18])  # just beyond the container
+    hand = Capsules(hand_pt[None], (hand_pt + np.array([0.1, 0, 0]))[None], [0.045], ("r_hand",))
+    human = HumanEstimate.exact(hand)
+    dt = 0.02
+    zero = np.zeros((1, 3))
+    pairs = evaluate_pairs(ROBOT, Q_HOME, np.zeros(DOF), hand, zero, zero)
+    i = int(np.argmin(pairs.D[:, 0]))
+    assert pairs.D[i, 0] < 0.15
+    g = pairs.grad[i, 0]
+    dq = -0.08 * g / (g @ g)  # the nearest robot point moves at 0.08 m/s toward the hand
+    state = RobotState(Q_HOME, dq)
+    u_nom = np.zeros(DOF)
+    filt = SSA(ROBOT, spec)
+    u, info = filt.filter(state, human, u_nom, dt)
+    near = pairs.D[:, 0] < filt.config.approach_distance
+    speeds = -(pairs.grad[near, 0] @ (state.dq + u * dt))
+    assert (speeds <= 0.05 + 1e-9).all() and info.approach_capped and info.modified
+    off = SSA(ROBOT, spec, SSAConfig(approach_cap=False))
+    u_off, info_off = off.filter(state, human, u_nom, dt)
+    assert info_off.status == "idle" and -(g @ (dq + u_off * dt)) > 0.075
+
+
+def test_config_rejects_unknown_keys_and_bad_weights() -> None:
+    with pytest.raises(ConfigError, match="lamda"):
+        config_from_mapping({"lamda": 0.1}, SSAConfig, source="ssa.yaml")
+    with pytest.raises(ConfigError, match="weights"):
+        SSA(ROBOT, SPEC, SSAConfig(weights=(1.0, 2.0)))
+
+
+# ---------------------------------------------------------------------- closed loop
+DT = 0.005  # [s] filter period of the closed-loop tests
+TOL = 0.005  # [m] stated discrete-time tolerance on D >= d_min
+V_BOUND = 0.5  # [m/s] human speed bound of the scenes
+A_BOUND = 2.0  # [m/s^2] human acceleration bound (= RobustSSAConfig.a_h_max)
+
+
+def _worker_motion(x0: float, y0: float, direction: np.ndarray, v0: float, a: float, T: float):
+    """Rigid worker moving along `direction` at v0 + a t (<= V_BOUND) until T, then still."""
+
+    def at(t: float) -> tuple[np.ndarray, np.ndarray]:
+        tt = min(t, T)
+        t_sat = (V_BOUND - v0) / a if a > 0 else np.inf
+        if tt <= t_sat:
+            s, v = v0 * tt + 0.5 * a * tt**2, v0 + a * tt
+        else:
+            s = v0 * t_sat + 0.5 * a * t_sat**2 + V_BOUND * (tt - t_sat)
+            v = V_BOUND
+        return worker_keypoints(x0, y0) + direction * s, direction * (v if t < T else 0.0)
+
+    return at
+
+
+@st.composite
+def _scenes(draw: st.DrawFn, accelerate: bool) -> dict:
+    seed = draw(st.integers(0, 2**31 - 1))
+    rng = np.random.default_rng(seed)
+    d = np.array([-1.0, rng.uniform(-0.3, 0.3), rng.uniform(-0.2, 0.1)])
+    return {
+        "x0": rng.uniform(1.05, 1.3),
+        "y0": rng.uniform(-0.15, 0.15),
+        "direction": d / np.linalg.norm(d),
+        "v0": rng.uniform(0.0, V_BOUND),
+        "a": rng.uniform(0.0, A_BOUND) if accelerate else 0.0,
+        "T": rng.uniform(0.2, 0.6),
+        "q0": Q_HOME + rng.uniform(-0.2, 0.2, DOF),
+        "q_goal": Q_HOME + rng.uniform(-0.4, 0.4, DOF),
+    }
+
+
+def _run_closed_loop(filt, scene: dict, steps: int = 160) -> np.ndarray:
+    motion = _worker_motion(
+        scene["x0"], scene["y0"], scene["direction"], scene["v0"], scene["a"], scene["T"]
+    )
+    kp, v = motion(0.0)
+    start = filt.build(RobotState(scene["q0"], np.zeros(DOF)), estimate(kp, v), DT)
+    assume(start.phi.size and start.phi.max() <= 0.0)  # the robot starts safe
+    tracker = PDTracker(ROBOT)
+    trace = simulate(
+        filt,
+        scene["q0"],
+        motion,
+        lambda s: tracker.control(s, scene["q_goal"], dt=DT),
+        dt=DT,
+        steps=steps,
+        true_distance=lambda q, kp: avoided_distance(ROBOT, SPEC.avoided_parts, q, kp),
+    )
+    return trace.true_min_distance
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(scene=_scenes(accelerate=False))
+def test_ssa_keeps_d_min_against_constant_velocity_workers(scene: dict) -> None:
+    """Plain SSA, worker moving at constant speed <= 0.5 m/s toward the robot for up to 0.6 s
+    while PD pulls the arm to a random goal: D never falls below d_min - 5 mm."""
+    d = _run_closed_loop(SSA(ROBOT, SPEC), scene)
+    assert d.min() >= 0.35 - TOL
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(scene=_scenes(accelerate=True))
+def test_robust_ssa_keeps_d_min_against_accelerating_workers(scene: dict) -> None:
+    """Robust SSA (a_h_max = 2 m/s^2), worker accelerating at <= 2 m/s^2 up to 0.5 m/s toward
+    the robot: D never falls below d_min - 5 mm."""
+    d = _run_closed_loop(RobustSSA(ROBOT, SPEC, RobustSSAConfig(a_h_max=A_BOUND)), scene)
+    assert d.min() >= 0.35 - TOL
+
+
+def test_robust_ssa_holds_under_perception_error_where_ssa_fails() -> None:
+    """The estimate lags the truth (6 cm too far, velocity seen as zero; bounds 6 cm, 0.4 m/s):
+    plain SSA trusts it and lets the true distance drop well below d_min; robust SSA, acting on
+    the bounds, keeps D >= d_min - 5 mm."""
+    velocity = np.array([-0.4, 0.0, 0.0])
+
+    def truth(t: float) -> tuple[np.ndarray, np.ndarray]:
+        tt = min(t, 0.6)
+        return worker_keypoints(1.2) + velocity * tt, velocity if t < 0.6 else np.zeros(3)
+
+    def perceive(t: float, kp: np.ndarray, v: np.ndarray) -> HumanEstimate:
+        return estimate(
+            kp + np.array([0.0599, 0, 0]), np.zeros(3), pos_bound=0.06, vel_bound=0.4, stamp=t
+        )
+
+    tracker = PDTracker(ROBOT)
+    results = {}
+    for name, filt in (("ssa", SSA(ROBOT, SPEC)), ("robust", RobustSSA(ROBOT, SPEC))):
+        trace = simulate(
+            filt,
+            Q_HOME,
+            truth,
+            lambda s: tracker.control(s, Q_HOME, dt=0.005),
+            dt=0.005,
+            steps=250,
+            perceive=perceive,
+            true_distance=lambda q, kp: avoided_distance(ROBOT, SPEC.avoided_parts, q, kp),
+        )
+        results[name] = trace.true_min_distance.min()
+    assert results["ssa"] < 0.35 - 0.03
+    assert results["robust"] >= 0.35 - TOL
