@@ -2,7 +2,10 @@
 
 `solve_ik(robot, T_target, link=...)` drives the pose error (a 6-D twist, log of
 T_current^-1 T_target, in the link frame) to zero with steps
-``dq = J^T (J J^T + lambda^2 I)^-1 e``, clipped to the joint limits after each step. With
+``dq = J^T (J J^T + lambda^2 I)^-1 e``, clipped to the joint limits after each step. The
+damping shrinks with the error, ``lambda^2 = min(damping^2, |e|^2)``: damped (robust) far from
+the target, close to Gauss-Newton near it, so directions where J is ill-conditioned (e.g. an
+elbow position, which joint 3 barely moves) still converge in tens of iterations. With
 `rng` given, it restarts from random configurations when a start does not converge. A target
 that cannot be reached returns `IKResult(success=False, ...)` with the residual errors and
 the reason; it never raises for an unreachable pose.
@@ -108,7 +111,8 @@ def solve_ik(
             if pe < tol_position and re < tol_rotation:
                 return IKResult(robot.wrap(q), True, pe, re, total, "converged")
             # Damped least squares step.
-            JJt = J @ J.T + damping**2 * np.eye(6)
+            lam2 = min(damping**2, float(e @ e)) + 1e-12
+            JJt = J @ J.T + lam2 * np.eye(6)
             dq = J.T @ np.linalg.solve(JJt, e)
             step = np.max(np.abs(dq))
             if step > max_step:
