@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -87,7 +89,7 @@ def test_capsules_cover_the_kinematic_chain(robot: Robot) -> None:
         origins = np.array([fk[link][:3, 3] for link in CHAIN])
         origins[0, 2] = 0.03  # the base capsule starts above the mounting plate
         s = np.linspace(0, 1, 25)[:, None]
-        pts = np.concatenate([o1 + s * (o2 - o1) for o1, o2 in zip(origins, origins[1:])])
+        pts = np.concatenate([o1 + s * (o2 - o1) for o1, o2 in itertools.pairwise(origins)])
         depth = np.max(
             caps.radius[None, :]
             - point_segment_distance(pts[:, None, :], caps.a[None], caps.b[None]),

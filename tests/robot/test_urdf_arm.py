@@ -194,7 +194,7 @@ def test_continuous_joint_without_velocity_limit_loads(tmp_path: Path) -> None:
 
 
 def test_unknown_link(arm: Robot) -> None:
-    with pytest.raises(RobotModelError, match="unknown link 'hand'.*links are"):
+    with pytest.raises(RobotModelError, match=r"unknown link 'hand'.*links are"):
         arm.jacobian(np.zeros(3), "hand")
     with pytest.raises(RobotModelError, match="unknown link 'hand'"):
         arm.link_pose(np.zeros(3), "hand")
