@@ -54,7 +54,7 @@ from proact.errors import BodyModelError, ConfigError
 from proact.geometry import Capsules
 from proact.human.body import KEYPOINTS
 from proact.human.motion import BodyDims, Segment, elbow_position, movement_time, trunk_keypoints
-from proact.human.scene import OTHER, EventKind, SceneView, WorkerEvent, WorkerStep
+from proact.human.scene import OTHER, EventKind, SceneView, Worker, WorkerEvent, WorkerStep
 
 __all__ = [
     "IdealRobot",
@@ -226,6 +226,7 @@ class SimulatedWorker:
         self._done = False
         self._free_touch = False
         self._carry_goal = np.zeros(3)
+        self._held_from = np.zeros(3)  # grasp target of the held block (canonical)
 
     def reset(self, rng: np.random.Generator) -> WorkerStep:
         self._rng = rng
@@ -508,7 +509,8 @@ class SimulatedWorker:
             if not self._dom.done(t):
                 return False
             assert st.block is not None
-            self._move(self._grasp_target(view, st.block) + np.array([0.0, 0.0, -0.01]))
+            # Put it back where it was taken from (it is no longer on the table in the view).
+            self._move(self._held_from + np.array([0.0, 0.0, -0.01]))
             self._stage = _Stage("put_back", block=st.block)
             self._phase = "drop"
             return True
@@ -665,6 +667,7 @@ class SimulatedWorker:
         b = st.block
         self._emit("grasp", block=b)
         self._held = b
+        self._held_from = self._grasp_target(view, b)
         self._intention = OTHER
         if plan.wrong is not None and b == plan.wrong:
             # Notices the block is for another surface: lifts it, puts it back.
@@ -987,7 +990,7 @@ class IdealRobot:
 
 
 def standalone_rollout(
-    worker: SimulatedWorker | ScriptedWorker,
+    worker: Worker,
     block_positions: ArrayLike,
     rng: np.random.Generator,
     *,
