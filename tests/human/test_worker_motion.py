@@ -49,10 +49,10 @@ def test_segment_boundary_conditions_and_derivatives(
 ) -> None:
     """A segment starts at (p0, v0, a0), ends at p1 at rest; vel/acc are its FD derivatives."""
     seg = Segment(1.0, T, p0, p1, v0, a0, 0.1 * bump)
-    e = 1e-9
-    np.testing.assert_allclose(seg.pos(1.0 + e), p0, atol=1e-6)
-    np.testing.assert_allclose(seg.vel(1.0 + e), v0, atol=1e-6)
-    np.testing.assert_allclose(seg.acc(1.0 + e), a0, atol=1e-5)
+    e = 1e-12
+    np.testing.assert_allclose(seg.pos(1.0 + e), p0, atol=1e-9)
+    np.testing.assert_allclose(seg.vel(1.0 + e), v0, atol=1e-8)
+    np.testing.assert_allclose(seg.acc(1.0 + e), a0, atol=1e-6)
     np.testing.assert_allclose(seg.pos(1.0 + T), p1, atol=1e-12)
     np.testing.assert_allclose(seg.vel(1.0 + T - e), 0.0, atol=1e-6)
     h = 1e-6
