@@ -12,7 +12,9 @@ NaN. `BodyModel.capsules(keypoints)` builds the parts
 
 and leaves out (never guesses) any part whose keypoints are missing; `missing_parts` says which.
 Hands are not in BODY_25's first nine points: each hand extends from its wrist along the
-forearm direction.
+forearm direction; when elbow and wrist (nearly) coincide (forearm shorter than
+`MIN_FOREARM` = 0.02 m) that direction is unknown and the hand is reported missing rather
+than shrunk to a sphere at the wrist.
 
 Radii and lengths (defaults, for an adult of stature ~1.75 m; all scale with `scale`):
 segment proportions after Drillis & Contini (1966) as tabulated by Winter, "Biomechanics and
@@ -27,6 +29,7 @@ circumference ~0.31 m (radius 0.05 m), forearm ~0.27 m (0.045 m), hand breadth ~
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -34,7 +37,9 @@ from numpy.typing import ArrayLike, NDArray
 from proact.errors import BodyModelError
 from proact.geometry import Capsules
 
-__all__ = ["KEYPOINTS", "PARTS", "BodyModel", "keypoint_index"]
+__all__ = ["KEYPOINTS", "MIN_FOREARM", "PARTS", "BodyModel", "keypoint_index"]
+
+MIN_FOREARM = 0.02  # [m] shorter elbow-wrist distances give no hand direction
 
 KEYPOINTS: tuple[str, ...] = (
     "nose",
@@ -106,6 +111,17 @@ class BodyModel:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise BodyModelError(f"BodyModel: {name} must be positive, got {v}")
+        if not (np.isfinite(self.head_axis_start) and 0.0 <= self.head_axis_start < 1.0):
+            raise BodyModelError(
+                f"BodyModel: head_axis_start must be in [0, 1), got {self.head_axis_start}"
+            )
+
+    @cached_property
+    def radii(self) -> NDArray[np.float64]:
+        """Capsule radii (8,) [m] in `PARTS` order (read-only)."""
+        r = np.array([self.radius(p) for p in PARTS])
+        r.flags.writeable = False
+        return r
 
     def radius(self, part: str) -> float:
         """Capsule radius [m] of `part`."""
@@ -131,13 +147,18 @@ class BodyModel:
                 f"keypoints must have shape ({len(KEYPOINTS)}, 3) in the order {KEYPOINTS}; "
                 f"got {k.shape}"
             )
+        bad = ~np.isfinite(k).all(axis=1)
+        if bad.any():  # one missing value makes the whole keypoint missing (NaN, never inf)
+            k = k.copy()
+            k[bad] = np.nan
         return k
 
     def missing_parts(self, keypoints: ArrayLike) -> tuple[str, ...]:
-        """Parts that cannot be built because a keypoint they need is missing (NaN/inf)."""
-        k = self._check(keypoints)
-        ok: NDArray[np.bool_] = np.asarray(np.isfinite(k).all(axis=1))
-        return tuple(p for p in PARTS if not all(ok[_K[n]] for n in _PART_KEYPOINTS[p]))
+        """Parts that cannot be built: a keypoint they need is missing (NaN/inf), or, for a
+        hand, the forearm is too short to give its direction. Exactly the parts `capsules`
+        leaves out."""
+        a, _, _ = self.segments(keypoints)
+        return tuple(p for p, ok in zip(PARTS, np.isfinite(a[:, 0]), strict=True) if not ok)
 
     def segments(
         self, keypoints: ArrayLike
@@ -159,10 +180,10 @@ class BodyModel:
             a[row + 1], b[row + 1] = el, wr
             fore = wr - el
             n = np.linalg.norm(fore)
-            direction = fore / n if np.isfinite(n) and n > 1e-9 else np.zeros(3)
+            direction = fore / n if np.isfinite(n) and n >= MIN_FOREARM else np.full(3, np.nan)
             a[row + 2] = wr
             b[row + 2] = wr + self.hand_length * self.scale * direction
-        r = np.array([self.radius(p) for p in PARTS])
+        r = self.radii.copy()
         bad = ~(np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1))
         a[bad] = np.nan
         b[bad] = np.nan
