@@ -1,4 +1,4 @@
-"""Config loading: unknown keys, bad values, missing files and bad YAML are one clear ConfigError."""
+"""Config loading: unknown keys, bad values, missing files, bad YAML give one clear ConfigError."""
 
 from __future__ import annotations
 
@@ -90,7 +90,7 @@ def test_invalid_yaml_names_file_and_line(tmp_path: Path) -> None:
 
 def test_top_level_must_be_a_mapping(tmp_path: Path) -> None:
     path = _write(tmp_path, "- 1\n- 2\n")
-    with pytest.raises(ConfigError, match="expected a mapping of keys to values.*got list"):
+    with pytest.raises(ConfigError, match=r"expected a mapping of keys to values.*got list"):
         load_config(path, Planner)
 
 
