@@ -1,10 +1,44 @@
-"""The `proact` command."""
+"""The `proact` command.
+
+    proact demo [--out DIR] [--seed N] [--scenario FILE]   one proactive episode and its report
+    proact report RUN_DIR                                 rebuild the report of a saved episode
+    proact study NAME [--out DIR] [--jobs N] ...          a study (proact.experiments)
+    proact train [--method M] [--out FILE]                train the intention classifier
+    proact bench [NAME]                                   run the benchmarks (benchmarks/)
+
+`study` and `train` call into `proact.experiments.run_study(name, out=..., jobs=...,
+scheduler=..., local_cluster=..., quick=...)` and `proact.intention.train_default(out=...,
+method=..., seed=...)`; until those exist the command says so and exits with status 2.
+"""
 
 from __future__ import annotations
 
-import typer
+import importlib
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Any
 
-app = typer.Typer(help="proact: proactive, safe human-robot co-assembly.", no_args_is_help=True)
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from proact.errors import ProactError
+
+app = typer.Typer(
+    help="proact: proactive, safe human-robot co-assembly (simulation, studies, reports).",
+    no_args_is_help=True,
+    add_completion=False,
+)
+console = Console()
+
+
+def _fail(message: str, code: int = 1) -> None:
+    console.print(f"[bold red]error:[/] {message}")
+    raise typer.Exit(code)
 
 
 @app.command()
@@ -13,6 +47,186 @@ def version() -> None:
     from proact import __version__
 
     typer.echo(__version__)
+
+
+def _summary_table(rows: list[tuple[str, str]], title: str) -> Table:
+    table = Table(title=title, show_header=True, header_style="bold")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for k, v in rows:
+        table.add_row(escape(k), escape(v))
+    return table
+
+
+@app.command()
+def demo(
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Report folder (default: ./runs/demo-<timestamp>)."),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Random seed of the episode.")] = 0,
+    scenario: Annotated[
+        Path | None,
+        typer.Option(help="Scenario YAML file (default: the shipped 'demo' preset)."),
+    ] = None,
+) -> None:
+    """Run one proactive episode with the default worker and write its HTML report."""
+    from proact.report import build_report, summary_rows
+    from proact.sim import Scenario, load_scenario, run_episode
+
+    try:
+        sc = Scenario.preset("demo") if scenario is None else load_scenario(scenario)
+    except ProactError as exc:
+        _fail(str(exc))
+        return
+    folder = out if out is not None else Path("runs") / time.strftime("demo-%Y%m%d-%H%M%S")
+    n_blocks = len(sc.blocks)
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.fields[blocks]}"),
+        TextColumn("sim t = {task.fields[t]:.0f} s"),
+        TimeElapsedColumn(),
+        console=console,
+    ) as bar:
+        task = bar.add_task(f"episode '{sc.name}'", total=n_blocks, blocks=f"0/{n_blocks}", t=0.0)
+
+        def report(t: float, inserted: int, total: int) -> None:
+            bar.update(task, completed=inserted, blocks=f"{inserted}/{total} blocks", t=t)
+
+        log = run_episode(scenario=sc, seed=seed, progress=report)
+        done = int(log["n_inserted"][-1]) if len(log["t"]) else 0
+        bar.update(task, completed=done, blocks=f"{done}/{n_blocks} blocks", t=log.duration)
+    with console.status("writing the report"):
+        index = build_report(log, folder)
+    console.print(_summary_table(summary_rows(log), f"{sc.name}: {sc.system}, seed {seed}"))
+    speed = log.duration / log.wall_time if log.wall_time > 0 else float("nan")
+    status = "completed" if log.completed else "[bold red]incomplete[/] (time limit reached)"
+    console.print(
+        f"episode {status}; simulated {log.duration:.1f} s in {log.wall_time:.2f} s "
+        f"({speed:.0f}x real time)"
+    )
+    console.print(f"report: [bold]{index}[/]")
+
+
+@app.command()
+def report(
+    run_dir: Annotated[Path, typer.Argument(help="Folder holding episode.npz and episode.json.")],
+) -> None:
+    """Rebuild the HTML report of a saved episode."""
+    from proact.report import build_report, summary_rows
+    from proact.sim import EpisodeLog
+
+    try:
+        log = EpisodeLog.load(run_dir)
+    except ProactError as exc:
+        _fail(str(exc))
+        return
+    index = build_report(log, run_dir)
+    console.print(_summary_table(summary_rows(log), str(run_dir)))
+    console.print(f"report: [bold]{index}[/]")
+
+
+def _entry(module: str, name: str) -> Any:
+    """`module.name`, or None when that part of proact is not there yet."""
+    try:
+        mod = importlib.import_module(module)
+    except ImportError:
+        return None
+    return getattr(mod, name, None)
+
+
+@app.command()
+def study(
+    name: Annotated[str, typer.Argument(help="Study name (e.g. table1, robustness, safety).")],
+    out: Annotated[Path | None, typer.Option(help="Results folder.")] = None,
+    jobs: Annotated[int, typer.Option(help="Parallel episode processes.")] = 2,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address (tcp://host:port).")
+    ] = None,
+    local_cluster: Annotated[
+        bool, typer.Option(help="Start a local Dask cluster on 127.0.0.1.")
+    ] = False,
+    quick: Annotated[
+        bool, typer.Option(help="A small version of the study (for a check).")
+    ] = False,
+) -> None:
+    """Run a study and write its results folder (see proact.experiments)."""
+    run_study = _entry("proact.experiments", "run_study")
+    if run_study is None:
+        _fail("the studies (proact.experiments.run_study) are not available in this build yet", 2)
+        return
+    folder = out if out is not None else Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    try:
+        result = run_study(
+            name,
+            out=folder,
+            jobs=jobs,
+            scheduler=scheduler,
+            local_cluster=local_cluster,
+            quick=quick,
+        )
+    except ProactError as exc:
+        _fail(str(exc))
+        return
+    console.print(f"results: [bold]{result}[/]")
+
+
+@app.command()
+def train(
+    method: Annotated[str, typer.Option(help="plain, noise, pgd or iada.")] = "iada",
+    out: Annotated[Path | None, typer.Option(help="Model file to write (.safetensors).")] = None,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+) -> None:
+    """Train the intention classifier on simulated co-assembly data."""
+    train_default = _entry("proact.intention", "train_default")
+    if train_default is None:
+        _fail("training (proact.intention.train_default) is not available in this build yet", 2)
+        return
+    try:
+        path = train_default(out=out, method=method, seed=seed)
+    except ProactError as exc:
+        _fail(str(exc))
+        return
+    console.print(f"model: [bold]{path}[/]")
+
+
+def _bench_dir() -> Path | None:
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        cand = parent / "benchmarks"
+        if cand.is_dir() and any(cand.glob("bench_*.py")):
+            return cand
+    return None
+
+
+@app.command()
+def bench(
+    name: Annotated[
+        str | None,
+        typer.Argument(help="One benchmark (e.g. 'sim' for bench_sim.py); all if omitted."),
+    ] = None,
+) -> None:
+    """Run the benchmarks of a source checkout (benchmarks/bench_*.py)."""
+    folder = _bench_dir()
+    if folder is None:
+        _fail("no benchmarks/ folder found: benchmarks run from a source checkout", 2)
+        return
+    scripts = sorted(folder.glob("bench_*.py"))
+    if name is not None:
+        scripts = [s for s in scripts if s.stem in (name, f"bench_{name}")]
+        if not scripts:
+            names = ", ".join(s.stem for s in sorted(folder.glob("bench_*.py")))
+            _fail(f"no benchmark {name!r}; benchmarks: {names}", 2)
+            return
+    failed = []
+    for s in scripts:
+        console.rule(s.stem)
+        rc = subprocess.call([sys.executable, str(s)], cwd=folder.parent)
+        if rc != 0:
+            failed.append(s.stem)
+    if failed:
+        _fail(f"benchmarks failed: {', '.join(failed)}")
 
 
 if __name__ == "__main__":  # pragma: no cover

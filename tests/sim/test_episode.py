@@ -74,7 +74,7 @@ def test_save_and_load_round_trip(short_log: EpisodeLog, tmp_path: Path) -> None
 
 
 def test_loading_a_folder_without_a_log_fails_clearly(tmp_path: Path) -> None:
-    with pytest.raises(LogError, match="episode.npz"):
+    with pytest.raises(LogError, match=r"episode\.npz"):
         EpisodeLog.load(tmp_path)
 
 

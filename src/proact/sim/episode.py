@@ -42,8 +42,8 @@ from proact.sim.system import (
     FILTER_STATUSES,
     SimRobot,
     SimSensor,
-    StandinNoFilter,
     System,
+    build_filter,
     part_distances,
 )
 from proact.sim.world import WORKER_VIEWPOINT, World
@@ -162,8 +162,6 @@ def build_system(scenario: Scenario, world: World, goals: StandinGoals) -> tuple
     standins = ["perception", "intention", "planner", "goals"]
     graph = container_task()
     spec = _spec(scenario, scenario.worker.handedness or "right")
-    if scenario.safety.controller != "none":
-        standins.append(f"safety:{scenario.safety.controller}")
     system = System(
         robot_model=world.robot,
         decider=_decider(scenario, graph),
@@ -173,7 +171,7 @@ def build_system(scenario: Scenario, world: World, goals: StandinGoals) -> tuple
         intention_every=scenario.rates.intention_every,
         task_blocks=frozenset(scenario.blocks),
         goals=goals,
-        safety=StandinNoFilter(),
+        safety=build_filter(scenario.safety, world.robot, spec),
         progress=ProgressTracker(graph),
     )
     return system, standins

@@ -28,6 +28,12 @@ from typing import Literal
 from pydantic import Field, field_validator, model_validator
 
 from proact.config import Config, config_from_mapping, read_yaml
+from proact.control import (
+    RobustSSAConfig,
+    SSAConfig,
+    SSMConfig,
+    StopInZoneConfig,
+)
 from proact.errors import ConfigError, ScenarioError
 
 __all__ = [
@@ -73,12 +79,18 @@ class RatesConfig(Config):
 
 
 class SafetyConfig(Config):
-    """Which safety controller filters the robot's commands, and its margin."""
+    """Which safety controller filters the robot's commands, its margin and its settings.
+
+    Each controller's own config (from `proact.control`) sits under its name; only the one
+    named by `controller` is used.
+    """
 
     controller: ControllerName = "ssa"
-    d_min: float = Field(0.35, gt=0, le=2.0)  # [m] margin to avoided body parts
-    lam: float = Field(0.5, gt=0)  # [s] lambda of the safety index phi = d^2_min - D^2 - lam*Ddot
-    eta: float = Field(0.0, ge=0)  # [m^2/s] required decrease of phi when phi >= 0
+    d_min: float = Field(0.35, gt=0, le=2.0)  # [m] margin to every avoided body part
+    ssa: SSAConfig = SSAConfig()
+    robust_ssa: RobustSSAConfig = RobustSSAConfig()
+    stop_in_zone: StopInZoneConfig = StopInZoneConfig()
+    iso_ssm: SSMConfig = SSMConfig()
 
 
 class PerceptionConfig(Config):

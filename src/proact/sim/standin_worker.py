@@ -21,9 +21,9 @@ __all__ = ["StandinWorker"]
 
 FloatArray = NDArray[np.float64]
 
-WORKER_BASE = np.array([1.05, 0.0])  # [m] (x, y) of the mid hip
-UPPER_ARM = 0.30  # [m]
-FOREARM = 0.27  # [m]
+WORKER_BASE = np.array([1.40, 0.0])  # [m] (x, y) of the mid hip
+UPPER_ARM = 0.33  # [m]
+FOREARM = 0.30  # [m]
 
 
 def _minjerk(s: float) -> float:
@@ -140,7 +140,7 @@ class StandinWorker:
                 b = self._queue[0]
                 events.append(WorkerEvent("grasp", t, block=b))
                 self._held = b
-                front = view.hole_positions[b - 1] + np.array([0.12, 0.0, 0.0])
+                front = view.hole_positions[b - 1] + np.array([0.22, 0.0, 0.0])
                 self._start("carry", front)
         elif self._phase == "carry":
             if self._phase_t >= self.carry_time:

@@ -28,8 +28,8 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-PRESENT_POINT = np.array([0.36, 0.0, 0.32])  # [m] container centre when displaying a surface
-HOME_POINT = np.array([0.25, 0.0, 0.42])  # [m] container centre at the start
+PRESENT_POINT = np.array([0.65, 0.0, 0.35])  # [m] container centre when displaying a surface
+HOME_POINT = np.array([0.45, 0.0, 0.45])  # [m] container centre at the start
 
 
 def presentation_pose(surface: int | None, point: FloatArray, yaw_extra: float = 0.0) -> FloatArray:

@@ -24,13 +24,25 @@ import numpy as np
 from numpy.typing import NDArray
 
 from proact.container import N_BLOCKS, surface_of_block
-from proact.control import FilterInfo, FilterStatus, PDTracker, RobotState, TrackingConfig
+from proact.control import (
+    SSA,
+    FilterStatus,
+    NoFilter,
+    PDTracker,
+    RobotState,
+    RobustSSA,
+    SafetyFilter,
+    SpeedSeparationMonitoring,
+    StopInZone,
+    TrackingConfig,
+)
 from proact.geometry import Capsules, capsule_distance
 from proact.human.body import BodyModel
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
 from proact.robot import Robot
 from proact.sim.baseline import Decider
+from proact.sim.scenario import SafetyConfig
 from proact.sim.standins import StandinGoals, StandinPlanner
 from proact.sim.world import World
 from proact.task import ProgressTracker, container_task
@@ -43,10 +55,10 @@ __all__ = [
     "SimRobot",
     "SimSensor",
     "StandinExactPerception",
-    "StandinNoFilter",
     "StandinOracleIntention",
     "System",
     "TickInfo",
+    "build_filter",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -165,15 +177,17 @@ class StandinOracleIntention:
 FILTER_STATUSES: tuple[str, ...] = get_args(FilterStatus)  # log code = index in this tuple
 
 
-@dataclass
-class StandinNoFilter:
-    """Stand-in for `proact.control.baselines.NoFilter`: passes the command through."""
-
-    def filter(
-        self, state: RobotState, human: HumanEstimate, u_nominal: FloatArray, dt: float
-    ) -> tuple[FloatArray, FilterInfo]:
-        del state, human, dt
-        return np.asarray(u_nominal), FilterInfo("idle")
+def build_filter(cfg: SafetyConfig, robot: Robot, spec: SafetySpec) -> SafetyFilter:
+    """The scenario's safety controller for `robot` (with the container) and `spec`."""
+    if cfg.controller == "none":
+        return NoFilter(robot, spec)
+    if cfg.controller == "stop_in_zone":
+        return StopInZone(robot, spec, cfg.stop_in_zone)
+    if cfg.controller == "iso_ssm":
+        return SpeedSeparationMonitoring(robot, spec, cfg.iso_ssm)
+    if cfg.controller == "robust_ssa":
+        return RobustSSA(robot, spec, cfg.robust_ssa)
+    return SSA(robot, spec, cfg.ssa)
 
 
 # ---------------------------------------------------------------------- the tick
@@ -207,12 +221,11 @@ class System:
     tracker: PDTracker | None = None
     perception: StandinExactPerception = field(default_factory=StandinExactPerception)
     intention: StandinOracleIntention = field(default_factory=StandinOracleIntention)
-    safety: StandinNoFilter = field(default_factory=StandinNoFilter)
+    safety: SafetyFilter | None = None
     planner: StandinPlanner | None = None
     progress: ProgressTracker = field(default_factory=lambda: ProgressTracker(container_task()))
     _tick: int = 0
     _estimate: HumanEstimate = field(default_factory=HumanEstimate.none)
-    _avoided: HumanEstimate = field(default_factory=HumanEstimate.none)
     _probs: FloatArray = field(default_factory=lambda: np.eye(N_CLASSES)[0])
     _goal_surface: int = 0
     _command: int | None = None
@@ -223,6 +236,8 @@ class System:
             self.planner = StandinPlanner(
                 np.asarray(self.robot_model.v_max), np.asarray(self.robot_model.a_max)
             )
+        if self.safety is None:
+            self.safety = NoFilter(self.robot_model, self.spec)
         if self.tracker is None:
             self.tracker = PDTracker(self.robot_model, TrackingConfig(rate=1.0 / self.control_dt))
 
@@ -234,7 +249,7 @@ class System:
         self, robot: RobotInterface, sensor: SensorInterface, *, true_intention: int = 0
     ) -> TickInfo:
         """Run one control tick: read, decide, plan, track, filter, command."""
-        assert self.planner is not None and self.tracker is not None
+        assert self.planner is not None and self.tracker is not None and self.safety is not None
         state = robot.read()
         t = state.t
         if self._q_hold is None:
@@ -243,7 +258,6 @@ class System:
             frame = sensor.read(t)
             if frame is not None:
                 self._estimate = self.perception.update(frame)
-                self._avoided = self._estimate.parts(self.spec.avoided_parts)
                 for b in frame.inserted:
                     self.progress.update(b)
                 if frame.commands:
@@ -275,7 +289,7 @@ class System:
             z = np.zeros_like(state.q)
             ref = (self._q_hold, z, z)
         u_nom = self.tracker.control(state, ref[0], ref[1], ref[2], dt=self.control_dt)
-        u, info = self.safety.filter(state, self._avoided, u_nom, self.control_dt)
+        u, info = self.safety.filter(state, self._estimate, u_nom, self.control_dt)
         robot.command(u)
         return TickInfo(
             u_nom,

@@ -44,11 +44,14 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-SLOT_X = 0.62  # [m] x of the cluster slots (on the worker's side of the table)
-SLOT_Y = (-0.45, -0.15, 0.15, 0.45)  # [m] y of the four cluster slots
-BLOCK_HEIGHT = 0.03  # [m] block centres lie this high above the table
-BLOCK_OFFSETS = np.array([[0.0, -0.045, 0.0], [0.0, 0.0, 0.0], [0.0, 0.045, 0.0]])  # in a cluster
-WORKER_VIEWPOINT = np.array([1.05, 0.0, 0.55])  # [m] where the worker looks from (facing test)
+# Scene geometry, shared with the simulated worker (proact.human.worker: mid hip at x ~ 1.5 m,
+# container shown with its centre at (0.65, 0, 0.35)) and its block layouts
+# (proact.human.population.sample_block_layout: clusters at x ~ 1.14 m).
+SLOT_X = 1.14  # [m] x of the cluster slots (on the worker's side of the table)
+SLOT_Y = (-0.30, -0.10, 0.10, 0.30)  # [m] y of the four cluster slots
+BLOCK_HEIGHT = 0.025  # [m] block centres lie this high above the table
+BLOCK_OFFSETS = np.array([[0.0, -0.03, 0.0], [0.0, 0.03, 0.0], [-0.051, 0.0, 0.0]])  # in a cluster
+WORKER_VIEWPOINT = np.array([1.5, 0.0, 0.45])  # [m] where the worker looks from (facing test)
 FACING_MAX_ANGLE = 0.35  # [rad] a surface faces the worker within this angle
 
 

@@ -1,0 +1,147 @@
+"""Metrics are pure functions of logs: checked on small hand-made logs with known answers."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from proact.human.body import PARTS
+from proact.sim import metrics as M
+from proact.sim.episode import EpisodeLog
+
+DT = 0.1
+AVOIDED = [p for p in PARTS if p not in ("r_forearm", "r_hand")]
+ALLOWED = ["r_forearm", "r_hand"]
+
+
+def make_log(
+    n: int,
+    *,
+    events: list[dict[str, Any]] | None = None,
+    task_blocks: tuple[int, ...] = (1, 2, 3),
+    completed: bool = True,
+    dist_avoided: np.ndarray | None = None,
+    dist_allowed: np.ndarray | None = None,
+    true: np.ndarray | None = None,
+    pred: np.ndarray | None = None,
+    status: np.ndarray | None = None,
+    alert: np.ndarray | None = None,
+    phase: np.ndarray | None = None,
+    dq: np.ndarray | None = None,
+) -> EpisodeLog:
+    """A log of n ticks of DT seconds with only the fields the metrics read."""
+    pd = np.full((n, len(PARTS)), 1.0)
+    if dist_avoided is not None:
+        pd[:, PARTS.index("head")] = dist_avoided
+    if dist_allowed is not None:
+        pd[:, PARTS.index("r_hand")] = dist_allowed
+    probs = np.zeros((n, 13))
+    probs[np.arange(n), np.zeros(n, int) if pred is None else pred] = 1.0
+    arrays = {
+        "t": np.arange(n) * DT,
+        "dq": np.zeros((n, 7)) if dq is None else dq,
+        "part_distance": pd,
+        "probs": probs,
+        "true_intention": np.zeros(n, int) if true is None else true,
+        "filter_status": np.zeros(n, np.int8) if status is None else status,
+        "filter_modified": np.zeros(n, bool) if status is None else status > 0,
+        "alert": np.zeros(n, bool) if alert is None else alert,
+        "phase": np.zeros(n, np.int16) if phase is None else phase,
+    }
+    meta = {
+        "completed": completed,
+        "control_dt": DT,
+        "task_blocks": list(task_blocks),
+        "parts": list(PARTS),
+        "avoided_parts": AVOIDED,
+        "allowed_parts": ALLOWED,
+        "phases": ["idle", "wait", "reach", "wait_robot"],
+        "filter_statuses": ["idle", "active", "infeasible"],
+        "system": "proactive",
+        "controller": "ssa",
+        "seed": 0,
+        "t_end": n * DT,
+    }
+    return EpisodeLog(arrays, events or [], meta)
+
+
+def ins(t: float, b: int, ok: bool = True) -> dict[str, Any]:
+    return {"t": t, "kind": "insert", "block": b, "surface": None, "accepted": ok}
+
+
+def test_task_block_and_surface_times_add_up() -> None:
+    ev = [ins(2.0, 1), ins(3.5, 3), ins(4.0, 2, ok=False), ins(6.0, 2), ins(9.0, 4)]
+    log = make_log(100, events=ev, task_blocks=(1, 2, 3, 4))
+    assert M.task_time(log) == 9.0
+    assert M.block_times(log) == {1: 2.0, 3: 1.5, 2: 2.5, 4: 3.0}
+    assert M.surface_times(log) == {1: 6.0, 2: 3.0}
+    assert sum(M.block_times(log).values()) == pytest.approx(M.task_time(log))
+
+
+def test_incomplete_episode_has_no_task_time() -> None:
+    log = make_log(10, events=[ins(0.5, 1)], completed=False)
+    assert np.isnan(M.task_time(log))
+    assert M.surface_times(log) == {}
+
+
+def test_idle_and_waiting_time_stop_at_the_task_end() -> None:
+    dq = np.zeros((50, 7))
+    dq[10:20, 3] = 0.5  # moving for 1 s
+    phase = np.zeros(50, np.int16)
+    phase[5:15] = 1  # 'wait' for 1 s
+    phase[15:18] = 3  # 'wait_robot' for 0.3 s
+    phase[45:] = 1  # after the task end: not counted
+    log = make_log(50, events=[ins(3.0, 1), ins(3.5, 2), ins(4.0, 3)], dq=dq, phase=phase)
+    assert M.robot_idle_time(log) == pytest.approx((40 - 10) * DT)
+    assert M.worker_wait_time(log) == pytest.approx(1.3)
+
+
+def test_min_distance_and_contacts_are_counted_per_part_class() -> None:
+    av = np.array([0.5, 0.3, 0.0, -0.1, 0.2, 0.4, -0.01, 0.5, 0.5, 0.5])
+    al = np.array([0.1, 0.0, 0.1, 0.0, 0.0, 0.2, 0.2, 0.2, 0.2, 0.2])
+    log = make_log(10, dist_avoided=av, dist_allowed=al)
+    assert M.min_distance(log) == pytest.approx(-0.1)
+    assert M.min_distance(log, ALLOWED) == pytest.approx(0.0)
+    c = M.contacts(log)
+    assert (c.avoided, c.allowed) == (2, 2)
+    assert c.avoided_time == pytest.approx(0.3) and c.allowed_time == pytest.approx(0.3)
+
+
+def test_filter_activity_counts_runs_and_statuses() -> None:
+    status = np.array([0, 1, 1, 0, 2, 1, 0, 0, 0, 0], np.int8)
+    f = M.filter_activity(make_log(10, status=status))
+    assert f.active_fraction == pytest.approx(0.4)
+    assert f.activations == 2
+    assert f.counts == {"idle": 6, "active": 3, "infeasible": 1}
+
+
+def test_prediction_accuracy_and_lead_time() -> None:
+    true = np.array([0, 5, 5, 5, 5, 5, 0, 7, 7, 7, 7, 0])
+    pred = np.array([0, 0, 5, 0, 5, 5, 0, 0, 7, 7, 1, 0])
+    log = make_log(12, true=true, pred=pred)
+    acc, acc_reach = M.prediction_accuracy(log)
+    assert acc == pytest.approx(8 / 12)
+    assert acc_reach == pytest.approx(5 / 9)
+    # reach of 5: prediction is 5 from tick 4 on (ticks 4, 5): lead 0.2 s; reach of 7 ends wrong.
+    assert M.reaches(log) == [(5, 1, 6), (7, 7, 11)]
+    lt = M.lead_times(log)
+    assert lt[0] == pytest.approx(0.2) and lt[1] is None
+
+
+def test_alerts_needed_missed_and_false() -> None:
+    # surface 1 in progress after block 1 at t = 0.05; then a reach for block 4 (surface 2) at
+    # ticks 2-4 with an alert, a reach for block 5 at ticks 6-7 without one, a stray alert at 9.
+    true = np.array([0, 0, 4, 4, 4, 0, 5, 5, 0, 0, 0])
+    alert = np.array([0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 0], bool)
+    log = make_log(11, events=[ins(0.05, 1)], true=true, alert=alert, completed=False)
+    a = M.alerts(log)
+    assert (a.raised, a.needed, a.missed, a.false) == (2, 2, 1, 1)
+
+
+def test_summarize_is_a_flat_record() -> None:
+    log = make_log(20, events=[ins(0.5, 1), ins(1.0, 2), ins(1.5, 3)])
+    s = M.summarize(log)
+    assert s["task_time"] == 1.5 and s["completed"] is True
+    assert all(not isinstance(v, dict | list) for v in s.values())
