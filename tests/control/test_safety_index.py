@@ -122,7 +122,7 @@ def test_robust_bounds_contain_perturbed_truth() -> None:
     m = len(caps)
     eps_p, eps_v = np.full(m, 0.03), np.full(m, 0.2)
     p0 = evaluate_pairs(ROBOT, q, dq, caps, va, vb)
-    rt = robust_terms(p0, eps_p, eps_v, omega_bound=float(np.abs(dq).sum()))
+    rt = robust_terms(p0, dq, va, vb, eps_p, eps_v)
 
     def ball(shape: tuple[int, ...], r: float) -> np.ndarray:
         x = rng.normal(size=shape)

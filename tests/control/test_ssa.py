@@ -151,6 +151,9 @@ def test_rows_are_the_safety_index_condition() -> None:
         for (i, j), g, h in rows:
             bound = -filt.config.eta if phi[i, j] >= 0 else -phi[i, j] / dt
             assert g @ u - h == pytest.approx(phid[i, j] - bound, abs=1e-9)
+    G, h = filt.compute_qp_inequalities(state, human, dt)
+    np.testing.assert_array_equal(G, prob.G)
+    np.testing.assert_array_equal(h, prob.h)
     # Only avoided parts appear, and only pairs near or above phi = 0.
     names = caps.names or ()
     r = prob.rows[index_rows]

@@ -160,20 +160,21 @@ def acceleration_bounds(
     a = robot.a_max
     hi = np.minimum(a, (robot.v_max - dq) / dt)
     lo = np.maximum(-a, (-robot.v_max - dq) / dt)
-    b = robot.bounded
-    if b.any():
-        a_b = np.where(np.isfinite(a[b]), a[b], 1e6)
+    b = np.flatnonzero(robot.bounded)
+    if b.size:
+        a_b = np.minimum(a[b], 1e6)
+        qb, dqb = q[b], dq[b]
         # Largest next velocity v from which braking at a_max still stops before the limit:
         # this step's travel (dq + v) dt / 2 plus the braking distance, bounded in discrete time
         # by v^2 / (2 a) + v dt / 2 (the last, partial step), must fit in the room:
         #     v dt + v^2 / (2 a) <= room - dq dt / 2.
-        room_hi = np.maximum(robot.q_max[b] - q[b] - position_margin - 0.5 * dq[b] * dt, 0.0)
-        room_lo = np.maximum(q[b] - robot.q_min[b] - position_margin + 0.5 * dq[b] * dt, 0.0)
+        room_hi = np.maximum(robot.q_max[b] - qb - (position_margin + 0.5 * dt * dqb), 0.0)
+        room_lo = np.maximum(qb - robot.q_min[b] - (position_margin - 0.5 * dt * dqb), 0.0)
         adt = a_b * dt
-        v_hi = -adt + np.sqrt(adt**2 + 2.0 * a_b * room_hi)
-        v_lo = -adt + np.sqrt(adt**2 + 2.0 * a_b * room_lo)
-        hi[b] = np.minimum(hi[b], (v_hi - dq[b]) / dt)
-        lo[b] = np.maximum(lo[b], (-v_lo - dq[b]) / dt)
+        v_hi = np.sqrt(adt**2 + 2.0 * a_b * room_hi) - adt
+        v_lo = np.sqrt(adt**2 + 2.0 * a_b * room_lo) - adt
+        hi[b] = np.minimum(hi[b], (v_hi - dqb) / dt)
+        lo[b] = np.maximum(lo[b], (-v_lo - dqb) / dt)
     # Inconsistent (e.g. already too fast): brake as hard as a_max allows.
     hi = np.maximum(hi, -a)
     lo = np.minimum(lo, a)

@@ -43,6 +43,7 @@ The class `SafetyIndex` follows pink's Barrier layout: `compute_barrier` (phi pe
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -65,19 +66,27 @@ class PairState(NamedTuple):
     Ddot: FloatArray  # (n, m) its rate [m/s]
     grad: FloatArray  # (n, m, dof) dD/dq
     normal: FloatArray  # (n, m, 3) unit normal, human -> robot
-    v_rel: FloatArray  # (n, m, 3) robot witness velocity minus human witness velocity [m/s]
-    axis_dist: FloatArray  # (n, m) distance between the capsule axes [m]
-    vh_spread_hi: FloatArray  # (n, m) max over the human capsule of n.v minus n.v_h [m/s], >= 0
-    vh_spread_lo: FloatArray  # (n, m) n.v_h minus min over the human capsule of n.v [m/s], >= 0
+    t: FloatArray  # (n, m) axis parameter in [0, 1] of the human witness point
+    J_points: FloatArray  # (n, m, 3, dof) linear Jacobian of the robot witness point
+    r_sum: FloatArray  # (n, m) sum of the two radii [m] (axis distance = D + r_sum)
+
+
+@lru_cache(maxsize=16)
+def _robot_radii(robot: Robot) -> FloatArray:
+    r = np.asarray([s.radius for s in robot.capsule_specs], dtype=np.float64)
+    r.flags.writeable = False
+    return r
 
 
 def _human_axis_param(caps: Capsules, pb: FloatArray, normal: FloatArray) -> FloatArray:
     """Axis parameter t (n, m) in [0, 1] of the human witness point of every pair."""
-    axis_pt = pb - caps.radius[None, :, None] * normal
     d = caps.b - caps.a  # (m, 3)
     dd = np.einsum("mi,mi->m", d, d)
-    t = np.einsum("nmi,mi->nm", axis_pt - caps.a[None], d) / np.where(dd > 1e-18, dd, 1.0)
-    return np.where(dd > 1e-18, np.clip(t, 0.0, 1.0), 0.0)
+    # (pb - r n - a) . d, expanded so that only (n, m) arrays are formed.
+    num = np.einsum("nmi,mi->nm", pb, d) - caps.radius * np.einsum("nmi,mi->nm", normal, d)
+    num -= np.einsum("mi,mi->m", caps.a, d)
+    ok = dd > 1e-18
+    return np.where(ok, np.clip(num / np.where(ok, dd, 1.0), 0.0, 1.0), 0.0)
 
 
 def evaluate_pairs(
@@ -92,19 +101,12 @@ def evaluate_pairs(
     dq = np.asarray(dq, dtype=np.float64)
     pd = pair_distances(robot, q, caps)
     t = _human_axis_param(caps, pd.pb, pd.normal)
-    v_h = vel_a[None] + t[..., None] * (vel_b - vel_a)[None]  # (n, m, 3)
-    v_r = np.einsum("nmid,d->nmi", pd.J_points, dq)
-    v_rel = v_r - v_h
-    Ddot = np.einsum("nmi,nmi->nm", pd.normal, v_rel)
-    r_robot = np.asarray([s.radius for s in robot.capsule_specs], dtype=np.float64)
-    axis_dist = pd.dist + r_robot[:, None] + caps.radius[None, :]
-    # Normal velocity of the human capsule's end points: bounds over the whole capsule (linear).
+    # n . v_h with v_h = v_a + t (v_b - v_a), the human witness point's velocity.
     vn_a = np.einsum("nmi,mi->nm", pd.normal, vel_a)
-    vn_b = np.einsum("nmi,mi->nm", pd.normal, vel_b)
-    vn_h = np.einsum("nmi,nmi->nm", pd.normal, v_h)
-    hi = np.maximum(np.maximum(vn_a, vn_b) - vn_h, 0.0)
-    lo = np.maximum(vn_h - np.minimum(vn_a, vn_b), 0.0)
-    return PairState(pd.dist, Ddot, pd.grad, pd.normal, v_rel, axis_dist, hi, lo)
+    vn_h = vn_a + t * np.einsum("nmi,mi->nm", pd.normal, vel_b - vel_a)
+    Ddot = pd.grad @ dq - vn_h
+    r_sum = _robot_radii(robot)[:, None] + caps.radius[None, :]
+    return PairState(pd.dist, Ddot, pd.grad, pd.normal, t, pd.J_points, r_sum)
 
 
 class RobustTerms(NamedTuple):
@@ -119,37 +121,47 @@ class RobustTerms(NamedTuple):
 
 def robust_terms(
     pairs: PairState,
+    dq: ArrayLike,
+    vel_a: FloatArray,
+    vel_b: FloatArray,
     pos_bound: FloatArray,
     vel_bound: FloatArray,
     r_min: float = 0.05,
-    omega_bound: float = 0.0,
 ) -> RobustTerms:
     """Bounds of D and Ddot (and the drift) over human end points within `pos_bound` (m,) [m]
-    and velocities within `vel_bound` (m,) [m/s] of the estimate.
+    and velocities within `vel_bound` (m,) [m/s] of the estimate (vel_a, vel_b (m, 3)), for
+    robot joint velocity dq (dof,).
 
-    `r_min` [m] floors the axis distance in the normal-turning estimate eps_p / r.
-    `omega_bound` [rad/s] bounds the robot links' angular speed (sum of |dq|): a position error
-    shifts the robot witness point by about 2 eps_p (axes not near-parallel), which changes its
-    velocity by at most omega_bound * 2 eps_p. Where eps_p > 0 the human witness may sit
-    anywhere on its capsule, so its normal velocity is bounded by the end points' (exact for
-    the linear velocity field of a capsule).
+    `r_min` [m] floors the axis distance in the normal-turning estimate eps_p / r. A position
+    error shifts the robot witness point by about 2 eps_p (axes not near-parallel), changing its
+    velocity by at most 2 eps_p sum|dq| (no link turns faster than sum|dq|). Where eps_p > 0 the
+    human witness may sit anywhere on its capsule, so its normal velocity is bounded by the end
+    points' (exact for the linear velocity field along a capsule).
     """
+    dq = np.asarray(dq, dtype=np.float64)
     eps_p = np.broadcast_to(np.asarray(pos_bound, dtype=np.float64)[None, :], pairs.D.shape)
     eps_v = np.broadcast_to(np.asarray(vel_bound, dtype=np.float64)[None, :], pairs.D.shape)
-    r = np.maximum(pairs.axis_dist, r_min)
-    v_rel = np.linalg.norm(pairs.v_rel, axis=-1)
+    r = np.maximum(pairs.D + pairs.r_sum, r_min)
+    v_h = vel_a[None] + pairs.t[..., None] * (vel_b - vel_a)[None]  # (n, m, 3)
+    v_rel_vec = pairs.J_points @ dq - v_h
+    v_rel = np.linalg.norm(v_rel_vec, axis=-1)
     v_tan = np.sqrt(np.maximum(v_rel**2 - pairs.Ddot**2, 0.0))
+    vn_a = np.einsum("nmi,mi->nm", pairs.normal, vel_a)
+    vn_b = np.einsum("nmi,mi->nm", pairs.normal, vel_b)
+    vn_h = vn_a + pairs.t * (vn_b - vn_a)
     uncertain = eps_p > 0
-    shift = 2.0 * omega_bound * eps_p
-    eps_lo = eps_v + np.minimum(eps_p / r, 2.0) * v_rel + shift
-    eps_lo = eps_lo + np.where(uncertain, pairs.vh_spread_hi, 0.0)
-    eps_hi = eps_v + np.minimum(eps_p / r, 2.0) * v_rel + shift
-    eps_hi = eps_hi + np.where(uncertain, pairs.vh_spread_lo, 0.0)
+    spread_hi = np.where(uncertain, np.maximum(vn_a, vn_b) - vn_h, 0.0)
+    spread_lo = np.where(uncertain, vn_h - np.minimum(vn_a, vn_b), 0.0)
+    common = eps_v + np.minimum(eps_p / r, 2.0) * v_rel + 2.0 * float(np.abs(dq).sum()) * eps_p
     # The drift's centripetal part |v_tan|^2 / r changes by at most (2 |v_tan| eps_v + eps_v^2) / r
     # when the relative velocity is off by eps_v (exact for two points, first order otherwise).
     drift_margin = (2.0 * v_tan * eps_v + eps_v**2) / r
     return RobustTerms(
-        pairs.D - eps_p, pairs.D + eps_p, pairs.Ddot - eps_lo, pairs.Ddot + eps_hi, drift_margin
+        pairs.D - eps_p,
+        pairs.D + eps_p,
+        pairs.Ddot - common - spread_hi,
+        pairs.Ddot + common + spread_lo,
+        drift_margin,
     )
 
 
@@ -199,16 +211,23 @@ class SafetyIndex:
         vel_a: FloatArray,
         vel_b: FloatArray,
         pairs: PairState,
+        columns: NDArray[np.intp] | None = None,
     ) -> FloatArray:
-        """The drift c (n, m) [m/s^2] of Dddot (zeros for ``drift="none"``)."""
+        """The drift c (n, m) [m/s^2] of Dddot (zeros for ``drift="none"``).
+
+        `pairs` is the evaluation at (q, dq) of all of `caps`; with `columns` only those human
+        capsules are differenced and c has shape (n, len(columns)).
+        """
+        idx = np.arange(len(caps)) if columns is None else np.asarray(columns, dtype=np.intp)
         if self.drift_method == "none":
-            return np.zeros_like(pairs.D)
+            return np.zeros((pairs.D.shape[0], idx.size))
         h = self.fd_step
         q = np.asarray(q, dtype=np.float64)
         dq = np.asarray(dq, dtype=np.float64)
-        moved = Capsules(caps.a + h * vel_a, caps.b + h * vel_b, caps.radius, caps.names)
-        ahead = evaluate_pairs(self.robot, q + h * dq, dq, moved, vel_a, vel_b)
-        return (ahead.Ddot - pairs.Ddot) / h
+        va, vb = vel_a[idx], vel_b[idx]
+        moved = Capsules(caps.a[idx] + h * va, caps.b[idx] + h * vb, caps.radius[idx])
+        ahead = evaluate_pairs(self.robot, q + h * dq, dq, moved, va, vb)
+        return (ahead.Ddot - pairs.Ddot[:, idx]) / h
 
     def phi_dot(
         self,

@@ -67,6 +67,7 @@ closed-loop tests state the tolerance they allow.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -155,6 +156,21 @@ class SolveResult(NamedTuple):
     violation: float  # largest normalised row violation of u [rad/s^2]
 
 
+@lru_cache(maxsize=8)
+def _box_rows(dof: int) -> FloatArray:
+    """[I; -I] (2 dof, dof): the box as rows of C^T x >= b (built once per dof)."""
+    m = np.concatenate([np.eye(dof), -np.eye(dof)])
+    m.flags.writeable = False
+    return m
+
+
+@lru_cache(maxsize=8)
+def _ones(dof: int) -> FloatArray:
+    o = np.ones(dof)
+    o.flags.writeable = False
+    return o
+
+
 def _normalise(G: FloatArray, h: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     norm = np.linalg.norm(G, axis=1)
     safe = np.where(norm > _GRAD_EPS, norm, 1.0)
@@ -179,11 +195,10 @@ def solve_projection(
     `brake` (dof,) is the braking control used for degenerate rows and `fallback="brake"`.
     """
     dof = u_nom.shape[0]
-    w = np.ones(dof) if weights is None else weights
-    brake_u = np.clip(np.zeros(dof) if brake is None else brake, lo, hi)
     if G.shape[0] == 0:
-        u = np.clip(u_nom, lo, hi)
-        return SolveResult(u, "idle", "none", 0.0)
+        return SolveResult(np.clip(u_nom, lo, hi), "idle", "none", 0.0)
+    w = _ones(dof) if weights is None else weights
+    brake_u = np.clip(np.zeros(dof) if brake is None else brake, lo, hi)
     Gn, hn, norm = _normalise(G, h)
     dead = norm <= _GRAD_EPS
     degenerate = bool((h[dead] < -tol).any())
@@ -208,7 +223,7 @@ def solve_projection(
             return SolveResult(np.clip(u, lo, hi), ok_status, "closed_form", 0.0)
     # Several rows or the box binds: quadprog on  C^T x >= b.
     W = np.diag(w)
-    C = np.concatenate([-Gn, np.eye(dof), -np.eye(dof)], axis=0).T
+    C = np.concatenate([-Gn, _box_rows(dof)], axis=0).T
     b = np.concatenate([-hn, lo, -hi])
     try:
         x = quadprog.solve_qp(W, w * u_nom, C, b, 0)[0]
@@ -280,6 +295,13 @@ class SSA(SafetyFilter):
             self._columns[key] = cols
         return cols
 
+    def _speed_caps(self, cols: HumanColumns) -> FloatArray:
+        """Approach-speed caps (n_allowed,) [m/s]: the spec's, else the config default, else inf."""
+        default = self.config.approach_speed_default
+        return np.where(
+            np.isnan(cols.speed_cap), np.inf if default is None else default, cols.speed_cap
+        )
+
     # ------------------------------------------------------------------ uncertainty hook
     def _index_terms(
         self,
@@ -288,6 +310,8 @@ class SSA(SafetyFilter):
         pos_bound: FloatArray,
         vel_bound: FloatArray,
         dq: FloatArray,
+        vel_a: FloatArray,
+        vel_b: FloatArray,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(phi, worst -2 D Ddot, drift reduction incl. human acceleration), each (n, m)."""
         phi = self.index.compute_barrier(pairs.D, pairs.Ddot, d_min)
@@ -318,36 +342,39 @@ class SSA(SafetyFilter):
             av = cols.avoid
             pairs = _cols(everything, av)
             phi, worst_2DDdot, drift_cut = self._index_terms(
-                pairs, cols.d_min, human.pos_bound[av], human.vel_bound[av], state.dq
+                pairs,
+                cols.d_min,
+                human.pos_bound[av],
+                human.vel_bound[av],
+                state.dq,
+                human.vel_a[av],
+                human.vel_b[av],
             )
             cand = phi >= -cfg.activation_margin
             if cand.any():
-                c = self.index.compute_drift(
-                    state.q, state.dq, caps, human.vel_a, human.vel_b, everything
-                )[:, av]
                 ii, jj = np.nonzero(cand)
+                # The drift only for the human capsules that have rows.
+                used, pos = np.unique(jj, return_inverse=True)
+                c = self.index.compute_drift(
+                    state.q, state.dq, caps, human.vel_a, human.vel_b, everything, av[used]
+                )[ii, pos]
                 p = phi[ii, jj]
                 bound = np.where(p >= 0.0, -cfg.eta, -p / dt)
                 lam = self.index.lam
                 # phi_dot = worst(-2 D Ddot) - lam (g.u + c - cut) <= bound
                 G_parts.append(-lam * pairs.grad[ii, jj])
-                h_parts.append(bound - worst_2DDdot[ii, jj] + lam * (c[ii, jj] - drift_cut[ii, jj]))
+                h_parts.append(bound - worst_2DDdot[ii, jj] + lam * (c - drift_cut[ii, jj]))
                 rows.append(np.stack([ii, av[jj]], axis=1))
                 kinds.append(np.zeros(ii.size, dtype=np.intp))
         if want_cap:
             al = cols.allow
-            cap = np.where(
-                np.isnan(cols.speed_cap),
-                np.inf if cfg.approach_speed_default is None else cfg.approach_speed_default,
-                cols.speed_cap,
-            )
-            ap = _cols(everything, al)
-            near = (ap.D - human.pos_bound[al][None, :] < cfg.approach_distance) & (
+            cap = self._speed_caps(cols)
+            near = (everything.D[:, al] - human.pos_bound[al][None, :] < cfg.approach_distance) & (
                 np.isfinite(cap)[None, :]
             )
             if near.any():
                 ii, jj = np.nonzero(near)
-                g = ap.grad[ii, jj]
+                g = everything.grad[ii, al[jj]]
                 # robot-point speed toward the part after the step: -g.(dq + u dt) <= cap
                 G_parts.append(-dt * g)
                 h_parts.append(cap[jj] + g @ state.dq)
@@ -363,13 +390,20 @@ class SSA(SafetyFilter):
             r, kd = np.zeros((0, 2), dtype=np.intp), np.zeros(0, dtype=np.intp)
         return SSAProblem(G, h, lo, hi, r, kd, pairs, phi)
 
+    def compute_qp_inequalities(
+        self, state: RobotState, human: HumanEstimate, dt: float
+    ) -> tuple[FloatArray, FloatArray]:
+        """(G, h) of the tick's rows G u <= h (pink's Barrier naming; the box is in `build`)."""
+        prob = self.build(state, human, dt)
+        return prob.G, prob.h
+
     # ------------------------------------------------------------------ filter
     def _filter(
         self, state: RobotState, human: HumanEstimate, u_nominal: FloatArray, dt: float
     ) -> tuple[FloatArray, FilterInfo]:
         cfg = self.config
         prob = self.build(state, human, dt)
-        brake = braking_control(self.robot, state.dq, dt)
+        brake = braking_control(self.robot, state.dq, dt) if prob.G.shape[0] else None
         res = solve_projection(
             u_nominal,
             prob.G,
@@ -431,9 +465,11 @@ class RobustSSA(SSA):
         pos_bound: FloatArray,
         vel_bound: FloatArray,
         dq: FloatArray,
+        vel_a: FloatArray,
+        vel_b: FloatArray,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         cfg = self.config
-        rt = robust_terms(pairs, pos_bound, vel_bound, cfg.r_min, float(np.abs(dq).sum()))
+        rt = robust_terms(pairs, dq, vel_a, vel_b, pos_bound, vel_bound, cfg.r_min)
         D_lo = np.maximum(rt.D_lo, 0.0)
         D_hi = np.maximum(rt.D_hi, 0.0)
         phi = self.index.compute_barrier(D_lo, rt.Ddot_lo, d_min)
