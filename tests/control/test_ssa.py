@@ -149,7 +149,8 @@ def test_rows_are_the_safety_index_condition() -> None:
         phid = idx.phi_dot(pairs, drift, u)
         rows = zip(prob.rows[index_rows], prob.G[index_rows], prob.h[index_rows], strict=True)
         for (i, j), g, h in rows:
-            bound = -filt.config.eta if phi[i, j] >= 0 else -phi[i, j] / dt
+            cfg = filt.config
+            bound = -cfg.eta - phi[i, j] / cfg.recovery_time if phi[i, j] >= 0 else -phi[i, j] / dt
             assert g @ u - h == pytest.approx(phid[i, j] - bound, abs=1e-9)
     G, h = filt.compute_qp_inequalities(state, human, dt)
     np.testing.assert_array_equal(G, prob.G)
@@ -186,7 +187,8 @@ def test_active_filter_decreases_the_index() -> None:
     phid = filt.index.phi_dot(pairs, drift, u)
     avoided = [j for j, n in enumerate(caps.names or ()) if n in SPEC.avoided_parts]
     sel = phi[:, avoided] >= 0
-    assert sel.any() and (phid[:, avoided][sel] <= -filt.config.eta + 1e-7).all()
+    bound = -filt.config.eta - phi[:, avoided][sel] / filt.config.recovery_time
+    assert sel.any() and (phid[:, avoided][sel] <= bound + 1e-7).all()
     assert (np.abs(u) <= ROBOT.a_max + 1e-12).all()
 
 

@@ -6,8 +6,13 @@ derivative phi_dot = -2 D Ddot - lambda (g . u + c - n . a_h) are evaluated
 (`proact.control.safety_index`). Pairs with phi >= -`activation_margin` give one linear
 inequality on the joint acceleration u each:
 
-    phi_dot(u) <= b(phi),   b = -eta            if phi >= 0     (the index must decrease)
-                            b = -phi / dt       if phi <  0     (phi_{k+1} = phi + dt phi_dot <= 0)
+    phi_dot(u) <= b(phi),   b = -eta - phi / tau   if phi >= 0  (the index must decrease)
+                            b = -phi / dt          if phi <  0  (phi_{k+1} = phi + dt phi_dot <= 0)
+
+The classical SSA takes b = -eta at phi >= 0; the extra -phi / tau (tau = `recovery_time`)
+pulls a positive index back to zero within a few tau instead of at the slow rate eta. phi can
+jump above zero although the rows held: the minimum capsule distance is not smooth where the
+closest points jump (near-parallel axes, e.g. the container beside the torso), so Ddot jumps.
 
 and the filter solves  u_s = argmin (u_s - u)^T W (u_s - u)  s.t. those rows, the approach-speed
 rows below, and the acceleration box of `acceleration_bounds` (|u| <= a_max, v_max after one
@@ -112,6 +117,7 @@ class SSAConfig(Config):
 
     lam: float = Field(0.2, ge=0.0)  # [m s] lambda of the safety index
     eta: float = Field(0.02, ge=0.0)  # [m^2/s] required decrease rate when phi >= 0
+    recovery_time: float = Field(0.1, gt=0.0)  # [s] tau: at phi > 0 also decrease by phi / tau
     activation_margin: float = Field(0.05, ge=0.0)  # [m^2] pairs with phi >= -margin get a row
     drift: Literal["finite_difference", "none"] = "finite_difference"
     fd_step: float = Field(1e-6, gt=0.0, le=1e-2)  # [s] step of the drift finite difference
@@ -359,7 +365,7 @@ class SSA(SafetyFilter):
                     state.q, state.dq, caps, human.vel_a, human.vel_b, everything, av[used]
                 )[ii, pos]
                 p = phi[ii, jj]
-                bound = np.where(p >= 0.0, -cfg.eta, -p / dt)
+                bound = np.where(p >= 0.0, -cfg.eta - p / cfg.recovery_time, -p / dt)
                 lam = self.index.lam
                 # phi_dot = worst(-2 D Ddot) - lam (g.u + c - cut) <= bound
                 G_parts.append(-lam * pairs.grad[ii, jj])
