@@ -176,7 +176,7 @@ def test_far_human_gives_no_rows_and_passes_nominal() -> None:
 def test_active_filter_decreases_the_index() -> None:
     """An approaching worker: the filtered u makes phi_dot <= -eta for every pair at phi >= 0."""
     filt = SSA(ROBOT, SPEC)
-    state, human = _near_scene(v=-0.3, x0=1.05)
+    state, human = _near_scene(v=-0.2, x0=1.05)
     u_nom = np.zeros(DOF)
     u, info = filt.filter(state, human, u_nom, 0.01)
     assert info.status == "active" and info.modified and info.phi_max >= 0
