@@ -1,1 +1,54 @@
-"""proact.planning."""
+"""Motion planning: goals as joint targets, the CFS trajectory planner and replanning.
+
+- `goals`: `GoalSolver` turns "display surface j" / "home" into `JointGoal`s by IK.
+- `cfs`: `CFSPlanner` (convex feasible set algorithm, one quadprog QP per iteration) and
+  `solve_slsqp`, the identical problem for SciPy's SLSQP (the reference).
+- `replan`: `Replanner` decides when to replan, runs plans in a background thread or with a
+  modelled latency, and serves `reference(t) -> (q_ref, dq_ref, ddq_ref)`.
+- `kinematics`: batched capsule distances and gradients along a trajectory.
+- `demo`: reproducible planning scenes (tests, benchmarks, examples).
+"""
+
+from proact.planning.cfs import (
+    CFSConfig,
+    CFSPlanner,
+    PlanningProblem,
+    PlanResult,
+    PlanStatus,
+    QPPieces,
+    predict_human_obstacles,
+    solve_slsqp,
+)
+from proact.planning.goals import GoalConfig, GoalSolver, JointGoal, WorkerAnchor
+from proact.planning.kinematics import TrajectoryDistances, TrajectoryKinematics
+from proact.planning.replan import (
+    FallbackReference,
+    Reference,
+    ReplanConfig,
+    Replanner,
+    ReplanStats,
+    SplineReference,
+)
+
+__all__ = [
+    "CFSConfig",
+    "CFSPlanner",
+    "FallbackReference",
+    "GoalConfig",
+    "GoalSolver",
+    "JointGoal",
+    "PlanResult",
+    "PlanStatus",
+    "PlanningProblem",
+    "QPPieces",
+    "Reference",
+    "ReplanConfig",
+    "ReplanStats",
+    "Replanner",
+    "SplineReference",
+    "TrajectoryDistances",
+    "TrajectoryKinematics",
+    "WorkerAnchor",
+    "predict_human_obstacles",
+    "solve_slsqp",
+]

@@ -1,0 +1,865 @@
+"""Trajectory planning by the convex feasible set algorithm (CFS), and its SLSQP reference.
+
+The problem (the paper's Eq. 1, outer part): find joint positions q_1..q_n at times k dt from
+the current state (q_0, dq_0) to the goal q_G that minimise
+
+    J = dt sum_{k=1..n} (w_goal |q_k - q_G|^2 + w_velocity |v_k|^2)
+      + dt sum_{k=0..n} w_acceleration |a_k|^2 + w_terminal |q_n - q_G|^2
+
+with finite differences v_k = (q_k - q_{k-1}) / dt, a_k = (q_{k+1} - 2 q_k + q_{k-1}) / dt^2,
+q_{-1} = q_0 - dq_0 dt (the current velocity) and q_{n+1} = q_n (the plan ends at rest: the
+last row a_n is the deceleration to a stop and is limited like the others), subject to
+
+    q_min <= q_k <= q_max  (joints with finite limits only; continuous joints are free)
+    |v_k| <= v_max,  |a_k| <= a_max,
+    d_ij(q_k) >= d_min_j   for every robot capsule i, obstacle capsule j, step k = 1..n,
+
+where d_ij is the capsule surface distance to the (predicted) human capsule j at step k.
+
+CFS (Liu, Lin, Tomizuka, "The convex feasible set algorithm for real time optimization in
+motion planning", SIAM J. Control Optim. 2018) replaces each non-convex distance constraint by
+its linearisation at the current reference trajectory q^r,
+
+    d_ij(q^r_k) + grad d_ij(q^r_k) (q_k - q^r_k) >= d_min_j,
+
+solves the resulting QP (one quadprog call), takes its solution as the new reference and
+repeats until the step max |q - q^r| falls below `tolerance`. A fixed point satisfies the KKT
+conditions of the original problem, so CFS and SLSQP reach the same local optimum from the
+same start (the benchmark and tests check the objective to 1e-4).
+
+Building the QP is apart from solving it: `cost_matrices`, `limit_constraints` and
+`distance_constraints` each return plain arrays in the convention
+``min 1/2 x^T H x + f^T x  s.t.  G x <= h`` over x = [q_1; ...; q_n] (step-major), so each
+piece is testable alone. For speed, each QP is solved over a screened subset of rows (the
+rows near activity at the reference, plus those active in the previous QP); any row the
+solution violates is added and the QP solved again, so the answer is that of the full QP.
+
+`solve_slsqp` states the identical problem for `scipy.optimize.minimize(method="SLSQP")`
+with the exact (non-linearised) distance constraints: the reference for tests and benchmark.
+
+A goal inside the forbidden zone of the human (some pair closer than d_min at the goal
+against the last predicted human pose) is not an error: `plan` returns status "infeasible"
+with the reason and a hold-in-place trajectory, feasible False.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from functools import lru_cache
+from typing import Literal, NamedTuple
+
+import numpy as np
+import quadprog
+from numpy.typing import ArrayLike, NDArray
+from pydantic import Field
+
+from proact.config import Config
+from proact.errors import PlanningError
+from proact.geometry import Capsules
+from proact.human.estimate import HumanEstimate
+from proact.human.safety_spec import SafetySpec
+from proact.planning.kinematics import TrajectoryDistances, TrajectoryKinematics
+from proact.robot.model import Robot
+
+__all__ = [
+    "CFSConfig",
+    "CFSPlanner",
+    "PlanResult",
+    "PlanStatus",
+    "PlanningProblem",
+    "QPPieces",
+    "cost_matrices",
+    "cost_offset",
+    "cost_operator",
+    "cost_residuals",
+    "distance_constraints",
+    "initial_trajectory",
+    "limit_bounds",
+    "limit_constraints",
+    "limit_rows",
+    "minimum_jerk",
+    "minimum_jerk_duration",
+    "objective",
+    "predict_human_obstacles",
+    "solve_slsqp",
+]
+
+FloatArray = NDArray[np.float64]
+PlanStatus = Literal["converged", "max_iterations", "infeasible", "failed"]
+
+
+class CFSConfig(Config):
+    """Settings of the CFS planner (weights are per unit of the term they multiply)."""
+
+    horizon: int = Field(20, ge=2, le=1000)  # number of steps n
+    dt: float = Field(0.1, gt=0.0, le=5.0)  # [s] between steps
+    w_goal: float = Field(1.0, ge=0.0)  # [1/(rad^2 s)] tracking toward the goal, every step
+    w_terminal: float = Field(10.0, ge=0.0)  # [1/rad^2] extra on the last step
+    w_velocity: float = Field(0.1, ge=0.0)  # [s/rad^2] on |v_k|^2
+    w_acceleration: float = Field(0.01, ge=0.0)  # [s^3/rad^2] on |a_k|^2
+    tolerance: float = Field(1e-5, gt=0.0)  # [rad] stop when max |q - q_ref| is below this
+    objective_tolerance: float = Field(1e-6, ge=0.0)  # or the relative change of J, if feasible
+    max_iterations: int = Field(30, ge=1)
+    feasibility_tolerance: float = Field(1e-4, ge=0.0)  # [m] distance shortfall accepted
+    screen_distance: float = Field(
+        0.15, ge=0.0
+    )  # [m] pairs nearer than d_min + this start in the QP
+    max_push: float = Field(0.1, gt=0.0)  # [m] most a violated pair is asked to gain per iteration
+    regularization: float = Field(1e-9, ge=0.0)  # added to the Hessian diagonal
+
+
+class QPPieces(NamedTuple):
+    """``min 1/2 x^T H x + f^T x  s.t.  G x <= h``."""
+
+    H: FloatArray  # (N, N), N = n * dof
+    f: FloatArray  # (N,)
+    G: FloatArray  # (r, N)
+    h: FloatArray  # (r,)
+
+
+@dataclass(frozen=True)
+class PlanningProblem:
+    """One planning problem: the start state, the goal and the obstacles at each step.
+
+    q0, dq0, q_goal: (dof,) [rad, rad/s]. The goal of a continuous joint is taken at its
+    equivalent angle nearest q0 (use `PlanningProblem.create`, which does that).
+    obs_a, obs_b: (n, m, 3) [m] obstacle (human) capsule axes at steps 1..n; obs_r (n, m) [m];
+    d_min (m,) [m] per obstacle capsule; names: (m,) labels or None.
+    """
+
+    q0: FloatArray
+    dq0: FloatArray
+    q_goal: FloatArray
+    obs_a: FloatArray
+    obs_b: FloatArray
+    obs_r: FloatArray
+    d_min: FloatArray
+    names: tuple[str, ...] | None = None
+
+    @property
+    def horizon(self) -> int:
+        return int(self.obs_a.shape[0])
+
+    @property
+    def n_obstacles(self) -> int:
+        return int(self.obs_a.shape[1])
+
+    @classmethod
+    def create(
+        cls,
+        robot: Robot,
+        q0: ArrayLike,
+        dq0: ArrayLike | None,
+        q_goal: ArrayLike,
+        obstacles: Capsules | Sequence[Capsules] | None,
+        d_min: float | ArrayLike,
+        horizon: int,
+    ) -> PlanningProblem:
+        """Validate and assemble a problem.
+
+        `obstacles`: one `Capsules` (static, used at every step) or a sequence of `horizon`
+        `Capsules` with the same number of capsules (the predicted human at steps 1..n), or
+        None for no obstacles. `d_min`: one value or one per obstacle capsule [m].
+        """
+        dof = robot.dof
+        q0_ = np.asarray(q0, dtype=np.float64).reshape(-1)
+        dq0_ = np.zeros(dof) if dq0 is None else np.asarray(dq0, dtype=np.float64).reshape(-1)
+        qg = np.asarray(q_goal, dtype=np.float64).reshape(-1)
+        for name, v in (("q0", q0_), ("dq0", dq0_), ("q_goal", qg)):
+            if v.shape != (dof,) or not np.isfinite(v).all():
+                raise PlanningError(f"{name} must be {dof} finite values, got {v.shape}")
+        cont = robot.continuous
+        dg = qg - q0_
+        qg = np.where(cont, q0_ + (dg - 2 * np.pi * np.round(dg / (2 * np.pi))), qg)
+        if obstacles is None:
+            caps: list[Capsules] = [Capsules.empty()] * horizon
+        elif isinstance(obstacles, Capsules):
+            caps = [obstacles] * horizon
+        else:
+            caps = list(obstacles)
+            if len(caps) != horizon:
+                raise PlanningError(
+                    f"obstacles: need {horizon} capsule sets (steps 1..n), got {len(caps)}"
+                )
+        m = len(caps[0])
+        if any(len(c) != m for c in caps):
+            raise PlanningError("obstacles: every step needs the same number of capsules")
+        dm = np.broadcast_to(np.asarray(d_min, dtype=np.float64), (m,)).copy()
+        if not (np.isfinite(dm).all() and (dm >= 0).all()):
+            raise PlanningError(f"d_min must be finite and >= 0, got {dm.tolist()}")
+        a = np.stack([c.a for c in caps]) if m else np.zeros((horizon, 0, 3))
+        b = np.stack([c.b for c in caps]) if m else np.zeros((horizon, 0, 3))
+        r = np.stack([c.radius for c in caps]) if m else np.zeros((horizon, 0))
+        return cls(q0_, dq0_, qg, a, b, r, dm, caps[0].names if m else None)
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """Outcome of one planning call.
+
+    trajectory: (n+1, dof) [rad] q_0 (the start) .. q_n at times 0, dt, .., n dt.
+    objective: J of the trajectory. feasible: it meets every limit and distance constraint
+    (to `feasibility_tolerance`). min_clearance: min over steps and pairs of d - d_min [m]
+    (+inf without obstacles). status: "converged", "max_iterations" (no fixed point within the
+    budget; the last iterate is returned), "infeasible" (goal in the forbidden zone or no QP
+    solution), "failed" (numerical trouble). reason: a readable sentence.
+    """
+
+    trajectory: FloatArray
+    dt: float
+    iterations: int
+    solve_time: float  # [s] wall time of the whole call
+    objective: float
+    feasible: bool
+    status: PlanStatus
+    min_clearance: float
+    reason: str = ""
+    qp_solves: int = 0
+
+    @property
+    def goal(self) -> FloatArray:
+        """Last configuration (dof,) of the trajectory."""
+        return self.trajectory[-1]
+
+    @property
+    def duration(self) -> float:
+        """[s] time span of the trajectory."""
+        return (self.trajectory.shape[0] - 1) * self.dt
+
+
+# ---------------------------------------------------------------------------- the QP pieces
+@lru_cache(maxsize=16)
+def _difference_matrices(n: int, dof: int) -> tuple[FloatArray, FloatArray]:
+    """V (n dof, n dof) and A ((n+1) dof, n dof): the x-parts of the finite differences
+    q_k - q_{k-1} (k=1..n) and q_{k+1} - 2 q_k + q_{k-1} (k=0..n) over x = [q_1..q_n],
+    with q_{n+1} = q_n. Read-only, cached."""
+    D1 = np.eye(n) - np.eye(n, k=-1)
+    D2 = np.zeros((n + 1, n))
+    for k in range(n + 1):  # row k: q_{k+1} - 2 q_k + q_{k-1}; q_j is column j-1 when 1<=j<=n
+        for j, w in ((k + 1, 1.0), (k, -2.0), (k - 1, 1.0)):
+            jj = min(j, n)  # q_{n+1} = q_n
+            if jj >= 1:
+                D2[k, jj - 1] += w
+    eye = np.eye(dof)
+    V = np.asarray(np.kron(D1, eye), dtype=np.float64)
+    A = np.asarray(np.kron(D2, eye), dtype=np.float64)
+    V.flags.writeable = False
+    A.flags.writeable = False
+    return V, A
+
+
+def _difference_offsets(
+    n: int, q0: FloatArray, dq0: FloatArray, dt: float
+) -> tuple[FloatArray, FloatArray]:
+    """cv (n dof,), ca ((n+1) dof,) with V x - cv = q_k - q_{k-1} and A x - ca = the second
+    difference, where q_0 = q0 and q_{-1} = q0 - dq0 dt."""
+    dof = q0.shape[0]
+    cv = np.zeros((n, dof))
+    cv[0] = q0
+    ca = np.zeros((n + 1, dof))
+    ca[0] = q0 + dq0 * dt
+    ca[1] = -q0
+    return cv.reshape(-1), ca.reshape(-1)
+
+
+def _cost_scales(config: CFSConfig) -> tuple[float, float, float, float]:
+    dt = config.dt
+    return (
+        float(np.sqrt(dt * config.w_goal)),
+        float(np.sqrt(config.w_terminal)),
+        float(np.sqrt(dt * config.w_velocity) / dt),
+        float(np.sqrt(dt * config.w_acceleration) / dt**2),
+    )
+
+
+def cost_operator(n: int, dof: int, config: CFSConfig) -> FloatArray:
+    """M of the objective J(x) = |M x - c|^2; it depends only on n, dof and the weights."""
+    V, A = _difference_matrices(n, dof)
+    N = n * dof
+    term = np.zeros((dof, N))
+    term[:, N - dof :] = np.eye(dof)
+    sg, st, sv, sa = _cost_scales(config)
+    parts = [(sg, np.eye(N)), (st, term), (sv, V), (sa, A)]
+    return np.vstack([s * Mb for s, Mb in parts if s > 0])
+
+
+def cost_offset(problem: PlanningProblem, config: CFSConfig) -> FloatArray:
+    """c of the objective J(x) = |M x - c|^2 for this problem's start and goal."""
+    n = problem.horizon
+    cv, ca = _difference_offsets(n, problem.q0, problem.dq0, config.dt)
+    qg = problem.q_goal
+    sg, st, sv, sa = _cost_scales(config)
+    parts = [(sg, np.tile(qg, n)), (st, qg), (sv, cv), (sa, ca)]
+    return np.concatenate([s * cb for s, cb in parts if s > 0])
+
+
+def cost_residuals(problem: PlanningProblem, config: CFSConfig) -> tuple[FloatArray, FloatArray]:
+    """(M, c) with J(x) = |M x - c|^2 (see the module docstring)."""
+    M = cost_operator(problem.horizon, problem.q0.shape[0], config)
+    return M, cost_offset(problem, config)
+
+
+def cost_matrices(problem: PlanningProblem, config: CFSConfig) -> tuple[FloatArray, FloatArray]:
+    """(H, f) of the objective: J(x) = 1/2 x^T H x + f^T x + |c|^2."""
+    M, c = cost_residuals(problem, config)
+    H = 2.0 * M.T @ M
+    H[np.diag_indices_from(H)] += config.regularization
+    return H, -2.0 * M.T @ c
+
+
+def objective(x: ArrayLike, problem: PlanningProblem, config: CFSConfig) -> float:
+    """J of the trajectory x = [q_1..q_n] (n dof,) or (n, dof)."""
+    M, c = cost_residuals(problem, config)
+    r = M @ np.asarray(x, dtype=np.float64).reshape(-1) - c
+    return float(r @ r)
+
+
+def limit_rows(robot: Robot, n: int, dt: float) -> tuple[FloatArray, NDArray[np.intp]]:
+    """The constant part of the limit constraints: G (r, n dof) and, per row, its kind
+    (0 position max, 1 position min, 2/3 velocity +/-, 4/5 acceleration +/-)."""
+    dof = robot.dof
+    N = n * dof
+    V, A = _difference_matrices(n, dof)
+    Gs: list[FloatArray] = []
+    kinds: list[NDArray[np.intp]] = []
+    bounded = np.tile(robot.bounded, n)
+    if bounded.any():
+        I = np.eye(N)[bounded]
+        Gs += [I, -I]
+        kinds += [np.full(I.shape[0], 0), np.full(I.shape[0], 1)]
+    Gs += [V, -V]
+    kinds += [np.full(N, 2), np.full(N, 3)]
+    fin = np.tile(np.isfinite(robot.a_max), n + 1)
+    if fin.any():
+        Gs += [A[fin], -A[fin]]
+        kinds += [np.full(int(fin.sum()), 4), np.full(int(fin.sum()), 5)]
+    return np.vstack(Gs), np.concatenate(kinds).astype(np.intp)
+
+
+def limit_bounds(robot: Robot, problem: PlanningProblem, dt: float) -> FloatArray:
+    """h of the limit constraints G x <= h, rows as in `limit_rows`."""
+    n = problem.horizon
+    cv, ca = _difference_offsets(n, problem.q0, problem.dq0, dt)
+    hs: list[FloatArray] = []
+    bounded = np.tile(robot.bounded, n)
+    if bounded.any():
+        hs += [np.tile(robot.q_max, n)[bounded], -np.tile(robot.q_min, n)[bounded]]
+    vlim = np.tile(robot.v_max * dt, n)
+    hs += [vlim + cv, vlim - cv]
+    fin = np.tile(np.isfinite(robot.a_max), n + 1)
+    if fin.any():
+        alim = np.tile(robot.a_max * dt**2, n + 1)[fin]
+        hs += [alim + ca[fin], alim - ca[fin]]
+    return np.concatenate(hs)
+
+
+def limit_constraints(
+    robot: Robot, problem: PlanningProblem, config: CFSConfig
+) -> tuple[FloatArray, FloatArray]:
+    """(G, h) of the position, velocity and acceleration limits: G x <= h.
+
+    Position rows only for joints with finite limits; acceleration rows only where a_max is
+    finite. Velocity and acceleration are the finite differences of the module docstring.
+    """
+    G, _ = limit_rows(robot, problem.horizon, config.dt)
+    return G, limit_bounds(robot, problem, config.dt)
+
+
+def distance_constraints(
+    Q_ref: FloatArray,
+    distances: TrajectoryDistances,
+    d_min: FloatArray,
+    max_push: float = np.inf,
+) -> tuple[FloatArray, FloatArray]:
+    """(G, h) of the linearised distance constraints at the reference Q_ref (n, dof).
+
+    One row per (step k, robot capsule i, obstacle j), in that order:
+    ``d + g (q_k - q_ref_k) >= d_req``  <=>  ``-g q_k <= d - d_req - g q_ref_k`` with
+    ``d_req = min(d_min, d + max_push)``: a reference deep inside the forbidden zone is asked
+    to come out by at most `max_push` [m] per iteration (the linearisation is only trusted
+    that far); rows of a feasible reference are the plain CFS constraints.
+    """
+    n, dof = Q_ref.shape
+    _, nc, m = distances.dist.shape
+    g = distances.grad.reshape(n, nc * m, dof)
+    d_req = np.minimum(d_min[None, None, :], distances.dist + max_push)
+    rhs = (distances.dist - d_req).reshape(n, nc * m)
+    rhs = rhs - np.einsum("kpd,kd->kp", g, Q_ref)
+    G = np.zeros((n, nc * m, n, dof))
+    idx = np.arange(n)
+    G[idx, :, idx, :] = -g
+    return G.reshape(n * nc * m, n * dof), rhs.reshape(-1)
+
+
+def minimum_jerk_duration(robot: Robot, delta: FloatArray) -> float:
+    """Shortest duration T [s] of a rest-to-rest minimum-jerk move by `delta` (dof,) that
+    respects v_max and a_max (peaks 1.875 |delta| / T and 5.7735 |delta| / T^2)."""
+    d = np.abs(np.asarray(delta, dtype=np.float64))
+    t_v = 1.875 * d / robot.v_max
+    t_a = np.sqrt(5.7735 * d / np.where(np.isfinite(robot.a_max), robot.a_max, np.inf))
+    return float(max(np.max(t_v), np.max(t_a), 0.0))
+
+
+def minimum_jerk(s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Minimum-jerk profile 10 s^3 - 15 s^4 + 6 s^5 and its first two derivatives in s,
+    with s clipped to [0, 1]."""
+    s = np.clip(np.asarray(s, dtype=np.float64), 0.0, 1.0)
+    p = s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
+    dp = 30.0 * s**2 * (1.0 - s) ** 2
+    ddp = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s)
+    return p, dp, ddp
+
+
+def initial_trajectory(robot: Robot, problem: PlanningProblem, dt: float) -> FloatArray:
+    """Straight joint-space line q0 -> q_goal with a minimum-jerk time law at the joints'
+    limits (`minimum_jerk_duration`), sampled at steps 1..n: (n, dof)."""
+    n = problem.horizon
+    delta = problem.q_goal - problem.q0
+    T = minimum_jerk_duration(robot, delta)
+    s = np.ones(n) if T <= 0 else np.arange(1, n + 1) * dt / T
+    p, _, _ = minimum_jerk(s)
+    return problem.q0[None, :] + p[:, None] * delta[None, :]
+
+
+# ---------------------------------------------------------------------------- human prediction
+def predict_human_obstacles(
+    human: HumanEstimate,
+    spec: SafetySpec,
+    horizon: int,
+    dt: float,
+    *,
+    prediction_time: float = 0.5,  # [s] extrapolate velocities this far, then hold
+) -> tuple[list[Capsules], FloatArray]:
+    """The avoided human parts at steps 1..n, by constant-velocity prediction.
+
+    Each avoided capsule's end points move with their estimated velocities for up to
+    `prediction_time`, then hold; the radius grows by the estimate's position bound
+    (`pos_bound`) plus `vel_bound` times the extrapolated time. Returns the capsules per
+    step and d_min (m,) per capsule from the safety specification. An invalid estimate or no
+    avoided parts gives no obstacles.
+    """
+    if not human.valid or len(human.capsules) == 0:
+        return [Capsules.empty()] * horizon, np.zeros(0)
+    sub = human.parts(spec.avoided_parts)
+    caps = sub.capsules
+    if len(caps) == 0:
+        return [Capsules.empty()] * horizon, np.zeros(0)
+    names = caps.names or tuple(f"part{i}" for i in range(len(caps)))
+    d_min = np.asarray([spec.d_min(nm) for nm in names]) if caps.names else np.full(len(caps), 0.35)
+    out = []
+    for k in range(1, horizon + 1):
+        tk = min(k * dt, prediction_time)
+        out.append(
+            Capsules(
+                caps.a + tk * sub.vel_a,
+                caps.b + tk * sub.vel_b,
+                caps.radius + sub.pos_bound + tk * sub.vel_bound,
+                names,
+            )
+        )
+    return out, d_min
+
+
+# ---------------------------------------------------------------------------- solver
+class _QPInfeasible(Exception):
+    pass
+
+
+def _solve_qp_screened(
+    R_inv: FloatArray,
+    f: FloatArray,
+    G: FloatArray,
+    h: FloatArray,
+    start_rows: NDArray[np.bool_],
+    *,
+    max_rounds: int = 20,
+    tol: float = 1e-9,
+) -> tuple[FloatArray, NDArray[np.intp], int]:
+    """Solve the QP over a growing subset of rows until no other row is violated.
+
+    `R_inv`: inverse Cholesky factor of H (H = R^T R). Returns (x, active row indices, number
+    of quadprog calls). Raises `_QPInfeasible`.
+    """
+    rows = start_rows.copy()
+    calls = 0
+    for _ in range(max_rounds):
+        idx = np.flatnonzero(rows)
+        calls += 1
+        try:
+            if idx.size:
+                sol = quadprog.solve_qp(R_inv, -f, -G[idx].T, -h[idx], 0, True)
+            else:
+                sol = quadprog.solve_qp(R_inv, -f, np.zeros((f.size, 1)), np.array([-1.0]), 0, True)
+        except ValueError as exc:
+            raise _QPInfeasible(str(exc)) from None
+        x = sol[0]
+        viol = (G @ x - h) > tol * (1.0 + np.abs(h))
+        new = viol & ~rows
+        if not new.any():
+            active = idx[np.asarray(sol[5], dtype=np.intp) - 1] if idx.size else idx
+            return x, active, calls
+        rows |= new
+    raise _QPInfeasible("the screened QP did not settle (too many rounds)")
+
+
+def _solve_on_active_set(
+    R_inv: FloatArray,
+    f: FloatArray,
+    G: FloatArray,
+    h: FloatArray,
+    active: NDArray[np.intp],
+    *,
+    max_changes: int = 10,
+    tol: float = 1e-9,
+) -> tuple[FloatArray, NDArray[np.intp]] | None:
+    """The QP optimum by an active-set continuation from the guess `active`, or None.
+
+    Solves the equality-constrained problem on the working set W (range-space method with
+    H^-1 = R_inv R_inv^T); drops the row with the most negative multiplier or adds the most
+    violated row, up to `max_changes` times. A result is returned only when it satisfies the
+    KKT conditions of the full QP (every row G x <= h to `tol`, every multiplier >= 0), so it
+    is exact; None sends the caller to quadprog. In late CFS iterations the active set
+    changes by a row or two, and this costs a fraction of a cold quadprog solve.
+    """
+    x_u = -(R_inv @ (R_inv.T @ f))
+    W = [int(i) for i in active]
+    B_rows: dict[int, FloatArray] = {}
+    thresh = tol * (1.0 + np.abs(h))
+    for _ in range(max_changes + 1):
+        if W:
+            for i in W:
+                if i not in B_rows:
+                    B_rows[i] = G[i] @ R_inv
+            B = np.stack([B_rows[i] for i in W])
+            A = G[W]
+            try:
+                mu = np.linalg.solve(B @ B.T, A @ x_u - h[W])
+            except np.linalg.LinAlgError:
+                return None
+            if not np.isfinite(mu).all():
+                return None
+            k = int(np.argmin(mu))
+            if mu[k] < -1e-10:
+                W.pop(k)
+                continue
+            x = x_u - R_inv @ (B.T @ mu)
+        else:
+            x = x_u
+        viol = G @ x - h - thresh
+        j = int(np.argmax(viol))
+        if viol[j] > 0.0:
+            if j in W:
+                return None
+            W.append(j)
+            continue
+        return np.asarray(x), np.asarray(W, dtype=np.intp)
+    return None
+
+
+class CFSPlanner:
+    """Plans joint trajectories for `robot` by CFS (see the module docstring).
+
+    One planner per thread: it owns its kinematics workspace.
+    """
+
+    def __init__(self, robot: Robot, config: CFSConfig | None = None) -> None:
+        self.robot = robot
+        self.config = CFSConfig() if config is None else config
+        self.kinematics = TrajectoryKinematics(robot)
+        n, dof = self.config.horizon, robot.dof
+        # Everything that depends only on the horizon, the weights and the robot: built once.
+        self._M = cost_operator(n, dof, self.config)
+        H = 2.0 * self._M.T @ self._M
+        H[np.diag_indices_from(H)] += self.config.regularization
+        try:
+            L = np.linalg.cholesky(H)  # H = L L^T = R^T R with R = L^T
+        except np.linalg.LinAlgError:
+            raise PlanningError(
+                "CFSConfig: the cost Hessian is not positive definite (are all weights 0?)"
+            ) from None
+        self._R_inv = np.linalg.inv(L.T)
+        self._G_lim, self._lim_kind = limit_rows(robot, n, self.config.dt)
+
+    def problem(
+        self,
+        q0: ArrayLike,
+        dq0: ArrayLike | None,
+        q_goal: ArrayLike,
+        obstacles: Capsules | Sequence[Capsules] | None,
+        d_min: float | ArrayLike = 0.35,
+    ) -> PlanningProblem:
+        """A `PlanningProblem` over this planner's horizon."""
+        return PlanningProblem.create(
+            self.robot, q0, dq0, q_goal, obstacles, d_min, self.config.horizon
+        )
+
+    def _distances(
+        self, Q: FloatArray, problem: PlanningProblem, grad: bool
+    ) -> TrajectoryDistances:
+        return self.kinematics.distances(
+            Q, problem.obs_a, problem.obs_b, problem.obs_r, gradients=grad
+        )
+
+    def clearance(self, Q: FloatArray, problem: PlanningProblem) -> float:
+        """min over steps and pairs of d - d_min [m] for Q (n, dof); +inf without obstacles."""
+        if problem.n_obstacles == 0:
+            return float("inf")
+        td = self._distances(Q, problem, False)
+        return float(np.min(td.dist - problem.d_min[None, None, :]))
+
+    def _objective(self, Q: FloatArray, problem: PlanningProblem) -> float:
+        r = self._M @ Q.reshape(-1) - cost_offset(problem, self.config)
+        return float(r @ r)
+
+    def build_qp(
+        self, problem: PlanningProblem, Q_ref: FloatArray, distances: TrajectoryDistances | None
+    ) -> QPPieces:
+        """The full QP of one CFS iteration at reference Q_ref (n, dof)."""
+        H, f = cost_matrices(problem, self.config)
+        G, h = limit_constraints(self.robot, problem, self.config)
+        if distances is not None and problem.n_obstacles:
+            Gd, hd = distance_constraints(Q_ref, distances, problem.d_min)
+            G, h = np.vstack([G, Gd]), np.concatenate([h, hd])
+        return QPPieces(H, f, G, h)
+
+    def _hold(
+        self, problem: PlanningProblem, t0: float, status: PlanStatus, reason: str
+    ) -> PlanResult:
+        n = problem.horizon
+        Q = np.repeat(problem.q0[None, :], n, axis=0)
+        return PlanResult(
+            np.vstack([problem.q0, Q]),
+            self.config.dt,
+            0,
+            time.perf_counter() - t0,
+            self._objective(Q, problem),
+            False,
+            status,
+            self.clearance(Q, problem),
+            reason,
+            0,
+        )
+
+    def goal_clearance(self, problem: PlanningProblem) -> tuple[float, str]:
+        """min of d - d_min [m] at the goal against the last predicted obstacles, and the
+        nearest pair as "robot capsule / obstacle"."""
+        if problem.n_obstacles == 0:
+            return float("inf"), ""
+        td = self.kinematics.distances(
+            problem.q_goal[None, :],
+            problem.obs_a[-1:],
+            problem.obs_b[-1:],
+            problem.obs_r[-1:],
+            gradients=False,
+        )
+        short = td.dist[0] - problem.d_min[None, :]
+        i, j = np.unravel_index(int(np.argmin(short)), short.shape)
+        obs = problem.names[j] if problem.names else f"obstacle {j}"
+        return float(short[i, j]), f"{self.robot.capsule_names[i]} / {obs}"
+
+    def plan(self, problem: PlanningProblem, Q_init: ArrayLike | None = None) -> PlanResult:
+        """Run CFS on `problem` from the initial reference Q_init (n, dof) (default: the
+        straight line, `initial_trajectory`)."""
+        t0 = time.perf_counter()
+        cfg = self.config
+        n, dof = problem.horizon, self.robot.dof
+        if n != cfg.horizon:
+            raise PlanningError(f"problem horizon {n} differs from the planner's {cfg.horizon}")
+        gap, pair = self.goal_clearance(problem)
+        if gap < -cfg.feasibility_tolerance:
+            return self._hold(
+                problem,
+                t0,
+                "infeasible",
+                f"the goal is inside the forbidden zone: {pair} is {-gap:.3f} m closer than d_min",
+            )
+        Q = (
+            initial_trajectory(self.robot, problem, cfg.dt)
+            if Q_init is None
+            else np.array(Q_init, dtype=np.float64).reshape(n, dof)
+        )
+        c_off = cost_offset(problem, cfg)
+        f = -2.0 * self._M.T @ c_off
+        R_inv = self._R_inv
+        G_lim, h_lim = self._G_lim, limit_bounds(self.robot, problem, cfg.dt)
+        active_prev = np.zeros(0, dtype=np.intp)
+        status: PlanStatus = "max_iterations"
+        reason = f"no fixed point within {cfg.max_iterations} iterations"
+        qp_calls = 0
+        iterations = 0
+        J_prev = np.inf
+        for it in range(1, cfg.max_iterations + 1):
+            x_ref = Q.reshape(-1)
+            if problem.n_obstacles:
+                td = self._distances(Q, problem, True)
+                short = (td.dist - problem.d_min[None, None, :]).reshape(-1)
+                r = self._M @ x_ref - c_off
+                J = float(r @ r)
+                if (
+                    it > 1
+                    and abs(J_prev - J) <= cfg.objective_tolerance * max(abs(J), 1e-12)
+                    and short.min() >= -cfg.feasibility_tolerance
+                ):
+                    status = "converged"
+                    reason = f"objective change {abs(J_prev - J):.2e} below tolerance"
+                    break
+                J_prev = J
+                near_d = short < cfg.screen_distance
+            else:
+                short = np.zeros(0)
+                near_d = np.zeros(0, dtype=bool)
+            iterations = it
+            slack_lim = h_lim - G_lim @ x_ref
+            width = np.maximum(np.abs(h_lim), 1e-12)
+            start = np.concatenate([slack_lim < 0.5 * width, near_d])
+            start[active_prev[active_prev < start.size]] = True
+            push = cfg.max_push
+            x: FloatArray | None = None
+            calls = 0
+            failure = ""
+            for _attempt in range(6):
+                if problem.n_obstacles:
+                    Gd, hd = distance_constraints(Q, td, problem.d_min, push)
+                    G, h = np.vstack([G_lim, Gd]), np.concatenate([h_lim, hd])
+                else:
+                    G, h = G_lim, h_lim
+                fast = _solve_on_active_set(R_inv, f, G, h, active_prev) if it > 1 else None
+                if fast is not None:
+                    x, active_prev = fast
+                    calls += 1
+                    break
+                try:
+                    x, active_prev, c = _solve_qp_screened(R_inv, f, G, h, start)
+                    calls += c
+                    break
+                except _QPInfeasible as exc:
+                    calls += 1
+                    failure = str(exc)
+                    if short.size == 0 or short.min() >= 0.0:
+                        break  # a feasible reference: shrinking the push changes nothing
+                    push *= 0.25
+            if x is None:
+                res = self._hold(
+                    problem,
+                    t0,
+                    "infeasible",
+                    f"CFS iteration {it}: the QP has no solution ({failure})",
+                )
+                return replace(res, iterations=it, qp_solves=qp_calls + calls)
+            qp_calls += calls
+            step = float(np.max(np.abs(x - x_ref)))
+            Q = x.reshape(n, dof)
+            if step < cfg.tolerance:
+                status, reason = "converged", f"step {step:.2e} rad below tolerance"
+                break
+        clearance = self.clearance(Q, problem)
+        lim_ok = bool(np.all(G_lim @ Q.reshape(-1) - h_lim <= 1e-7))
+        feasible = lim_ok and clearance >= -cfg.feasibility_tolerance
+        if not feasible:
+            reason += (
+                f"; the result violates the constraints (clearance {clearance:.4f} m, "
+                f"limits {'ok' if lim_ok else 'violated'})"
+            )
+        return PlanResult(
+            np.vstack([problem.q0, Q]),
+            cfg.dt,
+            iterations,
+            time.perf_counter() - t0,
+            self._objective(Q, problem),
+            feasible,
+            status,
+            clearance,
+            reason,
+            qp_calls,
+        )
+
+
+# ---------------------------------------------------------------------------- SLSQP reference
+def solve_slsqp(
+    planner: CFSPlanner,
+    problem: PlanningProblem,
+    Q_init: ArrayLike | None = None,
+    *,
+    max_iterations: int = 500,
+    ftol: float = 1e-12,
+) -> PlanResult:
+    """The identical problem by `scipy.optimize.minimize(method="SLSQP")`.
+
+    Same objective (`objective`), the same linear limit rows (`limit_constraints`) and the
+    exact distance constraints d_ij(q_k) - d_min_j >= 0 for every step and pair, with their
+    analytic gradients. Used as the reference for CFS in tests and the benchmark.
+    """
+    from scipy.optimize import minimize
+
+    t0 = time.perf_counter()
+    cfg = planner.config
+    n, dof = problem.horizon, planner.robot.dof
+    M, c = cost_residuals(problem, cfg)
+    G_lim, h_lim = limit_constraints(planner.robot, problem, cfg)
+    x0 = (
+        initial_trajectory(planner.robot, problem, cfg.dt)
+        if Q_init is None
+        else np.asarray(Q_init, dtype=np.float64)
+    ).reshape(-1)
+
+    def fun(x: FloatArray) -> float:
+        r = M @ x - c
+        return float(r @ r)
+
+    def jac(x: FloatArray) -> FloatArray:
+        return np.asarray(2.0 * M.T @ (M @ x - c))
+
+    cons: list[dict[str, object]] = [
+        {"type": "ineq", "fun": lambda x: h_lim - G_lim @ x, "jac": lambda x: -G_lim}
+    ]
+    if problem.n_obstacles:
+        cache: dict[bytes, TrajectoryDistances] = {}
+
+        def dist_eval(x: FloatArray) -> TrajectoryDistances:
+            key = x.tobytes()
+            if key not in cache:
+                cache.clear()
+                cache[key] = planner.kinematics.distances(
+                    x.reshape(n, dof), problem.obs_a, problem.obs_b, problem.obs_r
+                )
+            return cache[key]
+
+        def dfun(x: FloatArray) -> FloatArray:
+            return (dist_eval(x).dist - problem.d_min[None, None, :]).reshape(-1)
+
+        def djac(x: FloatArray) -> FloatArray:
+            g = dist_eval(x).grad
+            _, nc, m, _ = g.shape
+            Jd = np.zeros((n, nc * m, n, dof))
+            idx = np.arange(n)
+            Jd[idx, :, idx, :] = g.reshape(n, nc * m, dof)
+            return Jd.reshape(n * nc * m, n * dof)
+
+        cons.append({"type": "ineq", "fun": dfun, "jac": djac})
+    res = minimize(
+        fun,
+        x0,
+        jac=jac,
+        method="SLSQP",
+        constraints=cons,
+        options={"maxiter": max_iterations, "ftol": ftol},
+    )
+    Q = np.asarray(res.x).reshape(n, dof)
+    clearance = planner.clearance(Q, problem)
+    lim_ok = bool(np.all(G_lim @ Q.reshape(-1) - h_lim <= 1e-7))
+    feasible = lim_ok and clearance >= -cfg.feasibility_tolerance
+    status: PlanStatus = "converged" if res.success else "failed"
+    return PlanResult(
+        np.vstack([problem.q0, Q]),
+        cfg.dt,
+        int(res.nit),
+        time.perf_counter() - t0,
+        fun(np.asarray(res.x)),
+        feasible,
+        status,
+        clearance,
+        str(res.message),
+        0,
+    )

@@ -1,0 +1,295 @@
+"""Robot goals as joint targets: "display surface j" and "home".
+
+Display surface j: the robot holds the container (frame C = T_world_ee @ T_ee_container) so
+that surface j faces the worker:
+
+- position: the container centre lies `distance` [m] horizontally from the worker's mid-hip
+  toward the robot base, shifted `lateral_offset` [m] toward the worker's right, at
+  `height_below_shoulder` [m] below the worker's shoulder line. The mid-hip is used (not the
+  chest) because it does not move when the worker leans: a leaning worker does not pull the
+  container toward the robot; the safety controller and the planner handle the lean.
+- orientation: the outward normal n_j points horizontally at the worker's chest (a point 30 %
+  of the way from the neck to the mid-hip). The free rotation about n_j is fixed by holding
+  the container axis vertical with the tool pointing down (`axis = "down"`, the gripper above
+  the box). Reason: the four surfaces are then reached by turning the last (continuous) wrist
+  joint alone, the holes of a surface stand in a vertical column in front of the worker, and
+  the Gen3 reaches the presentation region with its bounded joints at <= ~86 % of their range
+  at the default pose, whereas a tool-up grasp puts joint 6 on its limit.
+  `axis = "up"` (gripper below) is available for other arms or tables.
+- joints: IK (`proact.robot.solve_ik`) seeded first with the current q, then with the
+  cached solution of the same worker position bin, then with the home pose. Of the
+  converged solutions that keep every robot capsule (container included) at least d_min
+  (plus `clearance_margin`) from the worker's avoided parts, the one nearest the current q
+  (continuous joints compared modulo 2 pi) wins. If none, the pose is moved back toward
+  the robot in steps of `backoff_step` up to `max_backoff` (also covers a worker standing out
+  of reach).
+- cache: the result is cached per (surface, worker position bin of `cache_bin` [m] in mid-hip
+  x, y and shoulder height), so the same worker stance always gives the same configuration.
+
+Without a human estimate, a nominal worker is assumed: mid-hip at (1.32, 0, 0.08) m,
+shoulders 0.52 m above the table top (the defaults of `proact.human.worker`). With these the
+default presentation puts the container centre at (0.55, 0, 0.35) m; front face at x = 0.65 m.
+
+Home: the container held tool-down at `home_center` in front of the robot base, far from
+the worker.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pydantic import Field
+
+from proact.config import Config
+from proact.container import N_SURFACES, ContainerModel
+from proact.geometry import Capsules
+from proact.human.estimate import HumanEstimate
+from proact.human.safety_spec import SafetySpec
+from proact.robot.distance import pair_distances
+from proact.robot.ik import solve_ik
+from proact.robot.model import Robot
+
+__all__ = ["GoalConfig", "GoalSolver", "JointGoal", "WorkerAnchor"]
+
+FloatArray = NDArray[np.float64]
+
+_KINOVA_HOME = (
+    0.0,
+    0.2618,
+    3.1416,
+    -2.2689,
+    0.0,
+    0.9599,
+    1.5708,
+)  # [rad] 0,15,180,-130,0,55,90 deg
+
+
+class GoalConfig(Config):
+    """Where and how the container is presented (lengths [m])."""
+
+    distance: float = Field(0.77, gt=0.0, le=2.0)  # mid-hip -> container centre, horizontal
+    height_below_shoulder: float = Field(0.17, ge=-0.5, le=1.0)
+    lateral_offset: float = Field(0.0, ge=-0.5, le=0.5)  # toward the worker's right
+    axis: Literal["down", "up"] = "down"  # tool z direction (container axis), vertical
+    clearance_margin: float = Field(0.02, ge=0.0, le=0.5)  # beyond d_min, at the goal
+    backoff_step: float = Field(0.05, gt=0.0, le=0.5)
+    max_backoff: float = Field(0.3, ge=0.0, le=1.0)
+    cache_bin: float = Field(0.05, gt=0.0, le=1.0)
+    nominal_hip: tuple[float, float, float] = (1.32, 0.0, 0.08)  # [m] mid-hip without estimate
+    nominal_shoulder_height: float = Field(0.52, gt=-0.5, le=2.0)  # [m] above the table top
+    home_center: tuple[float, float, float] = (0.35, 0.0, 0.35)  # [m] container centre at home
+    home_yaw: float = 0.0  # [rad] rotation of the container about the vertical at home
+    ik_seed: tuple[float, ...] = _KINOVA_HOME  # [rad] fallback IK seed
+
+
+@dataclass(frozen=True)
+class WorkerAnchor:
+    """Where the worker stands: mid-hip (3,), shoulder height [m], chest (3,) [m]."""
+
+    hip: FloatArray
+    shoulder_height: float
+    chest: FloatArray
+    nominal: bool  # True when no estimate was usable
+
+    @classmethod
+    def from_estimate(cls, human: HumanEstimate | None, config: GoalConfig) -> WorkerAnchor:
+        """From the torso and upper-arm capsules of `human`; nominal when they are missing."""
+        hip = np.asarray(config.nominal_hip, dtype=np.float64)
+        nominal = cls(hip, config.nominal_shoulder_height, hip + np.array([0.0, 0.0, 0.3]), True)
+        if human is None or not human.valid or human.capsules.names is None:
+            return nominal
+        names = human.capsules.names
+        if "torso" not in names:
+            return nominal
+        i = names.index("torso")
+        neck, mid_hip = human.capsules.a[i], human.capsules.b[i]
+        shoulders = [
+            human.capsules.a[names.index(p)] for p in ("r_upper_arm", "l_upper_arm") if p in names
+        ]
+        sh = float(np.mean([s[2] for s in shoulders])) if shoulders else float(neck[2] - 0.02)
+        return cls(mid_hip.copy(), sh, neck + 0.3 * (mid_hip - neck), False)
+
+    def key(self, bin_size: float) -> tuple[int, int, int]:
+        """The cache bin of this stance."""
+        return (
+            round(float(self.hip[0]) / bin_size),
+            round(float(self.hip[1]) / bin_size),
+            round(self.shoulder_height / bin_size),
+        )
+
+
+@dataclass(frozen=True)
+class JointGoal:
+    """A joint target (dof,) [rad] and what it means.
+
+    kind "display" (with `surface`) or "home"; `T_world_container` (4, 4) the container pose
+    it realises; `clearance` [m] min over robot capsules x avoided parts of d - d_min at q
+    (+inf without a human); `success` False when IK did not converge (q is then the best try).
+    """
+
+    q: FloatArray
+    kind: Literal["display", "home"]
+    surface: int | None
+    T_world_container: FloatArray
+    clearance: float
+    success: bool
+    reason: str = ""
+
+
+def _wrapped_distance(robot: Robot, q: FloatArray, q_ref: FloatArray) -> float:
+    d = q - q_ref
+    d = np.where(robot.continuous, (d + np.pi) % (2 * np.pi) - np.pi, d)
+    return float(np.sum(d * d))
+
+
+class GoalSolver:
+    """Turns "display surface j" / "home" into joint goals for a container-holding robot."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        container: ContainerModel | None = None,
+        config: GoalConfig | None = None,
+        spec: SafetySpec | None = None,
+    ) -> None:
+        self.robot = robot
+        self.container = ContainerModel() if container is None else container
+        self.config = GoalConfig() if config is None else config
+        self.spec = SafetySpec.default() if spec is None else spec
+        seed = np.asarray(self.config.ik_seed, dtype=np.float64)
+        self._seed = robot.clip(seed if seed.shape == (robot.dof,) else np.zeros(robot.dof))
+        self._cache: dict[tuple[int, int, int, int], JointGoal] = {}
+        self._home: JointGoal | None = None
+
+    # ---------------------------------------------------------------- poses
+    def container_pose(
+        self, surface: int, anchor: WorkerAnchor, backoff: float = 0.0
+    ) -> FloatArray:
+        """T_world_container (4, 4) presenting `surface` (1..4) to the worker at `anchor`."""
+        cfg = self.config
+        to_robot = -anchor.hip[:2]
+        nrm = float(np.linalg.norm(to_robot))
+        u = np.array([-1.0, 0.0]) if nrm < 1e-9 else to_robot / nrm  # worker's forward
+        right = np.array([u[1], -u[0]])  # the worker's right: forward x up
+        center = np.empty(3)
+        center[:2] = anchor.hip[:2] + (cfg.distance + backoff) * u + cfg.lateral_offset * right
+        center[2] = anchor.shoulder_height - cfg.height_below_shoulder
+        return self._pose_facing(surface, center, anchor.chest)
+
+    def _pose_facing(self, surface: int, center: FloatArray, target: FloatArray) -> FloatArray:
+        n_w = np.array([target[0] - center[0], target[1] - center[1], 0.0])
+        nn = float(np.linalg.norm(n_w))
+        n_w = np.array([1.0, 0.0, 0.0]) if nn < 1e-9 else n_w / nn
+        axis_w = np.array([0.0, 0.0, -1.0 if self.config.axis == "down" else 1.0])
+        n_c = self.container.surface_normal(surface)
+        z_c = np.array([0.0, 0.0, 1.0])
+        src = np.stack([n_c, np.cross(z_c, n_c), z_c], axis=1)
+        dst = np.stack([n_w, np.cross(axis_w, n_w), axis_w], axis=1)
+        T = np.eye(4)
+        T[:3, :3] = dst @ src.T
+        T[:3, 3] = center
+        return T
+
+    def ee_pose(self, T_world_container: ArrayLike) -> FloatArray:
+        """T_world_ee (4, 4) that holds the container at `T_world_container`."""
+        return np.asarray(T_world_container, dtype=np.float64) @ np.linalg.inv(
+            self.container.T_ee_container
+        )
+
+    # ---------------------------------------------------------------- clearance
+    def _avoided(self, human: HumanEstimate | None) -> tuple[Capsules, FloatArray]:
+        if human is None or not human.valid or len(human.capsules) == 0:
+            return Capsules.empty(), np.zeros(0)
+        sub = human.parts(self.spec.avoided_parts).capsules
+        names = sub.names or ()
+        return sub, np.asarray([self.spec.d_min(nm) for nm in names])
+
+    def clearance(self, q: ArrayLike, human: HumanEstimate | None) -> float:
+        """min of d - d_min [m] over robot capsules x avoided parts at q; +inf without one."""
+        caps, d_min = self._avoided(human)
+        if len(caps) == 0:
+            return float("inf")
+        pd = pair_distances(self.robot, q, caps)
+        return float(np.min(pd.dist - d_min[None, :]))
+
+    # ---------------------------------------------------------------- goals
+    def _solve(
+        self,
+        T_world_container: FloatArray,
+        seeds: list[FloatArray],
+        q_current: FloatArray,
+        human: HumanEstimate | None,
+    ) -> tuple[FloatArray, bool, float, str]:
+        T_ee = self.ee_pose(T_world_container)
+        best: tuple[float, FloatArray, float] | None = None
+        fallback: FloatArray | None = None
+        for seed in seeds:
+            ik = solve_ik(self.robot, T_ee, q0=seed)
+            if not ik.success:
+                fallback = ik.q if fallback is None else fallback
+                continue
+            clr = self.clearance(ik.q, human)
+            if clr < self.config.clearance_margin:
+                continue
+            cost = _wrapped_distance(self.robot, ik.q, q_current)
+            if best is None or cost < best[0] - 1e-12:
+                best = (cost, ik.q, clr)
+        if best is not None:
+            return best[1], True, best[2], "converged"
+        q = fallback if fallback is not None else q_current
+        return q, False, self.clearance(q, human), "no IK solution with enough clearance"
+
+    def display_surface(
+        self, surface: int, q_current: ArrayLike, human: HumanEstimate | None = None
+    ) -> JointGoal:
+        """The joint goal presenting `surface` (1..4) to the worker (see the module docstring)."""
+        if not 1 <= surface <= N_SURFACES:
+            raise ValueError(f"surface must be in 1..{N_SURFACES}, got {surface}")
+        q_now = np.asarray(q_current, dtype=np.float64).reshape(self.robot.dof)
+        anchor = WorkerAnchor.from_estimate(human, self.config)
+        key = (surface, *anchor.key(self.config.cache_bin))
+        hit = self._cache.get(key)
+        if hit is not None:
+            clr = self.clearance(hit.q, human)
+            if clr >= self.config.clearance_margin:
+                return JointGoal(
+                    hit.q, "display", surface, hit.T_world_container, clr, True, "cached"
+                )
+        seeds = [q_now]
+        if hit is not None:
+            seeds.append(hit.q)
+        seeds.append(self._seed)
+        cfg = self.config
+        n_steps = int(np.floor(cfg.max_backoff / cfg.backoff_step + 1e-9)) + 1
+        last: JointGoal | None = None
+        for s in range(n_steps):
+            backoff = s * cfg.backoff_step
+            T_wc = self.container_pose(surface, anchor, backoff)
+            q, ok, clr, why = self._solve(T_wc, seeds, q_now, human)
+            reason = why if backoff == 0 else f"{why}; moved {backoff:.2f} m back toward the robot"
+            last = JointGoal(q, "display", surface, T_wc, clr, ok, reason)
+            if ok:
+                self._cache[key] = last
+                return last
+        assert last is not None
+        return last
+
+    def home(self) -> JointGoal:
+        """The home goal: the container tool-down at `home_center` (computed once)."""
+        if self._home is None:
+            cfg = self.config
+            center = np.asarray(cfg.home_center, dtype=np.float64)
+            target = center + np.array([np.cos(cfg.home_yaw), np.sin(cfg.home_yaw), 0.0])
+            T_wc = self._pose_facing(1, center, target)
+            ik = solve_ik(
+                self.robot, self.ee_pose(T_wc), q0=self._seed, rng=np.random.default_rng(0)
+            )
+            self._home = JointGoal(ik.q, "home", None, T_wc, float("inf"), ik.success, ik.reason)
+        return self._home
+
+    def clear_cache(self) -> None:
+        """Forget cached presentation solutions."""
+        self._cache.clear()

@@ -1,0 +1,224 @@
+"""Batched capsule distances and joint gradients along a whole joint trajectory.
+
+The planner needs, at every iteration and for every time step k = 1..n, the distance between
+each robot capsule i and each obstacle capsule j and its joint gradient (the pieces CFS
+linearises). `proact.robot.pair_distances` gives exactly that for one configuration, but
+spends most of its time in per-call Python overhead; here one pinocchio pass per time step
+(``computeJointJacobians``) is followed by NumPy over all steps and pairs at once.
+
+Gradient: with witness point p on robot capsule i, unit normal n from the obstacle toward the
+robot and, for each joint c, its world-frame motion (v_c, w_c) at the world origin (pinocchio's
+WORLD Jacobian), the point moves with ``v_c + w_c x p`` and
+
+    dd/dq_c = n . (v_c + w_c x p) = n . v_c + w_c . (p x n)      (joint c supports link i)
+
+and 0 for joints that do not move link i. This is the same formula as `pair_distances`
+(tests/planning check the two agree).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from proact.errors import PlanningError
+from proact.geometry import closest_points_segments
+from proact.robot.model import Robot
+
+__all__ = ["TrajectoryDistances", "TrajectoryKinematics"]
+
+FloatArray = NDArray[np.float64]
+
+
+_AXES = {
+    "X": np.array([1.0, 0.0, 0.0]),
+    "Y": np.array([0.0, 1.0, 0.0]),
+    "Z": np.array([0.0, 0.0, 1.0]),
+}
+_AXIS_KINDS = ("JointModelR", "JointModelRUB", "JointModelP")
+
+
+def _cross(u: FloatArray, v: FloatArray) -> FloatArray:
+    """u x v over the last axis (faster than np.cross for small batches)."""
+    out = np.empty(np.broadcast_shapes(u.shape, v.shape))
+    out[..., 0] = u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1]
+    out[..., 1] = u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2]
+    out[..., 2] = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+    return out
+
+
+def _skew3(v: FloatArray) -> FloatArray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+class TrajectoryDistances(NamedTuple):
+    """Robot x obstacle distances along a trajectory of n configurations."""
+
+    dist: FloatArray  # (n, nc, m) surface distance [m], negative on overlap
+    grad: FloatArray  # (n, nc, m, dof) d dist / d q_k
+
+
+class TrajectoryKinematics:
+    """Capsule distances and gradients of `robot` for many configurations at once.
+
+    Holds its own pinocchio data, so one instance per thread (the planner's background
+    thread never touches the control loop's `Robot`).
+    """
+
+    def __init__(self, robot: Robot) -> None:
+        # The Robot class keeps its pinocchio model private; a copy is taken once here.
+        model: pin.Model = robot._model.copy()
+        self.robot = robot
+        self.dof = robot.dof
+        self._model = model
+        self._data = model.createData()
+        jids = list(range(1, model.njoints))
+        self._idx_q = np.asarray([model.joints[j].idx_q for j in jids], dtype=np.intp)
+        self._idx_v = np.asarray([model.joints[j].idx_v for j in jids], dtype=np.intp)
+        self._continuous = np.asarray(robot.continuous, dtype=bool)
+        self._nq = int(model.nq)
+        specs = robot.capsule_specs
+        if not specs:
+            raise PlanningError(f"{robot.name}: the robot has no capsules to plan with")
+        parent: list[int] = []
+        a_j: list[FloatArray] = []
+        b_j: list[FloatArray] = []
+        for s in specs:
+            f = model.frames[model.getFrameId(s.link)]
+            M = f.placement  # frame in its parent joint's frame
+            parent.append(int(f.parentJoint))
+            a_j.append(np.asarray(M.act(np.asarray(s.a, dtype=np.float64))))
+            b_j.append(np.asarray(M.act(np.asarray(s.b, dtype=np.float64))))
+        self._parent = np.asarray(parent, dtype=np.intp)  # (nc,) pinocchio joint ids
+        self._a_joint = np.asarray(a_j)  # (nc, 3) end points in the parent joint frame
+        self._b_joint = np.asarray(b_j)
+        self.radius = np.asarray([s.radius for s in specs], dtype=np.float64)  # (nc,)
+        # mask[c, i]: robot joint i moves capsule c.
+        mask = np.zeros((len(specs), self.dof))
+        for c, j in enumerate(parent):
+            for sj in model.supports[j]:
+                if sj > 0:
+                    mask[c, sj - 1] = 1.0
+        self._mask = mask
+        # Joint placements and motion axes for the vectorised forward kinematics.
+        self._joint_parent = [int(j) for j in model.parents]
+        self._place_R = [np.asarray(M.rotation) for M in model.jointPlacements]
+        self._place_p = [np.asarray(M.translation) for M in model.jointPlacements]
+        self._axis = [np.zeros(3)]
+        self._revolute = [False]
+        for j in jids:
+            kind = model.joints[j].shortname()
+            ax = _AXES.get(kind[-1]) if kind.startswith(_AXIS_KINDS) else None
+            if ax is None:
+                raise PlanningError(
+                    f"{robot.name}: joint {model.names[j]!r} is a {kind}; the planner supports "
+                    "revolute, continuous and prismatic joints about the x, y or z axis"
+                )
+            self._axis.append(ax)
+            self._revolute.append(not kind.startswith("JointModelP"))
+        self._axis_K = [_skew3(ax) for ax in self._axis]
+        self._axis_KK = [K @ K for K in self._axis_K]
+        self._eye3 = np.eye(3)
+        self.n_capsules = len(specs)
+
+    def to_pinocchio(self, Q: FloatArray) -> FloatArray:
+        """Joint angles (n, dof) -> pinocchio configurations (n, nq)."""
+        out = np.zeros((Q.shape[0], self._nq))
+        cont = self._continuous
+        out[:, self._idx_q[~cont]] = Q[:, ~cont]
+        out[:, self._idx_q[cont]] = np.cos(Q[:, cont])
+        out[:, self._idx_q[cont] + 1] = np.sin(Q[:, cont])
+        return out
+
+    def _joint_poses(self, Q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """World rotations (n, nj, 3, 3), origins (n, nj, 3) of every pinocchio joint, and the
+        WORLD Jacobian (n, 6, dof) [v; w] of every robot joint, by a vectorised chain product."""
+        n = Q.shape[0]
+        model = self._model
+        nj = model.njoints
+        R = np.empty((n, nj, 3, 3))
+        p = np.empty((n, nj, 3))
+        J = np.zeros((n, 6, self.dof))
+        R[:, 0] = np.eye(3)
+        p[:, 0] = 0.0
+        for j in range(1, nj):
+            i = j - 1  # robot joint index
+            par = self._joint_parent[j]
+            Rp = R[:, par] @ self._place_R[j]  # (n, 3, 3) joint frame before its motion
+            pp = p[:, par] + R[:, par] @ self._place_p[j]
+            axis = self._axis[j]
+            if self._revolute[j]:
+                c = np.cos(Q[:, i])[:, None, None]
+                s = np.sin(Q[:, i])[:, None, None]
+                K = self._axis_K[j]
+                Rq = self._eye3 + s * K + (1.0 - c) * self._axis_KK[j]  # Rodrigues
+                R[:, j] = Rp @ Rq
+                p[:, j] = pp
+                w = Rp @ axis
+                J[:, 3:, i] = w
+                J[:, :3, i] = _cross(pp, w)  # velocity of the point at the world origin
+            else:
+                R[:, j] = Rp
+                u = Rp @ axis
+                p[:, j] = pp + u * Q[:, i, None]
+                J[:, :3, i] = u
+        return R, p, J
+
+    def capsule_segments(self, Q: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """World capsule axis ends a, b (n, nc, 3) and WORLD joint Jacobians (n, 6, dof)."""
+        Q = np.atleast_2d(np.asarray(Q, dtype=np.float64))
+        if Q.shape[1] != self.dof:
+            raise PlanningError(f"trajectory must have shape (n, {self.dof}), got {Q.shape}")
+        R, p, J = self._joint_poses(Q)
+        Rc = R[:, self._parent]  # (n, nc, 3, 3)
+        pc = p[:, self._parent]
+        a = (Rc @ self._a_joint[:, :, None])[..., 0] + pc
+        b = (Rc @ self._b_joint[:, :, None])[..., 0] + pc
+        return a, b, J
+
+    def distances(
+        self,
+        Q: ArrayLike,
+        obs_a: FloatArray,
+        obs_b: FloatArray,
+        obs_r: FloatArray,
+        *,
+        gradients: bool = True,
+    ) -> TrajectoryDistances:
+        """Distances (n, nc, m) and gradients (n, nc, m, dof) of trajectory Q (n, dof).
+
+        Obstacle capsules per step: axis end points `obs_a`, `obs_b` (n, m, 3) and radii
+        `obs_r` (n, m) [m].
+        """
+        a, b, J = self.capsule_segments(Q)
+        d1 = (b - a)[:, :, None, :]
+        a1 = a[:, :, None, :]
+        a2 = obs_a[:, None, :, :]
+        d2 = (obs_b - obs_a)[:, None, :, :]
+        s, t = closest_points_segments(a1, d1, a2, d2)
+        pa = a1 + s[..., None] * d1
+        pb = a2 + t[..., None] * d2
+        diff = pa - pb
+        axis = np.sqrt(np.einsum("...i,...i->...", diff, diff))
+        dist = axis - self.radius[None, :, None] - obs_r[:, None, :]
+        if not gradients:
+            return TrajectoryDistances(dist, np.zeros((*dist.shape, self.dof)))
+        touching = axis <= 1e-12
+        normal = diff / np.where(touching, 1.0, axis)[..., None]
+        if touching.any():
+            # Axes intersect: the distance is not differentiable; push along any normal to both.
+            cr = _cross(np.broadcast_to(d1, diff.shape), np.broadcast_to(d2, diff.shape))
+            crn = np.linalg.norm(cr, axis=-1, keepdims=True)
+            alt = np.where(crn > 1e-12, cr / np.maximum(crn, 1e-300), np.array([0.0, 0.0, 1.0]))
+            normal = np.where(touching[..., None], alt, normal)
+        # Witness point on the robot surface (the gradient is the same for any point on the
+        # line through it along the normal, since w x n . n = 0; use the axis point).
+        pxn = _cross(pa, normal)
+        n, nc, m = dist.shape
+        nrm = np.concatenate([normal, pxn], axis=-1).reshape(n, nc * m, 6)
+        grad = (nrm @ J).reshape(n, nc, m, self.dof)
+        grad *= self._mask[None, :, None, :]
+        return TrajectoryDistances(dist, grad)

@@ -1,0 +1,458 @@
+"""Replanning around the CFS planner, and the joint reference the tracking controller reads.
+
+`Replanner.update(t, q, dq, goal, human)` is called once per control tick and never blocks:
+it decides whether a new plan is needed and, if so, requests one. `Replanner.reference(t)`
+returns ``(q_ref, dq_ref, ddq_ref)`` for the tracking controller.
+
+When to replan (checked each tick, at most one plan in flight, requests at least
+`min_interval` apart):
+
+- there is a goal and no plan yet, or the goal changed (by more than `goal_tolerance`);
+- the human moved enough to matter: an avoided part moved more than `human_move_threshold`
+  since the human snapshot the current plan was made with, and the rest of the current plan
+  comes within d_min + `relevance_margin` of the human now, or the plan itself was bent by
+  the human (its clearance was below `relevance_margin`) and may now be shortened;
+- the plan is nearly consumed (less than `consumed_fraction` of its duration left) and its
+  end is not the goal;
+- the robot is off the reference by more than `deviation_threshold` (the safety controller
+  overrode the tracking), or the last plan failed (retried after `min_interval`).
+
+No plan is requested while the human estimate is invalid (the safety controller brakes).
+
+Timing. A plan requested at time t starts at t_s = t + `latency`, from the state the current
+reference will have at t_s (or, when the robot is off the reference, from the measured state
+extrapolated to t_s); it becomes the reference at t_s, or when it arrives if later. Two modes:
+
+- ``"deterministic"`` (simulation): the plan is computed at once and held back until t_s, so
+  the arrival time is the modelled latency and episodes repeat bit for bit.
+- ``"thread"`` (real time): the plan runs in a background thread
+  (`concurrent.futures.ThreadPoolExecutor`, one worker); `update` and `reference` only poll.
+
+Before the first plan, or when planning fails, the reference is the fallback: a straight
+joint-space quintic (minimum jerk from rest) from the current reference state to the goal,
+slowed until it respects v_max and a_max. When the goal itself is infeasible (inside the
+human's forbidden zone) the fallback holds the current position instead of driving toward it.
+A plan is followed along a C2 cubic spline through its knots (start velocity = the plan's
+start velocity, zero at the end); after its end the reference holds the last knot.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pydantic import Field
+from scipy.interpolate import CubicSpline
+
+from proact.config import Config
+from proact.geometry import Capsules
+from proact.human.estimate import HumanEstimate
+from proact.human.safety_spec import SafetySpec
+from proact.planning.cfs import (
+    CFSPlanner,
+    PlanResult,
+    minimum_jerk_duration,
+    predict_human_obstacles,
+)
+from proact.robot.model import Robot
+
+__all__ = [
+    "FallbackReference",
+    "Reference",
+    "ReplanConfig",
+    "ReplanStats",
+    "Replanner",
+    "SplineReference",
+]
+
+FloatArray = NDArray[np.float64]
+RefTriple = tuple[FloatArray, FloatArray, FloatArray]
+
+
+class ReplanConfig(Config):
+    """When and how to replan (times [s], lengths [m], angles [rad])."""
+
+    mode: Literal["deterministic", "thread"] = "deterministic"
+    latency: float = Field(0.05, ge=0.0, le=5.0)  # modelled (deterministic) / expected (thread)
+    min_interval: float = Field(0.1, ge=0.0, le=10.0)  # between plan requests
+    goal_tolerance: float = Field(1e-3, gt=0.0)  # goal changed / reached
+    human_move_threshold: float = Field(0.05, gt=0.0)
+    relevance_margin: float = Field(0.15, ge=0.0)
+    consumed_fraction: float = Field(0.5, ge=0.0, le=1.0)
+    deviation_threshold: float = Field(0.1, gt=0.0)
+    prediction_time: float = Field(0.5, ge=0.0, le=10.0)  # human velocity extrapolation
+
+
+# ---------------------------------------------------------------------------- references
+class Reference:
+    """A joint reference over time: ``evaluate(t) -> (q, dq, ddq)`` each (dof,)."""
+
+    def evaluate(self, t: float) -> RefTriple:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    @property
+    def end_time(self) -> float:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class SplineReference(Reference):
+    """A plan's knots (n+1, dof) at t_start + k dt, joined by a clamped C2 cubic spline.
+
+    The end velocity is zero; after the last knot the reference holds it.
+    """
+
+    def __init__(self, t_start: float, dt: float, knots: ArrayLike, dq_start: ArrayLike) -> None:
+        Q = np.asarray(knots, dtype=np.float64)
+        self.t_start = float(t_start)
+        self.dt = float(dt)
+        self.knots = Q
+        n = Q.shape[0] - 1
+        ts = np.arange(n + 1) * self.dt
+        dq0 = np.asarray(dq_start, dtype=np.float64).reshape(Q.shape[1])
+        spline = CubicSpline(ts, Q, axis=0, bc_type=((1, dq0), (1, np.zeros(Q.shape[1]))))
+        self._c = np.asarray(spline.c)  # (4, n, dof), highest power first
+        self._n = n
+
+    @property
+    def end_time(self) -> float:
+        return self.t_start + self._n * self.dt
+
+    def evaluate(self, t: float) -> RefTriple:
+        tau = t - self.t_start
+        if tau >= self._n * self.dt:
+            return (
+                self.knots[-1].copy(),
+                np.zeros(self.knots.shape[1]),
+                np.zeros(self.knots.shape[1]),
+            )
+        tau = max(tau, 0.0)
+        i = min(int(tau // self.dt), self._n - 1)
+        s = tau - i * self.dt
+        c3, c2, c1, c0 = self._c[:, i]
+        q = ((c3 * s + c2) * s + c1) * s + c0
+        dq = (3.0 * c3 * s + 2.0 * c2) * s + c1
+        ddq = 6.0 * c3 * s + 2.0 * c2
+        return q, dq, ddq
+
+
+class FallbackReference(Reference):
+    """Straight joint-space quintic from (q_start, dq_start, 0) to (q_goal, 0, 0).
+
+    The duration starts at the minimum-jerk time for the joints' limits and grows by 20 %
+    until the sampled peaks respect v_max and a_max (at most 40 times). With `q_goal` None
+    it holds q_start.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        t_start: float,
+        q_start: ArrayLike,
+        dq_start: ArrayLike,
+        q_goal: ArrayLike | None,
+    ) -> None:
+        self.t_start = float(t_start)
+        q0 = np.asarray(q_start, dtype=np.float64).reshape(robot.dof)
+        v0 = np.asarray(dq_start, dtype=np.float64).reshape(robot.dof)
+        if q_goal is None:
+            qg, v0 = q0.copy(), np.zeros(robot.dof)
+        else:
+            qg = np.asarray(q_goal, dtype=np.float64).reshape(robot.dof)
+            d = qg - q0
+            qg = np.where(robot.continuous, q0 + (d + np.pi) % (2 * np.pi) - np.pi, qg)
+        self.q_start, self.q_goal = q0, qg
+        delta = qg - q0
+        T = max(minimum_jerk_duration(robot, delta), 1e-3)
+        s = np.linspace(0.0, 1.0, 101)
+        a_max = np.where(np.isfinite(robot.a_max), robot.a_max, np.inf)
+        for _ in range(40):
+            coef = self._coefficients(q0, v0, qg, T)
+            _, v, a = self._eval(coef, s * T)
+            if np.all(np.abs(v) <= robot.v_max * (1 + 1e-9)) and np.all(np.abs(a) <= a_max):
+                break
+            T *= 1.2
+        self.duration = T
+        self._coef = self._coefficients(q0, v0, qg, T)
+
+    @staticmethod
+    def _coefficients(q0: FloatArray, v0: FloatArray, q1: FloatArray, T: float) -> FloatArray:
+        """(6, dof) coefficients c0..c5 of the quintic with the boundary conditions."""
+        # p(t) = q0 + v0 t + c3 t^3 + c4 t^4 + c5 t^5 (zero start acceleration); solve
+        # p(T) = q1, p'(T) = 0, p''(T) = 0 for c3, c4, c5.
+        d = q1 - q0 - v0 * T
+        A = np.array(
+            [[T**3, T**4, T**5], [3 * T**2, 4 * T**3, 5 * T**4], [6 * T, 12 * T**2, 20 * T**3]]
+        )
+        rhs = np.stack([d, -v0, np.zeros_like(v0)])
+        c345 = np.linalg.solve(A, rhs)
+        return np.vstack([q0, v0, np.zeros_like(q0), c345])
+
+    @staticmethod
+    def _eval(coef: FloatArray, tau: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        tau = np.asarray(tau, dtype=np.float64)[..., None]
+        c0, c1, c2, c3, c4, c5 = coef
+        q = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
+        dq = c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))
+        ddq = 2 * c2 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5))
+        return q, dq, ddq
+
+    @property
+    def end_time(self) -> float:
+        return self.t_start + self.duration
+
+    def evaluate(self, t: float) -> RefTriple:
+        tau = min(max(t - self.t_start, 0.0), self.duration)
+        q, dq, ddq = self._eval(self._coef, np.array(tau))
+        if t - self.t_start >= self.duration:
+            return self.q_goal.copy(), np.zeros_like(self.q_goal), np.zeros_like(self.q_goal)
+        return q, dq, ddq
+
+
+# ---------------------------------------------------------------------------- the replanner
+@dataclass
+class ReplanStats:
+    """Counters and the last outcome."""
+
+    requests: int = 0
+    plans: int = 0  # adopted plans
+    failures: int = 0
+    infeasible_goals: int = 0
+    solve_times: list[float] = field(default_factory=list)  # [s]
+    last_status: str = ""
+    last_reason: str = ""
+    triggers: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class _Request:
+    t_request: float
+    t_start: float
+    goal: FloatArray
+    human: Capsules  # the avoided parts when requested
+    dq_start: FloatArray
+
+
+class Replanner:
+    """Keeps a joint reference toward the current goal, replanning with CFS when needed."""
+
+    def __init__(
+        self,
+        planner: CFSPlanner,
+        spec: SafetySpec | None = None,
+        config: ReplanConfig | None = None,
+    ) -> None:
+        self.planner = planner
+        self.robot = planner.robot
+        self.spec = SafetySpec.default() if spec is None else spec
+        self.config = ReplanConfig() if config is None else config
+        self.stats = ReplanStats()
+        self._executor: cf.ThreadPoolExecutor | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget plans and goals (a new episode)."""
+        self._goal: FloatArray | None = None
+        self._ref: Reference | None = None
+        self._plan: PlanResult | None = None
+        self._plan_req: _Request | None = None
+        self._pending: tuple[_Request, PlanResult | cf.Future[PlanResult]] | None = None
+        self._last_request = -np.inf
+        self._failed = False
+        self._dirty = False  # the goal changed and no plan was requested for it yet
+        self.stats = ReplanStats()
+
+    def close(self) -> None:
+        """Stop the background thread (thread mode)."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor = None
+
+    @property
+    def plan(self) -> PlanResult | None:
+        """The plan the reference follows now (None before the first or on the fallback)."""
+        return self._plan
+
+    @property
+    def goal(self) -> FloatArray | None:
+        return None if self._goal is None else self._goal.copy()
+
+    # ---------------------------------------------------------------- reference
+    def reference(self, t: float) -> RefTriple:
+        """(q_ref, dq_ref, ddq_ref) (dof,) each at time t [s]; never blocks."""
+        self._poll(t)
+        if self._ref is None:
+            raise RuntimeError("Replanner.reference: call update() with the robot state first")
+        return self._ref.evaluate(t)
+
+    # ---------------------------------------------------------------- tick
+    def update(
+        self,
+        t: float,
+        q: ArrayLike,
+        dq: ArrayLike,
+        goal: ArrayLike | None,
+        human: HumanEstimate,
+    ) -> None:
+        """One control tick at time t [s]: the robot state (q, dq), the goal (dof,) or None
+        (keep the current one) and the human estimate. Requests a plan when needed."""
+        cfg = self.config
+        q = np.asarray(q, dtype=np.float64).reshape(self.robot.dof)
+        dq = np.asarray(dq, dtype=np.float64).reshape(self.robot.dof)
+        if self._ref is None:
+            self._ref = FallbackReference(self.robot, t, q, np.zeros_like(q), None)
+        if goal is not None:
+            g = np.asarray(goal, dtype=np.float64).reshape(self.robot.dof)
+            if self._goal is None or self._angle_gap(g, self._goal) > cfg.goal_tolerance:
+                self._goal = g
+                self._dirty = True
+                self._failed = False
+                if self._plan is None:
+                    q_r, dq_r, _ = self._ref.evaluate(t)
+                    self._ref = FallbackReference(self.robot, t, q_r, dq_r, g)
+        self._poll(t)
+        if self._goal is None or not human.valid:
+            return
+        trigger = self._trigger(t, q, human)
+        if trigger is None:
+            return
+        if self._pending is not None:
+            if trigger == "goal" and cfg.mode == "deterministic":
+                self._pending = None  # computed for the old goal: drop it
+            else:
+                return  # one plan in flight at a time; a goal change is retried on arrival
+        if trigger != "goal" and t - self._last_request < cfg.min_interval:
+            return
+        self.stats.triggers[trigger] = self.stats.triggers.get(trigger, 0) + 1
+        self._request(t, q, dq, human, warm=trigger != "goal")
+
+    def _angle_gap(self, a: FloatArray, b: FloatArray) -> float:
+        d = a - b
+        d = np.where(self.robot.continuous, (d + np.pi) % (2 * np.pi) - np.pi, d)
+        return float(np.max(np.abs(d)))
+
+    def _trigger(self, t: float, q: FloatArray, human: HumanEstimate) -> str | None:
+        """Why a plan is needed now, or None."""
+        cfg = self.config
+        assert self._goal is not None and self._ref is not None
+        if self._dirty:
+            return "goal"
+        if self._plan is None:
+            return "retry" if self._failed else "first"
+        if self._plan is None or self._plan_req is None:
+            return None
+        q_r, _, _ = self._ref.evaluate(t)
+        if self._angle_gap(q, q_r) > cfg.deviation_threshold:
+            return "deviation"
+        reached = self._angle_gap(self._plan.goal, self._goal) <= cfg.goal_tolerance
+        remaining = self._ref.end_time - t
+        if not reached and remaining < cfg.consumed_fraction * self._plan.duration:
+            return "consumed"
+        now = human.parts(self.spec.avoided_parts).capsules
+        before = self._plan_req.human
+        if len(now) != len(before) or now.names != before.names:
+            return "human"
+        if len(now):
+            moved = max(
+                float(np.max(np.linalg.norm(now.a - before.a, axis=1))),
+                float(np.max(np.linalg.norm(now.b - before.b, axis=1))),
+            )
+            if moved > cfg.human_move_threshold:
+                if self._plan.min_clearance < cfg.relevance_margin:
+                    return "human"
+                if self._remaining_clearance(t, human) < cfg.relevance_margin:
+                    return "human"
+        return None
+
+    def _remaining_clearance(self, t: float, human: HumanEstimate) -> float:
+        """min d - d_min [m] of the rest of the current plan against the human now."""
+        assert self._ref is not None and self._plan is not None
+        dt = self._plan.dt
+        times = t + dt * np.arange(1, self.planner.config.horizon + 1)
+        Q = np.stack([self._ref.evaluate(float(tk))[0] for tk in times])
+        caps, d_min = predict_human_obstacles(human, self.spec, 1, dt, prediction_time=0.0)
+        if len(caps[0]) == 0:
+            return float("inf")
+        prob = self.planner.problem(Q[0], None, Q[-1], caps[0], d_min)
+        return self.planner.clearance(Q, prob)
+
+    # ---------------------------------------------------------------- planning
+    def _start_state(
+        self, t: float, t_s: float, q: FloatArray, dq: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        assert self._ref is not None
+        q_r, _, _ = self._ref.evaluate(t)
+        if self._angle_gap(q, q_r) > self.config.deviation_threshold:
+            qs, vs = q + dq * (t_s - t), dq
+        else:
+            qs, vs, _ = self._ref.evaluate(t_s)
+        vmax = self.robot.v_max
+        return self.robot.clip(qs), np.clip(vs, -vmax, vmax)
+
+    def _request(
+        self, t: float, q: FloatArray, dq: FloatArray, human: HumanEstimate, *, warm: bool
+    ) -> None:
+        cfg = self.config
+        assert self._goal is not None
+        n, dt = self.planner.config.horizon, self.planner.config.dt
+        t_s = t + cfg.latency
+        q_s, v_s = self._start_state(t, t_s, q, dq)
+        obstacles, d_min = predict_human_obstacles(
+            human, self.spec, n, dt, prediction_time=cfg.prediction_time
+        )
+        problem = self.planner.problem(q_s, v_s, self._goal, obstacles, d_min)
+        Q_init = None
+        if warm and self._plan is not None and self._ref is not None:
+            Q_init = np.stack([self._ref.evaluate(t_s + k * dt)[0] for k in range(1, n + 1)])
+            # The warm start holds the old end; ramp it onto the (unwrapped) goal.
+            Q_init[-1] = problem.q_goal
+        req = _Request(
+            t, t_s, self._goal.copy(), human.parts(self.spec.avoided_parts).capsules, v_s
+        )
+        self._last_request = t
+        self._dirty = False
+        self.stats.requests += 1
+        if cfg.mode == "deterministic":
+            self._pending = (req, self.planner.plan(problem, Q_init))
+        else:
+            if self._executor is None:
+                self._executor = cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="cfs")
+            self._pending = (req, self._executor.submit(self.planner.plan, problem, Q_init))
+
+    def _poll(self, t: float) -> None:
+        """Adopt a pending plan whose start time has come and which has arrived."""
+        if self._pending is None:
+            return
+        req, item = self._pending
+        if isinstance(item, cf.Future):
+            if not item.done():
+                return
+            result = item.result()
+        else:
+            result = item
+        if t < req.t_start:
+            if isinstance(item, cf.Future):
+                self._pending = (req, result)
+            return
+        self._pending = None
+        self.stats.solve_times.append(result.solve_time)
+        self.stats.last_status, self.stats.last_reason = result.status, result.reason
+        if self._goal is None or self._angle_gap(req.goal, self._goal) > self.config.goal_tolerance:
+            return  # planned for an old goal
+        assert self._ref is not None
+        if result.feasible and result.status in ("converged", "max_iterations"):
+            self._plan, self._plan_req = result, req
+            self._ref = SplineReference(req.t_start, result.dt, result.trajectory, req.dq_start)
+            self._failed = False
+            self.stats.plans += 1
+            return
+        self.stats.failures += 1
+        self._failed = True
+        self._plan, self._plan_req = None, None
+        q_r, dq_r, _ = self._ref.evaluate(t)
+        goal_bad = result.status == "infeasible" and "goal" in result.reason
+        if goal_bad:
+            self.stats.infeasible_goals += 1
+        self._ref = FallbackReference(self.robot, t, q_r, dq_r, None if goal_bad else self._goal)
