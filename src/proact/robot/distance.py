@@ -36,16 +36,14 @@ class PairDistances(NamedTuple):
     J_points: FloatArray  # (n, m, 3, dof) linear Jacobian of each robot witness point
 
 
+# (w x p)_a = sum_b skew(w)[a, b] p_b. With Q[b, a] = skew(w)[a, b]: Q[b, a] = sign * w[comp].
+_CROSS_COMP = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
+_CROSS_SIGN = np.array([[0.0, 1.0, -1.0], [-1.0, 0.0, 1.0], [1.0, -1.0, 0.0]])[:, :, None]
+
+
 def _joint_cross_matrix(Jw: FloatArray) -> FloatArray:
     """(3, 3 * dof) matrix Q with ``(p @ Q).reshape(3, dof)[:, k] == Jw[:, k] x p``."""
-    dof = Jw.shape[1]
-    Q = np.zeros((3, 3, dof))
-    w0, w1, w2 = Jw
-    # (w x p)_a = sum_b skew(w)[a, b] p_b; Q[b, a] = skew(w)[a, b]
-    Q[0, 1], Q[0, 2] = w2, -w1
-    Q[1, 0], Q[1, 2] = -w2, w0
-    Q[2, 0], Q[2, 1] = w1, -w0
-    return Q.reshape(3, 3 * dof)
+    return (_CROSS_SIGN * Jw[_CROSS_COMP]).reshape(3, 3 * Jw.shape[1])
 
 
 def pair_distances(robot: Robot, q: ArrayLike, obstacles: Capsules) -> PairDistances:
@@ -83,9 +81,11 @@ def min_distance_and_gradient(
     dist, pa, _, normal, _, _, _ = _distance_arrays(
         kin.a, kin.b, kin.radius, obstacles.a, obstacles.b, obstacles.radius
     )
-    flat = int(dist.argmin())
-    i, j = divmod(flat, dist.shape[1])
-    n_ij = normal[i, j]
+    i, j = divmod(int(dist.argmin()), dist.shape[1])
+    n0, n1, n2 = normal[i, j].tolist()
+    p0, p1, p2 = pa[i, j].tolist()
     # d dist / dq_k = n . (v_k + w_k x p) = n . v_k + w_k . (p x n)
-    grad = (n_ij @ kin.J[:3] + np.cross(pa[i, j], n_ij) @ kin.J[3:]) * kin.support[i]
+    row = np.array([n0, n1, n2, p1 * n2 - p2 * n1, p2 * n0 - p0 * n2, p0 * n1 - p1 * n0])
+    grad = row @ kin.J
+    grad *= kin.support[i]
     return float(dist[i, j]), grad, (i, j)

@@ -13,6 +13,7 @@ world-aligned axes (pinocchio's LOCAL_WORLD_ALIGNED, shifted to the point).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -269,13 +270,14 @@ class Robot:
 
     # ------------------------------------------------------------------ coordinates
     def _q(self, q: ArrayLike) -> FloatArray:
-        q = np.asarray(q, dtype=np.float64)
+        if not (isinstance(q, np.ndarray) and q.dtype == np.float64):
+            q = np.asarray(q, dtype=np.float64)
         if q.shape != (self.dof,):
             raise RobotModelError(
                 f"{self.name}: q must have shape ({self.dof},) (one value per joint "
                 f"{self.joint_names}), got shape {q.shape}"
             )
-        if not np.isfinite(q @ q):
+        if not math.isfinite(q @ q):  # one dot product: NaN or inf anywhere shows up
             raise RobotModelError(f"{self.name}: q must be finite, got {q.tolist()}")
         return q
 
