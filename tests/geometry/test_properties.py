@@ -53,7 +53,7 @@ def rigid_transforms(draw: st.DrawFn) -> np.ndarray:
     return T
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True)
 @given(capsule_sets(), capsule_sets())
 def test_distance_is_symmetric(A: Capsules, B: Capsules) -> None:
     """d(A, B) == d(B, A)^T, and the witness points swap roles."""
@@ -68,7 +68,7 @@ def test_distance_is_symmetric(A: Capsules, B: Capsules) -> None:
     )
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True)
 @given(capsule_sets(), capsule_sets(), rigid_transforms())
 def test_distance_is_invariant_under_rigid_motion(A: Capsules, B: Capsules, T: np.ndarray) -> None:
     """Moving both sets by the same rigid transform leaves every distance unchanged (1e-9)."""
@@ -77,7 +77,7 @@ def test_distance_is_invariant_under_rigid_motion(A: Capsules, B: Capsules, T: n
     np.testing.assert_allclose(d1, d0, atol=1e-9)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True)
 @given(capsule_sets(), capsule_sets())
 def test_witness_points_are_on_the_surfaces(A: Capsules, B: Capsules) -> None:
     """Each witness point is exactly one radius from its own axis; pa - pb = dist * normal."""
@@ -99,7 +99,7 @@ def _sample_in(C: Capsules, i: int, rng: np.random.Generator, k: int) -> np.ndar
     return C.a[i] + s * (C.b[i] - C.a[i]) + rad * u
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=100, deadline=None, derandomize=True)
 @given(capsule_sets(3), capsule_sets(3), st.integers(0, 2**32 - 1))
 def test_distance_is_a_lower_bound_over_sampled_points(A: Capsules, B: Capsules, seed: int) -> None:
     """dist <= |x - y| for any x in A[i], y in B[j] (it is the minimum), and where the capsules

@@ -180,3 +180,17 @@ def test_min_distance_with_nothing_to_avoid_is_infinite(robot: Robot) -> None:
     """No obstacle capsules: distance +inf, zero gradient, pair (-1, -1)."""
     d, g, ij = min_distance_and_gradient(robot, np.zeros(7), Capsules.empty())
     assert d == np.inf and ij == (-1, -1) and not g.any() and g.shape == (7,)
+
+
+def test_no_capsules_on_either_side_gives_empty_arrays(robot: Robot) -> None:
+    """A robot without capsules, or no obstacles: empty (n, m) results, no error."""
+    bare = robot.with_capsules([], replace=True)
+    q = np.zeros(7)
+    worker = _worker()
+    pd = pair_distances(bare, q, worker)
+    assert pd.dist.shape == (0, len(worker)) and pd.J_points.shape == (0, len(worker), 3, 7)
+    assert len(bare.capsules(q)) == 0
+    pd = pair_distances(robot, q, Capsules.empty())
+    assert pd.dist.shape == (8, 0) and pd.grad.shape == (8, 0, 7)
+    d, _, ij = min_distance_and_gradient(bare, q, worker)
+    assert d == np.inf and ij == (-1, -1)
