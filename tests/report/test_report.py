@@ -46,7 +46,10 @@ def test_page_has_no_external_resources(report_dir: Path) -> None:
 def test_animation_frames_follow_the_log(log: EpisodeLog) -> None:
     data = animation_frames(log, fps=10.0)
     frames = data["frames"]
-    assert len(frames) == pytest.approx(len(log["t"]) * log.meta["control_dt"] * 10, abs=2)
+    dt = log.meta["control_dt"]
+    step = round(data["dt"] / dt)
+    assert abs(data["dt"] - 0.1) <= dt  # about 10 frames per simulated second
+    assert len(frames) == -(-len(log["t"]) // step)
     n_caps = len(log.meta["robot_capsule_names"])
     assert all(len(f["robot"]) == n_caps * 6 for f in frames)
     np.testing.assert_allclose(frames[0]["robot"], log["robot_capsules"][0].ravel(), atol=6e-4)

@@ -51,7 +51,7 @@ def test_time_limit_gives_an_incomplete_result() -> None:
     sc = SHORT.model_copy(update={"time_limit": 2.0})
     log = run_episode(scenario=sc, seed=0)
     assert not log.completed
-    assert log.duration == pytest.approx(2.0)
+    assert 2.0 <= log.duration < 2.0 + sc.rates.control_dt
 
 
 def test_robot_respects_its_limits(short_log: EpisodeLog) -> None:

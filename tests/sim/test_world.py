@@ -95,3 +95,31 @@ def test_layout_file_is_read(tmp_path) -> None:  # type: ignore[no-untyped-def]
     f.write_text("clusters: [[0.6, -0.4], [0.6, -0.1], [0.6, 0.2], [0.7, 0.4]]\n")
     c = cluster_centres(LayoutConfig(file=f))
     np.testing.assert_allclose(c[3], [0.7, 0.4])
+
+
+def test_batched_part_distances_match_capsule_distance() -> None:
+    """The episode-wide distance pass equals `capsule_distance` tick by tick."""
+    from proact.geometry import Capsules, capsule_distance
+    from proact.human.body import BodyModel
+    from proact.sim.distances import body_segments_batch, part_distances_batch
+
+    rng = np.random.default_rng(0)
+    T, n = 6, 5
+    robot_ab = rng.uniform(-0.5, 0.5, size=(T, n, 2, 3))
+    robot_ab[0, 0, 1] = robot_ab[0, 0, 0]  # a sphere
+    robot_r = rng.uniform(0.02, 0.1, size=n)
+    kp = np.array([1.0, 0.0, 0.4]) + rng.normal(0, 0.25, size=(T, 9, 3))
+    kp[2, 4] = np.nan  # right wrist missing: r_forearm and r_hand absent
+    body = BodyModel()
+    a, b, r = body_segments_batch(body, kp)
+    d = part_distances_batch(robot_ab, robot_r, a, b, r)
+    for k in range(T):
+        a_ref, b_ref, _ = body.segments(kp[k])
+        np.testing.assert_allclose(a[k], a_ref, atol=1e-12)
+        np.testing.assert_allclose(b[k], b_ref, atol=1e-12)
+        ok = np.isfinite(a_ref).all(axis=1)
+        R = Capsules(robot_ab[k, :, 0], robot_ab[k, :, 1], robot_r)
+        H = Capsules(a_ref[ok], b_ref[ok], r[ok])
+        ref = capsule_distance(R, H).dist.min(axis=0)
+        np.testing.assert_allclose(d[k, ok], ref, atol=1e-9)
+        assert np.isnan(d[k, ~ok]).all()

@@ -31,6 +31,7 @@ __all__ = [
     "Decision",
     "OracleDecider",
     "ProactiveDecider",
+    "ScriptedDecider",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -111,6 +112,41 @@ class ProactiveDecider:
             d = self._policy.step_proba(probs, task_state)
             self._last = Decision(_surface(d.target), d.alert is not None)
         return self._last
+
+
+@dataclass
+class ScriptedDecider:
+    """A robot doing its task on a fixed schedule: show `surface` from `time` [s] on, cycled.
+
+    Used to replay recorded (or scripted) human motion, which has no task events, against a
+    moving robot. `t` advances by the control period each tick.
+    """
+
+    script: list[tuple[float, int]]
+    period: float  # [s] the schedule repeats after this
+    control_dt: float  # [s]
+    wants_truth_every_tick: bool = False
+    _t: float = 0.0
+
+    def decide(
+        self,
+        *,
+        probs: FloatArray,
+        task_state: TaskState,
+        command: int | None,
+        new_frame: bool,
+    ) -> Decision:
+        del probs, task_state, command, new_frame
+        period = self.script[-1][0] + (
+            self.script[-1][0] - self.script[-2][0] if len(self.script) > 1 else 1.0
+        )
+        tau = self._t % period
+        self._t += self.control_dt
+        surface = self.script[0][1]
+        for t0, s in self.script:
+            if tau >= t0:
+                surface = s
+        return Decision(goal_surface=surface)
 
 
 def OracleDecider(graph: TaskGraph) -> ProactiveDecider:

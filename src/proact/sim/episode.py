@@ -30,13 +30,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from proact.container import N_BLOCKS
-from proact.errors import ProactError
+from proact.errors import ProactError, ScenarioError
 from proact.human.body import KEYPOINTS, PARTS, BodyModel
+from proact.human.population import sample_population
+from proact.human.recorded import read_recording
 from proact.human.safety_spec import SafetySpec
 from proact.human.scene import Worker
-from proact.sim.baseline import BaselineDecider, Decider, OracleDecider, ProactiveDecider
-from proact.sim.scenario import Scenario
-from proact.sim.standin_worker import StandinWorker
+from proact.human.worker import ScriptedWorker, SimulatedWorker, WorkerParams
+from proact.sim.baseline import (
+    BaselineDecider,
+    Decider,
+    OracleDecider,
+    ProactiveDecider,
+    ScriptedDecider,
+)
+from proact.sim.distances import body_segments_batch, part_distances_batch
+from proact.sim.scenario import Scenario, WorkerConfig
 from proact.sim.standins import StandinGoals
 from proact.sim.system import (
     FILTER_STATUSES,
@@ -44,7 +53,6 @@ from proact.sim.system import (
     SimSensor,
     System,
     build_filter,
-    part_distances,
 )
 from proact.sim.world import WORKER_VIEWPOINT, World
 from proact.task import ProgressTracker, TaskGraph, container_task
@@ -144,24 +152,49 @@ def _decider(scenario: Scenario, graph: TaskGraph) -> Decider:
         return BaselineDecider()
     if scenario.system == "oracle":
         return OracleDecider(graph)
+    if scenario.system == "scripted":
+        return ScriptedDecider(
+            list(scenario.robot_script), scenario.robot_script_period, scenario.rates.control_dt
+        )
     return ProactiveDecider(graph)
 
 
-def build_worker(scenario: Scenario) -> tuple[Worker, list[str]]:
-    """The scenario's worker and the stand-ins it needed."""
+def worker_params(cfg: WorkerConfig) -> WorkerParams:
+    """The simulated worker's parameters for `cfg` (model `default` or `population`)."""
+    if cfg.model != "population":
+        return cfg.params
+    rng = np.random.default_rng(cfg.population_seed)
+    member = sample_population(cfg.population_size, rng, disturbances=cfg.disturbances)[cfg.index]
+    overrides = {k: getattr(cfg.params, k) for k in cfg.params.model_fields_set}
+    return WorkerParams.model_validate(member.model_dump() | overrides) if overrides else member
+
+
+def build_worker(scenario: Scenario) -> tuple[Worker, str]:
+    """The scenario's worker and its handedness."""
     wc = scenario.worker
-    lean = 0.15 if wc.posture == "lean" else 0.0
-    worker = StandinWorker(
-        tuple(scenario.blocks), command_mode=scenario.system == "baseline", lean=lean
-    )
-    return worker, ["worker"]
+    if wc.model in ("scripted", "recorded"):
+        assert wc.file is not None
+        dt = 1.0 / wc.placement.fps
+        try:
+            if wc.model == "recorded":
+                keypoints = read_recording(wc.file).to_world(wc.placement)
+                return ScriptedWorker(keypoints, dt), "right"
+            return ScriptedWorker.from_file(str(wc.file), dt), "right"
+        except (OSError, ValueError) as exc:
+            raise ScenarioError(f"worker file {wc.file}: {exc}") from None
+    params = worker_params(wc)
+    if scenario.system == "baseline":
+        return SimulatedWorker(params, "baseline"), params.handedness
+    return SimulatedWorker(params, "proactive"), params.handedness
 
 
-def build_system(scenario: Scenario, world: World, goals: StandinGoals) -> tuple[System, list[str]]:
+def build_system(
+    scenario: Scenario, world: World, goals: StandinGoals, handedness: str
+) -> tuple[System, list[str]]:
     """The robot side for the scenario's system and safety controller; also the stand-ins used."""
     standins = ["perception", "intention", "planner", "goals"]
     graph = container_task()
-    spec = _spec(scenario, scenario.worker.handedness or "right")
+    spec = _spec(scenario, handedness)
     system = System(
         robot_model=world.robot,
         decider=_decider(scenario, graph),
@@ -197,8 +230,8 @@ def run_episode(
         task_blocks=frozenset(scenario.blocks),
         settle_time=scenario.settle_time,
     )
-    worker, standins_w = build_worker(scenario)
-    system, standins_s = build_system(scenario, world, goals)
+    worker, handedness = build_worker(scenario)
+    system, standins = build_system(scenario, world, goals, handedness)
     robot = SimRobot(world, dt, rates.substeps)
     sensor = SimSensor()
     spec = system.spec
@@ -206,9 +239,11 @@ def run_episode(
 
     phases: list[str] = []
     phase_index: dict[str, int] = {}
-    rows: dict[str, list[Any]] = {k: [] for k in ARRAY_FIELDS}
+    rows: dict[str, list[Any]] = {k: [] for k in ARRAY_FIELDS if k != "part_distance"}
     events: list[dict[str, Any]] = []
     step = worker.reset(worker_rng)
+    scripted = scenario.worker.model in ("scripted", "recorded")
+    end_reason = "time limit"
     n_steps = int(np.ceil(scenario.time_limit / dt - 1e-9))
     next_report = 0.0
     for k in range(n_steps):
@@ -239,8 +274,6 @@ def run_episode(
             events.append(rec)
         sensor.observe(step.keypoints, inserted, commands)
         robot_caps = world.robot_capsules
-        human = body.capsules(step.keypoints)
-        sensor.true_capsules = human
         q, dq = world.arm.q.copy(), world.arm.dq.copy()
         facing = world.facing_surface()
         settled = world.settled
@@ -259,7 +292,6 @@ def run_episode(
         rows["u"].append(info.u)
         rows["keypoints"].append(step.keypoints)
         rows["robot_capsules"].append(np.stack([robot_caps.a, robot_caps.b], axis=1))
-        rows["part_distance"].append(part_distances(robot_caps, human, PARTS))
         rows["phi"].append(info.phi)
         rows["filter_status"].append(info.filter_status)
         rows["filter_modified"].append(info.filter_modified)
@@ -275,6 +307,10 @@ def run_episode(
             progress(t, len(world.inserted), len(scenario.blocks))
             next_report += 1.0
         if world.complete:
+            end_reason = "task complete"
+            break
+        if step.done and scripted:
+            end_reason = "worker done"
             break
     t_end = (len(rows["t"])) * dt
     arrays: dict[str, NDArray[Any]] = {
@@ -285,7 +321,6 @@ def run_episode(
         "u": np.asarray(rows["u"]),
         "keypoints": np.asarray(rows["keypoints"]),
         "robot_capsules": np.asarray(rows["robot_capsules"]),
-        "part_distance": np.asarray(rows["part_distance"]),
         "phi": np.asarray(rows["phi"], dtype=np.float64),
         "filter_status": np.asarray(rows["filter_status"], dtype=np.int8),
         "filter_modified": np.asarray(rows["filter_modified"], dtype=bool),
@@ -298,6 +333,11 @@ def run_episode(
         "phase": np.asarray(rows["phase"], dtype=np.int16),
         "n_inserted": np.asarray(rows["n_inserted"], dtype=np.int16),
     }
+    seg_a, seg_b, seg_r = body_segments_batch(body, arrays["keypoints"])
+    robot_r = np.array([s.radius for s in world.robot.capsule_specs])
+    arrays["part_distance"] = part_distances_batch(
+        arrays["robot_capsules"], robot_r, seg_a, seg_b, seg_r
+    )
     meta: dict[str, Any] = {
         "scenario": scenario.model_dump(mode="json"),
         "seed": int(seed),
@@ -321,6 +361,7 @@ def run_episode(
         "robot_capsule_radii": [float(s.radius) for s in world.robot.capsule_specs],
         "body_radii": [body.radius(p) for p in PARTS],
         "worker_viewpoint": WORKER_VIEWPOINT.tolist(),
-        "standins": sorted(set(standins_w + standins_s)),
+        "standins": sorted(standins),
+        "end_reason": end_reason,
     }
     return EpisodeLog(arrays, events, meta, time.perf_counter() - wall0)

@@ -1,19 +1,22 @@
 """The typed scenario of one co-assembly episode, loaded from YAML.
 
 A `Scenario` says everything an episode needs apart from the seed: which system drives the
-robot (`baseline`, `proactive`, `oracle`), which safety controller filters it, which worker
-stands at the table, how the blocks lie, which blocks make up the task, the rates of the loop
-and the time limit. Studies vary these fields (``scenario.model_copy(update=...)``) and seeds.
+robot (`baseline`, `proactive`, `oracle`, or `scripted`: a fixed sequence of surfaces, for
+replaying recorded motion against a robot doing its task), which safety controller filters
+it, which worker stands at the table, how the blocks lie, which blocks make up the task, the
+rates of the loop and the time limit. Studies vary these fields
+(``scenario.model_copy(update=...)``) and the seed.
 
 Rates (chosen so that a 12-block episode runs well over 50x faster than real time on one
 core; each slower rate is an integer multiple of the control period):
 
     physics       500 Hz  (physics_dt = 0.002 s): the robot's joint-space double integrator
-    control        50 Hz  (control_dt = 0.02 s): worker, policy, planner reference, PD, filter
-    perception     25 Hz  (every 2 control ticks): sensor frame -> human estimate
-    intention      10 Hz  (every 5 control ticks): intention classifier update
+    control      33.3 Hz  (control_dt = 0.03 s): worker, policy, planner reference, PD, filter
+    perception   33.3 Hz  (every control tick): sensor frame -> human estimate
+    intention    11.1 Hz  (every 3 control ticks): intention classifier update
 
-The paper's tracking controller runs at about 30 Hz; 50 Hz is at least as fast.
+The paper's tracking controller runs at about 30 Hz and its camera at 30 Hz; the control
+rate matches them. (At 50 Hz the safety filter alone would take most of the time budget.)
 
 `load_scenario(path)` turns any fault in a file into one `ScenarioError` that names the file
 and the key. Shipped presets live in `proact/sim/scenarios/*.yaml` (`preset_path(name)`).
@@ -21,6 +24,7 @@ and the key. Shipped presets live in `proact/sim/scenarios/*.yaml` (`preset_path
 
 from __future__ import annotations
 
+import itertools
 from importlib import resources
 from pathlib import Path
 from typing import Literal
@@ -35,6 +39,8 @@ from proact.control import (
     StopInZoneConfig,
 )
 from proact.errors import ConfigError, ScenarioError
+from proact.human.recorded import RecordedPlacement
+from proact.human.worker import WorkerParams
 
 __all__ = [
     "ControllerName",
@@ -50,7 +56,7 @@ __all__ = [
     "preset_path",
 ]
 
-SystemName = Literal["baseline", "proactive", "oracle"]
+SystemName = Literal["baseline", "proactive", "oracle", "scripted"]
 ControllerName = Literal["none", "stop_in_zone", "iso_ssm", "ssa", "robust_ssa"]
 
 
@@ -58,9 +64,9 @@ class RatesConfig(Config):
     """Loop rates (see the module docstring)."""
 
     physics_dt: float = Field(0.002, gt=0, le=0.01)  # [s]
-    control_dt: float = Field(0.02, gt=0, le=0.1)  # [s]
-    perception_every: int = Field(2, ge=1)  # control ticks per perception frame
-    intention_every: int = Field(5, ge=1)  # control ticks per intention update
+    control_dt: float = Field(0.03, gt=0, le=0.1)  # [s]
+    perception_every: int = Field(1, ge=1)  # control ticks per perception frame
+    intention_every: int = Field(3, ge=1)  # control ticks per intention update
 
     @model_validator(mode="after")
     def _integer_substeps(self) -> RatesConfig:
@@ -102,38 +108,35 @@ class PerceptionConfig(Config):
 class WorkerConfig(Config):
     """The worker at the table.
 
-    `model`: `default` (the nominal worker), `population` (member `index` of a population
-    sampled with `population_seed`), `scripted` (keypoints from `file`), `recorded` (real
-    recorded arm motion from `file`, placed at the worker's position).
-    Fields left `None` take the model's own value.
+    `model`:
+    - `default`: `proact.human.worker.SimulatedWorker` with `params`;
+    - `population`: member `index` of `sample_population(population_size,
+      default_rng(population_seed), disturbances=...)`, with the keys given under `params`
+      overriding that member's values (e.g. ``params: {posture: proactive}``);
+    - `scripted`: keypoints (T, 9, 3) from `file` (.npy, or text with 27 columns), sampled at
+      `placement.fps`; no events;
+    - `recorded`: real recorded arm motion (Human_Assembly_Data text format) from `file`, placed
+      in the world by `placement`; no events.
+    In `baseline` scenarios the simulated worker runs in its "baseline" mode (commands first).
     """
 
     model: Literal["default", "population", "scripted", "recorded"] = "default"
+    params: WorkerParams = WorkerParams()
     index: int = Field(0, ge=0)
     population_seed: int = 0
     population_size: int = Field(50, ge=1)
-    posture: Literal["upright", "lean"] | None = None
-    handedness: Literal["right", "left"] | None = None
-    speed: float | None = Field(None, gt=0)  # multiplies the worker's motion speed
-    surface_order: list[int] | None = None
-    early_start: bool | None = None  # reaches before the container has settled
-    touch: bool | None = None  # touches toward the robot with the free hand once
-    change_mind: bool | None = None
+    disturbances: bool = False
     file: Path | None = None
-
-    @field_validator("surface_order")
-    @classmethod
-    def _order(cls, v: list[int] | None) -> list[int] | None:
-        if (v is not None and sorted(v) != sorted(set(v))) or (v is not None and not v):
-            raise ValueError("surface_order must list distinct surfaces")
-        if v is not None and any(not 1 <= s <= 4 for s in v):
-            raise ValueError("surfaces are numbered 1..4")
-        return v
+    placement: RecordedPlacement = RecordedPlacement()
 
     @model_validator(mode="after")
-    def _file_needed(self) -> WorkerConfig:
+    def _check(self) -> WorkerConfig:
         if self.model in ("scripted", "recorded") and self.file is None:
             raise ValueError(f"worker model {self.model!r} needs 'file'")
+        if self.model == "population" and self.index >= self.population_size:
+            raise ValueError(
+                f"index {self.index} is outside the population of {self.population_size}"
+            )
         return self
 
 
@@ -141,14 +144,14 @@ class LayoutConfig(Config):
     """Where the 4 block clusters lie on the table.
 
     One of: `clusters` (4 (x, y) centres [m], cluster j holds the blocks of surface j),
-    `file` (a YAML file with a `clusters` key), `seed` (a random layout: the clusters are
-    permuted over the table slots and jittered). None of them: the default layout.
+    `file` (a YAML file with a `clusters` key), `seed` (a random layout from
+    `proact.human.population.sample_block_layout`: clusters permuted over the table slots,
+    jittered and turned). None of them: the default layout (cluster j in slot j).
     """
 
     seed: int | None = None
     file: Path | None = None
     clusters: list[tuple[float, float]] | None = None
-    jitter: float = Field(0.03, ge=0, le=0.1)  # [m] random shift of each cluster (seeded layouts)
 
     @model_validator(mode="after")
     def _one_source(self) -> LayoutConfig:
@@ -173,7 +176,26 @@ class Scenario(Config):
     blocks: list[int] = Field(default_factory=lambda: list(range(1, 13)))
     time_limit: float = Field(300.0, gt=0)  # [s] simulated; the episode stops 'incomplete'
     intention_model: Path | None = None  # None: the shipped default model
-    settle_time: float = Field(0.3, ge=0)  # [s] still this long -> the container has settled
+    settle_time: float = Field(0.2, ge=0)  # [s] still this long -> the container has settled
+    robot_script: list[tuple[float, int]] = Field(
+        default_factory=lambda: [(0.0, 1), (8.0, 2), (16.0, 3), (24.0, 4)]
+    )  # system 'scripted': (time [s], surface) to show from that time on
+    robot_script_period: float = Field(32.0, gt=0)  # [s] the script repeats after this
+
+    @model_validator(mode="after")
+    def _period(self) -> Scenario:
+        if self.robot_script[-1][0] >= self.robot_script_period:
+            raise ValueError("robot_script_period must exceed the last robot_script time")
+        return self
+
+    @field_validator("robot_script")
+    @classmethod
+    def _script(cls, v: list[tuple[float, int]]) -> list[tuple[float, int]]:
+        if not v or any(not 1 <= s <= 4 for _, s in v):
+            raise ValueError("robot_script needs (time, surface 1..4) pairs")
+        if any(b[0] <= a[0] for a, b in itertools.pairwise(v)) or v[0][0] < 0:
+            raise ValueError("robot_script times must start >= 0 and increase")
+        return v
 
     @field_validator("blocks")
     @classmethod

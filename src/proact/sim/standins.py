@@ -28,7 +28,7 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-PRESENT_POINT = np.array([0.65, 0.0, 0.35])  # [m] container centre when displaying a surface
+PRESENT_POINT = np.array([0.62, 0.0, 0.30])  # [m] container centre when displaying a surface
 HOME_POINT = np.array([0.45, 0.0, 0.45])  # [m] container centre at the start
 
 
@@ -49,19 +49,37 @@ def presentation_pose(surface: int | None, point: FloatArray, yaw_extra: float =
 
 @lru_cache(maxsize=4)
 def _goal_table(present: tuple[float, ...], home: tuple[float, ...]) -> tuple[FloatArray, ...]:
+    """(q_home, q_surface1..4): one arm configuration, the wrist turned per surface.
+
+    The container's axis is the last joint's axis, so showing another surface is a turn of
+    joint 7 by a multiple of 90 degrees; IK is seeded with that turn so that all four goals
+    share the arm's posture (a joint-space move between them only turns the wrist).
+    """
     robot = robot_with_container()
     c = ContainerModel()
     T_container_ee = np.linalg.inv(c.T_ee_container)
-    q_seed = np.array([0.0, 0.6, 0.0, 1.9, 0.0, 0.7, 0.0])
-    rng = np.random.default_rng(0)
-    home_T = presentation_pose(None, np.asarray(home)) @ T_container_ee
-    res = solve_ik(robot, home_T, q0=q_seed, rng=rng)
-    out = [robot.wrap(res.q)]
+    q_seed = np.array([0.0, 0.5, 0.0, 1.6, 0.0, 1.0, 0.0])
+    res1 = solve_ik(robot, presentation_pose(1, np.asarray(present)) @ T_container_ee, q0=q_seed)
+    q1 = res1.q
+    out = []
     for s in range(1, N_SURFACES + 1):
-        T = presentation_pose(s, np.asarray(present)) @ T_container_ee
-        res = solve_ik(robot, T, q0=out[0], rng=rng)
-        out.append(robot.wrap(res.q))
-    return tuple(out)
+        best = None
+        for sign in (1.0, -1.0):
+            seed = q1.copy()
+            seed[6] += sign * (s - 1) * np.pi / 2
+            T = presentation_pose(s, np.asarray(present)) @ T_container_ee
+            res = solve_ik(robot, T, q0=seed)
+            err = float(np.linalg.norm(robot.wrap(res.q - seed)[:6]))
+            if res.success and (best is None or err < best[0]):
+                best = (err, res.q)
+        assert best is not None, f"no presentation pose for surface {s}"
+        out.append(robot.wrap(best[1]))
+    q_home_seed = out[0].copy()
+    q_home_seed[6] += np.pi / 4
+    res_h = solve_ik(
+        robot, presentation_pose(None, np.asarray(home)) @ T_container_ee, q0=q_home_seed
+    )
+    return (robot.wrap(res_h.q), *out)
 
 
 @dataclass

@@ -84,7 +84,6 @@ class SensorFrame:
     stamp: float  # [s]
     inserted: tuple[int, ...] = ()  # insertion events detected since the last frame
     commands: tuple[int, ...] = ()  # surfaces the worker commanded (baseline's button)
-    true_capsules: Capsules | None = None  # simulation only: the true body capsules
 
 
 class SensorInterface(Protocol):
@@ -116,7 +115,6 @@ class SimSensor:
         self._keypoints: FloatArray = np.full((9, 3), np.nan)
         self._inserted: list[int] = []
         self._commands: list[int] = []
-        self.true_capsules: Capsules | None = None  # set by the simulator with the truth
 
     def observe(
         self, keypoints: FloatArray, inserted: Sequence[int], commands: Sequence[int]
@@ -131,7 +129,6 @@ class SimSensor:
             t,
             tuple(self._inserted),
             tuple(self._commands),
-            self.true_capsules,
         )
         self._inserted.clear()
         self._commands.clear()
@@ -148,11 +145,7 @@ class StandinExactPerception:
     _last_t: float = 0.0
 
     def update(self, frame: SensorFrame) -> HumanEstimate:
-        caps = (
-            frame.true_capsules
-            if frame.true_capsules is not None
-            else self.body.capsules(frame.keypoints)
-        )
+        caps = self.body.capsules(frame.keypoints)
         va = np.zeros((len(caps), 3))
         vb = np.zeros((len(caps), 3))
         if self._last is not None and self._last.names == caps.names and frame.stamp > self._last_t:

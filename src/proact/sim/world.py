@@ -26,6 +26,7 @@ from proact.config import config_from_mapping, read_yaml
 from proact.container import N_BLOCKS, ContainerModel, surface_of_block
 from proact.errors import ScenarioError
 from proact.geometry import Capsules
+from proact.human.population import sample_block_layout
 from proact.human.scene import SceneView
 from proact.robot import Robot, gen3
 from proact.sim.scenario import LayoutConfig
@@ -75,16 +76,16 @@ def cluster_centres(cfg: LayoutConfig) -> FloatArray:
         if layout.clusters is None:
             raise ScenarioError(f"{cfg.file}: key 'clusters': required key is missing")
         return np.asarray(layout.clusters, dtype=np.float64)
-    slots = np.array([[SLOT_X, y] for y in SLOT_Y])
-    if cfg.seed is None:
-        return slots
-    rng = np.random.default_rng(cfg.seed)
-    order = rng.permutation(4)
-    return slots[order] + rng.uniform(-cfg.jitter, cfg.jitter, size=(4, 2))
+    if cfg.seed is not None:
+        pos = sample_block_layout(np.random.default_rng(cfg.seed))
+        return np.stack([pos[3 * j : 3 * j + 3, :2].mean(axis=0) for j in range(4)])
+    return np.array([[SLOT_X, y] for y in SLOT_Y])
 
 
 def block_positions(cfg: LayoutConfig) -> FloatArray:
     """(12, 3) [m] positions of blocks 1..12 on the table for a layout."""
+    if cfg.seed is not None:
+        return sample_block_layout(np.random.default_rng(cfg.seed))
     c = cluster_centres(cfg)
     pos = np.empty((N_BLOCKS, 3))
     for i in range(1, N_BLOCKS + 1):
@@ -278,8 +279,8 @@ class World:
 
     # ------------------------------------------------------------------ task events
     def grasp(self, block: int) -> bool:
-        """The worker picks `block` up; False if it is not on the table."""
-        if block in self.inserted or block not in self.task_blocks or self.held is not None:
+        """The worker picks `block` up; False if it is not on the table (inserted / not in task)."""
+        if block in self.inserted or block not in self.task_blocks:
             return False
         self.held = block
         return True
@@ -289,16 +290,19 @@ class World:
             self.held = None
 
     def insert_allowed(self, block: int) -> bool:
-        """The block's surface faces the worker, the container is still, and the task allows it.
+        """Physically possible: the block's surface faces the worker (within the facing angle).
 
-        The task rule (one surface at a time) is enforced by the progress model; here only
-        the physical conditions are checked.
+        Whether the container was still enough is the worker's judgement (it waits for
+        `SceneView.container_settled` before it starts pushing); the task rule (one surface at
+        a time) is the progress model's business, not physics.
         """
-        return self.facing_surface() == surface_of_block(block) and self.settled
+        return self.facing_surface() == surface_of_block(block)
 
     def insert(self, block: int) -> bool:
         """Insert `block`; returns whether it went in (physically possible now)."""
-        if block in self.inserted or not self.insert_allowed(block):
+        if block in self.inserted or block not in self.task_blocks:
+            return False
+        if not self.insert_allowed(block):
             return False
         self.inserted.add(block)
         if self.held == block:

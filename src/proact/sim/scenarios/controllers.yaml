@@ -3,4 +3,4 @@
 name: controllers
 system: proactive
 safety: {controller: ssa}
-worker: {model: default, posture: lean}
+worker: {model: default, params: {posture: proactive}}

@@ -2,4 +2,4 @@
 name: safety_lean
 system: proactive
 safety: {controller: ssa}
-worker: {model: default, posture: lean}
+worker: {model: default, params: {posture: proactive}}

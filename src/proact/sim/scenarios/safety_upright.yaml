@@ -2,4 +2,4 @@
 name: safety_upright
 system: proactive
 safety: {controller: ssa}
-worker: {model: default, posture: upright}
+worker: {model: default, params: {posture: conservative}}
