@@ -69,7 +69,11 @@ def test_noise_estimate_recovers_white_noise() -> None:
 def test_cli_writes_timing_and_skips_without_data(tmp_path: Path) -> None:
     """Without the data folder the realism part is skipped cleanly; timing.csv is written."""
     rows = realism.run_timing(tmp_path, n_workers=2, seed=1)
-    assert (tmp_path / "timing.csv").exists() and rows[1][0].startswith("task")
+    assert (
+        (tmp_path / "timing.csv").exists()
+        and rows[1][1].startswith("task")
+        and rows[1][0].startswith("baseline")
+    )
     assert realism.run_realism(tmp_path / "absent", tmp_path) is None
     assert not (tmp_path / "realism.csv").exists()
 

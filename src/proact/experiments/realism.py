@@ -335,8 +335,10 @@ def run_realism(
     return rows
 
 
-def run_timing(out_dir: Path, *, n_workers: int = 24, seed: int = 0) -> list[list[str]]:
-    """Baseline-condition times of sampled workers vs the paper's Table I; writes timing.csv."""
+def _times(
+    n_workers: int, seed: int, mode: Mode, robot_latency: float
+) -> tuple[list[float], list[float], list[float], list[float]]:
+    """Task, surface, first-block and next-block times of `n_workers` sampled workers."""
     rng = np.random.default_rng(seed)
     task: list[float] = []
     surf: list[float] = []
@@ -344,22 +346,51 @@ def run_timing(out_dir: Path, *, n_workers: int = 24, seed: int = 0) -> list[lis
     nxt: list[float] = []
     for p in sample_population(n_workers, rng):
         steps = standalone_rollout(
-            SimulatedWorker(p, "baseline"), sample_block_layout(rng), rng, robot_move_time=2.5
+            SimulatedWorker(p, mode),
+            sample_block_layout(rng),
+            rng,
+            robot_move_time=2.5,
+            robot_latency=robot_latency,
         )
         tt = task_times(steps)
         task.append(tt.task)
         surf += tt.surfaces
         first += tt.first_blocks
         nxt += tt.next_blocks
-    rows = [["quantity [s]", "sim mean", "sim std", "sim min", "sim max", "paper mean",
-             "paper std", "paper min", "paper max", "n"]]  # fmt: skip
-    for (name, paper), vals in zip(PAPER_BASELINE.items(), (task, surf, first), strict=True):
-        x = np.array(vals)
-        rows.append([name, *(f"{v:.2f}" for v in (x.mean(), x.std(ddof=1), x.min(), x.max())),
-                     *(f"{v:.2f}" for v in paper), str(x.size)])  # fmt: skip
-    x = np.array(nxt)
-    rows.append(["next block in a surface", *(f"{v:.2f}" for v in (x.mean(), x.std(ddof=1),
-                 x.min(), x.max())), "", "", "", "", str(x.size)])  # fmt: skip
+    return task, surf, first, nxt
+
+
+def run_timing(
+    out_dir: Path, *, n_workers: int = 24, seed: int = 0, proactive_latency: float = 0.3
+) -> list[list[str]]:
+    """Times of sampled workers vs the paper's Table I; writes timing.csv.
+
+    The baseline rows are the calibration (the worker's timing parameters were set so that
+    these match). The proactive rows are an out-of-sample check, never tuned: the same
+    workers in proactive mode with an idealised robot that starts turning
+    `proactive_latency` [s] after the reach starts (the paper: intention recognised 0.5-1 s
+    before the grasp).
+    """
+    paper_proactive = {
+        "task (12 blocks)": (66.33, 13.46, 51.0, 90.0),
+        "surface (3 blocks)": (15.25, 3.34, 10.0, 22.0),
+        "block (1 block, 1 surface)": (6.36, 2.44, 3.0, 13.0),
+    }
+    rows = [["condition", "quantity [s]", "sim mean", "sim std", "sim min", "sim max",
+             "paper mean", "paper std", "paper min", "paper max", "n"]]  # fmt: skip
+    for cond, mode, lat, paper_tab in (
+        ("baseline (calibrated)", "baseline", 0.0, PAPER_BASELINE),
+        ("proactive (not tuned)", "proactive", proactive_latency, paper_proactive),
+    ):
+        task, surf, first, nxt = _times(n_workers, seed, mode, lat)  # type: ignore[arg-type]
+        for (name, paper), vals in zip(paper_tab.items(), (task, surf, first), strict=True):
+            x = np.array(vals)
+            stats = (x.mean(), x.std(ddof=1), x.min(), x.max())
+            rows.append([cond, name, *(f"{v:.2f}" for v in (*stats, *paper)), str(x.size)])
+        x = np.array(nxt)
+        stats = (x.mean(), x.std(ddof=1), x.min(), x.max())
+        rows.append([cond, "next block in a surface", *(f"{v:.2f}" for v in stats),
+                     "", "", "", "", str(x.size)])  # fmt: skip
     out_dir.mkdir(parents=True, exist_ok=True)
     with open(out_dir / "timing.csv", "w", newline="") as f:
         csv.writer(f).writerows(rows)
@@ -385,7 +416,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
     timing = run_timing(a.out, n_workers=max(a.workers, 20), seed=a.seed)
-    print("Baseline timing (standalone rollouts, robot move 2.5 +- 0.5 s):")
+    print(
+        "Timing (standalone rollouts, robot move 2.5 +- 0.5 s; per-block = 1st block of a surface):"
+    )
     _print(timing)
     rows = run_realism(a.data, a.out, n_workers=a.workers, seed=a.seed)
     if rows is not None:

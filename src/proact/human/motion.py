@@ -205,9 +205,13 @@ def elbow_position(
     hu = hx0 * ux + hy0 * uy + hz0 * uz
     hx, hy, hz = hx0 - hu * ux, hy0 - hu * uy, hz0 - hu * uz
     hn = math.sqrt(hx * hx + hy * hy + hz * hz)
-    if hn < 1e-9:  # hint along the arm: any perpendicular will do
+    if hn < 1e-6 * math.sqrt(hx0 * hx0 + hy0 * hy0 + hz0 * hz0) + 1e-12:
+        # The hint lies along the arm: any perpendicular will do.
         hx, hy, hz = (0.0, uz, -uy) if abs(ux) < 0.9 else (-uz, 0.0, ux)
-        hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+    # Second Gram-Schmidt pass: h exactly perpendicular to u, to rounding.
+    hu = hx * ux + hy * uy + hz * uz
+    hx, hy, hz = hx - hu * ux, hy - hu * uy, hz - hu * uz
+    hn = math.sqrt(hx * hx + hy * hy + hz * hz)
     k = r / hn
     elbow = np.array([sx + ux * a + hx * k, sy + uy * a + hy * k, sz + uz * a + hz * k])
     return elbow, wrist

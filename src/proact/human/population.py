@@ -49,7 +49,7 @@ def sample_worker(
         "handedness": "left" if u[2] < 0.1 else "right",
         "stature": stature,
         "posture": "proactive" if u[3] < 0.5 else "conservative",
-        "stand_x": float(b.stand_x + rng.normal(0.0, 0.02)),
+        "stand_x": float(b.stand_x + abs(rng.normal(0.0, 0.03))),  # never closer than the base
         "stand_y": float(rng.normal(0.0, 0.03)),
         "speed": _lognormal(rng, b.speed, 0.25),
         "grasp_time": _lognormal(rng, b.grasp_time, 0.3),

@@ -26,13 +26,21 @@ the free arm's drift on the table are Ornstein-Uhlenbeck processes; elbows follo
 two-link IK with the shoulder on the trunk. Every random draw comes from the generator given
 to `reset`, so the same seed and the same scene give the same trajectory bit for bit.
 
-Geometry (defaults, stature 1.75 m, table 0.85 m high; the robot base at the origin): the
-worker's mid-hip stands at x = 1.32 m, shoulders 0.52 m above the table top, 0.18 m either
-side. At a container presented with its centre at (0.65, 0, 0.35) m (front face x = 0.75 m)
-an upright worker inserts with the wrist 0.22 m in front of the hole, which keeps head, torso,
-upper arms and the free arm > 0.35 m from the container capsule (measured in
-tests/human/test_worker_geometry.py); a ``"proactive"`` posture leans the trunk 0.55 rad while
-inserting, which brings the head and torso ~0.25 m closer, inside 0.35 m.
+Geometry (defaults; world frame: robot base at the origin, table top z = 0, the worker on +x
+facing -x). Stature 1.75 m at a 0.95 m standing bench: mid-hip at x = 1.50 m (the population
+stands 0-0.1 m farther, never closer), shoulders 0.47 m above the table top and 0.18 m either
+side, arms 0.33 + 0.26 m; hands rest on the table at x = 1.30 m; blocks lie at x ~ 1.14 m
+(`proact.human.population.sample_block_layout`). The idealised container is shown with its
+centre at (0.65, 0, 0.35) m, front face at x = 0.75 m. Inserting, the wrist is 0.25 m in front
+of the hole (plus 0.15 (1.75 - stature) for shorter conservative workers) with the elbow held
+out to the side. Measured against the container capsule and a crude arm (tests/human/
+test_worker_task.py, statures 1.55 / 1.75 / 1.95 m), the avoided parts of an upright
+("conservative") worker stay outside d_min = 0.35 m while inserting: upper arm >= 0.36 m (the
+binding part: the margin is ~1-2 cm), head >= 0.45 m, torso >= 0.49 m, free arm >= 0.40 m.
+The ``"proactive"`` posture leans the trunk ~0.55 rad while carrying and inserting: head
+0.15-0.18 m and torso 0.25-0.31 m from the container, i.e. ~0.3 m closer and inside d_min (what
+triggers the safety controller in the paper). Leaning down to the table for a block, tall
+workers (1.95 m) bring the head to ~0.29 m of the container; the others stay outside.
 
 `ScriptedWorker` plays back any keypoint array; `standalone_rollout` runs a worker against an
 idealised robot without the simulator (for training data and timing calibration).
@@ -94,15 +102,15 @@ class WorkerParams(Config):
     duration_cv: float = Field(0.12, ge=0.0, le=0.6)
     # Dwell means [s] (each drawn log-normal with sigma `dwell_cv`).
     grasp_time: float = Field(0.5, ge=0.05, le=5.0)
-    insert_time: float = Field(0.9, ge=0.05, le=5.0)  # aligning and pushing the block in
-    think_time: float = Field(0.4, ge=0.0, le=5.0)  # between blocks
+    insert_time: float = Field(0.75, ge=0.05, le=5.0)  # aligning and pushing the block in
+    think_time: float = Field(0.3, ge=0.0, le=5.0)  # between blocks
     command_delay: float = Field(1.15, ge=0.1, le=5.0)  # baseline: deciding and operating
     dwell_cv: float = Field(0.25, ge=0.0, le=1.0)
 
     # Path shape.
     curvature: float = Field(0.04, ge=0.0, le=0.2)  # [m] sd of the via-point offset
     endpoint_sd: float = Field(0.008, ge=0.0, le=0.05)  # [m] sd of the end-point scatter
-    insert_standoff: float = Field(0.24, ge=0.08, le=0.4)  # [m] wrist in front of the hole
+    insert_standoff: float = Field(0.25, ge=0.08, le=0.4)  # [m] wrist in front of the hole
     approach_distance: float = Field(0.10, ge=0.02, le=0.3)  # [m] extra, before pushing in
 
     # Preferences.
@@ -745,7 +753,7 @@ class SimulatedWorker:
         wr_w = self._dom.pos(t)
         wr_f = self._free.pos(t) + self._free_jit
         wr_f[2] = max(wr_f[2], 0.02)
-        hint = np.array([0.35, 0.6 + 0.5 * q[5], -1.0 + 0.6 * q[5]])
+        hint = np.array([0.35, 0.6 + 0.7 * q[5], -1.0 + 0.7 * q[5]])
         el_w, wr_w = elbow_position(sh_w, wr_w, d.upper_arm, d.forearm, hint)
         el_f, wr_f = elbow_position(
             sh_f, wr_f, d.upper_arm, d.forearm, np.array([0.35, -0.6, -1.0])
