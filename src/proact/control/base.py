@@ -25,7 +25,9 @@ bounded joints before their position limits.
 from __future__ import annotations
 
 import abc
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -142,6 +144,15 @@ def braking_control(robot: Robot, dq: ArrayLike, dt: float) -> FloatArray:
     return -np.clip(dq / dt, -robot.a_max, robot.a_max)
 
 
+@lru_cache(maxsize=16)
+def _bounded_joints(robot: Robot) -> tuple[tuple[int, float, float, float], ...]:
+    """(index, q_min, q_max, a_max) of each bounded joint, as Python floats."""
+    return tuple(
+        (int(j), float(robot.q_min[j]), float(robot.q_max[j]), min(float(robot.a_max[j]), 1e6))
+        for j in np.flatnonzero(robot.bounded)
+    )
+
+
 def acceleration_bounds(
     robot: Robot, q: ArrayLike, dq: ArrayLike, dt: float, *, position_margin: float = 0.0
 ) -> tuple[FloatArray, FloatArray]:
@@ -160,21 +171,20 @@ def acceleration_bounds(
     a = robot.a_max
     hi = np.minimum(a, (robot.v_max - dq) / dt)
     lo = np.maximum(-a, (-robot.v_max - dq) / dt)
-    b = np.flatnonzero(robot.bounded)
-    if b.size:
-        a_b = np.minimum(a[b], 1e6)
-        qb, dqb = q[b], dq[b]
-        # Largest next velocity v from which braking at a_max still stops before the limit:
-        # this step's travel (dq + v) dt / 2 plus the braking distance, bounded in discrete time
-        # by v^2 / (2 a) + v dt / 2 (the last, partial step), must fit in the room:
-        #     v dt + v^2 / (2 a) <= room - dq dt / 2.
-        room_hi = np.maximum(robot.q_max[b] - qb - (position_margin + 0.5 * dt * dqb), 0.0)
-        room_lo = np.maximum(qb - robot.q_min[b] - (position_margin - 0.5 * dt * dqb), 0.0)
-        adt = a_b * dt
-        v_hi = np.sqrt(adt**2 + 2.0 * a_b * room_hi) - adt
-        v_lo = np.sqrt(adt**2 + 2.0 * a_b * room_lo) - adt
-        hi[b] = np.minimum(hi[b], (v_hi - dqb) / dt)
-        lo[b] = np.maximum(lo[b], (-v_lo - dqb) / dt)
+    # Bounded joints (few): the largest next velocity v from which braking at a_max still stops
+    # before the limit. This step's travel (dq + v) dt / 2 plus the braking distance, bounded in
+    # discrete time by v^2 / (2 a) + v dt / 2 (the last, partial step), must fit in the room:
+    #     v dt + v^2 / (2 a) <= room - dq dt / 2.
+    q_list, dq_list = q.tolist(), dq.tolist()
+    for j, q_lo, q_hi, a_j in _bounded_joints(robot):
+        qj, dqj = q_list[j], dq_list[j]
+        room_hi = max(q_hi - qj - position_margin - 0.5 * dt * dqj, 0.0)
+        room_lo = max(qj - q_lo - position_margin + 0.5 * dt * dqj, 0.0)
+        adt = a_j * dt
+        v_hi = math.sqrt(adt * adt + 2.0 * a_j * room_hi) - adt
+        v_lo = math.sqrt(adt * adt + 2.0 * a_j * room_lo) - adt
+        hi[j] = min(hi[j], (v_hi - dqj) / dt)
+        lo[j] = max(lo[j], (-v_lo - dqj) / dt)
     # Inconsistent (e.g. already too fast): brake as hard as a_max allows.
     hi = np.maximum(hi, -a)
     lo = np.minimum(lo, a)

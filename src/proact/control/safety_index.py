@@ -78,17 +78,6 @@ def _robot_radii(robot: Robot) -> FloatArray:
     return r
 
 
-def _human_axis_param(caps: Capsules, pb: FloatArray, normal: FloatArray) -> FloatArray:
-    """Axis parameter t (n, m) in [0, 1] of the human witness point of every pair."""
-    d = caps.b - caps.a  # (m, 3)
-    dd = np.einsum("mi,mi->m", d, d)
-    # (pb - r n - a) . d, expanded so that only (n, m) arrays are formed.
-    num = np.einsum("nmi,mi->nm", pb, d) - caps.radius * np.einsum("nmi,mi->nm", normal, d)
-    num -= np.einsum("mi,mi->m", caps.a, d)
-    ok = dd > 1e-18
-    return np.where(ok, np.clip(num / np.where(ok, dd, 1.0), 0.0, 1.0), 0.0)
-
-
 def evaluate_pairs(
     robot: Robot,
     q: ArrayLike,
@@ -100,10 +89,18 @@ def evaluate_pairs(
     """`PairState` of all robot capsules x `caps` (m); end points move at vel_a, vel_b (m, 3)."""
     dq = np.asarray(dq, dtype=np.float64)
     pd = pair_distances(robot, q, caps)
-    t = _human_axis_param(caps, pd.pb, pd.normal)
-    # n . v_h with v_h = v_a + t (v_b - v_a), the human witness point's velocity.
-    vn_a = np.einsum("nmi,mi->nm", pd.normal, vel_a)
-    vn_h = vn_a + t * np.einsum("nmi,mi->nm", pd.normal, vel_b - vel_a)
+    d = caps.b - caps.a  # (m, 3) human capsule axes
+    dd = np.einsum("mi,mi->m", d, d)
+    ok = dd > 1e-18
+    # Per pair, three dot products at once: (witness - a).d, n.v_a, n.(v_b - v_a).
+    axis_pt = pd.pb - caps.radius[None, :, None] * pd.normal - caps.a[None]
+    stacked = np.stack([d, vel_a, vel_b - vel_a])  # (3, m, 3)
+    dots = (
+        np.einsum("nmi,kmi->knm", axis_pt, stacked[:1]),
+        np.einsum("nmi,kmi->knm", pd.normal, stacked[1:]),
+    )
+    t = np.where(ok, np.clip(dots[0][0] / np.where(ok, dd, 1.0), 0.0, 1.0), 0.0)
+    vn_h = dots[1][0] + t * dots[1][1]  # n . v_h, v_h = v_a + t (v_b - v_a)
     Ddot = pd.grad @ dq - vn_h
     r_sum = _robot_radii(robot)[:, None] + caps.radius[None, :]
     return PairState(pd.dist, Ddot, pd.grad, pd.normal, t, pd.J_points, r_sum)

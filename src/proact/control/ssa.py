@@ -142,7 +142,8 @@ class SSAProblem(NamedTuple):
     """One tick's QP: min (u - u_nom)^T W (u - u_nom) s.t. G u <= h, lo <= u <= hi.
 
     `rows` (k, 2) holds (robot capsule, human capsule) per row, `kind` (k,) 0 for a safety-index
-    row and 1 for an approach-speed row; `pairs`, `phi` (n, m) are the avoided-pair evaluation.
+    row and 1 for an approach-speed row; `pairs` is the evaluation against every human capsule
+    of the estimate, `avoid` the indices of the avoided ones and `phi` (n, len(avoid)) their index.
     """
 
     G: FloatArray  # (k, dof)
@@ -152,7 +153,8 @@ class SSAProblem(NamedTuple):
     rows: NDArray[np.intp]  # (k, 2)
     kind: NDArray[np.intp]  # (k,)
     pairs: PairState | None
-    phi: FloatArray  # (n, m) [m^2] (robust upper bound for RobustSSA)
+    avoid: NDArray[np.intp]  # (m_avoided,) human capsule indices of the avoided parts
+    phi: FloatArray  # (n, m_avoided) [m^2] (robust upper bound for RobustSSA)
 
 
 class SolveResult(NamedTuple):
@@ -288,6 +290,14 @@ class SSA(SafetyFilter):
                 )
             self._w = w
         self._columns: dict[tuple[tuple[str, ...] | None, int], HumanColumns] = {}
+        self._no_rows = (
+            np.zeros((0, robot.dof)),
+            np.zeros(0),
+            np.zeros((0, 2), dtype=np.intp),
+            np.zeros(0, dtype=np.intp),
+        )
+        for arr in self._no_rows:
+            arr.flags.writeable = False
 
     @staticmethod
     def _default_config() -> SSAConfig:
@@ -298,36 +308,35 @@ class SSA(SafetyFilter):
         cols = self._columns.get(key)
         if cols is None:
             cols = human_columns(self.spec, key[0], key[1])
+            default = self.config.approach_speed_default
+            cap = np.where(
+                np.isnan(cols.speed_cap), np.inf if default is None else default, cols.speed_cap
+            )
+            # Keep only allowed parts that have a finite cap; store the resolved caps.
+            keep = np.isfinite(cap)
+            cols = cols._replace(allow=cols.allow[keep], speed_cap=cap[keep])
             self._columns[key] = cols
         return cols
-
-    def _speed_caps(self, cols: HumanColumns) -> FloatArray:
-        """Approach-speed caps (n_allowed,) [m/s]: the spec's, else the config default, else inf."""
-        default = self.config.approach_speed_default
-        return np.where(
-            np.isnan(cols.speed_cap), np.inf if default is None else default, cols.speed_cap
-        )
 
     # ------------------------------------------------------------------ uncertainty hook
     def _index_terms(
         self,
         pairs: PairState,
+        av: NDArray[np.intp],
         d_min: FloatArray,
-        pos_bound: FloatArray,
-        vel_bound: FloatArray,
+        human: HumanEstimate,
         dq: FloatArray,
-        vel_a: FloatArray,
-        vel_b: FloatArray,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """(phi, worst -2 D Ddot, drift reduction incl. human acceleration), each (n, m)."""
-        phi = self.index.compute_barrier(pairs.D, pairs.Ddot, d_min)
-        return phi, -2.0 * pairs.D * pairs.Ddot, np.zeros_like(pairs.D)
+        """(phi, worst -2 D Ddot, drift reduction incl. human acceleration), each (n, len(av)),
+        for the human capsules `av` of the evaluation `pairs`."""
+        D, Ddot = pairs.D[:, av], pairs.Ddot[:, av]
+        phi = self.index.compute_barrier(D, Ddot, d_min)
+        return phi, -2.0 * D * Ddot, np.zeros_like(D)
 
     # ------------------------------------------------------------------ problem
     def build(self, state: RobotState, human: HumanEstimate, dt: float) -> SSAProblem:
         """The tick's QP pieces (G, h) and box; no solving."""
         cfg = self.config
-        dof = self.robot.dof
         lo, hi = acceleration_bounds(
             self.robot, state.q, state.dq, dt, position_margin=cfg.position_margin
         )
@@ -336,25 +345,18 @@ class SSA(SafetyFilter):
         h_parts: list[FloatArray] = []
         rows: list[NDArray[np.intp]] = []
         kinds: list[NDArray[np.intp]] = []
-        pairs: PairState | None = None
+        everything: PairState | None = None
         phi = np.zeros((self.robot.n_capsules, 0))
         want_cap = cfg.approach_cap and cols.allow.size > 0
+        caps = human.capsules
         if cols.avoid.size or want_cap:
-            caps = human.capsules
             everything = evaluate_pairs(
                 self.robot, state.q, state.dq, caps, human.vel_a, human.vel_b
             )
-        if cols.avoid.size:
-            av = cols.avoid
-            pairs = _cols(everything, av)
+        av = cols.avoid
+        if av.size and everything is not None:
             phi, worst_2DDdot, drift_cut = self._index_terms(
-                pairs,
-                cols.d_min,
-                human.pos_bound[av],
-                human.vel_bound[av],
-                state.dq,
-                human.vel_a[av],
-                human.vel_b[av],
+                everything, av, cols.d_min, human, state.dq
             )
             cand = phi >= -cfg.activation_margin
             if cand.any():
@@ -368,16 +370,14 @@ class SSA(SafetyFilter):
                 bound = np.where(p >= 0.0, -cfg.eta - p / cfg.recovery_time, -p / dt)
                 lam = self.index.lam
                 # phi_dot = worst(-2 D Ddot) - lam (g.u + c - cut) <= bound
-                G_parts.append(-lam * pairs.grad[ii, jj])
+                G_parts.append(-lam * everything.grad[ii, av[jj]])
                 h_parts.append(bound - worst_2DDdot[ii, jj] + lam * (c - drift_cut[ii, jj]))
                 rows.append(np.stack([ii, av[jj]], axis=1))
                 kinds.append(np.zeros(ii.size, dtype=np.intp))
-        if want_cap:
+        if want_cap and everything is not None:
             al = cols.allow
-            cap = self._speed_caps(cols)
-            near = (everything.D[:, al] - human.pos_bound[al][None, :] < cfg.approach_distance) & (
-                np.isfinite(cap)[None, :]
-            )
+            cap = cols.speed_cap  # resolved: finite caps of the allowed parts in `al`
+            near = everything.D[:, al] - human.pos_bound[al][None, :] < cfg.approach_distance
             if near.any():
                 ii, jj = np.nonzero(near)
                 g = everything.grad[ii, al[jj]]
@@ -392,9 +392,8 @@ class SSA(SafetyFilter):
             r = np.concatenate(rows, axis=0)
             kd = np.concatenate(kinds)
         else:
-            G, h = np.zeros((0, dof)), np.zeros(0)
-            r, kd = np.zeros((0, 2), dtype=np.intp), np.zeros(0, dtype=np.intp)
-        return SSAProblem(G, h, lo, hi, r, kd, pairs, phi)
+            G, h, r, kd = self._no_rows
+        return SSAProblem(G, h, lo, hi, r, kd, everything, av, phi)
 
     def compute_qp_inequalities(
         self, state: RobotState, human: HumanEstimate, dt: float
@@ -423,13 +422,13 @@ class SSA(SafetyFilter):
             tol=cfg.tol,
         )
         min_d, phi_max, nearest = float("inf"), float("-inf"), None
-        if prob.pairs is not None and prob.pairs.D.size:
-            D = prob.pairs.D
-            i, j = np.unravel_index(int(np.argmin(D)), D.shape)
+        if prob.pairs is not None and prob.avoid.size:
+            D = prob.pairs.D[:, prob.avoid]
+            i, j = divmod(int(np.argmin(D)), D.shape[1])
             min_d = float(D[i, j])
             phi_max = float(prob.phi.max())
             names = human.capsules.names
-            jh = int(self._human_columns(human).avoid[j])
+            jh = int(prob.avoid[j])
             nearest = (self.robot.capsule_names[i], names[jh] if names is not None else str(jh))
         modified = not np.array_equal(res.u, u_nominal)
         capped = False
@@ -467,15 +466,22 @@ class RobustSSA(SSA):
     def _index_terms(
         self,
         pairs: PairState,
+        av: NDArray[np.intp],
         d_min: FloatArray,
-        pos_bound: FloatArray,
-        vel_bound: FloatArray,
+        human: HumanEstimate,
         dq: FloatArray,
-        vel_a: FloatArray,
-        vel_b: FloatArray,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         cfg = self.config
-        rt = robust_terms(pairs, dq, vel_a, vel_b, pos_bound, vel_bound, cfg.r_min)
+        sub = _cols(pairs, av)
+        rt = robust_terms(
+            sub,
+            dq,
+            human.vel_a[av],
+            human.vel_b[av],
+            human.pos_bound[av],
+            human.vel_bound[av],
+            cfg.r_min,
+        )
         D_lo = np.maximum(rt.D_lo, 0.0)
         D_hi = np.maximum(rt.D_hi, 0.0)
         phi = self.index.compute_barrier(D_lo, rt.Ddot_lo, d_min)
