@@ -11,6 +11,13 @@ capsules overlap) and the witness points on both surfaces, so that
 The segment-segment closest points follow the classical clamped-parameter solution
 (see Ericson, "Real-Time Collision Detection", sec. 5.1.9), vectorised over all pairs; it
 is exact for parallel, crossing, touching and zero-length segments.
+
+Cost: for the few-capsule sets of a control tick (about 9 x 8) the time goes into NumPy's
+per-call overhead, not arithmetic, so the implementation minimises the number of array
+operations: all dot products come from (n, 3) x (3, m) matrix products, the clamping needs no
+branches (see `_clamped_params`), buffers are reused in place, and the normal of touching axes
+is only computed when some pair touches. Tests check it against coal and against an exact
+rational-arithmetic reference (tests/geometry).
 """
 
 from __future__ import annotations

@@ -9,6 +9,13 @@ limits (`q_min = -inf`, `q_max = +inf`); code that builds constraints must skip 
 Frames: every pose is in the world frame, which is the URDF root link (`base_link`).
 Jacobians are (6, dof), linear rows first, of a point given in world coordinates and with
 world-aligned axes (pinocchio's LOCAL_WORLD_ALIGNED, shifted to the point).
+
+Per-tick fast path: `capsule_kinematics(q)` makes one pinocchio call
+(``computeJointJacobians``, which also places the joints), reads the placements of the joints
+carrying capsules, and maps precomputed capsule end points (in those joints' frames) to the
+world with one batched product. It returns the world capsules and the (6, dof) world-frame
+Jacobian of all joints with a per-capsule support mask, from which the Jacobian of any point
+on any capsule follows (`point_jacobian_world`), with no per-link Jacobian calls.
 """
 
 from __future__ import annotations
