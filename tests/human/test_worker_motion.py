@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from proact.config import load_config
 from proact.errors import BodyModelError, ConfigError
 from proact.human.motion import (
     BodyDims,
@@ -157,6 +158,21 @@ def test_params_validation() -> None:
         WorkerParams(p_touch=1.5)
     with pytest.raises(ValueError):
         WorkerParams.model_validate({"sped": 1.0})
+
+
+def test_params_from_yaml_name_the_bad_key(tmp_path: Path) -> None:
+    """Worker parameters load from YAML; a typo or a bad value names the file and the key."""
+    good = tmp_path / "w.yaml"
+    good.write_text("handedness: left\nspeed: 1.2\nsurface_order: [2, 1, 4, 3]\n")
+    p = load_config(good, WorkerParams)
+    assert p.handedness == "left" and p.surface_order == (2, 1, 4, 3)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("sped: 1.2\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml.*'sped'.*unknown key"):
+        load_config(bad, WorkerParams)
+    bad.write_text("p_touch: 2.0\n")
+    with pytest.raises(ConfigError, match=r"'p_touch'"):
+        load_config(bad, WorkerParams)
 
 
 def test_scripted_worker_plays_back_and_interpolates(tmp_path: Path) -> None:

@@ -47,6 +47,10 @@ def test_twelve_blocks_each_inserted_once_one_surface_at_a_time(
     assert sorted(ins) == list(ALL_BLOCKS)
     assert surfaces_contiguous(ins)
     assert not [e for e in events(steps) if e[1] == "drop"]  # no refused insert
+    # Disturbances are off by default: none of their events or phases occur.
+    kinds = {e[1] for e in events(steps)}
+    assert not kinds & {"change_mind", "drop", "touch_start", "touch_end"}
+    assert not {s.phase for s in steps} & {"hesitate", "touch", "drop"}
 
 
 def test_intention_is_the_reached_block_from_reach_start_to_grasp(
