@@ -228,3 +228,24 @@ def test_bad_limits(tmp_path: Path) -> None:
         Robot.from_urdf(path, v_max=[1.0, 1.0])
     with pytest.raises(RobotModelError, match="a_max must be positive"):
         Robot.from_urdf(path, a_max=[1.0, 0.0, 1.0])
+
+
+def test_link_named_like_a_joint_is_the_link(tmp_path: Path) -> None:
+    """URDF joint and link names live apart: a joint called 'fore' next to a link 'fore' loads
+    (pinocchio keeps both as frames, and an untyped lookup of 'fore' fails), and 'fore' means
+    the link everywhere."""
+    path = tmp_path / "names.urdf"
+    path.write_text(
+        '<robot name="x"><link name="base"/><link name="upper"/><link name="fore"/>'
+        '<joint name="fore" type="revolute"><parent link="base"/><child link="upper"/>'
+        '<origin xyz="0 0 0.1"/><axis xyz="0 0 1"/>'
+        '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
+        '<joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/>'
+        '<origin xyz="0.5 0 0"/><axis xyz="0 0 1"/>'
+        '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint></robot>'
+    )
+    r = Robot.from_urdf(path, [CapsuleSpec("fore", (0, 0, 0), (0.2, 0, 0), 0.05)])
+    q = np.array([np.pi / 2, 0.0])
+    np.testing.assert_allclose(r.fk(q)["fore"][:3, 3], [0.0, 0.5, 0.1], atol=1e-12)
+    np.testing.assert_allclose(r.capsules(q).a[0], [0.0, 0.5, 0.1], atol=1e-12)
+    np.testing.assert_allclose(r.jacobian(q, "fore")[:3, 0], [-0.5, 0.0, 0.0], atol=1e-12)
