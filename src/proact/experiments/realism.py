@@ -297,12 +297,14 @@ def _plot(stats: dict[str, MotionStats], path: Path) -> None:
         ylabel="P(duration > d)",
         title="pauses (< 0.05 m/s, > 0.2 s)",
     )
-    from matplotlib.ticker import LogFormatterSciNotation, NullFormatter
+    from matplotlib.ticker import LogFormatterSciNotation, NullFormatter, ScalarFormatter
 
     for a in ax:
         a.grid(alpha=0.3)
+    ax[0].xaxis.set_major_formatter(LogFormatterSciNotation())
+    ax[2].set_xticks([0.2, 0.5, 1.0, 2.0, 5.0])
+    ax[2].xaxis.set_major_formatter(ScalarFormatter())
     for a in (ax[0], ax[2]):
-        a.xaxis.set_major_formatter(LogFormatterSciNotation())
         a.xaxis.set_minor_formatter(NullFormatter())
     ax[0].legend(fontsize=8)
     fig.tight_layout()

@@ -1022,8 +1022,16 @@ def standalone_rollout(
     (proactive). Grasped blocks leave the table; `insert` events are accepted when the
     block's surface faces the worker and the container is settled, otherwise the block goes
     back to the table (a bad insert is logged as a drop). Stops when the worker is done or at
-    `t_max` [s]. Step i is at time i * dt; step 0 is `reset`. About 0.2 s per 12-block
-    episode at 30 Hz on one core.
+    `t_max` [s]. Step i is at time i * dt; step 0 is `reset`. About 0.1-0.15 s of CPU per
+    12-block episode (~75 s simulated) at 30 Hz on one core.
+
+    Example (training data for an intention classifier)::
+
+        rng = np.random.default_rng(0)
+        for params in sample_population(20, rng):
+            steps = standalone_rollout(SimulatedWorker(params), sample_block_layout(rng), rng)
+            X = np.stack([s.keypoints for s in steps])  # (T, 9, 3) [m], every 1/30 s
+            y = np.array([s.intention for s in steps])  # 0 or the block being reached
     """
     pos0 = np.array(block_positions, dtype=np.float64)
     if pos0.shape != (N_BLOCKS, 3):
