@@ -1,0 +1,343 @@
+"""The intention study: plain / noise / PGD / IADA training and goal inference, side by side.
+
+The paper's data regime (section IV): train on 2 simulated workers x 2 trials (each trial on
+its own random block layout); test on 5 workers x 2 trials - the 2 demonstrators and 3
+workers never seen - every test trial on a layout never seen. A scarcer regime (1 worker x
+1 trial) shows what IADA adds when data are scarcer still. Per method: final-decision
+accuracy, frame accuracy, per-class confusion, accuracy vs fraction of the reach observed,
+lead time, false alarms on "other" frames, mean verified radius on test windows, and the
+false-alarm rate on the recorded real motion (`../shared/data/human_assembly_data`, if present).
+
+    python -m proact.experiments.intention --out results/intention [--quick]
+
+writes `results.csv`, `results.json` (with confusions, IADA logs), `accuracy_vs_fraction.csv`,
+`accuracy_vs_fraction.png` and `summary.md` (the table) into the output folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import cast
+
+import numpy as np
+from pydantic import Field
+
+from proact.config import Config
+from proact.intention.dataset import IntentionDataset, Sequence
+from proact.intention.evaluate import FRACTIONS, EvalResult, Predictor, evaluate
+from proact.intention.experts import SimulatedExpert
+from proact.intention.goal_inference import GoalInference, GoalInferenceConfig
+from proact.intention.iada import IADAConfig, IADALog, verified_radii
+from proact.intention.model import IntentionClassifier
+from proact.intention.task_data import WRISTS, container_dataset, container_spec
+from proact.intention.train import Method, TrainConfig, train
+
+__all__ = ["IntentionStudyConfig", "default_recorded_dir", "recorded_sequences", "run_study"]
+
+METHODS = ("plain", "noise", "pgd", "iada", "goal_inference")
+
+
+class IntentionStudyConfig(Config):
+    seed: int = 0  # data seed (workers, layouts, rollouts)
+    train_seeds: tuple[int, ...] = (0,)  # training seeds; metrics are averaged over them
+    regimes: tuple[tuple[int, int], ...] = ((2, 2), (1, 1))  # (train workers, trials each)
+    n_test_workers: int = Field(5, ge=1)  # the first ones are the demonstrators
+    n_test_trials: int = Field(2, ge=1)
+    methods: tuple[str, ...] = METHODS
+    train: TrainConfig = Field(
+        default_factory=lambda: TrainConfig(features=container_spec(), epochs=40, stride=2)
+    )
+    expert_trust_radius: float = Field(0.03, gt=0)  # [m] SimulatedExpert
+    radius_windows: int = Field(300, ge=0)  # test windows for the mean verified radius
+    radius_eps_max: float = Field(0.06, gt=0)  # [m]
+    recorded_dir: str | None = None  # None: ../shared/data/human_assembly_data if present
+    recorded_neck: tuple[float, float, float] = (1.30, 0.0, 0.52)  # [m] worker's neck
+    goal_inference: GoalInferenceConfig = Field(
+        default_factory=lambda: GoalInferenceConfig(point_indices=WRISTS)
+    )
+
+
+def default_recorded_dir() -> Path | None:
+    """../shared/data/human_assembly_data next to the repository, if it exists."""
+    here = Path(__file__).resolve()
+    for up in here.parents:
+        cand = up / ".." / "shared" / "data" / "human_assembly_data"
+        if cand.is_dir():
+            return cand.resolve()
+    return None
+
+
+def recorded_sequences(
+    folder: Path, block_positions: np.ndarray, neck: tuple[float, float, float]
+) -> list[Sequence]:
+    """Every recorded trial placed at the worker's position, labelled "other" throughout.
+
+    The blocks of `block_positions` (12, 3) are put on the table as context: the motion is
+    LEGO assembly, not this task, so any reach decision is a false alarm.
+    """
+    from proact.human.recorded import RecordedPlacement, read_recording
+
+    seqs = []
+    placement = RecordedPlacement(neck=neck)
+    for f in sorted(folder.glob("Task*/Human*/trial*.txt")):
+        rec = read_recording(f)
+        kp = rec.to_world(placement)
+        t = rec.times(placement.fps)
+        seqs.append(
+            Sequence(
+                t,
+                kp,
+                np.zeros(len(t), dtype=np.int64),
+                block_positions,
+                group=str(f.relative_to(folder)),
+            )
+        )
+    return seqs
+
+
+def _decisions_on(predictor: Predictor, seqs: list[Sequence]) -> tuple[float, float]:
+    """False-alarm rate (share of frames) and reach onsets per minute on unlabelled motion."""
+    fired = 0
+    frames = 0
+    onsets = 0
+    duration = 0.0
+    for s in seqs:
+        d = np.argmax(predictor.predict_sequence(s), axis=1) > 0
+        fired += int(d.sum())
+        frames += len(d)
+        onsets += int(np.sum(d[1:] & ~d[:-1]) + d[0])
+        duration += float(s.times[-1] - s.times[0])
+    return fired / max(frames, 1), onsets / max(duration / 60.0, 1e-9)
+
+
+def _mean_radius(clf: IntentionClassifier, test: IntentionDataset, n: int, eps: float) -> float:
+    w = test.windows(clf.spec)
+    if n == 0 or len(w) == 0:
+        return float("nan")
+    idx = np.linspace(0, len(w) - 1, min(n, len(w))).astype(int)
+    return float(verified_radii(clf, w.take(idx), eps).mean())
+
+
+def run_study(config: IntentionStudyConfig, out: Path) -> dict[str, object]:
+    """Run the study and write its files into `out` (see module docstring)."""
+    from proact.human.population import sample_block_layout, sample_population
+
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(config.seed)
+    n_train_max = max(w for w, _ in config.regimes)
+    workers = sample_population(max(config.n_test_workers, n_train_max), rng)
+    names = [f"worker{i}" for i in range(len(workers))]
+    t0 = time.perf_counter()
+    train_pool = container_dataset(
+        workers[:n_train_max], max(k for _, k in config.regimes), rng, names=names
+    )
+    test = container_dataset(
+        workers[: config.n_test_workers], config.n_test_trials, rng, names=names
+    )
+    t_data = time.perf_counter() - t0
+    rec_dir = Path(config.recorded_dir) if config.recorded_dir else default_recorded_dir()
+    recorded = (
+        recorded_sequences(rec_dir, sample_block_layout(rng), config.recorded_neck)
+        if rec_dir is not None and rec_dir.is_dir()
+        else []
+    )
+    unseen = IntentionDataset(
+        tuple(s for s in test.sequences if int(s.group.split("/")[0][6:]) >= n_train_max),
+        test.classes,
+    )
+    rows: list[dict[str, object]] = []
+    details: dict[str, object] = {
+        "config": config.model_dump(mode="json"),
+        "data_seconds": t_data,
+        "n_train_pool_frames": sum(len(s) for s in train_pool.sequences),
+        "n_test_frames": sum(len(s) for s in test.sequences),
+        "recorded_files": len(recorded),
+        "runs": [],
+    }
+    curves: dict[str, list[float]] = {}
+    for n_w, n_t in config.regimes:
+        keep = [
+            i
+            for i, s in enumerate(train_pool.sequences)
+            if int(s.group.split("/")[0][6:]) < n_w and int(s.group.split("trial")[1]) < n_t
+        ]
+        tr = train_pool.subset(keep)
+        regime = f"{n_w}x{n_t}"
+        for method in config.methods:
+            results: list[tuple[EvalResult, EvalResult, float, float, float, float]] = []
+            logs = []
+            for seed in config.train_seeds if method != "goal_inference" else (0,):
+                t1 = time.perf_counter()
+                radius = float("nan")
+                predictor: Predictor
+                if method == "goal_inference":
+                    predictor = GoalInference(12, config.goal_inference)
+                else:
+                    log = IADALog()
+                    expert = SimulatedExpert(13, trust_radius=config.expert_trust_radius)
+                    clf = train(
+                        tr,
+                        cast(Method, method),
+                        expert=expert,
+                        seed=seed,
+                        config=config.train,
+                        log=log,
+                    )
+                    logs.append(log.rows())
+                    predictor = clf
+                t_train = time.perf_counter() - t1
+                r_all = evaluate(predictor, test)
+                r_new = evaluate(predictor, unseen)
+                if isinstance(predictor, IntentionClassifier):
+                    radius = _mean_radius(
+                        predictor, test, config.radius_windows, config.radius_eps_max
+                    )
+                fa_rec, per_min = (
+                    _decisions_on(predictor, recorded) if recorded else (float("nan"), float("nan"))
+                )
+                results.append((r_all, r_new, radius, fa_rec, per_min, t_train))
+            row: dict[str, object] = {"regime": regime, "method": method}
+            for key, pick in (
+                ("final_acc", lambda r: r[0].final_accuracy),
+                ("final_acc_unseen", lambda r: r[1].final_accuracy),
+                ("frame_acc", lambda r: r[0].frame_accuracy),
+                ("lead_median_s", lambda r: r[0].lead_median),
+                ("lead_median_unseen_s", lambda r: r[1].lead_median),
+                ("false_alarm_sim", lambda r: r[0].false_alarm_rate),
+                ("mean_radius_m", lambda r: r[2]),
+                ("false_alarm_recorded", lambda r: r[3]),
+                ("fires_per_min_recorded", lambda r: r[4]),
+                ("train_s", lambda r: r[5]),
+            ):
+                vals = [float(pick(r)) for r in results]
+                row[key] = float(np.mean(vals))
+                if len(vals) > 1:
+                    row[key + "_sd"] = float(np.std(vals))
+            rows.append(row)
+            curve = np.mean(
+                [[r[0].accuracy_vs_fraction[f] for f in FRACTIONS] for r in results], axis=0
+            )
+            curves[f"{regime} {method}"] = [float(c) for c in curve]
+            details["runs"].append(  # type: ignore[attr-defined]
+                {
+                    "regime": regime,
+                    "method": method,
+                    "summary": [r[0].summary() for r in results],
+                    "summary_unseen": [r[1].summary() for r in results],
+                    "confusion": [r[0].confusion.tolist() for r in results],
+                    "iada_logs": logs if method == "iada" else [],
+                }
+            )
+            print(_fmt_row(row), flush=True)
+    _write(out, rows, details, curves)
+    return {"rows": rows, "details": details}
+
+
+def _fmt_row(row: dict[str, object]) -> str:
+    return " ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items())
+
+
+_COLS = (
+    ("regime", "train", "{}"),
+    ("method", "method", "{}"),
+    ("final_acc", "final acc (all test)", "{:.1%}"),
+    ("final_acc_unseen", "final acc (unseen workers)", "{:.1%}"),
+    ("frame_acc", "frame acc", "{:.1%}"),
+    ("lead_median_s", "median lead [s]", "{:.2f}"),
+    ("lead_median_unseen_s", "median lead unseen [s]", "{:.2f}"),
+    ("false_alarm_sim", "false alarms (sim other frames)", "{:.1%}"),
+    ("mean_radius_m", "mean verified radius [mm]", "{:.1f}"),
+    ("false_alarm_recorded", "false alarms (recorded)", "{:.1%}"),
+    ("fires_per_min_recorded", "fires/min (recorded)", "{:.1f}"),
+    ("train_s", "train [s]", "{:.0f}"),
+)
+
+
+def _cell(key: str, fmt: str, v: object) -> str:
+    if isinstance(v, float):
+        if np.isnan(v):
+            return "-"
+        if key == "mean_radius_m":
+            v = v * 1000
+    return fmt.format(v)
+
+
+def _write(
+    out: Path,
+    rows: list[dict[str, object]],
+    details: dict[str, object],
+    curves: dict[str, list[float]],
+) -> None:
+    keys = sorted({k for r in rows for k in r}, key=lambda k: (k not in ("regime", "method"), k))
+    lines = [",".join(keys)]
+    for r in rows:
+        lines.append(",".join(str(r.get(k, "")) for k in keys))
+    (out / "results.csv").write_text("\n".join(lines) + "\n")
+    (out / "results.json").write_text(json.dumps({"rows": rows, **details}, indent=1) + "\n")
+    fr = ["fraction," + ",".join(curves)]
+    for i, f in enumerate(FRACTIONS):
+        fr.append(f"{f}," + ",".join(f"{c[i]:.4f}" for c in curves.values()))
+    (out / "accuracy_vs_fraction.csv").write_text("\n".join(fr) + "\n")
+    md = ["| " + " | ".join(c[1] for c in _COLS) + " |", "|" + "---|" * len(_COLS)]
+    for r in rows:
+        md.append(
+            "| " + " | ".join(_cell(k, f, r.get(k, float("nan"))) for k, _, f in _COLS) + " |"
+        )
+    (out / "summary.md").write_text("\n".join(md) + "\n")
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for name, c in curves.items():
+            ax.plot(FRACTIONS, c, "-o", ms=3, label=name)
+        ax.set_xlabel("fraction of the reach observed")
+        ax.set_ylabel("decision correct")
+        ax.set_ylim(0, 1.02)
+        ax.legend(fontsize=6)
+        fig.tight_layout()
+        fig.savefig(out / "accuracy_vs_fraction.png", dpi=100)
+        plt.close(fig)
+    except Exception as exc:  # a plot must never lose the results
+        print(f"plot skipped: {exc}")
+
+
+def quick_config() -> IntentionStudyConfig:
+    """A small, fast configuration (a smoke run of the whole study)."""
+    return IntentionStudyConfig(
+        regimes=((1, 1),),
+        n_test_workers=2,
+        n_test_trials=1,
+        train=TrainConfig(
+            features=container_spec(),
+            epochs=5,
+            stride=4,
+            iada=IADAConfig(iterations=1, points_per_iteration=50, retrain_epochs=2),
+        ),
+        radius_windows=20,
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("results/intention"))
+    ap.add_argument("--config", type=Path, default=None, help="YAML IntentionStudyConfig")
+    ap.add_argument("--quick", action="store_true", help="a small smoke run")
+    args = ap.parse_args(argv)
+    if args.config is not None:
+        from proact.config import load_config
+
+        cfg = load_config(args.config, IntentionStudyConfig)
+    else:
+        cfg = quick_config() if args.quick else IntentionStudyConfig()
+    run_study(cfg, args.out)
+    print((args.out / "summary.md").read_text())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,109 @@
+"""Intention data for the container task, from the simulated workers (`proact.human.worker`).
+
+`sequence_from_steps(steps, block_positions, dt)` turns one rollout (a list of
+`WorkerStep`s) into a `Sequence`: all 9 keypoints per frame, the true intention per frame
+(0 = other, i = reaching block i), and the blocks on the table per frame as context (a block
+is NaN from its grasp until it is dropped back; inserted blocks stay NaN).
+
+`container_dataset(workers, n_trials, rng)` runs each worker for `n_trials` trials, each on a
+fresh random block layout (`proact.human.population.sample_block_layout`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence as Seq
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from proact.container import N_BLOCKS
+from proact.human.body import keypoint_index
+from proact.human.scene import WorkerStep
+from proact.intention.dataset import IntentionDataset, Sequence
+from proact.intention.features import FeatureSpec
+
+__all__ = [
+    "CONTAINER_CLASSES",
+    "WRISTS",
+    "container_dataset",
+    "container_spec",
+    "sequence_from_steps",
+]
+
+FloatArray = NDArray[np.float64]
+CONTAINER_CLASSES: tuple[str, ...] = ("other", *(f"reach block {i}" for i in range(1, 13)))
+WRISTS: tuple[int, int] = (keypoint_index("r_wrist"), keypoint_index("l_wrist"))
+
+
+def container_spec() -> FeatureSpec:
+    """The container task's features: the active wrist, 12 blocks, 6 samples 0.1 s apart.
+
+    Of the two wrists, the one that moved most over the last 3 s is the active hand;
+    a left hand is mirrored in y so that left- and right-handed reaches look alike.
+    """
+    return FeatureSpec(
+        arch="per_object",
+        n_points=2,
+        n_objects=N_BLOCKS,
+        point_indices=WRISTS,
+        n_samples=6,
+        spacing=0.1,
+        select="most_moving",
+        select_horizon=3.0,
+        mirror_y=(False, True),
+    )
+
+
+def sequence_from_steps(
+    steps: Seq[WorkerStep],
+    block_positions: ArrayLike,
+    dt: float,
+    group: str = "",
+    layout: str = "",
+) -> Sequence:
+    """One rollout -> a `Sequence` (step i at time i * dt [s]); see module docstring."""
+    pos0 = np.asarray(block_positions, dtype=float)
+    pos = pos0.copy()
+    T = len(steps)
+    ctx = np.empty((T, N_BLOCKS, 3))
+    kp = np.empty((T, 9, 3))
+    lab = np.empty(T, dtype=np.int64)
+    for i, st in enumerate(steps):
+        kp[i] = st.keypoints
+        lab[i] = st.intention
+        ctx[i] = pos  # what was on the table when this frame was seen
+        for e in st.events:
+            if e.block is None:
+                continue
+            if e.kind in ("grasp", "insert"):
+                pos[e.block - 1] = np.nan
+            elif e.kind == "drop":
+                pos[e.block - 1] = pos0[e.block - 1]
+    times = np.arange(T, dtype=np.float64) * dt
+    return Sequence(times, kp, lab, ctx, group=group, layout=layout)
+
+
+def container_dataset(
+    workers: Seq[object],
+    n_trials: int,
+    rng: np.random.Generator,
+    names: Seq[str] | None = None,
+    dt: float = 1.0 / 30.0,
+) -> IntentionDataset:
+    """Roll out each worker (`WorkerParams`) `n_trials` times on fresh layouts."""
+    from proact.human.population import sample_block_layout
+    from proact.human.worker import SimulatedWorker, WorkerParams, standalone_rollout
+
+    seqs = []
+    for w, params in enumerate(workers):
+        assert isinstance(params, WorkerParams)
+        name = names[w] if names is not None else f"worker{w}"
+        for k in range(n_trials):
+            layout = sample_block_layout(rng)
+            steps = standalone_rollout(SimulatedWorker(params), layout, rng, dt=dt)
+            seqs.append(
+                sequence_from_steps(
+                    steps, layout, dt, group=f"{name}/trial{k}", layout=f"{name}/layout{k}"
+                )
+            )
+    return IntentionDataset(tuple(seqs), CONTAINER_CLASSES)
