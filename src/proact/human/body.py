@@ -77,6 +77,43 @@ _PART_KEYPOINTS: dict[str, tuple[str, ...]] = {
 }
 
 
+# Rows of the keypoint array giving each part's axis ends a, b (PARTS order); hands start at
+# the wrist and get their far end in `segments`.
+_SEG_A = np.array(
+    [
+        _K[n]
+        for n in (
+            "neck",
+            "neck",
+            "r_shoulder",
+            "r_elbow",
+            "r_wrist",
+            "l_shoulder",
+            "l_elbow",
+            "l_wrist",
+        )
+    ]
+)
+_SEG_B = np.array(
+    [
+        _K[n]
+        for n in (
+            "nose",
+            "mid_hip",
+            "r_elbow",
+            "r_wrist",
+            "r_wrist",
+            "l_elbow",
+            "l_wrist",
+            "l_wrist",
+        )
+    ]
+)
+_WRISTS = np.array([_K["r_wrist"], _K["l_wrist"]])
+_ELBOWS = np.array([_K["r_elbow"], _K["l_elbow"]])
+_HANDS = np.array([PARTS.index("r_hand"), PARTS.index("l_hand")])
+
+
 def keypoint_index(name: str) -> int:
     """Row of keypoint `name` in a (9, 3) keypoint array."""
     try:
@@ -158,7 +195,8 @@ class BodyModel:
         hand, the forearm is too short to give its direction. Exactly the parts `capsules`
         leaves out."""
         a, _, _ = self.segments(keypoints)
-        return tuple(p for p, ok in zip(PARTS, np.isfinite(a[:, 0]), strict=True) if not ok)
+        ok = np.isfinite(a[:, 0]).tolist()
+        return tuple(p for p, good in zip(PARTS, ok, strict=True) if not good)
 
     def segments(
         self, keypoints: ArrayLike
@@ -168,23 +206,16 @@ class BodyModel:
         Rows of parts that cannot be built are NaN.
         """
         k = self._check(keypoints)
-        a = np.full((len(PARTS), 3), np.nan)
-        b = np.full((len(PARTS), 3), np.nan)
-        nose, neck = k[_K["nose"]], k[_K["neck"]]
-        a[0] = neck + self.head_axis_start * (nose - neck)
-        b[0] = nose
-        a[1], b[1] = neck, k[_K["mid_hip"]]
-        for row, side in ((2, "r"), (5, "l")):
-            sh, el, wr = k[_K[f"{side}_shoulder"]], k[_K[f"{side}_elbow"]], k[_K[f"{side}_wrist"]]
-            a[row], b[row] = sh, el
-            a[row + 1], b[row + 1] = el, wr
-            fore = wr - el
-            n = np.linalg.norm(fore)
-            direction = fore / n if np.isfinite(n) and n >= MIN_FOREARM else np.full(3, np.nan)
-            a[row + 2] = wr
-            b[row + 2] = wr + self.hand_length * self.scale * direction
+        a = k[_SEG_A]
+        b = k[_SEG_B]  # hands: the wrist, extended below
+        a[0] += self.head_axis_start * (b[0] - a[0])
+        fore = k[_WRISTS] - k[_ELBOWS]  # (2, 3)
+        length = np.sqrt(np.vecdot(fore, fore))
+        # Unknown direction (missing point or too short a forearm) -> NaN hand.
+        direction = fore / np.where(length >= MIN_FOREARM, length, np.nan)[:, None]
+        b[_HANDS] += (self.hand_length * self.scale) * direction
         r = self.radii.copy()
-        bad = ~(np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1))
+        bad = np.isnan(a[:, 0] + b[:, 0])  # NaN in any coordinate reaches every coordinate
         a[bad] = np.nan
         b[bad] = np.nan
         return a, b, r
@@ -192,6 +223,8 @@ class BodyModel:
     def capsules(self, keypoints: ArrayLike) -> Capsules:
         """Named capsules of every part that can be built from `keypoints` (9, 3) [m]."""
         a, b, r = self.segments(keypoints)
-        ok: NDArray[np.bool_] = np.asarray(np.isfinite(a).all(axis=1))
+        ok = np.isfinite(a[:, 0])
+        if ok.all():
+            return Capsules(a, b, r, PARTS)
         names = tuple(p for p, good in zip(PARTS, ok.tolist(), strict=True) if good)
         return Capsules(a[ok], b[ok], r[ok], names)
