@@ -54,12 +54,14 @@ def worker(x0: float, v: float) -> HumanEstimate:
     return HumanEstimate(caps, vel, vel.copy(), np.full(n, 0.02), np.full(n, 0.1), True, 0.0, 0.0)
 
 
-def osqp_tick(filt: SSA, state: RobotState, human: HumanEstimate, u_nom: np.ndarray, dt: float):
+def osqp_tick(
+    filt: SSA, state: RobotState, human: HumanEstimate, u_nom: np.ndarray, dt: float
+) -> tuple[np.ndarray, str]:
     """The same filter with its QP set up in a fresh OSQP solver (default settings)."""
     prob = filt.build(state, human, dt)
     dof = u_nom.shape[0]
     if prob.G.shape[0] == 0:
-        return np.clip(u_nom, prob.lo, prob.hi)
+        return np.clip(u_nom, prob.lo, prob.hi), "no rows"
     P = sp.identity(dof, format="csc")
     A = sp.csc_matrix(np.vstack([prob.G, np.eye(dof)]))
     lo = np.concatenate([np.full(prob.G.shape[0], -np.inf), prob.lo])
@@ -68,8 +70,8 @@ def osqp_tick(filt: SSA, state: RobotState, human: HumanEstimate, u_nom: np.ndar
     solver.setup(P, -u_nom, A, lo, hi, verbose=False)
     res = solver.solve()
     if res.info.status != "solved" or res.x is None or not np.isfinite(res.x).all():
-        return braking_control(filt.robot, state.dq, dt)  # infeasible: brake
-    return np.asarray(res.x)
+        return braking_control(filt.robot, state.dq, dt), str(res.info.status)  # brake
+    return np.asarray(res.x), "solved"
 
 
 def median_us(samples: list[float]) -> float:
@@ -82,6 +84,7 @@ def interleaved(fns: dict[str, Callable[[], object]], repeat: int) -> dict[str, 
     for f in fns.values():  # warm-up
         for _ in range(20):
             f()
+
     for _ in range(repeat):
         for k, f in fns.items():
             t0 = time.perf_counter()
@@ -101,23 +104,25 @@ def main() -> None:
     u_nom = np.full(robot.dof, 0.5)
     scenes = {
         "idle (worker 1 m away)": worker(2.0, 0.0),
-        "active (worker leaning in)": worker(1.03, -0.3),
-        "several rows (worker close)": worker(0.97, -0.3),
+        "leaning in 0.3 m/s": worker(1.06, -0.3),
+        "approaching 0.2 m/s": worker(1.09, -0.2),
+        "inside d_min, 0.3 m/s": worker(1.0, -0.3),
     }
     print(f"robot: {robot.n_capsules} capsules; dt = {dt * 1e3:.0f} ms; medians of {args.repeat}")
     header = (
-        f"{'scene':30s} {'filter':10s} {'rows':>4s} {'solver':>12s} {'proact [us]':>12s} "
-        f"{'OSQP rebuilt [us]':>18s} {'ratio':>6s} {'|du| OSQP':>10s} {'viol OSQP':>10s}"
+        f"{'scene':24s} {'filter':10s} {'rows':>4s} {'proact solver':>15s} {'proact [us]':>12s} "
+        f"{'OSQP rebuilt [us]':>18s} {'ratio':>6s} {'OSQP status':>18s} {'|du| OSQP':>10s} "
+        f"{'viol OSQP':>10s}"
     )
     print(header)
     for scene, human in scenes.items():
         for cls in (SSA, RobustSSA):
             filt = cls(robot, spec)
             u, info = filt.filter(state, human, u_nom, dt)
-            u_osqp = osqp_tick(filt, state, human, u_nom, dt)
+            u_osqp, osqp_status = osqp_tick(filt, state, human, u_nom, dt)
             prob = filt.build(state, human, dt)
             viol = 0.0
-            if prob.G.shape[0]:
+            if prob.G.shape[0] and osqp_status == "solved":
                 norm = np.linalg.norm(prob.G, axis=1)
                 viol = float(np.max((prob.G @ u_osqp - prob.h) / norm, initial=0.0))
             t = interleaved(
@@ -127,14 +132,15 @@ def main() -> None:
                 },
                 args.repeat,
             )
+            du = np.linalg.norm(u_osqp - u) if osqp_status == "solved" else float("nan")
             print(
-                f"{scene:30s} {cls.__name__:10s} {prob.G.shape[0]:4d} {info.solver:>12s} "
+                f"{scene:24s} {cls.__name__:10s} {prob.G.shape[0]:4d} {info.solver:>15s} "
                 f"{t['proact']:12.1f} {t['osqp']:18.1f} {t['osqp'] / t['proact']:6.2f} "
-                f"{np.linalg.norm(u_osqp - u):10.2e} {max(viol, 0.0):10.2e}"
+                f"{osqp_status:>18s} {du:10.2e} {max(viol, 0.0):10.2e}"
             )
-    # Breakdown of one active SSA tick.
+    # Breakdown of one active SSA tick (quadprog).
     filt = SSA(robot, spec)
-    human = scenes["active (worker leaning in)"]
+    human = scenes["leaning in 0.3 m/s"]
     prob = filt.build(state, human, dt)
     caps, va, vb = human.capsules, human.vel_a, human.vel_b
     brake = braking_control(robot, state.dq, dt)
@@ -154,7 +160,7 @@ def main() -> None:
         },
         args.repeat,
     )
-    print("\nbreakdown of an active SSA tick (medians [us]):")
+    print("\nbreakdown of an active SSA tick, leaning-in scene (medians [us]):")
     for k, v in parts.items():
         print(f"  {k:46s} {v:8.1f}")
 

@@ -92,15 +92,13 @@ def evaluate_pairs(
     d = caps.b - caps.a  # (m, 3) human capsule axes
     dd = np.einsum("mi,mi->m", d, d)
     ok = dd > 1e-18
-    # Per pair, three dot products at once: (witness - a).d, n.v_a, n.(v_b - v_a).
     axis_pt = pd.pb - caps.radius[None, :, None] * pd.normal - caps.a[None]
-    stacked = np.stack([d, vel_a, vel_b - vel_a])  # (3, m, 3)
-    dots = (
-        np.einsum("nmi,kmi->knm", axis_pt, stacked[:1]),
-        np.einsum("nmi,kmi->knm", pd.normal, stacked[1:]),
+    t = np.einsum("nmi,mi->nm", axis_pt, d)
+    t = np.where(ok, np.clip(t / np.where(ok, dd, 1.0), 0.0, 1.0), 0.0)
+    # n . v_h with v_h = v_a + t (v_b - v_a), the human witness point's velocity.
+    vn_h = np.einsum("nmi,mi->nm", pd.normal, vel_a) + t * np.einsum(
+        "nmi,mi->nm", pd.normal, vel_b - vel_a
     )
-    t = np.where(ok, np.clip(dots[0][0] / np.where(ok, dd, 1.0), 0.0, 1.0), 0.0)
-    vn_h = dots[1][0] + t * dots[1][1]  # n . v_h, v_h = v_a + t (v_b - v_a)
     Ddot = pd.grad @ dq - vn_h
     r_sum = _robot_radii(robot)[:, None] + caps.radius[None, :]
     return PairState(pd.dist, Ddot, pd.grad, pd.normal, t, pd.J_points, r_sum)

@@ -362,7 +362,10 @@ class SSA(SafetyFilter):
             if cand.any():
                 ii, jj = np.nonzero(cand)
                 # The drift only for the human capsules that have rows.
-                used, pos = np.unique(jj, return_inverse=True)
+                used = np.flatnonzero(cand.any(axis=0))
+                inverse = np.empty(cand.shape[1], dtype=np.intp)
+                inverse[used] = np.arange(used.size)
+                pos = inverse[jj]
                 c = self.index.compute_drift(
                     state.q, state.dq, caps, human.vel_a, human.vel_b, everything, av[used]
                 )[ii, pos]
