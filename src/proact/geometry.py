@@ -22,6 +22,7 @@ rational-arithmetic reference (tests/geometry).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -67,9 +68,12 @@ class Capsules:
             )
         if r.shape != (a.shape[0],):
             raise GeometryError(f"Capsules: radius must have shape ({a.shape[0]},); got {r.shape}")
-        if not (np.isfinite(a).all() and np.isfinite(b).all() and np.isfinite(r).all()):
+        # One sum catches any NaN/inf (the exact test runs only then, for huge finite values).
+        if not math.isfinite(a.sum() + b.sum() + r.sum()) and not (
+            np.isfinite(a).all() and np.isfinite(b).all() and np.isfinite(r).all()
+        ):
             raise GeometryError("Capsules: end points and radii must be finite (no NaN/inf)")
-        if (r < 0).any():
+        if r.size and r.min() < 0:
             raise GeometryError(f"Capsules: radii must be >= 0; got {r.tolist()}")
         if self.names is not None and len(self.names) != a.shape[0]:
             raise GeometryError(

@@ -78,3 +78,10 @@ def test_point_segment_distance_closed_form() -> None:
     # A very short segment is still a segment, not a point at its start.
     tiny = np.full(3, 1e-9)
     assert point_segment_distance(np.zeros(3), tiny, np.zeros(3)) == 0.0
+
+
+def test_huge_but_finite_coordinates_are_accepted() -> None:
+    """The fast finite check (one sum) must not reject values whose sum overflows."""
+    big = np.full((2, 3), 1e308)
+    c = Capsules(big, big, np.ones(2))
+    assert len(c) == 2
