@@ -1,0 +1,468 @@
+"""Keypoint filter: raw, faulty frames -> the `HumanEstimate` the controller acts on.
+
+Input: `RawFrame`s (9, 3) [m] world frame, stamped with their capture time, possibly late, out
+of order, dropped, with NaN rows (missed keypoints) and glitches. Output at any query time t:
+a `HumanEstimate` (capsules per part via `BodyModel`, end-point velocities, `pos_bound`,
+`vel_bound`, `valid`, `stamp` = t, `age` = t - newest accepted capture), honouring the contract
+of `proact.human.estimate`: only parts with an estimate, never a NaN.
+
+Estimator (per keypoint, the three axes independent with the same 2 x 2 covariance):
+a constant-velocity Kalman filter with white-acceleration process noise of spectral density
+`process_psd` q [m^2/s^3] (Q(dt) = q [[dt^3/3, dt^2/2], [dt^2/2, dt]]) and measurement noise
+`meas_std` per axis. It handles irregular and missing frames exactly (the step uses the real
+stamp difference). The estimated velocity is projected onto |v| <= v_max (a convex set holding
+the truth, so the projection never moves the estimate away from it).
+
+Physical assumptions (documented limits of the guarantee):
+- speed: no keypoint moves faster than `v_max` = 2.0 m/s (ISO 13855's hand/arm approach speed
+  K = 2000 mm/s; recorded assembly motion has wrist speed p95 ~0.4 m/s, peaks ~1.5 m/s);
+- acceleration: no keypoint accelerates faster than `a_max` = 25 m/s^2 (fast point-to-point
+  reaches peak near 10-15 m/s^2; minimum-jerk reach of 0.4 m in 0.4 s: 14 m/s^2).
+
+Bounds. At each accepted update the filter sets the position bound b = n_sigma sqrt(P_pp) +
+`pos_margin` and velocity bound bv = n_sigma sqrt(P_vv) + `vel_margin` (capped by v_max + |v|,
+true for any speed <= v_max). At a later time t (tau = t - t_update: latency, drops, misses),
+the keypoint lies in both of two balls, and the smaller one is reported:
+  B (acceleration bound): centre x + v tau, radius b + bv tau + a_max tau^2 / 2;
+  C (speed bound, "hold"): centre x,         radius b + v_max tau.
+B wins for short gaps (latency compensation by prediction), C for long ones (hold the last
+estimate and grow the bound with max human speed x time). The velocity bound grows as
+min(bv + a_max tau, v_max + |v|). Capsule end-point bounds follow from the keypoint bounds of
+the part (linear for head/torso/arms; the hand's far end adds hand_length x the direction
+error, <= 2 |d error| / |forearm|).
+
+Gating (jump rejection): a measurement z at stamp t is accepted only if it lies in both balls
+B and C at t, widened by `gate_sigmas` x `meas_std` for measurement noise; otherwise it is
+impossible for a human (e.g. a wrist 0.3 m away one 33 ms frame later) and is rejected and
+counted. Rejected or missing keypoints are held: their balls keep growing, so a real motion the
+gate missed is accepted again as soon as it is physically reachable, and the bound covers the
+truth meanwhile. After a gap (tau > 1.5 frames) the predicted covariance is raised to match the
+reported bound so the filter re-acquires at once instead of lagging.
+
+Validity: when no keypoint has been accepted for `timeout` [s] (or never), the estimate is
+`HumanEstimate.none` (valid=False): the safety controller must act on the worst case.
+A keypoint never seen leaves its parts out (nothing is invented); one seen before is held.
+
+`predict(t, taus)` gives the capsules at t + tau with bounds (the same balls, evaluated later),
+for the planner; validity and age are those at t.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import Field
+
+from proact.config import Config
+from proact.geometry import Capsules
+from proact.human.body import KEYPOINTS, PARTS, BodyModel, keypoint_index
+from proact.human.estimate import HumanEstimate
+from proact.perception.sources import RawFrame
+
+__all__ = ["FilterConfig", "FilterStats", "KeypointFilter", "KeypointState"]
+
+FloatArray = NDArray[np.float64]
+N_KP = len(KEYPOINTS)
+_K = {n: keypoint_index(n) for n in KEYPOINTS}
+
+
+def _norm(x: FloatArray) -> FloatArray:
+    """Row norms of (n, 3)."""
+    return np.asarray(np.sqrt(np.einsum("ij,ij->i", x, x)))
+
+
+class FilterConfig(Config):
+    """Parameters of `KeypointFilter` (see the module docstring for their meaning)."""
+
+    meas_std: float = Field(0.01, gt=0.0)  # [m] per-axis measurement noise
+    process_psd: float = Field(1.0, gt=0.0)  # [m^2/s^3] white-acceleration spectral density
+    v_max: float = Field(2.0, gt=0.0)  # [m/s] max keypoint speed
+    a_max: float = Field(25.0, gt=0.0)  # [m/s^2] max keypoint acceleration
+    n_sigma: float = Field(3.5, gt=0.0)  # bound = n_sigma x std (+ margin)
+    pos_margin: float = Field(0.01, ge=0.0)  # [m] model-error allowance on position bounds
+    vel_margin: float = Field(0.1, ge=0.0)  # [m/s] same for velocity bounds
+    gate_sigmas: float = Field(4.5, gt=0.0)  # measurement-noise allowance of the gate [x meas_std]
+    model_horizon: float = Field(0.15, ge=0.0)  # [s] longest gap over which ball A is trusted
+    confirm_frames: int = Field(3, ge=1)  # accepted frames that confirm a contested re-acquisition
+    timeout: float = Field(0.5, gt=0.0)  # [s] no accepted data this long -> valid=False
+    frame_period: float = Field(1.0 / 30.0, gt=0.0)  # [s] nominal time between frames
+
+
+@dataclass
+class FilterStats:
+    """Counters per keypoint (9,): accepted, rejected (implausible jumps), missing, late."""
+
+    frames: int = 0
+    bad_stamps: int = 0
+    accepted: NDArray[np.int64] = field(default_factory=lambda: np.zeros(N_KP, np.int64))
+    rejected: NDArray[np.int64] = field(default_factory=lambda: np.zeros(N_KP, np.int64))
+    missing: NDArray[np.int64] = field(default_factory=lambda: np.zeros(N_KP, np.int64))
+    late: NDArray[np.int64] = field(default_factory=lambda: np.zeros(N_KP, np.int64))
+
+
+@dataclass(frozen=True)
+class KeypointState:
+    """Per-keypoint estimate at one time: centres (9, 3) [m], bounds (9,) [m], velocities
+    (9, 3) [m/s], velocity bounds (9,) [m/s]; `known` (9,) marks keypoints ever seen (rows of
+    unknown keypoints are NaN)."""
+
+    position: FloatArray
+    pos_bound: FloatArray
+    velocity: FloatArray
+    vel_bound: FloatArray
+    known: NDArray[np.bool_]
+
+
+@dataclass
+class _Track:
+    """Kalman state of every keypoint under one hypothesis (arrays over the 9 keypoints)."""
+
+    t: FloatArray  # (9,) [s] stamp of the last accepted update
+    x: FloatArray  # (9, 3) [m]
+    v: FloatArray  # (9, 3) [m/s]
+    P: FloatArray  # (9, 2, 2) per-axis covariance of (position, velocity)
+    b: FloatArray  # (9,) [m] position bound at t
+    bv: FloatArray  # (9,) [m/s] velocity bound at t
+
+    @classmethod
+    def empty(cls) -> _Track:
+        return cls(
+            np.full(N_KP, -np.inf),
+            np.zeros((N_KP, 3)),
+            np.zeros((N_KP, 3)),
+            np.zeros((N_KP, 2, 2)),
+            np.zeros(N_KP),
+            np.zeros(N_KP),
+        )
+
+    def _fields(self) -> tuple[FloatArray, ...]:
+        return (self.t, self.x, self.v, self.P, self.b, self.bv)
+
+    def copy_rows_to(self, other: _Track, idx: NDArray[np.intp]) -> None:
+        for mine, theirs in zip(self._fields(), other._fields(), strict=True):
+            theirs[idx] = mine[idx]
+
+    def swap_rows(self, other: _Track, idx: NDArray[np.intp]) -> None:
+        for mine, theirs in zip(self._fields(), other._fields(), strict=True):
+            tmp = mine[idx].copy()
+            mine[idx] = theirs[idx]
+            theirs[idx] = tmp
+
+
+@dataclass(frozen=True)
+class _Prediction:
+    """A track's rows `idx` predicted to one time (see `KeypointFilter._predict`)."""
+
+    tau: FloatArray  # (n,) [s]
+    x: FloatArray  # (n, 3) Kalman-predicted position = centre of balls A and B
+    p00: FloatArray  # (n,) predicted covariance entries
+    p01: FloatArray
+    p11: FloatArray
+    r_a: FloatArray  # (n,) [m] Kalman n_sigma ball
+    r_b: FloatArray  # (n,) [m] acceleration-bound ball
+    centre_c: FloatArray  # (n, 3) last estimate (speed-bound ball C)
+    r_c: FloatArray  # (n,) [m]
+    r_vel: FloatArray  # (n,) [m/s] velocity bound
+
+
+_PRED_FIELDS = tuple(_Prediction.__dataclass_fields__)
+
+
+class KeypointFilter:
+    """Per-keypoint constant-velocity Kalman filter with physical gating and growing bounds.
+
+    `update(frame)` takes one `RawFrame`; `estimate(t)` returns the `HumanEstimate` at `t` [s];
+    `predict(t, taus)` the estimates at t + tau. Deterministic (no randomness).
+    """
+
+    def __init__(self, config: FilterConfig | None = None, body: BodyModel | None = None) -> None:
+        self.config = config or FilterConfig()
+        self.body = body or BodyModel()
+        self._radius = np.array([self.body.radius(part) for part in PARTS])  # (8,) [m]
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything (no keypoint known, stats cleared)."""
+        self._known = np.zeros(N_KP, dtype=bool)
+        self._trk = _Track.empty()  # the current hypothesis
+        self._anc = _Track.empty()  # the anchor: the track before a contested re-acquisition
+        self._tentative = np.zeros(N_KP, dtype=np.int64)  # accepted frames left to confirm
+        self._streak = np.zeros(N_KP, dtype=np.int64)  # consecutive rejections
+        self.stats = FilterStats()
+        self.last_rejected = np.zeros(N_KP, dtype=bool)
+
+    # ------------------------------------------------------------------ prediction
+
+    def _predict(self, trk: _Track, idx: NDArray[np.intp], t: float) -> _Prediction:
+        """Rows `idx` of `trk` predicted to time `t` [s] (tau clipped at 0)."""
+        c = self.config
+        tau = np.maximum(t - trk.t[idx], 0.0)
+        tau2 = tau * tau
+        P = trk.P[idx]
+        q = c.process_psd
+        p11 = P[:, 1, 1] + q * tau
+        p01 = P[:, 0, 1] + tau * P[:, 1, 1] + (0.5 * q) * tau2
+        p00 = P[:, 0, 0] + 2 * tau * P[:, 0, 1] + tau2 * P[:, 1, 1] + (q / 3) * tau2 * tau
+        v = trk.v[idx]
+        x = trk.x[idx] + v * tau[:, None]
+        b, bv = trk.b[idx], trk.bv[idx]
+        r_a = c.n_sigma * np.sqrt(p00) + c.pos_margin
+        r_b = b + bv * tau + (0.5 * c.a_max) * tau2
+        r_c = b + c.v_max * tau
+        r_va = np.where(tau <= c.model_horizon, c.n_sigma * np.sqrt(p11) + c.vel_margin, np.inf)
+        r_vel = np.minimum(np.minimum(r_va, bv + c.a_max * tau), c.v_max + _norm(v))
+        return _Prediction(tau, x, p00, p01, p11, r_a, r_b, trk.x[idx], r_c, r_vel)
+
+    def _take(self, pr: _Prediction, sel: NDArray[np.bool_]) -> _Prediction:
+        return _Prediction(*(getattr(pr, f)[sel] for f in _PRED_FIELDS))
+
+    def _gate(self, pr: _Prediction, z: FloatArray) -> NDArray[np.bool_]:
+        """Statistical gate (innovation within gate_sigmas std) and physical gate (inside the
+        acceleration and speed balls, widened by gate_sigmas x meas_std)."""
+        c = self.config
+        g = c.gate_sigmas * c.meas_std
+        s = pr.p00 + c.meas_std**2
+        d = _norm(z - pr.x)
+        return np.asarray(
+            (d <= c.gate_sigmas * np.sqrt(s))
+            & (d <= pr.r_b + g)
+            & (_norm(z - pr.centre_c) <= pr.r_c + g)
+        )
+
+    def _ball(self, pr: _Prediction) -> tuple[FloatArray, FloatArray]:
+        """Centre (n, 3) and radius (n,) of the smallest of balls A, B and C."""
+        r_ab = np.where(pr.tau <= self.config.model_horizon, np.minimum(pr.r_a, pr.r_b), pr.r_b)
+        use_ab = r_ab <= pr.r_c
+        return np.where(use_ab[:, None], pr.x, pr.centre_c), np.where(use_ab, r_ab, pr.r_c)
+
+    # ------------------------------------------------------------------ update
+
+    def update(self, frame: RawFrame) -> None:
+        """Take one frame; NaN rows, late frames and implausible jumps are handled, never raised."""
+        c = self.config
+        st = self.stats
+        trk = self._trk
+        st.frames += 1
+        self.last_rejected = np.zeros(N_KP, dtype=bool)
+        t_m = float(frame.stamp)
+        if not np.isfinite(t_m):
+            st.bad_stamps += 1
+            return
+        z = frame.keypoints
+        finite = np.isfinite(z).all(axis=1)
+        st.missing += ~finite
+        R = c.meas_std**2
+        # First sighting: position = measurement, velocity unknown (|v| <= v_max).
+        new = np.flatnonzero(finite & ~self._known)
+        if new.size:
+            self._known[new] = True
+            trk.t[new] = t_m
+            trk.x[new] = z[new]
+            trk.v[new] = 0.0
+            trk.P[new] = np.array([[R, 0.0], [0.0, (c.v_max / c.n_sigma) ** 2]])
+            self._set_bounds(trk, new)
+            st.accepted[new] += 1
+        old = finite & self._known
+        old[new] = False
+        late = old & (t_m <= trk.t)
+        st.late += late
+        idx = np.flatnonzero(old & ~late)
+        if idx.size == 0:
+            return
+        pr = self._predict(trk, idx, t_m)
+        ok = self._gate(pr, z[idx])
+        # A keypoint still confirming a contested re-acquisition may jump back to its anchor.
+        tent = self._tentative[idx] > 0
+        back = np.zeros(idx.size, dtype=bool)
+        if tent.any():
+            ti = idx[tent]
+            in_anchor = self._gate(self._predict(self._anc, ti, t_m), z[ti])
+            in_anchor &= t_m > self._anc.t[ti]
+            back[tent] = in_anchor
+        back &= ~ok
+        # Accepted on the current track after rejections: keep the old track as the anchor
+        # until the new one is confirmed (the bound covers both meanwhile).
+        contested = ok & (self._streak[idx] > 0) & ~tent
+        if contested.any():
+            trk.copy_rows_to(self._anc, idx[contested])
+            self._tentative[idx[contested]] = c.confirm_frames
+        if back.any():
+            trk.swap_rows(self._anc, idx[back])
+            self._tentative[idx[back]] = c.confirm_frames
+        accepted = ok | back
+        rej = idx[~accepted]
+        st.rejected[rej] += 1
+        self._streak[rej] += 1
+        self.last_rejected[rej] = True
+        acc = idx[accepted]
+        if acc.size == 0:
+            return
+        fresh = contested | back
+        confirming = acc[(self._tentative[acc] > 0) & ~fresh[accepted]]
+        self._tentative[confirming] -= 1
+        self._streak[acc] = 0
+        if back.any():  # swapped rows: predict again from the restored track
+            pr = self._predict(trk, idx, t_m)
+        pr = self._take(pr, accepted)
+        # Update (the same scalar gain on each axis).
+        s = pr.p00 + R
+        k0, k1 = pr.p00 / s, pr.p01 / s
+        innov = z[acc] - pr.x
+        x = pr.x + k0[:, None] * innov
+        v = trk.v[acc] + k1[:, None] * innov
+        speed = _norm(v)
+        over = speed > c.v_max
+        v[over] *= (c.v_max / speed[over])[:, None]
+        trk.x[acc], trk.v[acc] = x, v
+        trk.P[acc, 0, 0] = (1 - k0) * pr.p00
+        trk.P[acc, 0, 1] = trk.P[acc, 1, 0] = (1 - k0) * pr.p01
+        trk.P[acc, 1, 1] = pr.p11 - k1 * pr.p01
+        trk.t[acc] = t_m
+        self._set_bounds(trk, acc)
+        st.accepted[acc] += 1
+
+    def _set_bounds(self, trk: _Track, idx: NDArray[np.intp]) -> None:
+        c = self.config
+        trk.b[idx] = c.n_sigma * np.sqrt(trk.P[idx, 0, 0]) + c.pos_margin
+        cap = c.v_max + _norm(trk.v[idx])
+        trk.bv[idx] = np.minimum(c.n_sigma * np.sqrt(trk.P[idx, 1, 1]) + c.vel_margin, cap)
+
+    def update_all(self, frames: Iterable[RawFrame]) -> None:
+        """`update` each frame in turn."""
+        for f in frames:
+            self.update(f)
+
+    def step(self, t: float, frames: Iterable[RawFrame] = ()) -> HumanEstimate:
+        """Take the frames that arrived by `t` [s], return the estimate at `t`."""
+        self.update_all(frames)
+        return self.estimate(t)
+
+    # ------------------------------------------------------------------ output
+
+    def keypoints(self, t: float) -> KeypointState:
+        """Per-keypoint centres and bounds at time `t` [s] (see the module docstring)."""
+        idx = np.flatnonzero(self._known)
+        pos = np.full((N_KP, 3), np.nan)
+        vel = np.full((N_KP, 3), np.nan)
+        rb = np.full(N_KP, np.nan)
+        rv = np.full(N_KP, np.nan)
+        if idx.size:
+            pr = self._predict(self._trk, idx, t)
+            centre, radius = self._ball(pr)
+            v, r_vel = self._trk.v[idx], pr.r_vel
+            tent = self._tentative[idx] > 0
+            if tent.any():
+                # Unconfirmed re-acquisition: the ball around the estimate that also holds
+                # the anchor's ball.
+                pa = self._predict(self._anc, idx[tent], t)
+                ca, ra = self._ball(pa)
+                radius[tent] = np.maximum(radius[tent], _norm(centre[tent] - ca) + ra)
+                va = self._anc.v[idx[tent]]
+                r_vel[tent] = np.maximum(r_vel[tent], _norm(v[tent] - va) + pa.r_vel)
+            pos[idx], rb[idx], vel[idx], rv[idx] = centre, radius, v, r_vel
+        return KeypointState(pos, rb, vel, rv, self._known.copy())
+
+    @property
+    def newest_stamp(self) -> float:
+        """[s] stamp of the newest accepted measurement (-inf if none)."""
+        return float(self._trk.t[self._known].max()) if self._known.any() else -np.inf
+
+    @property
+    def tentative(self) -> NDArray[np.bool_]:
+        """(9,) keypoints whose last re-acquisition after rejected frames is not yet confirmed."""
+        return np.asarray(self._tentative > 0)
+
+    def estimate(self, t: float) -> HumanEstimate:
+        """The human estimate at `t` [s] (see the module docstring)."""
+        return self._build(t, t)
+
+    def predict(self, t: float, taus: Sequence[float]) -> list[HumanEstimate]:
+        """Estimates at t + tau for each tau [s] >= 0, with validity and age of time `t`."""
+        return [self._build(t + float(tau), t) for tau in taus]
+
+    def _build(self, t_eval: float, t_now: float) -> HumanEstimate:
+        newest = self.newest_stamp
+        age = t_now - newest if np.isfinite(newest) else np.inf
+        if not age <= self.config.timeout:
+            return HumanEstimate.none(stamp=t_eval, age=float(age))
+        kp = self.keypoints(t_eval)
+        a, b, radius, pb, va, vb, vbound = part_geometry(
+            kp, self.body, self.config.v_max, self._radius
+        )
+        ok = (
+            np.isfinite(a).all(axis=1)
+            & np.isfinite(b).all(axis=1)
+            & np.isfinite(pb)
+            & np.isfinite(va).all(axis=1)
+            & np.isfinite(vb).all(axis=1)
+            & np.isfinite(vbound)
+        )
+        names = tuple(p for p, good in zip(PARTS, ok.tolist(), strict=True) if good)
+        caps = Capsules(a[ok], b[ok], radius[ok], names)
+        return HumanEstimate(
+            caps, va[ok], vb[ok], pb[ok], vbound[ok], True, float(t_eval), float(max(age, 0.0))
+        )
+
+
+# Keypoint rows of each part's end points a and b in `PARTS` order (hands: elbow, wrist).
+_A_KP = np.array([_K[n] for n in ("neck", "neck", "r_shoulder", "r_elbow", "r_wrist",
+                                  "l_shoulder", "l_elbow", "l_wrist")])  # fmt: skip
+_B_KP = np.array([_K[n] for n in ("nose", "mid_hip", "r_elbow", "r_wrist", "r_wrist",
+                                  "l_elbow", "l_wrist", "l_wrist")])  # fmt: skip
+_HANDS = np.array([PARTS.index("r_hand"), PARTS.index("l_hand")])
+_HAND_EL = np.array([_K["r_elbow"], _K["l_elbow"]])
+_HAND_WR = np.array([_K["r_wrist"], _K["l_wrist"]])
+
+
+def part_geometry(
+    kp: KeypointState, body: BodyModel, v_max: float, radius: FloatArray | None = None
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Capsule axes a, b (8, 3), radii (8,), position bounds (8,), end-point velocities
+    vel_a, vel_b (8, 3) and velocity bounds (8,) of every part in `PARTS` order, from keypoint
+    centres and bounds. Rows of parts with an unknown keypoint are NaN.
+
+    The axes are those of `BodyModel.segments` (a test checks they agree). Bounds: an end point
+    that is a convex combination of keypoints gets the same combination of their bounds; the
+    hand's far end wrist + L u adds L |u error| <= L min(2, 2 e / |d|), with d the forearm vector
+    and e the sum of the wrist and elbow bounds, and its velocity bound adds
+    L ((|d'| + e') / (|d| - e) + |d'| / |d|), capped at 1.5 v_max + |v| (a hand 0.1 m beyond a
+    >= 0.2 m forearm moves at most 1.5 x the faster arm keypoint).
+    """
+    p, r, v, rv = kp.position, kp.pos_bound, kp.velocity, kp.vel_bound
+    a, b = p[_A_KP], p[_B_KP]
+    ra, rb = r[_A_KP], r[_B_KP]
+    va, vb = v[_A_KP], v[_B_KP]
+    rva, rvb = rv[_A_KP], rv[_B_KP]
+    # Head axis starts part of the way from the neck to the nose.
+    s = body.head_axis_start
+    a[0] = (1 - s) * a[0] + s * b[0]
+    ra[0] = (1 - s) * ra[0] + s * rb[0]
+    va[0] = (1 - s) * va[0] + s * vb[0]
+    rva[0] = (1 - s) * rva[0] + s * rvb[0]
+    # Hands: a = wrist, b = wrist + L u along the forearm.
+    hand_len = body.hand_length * body.scale
+    el, wr = _HAND_EL, _HAND_WR
+    d = p[wr] - p[el]
+    dn = _norm(d)
+    good = dn > 1e-9
+    safe = np.where(good, dn, 1.0)
+    u = np.where(good[:, None], d / safe[:, None], 0.0)
+    e = r[wr] + r[el]
+    d_dot = v[wr] - v[el]
+    e_dot = rv[wr] + rv[el]
+    dd = _norm(d_dot)
+    tip_v = (
+        v[wr] + hand_len * (d_dot - u * np.einsum("ij,ij->i", u, d_dot)[:, None]) / safe[:, None]
+    )
+    tip_b = r[wr] + hand_len * np.minimum(2.0, np.where(good, 2.0 * e / safe, 2.0))
+    tip_vb = rv[wr] + hand_len * ((dd + e_dot) / np.maximum(dn - e, 1e-3) + dd / safe)
+    tip_vb = np.where(good, np.minimum(tip_vb, 1.5 * v_max + _norm(tip_v)), np.inf)
+    h = _HANDS
+    a[h], ra[h], va[h], rva[h] = p[wr], r[wr], v[wr], rv[wr]
+    b[h], rb[h], vb[h], rvb[h] = p[wr] + hand_len * u, tip_b, tip_v, tip_vb
+    if radius is None:
+        radius = np.array([body.radius(part) for part in PARTS])
+    return a, b, radius, np.maximum(ra, rb), va, vb, np.maximum(rva, rvb)

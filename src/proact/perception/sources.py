@@ -1,0 +1,385 @@
+"""Keypoint sources: a simulated sensor, recorded files and OpenPose JSON.
+
+Every source produces `RawFrame`s: (9, 3) keypoints [m] in the world frame, order
+`proact.human.body.KEYPOINTS`, with the capture time `stamp` [s]. A missing keypoint is a row
+of NaN. Frames reach the filter late (latency), some never (drops), possibly out of order.
+
+- `SimulatedSensor(config, rng)`: ground truth plus the faults seen in the recorded data:
+  Gaussian noise, latency with jitter, whole-frame drops, missed keypoints (occlusions lasting a
+  few frames) and tracking glitches (a keypoint jumps 0.1-0.3 m for one or a few frames).
+- `RecordedSource`: replays a (T, 9, 3) array (e.g. `Recording.to_world()`) at its frame rate.
+- `read_openpose_json` / `read_openpose_sequence`: OpenPose's per-frame JSON output, either
+  BODY_25 2-D keypoints back-projected with a given depth and camera intrinsics, or 3-D keypoints.
+"""
+
+from __future__ import annotations
+
+import heapq
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pydantic import Field, model_validator
+
+from proact.config import Config
+from proact.errors import PerceptionError
+from proact.human.body import KEYPOINTS
+
+__all__ = [
+    "CameraIntrinsics",
+    "RawFrame",
+    "RecordedSource",
+    "SensorConfig",
+    "SimulatedSensor",
+    "read_openpose_json",
+    "read_openpose_sequence",
+]
+
+FloatArray = NDArray[np.float64]
+N_KP = len(KEYPOINTS)
+
+
+@dataclass(frozen=True)
+class RawFrame:
+    """One sensor frame: `keypoints` (9, 3) [m] world frame (NaN rows = missing), `stamp` [s].
+
+    `stamp` is the capture time; `arrival` [s] when the frame reached the consumer (>= stamp).
+    """
+
+    stamp: float
+    keypoints: FloatArray
+    arrival: float = float("nan")
+
+    def __post_init__(self) -> None:
+        k = np.asarray(self.keypoints, dtype=np.float64)
+        if k.shape != (N_KP, 3):
+            raise PerceptionError(f"RawFrame: keypoints must be ({N_KP}, 3), got {k.shape}")
+        object.__setattr__(self, "keypoints", k)
+        if not np.isfinite(self.arrival):
+            object.__setattr__(self, "arrival", float(self.stamp))
+
+
+# --------------------------------------------------------------------------- simulated sensor
+
+
+class SensorConfig(Config):
+    """Fault model of the simulated keypoint sensor (defaults: a RealSense + OpenPose rig).
+
+    The noise default (1 cm per axis) is about the frame-to-frame scatter of the recorded wrists
+    at rest; glitch sizes (0.1-0.3 m) and their rarity follow the recorded data's faults.
+    """
+
+    rate: float = Field(30.0, gt=0.0)  # [Hz] camera frame rate
+    noise_std: float = Field(0.01, ge=0.0)  # [m] per axis, isotropic Gaussian
+    latency: float = Field(0.05, ge=0.0)  # [s] mean capture-to-arrival delay
+    latency_jitter: float = Field(0.01, ge=0.0)  # [s] std of the delay (truncated at 0)
+    drop_prob: float = Field(0.02, ge=0.0, le=1.0)  # whole frame never arrives
+    miss_prob: float = Field(0.01, ge=0.0, le=1.0)  # per keypoint and frame: occlusion starts
+    miss_mean_frames: float = Field(3.0, ge=1.0)  # mean occlusion length [frames]
+    jump_prob: float = Field(0.003, ge=0.0, le=1.0)  # per keypoint and frame: glitch starts
+    jump_min: float = Field(0.1, ge=0.0)  # [m] glitch offset size, uniform in [min, max]
+    jump_max: float = Field(0.3, ge=0.0)  # [m]
+    jump_mean_frames: float = Field(1.5, ge=1.0)  # mean glitch length [frames]
+
+    @model_validator(mode="after")
+    def _jump_range(self) -> SensorConfig:
+        if self.jump_max < self.jump_min:
+            raise ValueError("jump_max must be >= jump_min")
+        return self
+
+    @classmethod
+    def perfect(cls) -> SensorConfig:
+        """No noise, no delay, no faults (ground truth at the frame rate)."""
+        return cls(
+            noise_std=0.0,
+            latency=0.0,
+            latency_jitter=0.0,
+            drop_prob=0.0,
+            miss_prob=0.0,
+            jump_prob=0.0,
+        )
+
+
+@dataclass
+class SensorTruth:
+    """What the sensor did to one frame (for tests and evaluation)."""
+
+    stamp: float
+    keypoints: FloatArray  # (9, 3) true keypoints at capture
+    dropped: bool
+    missed: NDArray[np.bool_]  # (9,)
+    jumped: NDArray[np.bool_]  # (9,)
+
+
+@dataclass
+class SimulatedSensor:
+    """Ground truth plus noise, latency, drops, occlusions and glitches; all draws from `rng`.
+
+    Call `observe(t, keypoints_true)` every simulation tick (at least at the frame rate); it
+    captures a frame whenever a capture time has passed (using the truth given at that tick) and
+    returns the frames that have arrived by `t`, in arrival order.
+    """
+
+    config: SensorConfig
+    rng: np.random.Generator
+    t0: float = 0.0  # [s] first capture time
+    history: list[SensorTruth] = field(default_factory=list)
+    keep_history: bool = False
+    _next_capture: float = field(init=False)
+    _queue: list[tuple[float, int, RawFrame]] = field(init=False, default_factory=list)
+    _miss_left: NDArray[np.int64] = field(init=False)
+    _jump_left: NDArray[np.int64] = field(init=False)
+    _jump_offset: FloatArray = field(init=False)
+    _count: int = field(init=False, default=0)
+
+    def __post_init__(self) -> None:
+        self._next_capture = self.t0
+        self._miss_left = np.zeros(N_KP, dtype=np.int64)
+        self._jump_left = np.zeros(N_KP, dtype=np.int64)
+        self._jump_offset = np.zeros((N_KP, 3))
+
+    def _durations(self, n: int, mean: float) -> NDArray[np.int64]:
+        # Geometric lengths >= 1 frame with the given mean.
+        return np.asarray(self.rng.geometric(1.0 / mean, size=n), dtype=np.int64)
+
+    def _capture(self, stamp: float, truth: FloatArray) -> None:
+        c, rng = self.config, self.rng
+        # Occlusions (missed keypoints) and glitches evolve even when the frame is dropped.
+        start_miss = (self._miss_left == 0) & (rng.random(N_KP) < c.miss_prob)
+        self._miss_left[start_miss] = self._durations(int(start_miss.sum()), c.miss_mean_frames)
+        start_jump = (self._jump_left == 0) & (rng.random(N_KP) < c.jump_prob)
+        n_jump = int(start_jump.sum())
+        if n_jump:
+            d = rng.normal(size=(n_jump, 3))
+            d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+            self._jump_offset[start_jump] = d * rng.uniform(c.jump_min, c.jump_max, (n_jump, 1))
+            self._jump_left[start_jump] = self._durations(n_jump, c.jump_mean_frames)
+        missed = self._miss_left > 0
+        jumped = (self._jump_left > 0) & ~missed
+        noise = rng.normal(0.0, c.noise_std, (N_KP, 3)) if c.noise_std > 0 else np.zeros((N_KP, 3))
+        dropped = bool(rng.random() < c.drop_prob)
+        delay = max(0.0, c.latency + c.latency_jitter * float(rng.normal()))
+        self._miss_left = np.maximum(self._miss_left - 1, 0)
+        self._jump_left = np.maximum(self._jump_left - 1, 0)
+        meas = np.asarray(truth, dtype=np.float64) + noise
+        meas[jumped] += self._jump_offset[jumped]
+        meas[missed] = np.nan
+        if self.keep_history:
+            self.history.append(
+                SensorTruth(stamp, np.array(truth, dtype=float), dropped, missed, jumped)
+            )
+        if not dropped:
+            frame = RawFrame(stamp, meas, stamp + delay)
+            heapq.heappush(self._queue, (frame.arrival, self._count, frame))
+
+    def observe(self, t: float, keypoints_true: ArrayLike) -> list[RawFrame]:
+        """Capture (if due) from `keypoints_true` (9, 3) at time `t` [s]; frames arrived by `t`."""
+        truth = np.asarray(keypoints_true, dtype=np.float64)
+        if truth.shape != (N_KP, 3):
+            raise PerceptionError(f"SimulatedSensor: truth must be ({N_KP}, 3), got {truth.shape}")
+        period = 1.0 / self.config.rate
+        if self._next_capture <= t + 1e-12:
+            # The frame shows the truth of this tick, so it is stamped with this tick's time;
+            # capture times missed between ticks are skipped (the camera was not read).
+            self._capture(t, truth)
+            while self._next_capture <= t + 1e-12:
+                self._count += 1
+                self._next_capture = self.t0 + self._count * period
+        out: list[RawFrame] = []
+        while self._queue and self._queue[0][0] <= t + 1e-12:
+            out.append(heapq.heappop(self._queue)[2])
+        return out
+
+
+# --------------------------------------------------------------------------- recorded source
+
+
+@dataclass
+class RecordedSource:
+    """Replays world-frame keypoints `keypoints` (T, 9, 3) captured at `fps` [Hz] from `t0`.
+
+    `frames_until(t)` returns the frames captured at or before `t - latency` not yet returned.
+    NaN rows are passed on as they are (the filter copes with them).
+    """
+
+    keypoints: FloatArray
+    fps: float = 30.0
+    t0: float = 0.0
+    latency: float = 0.0  # [s]
+    _next: int = field(init=False, default=0)
+
+    def __post_init__(self) -> None:
+        k = np.asarray(self.keypoints, dtype=np.float64)
+        if k.ndim != 3 or k.shape[1:] != (N_KP, 3):
+            raise PerceptionError(
+                f"RecordedSource: keypoints must be (T, {N_KP}, 3), got {k.shape}"
+            )
+        if not self.fps > 0:
+            raise PerceptionError(f"RecordedSource: fps must be positive, got {self.fps}")
+        self.keypoints = k
+
+    def __len__(self) -> int:
+        return int(self.keypoints.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """[s] from the first to the last frame."""
+        return (len(self) - 1) / self.fps
+
+    def stamp(self, i: int) -> float:
+        return self.t0 + i / self.fps
+
+    def frames_until(self, t: float) -> list[RawFrame]:
+        out = []
+        while self._next < len(self) and self.stamp(self._next) + self.latency <= t + 1e-12:
+            s = self.stamp(self._next)
+            out.append(RawFrame(s, self.keypoints[self._next], s + self.latency))
+            self._next += 1
+        return out
+
+    def reset(self) -> None:
+        self._next = 0
+
+
+# --------------------------------------------------------------------------- OpenPose JSON
+
+
+class CameraIntrinsics(Config):
+    """Pinhole intrinsics [pixels]: u = fx X / Z + cx, v = fy Y / Z + cy."""
+
+    fx: float = Field(gt=0.0)
+    fy: float = Field(gt=0.0)
+    cx: float
+    cy: float
+
+
+def _fail(path: Path | str, what: str) -> PerceptionError:
+    return PerceptionError(f"{path}: {what}")
+
+
+def _person_array(path: Path | str, person: dict[str, object], key: str, width: int) -> FloatArray:
+    raw = person.get(key)
+    if not isinstance(raw, list):
+        raise _fail(path, f"'{key}' must be a list of numbers")
+    try:
+        arr = np.asarray(raw, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise _fail(path, f"'{key}' holds values that are not numbers") from None
+    if arr.ndim != 1 or arr.size % width or arr.size // width < N_KP:
+        raise _fail(
+            path,
+            f"'{key}' must hold >= {N_KP} keypoints x {width} values (BODY_25: 25 x {width}), "
+            f"got {arr.size} values",
+        )
+    return arr.reshape(-1, width)[:N_KP]
+
+
+def read_openpose_json(
+    path: str | Path,
+    *,
+    depth: float | ArrayLike | None = None,
+    intrinsics: CameraIntrinsics | None = None,
+    T_world_cam: ArrayLike | None = None,
+    person: int | None = None,
+    min_confidence: float = 0.1,
+    units_per_metre: float = 1.0,
+) -> FloatArray:
+    """(9, 3) world keypoints [m] of one person from an OpenPose JSON file.
+
+    With `depth` [m] (a scalar or one value per BODY_25 keypoint, (25,) or (9,)) and
+    `intrinsics`, the 2-D `pose_keypoints_2d` are back-projected; otherwise the 3-D
+    `pose_keypoints_3d` (x, y, z, score; divided by `units_per_metre`, e.g. 1000 for mm) are used.
+    Points are then mapped by `T_world_cam` (4, 4) (identity if None). A keypoint with
+    confidence below `min_confidence` (OpenPose writes 0 for undetected) is NaN.
+    `person`: index in "people"; None takes the person with the highest summed confidence over
+    the nine keypoints. No person in the file gives all-NaN keypoints.
+    Malformed files raise `PerceptionError` naming the file.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise _fail(path, "file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise _fail(path, f"cannot read file ({exc})") from None
+    except json.JSONDecodeError as exc:
+        raise _fail(
+            path, f"invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
+        ) from None
+    if not isinstance(data, dict) or not isinstance(data.get("people"), list):
+        raise _fail(path, "expected an object with a 'people' list (OpenPose --write_json output)")
+    people = data["people"]
+    use_2d = depth is not None
+    if use_2d and intrinsics is None:
+        raise _fail(path, "2-D keypoints need camera intrinsics to back-project with depth")
+    key, width = ("pose_keypoints_2d", 3) if use_2d else ("pose_keypoints_3d", 4)
+    if not people:
+        return np.full((N_KP, 3), np.nan)
+    arrays = []
+    for i, p in enumerate(people):
+        if not isinstance(p, dict):
+            raise _fail(path, f"people[{i}] must be an object")
+        arrays.append(_person_array(path, p, key, width))
+    if person is None:
+        idx = int(np.argmax([np.nansum(a[:, -1]) for a in arrays]))
+    elif 0 <= person < len(arrays):
+        idx = person
+    else:
+        raise _fail(path, f"person {person} requested, file has {len(arrays)}")
+    a = arrays[idx]
+    conf = a[:, -1]
+    if use_2d:
+        assert intrinsics is not None
+        zz = np.asarray(depth, dtype=np.float64).ravel()
+        if zz.size == 1:
+            zz = np.full(N_KP, zz[0])
+        elif zz.size in (N_KP, 25):
+            zz = zz[:N_KP]
+        else:
+            raise _fail(path, f"depth must be a scalar or 9 or 25 values, got {zz.size}")
+        u, v = a[:, 0], a[:, 1]
+        pts = np.column_stack(
+            [(u - intrinsics.cx) / intrinsics.fx * zz, (v - intrinsics.cy) / intrinsics.fy * zz, zz]
+        )
+        pts[~(zz > 0)] = np.nan
+    else:
+        pts = a[:, :3] / units_per_metre
+    pts[~(conf >= min_confidence) | ~np.isfinite(pts).all(axis=1)] = np.nan
+    if T_world_cam is not None:
+        T = np.asarray(T_world_cam, dtype=np.float64)
+        if T.shape != (4, 4):
+            raise PerceptionError(f"T_world_cam must be (4, 4), got {T.shape}")
+        pts = pts @ T[:3, :3].T + T[:3, 3]
+    return np.asarray(pts)
+
+
+def read_openpose_sequence(
+    paths: Sequence[str | Path],
+    *,
+    fps: float = 30.0,
+    t0: float = 0.0,
+    depth: float | ArrayLike | None = None,
+    intrinsics: CameraIntrinsics | None = None,
+    T_world_cam: ArrayLike | None = None,
+    min_confidence: float = 0.1,
+    units_per_metre: float = 1.0,
+) -> list[RawFrame]:
+    """Frames from OpenPose per-frame JSON files (sorted by name), stamped t0 + i / fps."""
+    files = sorted(Path(p) for p in paths)
+    return [
+        RawFrame(
+            t0 + i / fps,
+            read_openpose_json(
+                f,
+                depth=depth,
+                intrinsics=intrinsics,
+                T_world_cam=T_world_cam,
+                min_confidence=min_confidence,
+                units_per_metre=units_per_metre,
+            ),
+        )
+        for i, f in enumerate(files)
+    ]

@@ -1,0 +1,444 @@
+"""Keypoint filter: NaN-free estimates, bounded lag, covering bounds, jump rejection, staleness."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from proact.human.body import KEYPOINTS, PARTS, BodyModel, keypoint_index
+from proact.human.estimate import HumanEstimate
+from proact.human.recorded import read_recording
+from proact.perception.filter import FilterConfig, KeypointFilter, part_geometry
+from proact.perception.sources import RawFrame, RecordedSource, SensorConfig, SimulatedSensor
+from proact.perception.synthetic import min_jerk, synthetic_motion
+
+DATA = Path(__file__).parents[1] / "data" / "human_assembly"
+SHARED = Path(__file__).parents[2] / ".." / "shared" / "data" / "human_assembly_data"
+DT = 1.0 / 30.0
+WR = keypoint_index("r_wrist")
+# A fixed, plausible posture (world frame, worker on +x facing -x).
+POSE = np.array(
+    [
+        [0.67, 0.0, 0.71],
+        [0.75, 0.0, 0.55],
+        [0.74, 0.18, 0.55],
+        [0.70, 0.28, 0.30],
+        [0.55, 0.22, 0.15],
+        [0.76, -0.18, 0.55],
+        [0.72, -0.28, 0.30],
+        [0.57, -0.22, 0.15],
+        [0.77, 0.0, 0.05],
+    ]
+)
+
+
+def finite_estimate(est: HumanEstimate) -> bool:
+    arrays = (est.capsules.a, est.capsules.b, est.vel_a, est.vel_b, est.pos_bound, est.vel_bound)
+    return all(np.isfinite(a).all() for a in arrays) and np.isfinite(est.stamp)
+
+
+def run_track(track: np.ndarray, *, latency: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Feed noise-free frames with the right wrist on `track` (T, 3); per-frame wrist error
+    and bound of the estimate at capture time + latency."""
+    f = KeypointFilter()
+    err, bound = [], []
+    for i, x in enumerate(track):
+        kp = POSE.copy()
+        kp[WR] = x
+        f.update(RawFrame(i * DT, kp))
+        s = f.keypoints(i * DT + latency)
+        x_true = track[min(i + round(latency / DT), len(track) - 1)]
+        err.append(np.linalg.norm(s.position[WR] - x_true))
+        bound.append(s.pos_bound[WR])
+    return np.array(err), np.array(bound)
+
+
+# ------------------------------------------------------------------ recorded data
+
+
+def replay(keypoints: np.ndarray) -> tuple[KeypointFilter, list[HumanEstimate]]:
+    src = RecordedSource(keypoints, fps=30.0)
+    f = KeypointFilter()
+    out = [f.step(src.stamp(i), src.frames_until(src.stamp(i))) for i in range(len(src))]
+    return f, out
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in DATA.glob("*.txt")))
+def test_recorded_excerpts_pass_without_nan(name: str) -> None:
+    """Every recorded excerpt (NaN rows, zero shoulders, glitches) gives finite, valid estimates."""
+    kp = read_recording(DATA / name).to_world()
+    _, ests = replay(kp)
+    assert all(e.valid for e in ests)
+    assert all(finite_estimate(e) for e in ests)
+    assert all(len(e.capsules) > 0 for e in ests)
+
+
+def test_nan_rows_are_held_with_a_growing_bound() -> None:
+    """At the recorded NaN rows the right forearm stays in the estimate, its bound grows."""
+    kp = read_recording(DATA / "task3_human2_trial2_rows181-260.txt").to_world()
+    _, ests = replay(kp)
+    before, during = ests[30], ests[32]
+    assert "r_forearm" in during.capsules.names
+    i0, i1 = before.capsules.index("r_forearm"), during.capsules.index("r_forearm")
+    assert during.pos_bound[i1] > before.pos_bound[i0]
+    # Parts whose keypoints the recording never has (right shoulder) are left out.
+    assert "r_upper_arm" not in during.capsules.names and "torso" not in during.capsules.names
+
+
+def test_recorded_glitches_are_rejected() -> None:
+    """The glitchy excerpt has 0.1-0.5 m one-frame jumps (> 5 m/s); the filter rejects them, and
+    successive estimates stay consistent: the wrist balls of frames k and k+1 are never
+    farther apart than a human can move in a frame (2 m/s), so one truth can lie in both."""
+    kp = read_recording(DATA / "task5_human2_trial2_rows91-190.txt").to_world()
+    f, ests = replay(kp)
+    assert f.stats.rejected.sum() >= 10
+    raw = kp[:, WR]
+    assert np.nanmax(np.linalg.norm(np.diff(raw, axis=0), axis=1)) / DT > 5.0
+    j = [e.capsules.index("r_forearm") for e in ests]
+    w = np.array([e.capsules.b[i] for e, i in zip(ests, j, strict=True)])
+    r = np.array([e.pos_bound[i] for e, i in zip(ests, j, strict=True)])
+    gap = np.linalg.norm(np.diff(w, axis=0), axis=1) - r[:-1] - r[1:]
+    assert (gap <= 2.0 * DT + 1e-9).all()
+
+
+FAULTY_TRIALS = ("Task3/Human2/trial2.txt", "Task5/Human2/trial2.txt", "Task4/Human2/trial2.txt")
+
+
+@pytest.mark.skipif(not SHARED.is_dir(), reason="../shared/data/human_assembly_data not present")
+def test_all_shared_recordings_pass_without_nan() -> None:
+    """Recorded trials: no exception, no NaN out, always valid. The three faultiest trials (NaN
+    rows, most glitches) in full, the other 17 for their first 10 s (to keep the test fast)."""
+    files = sorted(SHARED.glob("Task*/Human*/trial*.txt"))
+    assert len(files) == 20
+    for path in files:
+        kp = read_recording(path).to_world()
+        every = 1 if str(path.relative_to(SHARED)) in FAULTY_TRIALS else 0
+        if not every:
+            kp, every = kp[:300], 3
+        src = RecordedSource(kp, fps=30.0)
+        f = KeypointFilter()
+        for i in range(len(src)):
+            f.update_all(src.frames_until(src.stamp(i)))
+            if i % every == 0:
+                est = f.estimate(src.stamp(i))
+                assert est.valid and finite_estimate(est), (path, i)
+
+
+# ------------------------------------------------------------------ lag
+
+
+def test_step_response_settles_within_five_frames() -> None:
+    """A 5 cm step (possible for a human within a frame) is followed: error < 10 % of the step
+    within 5 frames (167 ms), overshoot < 25 %, and the bound always holds the truth."""
+    h = 0.05
+    track = np.array([POSE[WR] + [0, 0, h * (i >= 20)] for i in range(60)])
+    err, bound = run_track(track)
+    assert (err[25:] < 0.1 * h).all()
+    assert err[21:].max() < 0.25 * h
+    assert (err <= bound).all()
+
+
+@pytest.mark.parametrize("speed", [0.5, 1.0, 2.0])
+def test_ramp_lag_is_bounded_and_vanishes(speed: float) -> None:
+    """Starting to move at constant speed: the lag error stays below speed x 1 frame and is
+    < 1 mm after 0.2 s (the constant-velocity model has no steady ramp lag)."""
+    track = np.array([POSE[WR] + [0, speed * max(i - 20, 0) * DT, 0] for i in range(60)])
+    err, bound = run_track(track)
+    assert err.max() < speed * DT
+    assert err[26:].max() < 1e-3
+    assert (err <= bound).all()
+
+
+def test_latency_is_compensated_by_prediction() -> None:
+    """With 100 ms latency, the estimate at the current time tracks the current truth of a
+    1 m/s ramp to < 5 mm (holding the delayed value would lag by 0.1 m)."""
+    track = np.array([POSE[WR] + [0, 1.0 * i * DT, 0] for i in range(60)])
+    err, bound = run_track(track, latency=0.1)
+    assert err[30:-3].max() < 5e-3
+    assert (err[:-3] <= bound[:-3]).all()
+
+
+def test_minimum_jerk_reach_is_tracked_inside_the_bound() -> None:
+    """A 0.4 m reach in 0.5 s (peak 1.5 m/s) is tracked within 1.5 cm, inside the bound."""
+    s = np.clip((np.arange(60) * DT - 0.3) / 0.5, 0, 1)
+    track = POSE[WR] + min_jerk(s)[:, None] * np.array([-0.4, 0.0, 0.0])
+    err, bound = run_track(track)
+    assert err.max() < 0.015
+    assert (err <= bound).all()
+
+
+# ------------------------------------------------------------------ bounds
+
+
+def coverage(seed: int, duration: float = 15.0) -> tuple[float, float]:
+    """Fraction of (tick, part) where both true axis end points are within pos_bound, and the
+    same for the end-point velocities (finite differences of the truth)."""
+    rng = np.random.default_rng(seed)
+    dt = 1.0 / 90.0
+    t, kp = synthetic_motion(rng, duration, dt)
+    sensor = SimulatedSensor(SensorConfig(), rng)
+    f = KeypointFilter()
+    body = BodyModel()
+    hit, hit_v = [], []
+    for i, ti in enumerate(t):
+        est = f.step(ti, sensor.observe(ti, kp[i]))
+        if ti < 0.5 or i == 0 or i == len(t) - 1:
+            continue
+        assert est.valid
+        a, b, _ = body.segments(kp[i])
+        a1, b1, _ = body.segments(kp[i + 1])
+        a0, b0, _ = body.segments(kp[i - 1])
+        idx = [PARTS.index(n) for n in est.capsules.names]
+        e = np.maximum(
+            np.linalg.norm(est.capsules.a - a[idx], axis=1),
+            np.linalg.norm(est.capsules.b - b[idx], axis=1),
+        )
+        ev = np.maximum(
+            np.linalg.norm(est.vel_a - (a1 - a0)[idx] / (2 * dt), axis=1),
+            np.linalg.norm(est.vel_b - (b1 - b0)[idx] / (2 * dt), axis=1),
+        )
+        hit.extend(e <= est.pos_bound)
+        hit_v.extend(ev <= est.vel_bound)
+    return float(np.mean(hit)), float(np.mean(hit_v))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_bounds_contain_the_truth_at_stated_noise(seed: int) -> None:
+    """Default sensor (1 cm noise, 50 ms latency, 2 % drops, occlusions, 0.1-0.3 m glitches):
+    the position and velocity bounds hold the true capsule end points >= 99 % of the time."""
+    pos, vel = coverage(seed)
+    assert pos >= 0.99
+    assert vel >= 0.99
+
+
+def test_part_axes_agree_with_the_body_model() -> None:
+    """part_geometry (vectorised) and BodyModel.segments give the same capsule axes."""
+    rng = np.random.default_rng(3)
+    body = BodyModel(scale=1.1)
+    f = KeypointFilter(body=body)
+    for _ in range(20):
+        kp = POSE + rng.normal(0, 0.05, POSE.shape)
+        f.reset()
+        f.update(RawFrame(0.0, kp))
+        s = f.keypoints(0.0)
+        a, b, r, *_ = part_geometry(s, body, 2.0)
+        a_ref, b_ref, r_ref = body.segments(kp)
+        np.testing.assert_allclose(a, a_ref, atol=1e-12)
+        np.testing.assert_allclose(b, b_ref, atol=1e-12)
+        np.testing.assert_allclose(r, r_ref)
+
+
+def test_hand_tip_bound_covers_direction_error() -> None:
+    """Moving wrist and elbow anywhere within their bounds keeps the hand tip within its bound."""
+    rng = np.random.default_rng(4)
+    body = BodyModel()
+    f = KeypointFilter()
+    f.update(RawFrame(0.0, POSE))
+    s = f.keypoints(0.2)  # a stale estimate: large bounds
+    _, b, _, pb, *_ = part_geometry(s, body, 2.0)
+    h = PARTS.index("r_hand")
+    el, wr = keypoint_index("r_elbow"), keypoint_index("r_wrist")
+    for _ in range(300):
+        kp = s.position.copy()
+        for k in (el, wr):
+            d = rng.normal(size=3)
+            kp[k] += d / np.linalg.norm(d) * s.pos_bound[k] * rng.uniform() ** (1 / 3)
+        _, b_true, _ = body.segments(kp)
+        assert np.linalg.norm(b_true[h] - b[h]) <= pb[h] + 1e-12
+
+
+def test_missing_keypoint_bound_grows_with_max_speed() -> None:
+    """A keypoint not seen for tau is held; after long gaps its bound is b + v_max tau."""
+    cfg = FilterConfig()
+    f = KeypointFilter(cfg)
+    for i in range(30):
+        f.update(RawFrame(i * DT, POSE))
+    t_last = 29 * DT
+    b0 = f.keypoints(t_last).pos_bound[WR]
+    kp = POSE.copy()
+    kp[WR] = np.nan
+    bounds = []
+    for i in range(30, 45):
+        f.update(RawFrame(i * DT, kp))
+        s = f.keypoints(i * DT)
+        bounds.append(s.pos_bound[WR])
+        np.testing.assert_allclose(s.position[WR], POSE[WR], atol=1e-3)
+    assert np.all(np.diff(bounds) > 0)
+    tau = 44 * DT - t_last
+    assert bounds[-1] <= b0 + cfg.v_max * tau + 1e-12
+    assert bounds[-1] == pytest.approx(b0 + cfg.v_max * tau, rel=1e-9)
+    assert f.stats.missing[WR] == 15
+
+
+# ------------------------------------------------------------------ jumps, staleness
+
+
+def test_impossible_jump_is_rejected_and_counted() -> None:
+    """A wrist 0.3 m away one frame later (9 m/s) is rejected; the estimate does not move."""
+    f = KeypointFilter()
+    for i in range(30):
+        f.update(RawFrame(i * DT, POSE))
+    kp = POSE.copy()
+    kp[WR] += [0.0, 0.0, 0.3]
+    f.update(RawFrame(30 * DT, kp))
+    assert f.last_rejected[WR] and f.last_rejected.sum() == 1
+    assert f.stats.rejected[WR] == 1
+    s = f.keypoints(30 * DT)
+    assert np.linalg.norm(s.position[WR] - POSE[WR]) < 1e-3
+    f.update(RawFrame(31 * DT, POSE))  # the glitch is over
+    assert not f.last_rejected.any()
+    s = f.keypoints(31 * DT)
+    assert np.linalg.norm(s.position[WR] - POSE[WR]) < 1e-3
+    assert s.pos_bound[WR] < 0.1  # doubt (the anchor) is kept for a few frames ...
+    for i in range(32, 36):
+        f.update(RawFrame(i * DT, POSE))
+    assert not f.tentative.any()
+    assert f.keypoints(35 * DT).pos_bound[WR] < 0.05  # ... then the bound is back to normal
+
+
+def test_real_fast_move_is_followed_and_bounded_meanwhile() -> None:
+    """A real 0.3 m displacement done at 2 m/s is followed, and while the filter still doubts it
+    (rejections, then a tentative re-acquisition) the bound holds the truth."""
+    n = 6  # 0.3 m at 2 m/s lasts 4.5 frames: the truth moves 6.7 cm per frame
+    track = [POSE[WR] + [0, 0, min(0.3, 2.0 * DT * max(i - 29, 0))] for i in range(30 + n + 20)]
+    f = KeypointFilter()
+    errs = []
+    for i, x in enumerate(track):
+        kp = POSE.copy()
+        kp[WR] = x
+        f.update(RawFrame(i * DT, kp))
+        s = f.keypoints(i * DT)
+        errs.append(np.linalg.norm(s.position[WR] - x))
+        assert errs[-1] <= s.pos_bound[WR]
+    assert errs[-1] < 2e-3
+
+
+def test_multi_frame_glitch_keeps_the_truth_in_the_bound() -> None:
+    """A glitch that persists for 4 frames is eventually believed, but the bound keeps the
+    true (unmoved) wrist inside until the glitch ends and the filter returns."""
+    f = KeypointFilter()
+    for i in range(30):
+        f.update(RawFrame(i * DT, POSE))
+    for i in range(30, 60):
+        kp = POSE.copy()
+        if i < 34:
+            kp[WR] += [0.15, 0.0, 0.0]
+        f.update(RawFrame(i * DT, kp))
+        s = f.keypoints(i * DT)
+        assert np.linalg.norm(s.position[WR] - POSE[WR]) <= s.pos_bound[WR]
+    assert np.linalg.norm(f.keypoints(59 * DT).position[WR] - POSE[WR]) < 5e-3
+
+
+def test_no_data_for_the_timeout_gives_no_estimate() -> None:
+    """Valid while data are fresher than the timeout; then HumanEstimate.none; valid again
+    as soon as data resume."""
+    cfg = FilterConfig(timeout=0.5)
+    f = KeypointFilter(cfg)
+    for i in range(10):
+        assert f.step(i * DT, [RawFrame(i * DT, POSE)]).valid
+    last = 9 * DT
+    assert f.estimate(last + 0.49).valid
+    assert f.estimate(last + 0.49).age == pytest.approx(0.49)
+    stale = f.estimate(last + 0.51)
+    assert not stale.valid and len(stale.capsules) == 0
+    assert stale.age == pytest.approx(0.51)
+    # All-NaN frames are no data either.
+    f.update(RawFrame(last + 0.6, np.full((9, 3), np.nan)))
+    assert not f.estimate(last + 0.6).valid
+    assert f.step(last + 0.7, [RawFrame(last + 0.7, POSE)]).valid
+
+
+def test_never_seen_filter_is_invalid() -> None:
+    assert not KeypointFilter().estimate(0.0).valid
+
+
+def test_late_frames_are_skipped_and_counted() -> None:
+    f = KeypointFilter()
+    f.update(RawFrame(1.0, POSE))
+    f.update(RawFrame(0.9, POSE + 0.05))
+    assert (f.stats.late == 1).all()
+    np.testing.assert_allclose(f.keypoints(1.0).position, POSE)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.one_of(st.floats(-1.0, 3.0), st.just(float("nan"))),
+            st.lists(
+                st.one_of(
+                    st.floats(allow_nan=True, allow_infinity=True),
+                    st.floats(-2.0, 2.0),
+                ),
+                min_size=27,
+                max_size=27,
+            ),
+        ),
+        min_size=1,
+        max_size=25,
+    ),
+    st.floats(0.0, 5.0),
+)
+def test_arbitrary_garbage_never_raises_and_never_gives_nan(
+    frames: list[tuple[float, list[float]]], t_query: float
+) -> None:
+    """Any stamps (NaN, out of order) and any values (NaN, inf, huge): finite output, no raise."""
+    f = KeypointFilter()
+    for stamp, values in frames:
+        f.update(RawFrame(stamp, np.asarray(values).reshape(9, 3)))
+        est = f.estimate(t_query)
+        assert finite_estimate(est)
+        for p in f.predict(t_query, [0.0, 0.1, 1.0]):
+            assert finite_estimate(p)
+
+
+# ------------------------------------------------------------------ prediction, determinism
+
+
+def test_prediction_extrapolates_with_growing_bounds() -> None:
+    """On a 1 m/s ramp, predictions at t + tau are near the future truth, inside growing bounds,
+    and carry the validity and age of time t."""
+    f = KeypointFilter()
+    for i in range(40):
+        kp = POSE.copy()
+        kp[WR] += [0.0, i * DT, 0.0]
+        f.update(RawFrame(i * DT, kp))
+    t = 39 * DT
+    taus = [0.0, 0.1, 0.3, 1.0]
+    preds = f.predict(t, taus)
+    hand = [p.pos_bound[p.capsules.index("r_forearm")] for p in preds]
+    assert np.all(np.diff(hand) > 0)
+    for tau, p in zip(taus, preds, strict=True):
+        assert p.valid and p.stamp == pytest.approx(t + tau) and p.age == pytest.approx(0.0)
+        wrist = p.capsules.b[p.capsules.index("r_forearm")]
+        truth = POSE[WR] + [0.0, 39 * DT + tau, 0.0]
+        assert np.linalg.norm(wrist - truth) <= p.pos_bound[p.capsules.index("r_forearm")]
+    w01 = preds[1].capsules.b[preds[1].capsules.index("r_forearm")]
+    assert np.linalg.norm(w01 - (POSE[WR] + [0.0, 39 * DT + 0.1, 0.0])) < 5e-3
+
+
+def test_same_seed_same_estimates() -> None:
+    """Sensor and filter together are deterministic per seed; another seed differs."""
+
+    def run(seed: int) -> np.ndarray:
+        rng = np.random.default_rng(seed)
+        t, kp = synthetic_motion(rng, 3.0, 1.0 / 60.0)
+        sensor = SimulatedSensor(SensorConfig(jump_prob=0.02, miss_prob=0.05), rng)
+        f = KeypointFilter()
+        out = []
+        for i, ti in enumerate(t):
+            e = f.step(ti, sensor.observe(ti, kp[i]))
+            out.append(np.concatenate([e.capsules.a.ravel(), e.pos_bound, e.vel_bound]))
+        return np.concatenate(out)
+
+    a, b, c = run(7), run(7), run(8)
+    assert a.shape == b.shape and np.array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_keypoint_order_is_the_body_models() -> None:
+    assert len(KEYPOINTS) == 9 and keypoint_index("r_wrist") == WR
