@@ -22,7 +22,6 @@ rational-arithmetic reference (tests/geometry).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -68,10 +67,7 @@ class Capsules:
             )
         if r.shape != (a.shape[0],):
             raise GeometryError(f"Capsules: radius must have shape ({a.shape[0]},); got {r.shape}")
-        # One sum catches any NaN/inf (the exact test runs only then, for huge finite values).
-        if not math.isfinite(a.sum() + b.sum() + r.sum()) and not (
-            np.isfinite(a).all() and np.isfinite(b).all() and np.isfinite(r).all()
-        ):
+        if not (np.isfinite(a).all() and np.isfinite(b).all() and np.isfinite(r).all()):
             raise GeometryError("Capsules: end points and radii must be finite (no NaN/inf)")
         if r.size and r.min() < 0:
             raise GeometryError(f"Capsules: radii must be >= 0; got {r.tolist()}")
