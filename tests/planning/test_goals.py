@@ -1,0 +1,94 @@
+"""Goal solver: the presented surface faces the worker, clearance, caching, back-off, home."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from proact.container import ContainerModel
+from proact.human.body import BodyModel
+from proact.human.estimate import HumanEstimate
+from proact.planning.demo import container_robot, leaning_worker_keypoints, upright_worker_keypoints
+from proact.planning.goals import GoalConfig, GoalSolver, WorkerAnchor
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return container_robot()
+
+
+def _human(kp):
+    return HumanEstimate.exact(BodyModel().capsules(kp))
+
+
+def test_each_surface_faces_the_worker_outside_d_min(robot):
+    """For surfaces 1..4 the IK goal puts the container where asked, with surface j facing
+    the worker's chest, and keeps every avoided part of an upright worker beyond d_min."""
+    solver = GoalSolver(robot)
+    human = _human(upright_worker_keypoints())
+    cont = ContainerModel()
+    chest = human.capsules.a[human.capsules.index("torso")]
+    q = solver.home().q
+    for j in range(1, 5):
+        goal = solver.display_surface(j, q, human)
+        assert goal.success, goal.reason
+        T_wc = robot.link_pose(goal.q, "end_effector_link") @ cont.T_ee_container
+        np.testing.assert_allclose(T_wc, goal.T_world_container, atol=1e-4)
+        viewer = np.array([chest[0], chest[1], T_wc[2, 3]])  # the chest, seen horizontally
+        assert cont.facing_surface(T_wc, viewer, max_angle=0.05) == j
+        n_world = T_wc[:3, :3] @ cont.surface_normal(j)
+        assert abs(n_world[2]) < 1e-4  # horizontal
+        assert goal.clearance >= solver.config.clearance_margin
+        assert goal.T_world_container[0, 3] == pytest.approx(1.32 - solver.config.distance)
+        q = goal.q
+
+
+def test_goal_prefers_the_solution_near_the_current_q(robot):
+    """Changing surface 1 -> 2 turns mostly the last wrist joint (continuous)."""
+    solver = GoalSolver(robot)
+    human = _human(upright_worker_keypoints())
+    g1 = solver.display_surface(1, solver.home().q, human)
+    g2 = solver.display_surface(2, g1.q, human)
+    d = robot.wrap(g2.q - g1.q)
+    assert abs(abs(d[6]) - np.pi / 2) < 0.3
+    assert np.max(np.abs(d[:6])) < 0.3
+
+
+def test_goals_are_cached_per_worker_position(robot):
+    """The same stance (within a bin) returns the cached configuration; another stance does not."""
+    solver = GoalSolver(robot)
+    q0 = solver.home().q
+    a = solver.display_surface(1, q0, _human(upright_worker_keypoints()))
+    b = solver.display_surface(1, q0 + 0.05, _human(upright_worker_keypoints(hip_x=1.31)))
+    assert b.reason == "cached"
+    np.testing.assert_array_equal(a.q, b.q)
+    c = solver.display_surface(1, q0, _human(upright_worker_keypoints(hip_x=1.45)))
+    assert c.reason != "cached"
+
+
+def test_leaning_worker_moves_the_container_back(robot):
+    """When the default pose would be inside d_min of a leaning worker, the goal backs off."""
+    solver = GoalSolver(robot)
+    human = _human(leaning_worker_keypoints(0.55))
+    goal = solver.display_surface(1, solver.home().q, human)
+    assert goal.success and "back toward the robot" in goal.reason
+    assert goal.clearance >= solver.config.clearance_margin
+    assert goal.T_world_container[0, 3] < 1.32 - solver.config.distance
+
+
+def test_no_estimate_uses_the_nominal_worker(robot):
+    solver = GoalSolver(robot)
+    anchor = WorkerAnchor.from_estimate(None, solver.config)
+    assert anchor.nominal
+    goal = solver.display_surface(3, solver.home().q, None)
+    assert goal.success and goal.clearance == np.inf
+    np.testing.assert_allclose(goal.T_world_container[:3, 3], [0.55, 0.0, 0.35], atol=1e-9)
+
+
+def test_home_and_bad_surface(robot):
+    solver = GoalSolver(robot, config=GoalConfig(home_center=(0.3, 0.1, 0.3)))
+    home = solver.home()
+    assert home.success and home.kind == "home"
+    np.testing.assert_allclose(home.T_world_container[:3, 3], [0.3, 0.1, 0.3])
+    with pytest.raises(ValueError, match="surface"):
+        solver.display_surface(5, home.q)
