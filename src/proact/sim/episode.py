@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from proact.container import N_BLOCKS
+from proact.container import N_BLOCKS, ContainerModel
 from proact.errors import ProactError, ScenarioError
 from proact.human.body import KEYPOINTS, PARTS, BodyModel
 from proact.human.population import sample_population
@@ -37,6 +37,7 @@ from proact.human.recorded import read_recording
 from proact.human.safety_spec import SafetySpec
 from proact.human.scene import Worker
 from proact.human.worker import ScriptedWorker, SimulatedWorker, WorkerParams
+from proact.planning import CFSPlanner, GoalSolver, Replanner
 from proact.sim.baseline import (
     BaselineDecider,
     Decider,
@@ -45,16 +46,17 @@ from proact.sim.baseline import (
     ScriptedDecider,
 )
 from proact.sim.distances import body_segments_batch, part_distances_batch
+from proact.sim.interpolate import InterpolationPlanner
 from proact.sim.scenario import Scenario, WorkerConfig
-from proact.sim.standins import StandinGoals
 from proact.sim.system import (
     FILTER_STATUSES,
+    PlannerLike,
     SimRobot,
     SimSensor,
     System,
     build_filter,
 )
-from proact.sim.world import WORKER_VIEWPOINT, World
+from proact.sim.world import WORKER_VIEWPOINT, World, robot_with_container
 from proact.task import ProgressTracker, TaskGraph, container_task
 
 __all__ = ["ARRAY_FIELDS", "EpisodeLog", "LogError", "run_episode"]
@@ -169,6 +171,13 @@ def worker_params(cfg: WorkerConfig) -> WorkerParams:
     return WorkerParams.model_validate(member.model_dump() | overrides) if overrides else member
 
 
+def _handedness(scenario: Scenario) -> str:
+    wc = scenario.worker
+    if wc.model in ("scripted", "recorded"):
+        return "right"
+    return worker_params(wc).handedness
+
+
 def build_worker(scenario: Scenario) -> tuple[Worker, str]:
     """The scenario's worker and its handedness."""
     wc = scenario.worker
@@ -189,12 +198,18 @@ def build_worker(scenario: Scenario) -> tuple[Worker, str]:
 
 
 def build_system(
-    scenario: Scenario, world: World, goals: StandinGoals, handedness: str
+    scenario: Scenario, world: World, goals: GoalSolver, handedness: str
 ) -> tuple[System, list[str]]:
     """The robot side for the scenario's system and safety controller; also the stand-ins used."""
-    standins = ["perception", "intention", "planner", "goals"]
+    standins = ["perception", "intention"]
     graph = container_task()
     spec = _spec(scenario, handedness)
+    pc = scenario.planning
+    planner: PlannerLike
+    if pc.planner == "cfs":
+        planner = Replanner(CFSPlanner(world.robot, pc.cfs), spec, pc.replan)
+    else:
+        planner = InterpolationPlanner(world.robot)
     system = System(
         robot_model=world.robot,
         decider=_decider(scenario, graph),
@@ -204,6 +219,7 @@ def build_system(
         intention_every=scenario.rates.intention_every,
         task_blocks=frozenset(scenario.blocks),
         goals=goals,
+        planner=planner,
         safety=build_filter(scenario.safety, world.robot, spec),
         progress=ProgressTracker(graph),
     )
@@ -223,14 +239,20 @@ def run_episode(
     worker_rng, _perception_rng = rng.spawn(2)
     rates = scenario.rates
     dt = rates.control_dt
-    goals = StandinGoals()
+    handedness = _handedness(scenario)
+    goals = GoalSolver(
+        robot_with_container(),
+        ContainerModel(),
+        scenario.planning.goals,
+        _spec(scenario, handedness),
+    )
     world = World.create(
         layout=scenario.layout,
-        q0=goals.q_home,
+        q0=goals.home().q,
         task_blocks=frozenset(scenario.blocks),
         settle_time=scenario.settle_time,
     )
-    worker, handedness = build_worker(scenario)
+    worker, _ = build_worker(scenario)
     system, standins = build_system(scenario, world, goals, handedness)
     robot = SimRobot(world, dt, rates.substeps)
     sensor = SimSensor()

@@ -29,6 +29,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Literal
 
+import numpy as np
 from pydantic import Field, field_validator, model_validator
 
 from proact.config import Config, config_from_mapping, read_yaml
@@ -41,11 +42,13 @@ from proact.control import (
 from proact.errors import ConfigError, ScenarioError
 from proact.human.recorded import RecordedPlacement
 from proact.human.worker import WorkerParams
+from proact.planning import CFSConfig, GoalConfig, ReplanConfig
 
 __all__ = [
     "ControllerName",
     "LayoutConfig",
     "PerceptionConfig",
+    "PlanningConfig",
     "RatesConfig",
     "SafetyConfig",
     "Scenario",
@@ -97,6 +100,28 @@ class SafetyConfig(Config):
     robust_ssa: RobustSSAConfig = RobustSSAConfig()
     stop_in_zone: StopInZoneConfig = StopInZoneConfig()
     iso_ssm: SSMConfig = SSMConfig()
+
+
+class PlanningConfig(Config):
+    """How the robot reaches its goals.
+
+    `planner`: `cfs` (`proact.planning.Replanner` around the CFS planner, asynchronous with a
+    modelled latency in simulation) or `interpolate` (a joint-space quintic to the goal that
+    ignores the human; the safety controller alone keeps the distance).
+    """
+
+    planner: Literal["cfs", "interpolate"] = "cfs"
+    # home turned 45 degrees: no surface faces the worker at the start, so every system has
+    # to move the robot for the first surface
+    goals: GoalConfig = GoalConfig(home_yaw=float(np.pi / 4))
+    cfs: CFSConfig = CFSConfig()
+    replan: ReplanConfig = ReplanConfig()
+
+    @model_validator(mode="after")
+    def _deterministic(self) -> PlanningConfig:
+        if self.replan.mode != "deterministic":
+            raise ValueError("simulated episodes need replan.mode 'deterministic' (bit-for-bit)")
+        return self
 
 
 class PerceptionConfig(Config):
@@ -172,6 +197,7 @@ class Scenario(Config):
     worker: WorkerConfig = WorkerConfig()
     layout: LayoutConfig = LayoutConfig()
     perception: PerceptionConfig = PerceptionConfig()
+    planning: PlanningConfig = PlanningConfig()
     rates: RatesConfig = RatesConfig()
     blocks: list[int] = Field(default_factory=lambda: list(range(1, 13)))
     time_limit: float = Field(300.0, gt=0)  # [s] simulated; the episode stops 'incomplete'

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol, get_args
+from typing import Any, Protocol, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,7 +43,6 @@ from proact.human.safety_spec import SafetySpec
 from proact.robot import Robot
 from proact.sim.baseline import Decider
 from proact.sim.scenario import SafetyConfig
-from proact.sim.standins import StandinGoals, StandinPlanner
 from proact.sim.world import World
 from proact.task import ProgressTracker, container_task
 
@@ -90,6 +89,24 @@ class SensorInterface(Protocol):
     """The cameras (and the worker's command button) as the system sees them."""
 
     def read(self, t: float) -> SensorFrame | None: ...
+
+
+class PlannerLike(Protocol):
+    """What the tick needs from a planner (`proact.planning.Replanner` has this shape)."""
+
+    def update(
+        self, t: float, q: FloatArray, dq: FloatArray, goal: FloatArray | None, human: HumanEstimate
+    ) -> None: ...
+
+    def reference(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]: ...
+
+
+class GoalsLike(Protocol):
+    """What the tick needs from the goal solver (`proact.planning.GoalSolver`)."""
+
+    def display_surface(
+        self, surface: int, q_current: FloatArray, human: HumanEstimate | None
+    ) -> Any: ...
 
 
 class SimRobot:
@@ -210,25 +227,20 @@ class System:
     perception_every: int
     intention_every: int
     task_blocks: frozenset[int]
-    goals: StandinGoals = field(default_factory=StandinGoals)
+    goals: GoalsLike
+    planner: PlannerLike
     tracker: PDTracker | None = None
     perception: StandinExactPerception = field(default_factory=StandinExactPerception)
     intention: StandinOracleIntention = field(default_factory=StandinOracleIntention)
     safety: SafetyFilter | None = None
-    planner: StandinPlanner | None = None
     progress: ProgressTracker = field(default_factory=lambda: ProgressTracker(container_task()))
     _tick: int = 0
     _estimate: HumanEstimate = field(default_factory=HumanEstimate.none)
     _probs: FloatArray = field(default_factory=lambda: np.eye(N_CLASSES)[0])
     _goal_surface: int = 0
     _command: int | None = None
-    _q_hold: FloatArray | None = None
 
     def __post_init__(self) -> None:
-        if self.planner is None:
-            self.planner = StandinPlanner(
-                np.asarray(self.robot_model.v_max), np.asarray(self.robot_model.a_max)
-            )
         if self.safety is None:
             self.safety = NoFilter(self.robot_model, self.spec)
         if self.tracker is None:
@@ -242,11 +254,9 @@ class System:
         self, robot: RobotInterface, sensor: SensorInterface, *, true_intention: int = 0
     ) -> TickInfo:
         """Run one control tick: read, decide, plan, track, filter, command."""
-        assert self.planner is not None and self.tracker is not None and self.safety is not None
+        assert self.tracker is not None and self.safety is not None
         state = robot.read()
         t = state.t
-        if self._q_hold is None:
-            self._q_hold = state.q.copy()
         if self._tick % self.perception_every == 0:
             frame = sensor.read(t)
             if frame is not None:
@@ -271,16 +281,14 @@ class System:
             new_frame=new_frame,
         )
         replanned = False
+        goal_q: FloatArray | None = None
         if decision.goal_surface is not None and decision.goal_surface != self._goal_surface:
-            goal = self.goals.surface_goal(decision.goal_surface, state.q)
-            self.planner.request(t, state.q, state.dq, goal)
+            goal = self.goals.display_surface(decision.goal_surface, state.q, self._estimate)
+            goal_q = np.asarray(goal.q)
             self._goal_surface = decision.goal_surface
             replanned = True
-        if self.planner.active:
-            ref = self.planner.reference(t + self.control_dt)
-        else:
-            z = np.zeros_like(state.q)
-            ref = (self._q_hold, z, z)
+        self.planner.update(t, state.q, state.dq, goal_q, self._estimate)
+        ref = self.planner.reference(t + self.control_dt)
         u_nom = self.tracker.control(state, ref[0], ref[1], ref[2], dt=self.control_dt)
         u, info = self.safety.filter(state, self._estimate, u_nom, self.control_dt)
         robot.command(u)

@@ -1,0 +1,102 @@
+"""Simulation speed: simulated seconds per second of CPU and wall time, and where a tick goes.
+
+    .venv/bin/python benchmarks/bench_sim.py [--episodes 3] [--scenario demo]
+
+1. Runs `--episodes` episodes of the scenario (seeds 0, 1, ...) and prints, per episode and
+   as the median, simulated time / wall time and simulated time / process CPU time.
+2. Runs one more episode with every stage of the control tick timed (perf_counter around
+   the stage's method) and prints each stage's mean time per control tick.
+The target (DESIGN section 8): a 12-block episode >= 50x faster than real time on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from typing import Any
+
+from proact.sim import Scenario, run_episode
+from proact.sim import episode as episode_module
+
+
+def speed(scenario: Scenario, seed: int) -> tuple[float, float, float, bool]:
+    w0, c0 = time.perf_counter(), time.process_time()
+    log = run_episode(scenario=scenario, seed=seed)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    return log.duration, wall, cpu, log.completed
+
+
+def timed(obj: Any, name: str, acc: dict[str, float], label: str) -> None:
+    fn: Callable[..., Any] = getattr(obj, name)
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            acc[label] += time.perf_counter() - t0
+
+    setattr(obj, name, wrapper)
+
+
+def breakdown(scenario: Scenario, seed: int) -> None:
+    acc: dict[str, float] = defaultdict(float)
+    build_system, build_worker = episode_module.build_system, episode_module.build_worker
+
+    def patched_system(*args: Any, **kwargs: Any) -> Any:
+        system, standins = build_system(*args, **kwargs)
+        timed(system, "tick", acc, "tick (all stages below)")
+        timed(system.perception, "update", acc, "  perception")
+        timed(system.intention, "update", acc, "  intention")
+        timed(system.decider, "decide", acc, "  policy (decider)")
+        timed(system.goals, "display_surface", acc, "  goals (IK)")
+        timed(system.planner, "update", acc, "  planner update")
+        timed(system.planner, "reference", acc, "  planner reference")
+        timed(system.tracker, "control", acc, "  PD tracking")
+        timed(system.safety, "filter", acc, "  safety filter")
+        return system, standins
+
+    def patched_worker(*args: Any, **kwargs: Any) -> Any:
+        worker, hand = build_worker(*args, **kwargs)
+        timed(worker, "step", acc, "worker")
+        return worker, hand
+
+    episode_module.build_system = patched_system  # type: ignore[assignment]
+    episode_module.build_worker = patched_worker  # type: ignore[assignment]
+    w0 = time.perf_counter()
+    log = run_episode(scenario=scenario, seed=seed)
+    wall = time.perf_counter() - w0
+    episode_module.build_system, episode_module.build_worker = build_system, build_worker
+    n = len(log["t"])
+    print(f"\nper control tick ({n} ticks, {log.duration:.1f} s simulated, {wall:.2f} s wall):")
+    for k in sorted(acc, key=lambda k: -acc[k]):
+        print(f"  {k:<28s} {1e6 * acc[k] / n:9.1f} us")
+    print(f"  {'whole episode / tick':<28s} {1e6 * wall / n:9.1f} us")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=3)
+    ap.add_argument("--scenario", default="demo")
+    args = ap.parse_args()
+    sc = Scenario.preset(args.scenario)
+    rows = []
+    for seed in range(args.episodes):
+        sim, wall, cpu, done = speed(sc, seed)
+        rows.append((sim / wall, sim / cpu))
+        print(
+            f"seed {seed}: {sim:6.1f} s simulated, wall {wall:6.2f} s ({sim / wall:5.1f}x), "
+            f"cpu {cpu:6.2f} s ({sim / cpu:5.1f}x), {'completed' if done else 'INCOMPLETE'}"
+        )
+    print(
+        f"median: {statistics.median(r[0] for r in rows):.1f}x wall, "
+        f"{statistics.median(r[1] for r in rows):.1f}x cpu (target >= 50x)"
+    )
+    breakdown(sc, 0)
+
+
+if __name__ == "__main__":
+    main()
