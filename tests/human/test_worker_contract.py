@@ -3,16 +3,25 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from proact.container import N_BLOCKS
 from proact.human.body import KEYPOINTS
-from proact.human.scene import OTHER, Worker, WorkerStep
+from proact.human.scene import (
+    OTHER,
+    SceneView,
+    Worker,
+    WorkerContractError,
+    WorkerEvent,
+    WorkerStep,
+    check_worker,
+)
 from proact.human.worker import ScriptedWorker, SimulatedWorker, WorkerParams, standalone_rollout
 
-from .worker_helpers import LAYOUT
+from .worker_helpers import LAYOUT, static_view
 
 
 def _scripted() -> Worker:
@@ -109,3 +118,58 @@ def test_reset_restarts_the_episode(name: str) -> None:
     assert np.array_equal(
         np.stack([s.keypoints for s in first]), np.stack([s.keypoints for s in again])
     )
+
+
+def _views() -> Callable[[float], SceneView]:
+    """The container turned away for 2 s, then showing surface 1, settled."""
+    away = static_view(0.0, None, False)
+    shown = static_view(0.0, 1, True)
+
+    def at(t: float) -> SceneView:
+        return replace(away if t < 2.0 else shown, t=t)
+
+    return at
+
+
+def test_every_worker_passes_check_worker(name: str) -> None:
+    """The shipped contract checker accepts every worker implementation."""
+    steps = check_worker(WORKERS[name], _views(), steps=240, seed=3)
+    assert len(steps) == 241
+
+
+class _GlobalRandomWorker:
+    """Breaks the contract: draws from a global generator, not from reset's."""
+
+    _shared = np.random.default_rng(0)
+
+    def reset(self, rng: np.random.Generator) -> WorkerStep:
+        return WorkerStep(np.zeros((9, 3)), OTHER, "idle")
+
+    def step(self, view: SceneView, dt: float) -> WorkerStep:
+        return WorkerStep(self._shared.normal(size=(9, 3)), OTHER, "idle")
+
+
+class _NanWorker(_GlobalRandomWorker):
+    def step(self, view: SceneView, dt: float) -> WorkerStep:
+        k = np.zeros((9, 3))
+        k[4, 0] = np.nan
+        return WorkerStep(k, OTHER, "idle")
+
+
+class _LateEventWorker(_GlobalRandomWorker):
+    def step(self, view: SceneView, dt: float) -> WorkerStep:
+        return WorkerStep(np.zeros((9, 3)), 13, "idle", (WorkerEvent("grasp", -5.0, 1),))
+
+
+@pytest.mark.parametrize(
+    ("worker", "match"),
+    [
+        (_GlobalRandomWorker, "same seed"),
+        (_NanWorker, "non-finite"),
+        (_LateEventWorker, "intention"),
+    ],
+)
+def test_check_worker_catches_broken_workers(worker: type, match: str) -> None:
+    """Global random state, a partly-NaN keypoint row and bad labels are all reported."""
+    with pytest.raises(WorkerContractError, match=match):
+        check_worker(worker, _views(), steps=10)

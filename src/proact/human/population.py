@@ -55,7 +55,7 @@ def sample_worker(
         "grasp_time": _lognormal(rng, b.grasp_time, 0.3),
         "insert_time": _lognormal(rng, b.insert_time, 0.3),
         "think_time": _lognormal(rng, b.think_time, 0.3),
-        "command_delay": _lognormal(rng, b.command_delay, 0.4),
+        "command_delay": _lognormal(rng, b.command_delay, 0.6),
         "curvature": _lognormal(rng, b.curvature, 0.3),
         "lean_insert_proactive": float(
             np.clip(rng.normal(b.lean_insert_proactive, 0.05), 0.4, 0.7)

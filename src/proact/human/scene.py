@@ -10,15 +10,26 @@ Intention labels: 0 = "other" (carrying, inserting, returning, idle, ...), i = r
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal, Protocol, runtime_checkable
+from typing import Literal, Protocol, get_args, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
+from proact.errors import ProactError
 from proact.geometry import Capsules
 
-__all__ = ["OTHER", "EventKind", "SceneView", "Worker", "WorkerEvent", "WorkerStep"]
+__all__ = [
+    "OTHER",
+    "EventKind",
+    "SceneView",
+    "Worker",
+    "WorkerContractError",
+    "WorkerEvent",
+    "WorkerStep",
+    "check_worker",
+]
 
 FloatArray = NDArray[np.float64]
 OTHER = 0  # intention label of anything that is not a reach toward a block
@@ -81,3 +92,71 @@ class Worker(Protocol):
     def step(self, view: SceneView, dt: float) -> WorkerStep:
         """Advance by `dt` [s] given what the worker sees now."""
         ...
+
+
+class WorkerContractError(ProactError, AssertionError):
+    """A worker implementation breaks the `Worker` contract (raised by `check_worker`)."""
+
+
+def check_worker(
+    make: Callable[[], Worker],
+    view_at: Callable[[float], SceneView],
+    *,
+    dt: float = 1.0 / 30.0,
+    steps: int = 300,
+    seed: int = 0,
+    allow_missing: bool = False,
+) -> list[WorkerStep]:
+    """Run a fresh worker from `make()` twice for `steps` ticks and check the contract.
+
+    `view_at(t)` gives the scene at time t [s] (it must not depend on the worker's output).
+    Checks: every step has (9, 3) float keypoints, finite (or NaN rows only if
+    `allow_missing`, never inf), an intention in 0..12 and a string phase; events are
+    `WorkerEvent`s of a known kind timed within the tick; two runs with the same seed are
+    identical bit for bit. Returns the first run's steps; raises `WorkerContractError`.
+    """
+    kinds = set(get_args(EventKind))
+
+    def run() -> list[WorkerStep]:
+        w = make()
+        if not isinstance(w, Worker):
+            raise WorkerContractError(f"{type(w).__name__} does not implement Worker")
+        out = [w.reset(np.random.default_rng(seed))]
+        for i in range(1, steps + 1):
+            out.append(w.step(view_at(i * dt), dt))
+        return out
+
+    first, second = run(), run()
+    name = type(make()).__name__
+    for i, st in enumerate(first):
+        where = f"{name} step {i}"
+        k = np.asarray(st.keypoints)
+        if k.shape != (9, 3) or k.dtype != np.float64:
+            raise WorkerContractError(
+                f"{where}: keypoints {k.shape} {k.dtype}, want (9, 3) float64"
+            )
+        rows_ok = np.isfinite(k).all(axis=1)
+        rows_nan = np.isnan(k).all(axis=1)
+        if not (rows_ok | (rows_nan & allow_missing)).all():
+            raise WorkerContractError(f"{where}: non-finite keypoints {k.tolist()}")
+        if not (isinstance(st.intention, int) and 0 <= st.intention <= 12):
+            raise WorkerContractError(f"{where}: intention {st.intention!r} not in 0..12")
+        if not isinstance(st.phase, str):
+            raise WorkerContractError(f"{where}: phase {st.phase!r} is not a string")
+        for e in st.events:
+            if not isinstance(e, WorkerEvent) or e.kind not in kinds:
+                raise WorkerContractError(f"{where}: bad event {e!r}")
+            if not (i - 1) * dt - 1e-9 <= e.t <= i * dt + 1e-9:
+                raise WorkerContractError(f"{where}: event {e!r} outside the tick")
+    for i, (a, b) in enumerate(zip(first, second, strict=True)):
+        same = (
+            np.array_equal(a.keypoints, b.keypoints, equal_nan=True)
+            and a.intention == b.intention
+            and a.phase == b.phase
+            and a.events == b.events
+            and a.held_block == b.held_block
+            and a.done == b.done
+        )
+        if not same:
+            raise WorkerContractError(f"step {i}: the same seed gave a different step")
+    return first
