@@ -257,6 +257,38 @@ def test_approach_speed_toward_the_working_hand_is_capped() -> None:
     assert info_off.status == "idle" and -(g @ (dq + u_off * dt)) > 0.075
 
 
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_robust_far_screen_is_an_upper_bound(seed: int) -> None:
+    """RobustSSA skips its full worst-case terms for far workers; the cheap bound it reports
+    then is never below the full robust index (so the screen cannot hide a row)."""
+    rng = np.random.default_rng(seed)
+    scale = rng.choice([0.1, 1.0])  # slow scenes trip the screen, fast ones do not
+    state = RobotState(Q_HOME + rng.uniform(-0.3, 0.3, DOF), scale * rng.uniform(-1, 1, DOF))
+    kp = worker_keypoints(rng.uniform(1.2, 2.5), rng.uniform(-0.5, 0.5))
+    human = estimate(
+        kp,
+        scale * rng.uniform(-1, 1, 3),
+        pos_bound=rng.uniform(0, 0.05),
+        vel_bound=scale * rng.uniform(0, 0.3),
+    )
+    screened = RobustSSA(ROBOT, SPEC).build(state, human, 0.005)
+    full = RobustSSA(ROBOT, SPEC, RobustSSAConfig(activation_margin=1e9)).build(state, human, 0.005)
+    assert (full.phi <= screened.phi + 1e-12).all()
+    if screened.G.shape[0] == 0:
+        assert full.phi.max() < -RobustSSAConfig().activation_margin
+
+
+def test_robust_far_screen_takes_effect_for_a_still_far_worker() -> None:
+    """A still worker 1 m away and a slow arm: the screen applies (phi is the cheap bound)."""
+    state = RobotState(Q_HOME, np.full(DOF, 0.05))
+    human = estimate(worker_keypoints(2.0), np.zeros(3), pos_bound=0.02, vel_bound=0.1)
+    screened = RobustSSA(ROBOT, SPEC).build(state, human, 0.005)
+    full = RobustSSA(ROBOT, SPEC, RobustSSAConfig(activation_margin=1e9)).build(state, human, 0.005)
+    assert screened.G.shape[0] == 0 and not np.allclose(screened.phi, full.phi)
+    assert (full.phi <= screened.phi).all()
+
+
 def test_config_rejects_unknown_keys_and_bad_weights() -> None:
     with pytest.raises(ConfigError, match="lamda"):
         config_from_mapping({"lamda": 0.1}, SSAConfig, source="ssa.yaml")

@@ -475,6 +475,32 @@ class RobustSSA(SSA):
         dq: FloatArray,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         cfg = self.config
+        # Cheap screen: an upper bound of phi_r from speed bounds alone. If every pair is below
+        # -activation_margin by it, no row is needed and the full robust terms are skipped;
+        # phi_max is then reported as this bound. |Ddot_lo| <= 3 (|v_r| + |v_h|) + eps_v
+        # + 2 eps_p sum|dq| + 2 |v_h| (module docstring terms, each bounded by the speeds).
+        eps_p, eps_v = human.pos_bound[av], human.vel_bound[av]
+        vr = pairs.J_points @ dq  # (n, m, 3) robot witness velocities
+        v_r = float(np.sqrt(np.max(np.einsum("nmi,nmi->nm", vr, vr))))
+        v_h = float(
+            np.sqrt(
+                max(
+                    np.max(np.einsum("mi,mi->m", human.vel_a[av], human.vel_a[av])),
+                    np.max(np.einsum("mi,mi->m", human.vel_b[av], human.vel_b[av])),
+                )
+            )
+        )
+        speed = (
+            3.0 * (v_r + v_h)
+            + float(eps_v.max())
+            + 2.0 * float(np.abs(dq).sum()) * float(eps_p.max())
+            + 2.0 * v_h
+        )
+        D_lo = np.maximum(pairs.D[:, av] - eps_p, 0.0)
+        phi_ub = d_min**2 - D_lo**2 + self.index.lam * speed
+        if float(phi_ub.max()) < -cfg.activation_margin:
+            zero = np.zeros_like(phi_ub)
+            return phi_ub, zero, zero
         sub = _cols(pairs, av)
         rt = robust_terms(
             sub,
