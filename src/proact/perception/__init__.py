@@ -1,1 +1,44 @@
-"""proact.perception."""
+"""proact.perception: keypoint sources, the keypoint filter and object detections.
+
+- `sources`: `RawFrame`, `SimulatedSensor` / `SensorConfig`, `RecordedSource`, OpenPose JSON.
+- `filter`: `KeypointFilter` / `FilterConfig`: raw frames -> `proact.human.HumanEstimate`.
+- `objects`: `ObjectDetector` (blocks, container) and `InsertionDetector` (block-inserted events).
+"""
+
+from proact.perception.filter import FilterConfig, FilterStats, KeypointFilter
+from proact.perception.objects import (
+    Detection,
+    DetectorConfig,
+    InsertionConfig,
+    InsertionDetection,
+    InsertionDetector,
+    ObjectDetector,
+)
+from proact.perception.sources import (
+    CameraIntrinsics,
+    RawFrame,
+    RecordedSource,
+    SensorConfig,
+    SimulatedSensor,
+    read_openpose_json,
+    read_openpose_sequence,
+)
+
+__all__ = [
+    "CameraIntrinsics",
+    "Detection",
+    "DetectorConfig",
+    "FilterConfig",
+    "FilterStats",
+    "InsertionConfig",
+    "InsertionDetection",
+    "InsertionDetector",
+    "KeypointFilter",
+    "ObjectDetector",
+    "RawFrame",
+    "RecordedSource",
+    "SensorConfig",
+    "SimulatedSensor",
+    "read_openpose_json",
+    "read_openpose_sequence",
+]

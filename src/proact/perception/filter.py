@@ -22,22 +22,28 @@ Physical assumptions (documented limits of the guarantee):
 Bounds. At each accepted update the filter sets the position bound b = n_sigma sqrt(P_pp) +
 `pos_margin` and velocity bound bv = n_sigma sqrt(P_vv) + `vel_margin` (capped by v_max + |v|,
 true for any speed <= v_max). At a later time t (tau = t - t_update: latency, drops, misses),
-the keypoint lies in both of two balls, and the smaller one is reported:
+the keypoint is reported in the smallest of three balls:
+  A (model):            centre x + v tau, radius n_sigma sqrt(P_pp(tau)) + pos_margin, the
+                        Kalman prediction's own spread; trusted only for tau <= `model_horizon`;
   B (acceleration bound): centre x + v tau, radius b + bv tau + a_max tau^2 / 2;
-  C (speed bound, "hold"): centre x,         radius b + v_max tau.
-B wins for short gaps (latency compensation by prediction), C for long ones (hold the last
-estimate and grow the bound with max human speed x time). The velocity bound grows as
-min(bv + a_max tau, v_max + |v|). Capsule end-point bounds follow from the keypoint bounds of
-the part (linear for head/torso/arms; the hand's far end adds hand_length x the direction
-error, <= 2 |d error| / |forearm|).
+  C (speed bound, "hold"): centre x,        radius b + v_max tau.
+A or B win for short gaps (latency compensation by prediction), C for long ones (hold the last
+estimate and grow the bound with max human speed x time). The velocity bound is the smallest
+of n_sigma sqrt(P_vv(tau)) + vel_margin (tau <= model_horizon), bv + a_max tau and v_max + |v|.
+Capsule end-point bounds follow from the keypoint bounds of the part (linear for head, torso
+and arms; the hand's far end adds hand_length x the direction error, <= 2 |d error| / |forearm|).
+With the default sensor (1 cm noise, 50 ms latency, drops, occlusions, glitches) the bounds
+hold the truth in > 99 % of ticks (tests/perception/test_filter.py measures it).
 
-Gating (jump rejection): a measurement z at stamp t is accepted only if it lies in both balls
-B and C at t, widened by `gate_sigmas` x `meas_std` for measurement noise; otherwise it is
-impossible for a human (e.g. a wrist 0.3 m away one 33 ms frame later) and is rejected and
-counted. Rejected or missing keypoints are held: their balls keep growing, so a real motion the
-gate missed is accepted again as soon as it is physically reachable, and the bound covers the
-truth meanwhile. After a gap (tau > 1.5 frames) the predicted covariance is raised to match the
-reported bound so the filter re-acquires at once instead of lagging.
+Gating (jump rejection): a measurement z is accepted only if its innovation is within
+`gate_sigmas` standard deviations of the prediction AND z lies in both physical balls B and C
+(widened by `gate_sigmas` x `meas_std`). Otherwise it is impossible (e.g. a wrist 0.3 m away
+one 33 ms frame later) or implausible, and is rejected and counted. Rejected or missing
+keypoints are held: their balls keep growing, so a real motion the gate missed is accepted as
+soon as it is reachable. Such a contested re-acquisition (accepted after rejections) may itself
+be a lasting glitch, so the old track is kept as an anchor for `confirm_frames` accepted frames:
+meanwhile the reported ball also covers the anchor's ball, and a measurement back near the
+anchor switches back to it. Thus a multi-frame glitch costs a larger bound, not a wrong one.
 
 Validity: when no keypoint has been accepted for `timeout` [s] (or never), the estimate is
 `HumanEstimate.none` (valid=False): the safety controller must act on the worst case.
