@@ -144,6 +144,8 @@ def main() -> None:
     prob = filt.build(state, human, dt)
     caps, va, vb = human.capsules, human.vel_a, human.vel_b
     brake = braking_control(robot, state.dq, dt)
+    far = scenes["idle (worker 1 m away)"]
+    robust = RobustSSA(robot, spec)
     parts = interleaved(
         {
             "pair_distances (FK + distances + gradients)": lambda: pair_distances(
@@ -157,10 +159,12 @@ def main() -> None:
                 u_nom, prob.G, prob.h, prob.lo, prob.hi, brake=brake
             ),
             "whole tick": lambda: filt.filter(state, human, u_nom, dt),
+            "idle tick (worker 1 m away), SSA": lambda: filt.filter(state, far, u_nom, dt),
+            "idle tick (worker 1 m away), RobustSSA": lambda: robust.filter(state, far, u_nom, dt),
         },
         args.repeat,
     )
-    print("\nbreakdown of an active SSA tick, leaning-in scene (medians [us]):")
+    print("\nbreakdown of an active SSA tick, leaning-in scene, and idle ticks (medians [us]):")
     for k, v in parts.items():
         print(f"  {k:46s} {v:8.1f}")
 
