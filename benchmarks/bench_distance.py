@@ -22,6 +22,7 @@ Run: .venv/bin/python benchmarks/bench_distance.py [--repeat N]
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from collections.abc import Callable
@@ -181,6 +182,8 @@ def main() -> None:
         f"robot: {robot.n_capsules} capsules, human: {len(human)} capsules "
         f"({robot.n_capsules * len(human)} pairs); both sides agree to 1e-9 on {len(qs)} ticks"
     )
+    load = os.getloadavg()[0]
+    print(f"load average {load:.1f} on {os.cpu_count()} cores (absolute times scale with it)")
 
     stages_np = numpy_stages(robot, human)
     coal_fk = lambda q: coal_tick.fk(q, human)  # noqa: E731
