@@ -113,7 +113,14 @@ _GRAD_EPS = 1e-9  # rows with a smaller gradient norm have no control authority
 
 
 class SSAConfig(Config):
-    """Settings of the SSA filter (units in the comments)."""
+    """Settings of the SSA filter (units in the comments).
+
+    Defaults: lambda = 0.2 m s puts the phi = 0 boundary for a pair closing at 1 m/s at
+    D = sqrt(d_min^2 + lambda) = 0.47 m for d_min = 0.35 m, i.e. ~0.12 m of braking room, about
+    what the Gen3's ~2.5 m/s^2 Cartesian deceleration (a_max 4.9 rad/s^2 at ~0.5 m lever) needs
+    from 1 m/s with a reaction margin (the paper gives no value). eta = 0.02 m^2/s is a small
+    strict-decrease margin; recovery_time tau = 0.1 s (see the module docstring).
+    """
 
     lam: float = Field(0.2, ge=0.0)  # [m s] lambda of the safety index
     eta: float = Field(0.02, ge=0.0)  # [m^2/s] required decrease rate when phi >= 0
@@ -204,7 +211,7 @@ def solve_projection(
     """
     dof = u_nom.shape[0]
     if G.shape[0] == 0:
-        return SolveResult(np.clip(u_nom, lo, hi), "idle", "none", 0.0)
+        return SolveResult(np.minimum(np.maximum(u_nom, lo), hi), "idle", "none", 0.0)
     w = _ones(dof) if weights is None else weights
     brake_u = np.clip(np.zeros(dof) if brake is None else brake, lo, hi)
     Gn, hn, norm = _normalise(G, h)
@@ -216,7 +223,7 @@ def solve_projection(
         v = float(np.max(np.maximum(Gn @ brake_u - hn, 0.0), initial=0.0))
         return SolveResult(brake_u, "degenerate", "brake", v)
     ok_status: FilterStatus = "degenerate" if degenerate else "active"
-    u_c = np.clip(u_nom, lo, hi)
+    u_c = np.minimum(np.maximum(u_nom, lo), hi)
     viol = Gn @ u_c - hn
     if (viol <= tol).all():
         return SolveResult(u_c, "degenerate" if degenerate else "idle", "none", 0.0)
