@@ -116,9 +116,9 @@ class SSAConfig(Config):
     """Settings of the SSA filter (units in the comments).
 
     Defaults: lambda = 0.2 m s puts the phi = 0 boundary for a pair closing at 1 m/s at
-    D = sqrt(d_min^2 + lambda) = 0.47 m for d_min = 0.35 m, i.e. ~0.12 m of braking room, about
-    what the Gen3's ~2.5 m/s^2 Cartesian deceleration (a_max 4.9 rad/s^2 at ~0.5 m lever) needs
-    from 1 m/s with a reaction margin (the paper gives no value). eta = 0.02 m^2/s is a small
+    D = sqrt(d_min^2 + lambda) = 0.57 m for d_min = 0.35 m, i.e. 0.22 m of braking room; the
+    Gen3's ~2.5 m/s^2 Cartesian deceleration (a_max 4.9 rad/s^2 at ~0.5 m lever) stops from
+    1 m/s in 0.2 m (the paper gives no value). eta = 0.02 m^2/s is a small
     strict-decrease margin; recovery_time tau = 0.1 s (see the module docstring).
     """
 
