@@ -101,3 +101,43 @@ def test_config_from_mapping_names_the_source() -> None:
 
 def test_config_error_is_a_proact_error_and_a_value_error() -> None:
     assert issubclass(ConfigError, ProactError) and issubclass(ConfigError, ValueError)
+
+
+def test_duplicate_key_names_file_key_and_lines(tmp_path: Path) -> None:
+    """A key given twice in one mapping is an error, not a silent override."""
+    path = _write(tmp_path, "horizon: 5\ninner:\n  gain: 1.0\nhorizon: 7\n")
+    with pytest.raises(ConfigError) as exc:
+        load_config(path, Planner)
+    msg = str(exc.value)
+    assert str(path) in msg and "duplicate key 'horizon' (first given at line 1)" in msg
+    assert "line 4" in msg
+
+
+def test_same_key_in_different_mappings_is_fine(tmp_path: Path) -> None:
+    class Two(Config):
+        a: Inner = Inner()
+        b: Inner = Inner()
+
+    cfg = load_config(_write(tmp_path, "a:\n  gain: 2\nb:\n  gain: 3\n"), Two)
+    assert (cfg.a.gain, cfg.b.gain) == (2, 3)
+
+
+def test_yaml_anchors_and_merge_keys_still_work(tmp_path: Path) -> None:
+    class Two(Config):
+        a: Inner = Inner()
+        b: Inner = Inner()
+
+    text = "a: &base\n  gain: 2\nb:\n  <<: *base\n"
+    cfg = load_config(_write(tmp_path, text), Two)
+    assert cfg.b.gain == 2
+
+
+def test_merged_keys_may_be_overridden(tmp_path: Path) -> None:
+    """`<<: *base` then an explicit key: the explicit value wins (YAML's rule), no error."""
+
+    class Two(Config):
+        a: Inner = Inner()
+        b: Inner = Inner()
+
+    cfg = load_config(_write(tmp_path, "a: &base\n  gain: 2\nb:\n  <<: *base\n  gain: 5\n"), Two)
+    assert (cfg.a.gain, cfg.b.gain) == (2, 5)
