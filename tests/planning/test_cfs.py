@@ -251,3 +251,21 @@ def test_human_prediction_extrapolates_then_holds():
     assert steps[9].radius[0] == pytest.approx(caps.radius[head] + 0.01 + 0.3 * 0.1)
     none, dm = predict_human_obstacles(HumanEstimate.none(), spec, 10, 0.1)
     assert len(none) == 10 and len(none[0]) == 0 and dm.size == 0
+
+
+def test_screened_qp_equals_the_full_qp():
+    """One CFS iteration (row screening, warm starts) gives the optimum of the full QP built
+    by `build_qp`, solved by quadprog with every row."""
+    import quadprog
+
+    sc = crossing_scene(0.2, swing=0.6)
+    cfg = CFSConfig(horizon=10, max_iterations=1, max_push=100.0)
+    planner = CFSPlanner(sc.robot, cfg)
+    prob = planner.problem(sc.q_start, None, sc.q_goal, sc.obstacles, sc.d_min)
+    Q0 = initial_trajectory(sc.robot, prob, cfg.dt)
+    td = planner.kinematics.distances(Q0, prob.obs_a, prob.obs_b, prob.obs_r)
+    qp = planner.build_qp(prob, Q0, td)
+    assert qp.G.shape[0] > 10 * 9 * 10  # limits plus every distance pair
+    x = quadprog.solve_qp(qp.H, -qp.f, -qp.G.T, -qp.h, 0)[0]
+    res = planner.plan(prob)
+    np.testing.assert_allclose(res.trajectory[1:].reshape(-1), x, atol=1e-7)

@@ -100,7 +100,7 @@ class CFSConfig(Config):
     w_velocity: float = Field(0.1, ge=0.0)  # [s/rad^2] on |v_k|^2
     w_acceleration: float = Field(0.01, ge=0.0)  # [s^3/rad^2] on |a_k|^2
     tolerance: float = Field(1e-5, gt=0.0)  # [rad] stop when max |q - q_ref| is below this
-    objective_tolerance: float = Field(1e-6, ge=0.0)  # or the relative change of J, if feasible
+    objective_tolerance: float = Field(1e-5, ge=0.0)  # or the relative change of J, if feasible
     max_iterations: int = Field(30, ge=1)
     feasibility_tolerance: float = Field(1e-4, ge=0.0)  # [m] distance shortfall accepted
     screen_distance: float = Field(
@@ -463,6 +463,56 @@ def predict_human_obstacles(
 
 
 # ---------------------------------------------------------------------------- solver
+class _Rows:
+    """G x <= h with G = [G_lim; G_dist] without forming G_dist densely.
+
+    Distance row k * P + p has the single block -g[k, p] at step k (see
+    `distance_constraints`); `rows` forms only the requested rows, `residual` all of G x - h.
+    """
+
+    def __init__(
+        self, G_lim: FloatArray, h_lim: FloatArray, g: FloatArray | None, h_dist: FloatArray
+    ) -> None:
+        self.G_lim, self.g = G_lim, g
+        self.n_lim = h_lim.size
+        self.h = np.concatenate([h_lim, h_dist])
+        self.N = G_lim.shape[1]
+
+    def residual(self, x: FloatArray) -> FloatArray:
+        r_lim = self.G_lim @ x
+        if self.g is None:
+            return r_lim - self.h
+        n, _, dof = self.g.shape
+        r_d = -np.einsum("kpd,kd->kp", self.g, x.reshape(n, dof)).reshape(-1)
+        return np.concatenate([r_lim, r_d]) - self.h
+
+    def rows(self, idx: NDArray[np.intp]) -> FloatArray:
+        out = np.zeros((idx.size, self.N))
+        lim = idx < self.n_lim
+        out[lim] = self.G_lim[idx[lim]]
+        if self.g is not None and (~lim).any():
+            _, P, dof = self.g.shape
+            r = idx[~lim] - self.n_lim
+            k, pp = np.divmod(r, P)
+            blocks = -self.g[k, pp]  # (kd, dof)
+            rows_d = np.flatnonzero(~lim)
+            cols = k[:, None] * dof + np.arange(dof)[None, :]
+            out[rows_d[:, None], cols] = blocks
+        return out
+
+
+def _distance_rows(
+    Q_ref: FloatArray, distances: TrajectoryDistances, d_min: FloatArray, max_push: float
+) -> tuple[FloatArray, FloatArray]:
+    """Per-step gradients g (n, P, dof) and h (n P,) of `distance_constraints`' rows."""
+    n, dof = Q_ref.shape
+    _, nc, m = distances.dist.shape
+    g = distances.grad.reshape(n, nc * m, dof)
+    d_req = np.minimum(d_min[None, None, :], distances.dist + max_push)
+    rhs = (distances.dist - d_req).reshape(n, nc * m) - np.einsum("kpd,kd->kp", g, Q_ref)
+    return g, rhs.reshape(-1)
+
+
 class _QPInfeasible(Exception):
     pass
 
@@ -470,8 +520,7 @@ class _QPInfeasible(Exception):
 def _solve_qp_screened(
     R_inv: FloatArray,
     f: FloatArray,
-    G: FloatArray,
-    h: FloatArray,
+    G: _Rows,
     start_rows: NDArray[np.bool_],
     *,
     max_rounds: int = 20,
@@ -489,13 +538,13 @@ def _solve_qp_screened(
         calls += 1
         try:
             if idx.size:
-                sol = quadprog.solve_qp(R_inv, -f, -G[idx].T, -h[idx], 0, True)
+                sol = quadprog.solve_qp(R_inv, -f, -G.rows(idx).T, -G.h[idx], 0, True)
             else:
                 sol = quadprog.solve_qp(R_inv, -f, np.zeros((f.size, 1)), np.array([-1.0]), 0, True)
         except ValueError as exc:
             raise _QPInfeasible(str(exc)) from None
         x = sol[0]
-        viol = (G @ x - h) > tol * (1.0 + np.abs(h))
+        viol = G.residual(x) > tol * (1.0 + np.abs(G.h))
         new = viol & ~rows
         if not new.any():
             active = idx[np.asarray(sol[5], dtype=np.intp) - 1] if idx.size else idx
@@ -507,8 +556,7 @@ def _solve_qp_screened(
 def _solve_on_active_set(
     R_inv: FloatArray,
     f: FloatArray,
-    G: FloatArray,
-    h: FloatArray,
+    G: _Rows,
     active: NDArray[np.intp],
     *,
     max_changes: int = 10,
@@ -523,19 +571,21 @@ def _solve_on_active_set(
     is exact; None sends the caller to quadprog. In late CFS iterations the active set
     changes by a row or two, and this costs a fraction of a cold quadprog solve.
     """
-    x_u = -(R_inv @ (R_inv.T @ f))
+    y = R_inv.T @ f
+    x_u = -(R_inv @ y)  # unconstrained minimiser; a_i x_u = -b_i y with b_i = a_i R_inv
     W = [int(i) for i in active]
     B_rows: dict[int, FloatArray] = {}
+    h = G.h
     thresh = tol * (1.0 + np.abs(h))
     for _ in range(max_changes + 1):
         if W:
-            for i in W:
-                if i not in B_rows:
-                    B_rows[i] = G[i] @ R_inv
+            new = np.asarray([i for i in W if i not in B_rows], dtype=np.intp)
+            if new.size:
+                for i, row in zip(new.tolist(), G.rows(new) @ R_inv, strict=True):
+                    B_rows[i] = row
             B = np.stack([B_rows[i] for i in W])
-            A = G[W]
             try:
-                mu = np.linalg.solve(B @ B.T, A @ x_u - h[W])
+                mu = np.linalg.solve(B @ B.T, -(B @ y) - h[W])
             except np.linalg.LinAlgError:
                 return None
             if not np.isfinite(mu).all():
@@ -547,7 +597,7 @@ def _solve_on_active_set(
             x = x_u - R_inv @ (B.T @ mu)
         else:
             x = x_u
-        viol = G @ x - h - thresh
+        viol = G.residual(x) - thresh
         j = int(np.argmax(viol))
         if viol[j] > 0.0:
             if j in W:
@@ -690,6 +740,7 @@ class CFSPlanner:
         qp_calls = 0
         iterations = 0
         J_prev = np.inf
+        known_clearance: float | None = None
         for it in range(1, cfg.max_iterations + 1):
             x_ref = Q.reshape(-1)
             if problem.n_obstacles:
@@ -704,6 +755,7 @@ class CFSPlanner:
                 ):
                     status = "converged"
                     reason = f"objective change {abs(J_prev - J):.2e} below tolerance"
+                    known_clearance = float(short.min())  # of this Q: no re-evaluation
                     break
                 J_prev = J
                 near_d = short < cfg.screen_distance
@@ -721,17 +773,17 @@ class CFSPlanner:
             failure = ""
             for _attempt in range(6):
                 if problem.n_obstacles:
-                    Gd, hd = distance_constraints(Q, td, problem.d_min, push)
-                    G, h = np.vstack([G_lim, Gd]), np.concatenate([h_lim, hd])
+                    g, hd = _distance_rows(Q, td, problem.d_min, push)
+                    G = _Rows(G_lim, h_lim, g, hd)
                 else:
-                    G, h = G_lim, h_lim
-                fast = _solve_on_active_set(R_inv, f, G, h, active_prev) if it > 1 else None
+                    G = _Rows(G_lim, h_lim, None, np.zeros(0))
+                fast = _solve_on_active_set(R_inv, f, G, active_prev) if it > 1 else None
                 if fast is not None:
                     x, active_prev = fast
                     calls += 1
                     break
                 try:
-                    x, active_prev, c = _solve_qp_screened(R_inv, f, G, h, start)
+                    x, active_prev, c = _solve_qp_screened(R_inv, f, G, start)
                     calls += c
                     break
                 except _QPInfeasible as exc:
@@ -754,7 +806,7 @@ class CFSPlanner:
             if step < cfg.tolerance:
                 status, reason = "converged", f"step {step:.2e} rad below tolerance"
                 break
-        clearance = self.clearance(Q, problem)
+        clearance = self.clearance(Q, problem) if known_clearance is None else known_clearance
         lim_ok = bool(np.all(G_lim @ Q.reshape(-1) - h_lim <= 1e-7))
         feasible = lim_ok and clearance >= -cfg.feasibility_tolerance
         if not feasible:

@@ -3,8 +3,11 @@
 The planner needs, at every iteration and for every time step k = 1..n, the distance between
 each robot capsule i and each obstacle capsule j and its joint gradient (the pieces CFS
 linearises). `proact.robot.pair_distances` gives exactly that for one configuration, but
-spends most of its time in per-call Python overhead; here one pinocchio pass per time step
-(``computeJointJacobians``) is followed by NumPy over all steps and pairs at once.
+spends most of its time in per-call Python overhead; here the forward kinematics of all n
+configurations is one vectorised chain product over the joints (the joint placements and
+axes are read from the robot's pinocchio model once), followed by NumPy over all steps and
+pairs at once. Revolute, continuous and prismatic joints about a coordinate axis are
+supported (others raise `PlanningError` at construction).
 
 Gradient: with witness point p on robot capsule i, unit normal n from the obstacle toward the
 robot and, for each joint c, its world-frame motion (v_c, w_c) at the world origin (pinocchio's
@@ -64,8 +67,9 @@ class TrajectoryDistances(NamedTuple):
 class TrajectoryKinematics:
     """Capsule distances and gradients of `robot` for many configurations at once.
 
-    Holds its own pinocchio data, so one instance per thread (the planner's background
-    thread never touches the control loop's `Robot`).
+    After construction the forward kinematics is plain NumPy on constant arrays (a chain
+    product over the joint placements, checked against pinocchio in tests/planning), so one
+    instance may be used from several threads and never touches the `Robot`'s pinocchio data.
     """
 
     def __init__(self, robot: Robot) -> None:
@@ -74,7 +78,6 @@ class TrajectoryKinematics:
         self.robot = robot
         self.dof = robot.dof
         self._model = model
-        self._data = model.createData()
         jids = list(range(1, model.njoints))
         self._idx_q = np.asarray([model.joints[j].idx_q for j in jids], dtype=np.intp)
         self._idx_v = np.asarray([model.joints[j].idx_v for j in jids], dtype=np.intp)
@@ -119,9 +122,25 @@ class TrajectoryKinematics:
                 )
             self._axis.append(ax)
             self._revolute.append(not kind.startswith("JointModelP"))
-        self._axis_K = [_skew3(ax) for ax in self._axis]
-        self._axis_KK = [K @ K for K in self._axis_K]
-        self._eye3 = np.eye(3)
+        # Constant blocks (3, 5) per joint: [P Rq | t | P axis] = C0 + sin(q) C1 + cos(q) C2
+        # for a revolute joint (P Rq = P (I + K^2) + s P K - c P K^2); for a prismatic one
+        # [P | t + q P axis | P axis] = C0 + q (P axis in column 3).
+        self._chain_const: list[tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = []
+        for j in range(model.njoints):
+            P, t, ax = self._place_R[j], self._place_p[j], self._axis[j]
+            K = _skew3(ax)
+            u = P @ ax
+            C0 = np.zeros((3, 5))
+            C1 = np.zeros((3, 5))
+            C2 = np.zeros((3, 5))
+            C0[:, 3], C0[:, 4] = t, u
+            if self._revolute[j]:
+                C0[:, :3] = P @ (np.eye(3) + K @ K)
+                C1[:, :3] = P @ K
+                C2[:, :3] = -(P @ K @ K)
+            else:
+                C0[:, :3] = P
+            self._chain_const.append((C0, C1, C2, u))
         self.n_capsules = len(specs)
 
     def to_pinocchio(self, Q: FloatArray) -> FloatArray:
@@ -135,36 +154,38 @@ class TrajectoryKinematics:
 
     def _joint_poses(self, Q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """World rotations (n, nj, 3, 3), origins (n, nj, 3) of every pinocchio joint, and the
-        WORLD Jacobian (n, 6, dof) [v; w] of every robot joint, by a vectorised chain product."""
+        WORLD Jacobian (n, 6, dof) [v; w] of every robot joint, by a vectorised chain product.
+
+        Per joint j with parent frame R_par, p_par: the constant placement (P, t) and the joint
+        rotation Rq = I + s K + (1 - c) K^2 (Rodrigues) give one batched product
+        R_par @ [P Rq | t | P axis] -> [R_j | p_j - p_par | w_j]."""
         n = Q.shape[0]
-        model = self._model
-        nj = model.njoints
+        nj = self._model.njoints
         R = np.empty((n, nj, 3, 3))
         p = np.empty((n, nj, 3))
         J = np.zeros((n, 6, self.dof))
         R[:, 0] = np.eye(3)
         p[:, 0] = 0.0
+        c_all = np.cos(Q)
+        s_all = np.sin(Q)
         for j in range(1, nj):
             i = j - 1  # robot joint index
             par = self._joint_parent[j]
-            Rp = R[:, par] @ self._place_R[j]  # (n, 3, 3) joint frame before its motion
-            pp = p[:, par] + R[:, par] @ self._place_p[j]
-            axis = self._axis[j]
+            C0, C1, C2, t_u = self._chain_const[j]
             if self._revolute[j]:
-                c = np.cos(Q[:, i])[:, None, None]
-                s = np.sin(Q[:, i])[:, None, None]
-                K = self._axis_K[j]
-                Rq = self._eye3 + s * K + (1.0 - c) * self._axis_KK[j]  # Rodrigues
-                R[:, j] = Rp @ Rq
-                p[:, j] = pp
-                w = Rp @ axis
-                J[:, 3:, i] = w
-                J[:, :3, i] = _cross(pp, w)  # velocity of the point at the world origin
+                blk = C0 + s_all[:, i, None, None] * C1 + c_all[:, i, None, None] * C2
             else:
-                R[:, j] = Rp
-                u = Rp @ axis
-                p[:, j] = pp + u * Q[:, i, None]
-                J[:, :3, i] = u
+                blk = np.broadcast_to(C0, (n, 3, 5)).copy()
+                blk[:, :, 3] += Q[:, i, None] * t_u
+            out = R[:, par] @ blk  # (n, 3, 5)
+            R[:, j] = out[:, :, :3]
+            p[:, j] = p[:, par] + out[:, :, 3]
+            w = out[:, :, 4]
+            if self._revolute[j]:
+                J[:, 3:, i] = w
+                J[:, :3, i] = _cross(p[:, j], w)  # velocity of the point at the world origin
+            else:
+                J[:, :3, i] = w
         return R, p, J
 
     def capsule_segments(self, Q: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
