@@ -442,3 +442,32 @@ def test_same_seed_same_estimates() -> None:
 
 def test_keypoint_order_is_the_body_models() -> None:
     assert len(KEYPOINTS) == 9 and keypoint_index("r_wrist") == WR
+
+
+def test_batched_prediction_equals_single_estimates() -> None:
+    """predict(t, taus) gives the same capsules and bounds as estimate(t + tau), also while a
+    keypoint is tentative (after a rejected glitch) and another one is missing."""
+    f = KeypointFilter()
+    for i in range(20):
+        kp = POSE.copy()
+        kp[WR] += [0.0, 0.5 * i * DT, 0.0]
+        if i == 18:
+            kp[WR] += [0.3, 0.0, 0.0]
+        if i >= 15:
+            kp[keypoint_index("nose")] = np.nan
+        f.update(RawFrame(i * DT, kp))
+    assert f.tentative[WR]
+    t = 19 * DT
+    taus = [0.0, 0.05, 0.2, 0.45]  # estimate(t + tau) is invalid beyond the 0.5 s timeout
+    for tau, p in zip(taus, f.predict(t, taus), strict=True):
+        e = f.estimate(t + tau)
+        assert p.capsules.names == e.capsules.names
+        for x, y in (
+            (p.capsules.a, e.capsules.a),
+            (p.capsules.b, e.capsules.b),
+            (p.vel_a, e.vel_a),
+            (p.vel_b, e.vel_b),
+            (p.pos_bound, e.pos_bound),
+            (p.vel_bound, e.vel_bound),
+        ):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)

@@ -76,8 +76,8 @@ _K = {n: keypoint_index(n) for n in KEYPOINTS}
 
 
 def _norm(x: FloatArray) -> FloatArray:
-    """Row norms of (n, 3)."""
-    return np.asarray(np.sqrt(np.einsum("ij,ij->i", x, x)))
+    """Norms over the last axis: (..., 3) -> (...)."""
+    return np.asarray(np.sqrt(np.einsum("...i,...i->...", x, x)))
 
 
 class FilterConfig(Config):
@@ -202,10 +202,13 @@ class KeypointFilter:
 
     # ------------------------------------------------------------------ prediction
 
-    def _predict(self, trk: _Track, idx: NDArray[np.intp], t: float) -> _Prediction:
-        """Rows `idx` of `trk` predicted to time `t` [s] (tau clipped at 0)."""
+    def _predict(self, trk: _Track, idx: NDArray[np.intp], t: float | FloatArray) -> _Prediction:
+        """Rows `idx` of `trk` predicted to time `t` [s] (tau clipped at 0).
+
+        A scalar `t` gives arrays over the n rows; `t` of shape (H,) gives (H, n, ...) arrays.
+        """
         c = self.config
-        tau = np.maximum(t - trk.t[idx], 0.0)
+        tau = np.maximum(np.asarray(t, dtype=np.float64)[..., None] - trk.t[idx], 0.0)
         tau2 = tau * tau
         P = trk.P[idx]
         q = c.process_psd
@@ -213,14 +216,15 @@ class KeypointFilter:
         p01 = P[:, 0, 1] + tau * P[:, 1, 1] + (0.5 * q) * tau2
         p00 = P[:, 0, 0] + 2 * tau * P[:, 0, 1] + tau2 * P[:, 1, 1] + (q / 3) * tau2 * tau
         v = trk.v[idx]
-        x = trk.x[idx] + v * tau[:, None]
+        x = trk.x[idx] + v * tau[..., None]
         b, bv = trk.b[idx], trk.bv[idx]
         r_a = c.n_sigma * np.sqrt(p00) + c.pos_margin
         r_b = b + bv * tau + (0.5 * c.a_max) * tau2
         r_c = b + c.v_max * tau
         r_va = np.where(tau <= c.model_horizon, c.n_sigma * np.sqrt(p11) + c.vel_margin, np.inf)
         r_vel = np.minimum(np.minimum(r_va, bv + c.a_max * tau), c.v_max + _norm(v))
-        return _Prediction(tau, x, p00, p01, p11, r_a, r_b, trk.x[idx], r_c, r_vel)
+        centre_c = np.broadcast_to(trk.x[idx], x.shape)
+        return _Prediction(tau, x, p00, p01, p11, r_a, r_b, centre_c, r_c, r_vel)
 
     def _take(self, pr: _Prediction, sel: NDArray[np.bool_]) -> _Prediction:
         return _Prediction(*(getattr(pr, f)[sel] for f in _PRED_FIELDS))
@@ -242,7 +246,7 @@ class KeypointFilter:
         """Centre (n, 3) and radius (n,) of the smallest of balls A, B and C."""
         r_ab = np.where(pr.tau <= self.config.model_horizon, np.minimum(pr.r_a, pr.r_b), pr.r_b)
         use_ab = r_ab <= pr.r_c
-        return np.where(use_ab[:, None], pr.x, pr.centre_c), np.where(use_ab, r_ab, pr.r_c)
+        return np.where(use_ab[..., None], pr.x, pr.centre_c), np.where(use_ab, r_ab, pr.r_c)
 
     # ------------------------------------------------------------------ update
 
@@ -348,27 +352,37 @@ class KeypointFilter:
 
     # ------------------------------------------------------------------ output
 
-    def keypoints(self, t: float) -> KeypointState:
-        """Per-keypoint centres and bounds at time `t` [s] (see the module docstring)."""
+    def keypoints(self, t: float | FloatArray) -> KeypointState:
+        """Per-keypoint centres and bounds at time `t` [s] (see the module docstring).
+
+        A scalar `t` gives (9, 3) / (9,) arrays; `t` of shape (H,) gives (H, 9, 3) / (H, 9).
+        """
+        lead = np.shape(t)
         idx = np.flatnonzero(self._known)
-        pos = np.full((N_KP, 3), np.nan)
-        vel = np.full((N_KP, 3), np.nan)
-        rb = np.full(N_KP, np.nan)
-        rv = np.full(N_KP, np.nan)
+        pos = np.full((*lead, N_KP, 3), np.nan)
+        vel = np.full((*lead, N_KP, 3), np.nan)
+        rb = np.full((*lead, N_KP), np.nan)
+        rv = np.full((*lead, N_KP), np.nan)
         if idx.size:
             pr = self._predict(self._trk, idx, t)
             centre, radius = self._ball(pr)
-            v, r_vel = self._trk.v[idx], pr.r_vel
+            v = np.broadcast_to(self._trk.v[idx], centre.shape)
+            r_vel = pr.r_vel
             tent = self._tentative[idx] > 0
             if tent.any():
                 # Unconfirmed re-acquisition: the ball around the estimate that also holds
                 # the anchor's ball.
                 pa = self._predict(self._anc, idx[tent], t)
                 ca, ra = self._ball(pa)
-                radius[tent] = np.maximum(radius[tent], _norm(centre[tent] - ca) + ra)
+                radius[..., tent] = np.maximum(
+                    radius[..., tent], _norm(centre[..., tent, :] - ca) + ra
+                )
                 va = self._anc.v[idx[tent]]
-                r_vel[tent] = np.maximum(r_vel[tent], _norm(v[tent] - va) + pa.r_vel)
-            pos[idx], rb[idx], vel[idx], rv[idx] = centre, radius, v, r_vel
+                r_vel[..., tent] = np.maximum(
+                    r_vel[..., tent], _norm(v[..., tent, :] - va) + pa.r_vel
+                )
+            pos[..., idx, :], rb[..., idx] = centre, radius
+            vel[..., idx, :], rv[..., idx] = v, r_vel
         return KeypointState(pos, rb, vel, rv, self._known.copy())
 
     @property
@@ -386,31 +400,46 @@ class KeypointFilter:
         return self._build(t, t)
 
     def predict(self, t: float, taus: Sequence[float]) -> list[HumanEstimate]:
-        """Estimates at t + tau for each tau [s] >= 0, with validity and age of time `t`."""
-        return [self._build(t + float(tau), t) for tau in taus]
+        """Estimates at t + tau for each tau [s] >= 0, with validity and age of time `t`.
+
+        All horizons are computed in one batch (cheaper than calling `estimate` per tau).
+        """
+        ts = t + np.asarray(taus, dtype=np.float64).reshape(-1)
+        return self._build_many(ts, t)
 
     def _build(self, t_eval: float, t_now: float) -> HumanEstimate:
+        return self._build_many(np.array([t_eval]), t_now)[0]
+
+    def _build_many(self, ts: FloatArray, t_now: float) -> list[HumanEstimate]:
         newest = self.newest_stamp
         age = t_now - newest if np.isfinite(newest) else np.inf
         if not age <= self.config.timeout:
-            return HumanEstimate.none(stamp=t_eval, age=float(age))
-        kp = self.keypoints(t_eval)
+            return [HumanEstimate.none(stamp=float(te), age=float(age)) for te in ts]
+        kp = self.keypoints(ts)
         a, b, radius, pb, va, vb, vbound = part_geometry(
             kp, self.body, self.config.v_max, self._radius
         )
-        ok = (
-            np.isfinite(a).all(axis=1)
-            & np.isfinite(b).all(axis=1)
-            & np.isfinite(pb)
-            & np.isfinite(va).all(axis=1)
-            & np.isfinite(vb).all(axis=1)
-            & np.isfinite(vbound)
-        )
-        names = tuple(p for p, good in zip(PARTS, ok.tolist(), strict=True) if good)
-        caps = Capsules(a[ok], b[ok], radius[ok], names)
-        return HumanEstimate(
-            caps, va[ok], vb[ok], pb[ok], vbound[ok], True, float(t_eval), float(max(age, 0.0))
-        )
+        ok = np.isfinite(pb) & np.isfinite(vbound)
+        for arr in (a, b, va, vb):
+            ok &= np.isfinite(arr).all(axis=-1)
+        out = []
+        for h, te in enumerate(ts):
+            good = ok[h]
+            names = tuple(p for p, g in zip(PARTS, good.tolist(), strict=True) if g)
+            caps = Capsules(a[h, good], b[h, good], radius[good], names)
+            out.append(
+                HumanEstimate(
+                    caps,
+                    va[h, good],
+                    vb[h, good],
+                    pb[h, good],
+                    vbound[h, good],
+                    True,
+                    float(te),
+                    float(max(age, 0.0)),
+                )
+            )
+        return out
 
 
 # Keypoint rows of each part's end points a and b in `PARTS` order (hands: elbow, wrist).
@@ -438,37 +467,37 @@ def part_geometry(
     >= 0.2 m forearm moves at most 1.5 x the faster arm keypoint).
     """
     p, r, v, rv = kp.position, kp.pos_bound, kp.velocity, kp.vel_bound
-    a, b = p[_A_KP], p[_B_KP]
-    ra, rb = r[_A_KP], r[_B_KP]
-    va, vb = v[_A_KP], v[_B_KP]
-    rva, rvb = rv[_A_KP], rv[_B_KP]
+    a, b = p[..., _A_KP, :], p[..., _B_KP, :]
+    ra, rb = r[..., _A_KP], r[..., _B_KP]
+    va, vb = v[..., _A_KP, :], v[..., _B_KP, :]
+    rva, rvb = rv[..., _A_KP], rv[..., _B_KP]
     # Head axis starts part of the way from the neck to the nose.
     s = body.head_axis_start
-    a[0] = (1 - s) * a[0] + s * b[0]
-    ra[0] = (1 - s) * ra[0] + s * rb[0]
-    va[0] = (1 - s) * va[0] + s * vb[0]
-    rva[0] = (1 - s) * rva[0] + s * rvb[0]
+    a[..., 0, :] = (1 - s) * a[..., 0, :] + s * b[..., 0, :]
+    ra[..., 0] = (1 - s) * ra[..., 0] + s * rb[..., 0]
+    va[..., 0, :] = (1 - s) * va[..., 0, :] + s * vb[..., 0, :]
+    rva[..., 0] = (1 - s) * rva[..., 0] + s * rvb[..., 0]
     # Hands: a = wrist, b = wrist + L u along the forearm.
     hand_len = body.hand_length * body.scale
     el, wr = _HAND_EL, _HAND_WR
-    d = p[wr] - p[el]
+    p_wr, v_wr, r_wr, rv_wr = p[..., wr, :], v[..., wr, :], r[..., wr], rv[..., wr]
+    d = p_wr - p[..., el, :]
     dn = _norm(d)
     good = dn > 1e-9
     safe = np.where(good, dn, 1.0)
-    u = np.where(good[:, None], d / safe[:, None], 0.0)
-    e = r[wr] + r[el]
-    d_dot = v[wr] - v[el]
-    e_dot = rv[wr] + rv[el]
+    u = np.where(good[..., None], d / safe[..., None], 0.0)
+    e = r_wr + r[..., el]
+    d_dot = v_wr - v[..., el, :]
+    e_dot = rv_wr + rv[..., el]
     dd = _norm(d_dot)
-    tip_v = (
-        v[wr] + hand_len * (d_dot - u * np.einsum("ij,ij->i", u, d_dot)[:, None]) / safe[:, None]
-    )
-    tip_b = r[wr] + hand_len * np.minimum(2.0, np.where(good, 2.0 * e / safe, 2.0))
-    tip_vb = rv[wr] + hand_len * ((dd + e_dot) / np.maximum(dn - e, 1e-3) + dd / safe)
+    along = np.einsum("...i,...i->...", u, d_dot)[..., None]
+    tip_v = v_wr + hand_len * (d_dot - u * along) / safe[..., None]
+    tip_b = r_wr + hand_len * np.minimum(2.0, np.where(good, 2.0 * e / safe, 2.0))
+    tip_vb = rv_wr + hand_len * ((dd + e_dot) / np.maximum(dn - e, 1e-3) + dd / safe)
     tip_vb = np.where(good, np.minimum(tip_vb, 1.5 * v_max + _norm(tip_v)), np.inf)
     h = _HANDS
-    a[h], ra[h], va[h], rva[h] = p[wr], r[wr], v[wr], rv[wr]
-    b[h], rb[h], vb[h], rvb[h] = p[wr] + hand_len * u, tip_b, tip_v, tip_vb
+    a[..., h, :], ra[..., h], va[..., h, :], rva[..., h] = p_wr, r_wr, v_wr, rv_wr
+    b[..., h, :], rb[..., h], vb[..., h, :], rvb[..., h] = p_wr + hand_len * u, tip_b, tip_v, tip_vb
     if radius is None:
         radius = np.array([body.radius(part) for part in PARTS])
     return a, b, radius, np.maximum(ra, rb), va, vb, np.maximum(rva, rvb)
