@@ -32,7 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from proact.container import ContainerModel
-from proact.geometry import Capsules, _distance_arrays, capsule_distance
+from proact.geometry import Capsules, capsule_distance, capsule_distance_arrays
 from proact.human.body import BodyModel
 from proact.robot import Robot, gen3, min_distance_and_gradient, pair_distances
 
@@ -136,7 +136,7 @@ class CoalTick:
 def numpy_stages(robot: Robot, human: Capsules) -> dict[str, Callable[[np.ndarray], object]]:
     def distances(q: np.ndarray) -> object:
         kin = robot.capsule_kinematics(q)
-        return _distance_arrays(kin.a, kin.b, kin.radius, human.a, human.b, human.radius)
+        return capsule_distance_arrays(kin.a, kin.b, kin.radius, human.a, human.b, human.radius)
 
     return {
         "fk (capsule poses + joint Jacobian)": robot.capsule_kinematics,

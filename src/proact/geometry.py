@@ -35,6 +35,7 @@ __all__ = [
     "CapsuleDistance",
     "Capsules",
     "capsule_distance",
+    "capsule_distance_arrays",
     "closest_points_segments",
     "point_segment_distance",
 ]
@@ -232,7 +233,7 @@ def _fallback_normal(d1: FloatArray, d2: FloatArray) -> FloatArray:
 _TOUCH = 1e-12
 
 
-def _distance_arrays(
+def capsule_distance_arrays(
     a1: FloatArray,
     b1: FloatArray,
     r1: FloatArray,
@@ -240,7 +241,9 @@ def _distance_arrays(
     b2: FloatArray,
     r2: FloatArray,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """The core of `capsule_distance` on raw arrays, for callers that skip `Capsules`.
+    """`capsule_distance` on raw arrays, for per-tick callers that skip building `Capsules`.
+
+    The inputs are not validated (finite values, shapes): pass arrays that already are.
 
     a1, b1 (n, 3), r1 (n,); a2, b2 (m, 3), r2 (m,). Returns (dist, pa, pb, normal, s, t, p):
     `p` (n, m, 3) is the closest point on A's axis (``pa = p - r1 * normal``).
@@ -291,7 +294,7 @@ def capsule_distance(A: Capsules, B: Capsules) -> CapsuleDistance:
     ``sa``, ``sb`` (n, m). Where the two axes touch (distance 0) the normal is perpendicular
     to both axes (or to A's axis when they are parallel).
     """
-    dist, pa, pb, normal, s, t, _ = _distance_arrays(A.a, A.b, A.radius, B.a, B.b, B.radius)
+    dist, pa, pb, normal, s, t, _ = capsule_distance_arrays(A.a, A.b, A.radius, B.a, B.b, B.radius)
     return CapsuleDistance(dist, pa, pb, normal, s, t)
 
 

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from proact.geometry import Capsules, _distance_arrays
+from proact.geometry import Capsules, capsule_distance_arrays
 from proact.robot.model import Robot
 
 __all__ = ["PairDistances", "min_distance_and_gradient", "pair_distances"]
@@ -54,7 +54,7 @@ def pair_distances(robot: Robot, q: ArrayLike, obstacles: Capsules) -> PairDista
     p moving with link i is ``sum_k support[i, k] (v_k + w_k x p) qdot_k``.
     """
     kin = robot.capsule_kinematics(q)
-    dist, pa, pb, normal, _, _, _ = _distance_arrays(
+    dist, pa, pb, normal, _, _, _ = capsule_distance_arrays(
         kin.a, kin.b, kin.radius, obstacles.a, obstacles.b, obstacles.radius
     )
     n, m = dist.shape
@@ -78,7 +78,7 @@ def min_distance_and_gradient(
     if len(obstacles) == 0 or robot.n_capsules == 0:
         return float("inf"), np.zeros(robot.dof), (-1, -1)
     kin = robot.capsule_kinematics(q)
-    dist, pa, _, normal, _, _, _ = _distance_arrays(
+    dist, pa, _, normal, _, _, _ = capsule_distance_arrays(
         kin.a, kin.b, kin.radius, obstacles.a, obstacles.b, obstacles.radius
     )
     i, j = divmod(int(dist.argmin()), dist.shape[1])
