@@ -79,14 +79,16 @@ NOSE_FORWARD = 0.045
 class RecordedPlacement(Config):
     """Where a recording is put in the world frame.
 
-    `neck` [m]: world position of the trial's median neck; default: 0.75 m across the table on
-    +x, centred, 0.55 m above the table top (a standing worker at a ~0.9 m high table).
+    `neck` [m]: world position of the trial's median neck; default: over the simulated
+    worker's mid-hip (`proact.human.worker`: x = 1.50 m, centred) at its neck height, 0.48 m
+    above the table top (stature 1.75 m at a 0.95 m bench). The recorded wrists then sit
+    ~0.13 m in front of and ~0.34 m below the shoulders, as in the recording.
     `facing_yaw` [rad]: heading of the worker's forward direction (pi: facing -x, toward the
     robot). `camera_pitch` [rad]: how far the camera looks down (0: horizontal).
     `stature` [m]: H for the derived nose/neck/mid_hip offsets. `fps` [Hz]: frame rate.
     """
 
-    neck: tuple[float, float, float] = (0.75, 0.0, 0.55)
+    neck: tuple[float, float, float] = (1.50, 0.0, 0.48)
     facing_yaw: float = float(np.pi)
     camera_pitch: float = Field(0.0, ge=-np.pi / 2, le=np.pi / 2)
     stature: float = Field(1.75, gt=1.0, lt=2.5)
