@@ -82,7 +82,7 @@ def test_no_estimate_uses_the_nominal_worker(robot):
     assert anchor.nominal
     goal = solver.display_surface(3, solver.home().q, None)
     assert goal.success and goal.clearance == np.inf
-    np.testing.assert_allclose(goal.T_world_container[:3, 3], [0.55, 0.0, 0.35], atol=1e-9)
+    np.testing.assert_allclose(goal.T_world_container[:3, 3], [0.60, 0.0, 0.35], atol=1e-9)
 
 
 def test_home_and_bad_surface(robot):
@@ -92,3 +92,20 @@ def test_home_and_bad_surface(robot):
     np.testing.assert_allclose(home.T_world_container[:3, 3], [0.3, 0.1, 0.3])
     with pytest.raises(ValueError, match="surface"):
         solver.display_surface(5, home.q)
+
+
+def test_presentation_keeps_the_simulated_upright_worker_outside_d_min(robot):
+    """With the simulated worker of proact.human.worker standing at rest, every presented
+    surface keeps robot and container beyond d_min of the avoided parts (the safety
+    controller stays idle for an upright worker)."""
+    from proact.human.worker import SimulatedWorker
+
+    kp = SimulatedWorker().reset(np.random.default_rng(0)).keypoints
+    human = _human(kp)
+    solver = GoalSolver(robot)
+    q = solver.home().q
+    for j in range(1, 5):
+        goal = solver.display_surface(j, q, human)
+        assert goal.success and "back" not in goal.reason, goal.reason
+        assert goal.clearance > 0.05
+        q = goal.q

@@ -26,9 +26,13 @@ that surface j faces the worker:
 - cache: the result is cached per (surface, worker position bin of `cache_bin` [m] in mid-hip
   x, y and shoulder height), so the same worker stance always gives the same configuration.
 
-Without a human estimate, a nominal worker is assumed: mid-hip at (1.32, 0, 0.08) m,
-shoulders 0.52 m above the table top (the defaults of `proact.human.worker`). With these the
-default presentation puts the container centre at (0.55, 0, 0.35) m; front face at x = 0.65 m.
+Without a human estimate, a nominal worker is assumed: mid-hip at (1.50, 0, -0.02) m,
+shoulders 0.47 m above the table top (the defaults of `proact.human.worker`). With these the
+default presentation puts the container centre at (0.60, 0, 0.35) m, front face at x = 0.70 m.
+That is 5 cm nearer the robot than the worker model's idealised container (0.65, 0, 0.35):
+with the container axis vertical and the tool down, the Gen3 reaches x = 0.60 m at this height
+with joint 6 at ~96 % of its range, and x = 0.65 m not at all. The worker's wrist, 0.25 m in
+front of the hole, is then ~0.53 m from the shoulder (arm 0.59 m).
 
 Home: the container held tool-down at `home_center` in front of the robot base, far from
 the worker.
@@ -70,16 +74,16 @@ _KINOVA_HOME = (
 class GoalConfig(Config):
     """Where and how the container is presented (lengths [m])."""
 
-    distance: float = Field(0.77, gt=0.0, le=2.0)  # mid-hip -> container centre, horizontal
-    height_below_shoulder: float = Field(0.17, ge=-0.5, le=1.0)
+    distance: float = Field(0.90, gt=0.0, le=2.0)  # mid-hip -> container centre, horizontal
+    height_below_shoulder: float = Field(0.12, ge=-0.5, le=1.0)
     lateral_offset: float = Field(0.0, ge=-0.5, le=0.5)  # toward the worker's right
     axis: Literal["down", "up"] = "down"  # tool z direction (container axis), vertical
     clearance_margin: float = Field(0.02, ge=0.0, le=0.5)  # beyond d_min, at the goal
     backoff_step: float = Field(0.05, gt=0.0, le=0.5)
     max_backoff: float = Field(0.3, ge=0.0, le=1.0)
     cache_bin: float = Field(0.05, gt=0.0, le=1.0)
-    nominal_hip: tuple[float, float, float] = (1.32, 0.0, 0.08)  # [m] mid-hip without estimate
-    nominal_shoulder_height: float = Field(0.52, gt=-0.5, le=2.0)  # [m] above the table top
+    nominal_hip: tuple[float, float, float] = (1.50, 0.0, -0.02)  # [m] mid-hip without estimate
+    nominal_shoulder_height: float = Field(0.47, gt=-0.5, le=2.0)  # [m] above the table top
     home_center: tuple[float, float, float] = (0.35, 0.0, 0.35)  # [m] container centre at home
     home_yaw: float = 0.0  # [rad] rotation of the container about the vertical at home
     ik_seed: tuple[float, ...] = _KINOVA_HOME  # [rad] fallback IK seed
