@@ -25,6 +25,7 @@ import argparse
 import statistics
 import time
 
+from proact.geometry import Capsules
 from proact.planning.cfs import CFSConfig, CFSPlanner, PlanResult, solve_slsqp
 from proact.planning.demo import crossing_scene
 
@@ -88,6 +89,31 @@ def main() -> None:
             f"    ratio SLSQP/CFS: wall {sw / cw:.1f}x, cpu {sc_ / cc:.1f}x; "
             f"relative objective difference {rel:.2e} ({'<=' if rel <= 1e-4 else '>'} 1e-4); "
             f"CFS status {cr.status!r}, {cr.qp_solves} QP solves"
+        )
+        # Replanning: the worker moved 3 cm toward the robot; both solvers start from the
+        # previous (converged) plan, as the replanner does.
+        moved = Capsules(
+            scene.obstacles.a - [0.03, 0.0, 0.0],
+            scene.obstacles.b - [0.03, 0.0, 0.0],
+            scene.obstacles.radius,
+            scene.obstacles.names,
+        )
+        prob2 = planner.problem(scene.q_start, None, scene.q_goal, moved, scene.d_min)
+        warm = cr.trajectory[1:]
+        w_runs = [timed(planner.plan, prob2, warm) for _ in range(args.repeat)]
+        ws_runs = [timed(solve_slsqp, planner, prob2, warm) for _ in range(args.slsqp_repeat)]
+        wr, wsr = w_runs[-1][0], ws_runs[-1][0]
+        ww = statistics.median(r[1] for r in w_runs)
+        wc = statistics.median(r[2] for r in w_runs)
+        sw2 = statistics.median(r[1] for r in ws_runs)
+        sc2 = statistics.median(r[2] for r in ws_runs)
+        rel2 = abs(wr.objective - wsr.objective) / abs(wsr.objective)
+        print(
+            f"    warm replan (worker 3 cm closer): CFS wall {ww * 1e3:.2f} ms, "
+            f"cpu {wc * 1e3:.2f} ms, "
+            f"{wr.iterations} iterations, feasible {wr.feasible}; SLSQP wall {sw2 * 1e3:.1f} ms, "
+            f"cpu {sc2 * 1e3:.1f} ms, {wsr.iterations} iterations, feasible {wsr.feasible}; "
+            f"ratio wall {sw2 / ww:.1f}x, cpu {sc2 / wc:.1f}x; objective difference {rel2:.2e}"
         )
         if first is not None:
             k, w1, c1, j1 = first
