@@ -41,6 +41,19 @@ def _at(t, q, dq, u, caps, va, vb, aa, ab):
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_evaluation_matches_pair_distances(seed: int) -> None:
+    """The fused evaluation gives pair_distances' distances, normals, witnesses and gradients,
+    and witness-point Jacobians."""
+    q, dq, _, caps, va, vb, _, _ = _scene(seed)
+    p = evaluate_pairs(ROBOT, q, dq, caps, va, vb)
+    ref = pair_distances(ROBOT, q, caps)
+    np.testing.assert_allclose(p.D, ref.dist, atol=1e-12)
+    np.testing.assert_allclose(p.normal, ref.normal, atol=1e-12)
+    np.testing.assert_allclose(p.grad, ref.grad, atol=1e-12)
+    np.testing.assert_allclose(p.J_points, ref.J_points, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
 def test_distance_rate_matches_finite_difference(seed: int) -> None:
     """Ddot = g.dq - n.v_h equals the central difference of D along the motion (all pairs)."""
     q, dq, u, caps, va, vb, aa, ab = _scene(seed)

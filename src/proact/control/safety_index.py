@@ -43,14 +43,12 @@ The class `SafetyIndex` follows pink's Barrier layout: `compute_barrier` (phi pe
 
 from __future__ import annotations
 
-from functools import lru_cache
 from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from proact.geometry import Capsules
-from proact.robot.distance import pair_distances
+from proact.geometry import Capsules, capsule_distance_arrays
 from proact.robot.model import Robot
 
 __all__ = ["PairState", "RobustTerms", "SafetyIndex", "evaluate_pairs", "robust_terms"]
@@ -70,12 +68,48 @@ class PairState(NamedTuple):
     J_points: FloatArray  # (n, m, 3, dof) linear Jacobian of the robot witness point
     r_sum: FloatArray  # (n, m) sum of the two radii [m] (axis distance = D + r_sum)
 
+    def robot_velocity(self, dq: FloatArray) -> FloatArray:
+        """(n, m, 3) velocity of every robot witness point at joint velocity dq [m/s]."""
+        return self.J_points @ dq
 
-@lru_cache(maxsize=16)
-def _robot_radii(robot: Robot) -> FloatArray:
-    r = np.asarray([s.radius for s in robot.capsule_specs], dtype=np.float64)
-    r.flags.writeable = False
-    return r
+    def columns(self, idx: NDArray[np.intp]) -> PairState:
+        """The pairs of the human capsules `idx` only."""
+        return PairState(*(x[:, idx] for x in self))
+
+
+# Rows/columns of the cross-product matrix: (w x p)_a = sum_b sign[b, a] w[comp[b, a]] p_b.
+_CROSS_COMP = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
+_CROSS_SIGN = np.array([[0.0, 1.0, -1.0], [-1.0, 0.0, 1.0], [1.0, -1.0, 0.0]])[:, :, None]
+
+
+def _evaluate(
+    robot: Robot,
+    q: ArrayLike,
+    dq: FloatArray,
+    a2: FloatArray,
+    b2: FloatArray,
+    r2: FloatArray,
+    vel_a: FloatArray,
+    vel_b: FloatArray,
+) -> PairState:
+    """`evaluate_pairs` on raw human arrays a2, b2 (m, 3), r2 (m,) (not validated)."""
+    kin = robot.capsule_kinematics(q)
+    dist, pa, _, normal, _, t, _ = capsule_distance_arrays(kin.a, kin.b, kin.radius, a2, b2, r2)
+    n, m = dist.shape
+    dof = kin.J.shape[1]
+    # Witness-point Jacobians from the joints' world Jacobian columns (v_k; w_k):
+    # J_p[:, k] = support_ik (v_k + w_k x p)  (the formula of `pair_distances`).
+    Q = (_CROSS_SIGN * kin.J[3:][_CROSS_COMP]).reshape(3, 3 * dof)  # p @ Q -> (w_k x p)_k
+    J_points = (pa.reshape(n * m, 3) @ Q).reshape(n, m, 3, dof)
+    J_points += kin.J[:3]
+    J_points *= kin.support[:, None, None, :]
+    grad = np.matmul(normal[:, :, None, :], J_points).reshape(n, m, dof)
+    # n . v_h with v_h = v_a + t (v_b - v_a), the human witness point's velocity.
+    vn_h = np.einsum("nmi,mi->nm", normal, vel_a) + t * np.einsum(
+        "nmi,mi->nm", normal, vel_b - vel_a
+    )
+    r_sum = kin.radius[:, None] + r2[None, :]
+    return PairState(dist, grad @ dq - vn_h, grad, normal, t, J_points, r_sum)
 
 
 def evaluate_pairs(
@@ -86,22 +120,13 @@ def evaluate_pairs(
     vel_a: FloatArray,
     vel_b: FloatArray,
 ) -> PairState:
-    """`PairState` of all robot capsules x `caps` (m); end points move at vel_a, vel_b (m, 3)."""
+    """`PairState` of all robot capsules x `caps` (m); end points move at vel_a, vel_b (m, 3).
+
+    One kinematics pass and one batched distance query (the fast paths under
+    `proact.robot.pair_distances`, which the tests use as the reference).
+    """
     dq = np.asarray(dq, dtype=np.float64)
-    pd = pair_distances(robot, q, caps)
-    d = caps.b - caps.a  # (m, 3) human capsule axes
-    dd = np.einsum("mi,mi->m", d, d)
-    ok = dd > 1e-18
-    axis_pt = pd.pb - caps.radius[None, :, None] * pd.normal - caps.a[None]
-    t = np.einsum("nmi,mi->nm", axis_pt, d)
-    t = np.where(ok, np.clip(t / np.where(ok, dd, 1.0), 0.0, 1.0), 0.0)
-    # n . v_h with v_h = v_a + t (v_b - v_a), the human witness point's velocity.
-    vn_h = np.einsum("nmi,mi->nm", pd.normal, vel_a) + t * np.einsum(
-        "nmi,mi->nm", pd.normal, vel_b - vel_a
-    )
-    Ddot = pd.grad @ dq - vn_h
-    r_sum = _robot_radii(robot)[:, None] + caps.radius[None, :]
-    return PairState(pd.dist, Ddot, pd.grad, pd.normal, t, pd.J_points, r_sum)
+    return _evaluate(robot, q, dq, caps.a, caps.b, caps.radius, vel_a, vel_b)
 
 
 class RobustTerms(NamedTuple):
@@ -138,7 +163,7 @@ def robust_terms(
     eps_v = np.broadcast_to(np.asarray(vel_bound, dtype=np.float64)[None, :], pairs.D.shape)
     r = np.maximum(pairs.D + pairs.r_sum, r_min)
     v_h = vel_a[None] + pairs.t[..., None] * (vel_b - vel_a)[None]  # (n, m, 3)
-    v_rel_vec = pairs.J_points @ dq - v_h
+    v_rel_vec = pairs.robot_velocity(dq) - v_h
     v_rel = np.linalg.norm(v_rel_vec, axis=-1)
     v_tan = np.sqrt(np.maximum(v_rel**2 - pairs.Ddot**2, 0.0))
     vn_a = np.einsum("nmi,mi->nm", pairs.normal, vel_a)
@@ -220,8 +245,8 @@ class SafetyIndex:
         q = np.asarray(q, dtype=np.float64)
         dq = np.asarray(dq, dtype=np.float64)
         va, vb = vel_a[idx], vel_b[idx]
-        moved = Capsules(caps.a[idx] + h * va, caps.b[idx] + h * vb, caps.radius[idx])
-        ahead = evaluate_pairs(self.robot, q + h * dq, dq, moved, va, vb)
+        a2, b2 = caps.a[idx] + h * va, caps.b[idx] + h * vb
+        ahead = _evaluate(self.robot, q + h * dq, dq, a2, b2, caps.radius[idx], va, vb)
         return (ahead.Ddot - pairs.Ddot[:, idx]) / h
 
     def phi_dot(

@@ -272,11 +272,6 @@ def solve_projection(
     return SolveResult(u, "degenerate" if degenerate else "infeasible", "least_violation", v)
 
 
-def _cols(p: PairState, idx: NDArray[np.intp]) -> PairState:
-    """The pairs of the human capsules `idx` (columns)."""
-    return PairState(*(a[:, idx] for a in p))
-
-
 class SSA(SafetyFilter):
     """Safe set algorithm on the paper's safety index (module docstring)."""
 
@@ -487,7 +482,7 @@ class RobustSSA(SSA):
         # phi_max is then reported as this bound. |Ddot_lo| <= 3 (|v_r| + |v_h|) + eps_v
         # + 2 eps_p sum|dq| + 2 |v_h| (module docstring terms, each bounded by the speeds).
         eps_p, eps_v = human.pos_bound[av], human.vel_bound[av]
-        vr = pairs.J_points @ dq  # (n, m, 3) robot witness velocities
+        vr = pairs.robot_velocity(dq)  # (n, m, 3) robot witness velocities
         v_r = float(np.sqrt(np.max(np.einsum("nmi,nmi->nm", vr, vr))))
         v_h = float(
             np.sqrt(
@@ -508,7 +503,7 @@ class RobustSSA(SSA):
         if float(phi_ub.max()) < -cfg.activation_margin:
             zero = np.zeros_like(phi_ub)
             return phi_ub, zero, zero
-        sub = _cols(pairs, av)
+        sub = pairs.columns(av)
         rt = robust_terms(
             sub,
             dq,
