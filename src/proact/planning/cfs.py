@@ -100,7 +100,10 @@ class CFSConfig(Config):
     w_velocity: float = Field(0.1, ge=0.0)  # [s/rad^2] on |v_k|^2
     w_acceleration: float = Field(0.01, ge=0.0)  # [s^3/rad^2] on |a_k|^2
     tolerance: float = Field(1e-5, gt=0.0)  # [rad] stop when max |q - q_ref| is below this
-    objective_tolerance: float = Field(1e-5, ge=0.0)  # or the relative change of J, if feasible
+    # ... or when the relative change of J is below this and the iterate is feasible. CFS
+    # converges linearly and can plateau (measured: 3e-5 stopped one scene 6e-3 short of
+    # its optimum; 1e-5 stays within 2e-5 on the demo scenes).
+    objective_tolerance: float = Field(1e-5, ge=0.0)
     max_iterations: int = Field(30, ge=1)
     feasibility_tolerance: float = Field(1e-4, ge=0.0)  # [m] distance shortfall accepted
     screen_distance: float = Field(
