@@ -74,7 +74,7 @@ class TrajectoryKinematics:
 
     def __init__(self, robot: Robot) -> None:
         # The Robot class keeps its pinocchio model private; a copy is taken once here.
-        model: pin.Model = robot._model.copy()
+        model: pin.Model = robot.pinocchio_model.copy()
         self.robot = robot
         self.dof = robot.dof
         self._model = model

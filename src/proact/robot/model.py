@@ -380,6 +380,11 @@ class Robot:
             J[:3] -= _skew(r) @ J[3:]
         return J
 
+    @property
+    def pinocchio_model(self) -> pin.Model:
+        """The underlying pinocchio model (read it; copy it before changing anything)."""
+        return self._model
+
     # ------------------------------------------------------------------ capsules
     @property
     def n_capsules(self) -> int:
