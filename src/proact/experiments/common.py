@@ -1,0 +1,229 @@
+"""Helpers shared by the studies: options, statistics, tables, files.
+
+Statistics: `describe(x)` gives n, mean, std (sample, ddof = 1), min, max and the two-sided
+95% confidence interval of the mean from Student's t (`t_{0.975, n-1} * std / sqrt(n)`);
+`bootstrap_ci(stat, samples, rng)` a percentile bootstrap interval of any statistic
+(resampling whole units, e.g. workers, so that paired conditions stay paired).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pydantic import ValidationError
+from scipy import stats as sps
+
+from proact.errors import ScenarioError
+from proact.experiments.runner import Engine, EpisodeResult, Job, run_jobs
+from proact.sim import Scenario
+
+__all__ = [
+    "Stats",
+    "StudyOptions",
+    "bootstrap_ci",
+    "describe",
+    "fmt",
+    "markdown_table",
+    "records",
+    "run_logged",
+    "standins_of",
+    "vary",
+    "write_csv",
+    "write_json",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StudyOptions:
+    """How a study runs: where it writes, how big it is, where its episodes run."""
+
+    out: Path
+    quick: bool = False
+    engine: Engine = field(default_factory=Engine)
+    verbose: bool = True  # print progress lines while episodes run
+
+    def folder(self) -> Path:
+        self.out.mkdir(parents=True, exist_ok=True)
+        return self.out
+
+
+@dataclass(frozen=True)
+class Stats:
+    """Summary of a sample (NaN entries dropped and counted in `n_missing`)."""
+
+    n: int
+    mean: float
+    std: float
+    min: float
+    max: float
+    ci_lo: float  # 95% t interval of the mean
+    ci_hi: float
+    n_missing: int = 0
+
+    def row(self) -> dict[str, float | int]:
+        return {
+            "n": self.n,
+            "mean": self.mean,
+            "std": self.std,
+            "min": self.min,
+            "max": self.max,
+            "ci95_lo": self.ci_lo,
+            "ci95_hi": self.ci_hi,
+            "n_missing": self.n_missing,
+        }
+
+
+def describe(x: ArrayLike) -> Stats:
+    """n, mean, std (ddof 1), min, max and the 95% t confidence interval of the mean."""
+    a = np.asarray(x, dtype=np.float64).ravel()
+    ok = a[np.isfinite(a)]
+    missing = int(a.size - ok.size)
+    n = int(ok.size)
+    nan = float("nan")
+    if n == 0:
+        return Stats(0, nan, nan, nan, nan, nan, nan, missing)
+    mean = float(ok.mean())
+    if n == 1:
+        return Stats(1, mean, nan, mean, mean, nan, nan, missing)
+    std = float(ok.std(ddof=1))
+    half = float(sps.t.ppf(0.975, n - 1)) * std / math.sqrt(n)
+    return Stats(n, mean, std, float(ok.min()), float(ok.max()), mean - half, mean + half, missing)
+
+
+def bootstrap_ci(
+    stat: Callable[[FloatArray], float],
+    samples: ArrayLike,
+    rng: np.random.Generator,
+    *,
+    n_boot: int = 2000,
+    level: float = 0.95,
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of `stat` over the rows of `samples` ((n, ...) array)."""
+    s = np.asarray(samples, dtype=np.float64)
+    n = s.shape[0]
+    if n < 2:
+        return float("nan"), float("nan")
+    idx = rng.integers(0, n, size=(n_boot, n))
+    vals = np.array([stat(s[i]) for i in idx])
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return float("nan"), float("nan")
+    a = (1.0 - level) / 2.0
+    return float(np.quantile(vals, a)), float(np.quantile(vals, 1.0 - a))
+
+
+def records(results: Iterable[EpisodeResult]) -> list[dict[str, Any]]:
+    """The flat records of results."""
+    return [dict(r.record) for r in results]
+
+
+def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
+    """Write dict rows (the union of their keys, in first-seen order) as CSV."""
+    keys: list[str] = []
+    for r in rows:
+        for k in r:
+            if k not in keys:
+                keys.append(k)
+    with path.open("w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: r.get(k, "") for k in keys})
+    return path
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    if isinstance(v, Path):
+        return str(v)
+    return v
+
+
+def write_json(path: Path, doc: Any) -> Path:
+    path.write_text(json.dumps(_jsonable(doc), indent=1), encoding="utf-8")
+    return path
+
+
+def fmt(v: Any, digits: int = 2) -> str:
+    """A table cell: floats with `digits` decimals, NaN as '-'."""
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float | np.floating):
+        if math.isnan(v):
+            return "-"
+        if math.isinf(v):
+            return "inf"
+        return f"{v:.{digits}f}"
+    return str(v)
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]], digits: int = 2) -> str:
+    """A GitHub markdown table."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for r in rows:
+        lines.append("| " + " | ".join(fmt(c, digits) for c in r) + " |")
+    return "\n".join(lines)
+
+
+def stamp() -> str:
+    return time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
+
+
+def run_logged(jobs: Sequence[Job], opts: StudyOptions, label: str) -> list[EpisodeResult]:
+    """`run_jobs` on `opts.engine`, printing a progress line about every 10% when verbose."""
+    t0 = time.perf_counter()
+    n = len(jobs)
+    step = max(1, n // 10)
+
+    def progress(done: int, total: int) -> None:
+        if opts.verbose and (done % step == 0 or done == total):
+            el = time.perf_counter() - t0
+            print(f"[{label}] {done}/{total} episodes, {el:.0f} s elapsed", flush=True)
+
+    if opts.verbose:
+        print(f"[{label}] {n} episodes on {opts.engine.label}", flush=True)
+    return run_jobs(jobs, engine=opts.engine, progress=progress)
+
+
+def standins_of(results: Iterable[EpisodeResult]) -> list[str]:
+    """The simulator stand-ins any of the episodes used (from their records)."""
+    return sorted({x for r in results for x in str(r.record.get("standins", "")).split(";") if x})
+
+
+def _merge(doc: dict[str, Any], changes: dict[str, Any]) -> None:
+    for k, v in changes.items():
+        if isinstance(v, dict) and isinstance(doc.get(k), dict):
+            _merge(doc[k], v)
+        else:
+            doc[k] = v
+
+
+def vary(base: Scenario, changes: dict[str, Any]) -> Scenario:
+    """`base` with nested `changes` merged in (e.g. ``{"worker": {"index": 3}}``), validated.
+
+    Unlike `model_copy(update=...)` a misspelt or unknown key is an error (`ScenarioError`).
+    """
+    doc = base.model_dump()
+    _merge(doc, changes)
+    try:
+        return Scenario.model_validate(doc)
+    except ValidationError as exc:
+        raise ScenarioError(f"study variant of scenario {base.name!r}: {exc}") from None

@@ -1,0 +1,309 @@
+"""Run many episodes: serially, in a local process pool, or on Dask distributed.
+
+An episode is a pure function of `(scenario, seed)` (`proact.sim.run_episode`), so the
+results do not depend on which engine runs them; `run_jobs` returns them in the order of the
+jobs whatever the engine.
+
+    jobs = [Job(scenario, seed, tags={"worker": i}) for i, ...]
+    results = run_jobs(jobs, engine=Engine(workers=2))              # local process pool
+    results = run_jobs(jobs, engine=Engine(workers=1))              # one worker process
+    results = run_jobs(jobs, engine=Engine(workers=0))              # in this process
+    results = run_jobs(jobs, engine=Engine(workers=2, dask="local")) # a Dask LocalCluster
+    results = run_jobs(jobs, engine=Engine(dask="tcp://127.0.0.1:8786"))  # a running scheduler
+
+A worker process sends back an `EpisodeResult`: the flat metric record
+(`proact.sim.metrics.summarize`), the per-surface and per-block times, and (when the job asks
+for it, `keep_profile=True`) the distance / filter profiles the safety plots need. Full logs
+stay in the worker unless `Job.log_dir` is given, in which case the log is saved there.
+
+Identical results need identical floating-point work: a multi-threaded BLAS (or torch) sums
+in a thread-count dependent order (differences ~1e-13 m that a bit-for-bit check sees). So
+every worker process does its maths on one thread: the pool's processes are spawned with
+`OMP_NUM_THREADS` = `OPENBLAS_NUM_THREADS` = `MKL_NUM_THREADS` = 1 (`SINGLE_THREAD_ENV`), as
+Dask's nanny does for its workers by default. `workers=0` runs the episodes in the calling
+process with whatever threading it has; it equals the others only if that process is
+single-threaded too (e.g. started with those variables set).
+
+The process pool uses the "spawn" start method (safe with threads in the parent, the same on
+every OS). Local Dask clusters bind to 127.0.0.1 only, with one thread per worker process.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from proact.errors import ConfigError
+from proact.sim import EpisodeLog, Scenario, run_episode
+from proact.sim import metrics as M
+
+__all__ = [
+    "SINGLE_THREAD_ENV",
+    "Engine",
+    "EpisodeResult",
+    "Job",
+    "Profile",
+    "result_from_log",
+    "run_job",
+    "run_jobs",
+    "same_results",
+    "timed",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Job:
+    """One episode to run: the scenario, the seed and labels that travel with the result.
+
+    `tags`: study labels (population, worker, trial, ...) copied into the result's record.
+    `keep_profile`: send back the per-tick distance and filter profiles.
+    `log_dir`: save the full episode log in this folder (in the worker process).
+    """
+
+    scenario: Scenario
+    seed: int
+    tags: dict[str, Any] = field(default_factory=dict)
+    keep_profile: bool = False
+    log_dir: Path | None = None
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Per-tick profiles of one episode (N ticks)."""
+
+    t: FloatArray  # (N,) [s]
+    d_avoided: FloatArray  # (N,) [m] min distance to the avoided parts
+    d_allowed: FloatArray  # (N,) [m] min distance to the contact-allowed parts (NaN: none)
+    phi: FloatArray  # (N,) [m^2] safety index (NaN: none)
+    filter_active: NDArray[np.bool_]  # (N,) status is not idle
+    filter_modified: NDArray[np.bool_]  # (N,) u != u_nominal
+    n_inserted: NDArray[np.int16]  # (N,)
+    d_min: float  # [m] the margin for the avoided parts
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """What a study keeps of one episode."""
+
+    record: dict[str, Any]  # tags + metrics.summarize(log) + duration, wall_time
+    surface_times: list[float]  # [s] in the order finished
+    block_times: list[float]  # [s] in the order inserted
+    profile: Profile | None = None
+
+
+def _profile(log: EpisodeLog) -> Profile:
+    allowed = log.meta["allowed_parts"]
+    n = len(log["t"])
+    status = log["filter_status"]
+    idle = list(log.meta["filter_statuses"]).index("idle")
+    avoided = list(log.meta["avoided_parts"])
+    d_min = min(float(log.meta["d_min"][p]) for p in avoided) if avoided else float("nan")
+    return Profile(
+        t=np.asarray(log["t"], dtype=np.float64),
+        d_avoided=M.distance_profile(log),
+        d_allowed=M.distance_profile(log, allowed) if allowed else np.full(n, np.nan),
+        phi=np.asarray(log["phi"], dtype=np.float64),
+        filter_active=np.asarray(status != idle),
+        filter_modified=np.asarray(log["filter_modified"], dtype=bool),
+        n_inserted=np.asarray(log["n_inserted"], dtype=np.int16),
+        d_min=d_min,
+    )
+
+
+def result_from_log(
+    log: EpisodeLog, tags: dict[str, Any] | None = None, keep_profile: bool = False
+) -> EpisodeResult:
+    """The `EpisodeResult` of a log (pure)."""
+    record: dict[str, Any] = dict(tags or {})
+    record.update(M.summarize(log))
+    record["duration"] = log.duration
+    record["wall_time"] = log.wall_time
+    record["n_inserted"] = int(log["n_inserted"][-1]) if len(log["t"]) else 0
+    record["n_task_blocks"] = len(log.meta["task_blocks"])
+    record["standins"] = ";".join(str(x) for x in log.meta.get("standins", []))
+    return EpisodeResult(
+        record=record,
+        surface_times=list(M.surface_times(log).values()),
+        block_times=list(M.block_times(log).values()),
+        profile=_profile(log) if keep_profile else None,
+    )
+
+
+def run_job(job: Job) -> EpisodeResult:
+    """Run one job (in whichever process calls it)."""
+    log = run_episode(scenario=job.scenario, seed=job.seed)
+    if job.log_dir is not None:
+        log.save(job.log_dir)
+    return result_from_log(log, job.tags, job.keep_profile)
+
+
+@dataclass(frozen=True)
+class Engine:
+    """Where episodes run.
+
+    `workers`: worker processes (0: serially in this process; ignored for a remote scheduler).
+    `dask`: None (no Dask), "local" (start a `distributed.LocalCluster` on 127.0.0.1 with
+    `workers` single-threaded worker processes) or a scheduler address ("tcp://host:port").
+    """
+
+    workers: int = 2
+    dask: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.workers < 0:
+            raise ConfigError(f"Engine: workers must be >= 0, got {self.workers}")
+        if self.dask is not None and self.dask != "local" and "://" not in self.dask:
+            raise ConfigError(
+                f"Engine: dask must be 'local' or a scheduler address like tcp://127.0.0.1:8786, "
+                f"got {self.dask!r}"
+            )
+
+    @property
+    def label(self) -> str:
+        if self.dask == "local":
+            return f"dask LocalCluster ({max(self.workers, 1)} workers)"
+        if self.dask is not None:
+            return f"dask scheduler {self.dask}"
+        if self.workers == 0:
+            return "serial, in this process"
+        return f"process pool ({self.workers} single-threaded processes)"
+
+
+ProgressFn = Callable[[int, int], None]
+
+
+SINGLE_THREAD_ENV: dict[str, str] = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
+
+
+@contextmanager
+def _environ(env: dict[str, str]) -> Iterator[None]:
+    """Set environment variables for the block (spawned children inherit them)."""
+    old = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _run_pool(
+    jobs: Sequence[Job], workers: int, progress: ProgressFn | None
+) -> list[EpisodeResult]:
+    ctx = mp.get_context("spawn")
+    out: list[EpisodeResult | None] = [None] * len(jobs)
+    with (
+        _environ(SINGLE_THREAD_ENV),
+        ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool,
+    ):
+        futures = {pool.submit(run_job, j): i for i, j in enumerate(jobs)}
+        for done, fut in enumerate(as_completed(futures), start=1):
+            out[futures[fut]] = fut.result()
+            if progress is not None:
+                progress(done, len(jobs))
+    return [r for r in out if r is not None]
+
+
+def _run_dask(
+    jobs: Sequence[Job], engine: Engine, progress: ProgressFn | None
+) -> list[EpisodeResult]:
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError as exc:  # pragma: no cover - dask is a dev/extra dependency
+        raise ConfigError(
+            "Dask is not installed: pip install 'proact[dask]' or run without --dask"
+        ) from exc
+    cluster = None
+    if engine.dask == "local":
+        cluster = LocalCluster(
+            host="127.0.0.1",
+            n_workers=max(engine.workers, 1),
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+        )
+        client = Client(cluster)
+    else:
+        client = Client(engine.dask)
+    try:
+        futures = client.map(run_job, list(jobs), pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        out: list[EpisodeResult | None] = [None] * len(jobs)
+        for done, fut in enumerate(as_completed(futures), start=1):
+            out[index[fut.key]] = fut.result()
+            if progress is not None:
+                progress(done, len(jobs))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return [r for r in out if r is not None]
+
+
+def run_jobs(
+    jobs: Sequence[Job], *, engine: Engine | None = None, progress: ProgressFn | None = None
+) -> list[EpisodeResult]:
+    """Run `jobs` on `engine` (default: a 2-process pool); results in job order."""
+    engine = engine or Engine()
+    if not jobs:
+        return []
+    if engine.dask is not None:
+        return _run_dask(jobs, engine, progress)
+    if engine.workers == 0:
+        out = []
+        for i, j in enumerate(jobs, start=1):
+            out.append(run_job(j))
+            if progress is not None:
+                progress(i, len(jobs))
+        return out
+    return _run_pool(jobs, min(engine.workers, len(jobs), os.cpu_count() or 1), progress)
+
+
+def _same_value(a: Any, b: Any) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return bool(a == b)
+
+
+def same_results(a: EpisodeResult, b: EpisodeResult) -> bool:
+    """Whether two results are equal, bit for bit (NaN equal to NaN), ignoring wall time."""
+    ka = {k: v for k, v in a.record.items() if k != "wall_time"}
+    kb = {k: v for k, v in b.record.items() if k != "wall_time"}
+    if ka.keys() != kb.keys() or not all(_same_value(ka[k], kb[k]) for k in ka):
+        return False
+    if a.surface_times != b.surface_times or a.block_times != b.block_times:
+        return False
+    if (a.profile is None) != (b.profile is None):
+        return False
+    if a.profile is not None and b.profile is not None:
+        pa, pb = a.profile, b.profile
+        for name in ("t", "d_avoided", "d_allowed", "phi", "filter_active", "filter_modified"):
+            if not np.array_equal(getattr(pa, name), getattr(pb, name), equal_nan=True):
+                return False
+    return True
+
+
+def timed(fn: Callable[[], Any]) -> tuple[Any, float]:
+    """(fn(), wall seconds)."""
+    t0 = time.perf_counter()
+    return fn(), time.perf_counter() - t0

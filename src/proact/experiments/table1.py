@@ -1,0 +1,367 @@
+"""Table I of the paper: baseline vs proactive (and the oracle), on two populations.
+
+- `paper`: 5 workers x 2 trials, as in the paper (workers 0-4 of the simulated population;
+  trial k uses environment setup (layout seed) k, so the block clusters move between trials).
+- `population`: 50 workers of the population (population seed 0), each with its own random
+  layout (layout seed 1000 + i), one trial each.
+
+Every system sees exactly the same (worker, layout, episode seed) triples, so the comparison
+is paired. Rows, as in the paper: the whole task, a single surface and a single block (all
+surfaces / blocks of all episodes of the condition pooled; definitions in
+`proact.sim.metrics`): mean, std, min, max and the 95% t interval of the mean; beside them
+the paper's numbers. The relative reduction of the whole-task time (proactive vs baseline,
+and the gap to the oracle) gets a bootstrap interval over workers.
+
+Nothing here is tuned to the proactive condition: the workers come from the population as it
+is (calibrated to the paper's baseline by its own module).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from proact.experiments.common import (
+    StudyOptions,
+    bootstrap_ci,
+    describe,
+    fmt,
+    markdown_table,
+    run_logged,
+    stamp,
+    standins_of,
+    vary,
+    write_csv,
+    write_json,
+)
+from proact.experiments.runner import EpisodeResult, Job
+from proact.sim import Scenario
+
+__all__ = ["PAPER_TABLE1", "SYSTEMS", "Table1Design", "analyse", "design", "jobs", "run"]
+
+SYSTEMS: tuple[str, ...] = ("baseline", "proactive", "oracle")
+LEVELS: tuple[str, ...] = ("task", "surface", "block")
+
+# Table I of the paper: (mean, std, min, max) [s].
+PAPER_TABLE1: dict[tuple[str, str], tuple[float, float, float, float]] = {
+    ("baseline", "task"): (77.80, 11.88, 66.0, 96.0),
+    ("proactive", "task"): (66.33, 13.46, 51.0, 90.0),
+    ("baseline", "surface"): (18.62, 2.73, 15.0, 23.0),
+    ("proactive", "surface"): (15.25, 3.34, 10.0, 22.0),
+    ("baseline", "block"): (8.64, 1.68, 6.0, 12.0),
+    ("proactive", "block"): (6.36, 2.44, 3.0, 13.0),
+}
+
+
+@dataclass(frozen=True)
+class Table1Design:
+    """Sizes of the study."""
+
+    paper_workers: int = 5
+    paper_trials: int = 2
+    population_workers: int = 50
+    blocks: tuple[int, ...] | None = None  # None: the scenario's (all 12)
+    time_limit: float | None = None  # [s] None: the scenario's
+
+
+def design(quick: bool) -> Table1Design:
+    if quick:
+        return Table1Design(1, 1, 2, blocks=(1,), time_limit=30.0)
+    return Table1Design()
+
+
+def _scenario(
+    base: Scenario, system: str, worker: int, layout_seed: int, d: Table1Design
+) -> Scenario:
+    changes: dict[str, Any] = {
+        "system": system,
+        "name": f"table1-{system}",
+        "worker": {"model": "population", "index": worker},
+        "layout": {"seed": layout_seed},
+    }
+    if d.blocks is not None:
+        changes["blocks"] = list(d.blocks)
+    if d.time_limit is not None:
+        changes["time_limit"] = d.time_limit
+    return vary(base, changes)
+
+
+def jobs(quick: bool, base: Scenario | None = None) -> list[Job]:
+    """The episodes of the study, for every system (paired across systems)."""
+    base = base or Scenario.preset("table1")
+    d = design(quick)
+    out: list[Job] = []
+    for system in SYSTEMS:
+        for w in range(d.paper_workers):
+            for trial in range(d.paper_trials):
+                out.append(
+                    Job(
+                        _scenario(base, system, w, trial, d),
+                        seed=100 * w + trial,
+                        tags={"population": "paper", "worker": w, "trial": trial},
+                    )
+                )
+        for w in range(d.population_workers):
+            out.append(
+                Job(
+                    _scenario(base, system, w, 1000 + w, d),
+                    seed=5000 + w,
+                    tags={"population": "population", "worker": w, "trial": 0},
+                )
+            )
+    return out
+
+
+def _values(results: list[EpisodeResult], level: str) -> list[float]:
+    if level == "task":
+        return [float(r.record["task_time"]) for r in results]
+    if level == "surface":
+        return [x for r in results for x in r.surface_times]
+    return [x for r in results for x in r.block_times]
+
+
+def _paired_task_times(
+    results: list[EpisodeResult], population: str
+) -> dict[str, dict[tuple[int, int], float]]:
+    out: dict[str, dict[tuple[int, int], float]] = {s: {} for s in SYSTEMS}
+    for r in results:
+        rec = r.record
+        if rec["population"] == population:
+            out[rec["system"]][(int(rec["worker"]), int(rec["trial"]))] = float(rec["task_time"])
+    return out
+
+
+def _comparison(results: list[EpisodeResult], population: str) -> dict[str, Any]:
+    """Relative whole-task reductions with bootstrap intervals over (worker, trial) units."""
+    tt = _paired_task_times(results, population)
+    keys = sorted(set(tt["baseline"]) & set(tt["proactive"]) & set(tt["oracle"]))
+    arr = np.array([[tt[s][k] for s in SYSTEMS] for k in keys], dtype=np.float64).reshape(-1, 3)
+    ok = np.isfinite(arr).all(axis=1)
+    a = arr[ok]
+    rng = np.random.default_rng(12345)
+
+    def reduction(x: np.ndarray) -> float:  # proactive vs baseline, mean over units [-]
+        return float(1.0 - x[:, 1].mean() / x[:, 0].mean())
+
+    def gap(x: np.ndarray) -> float:  # proactive vs oracle [-]
+        return float(x[:, 1].mean() / x[:, 2].mean() - 1.0)
+
+    def ratio(x: np.ndarray) -> float:
+        return float(1.0 - x[:, 2].mean() / x[:, 0].mean())
+
+    res: dict[str, Any] = {"units": len(keys), "complete_units": int(ok.sum())}
+    for name, f in (
+        ("reduction_vs_baseline", reduction),
+        ("gap_to_oracle", gap),
+        ("oracle_reduction_vs_baseline", ratio),
+    ):
+        if len(a):
+            lo, hi = bootstrap_ci(f, a, rng)
+            res[name] = {"value": f(a), "ci95_lo": lo, "ci95_hi": hi}
+        else:
+            res[name] = {"value": float("nan"), "ci95_lo": float("nan"), "ci95_hi": float("nan")}
+    return res
+
+
+def analyse(results: list[EpisodeResult], out: Path, *, quick: bool = False) -> dict[str, Any]:
+    """Write the tables, the plot and the summary of the study; return the summary doc."""
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "episodes.csv", [r.record for r in results])
+    rows: list[dict[str, Any]] = []
+    populations = sorted({str(r.record["population"]) for r in results}, reverse=True)
+    for pop in populations:
+        for level in LEVELS:
+            for system in SYSTEMS:
+                sel = [
+                    r
+                    for r in results
+                    if r.record["population"] == pop and r.record["system"] == system
+                ]
+                if not sel:
+                    continue
+                st = describe(_values(sel, level))
+                paper = PAPER_TABLE1.get((system, level))
+                row: dict[str, Any] = {"population": pop, "level": level, "system": system}
+                row.update(st.row())
+                row["episodes"] = len(sel)
+                row["completed"] = sum(bool(r.record["completed"]) for r in sel)
+                for i, k in enumerate(("mean", "std", "min", "max")):
+                    row[f"paper_{k}"] = paper[i] if paper else float("nan")
+                rows.append(row)
+    write_csv(out / "table1.csv", rows)
+    comparison = {pop: _comparison(results, pop) for pop in populations}
+    completion = {
+        pop: {
+            s: {
+                "episodes": sum(
+                    1 for r in results if r.record["population"] == pop and r.record["system"] == s
+                ),
+                "completed": sum(
+                    1
+                    for r in results
+                    if r.record["population"] == pop
+                    and r.record["system"] == s
+                    and r.record["completed"]
+                ),
+            }
+            for s in SYSTEMS
+        }
+        for pop in populations
+    }
+    contacts = sum(int(r.record["contacts_avoided"]) for r in results)
+    doc: dict[str, Any] = {
+        "study": "table1",
+        "quick": quick,
+        "when": stamp(),
+        "rows": rows,
+        "comparison": comparison,
+        "completion": completion,
+        "contacts_avoided": contacts,
+        "episodes": len(results),
+        "standins": standins_of(results),
+    }
+    targets = _targets(doc)
+    doc["targets"] = targets
+    write_json(out / "summary.json", doc)
+    _plot(rows, out / "table1.png")
+    (out / "summary.md").write_text(_markdown(doc), encoding="utf-8")
+    return doc
+
+
+def _targets(doc: dict[str, Any]) -> dict[str, Any]:
+    pop = doc["comparison"].get("population")
+    comp = doc["completion"].get("population")
+    if pop is None or comp is None:
+        return {}
+    red = pop["reduction_vs_baseline"]["value"]
+    gap = pop["gap_to_oracle"]["value"]
+    all_done = all(v["completed"] == v["episodes"] for v in comp.values())
+    return {
+        "reduction_ge_20pct": {"value": red, "met": bool(np.isfinite(red) and red >= 0.20)},
+        "within_5pct_of_oracle": {"value": gap, "met": bool(np.isfinite(gap) and gap <= 0.05)},
+        "every_episode_completes": {"met": all_done},
+    }
+
+
+def _markdown(doc: dict[str, Any]) -> str:
+    lines = [f"# Table I reproduction ({'quick' if doc['quick'] else 'full'}), {doc['when']}", ""]
+    lines.append(
+        "Times in seconds. 'surface' and 'block' pool every surface / block of every episode "
+        "(definitions: proact.sim.metrics). CI: 95% t interval of the mean."
+    )
+    for pop in sorted({r["population"] for r in doc["rows"]}, reverse=True):
+        lines += ["", f"## population: {pop}", ""]
+        header = [
+            "level",
+            "system",
+            "n",
+            "mean",
+            "std",
+            "min",
+            "max",
+            "95% CI",
+            "paper m/s/min/max",
+        ]
+        body = []
+        for r in doc["rows"]:
+            if r["population"] != pop:
+                continue
+            paper = (
+                "-"
+                if np.isnan(r["paper_mean"])
+                else f"{r['paper_mean']:.2f} / {r['paper_std']:.2f} / "
+                f"{r['paper_min']:.0f} / {r['paper_max']:.0f}"
+            )
+            body.append(
+                [
+                    r["level"],
+                    r["system"],
+                    r["n"],
+                    r["mean"],
+                    r["std"],
+                    r["min"],
+                    r["max"],
+                    f"[{fmt(r['ci95_lo'])}, {fmt(r['ci95_hi'])}]",
+                    paper,
+                ]
+            )
+        lines.append(markdown_table(header, body))
+        c = doc["comparison"][pop]
+        comp = doc["completion"][pop]
+        lines.append("")
+        lines.append(
+            "completed: "
+            + ", ".join(f"{s} {v['completed']}/{v['episodes']}" for s, v in comp.items())
+        )
+        for k, label in (
+            ("reduction_vs_baseline", "whole-task reduction, proactive vs baseline"),
+            ("gap_to_oracle", "proactive above the oracle"),
+            ("oracle_reduction_vs_baseline", "whole-task reduction, oracle vs baseline"),
+        ):
+            v = c[k]
+            lines.append(
+                f"- {label}: {100 * v['value']:.1f}% "
+                f"(bootstrap 95% CI [{100 * v['ci95_lo']:.1f}, {100 * v['ci95_hi']:.1f}]%, "
+                f"{c['complete_units']} paired units)"
+            )
+    lines += ["", f"contacts with avoided parts (all episodes): {doc['contacts_avoided']}"]
+    if doc["targets"]:
+        lines += ["", "## targets (50-worker population)", ""]
+        for k, v in doc["targets"].items():
+            val = f" ({100 * v['value']:.1f}%)" if "value" in v else ""
+            lines.append(f"- {k}{val}: {'MET' if v['met'] else 'MISSED'}")
+    if doc["standins"]:
+        lines += ["", f"simulator stand-ins in use: {', '.join(doc['standins'])}"]
+    return "\n".join(lines) + "\n"
+
+
+def _plot(rows: list[dict[str, Any]], path: Path) -> None:
+    from matplotlib.figure import Figure
+
+    pops = sorted({r["population"] for r in rows}, reverse=True)
+    fig = Figure(figsize=(4.2 * len(LEVELS), 3.4 * max(len(pops), 1)))
+    axes = fig.subplots(max(len(pops), 1), len(LEVELS), squeeze=False)
+    colors = {"baseline": "#888888", "proactive": "#1f77b4", "oracle": "#2ca02c"}
+    for i, pop in enumerate(pops):
+        for j, level in enumerate(LEVELS):
+            ax = axes[i][j]
+            for k, system in enumerate(SYSTEMS):
+                r = next(
+                    (
+                        x
+                        for x in rows
+                        if x["population"] == pop and x["level"] == level and x["system"] == system
+                    ),
+                    None,
+                )
+                if r is None or not np.isfinite(r["mean"]):
+                    continue
+                err = (
+                    [[r["mean"] - r["ci95_lo"]], [r["ci95_hi"] - r["mean"]]]
+                    if np.isfinite(r["ci95_lo"])
+                    else None
+                )
+                ax.bar(k, r["mean"], color=colors[system], yerr=err, capsize=4, label=system)
+                ax.plot([k, k], [r["min"], r["max"]], color="k", lw=0.8, alpha=0.5)
+                if np.isfinite(r["paper_mean"]):
+                    ax.plot(
+                        k, r["paper_mean"], "r_", ms=18, mew=2, label="paper" if k == 0 else None
+                    )
+            ax.set_xticks(range(len(SYSTEMS)), list(SYSTEMS))
+            ax.set_title(f"{pop}: {level}")
+            ax.set_ylabel("time [s]")
+            if i == 0 and j == 0:
+                ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def run(opts: StudyOptions) -> Path:
+    """Run the study on `opts.engine`; write and return the results folder."""
+    out = opts.folder()
+    results = run_logged(jobs(opts.quick), opts, "table1")
+    analyse(results, out, quick=opts.quick)
+    return out

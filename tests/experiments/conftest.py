@@ -1,0 +1,20 @@
+"""Shared fixtures: a few very short real episodes (run once per test session)."""
+
+from __future__ import annotations
+
+import pytest
+
+from proact.experiments.runner import Engine, EpisodeResult, Job, run_jobs
+from proact.sim import Scenario
+
+TINY = Scenario.preset("short").model_copy(update={"time_limit": 4.0})
+
+
+def tiny_jobs() -> list[Job]:
+    return [Job(TINY, seed, tags={"k": seed}, keep_profile=True) for seed in (0, 1)]
+
+
+@pytest.fixture(scope="session")
+def tiny_results() -> list[EpisodeResult]:
+    """Two 4 s proactive episodes (seeds 0 and 1), run serially, with profiles."""
+    return run_jobs(tiny_jobs(), engine=Engine(workers=0))
