@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from proact.human.body import KEYPOINTS, PARTS, BodyModel, keypoint_index
 from proact.human.estimate import HumanEstimate
 from proact.human.recorded import read_recording
-from proact.perception.filter import FilterConfig, KeypointFilter, part_geometry
+from proact.perception.filter import FilterConfig, KeypointFilter, KeypointState, part_geometry
 from proact.perception.sources import RawFrame, RecordedSource, SensorConfig, SimulatedSensor
 from proact.perception.synthetic import min_jerk, synthetic_motion
 
@@ -252,8 +252,9 @@ def test_hand_tip_bound_covers_direction_error() -> None:
 
 
 def test_missing_keypoint_bound_grows_with_max_speed() -> None:
-    """A keypoint not seen for tau is held; after long gaps its bound is b + v_max tau."""
-    cfg = FilterConfig()
+    """A keypoint not seen for tau is held; after long gaps its bound is b + v_max tau (segment
+    caps off: see the next test)."""
+    cfg = FilterConfig(use_segment_caps=False)
     f = KeypointFilter(cfg)
     for i in range(30):
         f.update(RawFrame(i * DT, POSE))
@@ -272,6 +273,30 @@ def test_missing_keypoint_bound_grows_with_max_speed() -> None:
     assert bounds[-1] <= b0 + cfg.v_max * tau + 1e-12
     assert bounds[-1] == pytest.approx(b0 + cfg.v_max * tau, rel=1e-9)
     assert f.stats.missing[WR] == 15
+
+
+def test_long_occlusion_is_bounded_by_the_rigid_forearm() -> None:
+    """A wrist hidden for 1 s while it circles the seen elbow: its bound stops growing at the
+    learnt forearm length + elbow bound instead of 2 m, and always holds the true wrist."""
+    f = KeypointFilter()
+    el = keypoint_index("r_elbow")
+    fore = POSE[WR] - POSE[el]
+    for i in range(30):
+        f.update(RawFrame(i * DT, POSE))
+    L = np.linalg.norm(fore)
+    for i in range(30, 60):
+        ang = 2 * np.pi * (i - 30) / 30
+        rot = np.array([[np.cos(ang), -np.sin(ang), 0], [np.sin(ang), np.cos(ang), 0], [0, 0, 1]])
+        true_wrist = POSE[el] + rot @ fore
+        kp = POSE.copy()
+        kp[WR] = np.nan
+        f.update(RawFrame(i * DT, kp))
+        s = f.keypoints(i * DT)
+        assert np.linalg.norm(s.position[WR] - true_wrist) <= s.pos_bound[WR]
+    assert s.pos_bound[WR] <= L + s.pos_bound[el] + 0.02
+    assert s.pos_bound[WR] < 0.4
+    est = f.estimate(59 * DT)
+    assert "r_hand" in est.capsules.names
 
 
 # ------------------------------------------------------------------ jumps, staleness
@@ -471,3 +496,26 @@ def test_batched_prediction_equals_single_estimates() -> None:
             (p.vel_bound, e.vel_bound),
         ):
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
+
+
+def test_degenerate_forearm_keeps_the_hand_with_a_covering_bound() -> None:
+    """Wrist estimate on the elbow (e.g. a capped occluded wrist): the hand stays in the
+    estimate, and its far end's bound (r_wrist + L) holds any true hand tip."""
+    rng = np.random.default_rng(5)
+    body = BodyModel()
+    el = keypoint_index("r_elbow")
+    pos = POSE.copy()
+    pos[WR] = pos[el]
+    r = np.full(9, 0.02)
+    r[WR] = 0.3
+    s = KeypointState(pos, r, np.zeros((9, 3)), np.full(9, 0.1), np.ones(9, bool))
+    _, b, _, pb, _, _, vbound = part_geometry(s, body, 2.0)
+    h = PARTS.index("r_hand")
+    assert np.isfinite(pb[h]) and np.isfinite(vbound[h])
+    for _ in range(300):
+        kp = pos.copy()
+        for k in (el, WR):
+            d = rng.normal(size=3)
+            kp[k] += d / np.linalg.norm(d) * r[k] * rng.uniform() ** (1 / 3)
+        _, b_true, _ = body.segments(kp)
+        assert np.linalg.norm(b_true[h] - b[h]) <= pb[h] + 1e-12

@@ -45,6 +45,13 @@ be a lasting glitch, so the old track is kept as an anchor for `confirm_frames` 
 meanwhile the reported ball also covers the anchor's ball, and a measurement back near the
 anchor switches back to it. Thus a multi-frame glitch costs a larger bound, not a wrong one.
 
+Rigid segments: the filter learns the longest length seen of each skeleton segment (neck-nose,
+neck-shoulders, neck-hip, upper arms, forearms) from confirmed, simultaneously updated
+keypoint pairs. Once a length has `segment_min_samples` samples, a keypoint whose ball is
+larger than its neighbour's ball grown by that length (+ pos_margin) takes the latter: a wrist
+hidden behind the container for a second stays within a forearm of its seen elbow instead of
+within 2 m of where it was last seen. (Assumes the true segment lengths do not grow.)
+
 Validity: when no keypoint has been accepted for `timeout` [s] (or never), the estimate is
 `HumanEstimate.none` (valid=False): the safety controller must act on the worst case.
 A keypoint never seen leaves its parts out (nothing is invented); one seen before is held.
@@ -80,6 +87,24 @@ def _norm(x: FloatArray) -> FloatArray:
     return np.asarray(np.sqrt(np.einsum("...i,...i->...", x, x)))
 
 
+# Rigid segments of the keypoint skeleton (BODY_25 upper body), as row pairs.
+_EDGES = np.array(
+    [
+        [_K[a], _K[b]]
+        for a, b in (
+            ("neck", "nose"),
+            ("neck", "r_shoulder"),
+            ("neck", "l_shoulder"),
+            ("neck", "mid_hip"),
+            ("r_shoulder", "r_elbow"),
+            ("r_elbow", "r_wrist"),
+            ("l_shoulder", "l_elbow"),
+            ("l_elbow", "l_wrist"),
+        )
+    ]
+)
+
+
 class FilterConfig(Config):
     """Parameters of `KeypointFilter` (see the module docstring for their meaning)."""
 
@@ -94,6 +119,8 @@ class FilterConfig(Config):
     model_horizon: float = Field(0.15, ge=0.0)  # [s] longest gap over which ball A is trusted
     confirm_frames: int = Field(3, ge=1)  # accepted frames that confirm a contested re-acquisition
     timeout: float = Field(0.5, gt=0.0)  # [s] no accepted data this long -> valid=False
+    segment_min_samples: int = Field(10, ge=1)  # fresh pairs before a segment length is used
+    use_segment_caps: bool = True  # bound a held keypoint by its neighbour + segment length
     frame_period: float = Field(1.0 / 30.0, gt=0.0)  # [s] nominal time between frames
 
 
@@ -197,6 +224,8 @@ class KeypointFilter:
         self._anc = _Track.empty()  # the anchor: the track before a contested re-acquisition
         self._tentative = np.zeros(N_KP, dtype=np.int64)  # accepted frames left to confirm
         self._streak = np.zeros(N_KP, dtype=np.int64)  # consecutive rejections
+        self._seg_len = np.zeros(len(_EDGES))  # [m] longest segment length seen
+        self._seg_n = np.zeros(len(_EDGES), dtype=np.int64)  # fresh samples of it
         self.stats = FilterStats()
         self.last_rejected = np.zeros(N_KP, dtype=bool)
 
@@ -333,6 +362,20 @@ class KeypointFilter:
         trk.t[acc] = t_m
         self._set_bounds(trk, acc)
         st.accepted[acc] += 1
+        self._learn_segments(acc)
+
+    def _learn_segments(self, acc: NDArray[np.intp]) -> None:
+        """Longest length of each segment whose two keypoints were both just updated (and
+        are confirmed): a rigid bone is at most this long (+ pos_margin)."""
+        fresh = np.zeros(N_KP, dtype=bool)
+        fresh[acc] = True
+        fresh &= self._tentative == 0
+        both = fresh[_EDGES[:, 0]] & fresh[_EDGES[:, 1]]
+        if both.any():
+            e = _EDGES[both]
+            d = _norm(self._trk.x[e[:, 0]] - self._trk.x[e[:, 1]])
+            self._seg_len[both] = np.maximum(self._seg_len[both], d)
+            self._seg_n[both] += 1
 
     def _set_bounds(self, trk: _Track, idx: NDArray[np.intp]) -> None:
         c = self.config
@@ -383,7 +426,32 @@ class KeypointFilter:
                 )
             pos[..., idx, :], rb[..., idx] = centre, radius
             vel[..., idx, :], rv[..., idx] = v, r_vel
+            if self.config.use_segment_caps:
+                self._cap_by_segments(pos, rb)
         return KeypointState(pos, rb, vel, rv, self._known.copy())
+
+    def _cap_by_segments(self, pos: FloatArray, rb: FloatArray) -> None:
+        """In place: a keypoint whose ball is larger than its neighbour's ball grown by the
+        segment length (a bone is rigid) takes that ball instead. Two passes along the chain."""
+        usable = (self._seg_n >= self.config.segment_min_samples) & self._known[_EDGES].all(1)
+        if not usable.any():
+            return
+        edges = _EDGES[usable]
+        length = self._seg_len[usable] + self.config.pos_margin
+        # Quick exit: no keypoint's ball exceeds its neighbour's grown ball (the usual case).
+        r_i, r_j = rb[..., edges[:, 0]], rb[..., edges[:, 1]]
+        if not (np.any(r_i + length < r_j) or np.any(r_j + length < r_i)):
+            return
+        for _ in range(2):
+            for (i, j), L in zip(edges.tolist(), length.tolist(), strict=True):
+                for src, dst in ((i, j), (j, i)):
+                    cand = rb[..., src] + L
+                    better = cand < rb[..., dst]
+                    if np.any(better):
+                        rb[..., dst] = np.where(better, cand, rb[..., dst])
+                        pos[..., dst, :] = np.where(
+                            better[..., None], pos[..., src, :], pos[..., dst, :]
+                        )
 
     @property
     def newest_stamp(self) -> float:
@@ -461,8 +529,8 @@ def part_geometry(
 
     The axes are those of `BodyModel.segments` (a test checks they agree). Bounds: an end point
     that is a convex combination of keypoints gets the same combination of their bounds; the
-    hand's far end wrist + L u adds L |u error| <= L min(2, 2 e / |d|), with d the forearm vector
-    and e the sum of the wrist and elbow bounds, and its velocity bound adds
+    hand's far end wrist + L u adds L |u error| <= L min(1 + |u|, 2 e / |d|), with d the forearm
+    vector and e the sum of the wrist and elbow bounds, and its velocity bound adds
     L ((|d'| + e') / (|d| - e) + |d'| / |d|), capped at 1.5 v_max + |v| (a hand 0.1 m beyond a
     >= 0.2 m forearm moves at most 1.5 x the faster arm keypoint).
     """
@@ -492,9 +560,14 @@ def part_geometry(
     dd = _norm(d_dot)
     along = np.einsum("...i,...i->...", u, d_dot)[..., None]
     tip_v = v_wr + hand_len * (d_dot - u * along) / safe[..., None]
-    tip_b = r_wr + hand_len * np.minimum(2.0, np.where(good, 2.0 * e / safe, 2.0))
+    # |tip error| <= r_wr + L |u_true - u| <= r_wr + L min(2 e / |d|, 1 + |u|): the second
+    # term (the true tip is L from the true wrist) also covers a degenerate forearm (u = 0).
+    tip_b = r_wr + hand_len * np.minimum(
+        np.where(good, 2.0 * e / safe, np.inf), np.where(good, 2.0, 1.0)
+    )
+    tip_cap = 1.5 * v_max + _norm(tip_v)
     tip_vb = rv_wr + hand_len * ((dd + e_dot) / np.maximum(dn - e, 1e-3) + dd / safe)
-    tip_vb = np.where(good, np.minimum(tip_vb, 1.5 * v_max + _norm(tip_v)), np.inf)
+    tip_vb = np.where(good, np.minimum(tip_vb, tip_cap), tip_cap)
     h = _HANDS
     a[..., h, :], ra[..., h], va[..., h, :], rva[..., h] = p_wr, r_wr, v_wr, rv_wr
     b[..., h, :], rb[..., h], vb[..., h, :], rvb[..., h] = p_wr + hand_len * u, tip_b, tip_v, tip_vb
