@@ -168,28 +168,49 @@ def coverage_table(quick: bool) -> None:
         print(f"  {name:36s} {pos:8.2%} {vel:8.2%} {bnd * 1e3:10.1f} mm {err * 1e3:8.1f} mm")
 
 
+def outliers(kp: np.ndarray, half: int = 7, threshold: float = 0.1) -> np.ndarray:
+    """(T, 9) frames where a keypoint is > `threshold` [m] from the median of the +-`half`
+    frames around it: the glitches of the recording (a one-frame spike or a short stuck run)."""
+    T = kp.shape[0]
+    out = np.zeros(kp.shape[:2], dtype=bool)
+    for i in range(T):
+        win = kp[max(0, i - half) : i + half + 1]
+        ok = np.isfinite(win).all(axis=2)  # (w, 9)
+        for k in np.flatnonzero(ok.any(axis=0)):
+            med = np.median(win[ok[:, k], k], axis=0)
+            out[i, k] = bool(np.linalg.norm(kp[i, k] - med) > threshold)
+    return out
+
+
 def recorded() -> None:
     files = trials()
     print(f"recorded trials ({'../shared' if SHARED.is_dir() else 'tests/data excerpts'}):")
-    print(
-        f"  {'trial':28s} {'frames':>6s} {'raw jumps>0.1m':>14s} {'rejected':>8s} {'NaN out':>7s}"
-    )
-    tot = np.zeros(3, dtype=int)
+    print("  glitch = keypoint > 0.1 m from the median of the 15 frames around it")
+    head = ("trial", "frames", "glitches", "rejected", "of them glitches", "NaN out")
+    print(f"  {head[0]:26s} {head[1]:>6s} {head[2]:>8s} {head[3]:>8s} {head[4]:>16s} {head[5]:>7s}")
+    tot = np.zeros(4, dtype=int)
     for path in files:
         kp = read_recording(path).to_world()
         src = RecordedSource(kp, fps=30.0)
         f = KeypointFilter()
         nan_out = 0
+        rejected = np.zeros(kp.shape[:2], dtype=bool)
         for i in range(len(src)):
-            e = f.step(src.stamp(i), src.frames_until(src.stamp(i)))
+            f.update_all(src.frames_until(src.stamp(i)))
+            rejected[i] = f.last_rejected
+            e = f.estimate(src.stamp(i))
             arrays = (e.capsules.a, e.capsules.b, e.vel_a, e.vel_b, e.pos_bound, e.vel_bound)
             nan_out += not all(np.isfinite(a).all() for a in arrays)
-        jumps = int((np.linalg.norm(np.diff(kp, axis=0), axis=2) > 0.1).sum())
-        rej = int(f.stats.rejected.sum())
-        tot += (jumps, rej, nan_out)
+        glitch = outliers(kp)
+        row = (int(glitch.sum()), int(rejected.sum()), int((glitch & rejected).sum()), nan_out)
+        tot += row
         name = "/".join(path.parts[-3:]) if SHARED.is_dir() else path.name
-        print(f"  {name:28s} {len(src):6d} {jumps:14d} {rej:8d} {nan_out:7d}")
-    print(f"  {'total':28s} {'':6s} {tot[0]:14d} {tot[1]:8d} {tot[2]:7d}")
+        print(f"  {name:26s} {len(src):6d} {row[0]:8d} {row[1]:8d} {row[2]:16d} {row[3]:7d}")
+    print(f"  {'total':26s} {'':6s} {tot[0]:8d} {tot[1]:8d} {tot[2]:16d} {tot[3]:7d}")
+    print(
+        f"  rejected {tot[2] / max(tot[0], 1):.0%} of the glitch frames; "
+        f"{tot[2] / max(tot[1], 1):.0%} of rejections were glitch frames"
+    )
 
 
 def main() -> None:
