@@ -15,7 +15,8 @@ the truth, so the projection never moves the estimate away from it).
 
 Physical assumptions (documented limits of the guarantee):
 - speed: no keypoint moves faster than `v_max` = 2.0 m/s (ISO 13855's hand/arm approach speed
-  K = 2000 mm/s; recorded assembly motion has wrist speed p95 ~0.4 m/s, peaks ~1.5 m/s);
+  K = 2000 mm/s; on six glitch-free recorded trials the frame-to-frame wrist speed has
+  p95 0.39, p99.9 1.5 and max 2.3 m/s, the max including measurement noise);
 - acceleration: no keypoint accelerates faster than `a_max` = 25 m/s^2 (fast point-to-point
   reaches peak near 10-15 m/s^2; minimum-jerk reach of 0.4 m in 0.4 s: 14 m/s^2).
 
@@ -31,7 +32,8 @@ A or B win for short gaps (latency compensation by prediction), C for long ones 
 estimate and grow the bound with max human speed x time). The velocity bound is the smallest
 of n_sigma sqrt(P_vv(tau)) + vel_margin (tau <= model_horizon), bv + a_max tau and v_max + |v|.
 Capsule end-point bounds follow from the keypoint bounds of the part (linear for head, torso
-and arms; the hand's far end adds hand_length x the direction error, <= 2 |d error| / |forearm|).
+and arms; the hand's far end adds hand_length x the direction error, <= min(2 |d error| /
+|forearm|, 1 + |u|)).
 With the default sensor (1 cm noise, 50 ms latency, drops, occlusions, glitches) the bounds
 hold the truth in > 99 % of ticks (tests/perception/test_filter.py measures it).
 
@@ -121,7 +123,6 @@ class FilterConfig(Config):
     timeout: float = Field(0.5, gt=0.0)  # [s] no accepted data this long -> valid=False
     segment_min_samples: int = Field(10, ge=1)  # fresh pairs before a segment length is used
     use_segment_caps: bool = True  # bound a held keypoint by its neighbour + segment length
-    frame_period: float = Field(1.0 / 30.0, gt=0.0)  # [s] nominal time between frames
 
 
 @dataclass
