@@ -5,7 +5,8 @@ its own random block layout); test on 5 workers x 2 trials - the 2 demonstrators
 workers never seen - every test trial on a layout never seen. A scarcer regime (1 worker x
 1 trial) shows what IADA adds when data are scarcer still. Per method: final-decision
 accuracy, frame accuracy, per-class confusion, accuracy vs fraction of the reach observed,
-lead time, false alarms on "other" frames, mean verified radius on test windows, and the
+lead time, false alarms on "other" frames, the same on a copy of the test set with 1 cm
+keypoint noise (perception noise), mean verified radius on test windows, and the
 false-alarm rate on the recorded real motion (`../shared/data/human_assembly_data`, if present).
 
     python -m proact.experiments.intention --out results/intention [--quick]
@@ -50,6 +51,7 @@ class IntentionStudyConfig(Config):
     train: TrainConfig = Field(
         default_factory=lambda: TrainConfig(features=container_spec(), epochs=40, stride=2)
     )
+    test_noise_sd: float = Field(0.01, ge=0)  # [m] keypoint noise of the "noisy" test copy
     expert_trust_radius: float = Field(0.03, gt=0)  # [m] SimulatedExpert
     radius_windows: int = Field(300, ge=0)  # test windows for the mean verified radius
     radius_eps_max: float = Field(0.06, gt=0)  # [m]
@@ -144,6 +146,20 @@ def run_study(config: IntentionStudyConfig, out: Path) -> dict[str, object]:
         if rec_dir is not None and rec_dir.is_dir()
         else []
     )
+    noisy = IntentionDataset(
+        tuple(
+            Sequence(
+                s.times,
+                s.points + rng.normal(0.0, config.test_noise_sd, s.points.shape),
+                s.labels,
+                s.context,
+                group=s.group,
+                layout=s.layout,
+            )
+            for s in test.sequences
+        ),
+        test.classes,
+    )
     unseen = IntentionDataset(
         tuple(s for s in test.sequences if int(s.group.split("/")[0][6:]) >= n_train_max),
         test.classes,
@@ -167,7 +183,9 @@ def run_study(config: IntentionStudyConfig, out: Path) -> dict[str, object]:
         tr = train_pool.subset(keep)
         regime = f"{n_w}x{n_t}"
         for method in config.methods:
-            results: list[tuple[EvalResult, EvalResult, float, float, float, float]] = []
+            results: list[
+                tuple[EvalResult, EvalResult, float, float, float, float, EvalResult]
+            ] = []
             logs = []
             for seed in config.train_seeds if method != "goal_inference" else (0,):
                 t1 = time.perf_counter()
@@ -191,6 +209,7 @@ def run_study(config: IntentionStudyConfig, out: Path) -> dict[str, object]:
                 t_train = time.perf_counter() - t1
                 r_all = evaluate(predictor, test)
                 r_new = evaluate(predictor, unseen)
+                r_noisy = evaluate(predictor, noisy)
                 if isinstance(predictor, IntentionClassifier):
                     radius = _mean_radius(
                         predictor, test, config.radius_windows, config.radius_eps_max
@@ -198,7 +217,7 @@ def run_study(config: IntentionStudyConfig, out: Path) -> dict[str, object]:
                 fa_rec, per_min = (
                     _decisions_on(predictor, recorded) if recorded else (float("nan"), float("nan"))
                 )
-                results.append((r_all, r_new, radius, fa_rec, per_min, t_train))
+                results.append((r_all, r_new, radius, fa_rec, per_min, t_train, r_noisy))
             row: dict[str, object] = {"regime": regime, "method": method}
             for key, pick in (
                 ("final_acc", lambda r: r[0].final_accuracy),
@@ -207,6 +226,9 @@ def run_study(config: IntentionStudyConfig, out: Path) -> dict[str, object]:
                 ("lead_median_s", lambda r: r[0].lead_median),
                 ("lead_median_unseen_s", lambda r: r[1].lead_median),
                 ("false_alarm_sim", lambda r: r[0].false_alarm_rate),
+                ("final_acc_noisy", lambda r: r[6].final_accuracy),
+                ("frame_acc_noisy", lambda r: r[6].frame_accuracy),
+                ("lead_median_noisy_s", lambda r: r[6].lead_median),
                 ("mean_radius_m", lambda r: r[2]),
                 ("false_alarm_recorded", lambda r: r[3]),
                 ("fires_per_min_recorded", lambda r: r[4]),
@@ -227,6 +249,7 @@ def run_study(config: IntentionStudyConfig, out: Path) -> dict[str, object]:
                     "method": method,
                     "summary": [r[0].summary() for r in results],
                     "summary_unseen": [r[1].summary() for r in results],
+                    "summary_noisy": [r[6].summary() for r in results],
                     "confusion": [r[0].confusion.tolist() for r in results],
                     "iada_logs": logs if method == "iada" else [],
                 }
@@ -249,6 +272,9 @@ _COLS = (
     ("lead_median_s", "median lead [s]", "{:.2f}"),
     ("lead_median_unseen_s", "median lead unseen [s]", "{:.2f}"),
     ("false_alarm_sim", "false alarms (sim other frames)", "{:.1%}"),
+    ("final_acc_noisy", "final acc (1 cm noise)", "{:.1%}"),
+    ("frame_acc_noisy", "frame acc (1 cm noise)", "{:.1%}"),
+    ("lead_median_noisy_s", "median lead (noise) [s]", "{:.2f}"),
     ("mean_radius_m", "mean verified radius [mm]", "{:.1f}"),
     ("false_alarm_recorded", "false alarms (recorded)", "{:.1%}"),
     ("fires_per_min_recorded", "fires/min (recorded)", "{:.1f}"),

@@ -1,1 +1,49 @@
-"""proact.intention."""
+"""proact.intention: who reaches for what - the paper's intention classifier (section III-B).
+
+    from proact.intention import IntentionDataset, train, IntentionClassifier
+    clf = train(dataset, method="iada", expert=SimulatedExpert(13), seed=0)
+    probs = clf.predict_proba(Window(times, wrist_xyz, block_positions))
+    clf.save("model.safetensors"); IntentionClassifier.load("model.safetensors")
+    online = OnlineIntentionPredictor(clf); online.update(t, keypoints, block_positions)
+
+Modules: `features` (windows, object-relative affine features), `dataset`, `model`
+(classifier, files, online predictor), `train` (plain / noise / pgd / iada), `verify`
+(IBP, CROWN, MILP), `iada`, `experts`, `goal_inference` (training-free baseline),
+`evaluate`, `task_data` (container-task data from the simulated workers), `synthetic`
+(a tiny stand-in generator for tests), `train_default` (the shipped model).
+"""
+
+from proact.intention.dataset import IntentionDataset, Sequence, WindowSet
+from proact.intention.experts import (
+    Expert,
+    InteractiveExpert,
+    Query,
+    ReferenceSetExpert,
+    SimulatedExpert,
+)
+from proact.intention.features import FeatureSpec
+from proact.intention.goal_inference import GoalInference, GoalInferenceConfig
+from proact.intention.iada import IADAConfig, IADALog
+from proact.intention.model import IntentionClassifier, OnlineIntentionPredictor, Window
+from proact.intention.train import TrainConfig, train
+
+__all__ = [
+    "Expert",
+    "FeatureSpec",
+    "GoalInference",
+    "GoalInferenceConfig",
+    "IADAConfig",
+    "IADALog",
+    "IntentionClassifier",
+    "IntentionDataset",
+    "InteractiveExpert",
+    "OnlineIntentionPredictor",
+    "Query",
+    "ReferenceSetExpert",
+    "Sequence",
+    "SimulatedExpert",
+    "TrainConfig",
+    "Window",
+    "WindowSet",
+    "train",
+]

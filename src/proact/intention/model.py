@@ -433,12 +433,19 @@ class OnlineIntentionPredictor:
     context)`: t [s] (increasing), points (n_points, 3), (3,) or a full keypoint frame
     (K, 3) from which the spec's `point_indices` are taken; context (n_objects, 3) or None.
     A frame with NaN points (lost tracking) is not stored: the window reuses valid frames.
+    The history keeps frames at least `min_interval` [s] apart (default spacing / 4), plus
+    the newest frame, which replaces its predecessor when that one came less than
+    `min_interval` after the frame before it: at a 1 kHz control rate the history stays
+    small and the window still ends at the newest frame.
     """
 
-    def __init__(self, classifier: IntentionClassifier, capacity: int = 256) -> None:
+    def __init__(self, classifier: IntentionClassifier, min_interval: float | None = None) -> None:
         self.classifier = classifier
         spec = classifier.spec
         self.spec = spec
+        self.min_interval = spec.spacing / 4 if min_interval is None else float(min_interval)
+        span = max(spec.duration, spec.select_horizon if spec.select == "most_moving" else 0)
+        capacity = int(np.ceil(span / max(self.min_interval, 1e-6))) + 8
         self.capacity = capacity
         self._t = np.full(capacity, -np.inf)
         self._p = np.zeros((capacity, spec.n_points, 3))
@@ -473,9 +480,16 @@ class OnlineIntentionPredictor:
             p = p[None, :]
         if spec.point_indices and p.shape[0] != spec.n_points:
             p = p[list(spec.point_indices)]
+        cap = self.capacity
+        last = self._t[(self._head - 1) % cap] if self._n else -np.inf
+        if self._n and t <= last:
+            raise ModelError("OnlineIntentionPredictor.update: time must increase")
         if np.all(np.isfinite(p)):
-            if self._n and t <= self._t[(self._head - 1) % self.capacity]:
-                raise ModelError("OnlineIntentionPredictor.update: time must increase")
+            before = self._t[(self._head - 2) % cap] if self._n >= 2 else -np.inf
+            if self._n >= 2 and last - before < self.min_interval:
+                # the newest slot is provisional: overwrite it
+                self._head = (self._head - 1) % cap
+                self._n -= 1
             self._t[self._head] = t
             self._p[self._head] = p
             self._head = (self._head + 1) % self.capacity

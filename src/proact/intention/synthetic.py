@@ -6,8 +6,9 @@ them (see `proact.experiments.intention`).
 
 A "person" repeatedly reaches an object on the table (minimum-jerk profile with a curved
 path), grasps it, carries it to a drop point, returns to rest and idles. Labels: object
-index + 1 during the reach (until the grasp), 0 otherwise. The context is every object's
-position per frame; an object is NaN from its grasp on (it is held, then used).
+index + 1 during the reach and the dwell at the object (until the grasp), 0 otherwise.
+The context is every object's position per frame; an object is NaN from its grasp on
+(it is held, then used).
 """
 
 from __future__ import annotations
@@ -98,8 +99,9 @@ def synthetic_trial(
             _segment(rng, pts[-1][-1], target, rng.uniform(*c.reach_time), c.curve, c.rate),
             int(k) + 1,
         )
-        held_from[int(k)] = len(labels)
-        hold(target, c.dwell)
+        n_dwell = max(1, round(c.dwell * c.rate))
+        add(np.repeat(target[None], n_dwell, axis=0), int(k) + 1)  # closing the hand
+        held_from[int(k)] = len(labels)  # grasped: the object leaves the table
         add(_segment(rng, target, drop, rng.uniform(*c.carry_time), c.curve, c.rate), 0)
         hold(drop, c.dwell)
         add(_segment(rng, drop, rest, rng.uniform(*c.carry_time), c.curve, c.rate), 0)

@@ -126,6 +126,46 @@ def pgd_attack(
     return (X + delta).detach()
 
 
+class _Adam:
+    """Adam (Kingma & Ba) with L2 weight decay and a cosine step-size schedule.
+
+    Written out here because `torch.optim` imports torch._dynamo on first use, which costs
+    seconds per process (a lot for a 30 Hz classifier retrained in tests and CLIs).
+    Matches torch.optim.Adam(weight_decay=...) with CosineAnnealingLR(T_max=total_steps).
+    """
+
+    def __init__(
+        self, params: list[torch.nn.Parameter], lr: float, weight_decay: float, total_steps: int
+    ) -> None:
+        self.params = params
+        self.lr0 = lr
+        self.wd = weight_decay
+        self.total = max(1, total_steps)
+        self.b1, self.b2, self.eps = 0.9, 0.999, 1e-8
+        self.m = [torch.zeros_like(p) for p in params]
+        self.v = [torch.zeros_like(p) for p in params]
+        self.k = 0
+
+    def zero_grad(self) -> None:
+        for p in self.params:
+            p.grad = None
+
+    @torch.no_grad()
+    def step(self) -> None:
+        lr = self.lr0 * 0.5 * (1 + np.cos(np.pi * min(self.k, self.total) / self.total))
+        self.k += 1
+        c1 = 1 - self.b1**self.k
+        c2 = 1 - self.b2**self.k
+        for p, m, v in zip(self.params, self.m, self.v, strict=True):
+            if p.grad is None:
+                continue
+            g = p.grad + self.wd * p if self.wd else p.grad
+            m.mul_(self.b1).add_(g, alpha=1 - self.b1)
+            v.mul_(self.b2).addcmul_(g, g, value=1 - self.b2)
+            denom = (v / c2).sqrt_().add_(self.eps)
+            p.addcdiv_(m, denom, value=-lr / c1)
+
+
 def fit(
     model: IntentionClassifier,
     windows: WindowSet,
@@ -142,9 +182,13 @@ def fit(
     cw = cw / max(cw[counts > 0].mean(), 1e-12)
     class_w = torch.tensor(cw, dtype=torch.float32)
     sw = torch.ones(m) if sample_weight is None else torch.tensor(sample_weight).float()
-    opt = torch.optim.Adam(model.net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     steps_per_epoch = max(1, int(np.ceil(m / config.batch_size)))
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, config.epochs * steps_per_epoch)
+    opt = _Adam(
+        list(model.net.parameters()),
+        config.lr,
+        config.weight_decay,
+        config.epochs * steps_per_epoch,
+    )
 
     def loss_of(
         xb: torch.Tensor, ob: torch.Tensor, pb: torch.Tensor, yb: torch.Tensor, wb: torch.Tensor
@@ -183,7 +227,6 @@ def fit(
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
-                sched.step()
         model.net.eval()
     model.invalidate()
     return model

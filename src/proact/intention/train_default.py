@@ -1,0 +1,69 @@
+"""Rebuild the default container-task classifier shipped in `proact/intention/data/`.
+
+    python -m proact.intention.train_default [--out DIR] [--seed N]
+
+The paper's regime: IADA training (simulated expert) on 2 simulated workers x 2 trials, each
+trial on its own random block layout (`proact.human.population`, data seed `--seed`).
+Writes `container_default.safetensors` and its JSON sidecar. Deterministic: the same seed
+gives the same file. About 5 minutes on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from proact.intention.experts import SimulatedExpert
+from proact.intention.iada import IADALog
+from proact.intention.model import IntentionClassifier
+from proact.intention.task_data import CONTAINER_CLASSES, container_dataset, container_spec
+from proact.intention.train import TrainConfig, train
+
+__all__ = ["DEFAULT_MODEL", "default_config", "load_default", "train_default"]
+
+DEFAULT_MODEL = Path(__file__).parent / "data" / "container_default.safetensors"
+
+
+def default_config() -> TrainConfig:
+    """The training configuration of the shipped model."""
+    return TrainConfig(features=container_spec(), epochs=40, stride=2)
+
+
+def train_default(seed: int = 0, out: Path | None = None) -> Path:
+    """Train the default model and save it to `out` (default: the packaged file)."""
+    from proact.human.population import sample_population
+
+    rng = np.random.default_rng(seed)
+    workers = sample_population(2, rng)
+    data = container_dataset(workers, 2, rng)
+    log = IADALog()
+    clf = train(
+        data,
+        "iada",
+        expert=SimulatedExpert(len(CONTAINER_CLASSES)),
+        seed=seed,
+        config=default_config(),
+        log=log,
+    )
+    clf.training["data"] = f"2 simulated workers x 2 trials, data seed {seed}"
+    path = out if out is not None else DEFAULT_MODEL
+    return clf.save(path)
+
+
+def load_default() -> IntentionClassifier:
+    """The shipped container-task classifier (ModelError if the file is missing or bad)."""
+    return IntentionClassifier.load(DEFAULT_MODEL)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=None, help="weights file (default: packaged)")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    print(train_default(args.seed, args.out))
+
+
+if __name__ == "__main__":
+    main()
