@@ -519,3 +519,14 @@ def test_degenerate_forearm_keeps_the_hand_with_a_covering_bound() -> None:
             kp[k] += d / np.linalg.norm(d) * r[k] * rng.uniform() ** (1 / 3)
         _, b_true, _ = body.segments(kp)
         assert np.linalg.norm(b_true[h] - b[h]) <= pb[h] + 1e-12
+
+
+def test_estimate_is_cached_until_the_next_update() -> None:
+    f = KeypointFilter()
+    f.update(RawFrame(0.0, POSE))
+    a = f.estimate(0.1)
+    assert f.estimate(0.1) is a
+    assert f.estimate(0.2) is not a
+    f.update(RawFrame(0.1, POSE))
+    b = f.estimate(0.2)
+    assert b is not a and b.age == pytest.approx(0.1)

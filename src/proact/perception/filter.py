@@ -229,6 +229,7 @@ class KeypointFilter:
         self._seg_n = np.zeros(len(_EDGES), dtype=np.int64)  # fresh samples of it
         self.stats = FilterStats()
         self.last_rejected = np.zeros(N_KP, dtype=bool)
+        self._cache: tuple[tuple[float, int], HumanEstimate] | None = None
 
     # ------------------------------------------------------------------ prediction
 
@@ -465,8 +466,14 @@ class KeypointFilter:
         return np.asarray(self._tentative > 0)
 
     def estimate(self, t: float) -> HumanEstimate:
-        """The human estimate at `t` [s] (see the module docstring)."""
-        return self._build(t, t)
+        """The human estimate at `t` [s] (see the module docstring).
+
+        Repeated calls with the same `t` and no update in between return the same object.
+        """
+        key = (float(t), self.stats.frames)
+        if self._cache is None or self._cache[0] != key:
+            self._cache = (key, self._build(t, t))
+        return self._cache[1]
 
     def predict(self, t: float, taus: Sequence[float]) -> list[HumanEstimate]:
         """Estimates at t + tau for each tau [s] >= 0, with validity and age of time `t`.
