@@ -515,6 +515,8 @@ class KeypointFilter:
                     float(max(age, 0.0)),
                 )
             )
+            for arr in (out[-1].vel_a, out[-1].vel_b, out[-1].pos_bound, out[-1].vel_bound):
+                arr.flags.writeable = False  # shared by the estimate cache: read-only
         return out
 
 
