@@ -171,6 +171,22 @@ def test_2d_keypoints_are_back_projected_with_depth(tmp_path: Path) -> None:
     np.testing.assert_allclose(flat[:, 2], 0.8)
 
 
+def test_2d_keypoints_with_a_depth_image(tmp_path: Path) -> None:
+    """Depth is taken from an aligned depth image (median of valid pixels near each keypoint);
+    a keypoint over a hole (0 = no depth) or outside the image is NaN."""
+    img = np.full((480, 640), 0.9)
+    img[100:120, 200:220] = 0.0  # no depth here
+    uv = np.column_stack([np.linspace(50, 600, 9), np.linspace(40, 440, 9)])
+    uv[2] = [210.0, 110.0]
+    uv[5] = [700.0, 100.0]  # outside
+    path = write(tmp_path, {"people": [{"pose_keypoints_2d": body25(uv, np.full(9, 0.8), 3)}]})
+    kp = read_openpose_json(path, depth=img, intrinsics=INTR)
+    ok = ~np.isin(np.arange(9), [2, 5])
+    np.testing.assert_allclose(kp[ok, 2], 0.9)
+    np.testing.assert_allclose(kp[ok, 0], (uv[ok, 0] - INTR.cx) / INTR.fx * 0.9)
+    assert np.isnan(kp[[2, 5]]).all()
+
+
 def test_most_confident_person_is_chosen(tmp_path: Path) -> None:
     a, b = np.zeros((9, 3)), np.ones((9, 3))
     path = write(tmp_path, {"people": [

@@ -20,6 +20,7 @@ from proact.perception.sources import (
     RecordedSource,
     SensorConfig,
     SimulatedSensor,
+    depth_at_pixels,
     read_openpose_json,
     read_openpose_sequence,
 )
@@ -39,6 +40,7 @@ __all__ = [
     "RecordedSource",
     "SensorConfig",
     "SimulatedSensor",
+    "depth_at_pixels",
     "read_openpose_json",
     "read_openpose_sequence",
 ]

@@ -34,6 +34,7 @@ __all__ = [
     "RecordedSource",
     "SensorConfig",
     "SimulatedSensor",
+    "depth_at_pixels",
     "read_openpose_json",
     "read_openpose_sequence",
 ]
@@ -277,6 +278,27 @@ def _person_array(path: Path | str, person: dict[str, object], key: str, width: 
     return arr.reshape(-1, width)[:N_KP]
 
 
+def depth_at_pixels(
+    depth_image: FloatArray, u: FloatArray, v: FloatArray, half: int = 2
+) -> FloatArray:
+    """Depth [m] (n,) at pixels (u, v) (n,): the median of the valid (> 0, finite) depths in
+    the (2 half + 1)^2 window around each rounded pixel; NaN outside the image or if none is
+    valid (depth cameras write 0 where they have no depth)."""
+    h, w = depth_image.shape
+    out = np.full(u.shape, np.nan)
+    for i, (ui, vi) in enumerate(zip(u.tolist(), v.tolist(), strict=True)):
+        if not (np.isfinite(ui) and np.isfinite(vi)):
+            continue
+        c, r = round(ui), round(vi)
+        if not (0 <= c < w and 0 <= r < h):
+            continue
+        win = depth_image[max(r - half, 0) : r + half + 1, max(c - half, 0) : c + half + 1]
+        good = win[np.isfinite(win) & (win > 0)]
+        if good.size:
+            out[i] = float(np.median(good))
+    return out
+
+
 def read_openpose_json(
     path: str | Path,
     *,
@@ -289,8 +311,9 @@ def read_openpose_json(
 ) -> FloatArray:
     """(9, 3) world keypoints [m] of one person from an OpenPose JSON file.
 
-    With `depth` [m] (a scalar or one value per BODY_25 keypoint, (25,) or (9,)) and
-    `intrinsics`, the 2-D `pose_keypoints_2d` are back-projected; otherwise the 3-D
+    With `depth` [m] (a scalar, one value per BODY_25 keypoint, (25,) or (9,), or a depth image
+    (H, W) aligned with the colour image, sampled by `depth_at_pixels`) and `intrinsics`, the
+    2-D `pose_keypoints_2d` are back-projected; otherwise the 3-D
     `pose_keypoints_3d` (x, y, z, score; divided by `units_per_metre`, e.g. 1000 for mm) are used.
     Points are then mapped by `T_world_cam` (4, 4) (identity if None). A keypoint with
     confidence below `min_confidence` (OpenPose writes 0 for undetected) is NaN.
@@ -333,14 +356,20 @@ def read_openpose_json(
     conf = a[:, -1]
     if use_2d:
         assert intrinsics is not None
-        zz = np.asarray(depth, dtype=np.float64).ravel()
-        if zz.size == 1:
-            zz = np.full(N_KP, zz[0])
-        elif zz.size in (N_KP, 25):
-            zz = zz[:N_KP]
-        else:
-            raise _fail(path, f"depth must be a scalar or 9 or 25 values, got {zz.size}")
         u, v = a[:, 0], a[:, 1]
+        dd = np.asarray(depth, dtype=np.float64)
+        if dd.ndim == 2 and dd.size > 25:
+            zz = depth_at_pixels(dd, u, v)
+        else:
+            zz = dd.ravel()
+            if zz.size == 1:
+                zz = np.full(N_KP, zz[0])
+            elif zz.size in (N_KP, 25):
+                zz = zz[:N_KP]
+            else:
+                raise _fail(
+                    path, f"depth must be a scalar, 9 or 25 values or a depth image, got {dd.shape}"
+                )
         pts = np.column_stack(
             [(u - intrinsics.cx) / intrinsics.fx * zz, (v - intrinsics.cy) / intrinsics.fy * zz, zz]
         )
