@@ -165,3 +165,85 @@ def test_bad_parameters_raise() -> None:
         SafetyIndex(ROBOT, -1.0)
     with pytest.raises(ValueError, match="fd_step"):
         SafetyIndex(ROBOT, 0.1, fd_step=0.0)
+
+
+def _coasting_scene(seed: int):
+    """A random arm state (joints within +-1 rad of home, speeds up to 1.5 rad/s) and a worker
+    whose capsule end points move at random constant velocities."""
+    rng = np.random.default_rng(seed)
+    q = Q_HOME + rng.uniform(-1.0, 1.0, ROBOT.dof)
+    dq = rng.uniform(-1.5, 1.5, ROBOT.dof)
+    caps = BODY.capsules(worker_keypoints(0.8 + 0.4 * rng.uniform(), 0.3 * rng.uniform(-1, 1)))
+    m = len(caps)
+    return q, dq, caps, rng.uniform(-0.5, 0.5, (m, 3)), rng.uniform(-0.5, 0.5, (m, 3))
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_analytic_drift_matches_central_difference(seed: int) -> None:
+    """The closed-form drift equals the central difference of Ddot along the coasting motion
+    (q + tau dq, human end points + tau v) for every pair, to ~1e-6 relative."""
+    q, dq, caps, va, vb = _coasting_scene(seed)
+    idx = SafetyIndex(ROBOT, LAM)
+    assert idx.drift_method == "analytic"
+    p0 = idx.pairs(q, dq, caps, va, vb)
+    c = idx.compute_drift(q, dq, caps, va, vb, p0)
+    h = 1e-5
+
+    def ddot(tau: float) -> np.ndarray:
+        ct = Capsules(caps.a + tau * va, caps.b + tau * vb, caps.radius, caps.names)
+        return evaluate_pairs(ROBOT, q + tau * dq, dq, ct, va, vb).Ddot
+
+    fd = (ddot(h) - ddot(-h)) / (2 * h)
+    np.testing.assert_allclose(c, fd, rtol=1e-6, atol=1e-5)
+
+
+def test_analytic_drift_matches_forward_difference_option() -> None:
+    """drift="analytic" and the former drift="finite_difference" (h = 1e-6 s) agree within the
+    latter's truncation error, also for a column subset, and the row form equals the grid."""
+    q, dq, caps, va, vb = _coasting_scene(100)
+    ana = SafetyIndex(ROBOT, LAM)
+    fdi = SafetyIndex(ROBOT, LAM, drift="finite_difference")
+    p0 = ana.pairs(q, dq, caps, va, vb)
+    cols = np.array([1, 4, 6])
+    c_a = ana.compute_drift(q, dq, caps, va, vb, p0, cols)
+    c_f = fdi.compute_drift(q, dq, caps, va, vb, p0, cols)
+    assert c_a.shape == c_f.shape == (ROBOT.n_capsules, 3)
+    np.testing.assert_allclose(c_a, c_f, atol=1e-3)
+    pairs, geo = ana.evaluate(q, dq, caps, va, vb)
+    ii = np.array([0, 3, 8, 8])
+    jj = np.array([4, 1, 6, 1])
+    rows = ana.drift_rows(pairs, geo, dq, va, vb, ii, jj)
+    full = ana.compute_drift(q, dq, caps, va, vb, p0)
+    np.testing.assert_allclose(rows, full[ii, jj], rtol=1e-12, atol=1e-12)
+
+
+def test_analytic_drift_of_point_capsules_and_clamped_ends() -> None:
+    """Spheres (zero-length human capsules: parameter fixed at 0) and pairs whose closest points
+    sit at segment ends still match the central difference."""
+    q, dq, caps, va, _ = _coasting_scene(200)
+    pts = Capsules(caps.a, caps.a, caps.radius, caps.names)  # every human part a sphere
+    idx = SafetyIndex(ROBOT, LAM)
+    p0 = idx.pairs(q, dq, pts, va, va)
+    assert (p0.t == 0.0).all()
+    c = idx.compute_drift(q, dq, pts, va, va, p0)
+    h = 1e-5
+
+    def ddot(tau: float) -> np.ndarray:
+        ct = Capsules(pts.a + tau * va, pts.b + tau * va, pts.radius, pts.names)
+        return evaluate_pairs(ROBOT, q + tau * dq, dq, ct, va, va).Ddot
+
+    np.testing.assert_allclose(c, (ddot(h) - ddot(-h)) / (2 * h), rtol=1e-6, atol=1e-5)
+
+
+def test_drift_scenes_cover_every_parameter_case() -> None:
+    """The random scenes above hold pairs with both, only the robot's, only the human's and
+    neither closest-point parameter interior (the four cases of the closed form)."""
+    idx = SafetyIndex(ROBOT, LAM)
+    seen = np.zeros(4, dtype=int)
+    for seed in range(12):
+        q, dq, caps, va, vb = _coasting_scene(seed)
+        pairs, geo = idx.evaluate(q, dq, caps, va, vb)
+        fs = (geo.s > 0) & (geo.s < 1)
+        ft = (pairs.t > 0) & (pairs.t < 1)
+        seen += [(fs & ft).sum(), (fs & ~ft).sum(), (~fs & ft).sum(), (~fs & ~ft).sum()]
+    assert (seen > 0).all()

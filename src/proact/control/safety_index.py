@@ -16,19 +16,28 @@ velocity). c holds every velocity-squared term: the derivative of the gradient a
 (Jdot dq, centripetal terms), the turning of the normal and the sliding of the witness points
 along the capsule axes.
 
-What this module uses for c (`drift="finite_difference"`, the default): one forward
+What this module uses for c (`drift="analytic"`, the default): its closed form per pair
+(`analytic_drift`): the relative acceleration of the two closest material points (the robot's
+from the Lie brackets of the world joint twists, Jdot dq), the turning of the normal, and the
+sliding of the closest points along the axes (parameter rates from differentiating the
+closest-point conditions; zero where a parameter is clamped at an end). It needs no second
+evaluation and is computed only for the pairs that get a row. Tests check it against central
+differences of Ddot along the coasting motion (agreement ~1e-6 relative).
+
+`drift="finite_difference"` (the former default, kept as a reference) takes one forward
 difference of Ddot along that coasting motion,
 
     c = (Ddot(q + h dq, x_h + h v_h; dq, v_h) - Ddot(q, x_h; dq, v_h)) / h,
 
 with h = `fd_step` [s]. Its truncation error is O(h |d^3D/dt^3|): measured on the Gen3 at
-joint speeds of 1 rad/s, at most 3e-4 m/s^2 for the default h = 1e-6 s (3e-2 m/s^2 for 1e-4 s),
+joint speeds of 1 rad/s, at most 3e-4 m/s^2 for h = 1e-6 s (3e-2 m/s^2 for 1e-4 s),
 far below the control's effect; round-off stays near 1e-9 m/s^2. It costs one more FK +
-distance evaluation and is exact up to that error for every
-pair, including sliding witness points, wherever the pair distance is smooth (it is not where
-the closest points jump, e.g. parallel axes). `drift="none"` sets c = 0 (the first-order
+distance evaluation. Both are exact (up to that error) for every pair, including sliding
+witness points, wherever the pair distance is smooth (it is not where the closest points jump,
+e.g. parallel axes; there the difference quotient is arbitrary and the closed form drops the
+parameter rates). `drift="none"` sets c = 0 (the first-order
 formulation common in SSA implementations; it ignores the centripetal terms, so the index can
-rise faster than predicted on a rotating arm) and skips the extra evaluation.
+rise faster than predicted on a rotating arm).
 
 Robust bounds (`robust_terms`): with the human end points known to within `pos_bound` eps_p [m]
 and their velocities within `vel_bound` eps_v [m/s], the true D lies in [D - eps_p, D + eps_p]
@@ -43,6 +52,7 @@ The class `SafetyIndex` follows pink's Barrier layout: `compute_barrier` (phi pe
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -51,10 +61,18 @@ from numpy.typing import ArrayLike, NDArray
 from proact.geometry import Capsules, capsule_distance_arrays
 from proact.robot.model import Robot
 
-__all__ = ["PairState", "RobustTerms", "SafetyIndex", "evaluate_pairs", "robust_terms"]
+__all__ = [
+    "PairGeometry",
+    "PairState",
+    "RobustTerms",
+    "SafetyIndex",
+    "analytic_drift",
+    "evaluate_pairs",
+    "robust_terms",
+]
 
 FloatArray = NDArray[np.float64]
-DriftMethod = Literal["finite_difference", "none"]
+DriftMethod = Literal["analytic", "finite_difference", "none"]
 
 
 class PairState(NamedTuple):
@@ -82,7 +100,19 @@ _CROSS_COMP = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
 _CROSS_SIGN = np.array([[0.0, 1.0, -1.0], [-1.0, 0.0, 1.0], [1.0, -1.0, 0.0]])[:, :, None]
 
 
-def _evaluate(
+class PairGeometry(NamedTuple):
+    """What the analytic drift needs besides `PairState`, from the same evaluation."""
+
+    J: FloatArray  # (6, dof) world-frame joint twists (linear part at the world origin)
+    support: FloatArray  # (n, dof) 1.0 where joint k moves robot capsule i
+    p: FloatArray  # (n, m, 3) closest point on the robot capsule's axis [m]
+    s: FloatArray  # (n, m) its axis parameter in [0, 1]
+    d1: FloatArray  # (n, 3) robot axis vectors b - a [m]
+    a2: FloatArray  # (m, 3) human axis start points [m]
+    d2: FloatArray  # (m, 3) human axis vectors [m]
+
+
+def _evaluate_full(
     robot: Robot,
     q: ArrayLike,
     dq: FloatArray,
@@ -91,10 +121,11 @@ def _evaluate(
     r2: FloatArray,
     vel_a: FloatArray,
     vel_b: FloatArray,
-) -> PairState:
-    """`evaluate_pairs` on raw human arrays a2, b2 (m, 3), r2 (m,) (not validated)."""
+) -> tuple[PairState, PairGeometry]:
+    """`evaluate_pairs` on raw human arrays a2, b2 (m, 3), r2 (m,) (not validated), with the
+    geometry the analytic drift uses."""
     kin = robot.capsule_kinematics(q)
-    dist, pa, _, normal, _, t, _ = capsule_distance_arrays(kin.a, kin.b, kin.radius, a2, b2, r2)
+    dist, pa, _, normal, s, t, p = capsule_distance_arrays(kin.a, kin.b, kin.radius, a2, b2, r2)
     n, m = dist.shape
     dof = kin.J.shape[1]
     # Witness-point Jacobians from the joints' world Jacobian columns (v_k; w_k):
@@ -109,7 +140,148 @@ def _evaluate(
         "nmi,mi->nm", normal, vel_b - vel_a
     )
     r_sum = kin.radius[:, None] + r2[None, :]
-    return PairState(dist, grad @ dq - vn_h, grad, normal, t, J_points, r_sum)
+    pairs = PairState(dist, grad @ dq - vn_h, grad, normal, t, J_points, r_sum)
+    return pairs, PairGeometry(kin.J, kin.support, p, s, kin.b - kin.a, a2, b2 - a2)
+
+
+def _evaluate(
+    robot: Robot,
+    q: ArrayLike,
+    dq: FloatArray,
+    a2: FloatArray,
+    b2: FloatArray,
+    r2: FloatArray,
+    vel_a: FloatArray,
+    vel_b: FloatArray,
+) -> PairState:
+    """`evaluate_pairs` on raw human arrays a2, b2 (m, 3), r2 (m,) (not validated)."""
+    return _evaluate_full(robot, q, dq, a2, b2, r2, vel_a, vel_b)[0]
+
+
+@lru_cache(maxsize=16)
+def _joint_ancestors(robot: Robot) -> FloatArray:
+    """(dof, dof) mask: [k, j] = 1.0 where joint j moves the axis of joint k (a strict
+    ancestor). `Robot` lists its joints as pinocchio joints 1..dof, in that order."""
+    model = robot.pinocchio_model
+    anc = np.zeros((robot.dof, robot.dof))
+    for k in range(robot.dof):
+        for sj in model.supports[k + 1]:
+            if 0 < int(sj) != k + 1:
+                anc[k, int(sj) - 1] = 1.0
+    anc.flags.writeable = False
+    return anc
+
+
+def analytic_drift(
+    robot: Robot,
+    pairs: PairState,
+    geo: PairGeometry,
+    dq: FloatArray,
+    vel_a: FloatArray,
+    vel_b: FloatArray,
+    ii: NDArray[np.intp],
+    jj: NDArray[np.intp],
+) -> FloatArray:
+    """The drift c (k,) [m/s^2] of the pairs (robot capsule ii, human capsule jj) in closed form.
+
+    With delta = P(s) - H(t) between the closest axis points, f = |delta| (D = f - r_sum),
+    n = delta / f and w = P'(s) - H'(t) the relative velocity of those material points
+    (Ddot = n . w), along the coasting motion (ddq = 0, human end points at constant velocity):
+
+        c = d/dt (n . w) = n' . w + n . (P''(s) + d1' s' - d2' t'),
+        n' . w = (delta' . w - (n . delta') (n . w)) / f,   delta' = w + d1 s' - d2 t',
+
+    P''(s) = vdot + wdot x P + w x P'(s) is the material acceleration of the robot point (link
+    twist (v, w); its rate (vdot, wdot) = sum_k [V_parent(k), xi_k] dq_k from the Lie brackets
+    of the world joint twists xi_k), d1' = w x d1, d2' = v_b - v_a, and s', t' are the rates of
+    the closest-point parameters from differentiating their optimality conditions
+    d1 . delta = 0 (s interior) and d2 . delta = 0 (t interior); a parameter at 0 or 1 keeps a
+    zero rate. Exact wherever the pair distance is smooth (tested against finite differences).
+    Where it is not, the closest points jump and no derivative exists: near-parallel axes with
+    both parameters interior (|d1 x d2|^2 <= 1e-10 |d1|^2 |d2|^2: the parameter rates are set
+    to zero) and touching axes (f <= 1e-12 m: n' is set to zero).
+    """
+    Jdq = geo.J * dq  # (6, dof) joint twists times joint speeds
+    Vp = Jdq @ _joint_ancestors(robot).T  # (6, dof) twist of each joint's parent link
+    # Rate of xi_k dq_k: the bracket [V_p, xi] = (w_p x v + v_p x w, w_p x w).
+    dof = Jdq.shape[1]
+    wp = Vp[3:]
+    X = _cross0(
+        np.concatenate([wp, Vp[:3], wp], axis=1),
+        np.concatenate([Jdq[:3], Jdq[3:], Jdq[3:]], axis=1),
+    )
+    # Link twists (v, w) and their rates (av, aw) of the rows' robot capsules: (k, 12).
+    VA = (
+        geo.support[ii] @ np.concatenate((Jdq, X[:, :dof] + X[:, dof : 2 * dof], X[:, 2 * dof :])).T
+    )
+    v, w, av, aw = VA[:, :3], VA[:, 3:6], VA[:, 6:9], VA[:, 9:]
+    P = geo.p[ii, jj]
+    s = geo.s[ii, jj]
+    t = pairs.t[ii, jj]
+    d1 = geo.d1[ii]
+    d2 = geo.d2[jj]
+    va = vel_a[jj]
+    d2dot = vel_b[jj] - va
+    k = P.shape[0]
+    c1 = _cross1(np.concatenate([w, aw]), np.concatenate([P, P]))  # w x P, aw x P
+    Pdot = v + c1[:k]
+    c2 = _cross1(np.concatenate([w, w]), np.concatenate([Pdot, d1]))  # w x Pdot, w x d1
+    Pdd = av + c1[k:]
+    Pdd += c2[:k]
+    d1dot = c2[k:]
+    # n, f = D + r_sum and n . w = Ddot come from the evaluation (n is the fallback normal
+    # where the axes touch).
+    n = pairs.normal[ii, jj]
+    f = pairs.D[ii, jj] + pairs.r_sum[ii, jj]
+    nw = pairs.Ddot[ii, jj]
+    delta = n * f[:, None]
+    wrel = Pdot - va
+    wrel -= t[:, None] * d2dot
+    # Parameter rates (see the docstring): rhs of  d/dt (d1 . delta) = 0,  d/dt (d2 . delta) = 0.
+    rs = -(np.vecdot(d1dot, delta) + np.vecdot(d1, wrel))
+    rt = -(np.vecdot(d2dot, delta) + np.vecdot(d2, wrel))
+    aa = np.vecdot(d1, d1)
+    ee = np.vecdot(d2, d2)
+    bb = np.vecdot(d1, d2)
+    fs = (s > 0.0) & (s < 1.0)  # interior parameters (a clamped one keeps a zero rate)
+    ft = (t > 0.0) & (t < 1.0)
+    # Both free: [[aa, -bb], [bb, -ee]] (s', t') = (rs, rt); one free: its own condition
+    # (s' = rs / aa, resp. t' = -rt / ee). One masked expression covers all four cases.
+    E = np.where(ft, ee, 1.0)
+    A = np.where(fs, aa, 1.0)
+    fsb = fs * bb
+    ftb = ft * bb
+    AE = A * E
+    den = AE - fsb * ftb
+    inv = 1.0 / np.where(den > 1e-10 * AE, den, np.inf)  # near-parallel: no rates
+    sd = fs * (E * rs - ftb * rt) * inv
+    td = ft * (fsb * rs - A * rt) * inv
+    ddelta = wrel + sd[:, None] * d1
+    ddelta -= td[:, None] * d2
+    smooth = f > 1e-12
+    f_safe = np.where(smooth, f, 1.0)
+    ndot_w = np.where(smooth, (np.vecdot(ddelta, wrel) - np.vecdot(n, ddelta) * nw) / f_safe, 0.0)
+    Pdd += sd[:, None] * d1dot
+    Pdd -= td[:, None] * d2dot
+    return ndot_w + np.vecdot(n, Pdd)
+
+
+_PERM1 = np.array([1, 2, 0])
+_PERM2 = np.array([2, 0, 1])
+
+
+def _cross1(x: FloatArray, y: FloatArray) -> FloatArray:
+    """Row-wise cross products (k, 3) of x, y (k, 3) (np.cross has a large per-call cost)."""
+    out = x[:, _PERM1] * y[:, _PERM2]
+    out -= x[:, _PERM2] * y[:, _PERM1]
+    return out
+
+
+def _cross0(x: FloatArray, y: FloatArray) -> FloatArray:
+    """Column-wise cross products (3, k) of x, y (3, k)."""
+    out = x[_PERM1] * y[_PERM2]
+    out -= x[_PERM2] * y[_PERM1]
+    return out
 
 
 def evaluate_pairs(
@@ -197,7 +369,7 @@ class SafetyIndex:
         robot: Robot,
         lam: float,
         *,
-        drift: DriftMethod = "finite_difference",
+        drift: DriftMethod = "analytic",
         fd_step: float = 1e-6,
     ) -> None:
         if not (np.isfinite(lam) and lam >= 0):
@@ -214,6 +386,26 @@ class SafetyIndex:
     ) -> PairState:
         """`evaluate_pairs` for this robot."""
         return evaluate_pairs(self.robot, q, dq, caps, vel_a, vel_b)
+
+    def evaluate(
+        self, q: ArrayLike, dq: FloatArray, caps: Capsules, vel_a: FloatArray, vel_b: FloatArray
+    ) -> tuple[PairState, PairGeometry]:
+        """`pairs` and the geometry `drift_rows` needs, from the same single evaluation."""
+        return _evaluate_full(self.robot, q, dq, caps.a, caps.b, caps.radius, vel_a, vel_b)
+
+    def drift_rows(
+        self,
+        pairs: PairState,
+        geo: PairGeometry,
+        dq: FloatArray,
+        vel_a: FloatArray,
+        vel_b: FloatArray,
+        ii: NDArray[np.intp],
+        jj: NDArray[np.intp],
+    ) -> FloatArray:
+        """The analytic drift (k,) [m/s^2] of the pairs (ii, jj) of an `evaluate` result (for
+        ``drift="analytic"``; no further kinematics or distance evaluation)."""
+        return analytic_drift(self.robot, pairs, geo, dq, vel_a, vel_b, ii, jj)
 
     def compute_barrier(self, D: FloatArray, Ddot: FloatArray, d_min: FloatArray) -> FloatArray:
         """phi (n, m) [m^2] from distances D, rates Ddot (n, m), d_min (m,) [m] per human part."""
@@ -241,9 +433,15 @@ class SafetyIndex:
         idx = np.arange(len(caps)) if columns is None else np.asarray(columns, dtype=np.intp)
         if self.drift_method == "none":
             return np.zeros((pairs.D.shape[0], idx.size))
-        h = self.fd_step
         q = np.asarray(q, dtype=np.float64)
         dq = np.asarray(dq, dtype=np.float64)
+        if self.drift_method == "analytic":
+            full, geo = self.evaluate(q, dq, caps, vel_a, vel_b)
+            n = pairs.D.shape[0]
+            ii = np.repeat(np.arange(n), idx.size)
+            jj = np.tile(idx, n)
+            return self.drift_rows(full, geo, dq, vel_a, vel_b, ii, jj).reshape(n, idx.size)
+        h = self.fd_step
         va, vb = vel_a[idx], vel_b[idx]
         a2, b2 = caps.a[idx] + h * va, caps.b[idx] + h * vb
         ahead = _evaluate(self.robot, q + h * dq, dq, a2, b2, caps.radius[idx], va, vb)

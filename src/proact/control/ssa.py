@@ -91,7 +91,7 @@ from proact.control.base import (
     braking_control,
     human_columns,
 )
-from proact.control.safety_index import PairState, SafetyIndex, evaluate_pairs, robust_terms
+from proact.control.safety_index import PairGeometry, PairState, SafetyIndex, robust_terms
 from proact.errors import ConfigError
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
@@ -126,8 +126,8 @@ class SSAConfig(Config):
     eta: float = Field(0.02, ge=0.0)  # [m^2/s] required decrease rate when phi >= 0
     recovery_time: float = Field(0.1, gt=0.0)  # [s] tau: at phi > 0 also decrease by phi / tau
     activation_margin: float = Field(0.05, ge=0.0)  # [m^2] pairs with phi >= -margin get a row
-    drift: Literal["finite_difference", "none"] = "finite_difference"
-    fd_step: float = Field(1e-6, gt=0.0, le=1e-2)  # [s] step of the drift finite difference
+    drift: Literal["analytic", "finite_difference", "none"] = "analytic"
+    fd_step: float = Field(1e-6, gt=0.0, le=1e-2)  # [s] step of the finite-difference drift
     weights: tuple[float, ...] | None = None  # (dof,) diagonal of W; None: identity
     fallback: Literal["least_violation", "brake"] = "least_violation"
     slack_weight: float = Field(1e6, gt=0.0)  # rho of the least-violation QP
@@ -351,10 +351,9 @@ class SSA(SafetyFilter):
         phi = np.zeros((self.robot.n_capsules, 0))
         want_cap = cfg.approach_cap and cols.allow.size > 0
         caps = human.capsules
+        geo: PairGeometry | None = None
         if cols.avoid.size or want_cap:
-            everything = evaluate_pairs(
-                self.robot, state.q, state.dq, caps, human.vel_a, human.vel_b
-            )
+            everything, geo = self.index.evaluate(state.q, state.dq, caps, human.vel_a, human.vel_b)
         av = cols.avoid
         if av.size and everything is not None:
             phi, worst_2DDdot, drift_cut = self._index_terms(
@@ -363,14 +362,20 @@ class SSA(SafetyFilter):
             cand = phi >= -cfg.activation_margin
             if cand.any():
                 ii, jj = np.nonzero(cand)
-                # The drift only for the human capsules that have rows.
-                used = np.flatnonzero(cand.any(axis=0))
-                inverse = np.empty(cand.shape[1], dtype=np.intp)
-                inverse[used] = np.arange(used.size)
-                pos = inverse[jj]
-                c = self.index.compute_drift(
-                    state.q, state.dq, caps, human.vel_a, human.vel_b, everything, av[used]
-                )[ii, pos]
+                if self.index.drift_method == "analytic" and geo is not None:
+                    # Closed form, for the rows' pairs only.
+                    c = self.index.drift_rows(
+                        everything, geo, state.dq, human.vel_a, human.vel_b, ii, av[jj]
+                    )
+                else:
+                    # The drift only for the human capsules that have rows.
+                    used = np.flatnonzero(cand.any(axis=0))
+                    inverse = np.empty(cand.shape[1], dtype=np.intp)
+                    inverse[used] = np.arange(used.size)
+                    pos = inverse[jj]
+                    c = self.index.compute_drift(
+                        state.q, state.dq, caps, human.vel_a, human.vel_b, everything, av[used]
+                    )[ii, pos]
                 p = phi[ii, jj]
                 bound = np.where(p >= 0.0, -cfg.eta - p / cfg.recovery_time, -p / dt)
                 lam = self.index.lam
