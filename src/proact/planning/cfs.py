@@ -466,28 +466,124 @@ def predict_human_obstacles(
 
 
 # ---------------------------------------------------------------------------- solver
+class _Limits:
+    """G_lim x - h_lim of `limit_rows` / `limit_bounds` for one problem, computed from the
+    finite differences of the trajectory instead of the dense (r, n dof) matrix.
+
+    Row order as in `limit_rows`: position max, position min (bounded joints), velocity +/-,
+    acceleration +/- (finite a_max), each step-major. Equal to ``G_lim @ x - h_lim`` up to
+    rounding (tests/planning check it).
+    """
+
+    def __init__(self, robot: Robot, problem: PlanningProblem, dt: float) -> None:
+        n, dof = problem.horizon, robot.dof
+        self.n, self.dof = n, dof
+        self.bounded = np.asarray(robot.bounded, dtype=bool)
+        self.acc_fin = np.isfinite(robot.a_max)
+        self.q_max = robot.q_max[self.bounded]
+        self.q_min = robot.q_min[self.bounded]
+        self.v_lim = robot.v_max * dt  # [rad] per step
+        self.a_lim = robot.a_max[self.acc_fin] * dt**2
+        # trajectory padded with q_{-1} = q0 - dq0 dt, q_0 = q0 and q_{n+1} = q_n
+        self._pad = np.empty((n + 3, dof))
+        self._pad[0] = problem.q0 - problem.dq0 * dt
+        self._pad[1] = problem.q0
+        nb = int(self.bounded.sum()) * n
+        nv = dof * n
+        na = int(self.acc_fin.sum()) * (n + 1)
+        self.size = 2 * (nb + nv + na)
+        self._cuts = np.cumsum([nb, nb, nv, nv, na])
+
+    def differences(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """X (n, dof), q_k - q_{k-1} (n, dof) and q_{k+1} - 2 q_k + q_{k-1} (n+1, dof)."""
+        n = self.n
+        X = x.reshape(n, self.dof)
+        P = self._pad
+        P[2 : n + 2] = X
+        P[n + 2] = X[-1]
+        vel = P[2 : n + 2] - P[1 : n + 1]
+        acc = P[2:] - 2.0 * P[1 : n + 2]
+        acc += P[: n + 1]
+        return X, vel, acc
+
+    def objective(self, x: FloatArray, q_goal: FloatArray, config: CFSConfig) -> float:
+        """J of x (n dof,), as `objective` (|M x - c|^2) from the differences."""
+        X, vel, acc = self.differences(x)
+        sg, st, sv, sa = _cost_scales(config)
+        e = X - q_goal
+        el = e[-1]
+        return float(
+            sg * sg * np.vdot(e, e)
+            + st * st * np.vdot(el, el)
+            + sv * sv * np.vdot(vel, vel)
+            + sa * sa * np.vdot(acc, acc)
+        )
+
+    def residual(self, x: FloatArray, out: FloatArray | None = None) -> FloatArray:
+        """G_lim x - h_lim (r,) for x (n dof,)."""
+        X, vel, acc = self.differences(x)
+        r = np.empty(self.size) if out is None else out
+        c = self._cuts
+        Xb = X[:, self.bounded]
+        np.subtract(Xb, self.q_max, out=r[: c[0]].reshape(Xb.shape))
+        np.subtract(self.q_min, Xb, out=r[c[0] : c[1]].reshape(Xb.shape))
+        np.subtract(vel, self.v_lim, out=r[c[1] : c[2]].reshape(vel.shape))
+        np.subtract(-vel, self.v_lim, out=r[c[2] : c[3]].reshape(vel.shape))
+        af = acc[:, self.acc_fin]
+        np.subtract(af, self.a_lim, out=r[c[3] : c[4]].reshape(af.shape))
+        np.subtract(-af, self.a_lim, out=r[c[4] :].reshape(af.shape))
+        return r
+
+
 class _Rows:
     """G x <= h with G = [G_lim; G_dist] without forming G_dist densely.
 
     Distance row k * P + p has the single block -g[k, p] at step k (see
-    `distance_constraints`); `rows` forms only the requested rows, `residual` all of G x - h.
+    `distance_constraints`); `rows` forms only the requested rows, `residual` all of G x - h
+    (the limit part by `_Limits`).
     """
 
     def __init__(
-        self, G_lim: FloatArray, h_lim: FloatArray, g: FloatArray | None, h_dist: FloatArray
+        self,
+        G_lim: FloatArray,
+        h_lim: FloatArray,
+        limits: _Limits,
+        g: FloatArray | None,
+        h_dist: FloatArray,
+        GR_lim: FloatArray | None = None,
     ) -> None:
-        self.G_lim, self.g = G_lim, g
+        self.G_lim, self.g, self.limits = G_lim, g, limits
+        self.GR_lim = GR_lim  # G_lim @ R_inv, or None
         self.n_lim = h_lim.size
         self.h = np.concatenate([h_lim, h_dist])
+        self.h_dist = h_dist
         self.N = G_lim.shape[1]
 
     def residual(self, x: FloatArray) -> FloatArray:
-        r_lim = self.G_lim @ x
-        if self.g is None:
-            return r_lim - self.h
-        n, _, dof = self.g.shape
-        r_d = -np.einsum("kpd,kd->kp", self.g, x.reshape(n, dof)).reshape(-1)
-        return np.concatenate([r_lim, r_d]) - self.h
+        out = np.empty(self.h.size)
+        self.limits.residual(x, out[: self.n_lim])
+        if self.g is not None:
+            n, _, dof = self.g.shape
+            r_d = out[self.n_lim :]
+            np.matmul(self.g, x.reshape(n, dof, 1), out=r_d.reshape(n, -1, 1))
+            np.negative(r_d, out=r_d)
+            r_d -= self.h_dist
+        return out
+
+    def rows_times_r_inv(self, idx: NDArray[np.intp], R_inv: FloatArray) -> FloatArray:
+        """rows(idx) @ R_inv (|idx|, N); a distance row touches only its step's block."""
+        out = np.empty((idx.size, self.N))
+        lim = idx < self.n_lim
+        if lim.any():
+            out[lim] = (
+                self.GR_lim[idx[lim]] if self.GR_lim is not None else (self.G_lim[idx[lim]] @ R_inv)
+            )
+        if self.g is not None and (~lim).any():
+            _, P, dof = self.g.shape
+            for i in np.flatnonzero(~lim).tolist():
+                k, pp = divmod(int(idx[i]) - self.n_lim, P)
+                out[i] = -(self.g[k, pp] @ R_inv[k * dof : (k + 1) * dof])
+        return out
 
     def rows(self, idx: NDArray[np.intp]) -> FloatArray:
         out = np.zeros((idx.size, self.N))
@@ -512,7 +608,7 @@ def _distance_rows(
     _, nc, m = distances.dist.shape
     g = distances.grad.reshape(n, nc * m, dof)
     d_req = np.minimum(d_min[None, None, :], distances.dist + max_push)
-    rhs = (distances.dist - d_req).reshape(n, nc * m) - np.einsum("kpd,kd->kp", g, Q_ref)
+    rhs = (distances.dist - d_req).reshape(n, nc * m) - (g @ Q_ref[:, :, None])[..., 0]
     return g, rhs.reshape(-1)
 
 
@@ -562,7 +658,7 @@ def _solve_on_active_set(
     G: _Rows,
     active: NDArray[np.intp],
     *,
-    max_changes: int = 10,
+    max_changes: int = 25,
     tol: float = 1e-9,
 ) -> tuple[FloatArray, NDArray[np.intp]] | None:
     """The QP optimum by an active-set continuation from the guess `active`, or None.
@@ -577,16 +673,13 @@ def _solve_on_active_set(
     y = R_inv.T @ f
     x_u = -(R_inv @ y)  # unconstrained minimiser; a_i x_u = -b_i y with b_i = a_i R_inv
     W = [int(i) for i in active]
-    B_rows: dict[int, FloatArray] = {}
     h = G.h
-    thresh = tol * (1.0 + np.abs(h))
+    B = G.rows_times_r_inv(np.asarray(W, dtype=np.intp), R_inv)  # (|W|, N) rows of G R_inv
+    thresh = np.abs(h)
+    thresh += 1.0
+    thresh *= tol
     for _ in range(max_changes + 1):
         if W:
-            new = np.asarray([i for i in W if i not in B_rows], dtype=np.intp)
-            if new.size:
-                for i, row in zip(new.tolist(), G.rows(new) @ R_inv, strict=True):
-                    B_rows[i] = row
-            B = np.stack([B_rows[i] for i in W])
             try:
                 mu = np.linalg.solve(B @ B.T, -(B @ y) - h[W])
             except np.linalg.LinAlgError:
@@ -596,16 +689,19 @@ def _solve_on_active_set(
             k = int(np.argmin(mu))
             if mu[k] < -1e-10:
                 W.pop(k)
+                B = np.delete(B, k, axis=0)
                 continue
             x = x_u - R_inv @ (B.T @ mu)
         else:
             x = x_u
-        viol = G.residual(x) - thresh
+        viol = G.residual(x)
+        viol -= thresh
         j = int(np.argmax(viol))
         if viol[j] > 0.0:
             if j in W:
                 return None
             W.append(j)
+            B = np.vstack([B, G.rows_times_r_inv(np.array([j], dtype=np.intp), R_inv)])
             continue
         return np.asarray(x), np.asarray(W, dtype=np.intp)
     return None
@@ -634,6 +730,7 @@ class CFSPlanner:
             ) from None
         self._R_inv = np.linalg.inv(L.T)
         self._G_lim, self._lim_kind = limit_rows(robot, n, self.config.dt)
+        self._GR_lim = self._G_lim @ self._R_inv  # limit rows in the active-set metric
 
     def problem(
         self,
@@ -737,6 +834,7 @@ class CFSPlanner:
         f = -2.0 * self._M.T @ c_off
         R_inv = self._R_inv
         G_lim, h_lim = self._G_lim, limit_bounds(self.robot, problem, cfg.dt)
+        limits = _Limits(self.robot, problem, cfg.dt)
         active_prev = np.zeros(0, dtype=np.intp)
         status: PlanStatus = "max_iterations"
         reason = f"no fixed point within {cfg.max_iterations} iterations"
@@ -749,8 +847,7 @@ class CFSPlanner:
             if problem.n_obstacles:
                 td = self._distances(Q, problem, True)
                 short = (td.dist - problem.d_min[None, None, :]).reshape(-1)
-                r = self._M @ x_ref - c_off
-                J = float(r @ r)
+                J = limits.objective(x_ref, problem.q_goal, cfg)
                 if (
                     it > 1
                     and abs(J_prev - J) <= cfg.objective_tolerance * max(abs(J), 1e-12)
@@ -766,7 +863,7 @@ class CFSPlanner:
                 short = np.zeros(0)
                 near_d = np.zeros(0, dtype=bool)
             iterations = it
-            slack_lim = h_lim - G_lim @ x_ref
+            slack_lim = -limits.residual(x_ref)
             width = np.maximum(np.abs(h_lim), 1e-12)
             start = np.concatenate([slack_lim < 0.5 * width, near_d])
             start[active_prev[active_prev < start.size]] = True
@@ -777,9 +874,9 @@ class CFSPlanner:
             for _attempt in range(6):
                 if problem.n_obstacles:
                     g, hd = _distance_rows(Q, td, problem.d_min, push)
-                    G = _Rows(G_lim, h_lim, g, hd)
+                    G = _Rows(G_lim, h_lim, limits, g, hd, self._GR_lim)
                 else:
-                    G = _Rows(G_lim, h_lim, None, np.zeros(0))
+                    G = _Rows(G_lim, h_lim, limits, None, np.zeros(0), self._GR_lim)
                 fast = _solve_on_active_set(R_inv, f, G, active_prev) if it > 1 else None
                 if fast is not None:
                     x, active_prev = fast
@@ -810,7 +907,7 @@ class CFSPlanner:
                 status, reason = "converged", f"step {step:.2e} rad below tolerance"
                 break
         clearance = self.clearance(Q, problem) if known_clearance is None else known_clearance
-        lim_ok = bool(np.all(G_lim @ Q.reshape(-1) - h_lim <= 1e-7))
+        lim_ok = bool(np.all(limits.residual(Q.reshape(-1)) <= 1e-7))
         feasible = lim_ok and clearance >= -cfg.feasibility_tolerance
         if not feasible:
             reason += (

@@ -28,7 +28,6 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from proact.errors import PlanningError
-from proact.geometry import closest_points_segments
 from proact.robot.model import Robot
 
 __all__ = ["TrajectoryDistances", "TrajectoryKinematics"]
@@ -51,6 +50,42 @@ def _cross(u: FloatArray, v: FloatArray) -> FloatArray:
     out[..., 1] = u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2]
     out[..., 2] = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
     return out
+
+
+def _vdot(u: FloatArray, v: FloatArray) -> FloatArray:
+    """u . v over the last axis."""
+    return np.einsum("...i,...i->...", u, v)
+
+
+# Smallest positive divisor used in place of an exact zero (as in proact.geometry).
+_TINY = 1e-300
+
+
+def _segment_params(
+    A: FloatArray, E: FloatArray, B: FloatArray, C: FloatArray, F: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Closest-point parameters (s, t) in [0, 1] of segments a1 + s d1 and a2 + t d2 from
+    A = d1.d1, E = d2.d2, B = d1.d2, C = d1.(a1 - a2), F = d2.(a1 - a2) (broadcast).
+
+    The same clamped sequence as `proact.geometry.closest_points_segments` (Ericson 5.1.9):
+    s0 = the clamped unconstrained optimum, t = the clamped optimum for s0, s = the clamped
+    optimum for t; a zero divisor has a zero numerator and is replaced by a tiny one."""
+    den = A * E
+    den -= B * B
+    np.maximum(den, _TINY, out=den)
+    s = B * F
+    s -= C * E
+    s /= den
+    np.clip(s, 0.0, 1.0, out=s)
+    t = B * s
+    t += F
+    t /= np.maximum(E, _TINY)
+    np.clip(t, 0.0, 1.0, out=t)
+    s = B * t
+    s -= C
+    s /= np.maximum(A, _TINY)
+    np.clip(s, 0.0, 1.0, out=s)
+    return s, t
 
 
 def _skew3(v: FloatArray) -> FloatArray:
@@ -98,6 +133,7 @@ class TrajectoryKinematics:
         self._parent = np.asarray(parent, dtype=np.intp)  # (nc,) pinocchio joint ids
         self._a_joint = np.asarray(a_j)  # (nc, 3) end points in the parent joint frame
         self._b_joint = np.asarray(b_j)
+        self._ab_joint = np.stack([self._a_joint, self._b_joint], axis=-1)  # (nc, 3, 2)
         self.radius = np.asarray([s.radius for s in specs], dtype=np.float64)  # (nc,)
         # mask[c, i]: robot joint i moves capsule c.
         mask = np.zeros((len(specs), self.dof))
@@ -141,6 +177,11 @@ class TrajectoryKinematics:
             else:
                 C0[:, :3] = P
             self._chain_const.append((C0, C1, C2, u))
+        self._C0 = np.asarray([c[0] for c in self._chain_const[1:]])  # (dof, 3, 5)
+        self._C1 = np.asarray([c[1] for c in self._chain_const[1:]])
+        self._C2 = np.asarray([c[2] for c in self._chain_const[1:]])
+        self._u = np.asarray([c[3] for c in self._chain_const[1:]])  # (dof, 3)
+        self._prismatic = ~np.asarray(self._revolute[1:], dtype=bool)  # (dof,)
         self.n_capsules = len(specs)
 
     def to_pinocchio(self, Q: FloatArray) -> FloatArray:
@@ -158,34 +199,37 @@ class TrajectoryKinematics:
 
         Per joint j with parent frame R_par, p_par: the constant placement (P, t) and the joint
         rotation Rq = I + s K + (1 - c) K^2 (Rodrigues) give one batched product
-        R_par @ [P Rq | t | P axis] -> [R_j | p_j - p_par | w_j]."""
+        R_par @ [P Rq | t | P axis] -> [R_j | p_j - p_par | w_j]. The blocks of all joints
+        are formed in one pass before the (sequential) chain product."""
         n = Q.shape[0]
         nj = self._model.njoints
         R = np.empty((n, nj, 3, 3))
         p = np.empty((n, nj, 3))
-        J = np.zeros((n, 6, self.dof))
         R[:, 0] = np.eye(3)
         p[:, 0] = 0.0
-        c_all = np.cos(Q)
-        s_all = np.sin(Q)
+        # blocks (n, dof, 3, 5) of every robot joint at once
+        blk = self._C0 + np.sin(Q)[:, :, None, None] * self._C1
+        blk += np.cos(Q)[:, :, None, None] * self._C2
+        if self._prismatic.any():
+            blk[:, self._prismatic, :, 3] += Q[:, self._prismatic, None] * self._u[self._prismatic]
+        W = np.empty((n, 3, self.dof))
         for j in range(1, nj):
             i = j - 1  # robot joint index
             par = self._joint_parent[j]
-            C0, C1, C2, t_u = self._chain_const[j]
-            if self._revolute[j]:
-                blk = C0 + s_all[:, i, None, None] * C1 + c_all[:, i, None, None] * C2
-            else:
-                blk = np.broadcast_to(C0, (n, 3, 5)).copy()
-                blk[:, :, 3] += Q[:, i, None] * t_u
-            out = R[:, par] @ blk  # (n, 3, 5)
+            out = R[:, par] @ blk[:, i]  # (n, 3, 5)
             R[:, j] = out[:, :, :3]
-            p[:, j] = p[:, par] + out[:, :, 3]
-            w = out[:, :, 4]
-            if self._revolute[j]:
-                J[:, 3:, i] = w
-                J[:, :3, i] = _cross(p[:, j], w)  # velocity of the point at the world origin
-            else:
-                J[:, :3, i] = w
+            np.add(p[:, par], out[:, :, 3], out=p[:, j])
+            W[:, :, i] = out[:, :, 4]
+        J = np.empty((n, 6, self.dof))
+        J[:, 3:] = W
+        # velocity at the world origin: p_j x w_j (revolute), the axis w_j (prismatic)
+        pj = p[:, 1:].transpose(0, 2, 1)  # (n, 3, dof)
+        J[:, 0] = pj[:, 1] * W[:, 2] - pj[:, 2] * W[:, 1]
+        J[:, 1] = pj[:, 2] * W[:, 0] - pj[:, 0] * W[:, 2]
+        J[:, 2] = pj[:, 0] * W[:, 1] - pj[:, 1] * W[:, 0]
+        if self._prismatic.any():
+            J[:, :3, self._prismatic] = W[:, :, self._prismatic]
+            J[:, 3:, self._prismatic] = 0.0
         return R, p, J
 
     def capsule_segments(self, Q: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -194,11 +238,13 @@ class TrajectoryKinematics:
         if Q.shape[1] != self.dof:
             raise PlanningError(f"trajectory must have shape (n, {self.dof}), got {Q.shape}")
         R, p, J = self._joint_poses(Q)
-        Rc = R[:, self._parent]  # (n, nc, 3, 3)
-        pc = p[:, self._parent]
-        a = (Rc @ self._a_joint[:, :, None])[..., 0] + pc
-        b = (Rc @ self._b_joint[:, :, None])[..., 0] + pc
+        a, b = self._segments_from_poses(R, p)
         return a, b, J
+
+    def _segments_from_poses(self, R: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray]:
+        ends = R[:, self._parent] @ self._ab_joint  # (n, nc, 3, 2): both ends in one product
+        pc = p[:, self._parent]
+        return ends[..., 0] + pc, ends[..., 1] + pc
 
     def distances(
         self,
@@ -215,31 +261,42 @@ class TrajectoryKinematics:
         `obs_r` (n, m) [m].
         """
         a, b, J = self.capsule_segments(Q)
-        d1 = (b - a)[:, :, None, :]
-        a1 = a[:, :, None, :]
-        a2 = obs_a[:, None, :, :]
-        d2 = (obs_b - obs_a)[:, None, :, :]
-        s, t = closest_points_segments(a1, d1, a2, d2)
-        pa = a1 + s[..., None] * d1
-        pb = a2 + t[..., None] * d2
-        diff = pa - pb
-        axis = np.sqrt(np.einsum("...i,...i->...", diff, diff))
+        # Scalar products of every (robot, obstacle) axis pair from batched (nc, 3) x (3, m)
+        # matrix products; the closest-point parameters as in `closest_points_segments`.
+        d1 = b - a  # (n, nc, 3)
+        d2 = obs_b - obs_a  # (n, m, 3)
+        d2T = d2.transpose(0, 2, 1)
+        A = _vdot(d1, d1)[:, :, None]  # (n, nc, 1)
+        E = _vdot(d2, d2)[:, None, :]  # (n, 1, m)
+        B = d1 @ d2T  # (n, nc, m)
+        C = _vdot(d1, a)[:, :, None] - d1 @ obs_a.transpose(0, 2, 1)  # d1 . (a - obs_a)
+        F = a @ d2T - _vdot(d2, obs_a)[:, None, :]  # d2 . (a - obs_a)
+        s, t = _segment_params(A, E, B, C, F)
+        pa = a[:, :, None, :] + s[..., None] * d1[:, :, None, :]  # closest axis points
+        diff = pa - obs_a[:, None, :, :]
+        diff -= t[..., None] * d2[:, None, :, :]
+        axis = np.sqrt(_vdot(diff, diff))
         dist = axis - self.radius[None, :, None] - obs_r[:, None, :]
         if not gradients:
             return TrajectoryDistances(dist, np.zeros((*dist.shape, self.dof)))
+        n, nc, m = dist.shape
         touching = axis <= 1e-12
-        normal = diff / np.where(touching, 1.0, axis)[..., None]
+        nrm = np.empty((n, nc, m, 6))
+        normal = nrm[..., :3]
+        np.divide(diff, np.where(touching, 1.0, axis)[..., None], out=normal)
         if touching.any():
             # Axes intersect: the distance is not differentiable; push along any normal to both.
-            cr = _cross(np.broadcast_to(d1, diff.shape), np.broadcast_to(d2, diff.shape))
+            d1b = np.broadcast_to(d1[:, :, None, :], diff.shape)
+            cr = _cross(d1b, np.broadcast_to(d2[:, None, :, :], diff.shape))
             crn = np.linalg.norm(cr, axis=-1, keepdims=True)
             alt = np.where(crn > 1e-12, cr / np.maximum(crn, 1e-300), np.array([0.0, 0.0, 1.0]))
-            normal = np.where(touching[..., None], alt, normal)
+            normal[...] = np.where(touching[..., None], alt, normal)
         # Witness point on the robot surface (the gradient is the same for any point on the
         # line through it along the normal, since w x n . n = 0; use the axis point).
-        pxn = _cross(pa, normal)
-        n, nc, m = dist.shape
-        nrm = np.concatenate([normal, pxn], axis=-1).reshape(n, nc * m, 6)
-        grad = (nrm @ J).reshape(n, nc, m, self.dof)
+        pxn = nrm[..., 3:]
+        pxn[..., 0] = pa[..., 1] * normal[..., 2] - pa[..., 2] * normal[..., 1]
+        pxn[..., 1] = pa[..., 2] * normal[..., 0] - pa[..., 0] * normal[..., 2]
+        pxn[..., 2] = pa[..., 0] * normal[..., 1] - pa[..., 1] * normal[..., 0]
+        grad = (nrm.reshape(n, nc * m, 6) @ J).reshape(n, nc, m, self.dof)
         grad *= self._mask[None, :, None, :]
         return TrajectoryDistances(dist, grad)
