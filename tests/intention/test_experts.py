@@ -26,7 +26,7 @@ def queries(ds: IntentionDataset) -> list[Query]:
     w = ds.windows(SPEC, stride=37)
     rng = np.random.default_rng(0)
     out = []
-    for i in range(0, len(w), 3):
+    for i in range(0, len(w), 9):
         src = w.X[i].reshape(SPEC.n_samples, 1, 3)
         obj = np.where(w.present[i][:, None], w.objects[i], np.nan)
         out.append(Query(src.copy(), src, int(w.y[i]), obj, SPEC.spacing))

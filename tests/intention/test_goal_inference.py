@@ -50,3 +50,13 @@ def test_absent_goals_get_zero_and_the_moving_hand_is_used() -> None:
     prob = gi.predict_proba(Window(t, two, goals))
     assert prob[1] == 0.0 and np.argmax(prob) == 2
     assert prob.sum() == pytest.approx(1.0)
+
+
+def test_goal_offset_moves_the_goal() -> None:
+    """With a grasp offset the hand is expected to end at object + offset, not at the object."""
+    off = (0.05, 0.0, 0.06)
+    gi = GoalInference(3, GoalInferenceConfig(goal_offset=off))
+    t, p = straight(np.array([0.9, 0.0, 0.1]), GOALS[2] + np.array(off))
+    near_plain = GoalInference(3).predict_proba(Window(t, p, GOALS))
+    near_off = gi.predict_proba(Window(t, p, GOALS))
+    assert np.argmax(near_off) == 3 and near_off[3] > near_plain[3]

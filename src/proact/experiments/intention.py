@@ -58,7 +58,11 @@ class IntentionStudyConfig(Config):
     recorded_dir: str | None = None  # None: ../shared/data/human_assembly_data if present
     recorded_neck: tuple[float, float, float] = (1.30, 0.0, 0.52)  # [m] worker's neck
     goal_inference: GoalInferenceConfig = Field(
-        default_factory=lambda: GoalInferenceConfig(point_indices=WRISTS)
+        # the wrist ends 5 cm behind and 6 cm above a block it grasps (the worker model's
+        # grasp pose); a 2 s path horizon covers a whole reach
+        default_factory=lambda: GoalInferenceConfig(
+            point_indices=WRISTS, goal_offset=(0.05, 0.0, 0.06), beta=10.0, horizon=2.0
+        )
     )
 
 

@@ -40,6 +40,9 @@ class GoalInferenceConfig(Config):
     path_spacing: float = Field(0.1, gt=0)  # [s] resampling of the path for its length
     prior_other: float = Field(0.5, gt=0, lt=1)  # prior of "other"; objects share the rest
     point_indices: tuple[int, ...] = ()  # rows of (T, K, 3) data to track; () = all
+    # [m] where the tracked point ends relative to an object when it grasps it (e.g. the
+    # wrist behind and above a block); the goal is object + offset
+    goal_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 class GoalInference:
@@ -91,7 +94,7 @@ class GoalInference:
         if O.shape[1:] != (self.n_objects, 3):
             raise ModelError(f"context must be (m, {self.n_objects}, 3), got {O.shape}")
         present = np.all(np.isfinite(O), axis=2)
-        Oz = np.where(present[..., None], O, 0.0)
+        Oz = np.where(present[..., None], O, 0.0) + np.asarray(cfg.goal_offset)
         d_q = np.linalg.norm(Oz - q[:, None, :], axis=2)
         d_s = np.linalg.norm(Oz - s[:, None, :], axis=2)
         n_present = np.maximum(present.sum(axis=1, keepdims=True), 1)
