@@ -232,23 +232,29 @@ def test_part_axes_agree_with_the_body_model() -> None:
         np.testing.assert_allclose(r, r_ref)
 
 
-def test_hand_tip_bound_covers_direction_error() -> None:
-    """Moving wrist and elbow anywhere within their bounds keeps the hand tip within its bound."""
+@pytest.mark.parametrize("age", [0.0, 0.05, 0.2])
+def test_hand_tip_bound_covers_direction_error(age: float) -> None:
+    """Moving wrist and elbow anywhere within their bounds keeps the hand tip within its bound,
+    and the bound is nearly attained (tight direction-error formula, and the e >= |d| case)."""
     rng = np.random.default_rng(4)
     body = BodyModel()
     f = KeypointFilter()
     f.update(RawFrame(0.0, POSE))
-    s = f.keypoints(0.2)  # a stale estimate: large bounds
+    s = f.keypoints(age)  # older estimates: larger bounds
     _, b, _, pb, *_ = part_geometry(s, body, 2.0)
     h = PARTS.index("r_hand")
     el, wr = keypoint_index("r_elbow"), keypoint_index("r_wrist")
-    for _ in range(300):
+    worst = 0.0
+    for k_try in range(2000):
         kp = s.position.copy()
         for k in (el, wr):
             d = rng.normal(size=3)
-            kp[k] += d / np.linalg.norm(d) * s.pos_bound[k] * rng.uniform() ** (1 / 3)
+            scale = 1.0 if k_try % 2 else rng.uniform() ** (1 / 3)  # surface or inside
+            kp[k] += d / np.linalg.norm(d) * s.pos_bound[k] * scale
         _, b_true, _ = body.segments(kp)
-        assert np.linalg.norm(b_true[h] - b[h]) <= pb[h] + 1e-12
+        worst = max(worst, float(np.linalg.norm(b_true[h] - b[h])))
+    assert worst <= pb[h] + 1e-12
+    assert worst > 0.8 * pb[h]  # the bound is not loose
 
 
 def test_missing_keypoint_bound_grows_with_max_speed() -> None:

@@ -32,8 +32,8 @@ A or B win for short gaps (latency compensation by prediction), C for long ones 
 estimate and grow the bound with max human speed x time). The velocity bound is the smallest
 of n_sigma sqrt(P_vv(tau)) + vel_margin (tau <= model_horizon), bv + a_max tau and v_max + |v|.
 Capsule end-point bounds follow from the keypoint bounds of the part (linear for head, torso
-and arms; the hand's far end adds hand_length x the direction error, <= min(2 |d error| /
-|forearm|, 1 + |u|)).
+and arms; the hand's far end adds hand_length x the largest direction error of the forearm,
+2 sin(arcsin(e / |d|) / 2) for a forearm d known to within e).
 With the default sensor (1 cm noise, 50 ms latency, drops, occlusions, glitches) the bounds
 hold the truth in > 99 % of ticks (tests/perception/test_filter.py measures it).
 
@@ -539,8 +539,9 @@ def part_geometry(
 
     The axes are those of `BodyModel.segments` (a test checks they agree). Bounds: an end point
     that is a convex combination of keypoints gets the same combination of their bounds; the
-    hand's far end wrist + L u adds L |u error| <= L min(1 + |u|, 2 e / |d|), with d the forearm
-    vector and e the sum of the wrist and elbow bounds, and its velocity bound adds
+    hand's far end wrist + L u adds L |u error| <= L sqrt(2 - 2 sqrt(1 - (e / |d|)^2)) (the
+    largest direction change within the ball of radius e around d; L (1 + |u|) when e >= |d|),
+    with d the forearm vector and e the sum of the wrist and elbow bounds; its velocity bound adds
     L ((|d'| + e') / (|d| - e) + |d'| / |d|), capped at 1.5 v_max + |v| (a hand 0.1 m beyond a
     >= 0.2 m forearm moves at most 1.5 x the faster arm keypoint).
     """
@@ -570,11 +571,15 @@ def part_geometry(
     dd = _norm(d_dot)
     along = np.einsum("...i,...i->...", u, d_dot)[..., None]
     tip_v = v_wr + hand_len * (d_dot - u * along) / safe[..., None]
-    # |tip error| <= r_wr + L |u_true - u| <= r_wr + L min(2 e / |d|, 1 + |u|): the second
-    # term (the true tip is L from the true wrist) also covers a degenerate forearm (u = 0).
-    tip_b = r_wr + hand_len * np.minimum(
-        np.where(good, 2.0 * e / safe, np.inf), np.where(good, 2.0, 1.0)
-    )
+    # |tip error| <= r_wr + L |u_true - u|. The true forearm lies in the ball of radius e around
+    # d, so its direction is within theta = arcsin(e / |d|) of u and |u_true - u| <=
+    # 2 sin(theta / 2) = sqrt(2 - 2 sqrt(1 - rho^2)), rho = e / |d| < 1; otherwise <= 1 + |u|
+    # (the true tip is L from the true wrist), which also covers a degenerate forearm (u = 0).
+    rho = np.where(good, e / safe, np.inf)
+    with np.errstate(invalid="ignore"):
+        tight = np.sqrt(2.0 - 2.0 * np.sqrt(np.maximum(1.0 - rho**2, 0.0)))
+    dir_err = np.where(rho < 1.0, tight, np.where(good, 2.0, 1.0))
+    tip_b = r_wr + hand_len * dir_err
     tip_cap = 1.5 * v_max + _norm(tip_v)
     tip_vb = rv_wr + hand_len * ((dd + e_dot) / np.maximum(dn - e, 1e-3) + dd / safe)
     tip_vb = np.where(good, np.minimum(tip_vb, tip_cap), tip_cap)
