@@ -261,3 +261,47 @@ def test_conservative_upright_worker_keeps_avoided_parts_outside_d_min() -> None
                 assert all(d_min[p] > spec.d_min(p) for p in avoided), (stature, d_min)
             else:
                 assert min(d_min["head"], d_min["torso"]) < spec.d_min("head"), (stature, d_min)
+
+
+def test_pulls_back_when_the_container_moves_during_insertion() -> None:
+    """If the container stops being ready mid-insertion, no insert happens until it is ready
+    again; meanwhile the worker waits away from the hole, then inserts."""
+    w = SimulatedWorker(WorkerParams(block_order="habit", surface_order=(1, 2, 3, 4)))
+    w.reset(np.random.default_rng(0))
+    k = keypoint_index("r_wrist")
+    t_unready: float | None = None
+    log = []
+    for i in range(1, 900):
+        t = i * DT
+        ready = t_unready is None or not (t_unready <= t < t_unready + 3.0)
+        st = w.step(static_view(t, 1, ready), DT)
+        if t_unready is None and st.phase == "insert":
+            t_unready = t + DT  # the robot starts moving right after the push begins
+        log.append((t, ready, st))
+    assert t_unready is not None
+    inserts = [e.t for _, _, s in log for e in s.events if e.kind == "insert"]
+    assert inserts and inserts[0] >= t_unready + 3.0
+    hole = static_view(0.0, 1, True).hole_positions[0]
+    waiting = [s for t, r, s in log if not r and t > t_unready + 2.5]
+    assert all(s.phase == "wait" and s.held_block == 1 for s in waiting)
+    assert min(np.linalg.norm(s.keypoints[k] - hole) for s in waiting) > 0.3
+
+
+def test_a_brief_jiggle_does_not_interrupt_the_insertion() -> None:
+    """Unsettled for 1 s mid-insertion (container in place): the worker keeps inserting."""
+    w = SimulatedWorker(WorkerParams(block_order="habit", surface_order=(1, 2, 3, 4)))
+    w.reset(np.random.default_rng(0))
+    t_jiggle: float | None = None
+    phases_after = []
+    inserts = []
+    for i in range(1, 600):
+        t = i * DT
+        settled = t_jiggle is None or not (t_jiggle <= t < t_jiggle + 1.0)
+        st = w.step(static_view(t, 1, settled), DT)
+        if t_jiggle is None and st.phase == "insert":
+            t_jiggle = t + 0.1
+        if t_jiggle is not None and t >= t_jiggle and not inserts:
+            phases_after.append(st.phase)
+        inserts += [e.t for e in st.events if e.kind == "insert"]
+    assert t_jiggle is not None and inserts
+    assert "wait" not in phases_after

@@ -29,7 +29,7 @@ to `reset`, so the same seed and the same scene give the same trajectory bit for
 Geometry (defaults; world frame: robot base at the origin, table top z = 0, the worker on +x
 facing -x). Stature 1.75 m at a 0.95 m standing bench: mid-hip at x = 1.50 m (the population
 stands 0-0.1 m farther, never closer), shoulders 0.47 m above the table top and 0.18 m either
-side, arms 0.33 + 0.26 m; hands rest on the table at x = 1.30 m; blocks lie at x ~ 1.14 m
+side, arms 0.33 + 0.26 m; hands rest at the table edge, x = 1.34 m; blocks lie at x ~ 1.14 m
 (`proact.human.population.sample_block_layout`). The idealised container is shown with its
 centre at (0.65, 0, 0.35) m, front face at x = 0.75 m. Inserting, the wrist is 0.25 m in front
 of the hole (plus 0.15 (1.75 - stature) for shorter conservative workers) with the elbow held
@@ -211,8 +211,8 @@ class SimulatedWorker:
         p, d = self.params, self._dims
         self._t = 0.0
         self._hip0 = np.array([p.stand_x, p.stand_y * self._side, d.hip_height])
-        self._rest_work = np.array([p.stand_x - 0.20, 0.17 * p.stature / 1.75, 0.03])
-        self._rest_free = np.array([p.stand_x - 0.20, -0.17 * p.stature / 1.75, 0.03])
+        self._rest_work = np.array([p.stand_x - 0.16, 0.17 * p.stature / 1.75, 0.03])
+        self._rest_free = np.array([p.stand_x - 0.16, -0.17 * p.stature / 1.75, 0.03])
         self._ou = np.zeros(6)  # OU states: hip dx, dy [m], flexion [rad]; free wrist xyz [m]
         self._sway = self._ou[:3]
         self._free_jit = self._ou[3:]
@@ -235,6 +235,10 @@ class SimulatedWorker:
         self._free_touch = False
         self._carry_goal = np.zeros(3)
         self._held_from = np.zeros(3)  # grasp target of the held block (canonical)
+        self._push_hole = np.zeros(3)  # insertion wrist target now
+        self._push_origin = np.zeros(3)  # insertion wrist target when the push began
+        self._lean_scale = 1.0  # halves after each insertion the robot backed away from
+        self._unready_since = math.inf  # [s] since when the container is not settled
 
     def reset(self, rng: np.random.Generator) -> WorkerStep:
         self._rng = rng
@@ -293,7 +297,9 @@ class SimulatedWorker:
         twist = min(max(twist, -0.6), 0.6)
         base = p.lean_rest
         if insert and p.posture == "proactive":
-            base = max(base, p.lean_insert_proactive)
+            base = max(
+                base, p.lean_rest + self._lean_scale * (p.lean_insert_proactive - p.lean_rest)
+            )
         flex = base
         while flex < 0.8:
             _, _, sh, _ = trunk_keypoints(d, hip, flex, 0.0, twist, 0.0)
@@ -454,6 +460,19 @@ class SimulatedWorker:
         """Advance the stage machine once; True if the stage changed (check again)."""
         st, t = self._stage, self._t
         name = st.name
+        if name in ("push", "insert") and self._insert_disturbed(view):
+            # The container moved away (or turned) while inserting: pull back and wait. A
+            # leaning worker learns from it: each time, the lean for inserting halves.
+            self._lean_scale *= 0.5
+            b = self._held
+            assert b is not None
+            ins, app = self._insert_targets(view, b)
+            self._move(app, curved=False)
+            self._carry_goal = self._dom.p1.copy()
+            self._lean_for(app, self._dom.T)
+            self._stage = _Stage("carry", block=b)
+            self._phase = "wait"
+            return True
         if name in ("idle", "think", "command", "grasp", "insert", "hesitate", "touch_hold"):
             if t < st.until:
                 return False
@@ -467,6 +486,8 @@ class SimulatedWorker:
             if name == "insert":
                 b = st.block
                 assert b is not None
+                if not self._ready(view, surface_of_block(b)):
+                    return False  # holds the block in the hole until the container is still
                 self._emit("insert", block=b)
                 self._held = None
                 ins, app = self._insert_targets(view, b)
@@ -552,12 +573,18 @@ class SimulatedWorker:
             if not self._dom.done(t):
                 return False
             if self._ready(view, surface_of_block(b)):
+                self._push_hole = ins.copy()
+                self._push_origin = ins.copy()
+                self._unready_since = math.inf
                 self._dom = Segment(t, self._push_time(), self._dom.pos(t), ins)
                 self._lean_for(ins, self._dom.T, insert=True)
                 self._stage = _Stage("push", block=b)
                 self._phase = "insert"
                 return True
-            self._phase = "wait"
+            if self._phase != "wait":
+                # Waits in front of the container for it to be ready, standing back upright.
+                self._lean_for(app, 0.6)
+                self._phase = "wait"
             return False
         if name == "push":
             b = self._held
@@ -587,6 +614,31 @@ class SimulatedWorker:
                 return self._decide(view)
             return False
         return False
+
+    def _insert_disturbed(self, view: SceneView) -> bool:
+        """While pushing/inserting: has the container turned, moved > 8 cm from where the push
+        began, or not been settled for > 1.5 s? Smaller moves are followed (the push is
+        re-planned smoothly to the moved hole) and jiggles are tolerated, as a person would:
+        the worker holds the block at the hole and inserts once the container is still."""
+        b = self._held
+        assert b is not None
+        if view.facing_surface != surface_of_block(b):
+            return True
+        ins, _ = self._insert_targets(view, b)
+        if float(np.linalg.norm(ins - self._push_origin)) > 0.08:
+            return True
+        if float(np.linalg.norm(ins - self._push_hole)) > 0.01:
+            t = self._t
+            self._push_hole = ins.copy()
+            rest = max(self._dom.t_end - t, 0.25 / self.params.speed)
+            self._dom = Segment(t, rest, self._dom.pos(t), ins, self._dom.vel(t), self._dom.acc(t))
+            if self._stage.name == "insert":
+                self._stage = _Stage("push", block=b)
+        if view.container_settled:
+            self._unready_since = math.inf
+            return False
+        self._unready_since = min(self._unready_since, self._t)
+        return self._t - self._unready_since > 1.5
 
     def _push_time(self) -> float:
         return max(0.2, 0.45 / self.params.speed * math.exp(0.15 * self._rng.standard_normal()))
