@@ -405,3 +405,33 @@ def test_robust_ssa_holds_under_perception_error_where_ssa_fails() -> None:
         results[name] = trace.true_min_distance.min()
     assert results["ssa"] < 0.35 - 0.03
     assert results["robust"] >= 0.35 - TOL
+
+
+@pytest.mark.parametrize("robust", [False, True])
+@pytest.mark.parametrize(("x0", "v"), [(1.02, -0.5), (1.06, -0.3), (0.98, -0.3)])
+def test_analytic_and_finite_difference_drift_build_the_same_problem(
+    robust: bool, x0: float, v: float
+) -> None:
+    """The default closed-form drift and drift="finite_difference" give the same rows, the
+    same G and h up to lambda times the difference's truncation error, and the same status."""
+    rng = np.random.default_rng(int(100 * x0))
+    state = RobotState(Q_HOME + rng.uniform(-0.2, 0.2, DOF), rng.uniform(-0.8, 0.8, DOF))
+    human = estimate(
+        worker_keypoints(x0), np.array([v, 0.0, 0.0]), pos_bound=0.02, vel_bound=0.1
+    )
+    cls, cfg_cls = (RobustSSA, RobustSSAConfig) if robust else (SSA, SSAConfig)
+    ana = cls(ROBOT, SPEC)
+    fd = cls(ROBOT, SPEC, cfg_cls(drift="finite_difference"))
+    assert ana.config.drift == "analytic"
+    pa, pf = ana.build(state, human, 0.001), fd.build(state, human, 0.001)
+    assert pa.G.shape[0] > 0 and (pa.kind == 0).any()
+    np.testing.assert_array_equal(pa.rows, pf.rows)
+    np.testing.assert_array_equal(pa.kind, pf.kind)
+    np.testing.assert_array_equal(pa.G, pf.G)
+    np.testing.assert_allclose(pa.h, pf.h, atol=ana.index.lam * 1e-3)
+    assert np.abs(pa.h - pf.h).max() > 0  # the two drifts are computed differently
+    u_nom = np.full(DOF, 0.5)
+    ua, ia = ana.filter(state, human, u_nom, 0.001)
+    uf, i_f = fd.filter(state, human, u_nom, 0.001)
+    assert ia.status == i_f.status and ia.n_active == i_f.n_active
+    np.testing.assert_allclose(ua, uf, atol=1e-3)

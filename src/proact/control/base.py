@@ -140,8 +140,19 @@ def braking_control(robot: Robot, dq: ArrayLike, dt: float) -> FloatArray:
     Decelerates every joint toward zero velocity as hard as `a_max` allows without reversing it
     within the step.
     """
-    dq = np.asarray(dq, dtype=np.float64)
-    return -np.clip(dq / dt, -robot.a_max, robot.a_max)
+    u = np.asarray(dq, dtype=np.float64) / -dt  # == -(dq / dt) exactly
+    a = robot.a_max
+    np.maximum(u, _neg(robot), out=u)
+    np.minimum(u, a, out=u)
+    return u
+
+
+@lru_cache(maxsize=16)
+def _neg(robot: Robot) -> FloatArray:
+    """-a_max (dof,) of `robot`, built once."""
+    v = -robot.a_max
+    v.flags.writeable = False
+    return v
 
 
 @lru_cache(maxsize=16)
@@ -170,7 +181,7 @@ def acceleration_bounds(
     dq = np.asarray(dq, dtype=np.float64)
     a = robot.a_max
     hi = np.minimum(a, (robot.v_max - dq) / dt)
-    lo = np.maximum(-a, (-robot.v_max - dq) / dt)
+    lo = np.maximum(_neg(robot), (-robot.v_max - dq) / dt)
     # Bounded joints (few): the largest next velocity v from which braking at a_max still stops
     # before the limit. This step's travel (dq + v) dt / 2 plus the braking distance, bounded in
     # discrete time by v^2 / (2 a) + v dt / 2 (the last, partial step), must fit in the room:
@@ -186,7 +197,7 @@ def acceleration_bounds(
         hi[j] = min(hi[j], (v_hi - dqj) / dt)
         lo[j] = max(lo[j], (-v_lo - dqj) / dt)
     # Inconsistent (e.g. already too fast): brake as hard as a_max allows.
-    hi = np.maximum(hi, -a)
+    hi = np.maximum(hi, _neg(robot))
     lo = np.minimum(lo, a)
     bad = lo > hi
     if bad.any():

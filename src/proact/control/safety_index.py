@@ -136,9 +136,8 @@ def _evaluate_full(
     J_points *= kin.support[:, None, None, :]
     grad = np.matmul(normal[:, :, None, :], J_points).reshape(n, m, dof)
     # n . v_h with v_h = v_a + t (v_b - v_a), the human witness point's velocity.
-    vn_h = np.einsum("nmi,mi->nm", normal, vel_a) + t * np.einsum(
-        "nmi,mi->nm", normal, vel_b - vel_a
-    )
+    vn_h = t * np.vecdot(normal, vel_b - vel_a)
+    vn_h += np.vecdot(normal, vel_a)
     r_sum = kin.radius[:, None] + r2[None, :]
     pairs = PairState(dist, grad @ dq - vn_h, grad, normal, t, J_points, r_sum)
     return pairs, PairGeometry(kin.J, kin.support, p, s, kin.b - kin.a, a2, b2 - a2)
@@ -336,10 +335,10 @@ def robust_terms(
     r = np.maximum(pairs.D + pairs.r_sum, r_min)
     v_h = vel_a[None] + pairs.t[..., None] * (vel_b - vel_a)[None]  # (n, m, 3)
     v_rel_vec = pairs.robot_velocity(dq) - v_h
-    v_rel = np.linalg.norm(v_rel_vec, axis=-1)
+    v_rel = np.sqrt(np.vecdot(v_rel_vec, v_rel_vec))
     v_tan = np.sqrt(np.maximum(v_rel**2 - pairs.Ddot**2, 0.0))
-    vn_a = np.einsum("nmi,mi->nm", pairs.normal, vel_a)
-    vn_b = np.einsum("nmi,mi->nm", pairs.normal, vel_b)
+    vn_a = np.vecdot(pairs.normal, vel_a)
+    vn_b = np.vecdot(pairs.normal, vel_b)
     vn_h = vn_a + pairs.t * (vn_b - vn_a)
     uncertain = eps_p > 0
     spread_hi = np.where(uncertain, np.maximum(vn_a, vn_b) - vn_h, 0.0)

@@ -187,7 +187,7 @@ def _ones(dof: int) -> FloatArray:
 
 
 def _normalise(G: FloatArray, h: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    norm = np.linalg.norm(G, axis=1)
+    norm = np.sqrt(np.vecdot(G, G))
     safe = np.where(norm > _GRAD_EPS, norm, 1.0)
     return G / safe[:, None], h / safe, norm
 
@@ -213,7 +213,7 @@ def solve_projection(
     if G.shape[0] == 0:
         return SolveResult(np.minimum(np.maximum(u_nom, lo), hi), "idle", "none", 0.0)
     w = _ones(dof) if weights is None else weights
-    brake_u = np.clip(np.zeros(dof) if brake is None else brake, lo, hi)
+    brake_u = np.minimum(np.maximum(np.zeros(dof) if brake is None else brake, lo), hi)
     Gn, hn, norm = _normalise(G, h)
     dead = norm <= _GRAD_EPS
     degenerate = bool((h[dead] < -tol).any())
@@ -235,7 +235,7 @@ def solve_projection(
         u = u_nom - (a / w) * (max(ex, 0.0) / float(a @ (a / w)))
         box_ok = bool(np.all(u >= lo - 1e-12) and np.all(u <= hi + 1e-12))
         if box_ok and bool(np.all(Gn @ u - hn <= tol)):
-            return SolveResult(np.clip(u, lo, hi), ok_status, "closed_form", 0.0)
+            return SolveResult(np.minimum(np.maximum(u, lo), hi), ok_status, "closed_form", 0.0)
     # Several rows or the box binds: quadprog on  C^T x >= b.
     W = np.diag(w)
     C = np.concatenate([-Gn, _box_rows(dof)], axis=0).T
@@ -247,7 +247,8 @@ def solve_projection(
     if x is not None:
         v = float(np.max(Gn @ x - hn, initial=0.0))
         if v <= max(tol, 1e-7):
-            return SolveResult(np.clip(x, lo, hi), ok_status, "quadprog", max(v, 0.0))
+            u = np.minimum(np.maximum(x, lo), hi)
+            return SolveResult(u, ok_status, "quadprog", max(v, 0.0))
     if fallback == "brake":
         v = float(np.max(np.maximum(Gn @ brake_u - hn, 0.0), initial=0.0))
         return SolveResult(brake_u, "infeasible", "brake", v)
@@ -300,6 +301,8 @@ class SSA(SafetyFilter):
         )
         for arr in self._no_rows:
             arr.flags.writeable = False
+        self._no_phi = np.zeros((robot.n_capsules, 0))
+        self._no_phi.flags.writeable = False
 
     @staticmethod
     def _default_config() -> SSAConfig:
@@ -328,12 +331,12 @@ class SSA(SafetyFilter):
         d_min: FloatArray,
         human: HumanEstimate,
         dq: FloatArray,
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """(phi, worst -2 D Ddot, drift reduction incl. human acceleration), each (n, len(av)),
-        for the human capsules `av` of the evaluation `pairs`."""
+    ) -> _IndexTerms:
+        """phi (n, len(av)) for the human capsules `av` of the evaluation `pairs`, and the
+        pieces of the rows' worst -2 D Ddot and drift reduction (`_IndexTerms`)."""
         D, Ddot = pairs.D[:, av], pairs.Ddot[:, av]
         phi = self.index.compute_barrier(D, Ddot, d_min)
-        return phi, -2.0 * D * Ddot, np.zeros_like(D)
+        return _IndexTerms(phi, D, D, Ddot, Ddot, None)
 
     # ------------------------------------------------------------------ problem
     def build(self, state: RobotState, human: HumanEstimate, dt: float) -> SSAProblem:
@@ -348,55 +351,47 @@ class SSA(SafetyFilter):
         rows: list[NDArray[np.intp]] = []
         kinds: list[NDArray[np.intp]] = []
         everything: PairState | None = None
-        phi = np.zeros((self.robot.n_capsules, 0))
+        phi = self._no_phi
         want_cap = cfg.approach_cap and cols.allow.size > 0
-        caps = human.capsules
-        geo: PairGeometry | None = None
-        if cols.avoid.size or want_cap:
-            everything, geo = self.index.evaluate(state.q, state.dq, caps, human.vel_a, human.vel_b)
         av = cols.avoid
-        if av.size and everything is not None:
-            phi, worst_2DDdot, drift_cut = self._index_terms(
-                everything, av, cols.d_min, human, state.dq
+        if av.size or want_cap:
+            everything, geo = self.index.evaluate(
+                state.q, state.dq, human.capsules, human.vel_a, human.vel_b
             )
-            cand = phi >= -cfg.activation_margin
-            if cand.any():
-                ii, jj = np.nonzero(cand)
-                if self.index.drift_method == "analytic" and geo is not None:
-                    # Closed form, for the rows' pairs only.
-                    c = self.index.drift_rows(
-                        everything, geo, state.dq, human.vel_a, human.vel_b, ii, av[jj]
-                    )
-                else:
-                    # The drift only for the human capsules that have rows.
-                    used = np.flatnonzero(cand.any(axis=0))
-                    inverse = np.empty(cand.shape[1], dtype=np.intp)
-                    inverse[used] = np.arange(used.size)
-                    pos = inverse[jj]
-                    c = self.index.compute_drift(
-                        state.q, state.dq, caps, human.vel_a, human.vel_b, everything, av[used]
-                    )[ii, pos]
-                p = phi[ii, jj]
-                bound = np.where(p >= 0.0, -cfg.eta - p / cfg.recovery_time, -p / dt)
-                lam = self.index.lam
-                # phi_dot = worst(-2 D Ddot) - lam (g.u + c - cut) <= bound
-                G_parts.append(-lam * everything.grad[ii, av[jj]])
-                h_parts.append(bound - worst_2DDdot[ii, jj] + lam * (c - drift_cut[ii, jj]))
-                rows.append(np.stack([ii, av[jj]], axis=1))
-                kinds.append(np.zeros(ii.size, dtype=np.intp))
-        if want_cap and everything is not None:
-            al = cols.allow
-            cap = cols.speed_cap  # resolved: finite caps of the allowed parts in `al`
-            near = everything.D[:, al] - human.pos_bound[al][None, :] < cfg.approach_distance
-            if near.any():
-                ii, jj = np.nonzero(near)
-                g = everything.grad[ii, al[jj]]
-                # robot-point speed toward the part after the step: -g.(dq + u dt) <= cap
-                G_parts.append(-dt * g)
-                h_parts.append(cap[jj] + g @ state.dq)
-                rows.append(np.stack([ii, al[jj]], axis=1))
-                kinds.append(np.ones(ii.size, dtype=np.intp))
-        if G_parts:
+            if av.size:
+                terms = self._index_terms(everything, av, cols.d_min, human, state.dq)
+                phi = terms.phi
+                cand = phi >= -cfg.activation_margin
+                if cand.any():
+                    ii, jj = np.nonzero(cand)
+                    avj = av[jj]
+                    c = self._drift(state, human, everything, geo, cand, ii, jj)
+                    p = phi[ii, jj]
+                    bound = np.where(p >= 0.0, -cfg.eta - p / cfg.recovery_time, -p / dt)
+                    lam = self.index.lam
+                    # phi_dot = worst(-2 D Ddot) - lam (g.u + c - cut) <= bound
+                    G_parts.append(-lam * everything.grad[ii, avj])
+                    if terms.drift_cut is not None:
+                        c = c - terms.drift_cut[ii, jj]
+                    h_parts.append(bound - _worst_2DDdot(terms, ii, jj) + lam * c)
+                    rows.append(_row_pairs(ii, avj))
+                    kinds.append(np.zeros(ii.size, dtype=np.intp))
+            if want_cap:
+                al = cols.allow
+                cap = cols.speed_cap  # resolved: finite caps of the allowed parts in `al`
+                near = everything.D[:, al] - human.pos_bound[al][None, :] < cfg.approach_distance
+                if near.any():
+                    ii, jj = np.nonzero(near)
+                    alj = al[jj]
+                    g = everything.grad[ii, alj]
+                    # robot-point speed toward the part after the step: -g.(dq + u dt) <= cap
+                    G_parts.append(-dt * g)
+                    h_parts.append(cap[jj] + g @ state.dq)
+                    rows.append(_row_pairs(ii, alj))
+                    kinds.append(np.ones(ii.size, dtype=np.intp))
+        if len(G_parts) == 1:
+            G, h, r, kd = G_parts[0], h_parts[0], rows[0], kinds[0]
+        elif G_parts:
             G = np.concatenate(G_parts, axis=0)
             h = np.concatenate(h_parts)
             r = np.concatenate(rows, axis=0)
@@ -404,6 +399,30 @@ class SSA(SafetyFilter):
         else:
             G, h, r, kd = self._no_rows
         return SSAProblem(G, h, lo, hi, r, kd, everything, av, phi)
+
+    def _drift(
+        self,
+        state: RobotState,
+        human: HumanEstimate,
+        pairs: PairState,
+        geo: PairGeometry,
+        cand: NDArray[np.bool_],
+        ii: NDArray[np.intp],
+        jj: NDArray[np.intp],
+    ) -> FloatArray:
+        """The drift c (k,) [m/s^2] of the rows' pairs (ii, avoided column jj)."""
+        av = self._human_columns(human).avoid
+        if self.index.drift_method == "analytic":
+            # Closed form, for the rows' pairs only.
+            return self.index.drift_rows(pairs, geo, state.dq, human.vel_a, human.vel_b, ii, av[jj])
+        # The drift only for the human capsules that have rows.
+        used = np.flatnonzero(cand.any(axis=0))
+        inverse = np.empty(cand.shape[1], dtype=np.intp)
+        inverse[used] = np.arange(used.size)
+        c = self.index.compute_drift(
+            state.q, state.dq, human.capsules, human.vel_a, human.vel_b, pairs, av[used]
+        )
+        return c[ii, inverse[jj]]
 
     def compute_qp_inequalities(
         self, state: RobotState, human: HumanEstimate, dt: float
@@ -440,7 +459,7 @@ class SSA(SafetyFilter):
             names = human.capsules.names
             jh = int(prob.avoid[j])
             nearest = (self.robot.capsule_names[i], names[jh] if names is not None else str(jh))
-        modified = not np.array_equal(res.u, u_nominal)
+        modified = bool((res.u != u_nominal).any())  # both (dof,), finite
         capped = False
         if res.status != "idle" and (prob.kind == 1).any():
             Gc, hc = prob.G[prob.kind == 1], prob.h[prob.kind == 1]
@@ -480,7 +499,7 @@ class RobustSSA(SSA):
         d_min: FloatArray,
         human: HumanEstimate,
         dq: FloatArray,
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    ) -> _IndexTerms:
         cfg = self.config
         # Cheap screen: an upper bound of phi_r from speed bounds alone. If every pair is below
         # -activation_margin by it, no row is needed and the full robust terms are skipped;
@@ -488,12 +507,12 @@ class RobustSSA(SSA):
         # + 2 eps_p sum|dq| + 2 |v_h| (module docstring terms, each bounded by the speeds).
         eps_p, eps_v = human.pos_bound[av], human.vel_bound[av]
         vr = pairs.robot_velocity(dq)  # (n, m, 3) robot witness velocities
-        v_r = float(np.sqrt(np.max(np.einsum("nmi,nmi->nm", vr, vr))))
+        v_r = float(np.sqrt(np.max(np.vecdot(vr, vr))))
         v_h = float(
             np.sqrt(
                 max(
-                    np.max(np.einsum("mi,mi->m", human.vel_a[av], human.vel_a[av])),
-                    np.max(np.einsum("mi,mi->m", human.vel_b[av], human.vel_b[av])),
+                    np.max(np.vecdot(human.vel_a[av], human.vel_a[av])),
+                    np.max(np.vecdot(human.vel_b[av], human.vel_b[av])),
                 )
             )
         )
@@ -506,8 +525,7 @@ class RobustSSA(SSA):
         D_lo = np.maximum(pairs.D[:, av] - eps_p, 0.0)
         phi_ub = d_min**2 - D_lo**2 + self.index.lam * speed
         if float(phi_ub.max()) < -cfg.activation_margin:
-            zero = np.zeros_like(phi_ub)
-            return phi_ub, zero, zero
+            return _IndexTerms(phi_ub, D_lo, D_lo, phi_ub, phi_ub, None)  # no row can be made
         sub = pairs.columns(av)
         rt = robust_terms(
             sub,
@@ -521,6 +539,37 @@ class RobustSSA(SSA):
         D_lo = np.maximum(rt.D_lo, 0.0)
         D_hi = np.maximum(rt.D_hi, 0.0)
         phi = self.index.compute_barrier(D_lo, rt.Ddot_lo, d_min)
-        corners = np.stack([-2.0 * D * Dd for D in (D_lo, D_hi) for Dd in (rt.Ddot_lo, rt.Ddot_hi)])
-        worst = corners.max(axis=0)
-        return phi, worst, rt.drift_margin + cfg.a_h_max
+        return _IndexTerms(phi, D_lo, D_hi, rt.Ddot_lo, rt.Ddot_hi, rt.drift_margin + cfg.a_h_max)
+
+
+class _IndexTerms(NamedTuple):
+    """A filter's safety index over the avoided pairs (n, m_avoided) and the bounds the rows
+    take their worst -2 D Ddot from (the four corners of [D_lo, D_hi] x [Ddot_lo, Ddot_hi]; for
+    plain SSA both ends coincide) and the drift reduction (None: zero)."""
+
+    phi: FloatArray
+    D_lo: FloatArray
+    D_hi: FloatArray
+    Ddot_lo: FloatArray
+    Ddot_hi: FloatArray
+    drift_cut: FloatArray | None
+
+
+def _worst_2DDdot(terms: _IndexTerms, ii: NDArray[np.intp], jj: NDArray[np.intp]) -> FloatArray:
+    """max of -2 D Ddot (k,) over the corners, at the rows' pairs (ii, jj) only."""
+    d_lo, dd_lo = terms.D_lo[ii, jj], terms.Ddot_lo[ii, jj]
+    if terms.D_hi is terms.D_lo and terms.Ddot_hi is terms.Ddot_lo:
+        return -2.0 * d_lo * dd_lo
+    d_hi, dd_hi = terms.D_hi[ii, jj], terms.Ddot_hi[ii, jj]
+    return np.maximum(
+        np.maximum(-2.0 * d_lo * dd_lo, -2.0 * d_lo * dd_hi),
+        np.maximum(-2.0 * d_hi * dd_lo, -2.0 * d_hi * dd_hi),
+    )
+
+
+def _row_pairs(ii: NDArray[np.intp], jj: NDArray[np.intp]) -> NDArray[np.intp]:
+    """(k, 2) rows of (robot capsule, human capsule)."""
+    r = np.empty((ii.size, 2), dtype=np.intp)
+    r[:, 0] = ii
+    r[:, 1] = jj
+    return r

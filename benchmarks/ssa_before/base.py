@@ -1,0 +1,333 @@
+"""The control interfaces: robot state, the safety-filter contract, shared limit helpers.
+
+Every safety filter (SSA, robust SSA, the baselines) is a `SafetyFilter`::
+
+    filt = SSA(robot, spec, SSAConfig())
+    u, info = filt.filter(state, human, u_nominal, dt)
+
+where `u` (dof,) is the joint acceleration [rad/s^2] to apply for the next `dt` [s] and `info` a
+frozen `FilterInfo` for logs. Filters are built with the same signature
+``(robot, spec, config)``; `robot` is any `proact.robot.Robot` (for the co-assembly study the
+container-equipped Gen3, ``gen3().with_capsules([ContainerModel().capsule_spec()])``).
+
+Contract (checked for every implementation by tests/control/test_contract.py):
+- the output is finite, has shape (dof,) and respects the acceleration limits ``|u| <= a_max``;
+- an invalid human estimate (``HumanEstimate.valid is False``) makes a filter that brakes on
+  missing data (`brakes_without_human`) return the braking control `braking_control`;
+- the same inputs give the same output (filters hold no random state; only counters).
+
+Safe actions: `braking_control` is the maximum deceleration toward zero joint velocity within
+``a_max`` (it never overshoots: ``|u| <= |dq| / dt``). `acceleration_bounds` gives the per-joint
+acceleration box that respects ``a_max``, does not exceed ``v_max`` after one step and brakes
+bounded joints before their position limits.
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Literal, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from proact.config import Config
+from proact.geometry import Capsules
+from proact.human.estimate import HumanEstimate
+from proact.human.safety_spec import SafetySpec
+from proact.robot.model import Robot
+
+__all__ = [
+    "FilterInfo",
+    "FilterStats",
+    "FilterStatus",
+    "HumanColumns",
+    "HumanSplit",
+    "RobotState",
+    "SafetyFilter",
+    "acceleration_bounds",
+    "braking_control",
+    "human_columns",
+    "split_human",
+]
+
+FloatArray = NDArray[np.float64]
+
+FilterStatus = Literal["idle", "active", "infeasible", "degenerate", "no_human", "braking"]
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """Joint positions `q` (dof,) [rad], velocities `dq` (dof,) [rad/s] at time `t` [s]."""
+
+    q: FloatArray
+    dq: FloatArray
+    t: float = 0.0  # [s]
+
+    def __post_init__(self) -> None:
+        q = np.array(self.q, dtype=np.float64).reshape(-1)
+        dq = np.array(self.dq, dtype=np.float64).reshape(-1)
+        if q.shape != dq.shape:
+            raise ValueError(f"RobotState: q {q.shape} and dq {dq.shape} differ in shape")
+        q.flags.writeable = False
+        dq.flags.writeable = False
+        object.__setattr__(self, "q", q)
+        object.__setattr__(self, "dq", dq)
+        object.__setattr__(self, "t", float(self.t))
+
+
+@dataclass(frozen=True)
+class FilterInfo:
+    """What one filter tick did (for logs and metrics).
+
+    status: "idle" (nominal passed, nothing near), "active" (nominal modified to meet the
+        constraints), "infeasible" (no control meets them: fallback taken), "degenerate"
+        (a violated constraint has no control authority, e.g. zero gradient: braking),
+        "no_human" (invalid estimate: braking), "braking" (a baseline's stop).
+    min_distance [m]: smallest robot x avoided-part distance (inf when none).
+    phi_max [m^2]: largest safety index over avoided pairs (-inf when none or not computed).
+    n_active: constraints handed to the solver (SSA) or pairs in violation (baselines).
+    nearest_pair: (robot capsule, human part) names of `min_distance`, or None.
+    modified: True when `u` differs from the nominal control.
+    solver: "none", "closed_form", "quadprog", "least_violation", "brake", "scale".
+    violation: largest remaining constraint violation of the returned `u` (0 when met).
+    approach_capped: True when the approach-speed cap near an allowed part was binding.
+    """
+
+    status: FilterStatus
+    min_distance: float = float("inf")  # [m]
+    phi_max: float = float("-inf")  # [m^2]
+    n_active: int = 0
+    nearest_pair: tuple[str, str] | None = None
+    modified: bool = False
+    solver: str = "none"
+    violation: float = 0.0
+    approach_capped: bool = False
+
+
+@dataclass
+class FilterStats:
+    """Counters over a filter's lifetime (reset with `SafetyFilter.reset`)."""
+
+    ticks: int = 0
+    active: int = 0
+    infeasible: int = 0
+    degenerate: int = 0
+    no_human: int = 0
+    braking: int = 0
+    modified: int = 0
+
+    def count(self, info: FilterInfo) -> None:
+        self.ticks += 1
+        self.modified += int(info.modified)
+        if info.status == "active":
+            self.active += 1
+        elif info.status == "infeasible":
+            self.infeasible += 1
+        elif info.status == "degenerate":
+            self.degenerate += 1
+        elif info.status == "no_human":
+            self.no_human += 1
+        elif info.status == "braking":
+            self.braking += 1
+
+
+def braking_control(robot: Robot, dq: ArrayLike, dt: float) -> FloatArray:
+    """Maximum braking (dof,) [rad/s^2]: ``-clip(dq / dt, -a_max, a_max)``.
+
+    Decelerates every joint toward zero velocity as hard as `a_max` allows without reversing it
+    within the step.
+    """
+    dq = np.asarray(dq, dtype=np.float64)
+    return -np.clip(dq / dt, -robot.a_max, robot.a_max)
+
+
+@lru_cache(maxsize=16)
+def _bounded_joints(robot: Robot) -> tuple[tuple[int, float, float, float], ...]:
+    """(index, q_min, q_max, a_max) of each bounded joint, as Python floats."""
+    return tuple(
+        (int(j), float(robot.q_min[j]), float(robot.q_max[j]), min(float(robot.a_max[j]), 1e6))
+        for j in np.flatnonzero(robot.bounded)
+    )
+
+
+def acceleration_bounds(
+    robot: Robot, q: ArrayLike, dq: ArrayLike, dt: float, *, position_margin: float = 0.0
+) -> tuple[FloatArray, FloatArray]:
+    """Per-joint acceleration box (lo, hi) (dof,) [rad/s^2] for the next step of `dt` [s].
+
+    The box lies inside ``[-a_max, a_max]`` and, where compatible with it,
+    - keeps ``|dq + u dt| <= v_max``;
+    - for bounded joints, keeps the velocity after the step low enough that braking at a_max
+      still stops `position_margin` before the position limit, counting the step's own travel
+      (in discrete time, for the double integrator held over dt).
+    When the velocity limits ask for more deceleration than `a_max` allows, the box collapses
+    to the full braking value, so ``lo <= hi`` always holds.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    dq = np.asarray(dq, dtype=np.float64)
+    a = robot.a_max
+    hi = np.minimum(a, (robot.v_max - dq) / dt)
+    lo = np.maximum(-a, (-robot.v_max - dq) / dt)
+    # Bounded joints (few): the largest next velocity v from which braking at a_max still stops
+    # before the limit. This step's travel (dq + v) dt / 2 plus the braking distance, bounded in
+    # discrete time by v^2 / (2 a) + v dt / 2 (the last, partial step), must fit in the room:
+    #     v dt + v^2 / (2 a) <= room - dq dt / 2.
+    q_list, dq_list = q.tolist(), dq.tolist()
+    for j, q_lo, q_hi, a_j in _bounded_joints(robot):
+        qj, dqj = q_list[j], dq_list[j]
+        room_hi = max(q_hi - qj - position_margin - 0.5 * dt * dqj, 0.0)
+        room_lo = max(qj - q_lo - position_margin + 0.5 * dt * dqj, 0.0)
+        adt = a_j * dt
+        v_hi = math.sqrt(adt * adt + 2.0 * a_j * room_hi) - adt
+        v_lo = math.sqrt(adt * adt + 2.0 * a_j * room_lo) - adt
+        hi[j] = min(hi[j], (v_hi - dqj) / dt)
+        lo[j] = max(lo[j], (-v_lo - dqj) / dt)
+    # Inconsistent (e.g. already too fast): brake as hard as a_max allows.
+    hi = np.maximum(hi, -a)
+    lo = np.minimum(lo, a)
+    bad = lo > hi
+    if bad.any():
+        v = np.clip(0.5 * (lo + hi), -a, a)
+        lo = np.where(bad, v, lo)
+        hi = np.where(bad, v, hi)
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class HumanSplit:
+    """The human estimate split by the safety specification.
+
+    `avoided`/`allowed`: capsules of the avoided / contact-allowed parts present in the estimate;
+    `d_min` (n_avoided,) [m] per avoided part; `vel_a`, `vel_b` (n_avoided, 3) [m/s];
+    `pos_bound`, `vel_bound` (n_avoided,) [m], [m/s]; `allowed_*` likewise for the allowed parts,
+    with `allowed_speed_cap` (n_allowed,) [m/s] from `SafetySpec.max_approach_speed` (NaN where
+    the spec sets none).
+    """
+
+    avoided: Capsules
+    d_min: FloatArray
+    vel_a: FloatArray
+    vel_b: FloatArray
+    pos_bound: FloatArray
+    vel_bound: FloatArray
+    allowed: Capsules
+    allowed_vel_a: FloatArray
+    allowed_vel_b: FloatArray
+    allowed_pos_bound: FloatArray
+    allowed_speed_cap: FloatArray
+
+
+def split_human(spec: SafetySpec, human: HumanEstimate) -> HumanSplit:
+    """Split `human` into the avoided and the allowed parts of `spec` (see `human_columns`)."""
+    cols = human_columns(spec, human.capsules.names, len(human.capsules))
+    av, al = cols.avoid, cols.allow
+    return HumanSplit(
+        human.capsules.subset(av),
+        cols.d_min,
+        human.vel_a[av],
+        human.vel_b[av],
+        human.pos_bound[av],
+        human.vel_bound[av],
+        human.capsules.subset(al),
+        human.vel_a[al],
+        human.vel_b[al],
+        human.pos_bound[al],
+        cols.speed_cap,
+    )
+
+
+class HumanColumns(NamedTuple):
+    """Which capsules of an estimate are avoided or allowed under a spec (`human_columns`)."""
+
+    avoid: NDArray[np.intp]  # (n_avoided,) indices into the estimate's capsules
+    allow: NDArray[np.intp]  # (n_allowed,)
+    d_min: FloatArray  # (n_avoided,) [m]
+    speed_cap: FloatArray  # (n_allowed,) [m/s], NaN where the spec sets none
+
+
+def human_columns(spec: SafetySpec, names: tuple[str, ...] | None, n: int) -> HumanColumns:
+    """Indices of the avoided and allowed parts among `n` capsules called `names`.
+
+    Capsules without names, or with names the spec does not know, count as avoided with the
+    largest d_min of the spec (the safe side).
+    """
+    worst_d_min = max(r.d_min for r in spec.rules.values())
+    if names is None:
+        avoid = list(range(n))
+        allow: list[int] = []
+    else:
+        avoid = [i for i, p in enumerate(names) if p not in spec.rules or spec.rules[p].avoid]
+        allow = [i for i, p in enumerate(names) if p in spec.rules and not spec.rules[p].avoid]
+    d_min = [
+        spec.rules[names[i]].d_min if names is not None and names[i] in spec.rules else worst_d_min
+        for i in avoid
+    ]
+    caps = []
+    for i in allow:
+        v = spec.rules[names[i]].max_approach_speed if names is not None else None
+        caps.append(np.nan if v is None else float(v))
+    return HumanColumns(
+        np.asarray(avoid, dtype=np.intp),
+        np.asarray(allow, dtype=np.intp),
+        np.asarray(d_min, dtype=np.float64).reshape(-1),
+        np.asarray(caps, dtype=np.float64).reshape(-1),
+    )
+
+
+class SafetyFilter(abc.ABC):
+    """Base of every safety filter: ``filter(state, human, u_nominal, dt) -> (u, FilterInfo)``.
+
+    Subclasses implement `_filter`; the base class validates the inputs, counts the outcome
+    in `stats` and guarantees a finite output of the right shape.
+    """
+
+    #: Whether the filter brakes when the human estimate is invalid (all but `NoFilter`).
+    brakes_without_human: bool = True
+
+    def __init__(self, robot: Robot, spec: SafetySpec, config: Config) -> None:
+        self.robot = robot
+        self.spec = spec
+        self.config = config
+        self.stats = FilterStats()
+
+    def reset(self) -> None:
+        """Clear the counters."""
+        self.stats = FilterStats()
+
+    def filter(
+        self, state: RobotState, human: HumanEstimate, u_nominal: ArrayLike, dt: float
+    ) -> tuple[FloatArray, FilterInfo]:
+        """Safe joint acceleration (dof,) [rad/s^2] for the next `dt` [s], and what was done."""
+        dof = self.robot.dof
+        u_nom = np.asarray(u_nominal, dtype=np.float64).reshape(-1)
+        if u_nom.shape != (dof,) or state.q.shape != (dof,):
+            raise ValueError(
+                f"{type(self).__name__}: u_nominal {u_nom.shape} and q {state.q.shape} "
+                f"must have shape ({dof},)"
+            )
+        if not dt > 0:
+            raise ValueError(f"{type(self).__name__}: dt must be positive, got {dt}")
+        if not (np.isfinite(state.q).all() and np.isfinite(state.dq).all()):
+            raise ValueError(f"{type(self).__name__}: non-finite robot state")
+        if not np.isfinite(u_nom).all():
+            # A broken nominal is never passed on: brake.
+            u, info = (
+                braking_control(self.robot, state.dq, dt),
+                FilterInfo("braking", solver="brake"),
+            )
+        elif not human.valid and self.brakes_without_human:
+            u = braking_control(self.robot, state.dq, dt)
+            info = FilterInfo("no_human", modified=True, solver="brake")
+        else:
+            u, info = self._filter(state, human, u_nom, dt)
+        self.stats.count(info)
+        return u, info
+
+    @abc.abstractmethod
+    def _filter(
+        self, state: RobotState, human: HumanEstimate, u_nominal: FloatArray, dt: float
+    ) -> tuple[FloatArray, FilterInfo]:
+        """Filter one tick; inputs are validated, the estimate is valid (or the filter passes)."""

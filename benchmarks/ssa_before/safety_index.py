@@ -1,0 +1,263 @@
+"""The safety index of the paper and its time derivative, per robot capsule x human part.
+
+For a pair (robot capsule i, avoided human part j) with surface distance D [m] (from
+`proact.robot.pair_distances`), unit normal n (human -> robot), robot witness point p with
+linear Jacobian J_p, and human witness point velocity v_h [m/s]:
+
+    Ddot     = n . (J_p dq - v_h) = g . dq - n . v_h,          g = n^T J_p  (dof,)
+    phi      = d_min^2 - D^2 - lambda * Ddot                     [m^2]
+    phi_dot  = -2 D Ddot - lambda * Dddot                        [m^2/s]
+    Dddot    = g . u + c - n . a_h
+
+where u = ddq is the joint acceleration (the control), a_h the acceleration of the human
+witness point, and c the *drift*: the second derivative of D along the current motion with
+u = 0 and a_h = 0 (robot coasting at constant joint velocity dq, human end points at constant
+velocity). c holds every velocity-squared term: the derivative of the gradient along dq
+(Jdot dq, centripetal terms), the turning of the normal and the sliding of the witness points
+along the capsule axes.
+
+What this module uses for c (`drift="finite_difference"`, the default): one forward
+difference of Ddot along that coasting motion,
+
+    c = (Ddot(q + h dq, x_h + h v_h; dq, v_h) - Ddot(q, x_h; dq, v_h)) / h,
+
+with h = `fd_step` [s]. Its truncation error is O(h |d^3D/dt^3|): measured on the Gen3 at
+joint speeds of 1 rad/s, at most 3e-4 m/s^2 for the default h = 1e-6 s (3e-2 m/s^2 for 1e-4 s),
+far below the control's effect; round-off stays near 1e-9 m/s^2. It costs one more FK +
+distance evaluation and is exact up to that error for every
+pair, including sliding witness points, wherever the pair distance is smooth (it is not where
+the closest points jump, e.g. parallel axes). `drift="none"` sets c = 0 (the first-order
+formulation common in SSA implementations; it ignores the centripetal terms, so the index can
+rise faster than predicted on a rotating arm) and skips the extra evaluation.
+
+Robust bounds (`robust_terms`): with the human end points known to within `pos_bound` eps_p [m]
+and their velocities within `vel_bound` eps_v [m/s], the true D lies in [D - eps_p, D + eps_p]
+and the true Ddot in [Ddot - eps_v', Ddot + eps_v'], where eps_v' = eps_v + (eps_p / r) |v_rel|
+adds the effect of the normal turning by up to ~eps_p / r (r the axis distance) on the relative
+velocity v_rel. Details and the remaining assumptions are in `proact.control.ssa`.
+
+The class `SafetyIndex` follows pink's Barrier layout: `compute_barrier` (phi per pair),
+`compute_jacobian` (d phi_dot / d u per pair); the QP inequalities are built in
+`proact.control.ssa`.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from proact.geometry import Capsules, capsule_distance_arrays
+from proact.robot.model import Robot
+
+__all__ = ["PairState", "RobustTerms", "SafetyIndex", "evaluate_pairs", "robust_terms"]
+
+FloatArray = NDArray[np.float64]
+DriftMethod = Literal["finite_difference", "none"]
+
+
+class PairState(NamedTuple):
+    """Distances and rates of every robot capsule (n) x human capsule (m) pair."""
+
+    D: FloatArray  # (n, m) surface distance [m]
+    Ddot: FloatArray  # (n, m) its rate [m/s]
+    grad: FloatArray  # (n, m, dof) dD/dq
+    normal: FloatArray  # (n, m, 3) unit normal, human -> robot
+    t: FloatArray  # (n, m) axis parameter in [0, 1] of the human witness point
+    J_points: FloatArray  # (n, m, 3, dof) linear Jacobian of the robot witness point
+    r_sum: FloatArray  # (n, m) sum of the two radii [m] (axis distance = D + r_sum)
+
+    def robot_velocity(self, dq: FloatArray) -> FloatArray:
+        """(n, m, 3) velocity of every robot witness point at joint velocity dq [m/s]."""
+        return self.J_points @ dq
+
+    def columns(self, idx: NDArray[np.intp]) -> PairState:
+        """The pairs of the human capsules `idx` only."""
+        return PairState(*(x[:, idx] for x in self))
+
+
+# Rows/columns of the cross-product matrix: (w x p)_a = sum_b sign[b, a] w[comp[b, a]] p_b.
+_CROSS_COMP = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
+_CROSS_SIGN = np.array([[0.0, 1.0, -1.0], [-1.0, 0.0, 1.0], [1.0, -1.0, 0.0]])[:, :, None]
+
+
+def _evaluate(
+    robot: Robot,
+    q: ArrayLike,
+    dq: FloatArray,
+    a2: FloatArray,
+    b2: FloatArray,
+    r2: FloatArray,
+    vel_a: FloatArray,
+    vel_b: FloatArray,
+) -> PairState:
+    """`evaluate_pairs` on raw human arrays a2, b2 (m, 3), r2 (m,) (not validated)."""
+    kin = robot.capsule_kinematics(q)
+    dist, pa, _, normal, _, t, _ = capsule_distance_arrays(kin.a, kin.b, kin.radius, a2, b2, r2)
+    n, m = dist.shape
+    dof = kin.J.shape[1]
+    # Witness-point Jacobians from the joints' world Jacobian columns (v_k; w_k):
+    # J_p[:, k] = support_ik (v_k + w_k x p)  (the formula of `pair_distances`).
+    Q = (_CROSS_SIGN * kin.J[3:][_CROSS_COMP]).reshape(3, 3 * dof)  # p @ Q -> (w_k x p)_k
+    J_points = (pa.reshape(n * m, 3) @ Q).reshape(n, m, 3, dof)
+    J_points += kin.J[:3]
+    J_points *= kin.support[:, None, None, :]
+    grad = np.matmul(normal[:, :, None, :], J_points).reshape(n, m, dof)
+    # n . v_h with v_h = v_a + t (v_b - v_a), the human witness point's velocity.
+    vn_h = np.einsum("nmi,mi->nm", normal, vel_a) + t * np.einsum(
+        "nmi,mi->nm", normal, vel_b - vel_a
+    )
+    r_sum = kin.radius[:, None] + r2[None, :]
+    return PairState(dist, grad @ dq - vn_h, grad, normal, t, J_points, r_sum)
+
+
+def evaluate_pairs(
+    robot: Robot,
+    q: ArrayLike,
+    dq: ArrayLike,
+    caps: Capsules,
+    vel_a: FloatArray,
+    vel_b: FloatArray,
+) -> PairState:
+    """`PairState` of all robot capsules x `caps` (m); end points move at vel_a, vel_b (m, 3).
+
+    One kinematics pass and one batched distance query (the fast paths under
+    `proact.robot.pair_distances`, which the tests use as the reference).
+    """
+    dq = np.asarray(dq, dtype=np.float64)
+    return _evaluate(robot, q, dq, caps.a, caps.b, caps.radius, vel_a, vel_b)
+
+
+class RobustTerms(NamedTuple):
+    """Worst-case pieces over the human-state uncertainty, per pair (n, m)."""
+
+    D_lo: FloatArray  # [m] lower bound of the true distance
+    D_hi: FloatArray  # [m] upper bound
+    Ddot_lo: FloatArray  # [m/s]
+    Ddot_hi: FloatArray  # [m/s]
+    drift_margin: FloatArray  # [m/s^2] subtracted from the drift c (velocity error effect)
+
+
+def robust_terms(
+    pairs: PairState,
+    dq: ArrayLike,
+    vel_a: FloatArray,
+    vel_b: FloatArray,
+    pos_bound: FloatArray,
+    vel_bound: FloatArray,
+    r_min: float = 0.05,
+) -> RobustTerms:
+    """Bounds of D and Ddot (and the drift) over human end points within `pos_bound` (m,) [m]
+    and velocities within `vel_bound` (m,) [m/s] of the estimate (vel_a, vel_b (m, 3)), for
+    robot joint velocity dq (dof,).
+
+    `r_min` [m] floors the axis distance in the normal-turning estimate eps_p / r. A position
+    error shifts the robot witness point by about 2 eps_p (axes not near-parallel), changing its
+    velocity by at most 2 eps_p sum|dq| (no link turns faster than sum|dq|). Where eps_p > 0 the
+    human witness may sit anywhere on its capsule, so its normal velocity is bounded by the end
+    points' (exact for the linear velocity field along a capsule).
+    """
+    dq = np.asarray(dq, dtype=np.float64)
+    eps_p = np.broadcast_to(np.asarray(pos_bound, dtype=np.float64)[None, :], pairs.D.shape)
+    eps_v = np.broadcast_to(np.asarray(vel_bound, dtype=np.float64)[None, :], pairs.D.shape)
+    r = np.maximum(pairs.D + pairs.r_sum, r_min)
+    v_h = vel_a[None] + pairs.t[..., None] * (vel_b - vel_a)[None]  # (n, m, 3)
+    v_rel_vec = pairs.robot_velocity(dq) - v_h
+    v_rel = np.linalg.norm(v_rel_vec, axis=-1)
+    v_tan = np.sqrt(np.maximum(v_rel**2 - pairs.Ddot**2, 0.0))
+    vn_a = np.einsum("nmi,mi->nm", pairs.normal, vel_a)
+    vn_b = np.einsum("nmi,mi->nm", pairs.normal, vel_b)
+    vn_h = vn_a + pairs.t * (vn_b - vn_a)
+    uncertain = eps_p > 0
+    spread_hi = np.where(uncertain, np.maximum(vn_a, vn_b) - vn_h, 0.0)
+    spread_lo = np.where(uncertain, vn_h - np.minimum(vn_a, vn_b), 0.0)
+    common = eps_v + np.minimum(eps_p / r, 2.0) * v_rel + 2.0 * float(np.abs(dq).sum()) * eps_p
+    # The drift's centripetal part |v_tan|^2 / r changes by at most (2 |v_tan| eps_v + eps_v^2) / r
+    # when the relative velocity is off by eps_v (exact for two points, first order otherwise).
+    drift_margin = (2.0 * v_tan * eps_v + eps_v**2) / r
+    return RobustTerms(
+        pairs.D - eps_p,
+        pairs.D + eps_p,
+        pairs.Ddot - common - spread_hi,
+        pairs.Ddot + common + spread_lo,
+        drift_margin,
+    )
+
+
+class SafetyIndex:
+    """phi = d_min^2 - D^2 - lambda * Ddot over robot capsules x human parts (module docstring).
+
+    lam [m s] is the paper's lambda; `drift` and `fd_step` [s] choose how the velocity-squared
+    part c of Dddot is computed.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        lam: float,
+        *,
+        drift: DriftMethod = "finite_difference",
+        fd_step: float = 1e-6,
+    ) -> None:
+        if not (np.isfinite(lam) and lam >= 0):
+            raise ValueError(f"SafetyIndex: lambda must be >= 0, got {lam}")
+        if not (np.isfinite(fd_step) and fd_step > 0):
+            raise ValueError(f"SafetyIndex: fd_step must be positive, got {fd_step}")
+        self.robot = robot
+        self.lam = float(lam)
+        self.drift_method: DriftMethod = drift
+        self.fd_step = float(fd_step)
+
+    def pairs(
+        self, q: ArrayLike, dq: ArrayLike, caps: Capsules, vel_a: FloatArray, vel_b: FloatArray
+    ) -> PairState:
+        """`evaluate_pairs` for this robot."""
+        return evaluate_pairs(self.robot, q, dq, caps, vel_a, vel_b)
+
+    def compute_barrier(self, D: FloatArray, Ddot: FloatArray, d_min: FloatArray) -> FloatArray:
+        """phi (n, m) [m^2] from distances D, rates Ddot (n, m), d_min (m,) [m] per human part."""
+        return np.asarray(d_min)[None, :] ** 2 - D**2 - self.lam * Ddot
+
+    def compute_jacobian(self, pairs: PairState) -> FloatArray:
+        """d phi_dot / d u (n, m, dof): ``-lambda * g``."""
+        return -self.lam * pairs.grad
+
+    def compute_drift(
+        self,
+        q: ArrayLike,
+        dq: ArrayLike,
+        caps: Capsules,
+        vel_a: FloatArray,
+        vel_b: FloatArray,
+        pairs: PairState,
+        columns: NDArray[np.intp] | None = None,
+    ) -> FloatArray:
+        """The drift c (n, m) [m/s^2] of Dddot (zeros for ``drift="none"``).
+
+        `pairs` is the evaluation at (q, dq) of all of `caps`; with `columns` only those human
+        capsules are differenced and c has shape (n, len(columns)).
+        """
+        idx = np.arange(len(caps)) if columns is None else np.asarray(columns, dtype=np.intp)
+        if self.drift_method == "none":
+            return np.zeros((pairs.D.shape[0], idx.size))
+        h = self.fd_step
+        q = np.asarray(q, dtype=np.float64)
+        dq = np.asarray(dq, dtype=np.float64)
+        va, vb = vel_a[idx], vel_b[idx]
+        a2, b2 = caps.a[idx] + h * va, caps.b[idx] + h * vb
+        ahead = _evaluate(self.robot, q + h * dq, dq, a2, b2, caps.radius[idx], va, vb)
+        return (ahead.Ddot - pairs.Ddot[:, idx]) / h
+
+    def phi_dot(
+        self,
+        pairs: PairState,
+        drift: FloatArray,
+        u: ArrayLike,
+        a_normal: FloatArray | float = 0.0,
+    ) -> FloatArray:
+        """phi_dot (n, m) [m^2/s] for joint acceleration u (dof,) and human witness acceleration
+        along the normal `a_normal` [m/s^2] (n, m) or scalar."""
+        Dddot = np.einsum("nmd,d->nm", pairs.grad, np.asarray(u, dtype=np.float64))
+        Dddot = Dddot + drift - a_normal
+        return -2.0 * pairs.D * pairs.Ddot - self.lam * Dddot

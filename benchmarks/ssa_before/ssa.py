@@ -1,0 +1,521 @@
+"""The safe set algorithm (SSA) and robust SSA: the safety controller of the paper.
+
+Each tick, for every robot capsule x avoided human part (the allowed parts of the
+`SafetySpec` are not constrained) the safety index phi = d_min^2 - D^2 - lambda Ddot and its
+derivative phi_dot = -2 D Ddot - lambda (g . u + c - n . a_h) are evaluated
+(`proact.control.safety_index`). Pairs with phi >= -`activation_margin` give one linear
+inequality on the joint acceleration u each:
+
+    phi_dot(u) <= b(phi),   b = -eta - phi / tau   if phi >= 0  (the index must decrease)
+                            b = -phi / dt          if phi <  0  (phi_{k+1} = phi + dt phi_dot <= 0)
+
+The classical SSA takes b = -eta at phi >= 0; the extra -phi / tau (tau = `recovery_time`)
+pulls a positive index back to zero within a few tau instead of at the slow rate eta. phi can
+jump above zero although the rows held: the minimum capsule distance is not smooth where the
+closest points jump (near-parallel axes, e.g. the container beside the torso), so Ddot jumps.
+
+and the filter solves  u_s = argmin (u_s - u)^T W (u_s - u)  s.t. those rows, the approach-speed
+rows below, and the acceleration box of `acceleration_bounds` (|u| <= a_max, v_max after one
+step, position-limit braking). W = diag(`weights`), identity by default.
+
+Solving, exactly: if the box projection of u meets every row it is the answer; if one row is
+violated and the closed-form projection onto it, u - W^-1 a (a.u - h) / (a^T W^-1 a), lies in the
+box and meets the other rows, it is the answer (it solves the relaxed problem, so the full one);
+otherwise quadprog (dense active set) solves the QP. The problem is built apart from its
+solution: `SSA.build(state, human, dt) -> SSAProblem` holds (G, h) and the box, testable alone;
+`solve_projection` solves any such problem.
+
+Safe actions when the problem cannot be solved (never the nominal control):
+- a violated row with no control authority (zero gradient, e.g. the fixed base link, or a
+  pair at a singular configuration) -> "degenerate": that row is dropped and the others are
+  solved as usual (least-violation if they conflict); with `fallback="brake"`, or when no
+  other row is left, maximum braking. The nominal is never returned as is in this case unless
+  it already meets every remaining row;
+- no u meets all rows within the box -> "infeasible": `fallback="least_violation"` (default)
+  solves  min (u - u_nom)^T W (u - u_nom) + rho |s|^2  s.t.  G_n u <= h_n + s, s >= 0, box,
+  with the rows normalised to unit gradient norm (so s is an acceleration shortfall [rad/s^2]
+  and rho = `slack_weight` makes the violation nearly minimal); `fallback="brake"` brakes;
+- an invalid human estimate -> "no_human": maximum braking (`SafetyFilter.filter`).
+All are counted in `SafetyFilter.stats`.
+
+Beyond the paper: approach-speed cap near the allowed parts. Within `approach_distance` [m] of
+an allowed part (the working hand and forearm), the speed of the robot witness point toward it
+after the step is capped, -g . (dq + u dt) <= v_cap, with v_cap from
+`SafetySpec.max_approach_speed(part)` (ISO/TS 15066 Annex A transient-contact figures: 1.3 m/s
+for the hand, 1.1 m/s for the forearm, derived in `proact.human.safety_spec`), or
+`approach_speed_default` [m/s] when the spec sets none.
+
+Robust SSA (`RobustSSA`): the rows hold for the worst case over the uncertainty the
+`HumanEstimate` reports. Assumptions:
+1. the true human capsule end points lie within `pos_bound` eps_p [m] of the estimate and their
+   velocities within `vel_bound` eps_v [m/s] (the perception filter's contract), and these bounds
+   hold over the step;
+2. the human witness point accelerates at most `a_h_max` [m/s^2] (default 2 m/s^2, a brisk
+   reach; a larger value makes the index more conservative and the problem infeasible sooner);
+3. a position error eps_p turns the contact normal by at most eps_p / r (r the axis distance);
+   its effect on Ddot is bounded (eps_p / r) |v_rel|; its effect on the control term g . u is
+   neglected (first order in eps_p / r times the step's velocity change);
+4. with eps_p > 0 the true human witness may lie anywhere on its capsule, so its normal velocity
+   is bounded by that of the capsule's end points (exact: the velocity is linear along a
+   capsule); the robot witness point shifts by about 2 eps_p (axes not near-parallel), changing
+   its velocity by at most 2 eps_p sum|dq| (a link turns at most at sum|dq|);
+5. the velocity error changes the drift c by at most (2 |v_tan| eps_v + eps_v^2) / r (exact for
+   two points; first order for sliding witness points on segments).
+Then with D in [D - eps_p, D + eps_p] and Ddot in [Ddot_lo, Ddot_hi] (these terms added), the
+index used is the upper bound phi_r = d_min^2 - max(D - eps_p, 0)^2 - lambda Ddot_lo >= phi_true,
+and the row uses the worst -2 D Ddot over the four corners of that box and the drift lowered by the
+margin and by a_h_max. phi_r <= 0 implies phi_true <= 0. Plain `SSA` uses eps = 0 and a_h = 0.
+
+Discrete time: u is held for dt, so the continuous-time decrease holds to O(dt^2) per step; the
+closed-loop tests state the tolerance they allow.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Literal, NamedTuple
+
+import numpy as np
+import quadprog
+from numpy.typing import NDArray
+from pydantic import Field
+
+from proact.config import Config
+from proact.errors import ConfigError
+from proact.human.estimate import HumanEstimate
+from proact.human.safety_spec import SafetySpec
+from proact.robot.model import Robot
+from ssa_before.base import (
+    FilterInfo,
+    FilterStatus,
+    HumanColumns,
+    RobotState,
+    SafetyFilter,
+    acceleration_bounds,
+    braking_control,
+    human_columns,
+)
+from ssa_before.safety_index import PairState, SafetyIndex, evaluate_pairs, robust_terms
+
+__all__ = [
+    "SSA",
+    "RobustSSA",
+    "RobustSSAConfig",
+    "SSAConfig",
+    "SSAProblem",
+    "SolveResult",
+    "solve_projection",
+]
+
+FloatArray = NDArray[np.float64]
+
+_GRAD_EPS = 1e-9  # rows with a smaller gradient norm have no control authority
+
+
+class SSAConfig(Config):
+    """Settings of the SSA filter (units in the comments).
+
+    Defaults: lambda = 0.2 m s puts the phi = 0 boundary for a pair closing at 1 m/s at
+    D = sqrt(d_min^2 + lambda) = 0.57 m for d_min = 0.35 m, i.e. 0.22 m of braking room; the
+    Gen3's ~2.5 m/s^2 Cartesian deceleration (a_max 4.9 rad/s^2 at ~0.5 m lever) stops from
+    1 m/s in 0.2 m (the paper gives no value). eta = 0.02 m^2/s is a small
+    strict-decrease margin; recovery_time tau = 0.1 s (see the module docstring).
+    """
+
+    lam: float = Field(0.2, ge=0.0)  # [m s] lambda of the safety index
+    eta: float = Field(0.02, ge=0.0)  # [m^2/s] required decrease rate when phi >= 0
+    recovery_time: float = Field(0.1, gt=0.0)  # [s] tau: at phi > 0 also decrease by phi / tau
+    activation_margin: float = Field(0.05, ge=0.0)  # [m^2] pairs with phi >= -margin get a row
+    drift: Literal["finite_difference", "none"] = "finite_difference"
+    fd_step: float = Field(1e-6, gt=0.0, le=1e-2)  # [s] step of the drift finite difference
+    weights: tuple[float, ...] | None = None  # (dof,) diagonal of W; None: identity
+    fallback: Literal["least_violation", "brake"] = "least_violation"
+    slack_weight: float = Field(1e6, gt=0.0)  # rho of the least-violation QP
+    approach_cap: bool = True  # cap the approach speed toward allowed parts
+    approach_distance: float = Field(0.15, ge=0.0)  # [m] the cap applies below this distance
+    approach_speed_default: float | None = Field(None, gt=0.0)  # [m/s] when the spec has none
+    position_margin: float = Field(0.02, ge=0.0)  # [rad] kept from bounded joint limits
+    tol: float = Field(1e-9, ge=0.0)  # feasibility tolerance of a row
+
+
+class RobustSSAConfig(SSAConfig):
+    """SSA settings plus the human acceleration bound of robust SSA."""
+
+    a_h_max: float = Field(2.0, ge=0.0)  # [m/s^2] worst human witness-point acceleration
+    r_min: float = Field(0.05, gt=0.0)  # [m] floor of the axis distance in eps_p / r
+
+
+class SSAProblem(NamedTuple):
+    """One tick's QP: min (u - u_nom)^T W (u - u_nom) s.t. G u <= h, lo <= u <= hi.
+
+    `rows` (k, 2) holds (robot capsule, human capsule) per row, `kind` (k,) 0 for a safety-index
+    row and 1 for an approach-speed row; `pairs` is the evaluation against every human capsule
+    of the estimate, `avoid` the indices of the avoided ones and `phi` (n, len(avoid)) their index.
+    """
+
+    G: FloatArray  # (k, dof)
+    h: FloatArray  # (k,)
+    lo: FloatArray  # (dof,) [rad/s^2]
+    hi: FloatArray  # (dof,)
+    rows: NDArray[np.intp]  # (k, 2)
+    kind: NDArray[np.intp]  # (k,)
+    pairs: PairState | None
+    avoid: NDArray[np.intp]  # (m_avoided,) human capsule indices of the avoided parts
+    phi: FloatArray  # (n, m_avoided) [m^2] (robust upper bound for RobustSSA)
+
+
+class SolveResult(NamedTuple):
+    u: FloatArray  # (dof,)
+    status: FilterStatus
+    solver: str
+    violation: float  # largest normalised row violation of u [rad/s^2]
+
+
+@lru_cache(maxsize=8)
+def _box_rows(dof: int) -> FloatArray:
+    """[I; -I] (2 dof, dof): the box as rows of C^T x >= b (built once per dof)."""
+    m = np.concatenate([np.eye(dof), -np.eye(dof)])
+    m.flags.writeable = False
+    return m
+
+
+@lru_cache(maxsize=8)
+def _ones(dof: int) -> FloatArray:
+    o = np.ones(dof)
+    o.flags.writeable = False
+    return o
+
+
+def _normalise(G: FloatArray, h: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    norm = np.linalg.norm(G, axis=1)
+    safe = np.where(norm > _GRAD_EPS, norm, 1.0)
+    return G / safe[:, None], h / safe, norm
+
+
+def solve_projection(
+    u_nom: FloatArray,
+    G: FloatArray,
+    h: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    *,
+    weights: FloatArray | None = None,
+    fallback: Literal["least_violation", "brake"] = "least_violation",
+    brake: FloatArray | None = None,
+    slack_weight: float = 1e6,
+    tol: float = 1e-9,
+) -> SolveResult:
+    """argmin (u - u_nom)^T W (u - u_nom) s.t. G u <= h (k, dof), lo <= u <= hi (module docstring).
+
+    `brake` (dof,) is the braking control used for degenerate rows and `fallback="brake"`.
+    """
+    dof = u_nom.shape[0]
+    if G.shape[0] == 0:
+        return SolveResult(np.minimum(np.maximum(u_nom, lo), hi), "idle", "none", 0.0)
+    w = _ones(dof) if weights is None else weights
+    brake_u = np.clip(np.zeros(dof) if brake is None else brake, lo, hi)
+    Gn, hn, norm = _normalise(G, h)
+    dead = norm <= _GRAD_EPS
+    degenerate = bool((h[dead] < -tol).any())
+    if dead.any():
+        Gn, hn = Gn[~dead], hn[~dead]
+    if degenerate and (fallback == "brake" or Gn.shape[0] == 0):
+        v = float(np.max(np.maximum(Gn @ brake_u - hn, 0.0), initial=0.0))
+        return SolveResult(brake_u, "degenerate", "brake", v)
+    ok_status: FilterStatus = "degenerate" if degenerate else "active"
+    u_c = np.minimum(np.maximum(u_nom, lo), hi)
+    viol = Gn @ u_c - hn
+    if (viol <= tol).all():
+        return SolveResult(u_c, "degenerate" if degenerate else "idle", "none", 0.0)
+    # One violated row: closed-form projection of u_nom onto it.
+    if int((viol > tol).sum()) == 1:
+        i = int(np.argmax(viol))
+        a = Gn[i]
+        ex = a @ u_nom - hn[i]
+        u = u_nom - (a / w) * (max(ex, 0.0) / float(a @ (a / w)))
+        box_ok = bool(np.all(u >= lo - 1e-12) and np.all(u <= hi + 1e-12))
+        if box_ok and bool(np.all(Gn @ u - hn <= tol)):
+            return SolveResult(np.clip(u, lo, hi), ok_status, "closed_form", 0.0)
+    # Several rows or the box binds: quadprog on  C^T x >= b.
+    W = np.diag(w)
+    C = np.concatenate([-Gn, _box_rows(dof)], axis=0).T
+    b = np.concatenate([-hn, lo, -hi])
+    try:
+        x = quadprog.solve_qp(W, w * u_nom, C, b, 0)[0]
+    except ValueError:
+        x = None
+    if x is not None:
+        v = float(np.max(Gn @ x - hn, initial=0.0))
+        if v <= max(tol, 1e-7):
+            return SolveResult(np.clip(x, lo, hi), ok_status, "quadprog", max(v, 0.0))
+    if fallback == "brake":
+        v = float(np.max(np.maximum(Gn @ brake_u - hn, 0.0), initial=0.0))
+        return SolveResult(brake_u, "infeasible", "brake", v)
+    k = Gn.shape[0]
+    H = np.zeros((dof + k, dof + k))
+    H[:dof, :dof] = W
+    H[dof:, dof:] = slack_weight * np.eye(k)
+    a_lin = np.concatenate([w * u_nom, np.zeros(k)])
+    C2 = np.zeros((dof + k, 2 * k + 2 * dof))
+    C2[:dof, :k] = -Gn.T
+    C2[dof:, :k] = np.eye(k)
+    C2[dof:, k : 2 * k] = np.eye(k)
+    C2[:dof, 2 * k : 2 * k + dof] = np.eye(dof)
+    C2[:dof, 2 * k + dof :] = -np.eye(dof)
+    b2 = np.concatenate([-hn, np.zeros(k), lo, -hi])
+    try:
+        x2 = quadprog.solve_qp(H, a_lin, C2, b2, 0)[0]
+        u = np.clip(x2[:dof], lo, hi)
+    except ValueError:  # numerically hopeless: brake
+        u = brake_u
+    v = float(np.max(np.maximum(Gn @ u - hn, 0.0), initial=0.0))
+    return SolveResult(u, "degenerate" if degenerate else "infeasible", "least_violation", v)
+
+
+class SSA(SafetyFilter):
+    """Safe set algorithm on the paper's safety index (module docstring)."""
+
+    config: SSAConfig
+
+    def __init__(self, robot: Robot, spec: SafetySpec, config: SSAConfig | None = None) -> None:
+        cfg = config if config is not None else self._default_config()
+        super().__init__(robot, spec, cfg)
+        self.index = SafetyIndex(robot, cfg.lam, drift=cfg.drift, fd_step=cfg.fd_step)
+        if cfg.weights is None:
+            self._w = np.ones(robot.dof)
+        else:
+            w = np.asarray(cfg.weights, dtype=np.float64)
+            if w.shape != (robot.dof,) or not (w > 0).all():
+                raise ConfigError(
+                    f"{type(self).__name__}: weights need {robot.dof} positive values, "
+                    f"got {list(cfg.weights)}"
+                )
+            self._w = w
+        self._columns: dict[tuple[tuple[str, ...] | None, int], HumanColumns] = {}
+        self._no_rows = (
+            np.zeros((0, robot.dof)),
+            np.zeros(0),
+            np.zeros((0, 2), dtype=np.intp),
+            np.zeros(0, dtype=np.intp),
+        )
+        for arr in self._no_rows:
+            arr.flags.writeable = False
+
+    @staticmethod
+    def _default_config() -> SSAConfig:
+        return SSAConfig()
+
+    def _human_columns(self, human: HumanEstimate) -> HumanColumns:
+        key = (human.capsules.names, len(human.capsules))
+        cols = self._columns.get(key)
+        if cols is None:
+            cols = human_columns(self.spec, key[0], key[1])
+            default = self.config.approach_speed_default
+            cap = np.where(
+                np.isnan(cols.speed_cap), np.inf if default is None else default, cols.speed_cap
+            )
+            # Keep only allowed parts that have a finite cap; store the resolved caps.
+            keep = np.isfinite(cap)
+            cols = cols._replace(allow=cols.allow[keep], speed_cap=cap[keep])
+            self._columns[key] = cols
+        return cols
+
+    # ------------------------------------------------------------------ uncertainty hook
+    def _index_terms(
+        self,
+        pairs: PairState,
+        av: NDArray[np.intp],
+        d_min: FloatArray,
+        human: HumanEstimate,
+        dq: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(phi, worst -2 D Ddot, drift reduction incl. human acceleration), each (n, len(av)),
+        for the human capsules `av` of the evaluation `pairs`."""
+        D, Ddot = pairs.D[:, av], pairs.Ddot[:, av]
+        phi = self.index.compute_barrier(D, Ddot, d_min)
+        return phi, -2.0 * D * Ddot, np.zeros_like(D)
+
+    # ------------------------------------------------------------------ problem
+    def build(self, state: RobotState, human: HumanEstimate, dt: float) -> SSAProblem:
+        """The tick's QP pieces (G, h) and box; no solving."""
+        cfg = self.config
+        lo, hi = acceleration_bounds(
+            self.robot, state.q, state.dq, dt, position_margin=cfg.position_margin
+        )
+        cols = self._human_columns(human)
+        G_parts: list[FloatArray] = []
+        h_parts: list[FloatArray] = []
+        rows: list[NDArray[np.intp]] = []
+        kinds: list[NDArray[np.intp]] = []
+        everything: PairState | None = None
+        phi = np.zeros((self.robot.n_capsules, 0))
+        want_cap = cfg.approach_cap and cols.allow.size > 0
+        caps = human.capsules
+        if cols.avoid.size or want_cap:
+            everything = evaluate_pairs(
+                self.robot, state.q, state.dq, caps, human.vel_a, human.vel_b
+            )
+        av = cols.avoid
+        if av.size and everything is not None:
+            phi, worst_2DDdot, drift_cut = self._index_terms(
+                everything, av, cols.d_min, human, state.dq
+            )
+            cand = phi >= -cfg.activation_margin
+            if cand.any():
+                ii, jj = np.nonzero(cand)
+                # The drift only for the human capsules that have rows.
+                used = np.flatnonzero(cand.any(axis=0))
+                inverse = np.empty(cand.shape[1], dtype=np.intp)
+                inverse[used] = np.arange(used.size)
+                pos = inverse[jj]
+                c = self.index.compute_drift(
+                    state.q, state.dq, caps, human.vel_a, human.vel_b, everything, av[used]
+                )[ii, pos]
+                p = phi[ii, jj]
+                bound = np.where(p >= 0.0, -cfg.eta - p / cfg.recovery_time, -p / dt)
+                lam = self.index.lam
+                # phi_dot = worst(-2 D Ddot) - lam (g.u + c - cut) <= bound
+                G_parts.append(-lam * everything.grad[ii, av[jj]])
+                h_parts.append(bound - worst_2DDdot[ii, jj] + lam * (c - drift_cut[ii, jj]))
+                rows.append(np.stack([ii, av[jj]], axis=1))
+                kinds.append(np.zeros(ii.size, dtype=np.intp))
+        if want_cap and everything is not None:
+            al = cols.allow
+            cap = cols.speed_cap  # resolved: finite caps of the allowed parts in `al`
+            near = everything.D[:, al] - human.pos_bound[al][None, :] < cfg.approach_distance
+            if near.any():
+                ii, jj = np.nonzero(near)
+                g = everything.grad[ii, al[jj]]
+                # robot-point speed toward the part after the step: -g.(dq + u dt) <= cap
+                G_parts.append(-dt * g)
+                h_parts.append(cap[jj] + g @ state.dq)
+                rows.append(np.stack([ii, al[jj]], axis=1))
+                kinds.append(np.ones(ii.size, dtype=np.intp))
+        if G_parts:
+            G = np.concatenate(G_parts, axis=0)
+            h = np.concatenate(h_parts)
+            r = np.concatenate(rows, axis=0)
+            kd = np.concatenate(kinds)
+        else:
+            G, h, r, kd = self._no_rows
+        return SSAProblem(G, h, lo, hi, r, kd, everything, av, phi)
+
+    def compute_qp_inequalities(
+        self, state: RobotState, human: HumanEstimate, dt: float
+    ) -> tuple[FloatArray, FloatArray]:
+        """(G, h) of the tick's rows G u <= h (pink's Barrier naming; the box is in `build`)."""
+        prob = self.build(state, human, dt)
+        return prob.G, prob.h
+
+    # ------------------------------------------------------------------ filter
+    def _filter(
+        self, state: RobotState, human: HumanEstimate, u_nominal: FloatArray, dt: float
+    ) -> tuple[FloatArray, FilterInfo]:
+        cfg = self.config
+        prob = self.build(state, human, dt)
+        brake = braking_control(self.robot, state.dq, dt) if prob.G.shape[0] else None
+        res = solve_projection(
+            u_nominal,
+            prob.G,
+            prob.h,
+            prob.lo,
+            prob.hi,
+            weights=self._w,
+            fallback=cfg.fallback,
+            brake=brake,
+            slack_weight=cfg.slack_weight,
+            tol=cfg.tol,
+        )
+        min_d, phi_max, nearest = float("inf"), float("-inf"), None
+        if prob.pairs is not None and prob.avoid.size:
+            D = prob.pairs.D[:, prob.avoid]
+            i, j = divmod(int(np.argmin(D)), D.shape[1])
+            min_d = float(D[i, j])
+            phi_max = float(prob.phi.max())
+            names = human.capsules.names
+            jh = int(prob.avoid[j])
+            nearest = (self.robot.capsule_names[i], names[jh] if names is not None else str(jh))
+        modified = not np.array_equal(res.u, u_nominal)
+        capped = False
+        if res.status != "idle" and (prob.kind == 1).any():
+            Gc, hc = prob.G[prob.kind == 1], prob.h[prob.kind == 1]
+            capped = bool(np.any(Gc @ res.u - hc >= -1e-6 * (1 + np.abs(hc))))
+        info = FilterInfo(
+            status=res.status,
+            min_distance=min_d,
+            phi_max=phi_max,
+            n_active=int(prob.G.shape[0]),
+            nearest_pair=nearest,
+            modified=modified,
+            solver=res.solver,
+            violation=res.violation,
+            approach_capped=capped,
+        )
+        return res.u, info
+
+
+class RobustSSA(SSA):
+    """SSA whose rows hold for the worst case over the estimate's bounds (module docstring)."""
+
+    config: RobustSSAConfig
+
+    def __init__(
+        self, robot: Robot, spec: SafetySpec, config: RobustSSAConfig | None = None
+    ) -> None:
+        super().__init__(robot, spec, config if config is not None else RobustSSAConfig())
+
+    @staticmethod
+    def _default_config() -> SSAConfig:
+        return RobustSSAConfig()
+
+    def _index_terms(
+        self,
+        pairs: PairState,
+        av: NDArray[np.intp],
+        d_min: FloatArray,
+        human: HumanEstimate,
+        dq: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        cfg = self.config
+        # Cheap screen: an upper bound of phi_r from speed bounds alone. If every pair is below
+        # -activation_margin by it, no row is needed and the full robust terms are skipped;
+        # phi_max is then reported as this bound. |Ddot_lo| <= 3 (|v_r| + |v_h|) + eps_v
+        # + 2 eps_p sum|dq| + 2 |v_h| (module docstring terms, each bounded by the speeds).
+        eps_p, eps_v = human.pos_bound[av], human.vel_bound[av]
+        vr = pairs.robot_velocity(dq)  # (n, m, 3) robot witness velocities
+        v_r = float(np.sqrt(np.max(np.einsum("nmi,nmi->nm", vr, vr))))
+        v_h = float(
+            np.sqrt(
+                max(
+                    np.max(np.einsum("mi,mi->m", human.vel_a[av], human.vel_a[av])),
+                    np.max(np.einsum("mi,mi->m", human.vel_b[av], human.vel_b[av])),
+                )
+            )
+        )
+        speed = (
+            3.0 * (v_r + v_h)
+            + float(eps_v.max())
+            + 2.0 * float(np.abs(dq).sum()) * float(eps_p.max())
+            + 2.0 * v_h
+        )
+        D_lo = np.maximum(pairs.D[:, av] - eps_p, 0.0)
+        phi_ub = d_min**2 - D_lo**2 + self.index.lam * speed
+        if float(phi_ub.max()) < -cfg.activation_margin:
+            zero = np.zeros_like(phi_ub)
+            return phi_ub, zero, zero
+        sub = pairs.columns(av)
+        rt = robust_terms(
+            sub,
+            dq,
+            human.vel_a[av],
+            human.vel_b[av],
+            human.pos_bound[av],
+            human.vel_bound[av],
+            cfg.r_min,
+        )
+        D_lo = np.maximum(rt.D_lo, 0.0)
+        D_hi = np.maximum(rt.D_hi, 0.0)
+        phi = self.index.compute_barrier(D_lo, rt.Ddot_lo, d_min)
+        corners = np.stack([-2.0 * D * Dd for D in (D_lo, D_hi) for Dd in (rt.Ddot_lo, rt.Ddot_hi)])
+        worst = corners.max(axis=0)
+        return phi, worst, rt.drift_margin + cfg.a_h_max
