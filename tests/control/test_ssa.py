@@ -416,9 +416,7 @@ def test_analytic_and_finite_difference_drift_build_the_same_problem(
     same G and h up to lambda times the difference's truncation error, and the same status."""
     rng = np.random.default_rng(int(100 * x0))
     state = RobotState(Q_HOME + rng.uniform(-0.2, 0.2, DOF), rng.uniform(-0.8, 0.8, DOF))
-    human = estimate(
-        worker_keypoints(x0), np.array([v, 0.0, 0.0]), pos_bound=0.02, vel_bound=0.1
-    )
+    human = estimate(worker_keypoints(x0), np.array([v, 0.0, 0.0]), pos_bound=0.02, vel_bound=0.1)
     cls, cfg_cls = (RobustSSA, RobustSSAConfig) if robust else (SSA, SSAConfig)
     ana = cls(ROBOT, SPEC)
     fd = cls(ROBOT, SPEC, cfg_cls(drift="finite_difference"))
