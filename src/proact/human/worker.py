@@ -104,7 +104,7 @@ class WorkerParams(Config):
     grasp_time: float = Field(0.5, ge=0.05, le=5.0)
     insert_time: float = Field(0.75, ge=0.05, le=5.0)  # aligning and pushing the block in
     think_time: float = Field(0.3, ge=0.0, le=5.0)  # between blocks
-    command_delay: float = Field(1.15, ge=0.1, le=5.0)  # baseline: deciding and operating
+    command_delay: float = Field(1.05, ge=0.1, le=5.0)  # baseline: deciding and operating
     dwell_cv: float = Field(0.25, ge=0.0, le=1.0)
 
     # Path shape.
