@@ -54,13 +54,14 @@ import numpy as np
 import quadprog
 from numpy.typing import ArrayLike, NDArray
 from pydantic import Field
+from scipy import sparse
 
 from proact.config import Config
 from proact.errors import PlanningError
 from proact.geometry import Capsules
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
-from proact.planning.kinematics import TrajectoryDistances, TrajectoryKinematics
+from proact.planning.kinematics import PairGeometry, TrajectoryDistances, TrajectoryKinematics
 from proact.robot.model import Robot
 
 __all__ = [
@@ -467,80 +468,36 @@ def predict_human_obstacles(
 
 # ---------------------------------------------------------------------------- solver
 class _Limits:
-    """G_lim x - h_lim of `limit_rows` / `limit_bounds` for one problem, computed from the
-    finite differences of the trajectory instead of the dense (r, n dof) matrix.
-
-    Row order as in `limit_rows`: position max, position min (bounded joints), velocity +/-,
-    acceleration +/- (finite a_max), each step-major. Equal to ``G_lim @ x - h_lim`` up to
-    rounding (tests/planning check it).
+    """The limit rows and the objective of one problem as sparse products: residual
+    ``G_lim x - h_lim`` and J(x) = |M x - c|^2 (G_lim and M have at most 3 entries a row;
+    in CSR form a product is a few microseconds, against the dense matrices' memory traffic).
     """
 
-    def __init__(self, robot: Robot, problem: PlanningProblem, dt: float) -> None:
-        n, dof = problem.horizon, robot.dof
-        self.n, self.dof = n, dof
-        self.bounded = np.asarray(robot.bounded, dtype=bool)
-        self.acc_fin = np.isfinite(robot.a_max)
-        self.q_max = robot.q_max[self.bounded]
-        self.q_min = robot.q_min[self.bounded]
-        self.v_lim = robot.v_max * dt  # [rad] per step
-        self.a_lim = robot.a_max[self.acc_fin] * dt**2
-        # trajectory padded with q_{-1} = q0 - dq0 dt, q_0 = q0 and q_{n+1} = q_n
-        self._pad = np.empty((n + 3, dof))
-        self._pad[0] = problem.q0 - problem.dq0 * dt
-        self._pad[1] = problem.q0
-        nb = int(self.bounded.sum()) * n
-        nv = dof * n
-        na = int(self.acc_fin.sum()) * (n + 1)
-        self.size = 2 * (nb + nv + na)
-        self._cuts = np.cumsum([nb, nb, nv, nv, na])
-
-    def differences(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """X (n, dof), q_k - q_{k-1} (n, dof) and q_{k+1} - 2 q_k + q_{k-1} (n+1, dof)."""
-        n = self.n
-        X = x.reshape(n, self.dof)
-        P = self._pad
-        P[2 : n + 2] = X
-        P[n + 2] = X[-1]
-        vel = P[2 : n + 2] - P[1 : n + 1]
-        acc = P[2:] - 2.0 * P[1 : n + 2]
-        acc += P[: n + 1]
-        return X, vel, acc
-
-    def objective(self, x: FloatArray, q_goal: FloatArray, config: CFSConfig) -> float:
-        """J of x (n dof,), as `objective` (|M x - c|^2) from the differences."""
-        X, vel, acc = self.differences(x)
-        sg, st, sv, sa = _cost_scales(config)
-        e = X - q_goal
-        el = e[-1]
-        return float(
-            sg * sg * np.vdot(e, e)
-            + st * st * np.vdot(el, el)
-            + sv * sv * np.vdot(vel, vel)
-            + sa * sa * np.vdot(acc, acc)
-        )
+    def __init__(
+        self, G_csr: sparse.csr_matrix, h_lim: FloatArray, M_csr: sparse.csr_matrix, c: FloatArray
+    ) -> None:
+        self.G, self.h, self.M, self.c = G_csr, h_lim, M_csr, c
+        self.size = h_lim.size
 
     def residual(self, x: FloatArray, out: FloatArray | None = None) -> FloatArray:
         """G_lim x - h_lim (r,) for x (n dof,)."""
-        X, vel, acc = self.differences(x)
-        r = np.empty(self.size) if out is None else out
-        c = self._cuts
-        Xb = X[:, self.bounded]
-        np.subtract(Xb, self.q_max, out=r[: c[0]].reshape(Xb.shape))
-        np.subtract(self.q_min, Xb, out=r[c[0] : c[1]].reshape(Xb.shape))
-        np.subtract(vel, self.v_lim, out=r[c[1] : c[2]].reshape(vel.shape))
-        np.subtract(-vel, self.v_lim, out=r[c[2] : c[3]].reshape(vel.shape))
-        af = acc[:, self.acc_fin]
-        np.subtract(af, self.a_lim, out=r[c[3] : c[4]].reshape(af.shape))
-        np.subtract(-af, self.a_lim, out=r[c[4] :].reshape(af.shape))
-        return r
+        r = np.subtract(self.G @ x, self.h, out=out)
+        return np.asarray(r)
+
+    def objective(self, x: FloatArray) -> float:
+        """J of x (n dof,)."""
+        r = self.M @ x - self.c
+        return float(r @ r)
 
 
 class _Rows:
-    """G x <= h with G = [G_lim; G_dist] without forming G_dist densely.
+    """G x <= h with G = [G_lim; G_dist] over the limit rows and a chosen subset of the
+    distance rows, without forming G_dist densely.
 
-    Distance row k * P + p has the single block -g[k, p] at step k (see
-    `distance_constraints`); `rows` forms only the requested rows, `residual` all of G x - h
-    (the limit part by `_Limits`).
+    Local row i < n_lim is limit row i; local row n_lim + r is distance pair `pair[r]`
+    (flat index k * P + p over steps k and pairs p = i * m + j) with the single block
+    -g[r] at step k[r] (see `distance_constraints`). `rows` forms only the requested rows,
+    `residual` all of G x - h (the limit part by `_Limits`).
     """
 
     def __init__(
@@ -548,12 +505,15 @@ class _Rows:
         G_lim: FloatArray,
         h_lim: FloatArray,
         limits: _Limits,
-        g: FloatArray | None,
+        pair: NDArray[np.intp],
+        step: NDArray[np.intp],
+        g: FloatArray,
         h_dist: FloatArray,
         GR_lim: FloatArray | None = None,
     ) -> None:
-        self.G_lim, self.g, self.limits = G_lim, g, limits
+        self.G_lim, self.limits = G_lim, limits
         self.GR_lim = GR_lim  # G_lim @ R_inv, or None
+        self.pair, self.step, self.g = pair, step, g  # (K,), (K,), (K, dof)
         self.n_lim = h_lim.size
         self.h = np.concatenate([h_lim, h_dist])
         self.h_dist = h_dist
@@ -562,10 +522,10 @@ class _Rows:
     def residual(self, x: FloatArray) -> FloatArray:
         out = np.empty(self.h.size)
         self.limits.residual(x, out[: self.n_lim])
-        if self.g is not None:
-            n, _, dof = self.g.shape
+        if self.pair.size:
+            X = x.reshape(-1, self.g.shape[1])
             r_d = out[self.n_lim :]
-            np.matmul(self.g, x.reshape(n, dof, 1), out=r_d.reshape(n, -1, 1))
+            np.einsum("pd,pd->p", self.g, X[self.step], out=r_d)
             np.negative(r_d, out=r_d)
             r_d -= self.h_dist
         return out
@@ -576,40 +536,45 @@ class _Rows:
         lim = idx < self.n_lim
         if lim.any():
             out[lim] = (
-                self.GR_lim[idx[lim]] if self.GR_lim is not None else (self.G_lim[idx[lim]] @ R_inv)
+                self.GR_lim[idx[lim]] if self.GR_lim is not None else self.G_lim[idx[lim]] @ R_inv
             )
-        if self.g is not None and (~lim).any():
-            _, P, dof = self.g.shape
+        if (~lim).any():
+            dof = self.g.shape[1]
             for i in np.flatnonzero(~lim).tolist():
-                k, pp = divmod(int(idx[i]) - self.n_lim, P)
-                out[i] = -(self.g[k, pp] @ R_inv[k * dof : (k + 1) * dof])
+                r = int(idx[i]) - self.n_lim
+                k = int(self.step[r])
+                out[i] = -(self.g[r] @ R_inv[k * dof : (k + 1) * dof])
         return out
 
     def rows(self, idx: NDArray[np.intp]) -> FloatArray:
         out = np.zeros((idx.size, self.N))
         lim = idx < self.n_lim
         out[lim] = self.G_lim[idx[lim]]
-        if self.g is not None and (~lim).any():
-            _, P, dof = self.g.shape
+        if (~lim).any():
+            dof = self.g.shape[1]
             r = idx[~lim] - self.n_lim
-            k, pp = np.divmod(r, P)
-            blocks = -self.g[k, pp]  # (kd, dof)
+            k = self.step[r]
             rows_d = np.flatnonzero(~lim)
             cols = k[:, None] * dof + np.arange(dof)[None, :]
-            out[rows_d[:, None], cols] = blocks
+            out[rows_d[:, None], cols] = -self.g[r]
         return out
 
 
 def _distance_rows(
-    Q_ref: FloatArray, distances: TrajectoryDistances, d_min: FloatArray, max_push: float
-) -> tuple[FloatArray, FloatArray]:
-    """Per-step gradients g (n, P, dof) and h (n P,) of `distance_constraints`' rows."""
-    n, dof = Q_ref.shape
-    _, nc, m = distances.dist.shape
-    g = distances.grad.reshape(n, nc * m, dof)
-    d_req = np.minimum(d_min[None, None, :], distances.dist + max_push)
-    rhs = (distances.dist - d_req).reshape(n, nc * m) - (g @ Q_ref[:, :, None])[..., 0]
-    return g, rhs.reshape(-1)
+    Q_ref: FloatArray,
+    dist: FloatArray,
+    d_min: FloatArray,
+    max_push: float,
+    pair: NDArray[np.intp],
+    g: FloatArray,
+) -> FloatArray:
+    """h (K,) of `distance_constraints`' rows for the flat pairs `pair` (K,) with their
+    gradients g (K, dof); dist (n, nc, m) at the reference Q_ref (n, dof)."""
+    _, nc, m = dist.shape
+    k, rest = np.divmod(pair, nc * m)
+    d = dist.reshape(-1)[pair]
+    d_req = np.minimum(d_min[rest % m], d + max_push)
+    return d - d_req - np.einsum("pd,pd->p", g, Q_ref[k])
 
 
 class _QPInfeasible(Exception):
@@ -731,6 +696,8 @@ class CFSPlanner:
         self._R_inv = np.linalg.inv(L.T)
         self._G_lim, self._lim_kind = limit_rows(robot, n, self.config.dt)
         self._GR_lim = self._G_lim @ self._R_inv  # limit rows in the active-set metric
+        self._G_lim_csr = sparse.csr_matrix(self._G_lim)
+        self._M_csr = sparse.csr_matrix(self._M)
 
     def problem(
         self,
@@ -751,6 +718,13 @@ class CFSPlanner:
         return self.kinematics.distances(
             Q, problem.obs_a, problem.obs_b, problem.obs_r, gradients=grad
         )
+
+    def _pair_gradients(self, geo: PairGeometry, pair: NDArray[np.intp]) -> FloatArray:
+        """Gradients (K, dof) of the flat pairs k * nc * m + i * m + j."""
+        _, nc, m = geo.dist.shape
+        k, rest = np.divmod(pair, nc * m)
+        i, j = np.divmod(rest, m)
+        return self.kinematics.pair_gradients(geo, k, i, j)
 
     def clearance(self, Q: FloatArray, problem: PlanningProblem) -> float:
         """min over steps and pairs of d - d_min [m] for Q (n, dof); +inf without obstacles."""
@@ -834,20 +808,25 @@ class CFSPlanner:
         f = -2.0 * self._M.T @ c_off
         R_inv = self._R_inv
         G_lim, h_lim = self._G_lim, limit_bounds(self.robot, problem, cfg.dt)
-        limits = _Limits(self.robot, problem, cfg.dt)
-        active_prev = np.zeros(0, dtype=np.intp)
+        limits = _Limits(self._G_lim_csr, h_lim, self._M_csr, c_off)
+        active_prev = np.zeros(0, dtype=np.intp)  # rows in the full numbering (see _Rows)
         status: PlanStatus = "max_iterations"
         reason = f"no fixed point within {cfg.max_iterations} iterations"
         qp_calls = 0
         iterations = 0
         J_prev = np.inf
         known_clearance: float | None = None
+        n_lim = h_lim.size
+        nc, m = self.robot.n_capsules, problem.n_obstacles
+        n_pairs = n * nc * m
+        last_step = np.inf  # [rad] largest |q_k - q_ref_k| (2-norm over joints) so far
         for it in range(1, cfg.max_iterations + 1):
             x_ref = Q.reshape(-1)
-            if problem.n_obstacles:
-                td = self._distances(Q, problem, True)
-                short = (td.dist - problem.d_min[None, None, :]).reshape(-1)
-                J = limits.objective(x_ref, problem.q_goal, cfg)
+            if m:
+                geo = self.kinematics.pair_geometry(Q, problem.obs_a, problem.obs_b, problem.obs_r)
+                short3 = geo.dist - problem.d_min[None, None, :]
+                short = short3.reshape(-1)
+                J = limits.objective(x_ref)
                 if (
                     it > 1
                     and abs(J_prev - J) <= cfg.objective_tolerance * max(abs(J), 1e-12)
@@ -859,34 +838,77 @@ class CFSPlanner:
                     break
                 J_prev = J
                 near_d = short < cfg.screen_distance
+                # Explicit rows: pairs near activity, within reach of a step twice the last
+                # one (|row change| <= bound |dq_k|), and the rows active in the last QP.
+                # Every other row is verified after the solve by the same bound.
+                reach = (
+                    np.full(geo.bound.shape, np.inf)
+                    if np.isinf(last_step)
+                    else (2.0 * last_step) * geo.bound
+                )  # (n, nc) [m]
+                want = (short3 < np.maximum(reach, cfg.screen_distance)[:, :, None]).reshape(-1)
+                act_d = active_prev[active_prev >= n_lim] - n_lim
+                want[act_d] = True
+                sel = np.flatnonzero(want)
+                g_sel = self._pair_gradients(geo, sel)
             else:
                 short = np.zeros(0)
                 near_d = np.zeros(0, dtype=bool)
+                sel = np.zeros(0, dtype=np.intp)
+                g_sel = np.zeros((0, dof))
             iterations = it
             slack_lim = -limits.residual(x_ref)
             width = np.maximum(np.abs(h_lim), 1e-12)
-            start = np.concatenate([slack_lim < 0.5 * width, near_d])
-            start[active_prev[active_prev < start.size]] = True
             push = cfg.max_push
             x: FloatArray | None = None
             calls = 0
             failure = ""
             for _attempt in range(6):
-                if problem.n_obstacles:
-                    g, hd = _distance_rows(Q, td, problem.d_min, push)
-                    G = _Rows(G_lim, h_lim, limits, g, hd, self._GR_lim)
-                else:
-                    G = _Rows(G_lim, h_lim, limits, None, np.zeros(0), self._GR_lim)
-                fast = _solve_on_active_set(R_inv, f, G, active_prev) if it > 1 else None
-                if fast is not None:
-                    x, active_prev = fast
-                    calls += 1
-                    break
                 try:
-                    x, active_prev, c = _solve_qp_screened(R_inv, f, G, start)
-                    calls += c
+                    while True:
+                        local = np.full(n_pairs, -1, dtype=np.intp)
+                        local[sel] = np.arange(sel.size)
+                        G = _Rows(
+                            G_lim,
+                            h_lim,
+                            limits,
+                            sel,
+                            sel // (nc * m),
+                            g_sel,
+                            _distance_rows(Q, geo.dist, problem.d_min, push, sel, g_sel)
+                            if m
+                            else np.zeros(0),
+                            self._GR_lim,
+                        )
+                        act = active_prev.copy()
+                        act[act >= n_lim] = n_lim + local[act[act >= n_lim] - n_lim]
+                        fast = _solve_on_active_set(R_inv, f, G, act) if it > 1 else None
+                        if fast is not None:
+                            x, act = fast
+                            calls += 1
+                        else:
+                            start = np.concatenate([slack_lim < 0.5 * width, near_d[sel]])
+                            start[act] = True
+                            x, act, c = _solve_qp_screened(R_inv, f, G, start)
+                            calls += c
+                        active_prev = act.copy()
+                        active_prev[act >= n_lim] = n_lim + sel[act[act >= n_lim] - n_lim]
+                        if not m:
+                            break
+                        # Rows left out hold if short >= bound |dq_k| (their slack, d_req =
+                        # d_min for them as they are clear by more than any push).
+                        dq = np.linalg.norm((x - x_ref).reshape(n, dof), axis=1)  # (n,)
+                        risky = short3 < (geo.bound * dq[:, None])[:, :, None]
+                        risky = risky.reshape(-1)
+                        risky[sel] = False
+                        if not risky.any():
+                            break
+                        add = np.flatnonzero(risky)
+                        sel = np.concatenate([sel, add])
+                        g_sel = np.concatenate([g_sel, self._pair_gradients(geo, add)])
                     break
                 except _QPInfeasible as exc:
+                    x = None
                     calls += 1
                     failure = str(exc)
                     if short.size == 0 or short.min() >= 0.0:
@@ -900,6 +922,7 @@ class CFSPlanner:
                     f"CFS iteration {it}: the QP has no solution ({failure})",
                 )
                 return replace(res, iterations=it, qp_solves=qp_calls + calls)
+            last_step = float(np.max(np.linalg.norm((x - x_ref).reshape(n, dof), axis=1)))
             qp_calls += calls
             step = float(np.max(np.abs(x - x_ref)))
             Q = x.reshape(n, dof)

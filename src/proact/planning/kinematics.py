@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from proact.errors import PlanningError
 from proact.robot.model import Robot
 
-__all__ = ["TrajectoryDistances", "TrajectoryKinematics"]
+__all__ = ["PairGeometry", "TrajectoryDistances", "TrajectoryKinematics"]
 
 FloatArray = NDArray[np.float64]
 
@@ -97,6 +97,19 @@ class TrajectoryDistances(NamedTuple):
 
     dist: FloatArray  # (n, nc, m) surface distance [m], negative on overlap
     grad: FloatArray  # (n, nc, m, dof) d dist / d q_k
+
+
+class PairGeometry(NamedTuple):
+    """Robot x obstacle pairs along a trajectory, before gradients (see `pair_gradients`)."""
+
+    dist: FloatArray  # (n, nc, m) surface distance [m], negative on overlap
+    pa: FloatArray  # (n, nc, m, 3) closest point on the robot capsule's axis [m]
+    diff: FloatArray  # (n, nc, m, 3) from the obstacle's closest axis point to pa [m]
+    axis: FloatArray  # (n, nc, m) |diff| [m]
+    d1: FloatArray  # (n, nc, 3) robot capsule axes b - a [m]
+    d2: FloatArray  # (n, m, 3) obstacle axes [m]
+    J: FloatArray  # (n, 6, dof) WORLD joint Jacobians [v; w] at the world origin
+    bound: FloatArray  # (n, nc) upper bound of |d dist / d q_k| (2-norm) for any obstacle
 
 
 class TrajectoryKinematics:
@@ -183,6 +196,33 @@ class TrajectoryKinematics:
         self._u = np.asarray([c[3] for c in self._chain_const[1:]])  # (dof, 3)
         self._prismatic = ~np.asarray(self._revolute[1:], dtype=bool)  # (dof,)
         self.n_capsules = len(specs)
+        self.gradient_bound = self._gradient_bound()
+
+    def _gradient_bound(self) -> FloatArray:
+        """(nc,) an upper bound of |d dist / dq| (2-norm over the joints) of capsule c to any
+        obstacle, valid in every configuration.
+
+        With unit normal n and witness point p on the capsule's axis, the derivative in a
+        revolute joint c with origin o_c and unit axis w_c is n . (w_c x (p - o_c)), at most
+        |p - o_c|; along the chain o_c -> o_{c+1} -> .. -> the capsule's joint -> p that
+        distance is at most the sum of the (rigid) joint placement offsets plus the farther
+        axis end, whatever the configuration. Prismatic joints change those offsets: a
+        robot with one gets +inf (no bound: the planner keeps every pair).
+        """
+        if self._prismatic.any():
+            return np.full(self.n_capsules, np.inf)
+        model = self._model
+        out = np.zeros(self.n_capsules)
+        for c, j in enumerate(self._parent.tolist()):
+            reach = float(max(np.linalg.norm(self._a_joint[c]), np.linalg.norm(self._b_joint[c])))
+            total = 0.0
+            jj = j
+            while jj > 0:  # joint jj moves capsule c; reach = bound of |p - o_jj|
+                total += reach**2
+                reach += float(np.linalg.norm(self._place_p[jj]))
+                jj = int(model.parents[jj])
+            out[c] = np.sqrt(total)
+        return out
 
     def to_pinocchio(self, Q: FloatArray) -> FloatArray:
         """Joint angles (n, dof) -> pinocchio configurations (n, nq)."""
@@ -246,21 +286,24 @@ class TrajectoryKinematics:
         pc = p[:, self._parent]
         return ends[..., 0] + pc, ends[..., 1] + pc
 
-    def distances(
+    def pair_geometry(
         self,
         Q: ArrayLike,
         obs_a: FloatArray,
         obs_b: FloatArray,
         obs_r: FloatArray,
-        *,
-        gradients: bool = True,
-    ) -> TrajectoryDistances:
-        """Distances (n, nc, m) and gradients (n, nc, m, dof) of trajectory Q (n, dof).
+    ) -> PairGeometry:
+        """Distances (n, nc, m) of trajectory Q (n, dof) to the obstacles, with what
+        `pair_gradients` needs for the gradients of chosen pairs and the gradient bound.
 
         Obstacle capsules per step: axis end points `obs_a`, `obs_b` (n, m, 3) and radii
         `obs_r` (n, m) [m].
         """
-        a, b, J = self.capsule_segments(Q)
+        Q = np.atleast_2d(np.asarray(Q, dtype=np.float64))
+        if Q.shape[1] != self.dof:
+            raise PlanningError(f"trajectory must have shape (n, {self.dof}), got {Q.shape}")
+        R, p, J = self._joint_poses(Q)
+        a, b = self._segments_from_poses(R, p)
         # Scalar products of every (robot, obstacle) axis pair from batched (nc, 3) x (3, m)
         # matrix products; the closest-point parameters as in `closest_points_segments`.
         d1 = b - a  # (n, nc, 3)
@@ -277,17 +320,34 @@ class TrajectoryKinematics:
         diff -= t[..., None] * d2[:, None, :, :]
         axis = np.sqrt(_vdot(diff, diff))
         dist = axis - self.radius[None, :, None] - obs_r[:, None, :]
-        if not gradients:
-            return TrajectoryDistances(dist, np.zeros((*dist.shape, self.dof)))
-        n, nc, m = dist.shape
+        bound = np.broadcast_to(self.gradient_bound, (Q.shape[0], self.n_capsules))
+        return PairGeometry(dist, pa, diff, axis, d1, d2, J, bound)
+
+    def pair_gradients(
+        self, geo: PairGeometry, k: NDArray[np.intp], i: NDArray[np.intp], j: NDArray[np.intp]
+    ) -> FloatArray:
+        """d dist[k, i, j] / d q_k (K, dof) for the pairs (step k, robot capsule i,
+        obstacle j) given as index arrays (K,)."""
+        nrm = self._normals(
+            geo.pa[k, i, j], geo.diff[k, i, j], geo.axis[k, i, j], geo.d1[k, i], geo.d2[k, j]
+        )  # (K, 6)
+        g = np.einsum("pc,pcd->pd", nrm, geo.J[k])
+        g *= self._mask[i]
+        return g
+
+    @staticmethod
+    def _normals(
+        pa: FloatArray, diff: FloatArray, axis: FloatArray, d1: FloatArray, d2: FloatArray
+    ) -> FloatArray:
+        """[n, p x n] (..., 6): unit normal from the obstacle toward the robot and its moment
+        about the world origin at the robot's axis point p."""
         touching = axis <= 1e-12
-        nrm = np.empty((n, nc, m, 6))
+        nrm = np.empty((*axis.shape, 6))
         normal = nrm[..., :3]
         np.divide(diff, np.where(touching, 1.0, axis)[..., None], out=normal)
         if touching.any():
             # Axes intersect: the distance is not differentiable; push along any normal to both.
-            d1b = np.broadcast_to(d1[:, :, None, :], diff.shape)
-            cr = _cross(d1b, np.broadcast_to(d2[:, None, :, :], diff.shape))
+            cr = _cross(np.broadcast_to(d1, diff.shape), np.broadcast_to(d2, diff.shape))
             crn = np.linalg.norm(cr, axis=-1, keepdims=True)
             alt = np.where(crn > 1e-12, cr / np.maximum(crn, 1e-300), np.array([0.0, 0.0, 1.0]))
             normal[...] = np.where(touching[..., None], alt, normal)
@@ -297,6 +357,30 @@ class TrajectoryKinematics:
         pxn[..., 0] = pa[..., 1] * normal[..., 2] - pa[..., 2] * normal[..., 1]
         pxn[..., 1] = pa[..., 2] * normal[..., 0] - pa[..., 0] * normal[..., 2]
         pxn[..., 2] = pa[..., 0] * normal[..., 1] - pa[..., 1] * normal[..., 0]
-        grad = (nrm.reshape(n, nc * m, 6) @ J).reshape(n, nc, m, self.dof)
+        return nrm
+
+    def distances(
+        self,
+        Q: ArrayLike,
+        obs_a: FloatArray,
+        obs_b: FloatArray,
+        obs_r: FloatArray,
+        *,
+        gradients: bool = True,
+    ) -> TrajectoryDistances:
+        """Distances (n, nc, m) and gradients (n, nc, m, dof) of trajectory Q (n, dof).
+
+        Obstacle capsules per step: axis end points `obs_a`, `obs_b` (n, m, 3) and radii
+        `obs_r` (n, m) [m].
+        """
+        geo = self.pair_geometry(Q, obs_a, obs_b, obs_r)
+        dist = geo.dist
+        if not gradients:
+            return TrajectoryDistances(dist, np.zeros((*dist.shape, self.dof)))
+        n, nc, m = dist.shape
+        nrm = self._normals(
+            geo.pa, geo.diff, geo.axis, geo.d1[:, :, None, :], geo.d2[:, None, :, :]
+        )
+        grad = (nrm.reshape(n, nc * m, 6) @ geo.J).reshape(n, nc, m, self.dof)
         grad *= self._mask[None, :, None, :]
         return TrajectoryDistances(dist, grad)
