@@ -58,3 +58,22 @@ def test_missing_file_and_bad_yaml(tmp_path: Path) -> None:
 def test_unknown_preset_lists_the_presets() -> None:
     with pytest.raises(ScenarioError, match="demo"):
         Scenario.preset("no_such_preset")
+
+
+def test_worker_params_layer_scene_defaults_under_the_scenario_keys() -> None:
+    """Scene defaults apply to default and population workers; keys given in the file win."""
+    from proact.sim.episode import worker_params
+    from proact.sim.scenario import SCENE_WORKER_DEFAULTS, WorkerConfig
+
+    p = worker_params(WorkerConfig())
+    assert p.insert_standoff == SCENE_WORKER_DEFAULTS["insert_standoff"]
+    p = worker_params(WorkerConfig.model_validate({"params": {"posture": "proactive"}}))
+    assert p.posture == "proactive"
+    assert p.insert_standoff == SCENE_WORKER_DEFAULTS["insert_standoff"]
+    p = worker_params(WorkerConfig.model_validate({"params": {"insert_standoff": 0.2}}))
+    assert p.insert_standoff == 0.2
+    a = worker_params(WorkerConfig(model="population", index=4, population_seed=1))
+    b = worker_params(WorkerConfig(model="population", index=4, population_seed=1))
+    c = worker_params(WorkerConfig(model="population", index=5, population_seed=1))
+    assert a == b and a != c
+    assert a.insert_standoff == SCENE_WORKER_DEFAULTS["insert_standoff"]

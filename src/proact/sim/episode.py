@@ -37,6 +37,8 @@ from proact.human.recorded import read_recording
 from proact.human.safety_spec import SafetySpec
 from proact.human.scene import Worker
 from proact.human.worker import ScriptedWorker, SimulatedWorker, WorkerParams
+from proact.intention.model import IntentionClassifier, OnlineIntentionPredictor
+from proact.perception.sources import SimulatedSensor
 from proact.planning import CFSPlanner, GoalSolver, Replanner
 from proact.sim.baseline import (
     BaselineDecider,
@@ -47,12 +49,18 @@ from proact.sim.baseline import (
 )
 from proact.sim.distances import body_segments_batch, part_distances_batch
 from proact.sim.interpolate import InterpolationPlanner
-from proact.sim.scenario import Scenario, WorkerConfig
+from proact.sim.scenario import SCENE_WORKER_DEFAULTS, Scenario, WorkerConfig
 from proact.sim.system import (
     FILTER_STATUSES,
+    ExactPerception,
+    FilteredPerception,
+    IntentionLike,
+    ModelIntention,
+    PerceptionLike,
     PlannerLike,
     SimRobot,
     SimSensor,
+    StandinOracleIntention,
     System,
     build_filter,
 )
@@ -162,13 +170,19 @@ def _decider(scenario: Scenario, graph: TaskGraph) -> Decider:
 
 
 def worker_params(cfg: WorkerConfig) -> WorkerParams:
-    """The simulated worker's parameters for `cfg` (model `default` or `population`)."""
-    if cfg.model != "population":
-        return cfg.params
-    rng = np.random.default_rng(cfg.population_seed)
-    member = sample_population(cfg.population_size, rng, disturbances=cfg.disturbances)[cfg.index]
+    """The simulated worker's parameters for `cfg` (model `default` or `population`).
+
+    The model's values (defaults, or the population member's), then `SCENE_WORKER_DEFAULTS`,
+    then the keys the scenario gives under `params`.
+    """
+    if cfg.model == "population":
+        rng = np.random.default_rng(cfg.population_seed)
+        pop = sample_population(cfg.population_size, rng, disturbances=cfg.disturbances)
+        base = pop[cfg.index]
+    else:
+        base = WorkerParams()
     overrides = {k: getattr(cfg.params, k) for k in cfg.params.model_fields_set}
-    return WorkerParams.model_validate(member.model_dump() | overrides) if overrides else member
+    return WorkerParams.model_validate(base.model_dump() | SCENE_WORKER_DEFAULTS | overrides)
 
 
 def _handedness(scenario: Scenario) -> str:
@@ -201,7 +215,7 @@ def build_system(
     scenario: Scenario, world: World, goals: GoalSolver, handedness: str
 ) -> tuple[System, list[str]]:
     """The robot side for the scenario's system and safety controller; also the stand-ins used."""
-    standins = ["perception", "intention"]
+    standins = []
     graph = container_task()
     spec = _spec(scenario, handedness)
     pc = scenario.planning
@@ -210,6 +224,22 @@ def build_system(
         planner = Replanner(CFSPlanner(world.robot, pc.cfs), spec, pc.replan)
     else:
         planner = InterpolationPlanner(world.robot)
+    perception: PerceptionLike
+    if scenario.perception.kind == "simulated":
+        perception = FilteredPerception(scenario.perception.filter)
+    else:
+        perception = ExactPerception()
+    intention: IntentionLike
+    if scenario.intention_model is not None:
+        try:
+            clf = IntentionClassifier.load(scenario.intention_model)
+        except ProactError as exc:
+            raise ScenarioError(f"intention_model: {exc}") from None
+        intention = ModelIntention(OnlineIntentionPredictor(clf))
+    else:
+        intention = StandinOracleIntention()
+        if scenario.system == "proactive":
+            standins.append("intention (true intention, no model given)")
     system = System(
         robot_model=world.robot,
         decider=_decider(scenario, graph),
@@ -220,6 +250,9 @@ def build_system(
         task_blocks=frozenset(scenario.blocks),
         goals=goals,
         planner=planner,
+        perception=perception,
+        intention=intention,
+        plan_with_bounds=pc.plan_with_bounds,
         safety=build_filter(scenario.safety, world.robot, spec),
         progress=ProgressTracker(graph),
     )
@@ -236,7 +269,7 @@ def run_episode(
     """Simulate one episode; `progress(t, n_inserted, n_task_blocks)` is called once a second."""
     wall0 = time.perf_counter()
     rng = np.random.default_rng(seed)
-    worker_rng, _perception_rng = rng.spawn(2)
+    worker_rng, perception_rng = rng.spawn(2)
     rates = scenario.rates
     dt = rates.control_dt
     handedness = _handedness(scenario)
@@ -255,7 +288,11 @@ def run_episode(
     worker, _ = build_worker(scenario)
     system, standins = build_system(scenario, world, goals, handedness)
     robot = SimRobot(world, dt, rates.substeps)
-    sensor = SimSensor()
+    sensor = SimSensor(
+        SimulatedSensor(scenario.perception.sensor, perception_rng)
+        if scenario.perception.kind == "simulated"
+        else None
+    )
     spec = system.spec
     body = BodyModel()
 
@@ -294,7 +331,7 @@ def run_episode(
             elif ev.kind == "command" and ev.surface is not None:
                 commands.append(ev.surface)
             events.append(rec)
-        sensor.observe(step.keypoints, inserted, commands)
+        sensor.observe(t, step.keypoints, view.block_positions, inserted, commands)
         robot_caps = world.robot_capsules
         q, dq = world.arm.q.copy(), world.arm.dq.copy()
         facing = world.facing_surface()

@@ -42,6 +42,8 @@ from proact.control import (
 from proact.errors import ConfigError, ScenarioError
 from proact.human.recorded import RecordedPlacement
 from proact.human.worker import WorkerParams
+from proact.perception.filter import FilterConfig
+from proact.perception.sources import SensorConfig
 from proact.planning import CFSConfig, GoalConfig, ReplanConfig
 
 __all__ = [
@@ -96,8 +98,11 @@ class SafetyConfig(Config):
 
     controller: ControllerName = "ssa"
     d_min: float = Field(0.35, gt=0, le=2.0)  # [m] margin to every avoided body part
-    ssa: SSAConfig = SSAConfig()
-    robust_ssa: RobustSSAConfig = RobustSSAConfig()
+    # lambda = 0.05 s (proact.control's default: 0.2 s): with 0.2 s the safety index turns
+    # positive while the worker's arm approaches the held container (D < ~0.43 m at 0.3 m/s)
+    # and the container moves away during every insertion, so no insertion ever completes.
+    ssa: SSAConfig = SSAConfig(lam=0.05)
+    robust_ssa: RobustSSAConfig = RobustSSAConfig(lam=0.05)
     stop_in_zone: StopInZoneConfig = StopInZoneConfig()
     iso_ssm: SSMConfig = SSMConfig()
 
@@ -111,11 +116,18 @@ class PlanningConfig(Config):
     """
 
     planner: Literal["cfs", "interpolate"] = "cfs"
+    # human_move_threshold 0.15 m (proact.planning's default: 0.05 m): sensor noise and
+    # glitches otherwise trigger a replan every 0.1 s and the container never settles.
+    # The planner plans around the estimate's mean (bounds set to zero) unless this is True;
+    # the safety filter always sees the bounds. (With the perception filter's bounds, and
+    # their growth over the planner's prediction time, the presentation goal is inside the
+    # inflated forbidden zone and no plan is ever adopted.)
+    plan_with_bounds: bool = False
     # home turned 45 degrees: no surface faces the worker at the start, so every system has
     # to move the robot for the first surface
     goals: GoalConfig = GoalConfig(home_yaw=float(np.pi / 4))
     cfs: CFSConfig = CFSConfig()
-    replan: ReplanConfig = ReplanConfig()
+    replan: ReplanConfig = ReplanConfig(human_move_threshold=0.15)
 
     @model_validator(mode="after")
     def _deterministic(self) -> PlanningConfig:
@@ -125,9 +137,24 @@ class PlanningConfig(Config):
 
 
 class PerceptionConfig(Config):
-    """How the robot sees the worker: `exact` (ground truth) or `simulated` sensor faults."""
+    """How the robot sees the worker.
+
+    `simulated`: the keypoints pass `proact.perception.SimulatedSensor` (`sensor`: noise,
+    latency, drops, misses, glitches) and `KeypointFilter` (`filter`). `exact`: the robot sees
+    the true keypoints at once (ground-truth capsules, no bounds).
+    """
 
     kind: Literal["exact", "simulated"] = "simulated"
+    sensor: SensorConfig = SensorConfig()
+    filter: FilterConfig = FilterConfig()
+
+
+# Worker settings of this scene that differ from proact.human.worker's defaults, applied to
+# every simulated worker (default and population) unless the scenario sets the key itself.
+# insert_standoff 0.32 m (default 0.25 m): at the presentation pose the Gen3 reaches (container
+# centre ~0.63 m from the base), the upright worker's upper arm otherwise comes within 0.31 m
+# of the container while inserting (inside d_min = 0.35 m); with 0.32 m it stays >= 0.38 m.
+SCENE_WORKER_DEFAULTS: dict[str, float] = {"insert_standoff": 0.32}
 
 
 class WorkerConfig(Config):
@@ -146,6 +173,8 @@ class WorkerConfig(Config):
     """
 
     model: Literal["default", "population", "scripted", "recorded"] = "default"
+    # Keys given under `params` override the model's values; `SCENE_WORKER_DEFAULTS` applies
+    # under them (see proact.sim.episode.worker_params).
     params: WorkerParams = WorkerParams()
     index: int = Field(0, ge=0)
     population_seed: int = 0
@@ -201,7 +230,7 @@ class Scenario(Config):
     rates: RatesConfig = RatesConfig()
     blocks: list[int] = Field(default_factory=lambda: list(range(1, 13)))
     time_limit: float = Field(300.0, gt=0)  # [s] simulated; the episode stops 'incomplete'
-    intention_model: Path | None = None  # None: the shipped default model
+    intention_model: Path | None = None  # a trained classifier; None: the stand-in (truth)
     settle_time: float = Field(0.2, ge=0)  # [s] still this long -> the container has settled
     robot_script: list[tuple[float, int]] = Field(
         default_factory=lambda: [(0.0, 1), (8.0, 2), (16.0, 3), (24.0, 4)]

@@ -40,6 +40,9 @@ from proact.geometry import Capsules, capsule_distance
 from proact.human.body import BodyModel
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
+from proact.intention.model import OnlineIntentionPredictor
+from proact.perception.filter import FilterConfig, KeypointFilter
+from proact.perception.sources import RawFrame, SimulatedSensor
 from proact.robot import Robot
 from proact.sim.baseline import Decider
 from proact.sim.scenario import SafetyConfig
@@ -48,12 +51,14 @@ from proact.task import ProgressTracker, container_task
 
 __all__ = [
     "FILTER_STATUSES",
+    "ExactPerception",
+    "FilteredPerception",
+    "ModelIntention",
     "RobotInterface",
     "SensorFrame",
     "SensorInterface",
     "SimRobot",
     "SimSensor",
-    "StandinExactPerception",
     "StandinOracleIntention",
     "System",
     "TickInfo",
@@ -77,18 +82,25 @@ class RobotInterface(Protocol):
 
 @dataclass(frozen=True)
 class SensorFrame:
-    """One perception frame: observed keypoints (9, 3) [m] (NaN rows: not seen) at `stamp`."""
+    """What the sensors delivered by time `t` [s] since the last read.
 
-    keypoints: FloatArray
-    stamp: float  # [s]
-    inserted: tuple[int, ...] = ()  # insertion events detected since the last frame
-    commands: tuple[int, ...] = ()  # surfaces the worker commanded (baseline's button)
+    `frames`: keypoint frames (9, 3) [m] with their capture stamps (NaN rows: not seen), in
+    arrival order; `objects` (12, 3) [m]: block positions on the table as detected (NaN: not
+    there); `inserted`: insertions detected; `commands`: surfaces the worker commanded (the
+    baseline's button).
+    """
+
+    t: float  # [s]
+    frames: tuple[RawFrame, ...] = ()
+    objects: FloatArray = field(default_factory=lambda: np.full((N_BLOCKS, 3), np.nan))
+    inserted: tuple[int, ...] = ()
+    commands: tuple[int, ...] = ()
 
 
 class SensorInterface(Protocol):
     """The cameras (and the worker's command button) as the system sees them."""
 
-    def read(self, t: float) -> SensorFrame | None: ...
+    def read(self, t: float) -> SensorFrame: ...
 
 
 class PlannerLike(Protocol):
@@ -126,42 +138,83 @@ class SimRobot:
 
 
 class SimSensor:
-    """Simulated sensing: the episode pushes the truth in, `read` returns what is seen."""
+    """Simulated sensing: the episode pushes the truth in each tick, `read` returns what is seen.
 
-    def __init__(self) -> None:
-        self._keypoints: FloatArray = np.full((9, 3), np.nan)
+    Keypoints go through `proact.perception.SimulatedSensor` (noise, latency, drops, misses,
+    glitches) unless `sensor` is None (exact: each tick's truth is one frame, no delay).
+    Block positions and insertions are passed on exactly (object detection and insertion
+    detection faults are not simulated here yet).
+    """
+
+    def __init__(self, sensor: SimulatedSensor | None) -> None:
+        self.sensor = sensor
+        self._frames: list[RawFrame] = []
+        self._objects: FloatArray = np.full((N_BLOCKS, 3), np.nan)
         self._inserted: list[int] = []
         self._commands: list[int] = []
 
     def observe(
-        self, keypoints: FloatArray, inserted: Sequence[int], commands: Sequence[int]
+        self,
+        t: float,
+        keypoints: FloatArray,
+        objects: FloatArray,
+        inserted: Sequence[int],
+        commands: Sequence[int],
     ) -> None:
-        self._keypoints = keypoints
+        if self.sensor is None:
+            self._frames.append(RawFrame(t, keypoints))
+        else:
+            self._frames.extend(self.sensor.observe(t, keypoints))
+        self._objects = objects
         self._inserted.extend(inserted)
         self._commands.extend(commands)
 
     def read(self, t: float) -> SensorFrame:
         frame = SensorFrame(
-            self._keypoints.copy(),
-            t,
-            tuple(self._inserted),
-            tuple(self._commands),
+            t, tuple(self._frames), self._objects, tuple(self._inserted), tuple(self._commands)
         )
+        self._frames.clear()
         self._inserted.clear()
         self._commands.clear()
         return frame
 
 
 # ---------------------------------------------------------------------- stand-ins
+class PerceptionLike(Protocol):
+    """Keypoint frames -> the human estimate, and the keypoints it believes (for intention)."""
+
+    def step(self, t: float, frames: tuple[RawFrame, ...]) -> HumanEstimate: ...
+
+    def keypoints_now(self, t: float) -> FloatArray: ...
+
+
+class FilteredPerception:
+    """`proact.perception.KeypointFilter`: gating, Kalman smoothing, bounds, staleness."""
+
+    def __init__(self, config: FilterConfig, body: BodyModel | None = None) -> None:
+        self.filter = KeypointFilter(config, body)
+
+    def step(self, t: float, frames: tuple[RawFrame, ...]) -> HumanEstimate:
+        return self.filter.step(t, frames)
+
+    def keypoints_now(self, t: float) -> FloatArray:
+        return np.asarray(self.filter.keypoints(t).position)
+
+
 @dataclass
-class StandinExactPerception:
-    """Stand-in for `proact.perception`: exact capsules, velocities by finite differences."""
+class ExactPerception:
+    """Ground truth: the newest frame's capsules, velocities by finite differences, no bounds."""
 
     body: BodyModel = field(default_factory=BodyModel)
     _last: Capsules | None = None
     _last_t: float = 0.0
+    _keypoints: FloatArray = field(default_factory=lambda: np.full((9, 3), np.nan))
+    _estimate: HumanEstimate = field(default_factory=HumanEstimate.none)
 
-    def update(self, frame: SensorFrame) -> HumanEstimate:
+    def step(self, t: float, frames: tuple[RawFrame, ...]) -> HumanEstimate:
+        if not frames:
+            return self._estimate
+        frame = frames[-1]
         caps = self.body.capsules(frame.keypoints)
         va = np.zeros((len(caps), 3))
         vb = np.zeros((len(caps), 3))
@@ -170,15 +223,43 @@ class StandinExactPerception:
             va = (caps.a - self._last.a) / h
             vb = (caps.b - self._last.b) / h
         self._last, self._last_t = caps, frame.stamp
-        return HumanEstimate.exact(caps, va, vb, stamp=frame.stamp)
+        self._keypoints = frame.keypoints
+        self._estimate = HumanEstimate.exact(caps, va, vb, stamp=frame.stamp)
+        return self._estimate
+
+    def keypoints_now(self, t: float) -> FloatArray:
+        return self._keypoints
+
+
+class IntentionLike(Protocol):
+    """Class probabilities (13,) from the perceived keypoints and blocks."""
+
+    def update(
+        self, *, t: float, keypoints: FloatArray, objects: FloatArray, true_intention: int
+    ) -> FloatArray: ...
+
+
+@dataclass
+class ModelIntention:
+    """A trained `proact.intention` classifier, streamed (`OnlineIntentionPredictor`)."""
+
+    predictor: OnlineIntentionPredictor
+
+    def update(
+        self, *, t: float, keypoints: FloatArray, objects: FloatArray, true_intention: int
+    ) -> FloatArray:
+        del true_intention
+        return np.asarray(self.predictor.update(t, keypoints, objects))
 
 
 @dataclass
 class StandinOracleIntention:
-    """Stand-in for `proact.intention`: the true intention as a one-hot distribution."""
+    """Stand-in for a trained intention model: the true intention as a one-hot distribution."""
 
-    def update(self, *, t: float, estimate: HumanEstimate, true_intention: int) -> FloatArray:
-        del t, estimate
+    def update(
+        self, *, t: float, keypoints: FloatArray, objects: FloatArray, true_intention: int
+    ) -> FloatArray:
+        del t, keypoints, objects
         p = np.zeros(N_CLASSES)
         p[true_intention] = 1.0
         return p
@@ -230,15 +311,17 @@ class System:
     goals: GoalsLike
     planner: PlannerLike
     tracker: PDTracker | None = None
-    perception: StandinExactPerception = field(default_factory=StandinExactPerception)
-    intention: StandinOracleIntention = field(default_factory=StandinOracleIntention)
+    perception: PerceptionLike = field(default_factory=ExactPerception)
+    intention: IntentionLike = field(default_factory=StandinOracleIntention)
     safety: SafetyFilter | None = None
     progress: ProgressTracker = field(default_factory=lambda: ProgressTracker(container_task()))
+    plan_with_bounds: bool = False
     _tick: int = 0
     _estimate: HumanEstimate = field(default_factory=HumanEstimate.none)
     _probs: FloatArray = field(default_factory=lambda: np.eye(N_CLASSES)[0])
     _goal_surface: int = 0
     _command: int | None = None
+    _objects: FloatArray = field(default_factory=lambda: np.full((N_BLOCKS, 3), np.nan))
 
     def __post_init__(self) -> None:
         if self.safety is None:
@@ -250,6 +333,15 @@ class System:
     def estimate(self) -> HumanEstimate:
         return self._estimate
 
+    def _planning_estimate(self) -> HumanEstimate:
+        e = self._estimate
+        if self.plan_with_bounds or not e.valid:
+            return e
+        n = len(e.capsules)
+        return HumanEstimate(
+            e.capsules, e.vel_a, e.vel_b, np.zeros(n), np.zeros(n), e.valid, e.stamp, e.age
+        )
+
     def tick(
         self, robot: RobotInterface, sensor: SensorInterface, *, true_intention: int = 0
     ) -> TickInfo:
@@ -259,19 +351,22 @@ class System:
         t = state.t
         if self._tick % self.perception_every == 0:
             frame = sensor.read(t)
-            if frame is not None:
-                self._estimate = self.perception.update(frame)
-                for b in frame.inserted:
-                    self.progress.update(b)
-                if frame.commands:
-                    self._command = frame.commands[-1]
+            self._estimate = self.perception.step(t, frame.frames)
+            self._objects = frame.objects
+            for b in frame.inserted:
+                self.progress.update(b)
+            if frame.commands:
+                self._command = frame.commands[-1]
         new_frame = self._tick % self.intention_every == 0
         if self.decider.wants_truth_every_tick:
             self._probs = np.eye(N_CLASSES)[true_intention]
             new_frame = True
         elif new_frame:
             self._probs = self.intention.update(
-                t=t, estimate=self._estimate, true_intention=true_intention
+                t=t,
+                keypoints=self.perception.keypoints_now(t),
+                objects=self._objects,
+                true_intention=true_intention,
             )
         self._tick += 1
         decision = self.decider.decide(
@@ -287,7 +382,7 @@ class System:
             goal_q = np.asarray(goal.q)
             self._goal_surface = decision.goal_surface
             replanned = True
-        self.planner.update(t, state.q, state.dq, goal_q, self._estimate)
+        self.planner.update(t, state.q, state.dq, goal_q, self._planning_estimate())
         ref = self.planner.reference(t + self.control_dt)
         u_nom = self.tracker.control(state, ref[0], ref[1], ref[2], dt=self.control_dt)
         u, info = self.safety.filter(state, self._estimate, u_nom, self.control_dt)
