@@ -318,6 +318,7 @@ def robust_terms(
     pos_bound: FloatArray,
     vel_bound: FloatArray,
     r_min: float = 0.05,
+    robot_velocity: FloatArray | None = None,
 ) -> RobustTerms:
     """Bounds of D and Ddot (and the drift) over human end points within `pos_bound` (m,) [m]
     and velocities within `vel_bound` (m,) [m/s] of the estimate (vel_a, vel_b (m, 3)), for
@@ -328,13 +329,16 @@ def robust_terms(
     velocity by at most 2 eps_p sum|dq| (no link turns faster than sum|dq|). Where eps_p > 0 the
     human witness may sit anywhere on its capsule, so its normal velocity is bounded by the end
     points' (exact for the linear velocity field along a capsule).
+
+    `robot_velocity` (n, m, 3) [m/s], if given, is ``pairs.robot_velocity(dq)`` already computed.
     """
     dq = np.asarray(dq, dtype=np.float64)
     eps_p = np.broadcast_to(np.asarray(pos_bound, dtype=np.float64)[None, :], pairs.D.shape)
     eps_v = np.broadcast_to(np.asarray(vel_bound, dtype=np.float64)[None, :], pairs.D.shape)
     r = np.maximum(pairs.D + pairs.r_sum, r_min)
     v_h = vel_a[None] + pairs.t[..., None] * (vel_b - vel_a)[None]  # (n, m, 3)
-    v_rel_vec = pairs.robot_velocity(dq) - v_h
+    v_r = pairs.robot_velocity(dq) if robot_velocity is None else robot_velocity
+    v_rel_vec = v_r - v_h
     v_rel = np.sqrt(np.vecdot(v_rel_vec, v_rel_vec))
     v_tan = np.sqrt(np.maximum(v_rel**2 - pairs.Ddot**2, 0.0))
     vn_a = np.vecdot(pairs.normal, vel_a)

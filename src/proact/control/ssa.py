@@ -535,6 +535,7 @@ class RobustSSA(SSA):
             human.pos_bound[av],
             human.vel_bound[av],
             cfg.r_min,
+            vr[:, av],
         )
         D_lo = np.maximum(rt.D_lo, 0.0)
         D_hi = np.maximum(rt.D_hi, 0.0)
