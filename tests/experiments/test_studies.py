@@ -211,3 +211,19 @@ def test_registry_and_run_study_errors(tmp_path: Path) -> None:
         run_study("nope", out=tmp_path)
     with pytest.raises(ConfigError, match="not both"):
         run_study("table1", out=tmp_path, scheduler="tcp://127.0.0.1:1", local_cluster=True)
+
+
+def test_study_command_line_options() -> None:
+    """`python -m proact.experiments.<study>` options map onto StudyOptions and the engine."""
+    from proact.experiments.common import study_args
+
+    def extra(ap: Any) -> None:
+        ap.add_argument("--seeds", type=int, default=3)
+
+    opts, a = study_args("x", ["--jobs", "3", "--time-limit", "90", "--seeds", "1"], extra)
+    assert opts.engine == Engine(workers=3) and not opts.quick
+    assert a.time_limit == 90.0 and a.seeds == 1 and opts.out == Path("runs") / "x"
+    opts, _ = study_args("x", ["--quick", "--dask", "local"], extra)
+    assert opts.quick and opts.engine.dask == "local"
+    with pytest.raises(ConfigError):
+        study_args("x", ["--dask", "nonsense"], extra)

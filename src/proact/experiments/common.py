@@ -8,6 +8,7 @@ Statistics: `describe(x)` gives n, mean, std (sample, ddof = 1), min, max and th
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import math
@@ -227,3 +228,19 @@ def vary(base: Scenario, changes: dict[str, Any]) -> Scenario:
         return Scenario.model_validate(doc)
     except ValidationError as exc:
         raise ScenarioError(f"study variant of scenario {base.name!r}: {exc}") from None
+
+
+def study_args(
+    name: str, argv: Sequence[str] | None, extra: Callable[[argparse.ArgumentParser], None]
+) -> tuple[StudyOptions, argparse.Namespace]:
+    """Parse `python -m proact.experiments.<name>` arguments: --out, --quick, --jobs, --dask,
+    plus the study's own size options added by `extra`."""
+    ap = argparse.ArgumentParser(prog=f"python -m proact.experiments.{name}")
+    ap.add_argument("--out", type=Path, default=Path("runs") / name)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
+    ap.add_argument("--dask", default=None, help="'local' or a scheduler address")
+    ap.add_argument("--time-limit", type=float, default=None, help="[s] per episode")
+    extra(ap)
+    a = ap.parse_args(argv)
+    return StudyOptions(a.out, a.quick, Engine(workers=a.jobs, dask=a.dask)), a

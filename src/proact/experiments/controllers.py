@@ -10,7 +10,9 @@ minima), contacts with avoided and with allowed parts, and how often the filter 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import argparse
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +25,7 @@ from proact.experiments.common import (
     run_logged,
     stamp,
     standins_of,
+    study_args,
     vary,
     write_csv,
     write_json,
@@ -49,8 +52,8 @@ def _design(quick: bool) -> _Design:
     return _Design((0, 1, 2), None, None)
 
 
-def jobs(quick: bool) -> list[Job]:
-    d = _design(quick)
+def jobs(quick: bool, d: _Design | None = None) -> list[Job]:
+    d = d or _design(quick)
     base = Scenario.preset("controllers")
     out = []
     for ctrl in CONTROLLERS:
@@ -207,8 +210,26 @@ def _scatter(results: list[EpisodeResult], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def run(opts: StudyOptions) -> Path:
+def run(opts: StudyOptions, d: _Design | None = None) -> Path:
     out = opts.folder()
-    results = run_logged(jobs(opts.quick), opts, "controllers")
+    results = run_logged(jobs(opts.quick, d), opts, "controllers")
     analyse(results, out, quick=opts.quick)
     return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """`python -m proact.experiments.controllers [--seeds N] [--time-limit T] ...`."""
+
+    def extra(ap: argparse.ArgumentParser) -> None:
+        ap.add_argument("--seeds", type=int, default=3)
+
+    opts, a = study_args("controllers", argv, extra)
+    d = _design(opts.quick)
+    if not opts.quick:
+        d = replace(d, seeds=tuple(range(a.seeds)), time_limit=a.time_limit)
+    print(f"results: {run(opts, d)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -10,7 +10,8 @@ and OpenPose) are placed at the worker's position by `proact.human.recorded`
   same perception and safety filter as a simulated worker's. Minimum distances to the avoided
   and the allowed parts and contacts are reported per recording.
 - open loop (no reaction): the robot trajectory of a reference proactive episode (the default
-  worker, the `demo` preset, seed 0) is played back, looped, while the recorded human moves;
+  worker, the `demo` preset, seed 0, its first `REFERENCE_TIME` s) is played back, looped,
+  while the recorded human moves;
   the distances tell how close the robot's task motion comes to real arm motion when nothing
   reacts to it (a reference for what the safety filter has to do).
 
@@ -51,6 +52,7 @@ FloatArray = NDArray[np.float64]
 # src/proact/experiments/recorded.py -> repo root is parents[3]; the shared folder sits beside it.
 DATA_DIR = Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "human_assembly_data"
 CONTROLLERS: tuple[str, ...] = ("ssa", "robust_ssa")
+REFERENCE_TIME = 90.0  # [s] of reference robot motion replayed (looped) in the open loop
 
 
 def find_recordings(data_dir: Path = DATA_DIR) -> list[Path]:
@@ -255,7 +257,8 @@ def run(opts: StudyOptions, data_dir: Path = DATA_DIR) -> Path:
         return out
     d = _design(opts.quick)
     results = run_logged(jobs(opts.quick, data_dir), opts, "recorded")
-    ref_sc = Scenario.preset("demo")
+    # The reference robot motion: the first REFERENCE_TIME seconds of a demo episode.
+    ref_sc = Scenario.preset("demo").model_copy(update={"time_limit": REFERENCE_TIME})
     if opts.quick:
         ref_sc = ref_sc.model_copy(update={"blocks": [1], "time_limit": 10.0})
     reference = run_episode(scenario=ref_sc, seed=0)

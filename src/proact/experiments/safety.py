@@ -13,7 +13,9 @@ ticks where the filter acted shaded, the distance to the allowed parts dashed.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import argparse
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +27,7 @@ from proact.experiments.common import (
     run_logged,
     stamp,
     standins_of,
+    study_args,
     vary,
     write_csv,
     write_json,
@@ -52,8 +55,8 @@ def _design(quick: bool) -> _Design:
     return _Design((0, 1), CONTROLLERS, None, None)
 
 
-def jobs(quick: bool) -> list[Job]:
-    d = _design(quick)
+def jobs(quick: bool, d: _Design | None = None) -> list[Job]:
+    d = d or _design(quick)
     out = []
     for case in CASES:
         base = Scenario.preset(case)
@@ -208,8 +211,26 @@ def _overview(first: dict[tuple[str, str], EpisodeResult], path: Path) -> None:
     fig.savefig(path, dpi=100)
 
 
-def run(opts: StudyOptions) -> Path:
+def run(opts: StudyOptions, d: _Design | None = None) -> Path:
     out = opts.folder()
-    results = run_logged(jobs(opts.quick), opts, "safety")
+    results = run_logged(jobs(opts.quick, d), opts, "safety")
     analyse(results, out, quick=opts.quick)
     return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """`python -m proact.experiments.safety [--seeds N] [--time-limit T] ...` (a resized study)."""
+
+    def extra(ap: argparse.ArgumentParser) -> None:
+        ap.add_argument("--seeds", type=int, default=2)
+
+    opts, a = study_args("safety", argv, extra)
+    d = _design(opts.quick)
+    if not opts.quick:
+        d = replace(d, seeds=tuple(range(a.seeds)), time_limit=a.time_limit)
+    print(f"results: {run(opts, d)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -18,6 +18,8 @@ is (calibrated to the paper's baseline by its own module).
 
 from __future__ import annotations
 
+import argparse
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,6 +35,7 @@ from proact.experiments.common import (
     run_logged,
     stamp,
     standins_of,
+    study_args,
     vary,
     write_csv,
     write_json,
@@ -89,10 +92,10 @@ def _scenario(
     return vary(base, changes)
 
 
-def jobs(quick: bool, base: Scenario | None = None) -> list[Job]:
+def jobs(quick: bool, base: Scenario | None = None, d: Table1Design | None = None) -> list[Job]:
     """The episodes of the study, for every system (paired across systems)."""
     base = base or Scenario.preset("table1")
-    d = design(quick)
+    d = d or design(quick)
     out: list[Job] = []
     for system in SYSTEMS:
         for w in range(d.paper_workers):
@@ -359,9 +362,33 @@ def _plot(rows: list[dict[str, Any]], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def run(opts: StudyOptions) -> Path:
+def run(opts: StudyOptions, d: Table1Design | None = None) -> Path:
     """Run the study on `opts.engine`; write and return the results folder."""
     out = opts.folder()
-    results = run_logged(jobs(opts.quick), opts, "table1")
+    results = run_logged(jobs(opts.quick, d=d), opts, "table1")
     analyse(results, out, quick=opts.quick)
     return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """`python -m proact.experiments.table1 [--population-workers N] ...` (a resized study)."""
+
+    def extra(ap: argparse.ArgumentParser) -> None:
+        ap.add_argument("--paper-workers", type=int, default=5)
+        ap.add_argument("--paper-trials", type=int, default=2)
+        ap.add_argument("--population-workers", type=int, default=50)
+
+    opts, a = study_args("table1", argv, extra)
+    d = (
+        design(True)
+        if a.quick
+        else Table1Design(
+            a.paper_workers, a.paper_trials, a.population_workers, time_limit=a.time_limit
+        )
+    )
+    print(f"results: {run(opts, d)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
