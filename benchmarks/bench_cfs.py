@@ -12,7 +12,14 @@ CPU time is the better estimate of an idle machine), iterations, objectives, rel
 objective difference, feasibility and the SLSQP/CFS ratio; also CFS's time to its first
 feasible iterate. Set `OPENBLAS_NUM_THREADS` (default here: 1) to change BLAS threading.
 
+With `--baseline REV` (a git revision, e.g. one before a speed change) the CFS of that
+revision (its src/proact/planning/cfs.py and kinematics.py, loaded from `git show` under
+other module names) runs side by side on the same problems, interleaved run by run with the
+current one so that both see the same machine load; printed: its medians, the speed-up and
+the objective difference between the two.
+
 Run: .venv/bin/python benchmarks/bench_cfs.py [--repeat N] [--slsqp-repeat M] [--horizons 20 50]
+     [--baseline REV]
 """
 
 from __future__ import annotations
@@ -23,7 +30,11 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # tiny matrices: threads onl
 
 import argparse
 import statistics
+import subprocess
+import sys
 import time
+import types
+from pathlib import Path
 
 from proact.geometry import Capsules
 from proact.planning.cfs import CFSConfig, CFSPlanner, PlanResult, solve_slsqp
@@ -36,6 +47,35 @@ def timed(fn: object, *args: object) -> tuple[PlanResult, float, float]:
     return res, time.perf_counter() - t0, time.process_time() - c0
 
 
+def load_baseline(rev: str) -> types.ModuleType:
+    """The cfs module of git revision `rev`, importing that revision's kinematics."""
+    root = Path(__file__).resolve().parents[1]
+
+    def source(path: str) -> str:
+        return subprocess.run(
+            ["git", "show", f"{rev}:{path}"], cwd=root, check=True, capture_output=True, text=True
+        ).stdout
+
+    mods = {}
+    for name, path, subst in (
+        ("_baseline_kinematics", "src/proact/planning/kinematics.py", None),
+        (
+            "_baseline_cfs",
+            "src/proact/planning/cfs.py",
+            ("from proact.planning.kinematics import", "from _baseline_kinematics import"),
+        ),
+    ):
+        src = source(path)
+        if subst is not None:
+            src = src.replace(*subst)
+        mod = types.ModuleType(name)
+        mod.__file__ = f"{rev}:{path}"
+        sys.modules[name] = mod
+        exec(compile(src, mod.__file__, "exec"), mod.__dict__)
+        mods[name] = mod
+    return mods["_baseline_cfs"]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=15, help="CFS runs per horizon")
@@ -44,7 +84,9 @@ def main() -> None:
     ap.add_argument("--flexion", type=float, default=0.2, help="worker lean [rad]")
     ap.add_argument("--swing", type=float, default=0.6, help="base swing [rad]")
     ap.add_argument("--dt", type=float, default=0.1, help="plan step [s]")
+    ap.add_argument("--baseline", default=None, help="git revision whose CFS runs alongside")
     args = ap.parse_args()
+    base = load_baseline(args.baseline) if args.baseline else None
 
     scene = crossing_scene(args.flexion, swing=args.swing)
     print(
@@ -61,7 +103,18 @@ def main() -> None:
         planner = CFSPlanner(scene.robot, CFSConfig(horizon=n, dt=args.dt))
         prob = planner.problem(scene.q_start, None, scene.q_goal, scene.obstacles, scene.d_min)
         planner.plan(prob)  # warm-up (imports, caches)
-        cfs_runs = [timed(planner.plan, prob) for _ in range(args.repeat)]
+        if base is not None:
+            bplanner = base.CFSPlanner(scene.robot, base.CFSConfig(horizon=n, dt=args.dt))
+            bprob = bplanner.problem(
+                scene.q_start, None, scene.q_goal, scene.obstacles, scene.d_min
+            )
+            bplanner.plan(bprob)
+            cfs_runs, base_runs = [], []
+            for _ in range(args.repeat):  # interleaved: both see the same load
+                cfs_runs.append(timed(planner.plan, prob))
+                base_runs.append(timed(bplanner.plan, bprob))
+        else:
+            cfs_runs = [timed(planner.plan, prob) for _ in range(args.repeat)]
         sl_runs = [timed(solve_slsqp, planner, prob) for _ in range(args.slsqp_repeat)]
         # CFS's first feasible iterate: the smallest iteration budget giving a feasible plan.
         first = None
@@ -90,6 +143,18 @@ def main() -> None:
             f"relative objective difference {rel:.2e} ({'<=' if rel <= 1e-4 else '>'} 1e-4); "
             f"CFS status {cr.status!r}, {cr.qp_solves} QP solves"
         )
+        if base is not None:
+            br = base_runs[-1][0]
+            bw = statistics.median(r[1] for r in base_runs)
+            bc = statistics.median(r[2] for r in base_runs)
+            relb = abs(cr.objective - br.objective) / abs(br.objective)
+            print(
+                f"    baseline CFS ({args.baseline}): wall {bw * 1e3:.2f} ms, "
+                f"cpu {bc * 1e3:.2f} ms, "
+                f"{br.iterations} iterations, objective {br.objective:.10f}; "
+                f"speed-up wall {bw / cw:.2f}x, cpu {bc / cc:.2f}x; "
+                f"objective difference current vs baseline {relb:.2e}"
+            )
         # Replanning: the worker moved 3 cm toward the robot; both solvers start from the
         # previous (converged) plan, as the replanner does.
         moved = Capsules(

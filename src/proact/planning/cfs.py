@@ -55,6 +55,7 @@ import quadprog
 from numpy.typing import ArrayLike, NDArray
 from pydantic import Field
 from scipy import sparse
+from scipy.linalg.lapack import dposv as _dposv
 
 from proact.config import Config
 from proact.errors import PlanningError
@@ -645,11 +646,10 @@ def _solve_on_active_set(
     thresh *= tol
     for _ in range(max_changes + 1):
         if W:
-            try:
-                mu = np.linalg.solve(B @ B.T, -(B @ y) - h[W])
-            except np.linalg.LinAlgError:
-                return None
-            if not np.isfinite(mu).all():
+            # B B^T is positive definite while the working rows are independent; a failed
+            # Cholesky (info != 0) means they are not: leave it to quadprog.
+            _, mu, info = _dposv(B @ B.T, -(B @ y) - h[W], lower=1)
+            if info != 0 or not np.isfinite(mu).all():
                 return None
             k = int(np.argmin(mu))
             if mu[k] < -1e-10:
