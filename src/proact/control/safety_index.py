@@ -214,9 +214,11 @@ def analytic_drift(
         geo.support[ii] @ np.concatenate((Jdq, X[:, :dof] + X[:, dof : 2 * dof], X[:, 2 * dof :])).T
     )
     v, w, av, aw = VA[:, :3], VA[:, 3:6], VA[:, 6:9], VA[:, 9:]
-    P = geo.p[ii, jj]
-    s = geo.s[ii, jj]
-    t = pairs.t[ii, jj]
+    nm = pairs.D.size
+    flat = ii * pairs.D.shape[1] + jj  # 1-D gathers are cheaper than (ii, jj) ones
+    P = geo.p.reshape(nm, 3)[flat]
+    s = geo.s.reshape(nm)[flat]
+    t = pairs.t.reshape(nm)[flat]
     d1 = geo.d1[ii]
     d2 = geo.d2[jj]
     va = vel_a[jj]
@@ -230,9 +232,9 @@ def analytic_drift(
     d1dot = c2[k:]
     # n, f = D + r_sum and n . w = Ddot come from the evaluation (n is the fallback normal
     # where the axes touch).
-    n = pairs.normal[ii, jj]
-    f = pairs.D[ii, jj] + pairs.r_sum[ii, jj]
-    nw = pairs.Ddot[ii, jj]
+    n = pairs.normal.reshape(nm, 3)[flat]
+    f = pairs.D.reshape(nm)[flat] + pairs.r_sum.reshape(nm)[flat]
+    nw = pairs.Ddot.reshape(nm)[flat]
     delta = n * f[:, None]
     wrel = Pdot - va
     wrel -= t[:, None] * d2dot
