@@ -28,6 +28,7 @@ import scipy.sparse as sp
 from proact.container import ContainerModel
 from proact.control import (
     SSA,
+    PDTracker,
     RobotState,
     RobustSSA,
     SSAConfig,
@@ -187,6 +188,14 @@ def main() -> None:
     far = scenes["idle (worker 1 m away)"]
     robust = RobustSSA(robot, spec)
     fd_filt = SSA(robot, spec, SSAConfig(drift="finite_difference"))
+    tracker = PDTracker(robot)
+    q_ref = Q_HOME + 0.1
+
+    def control_tick(h: HumanEstimate) -> object:
+        """One control tick without replanning: state, PD nominal toward q_ref, SSA filter."""
+        st = RobotState(state.q, state.dq)
+        return filt.filter(st, h, tracker.control(st, q_ref, dt=dt), dt)
+
     parts = interleaved(
         {
             "pair_distances (FK + distances + gradients)": lambda: pair_distances(
@@ -201,6 +210,8 @@ def main() -> None:
                 u_nom, prob.G, prob.h, prob.lo, prob.hi, brake=brake
             ),
             "whole tick": lambda: filt.filter(state, human, u_nom, dt),
+            "control tick (state + PD nominal + SSA), active": lambda: control_tick(human),
+            "control tick (state + PD nominal + SSA), idle": lambda: control_tick(far),
             "idle tick (worker 1 m away), SSA": lambda: filt.filter(state, far, u_nom, dt),
             "idle tick (worker 1 m away), RobustSSA": lambda: robust.filter(state, far, u_nom, dt),
         },
