@@ -91,7 +91,7 @@ def test_sparse_limits_and_objective_equal_the_dense_ones():
     static = Capsules(sc.obstacles.a, sc.obstacles.b, sc.obstacles.radius, sc.obstacles.names)
     prob = planner.problem(sc.q_start, np.full(7, 0.1), sc.q_goal, static, sc.d_min)
     G, h = limit_constraints(sc.robot, prob, cfg)
-    lim = _Limits(planner._G_lim_csr, h, planner._M_csr, cost_offset(prob, cfg))
+    lim = _Limits(planner._G_lim_sp, h, planner._M_sp, cost_offset(prob, cfg))
     x = np.random.default_rng(9).normal(0.0, 1.0, 12 * 7)
     np.testing.assert_allclose(lim.residual(x), G @ x - h, atol=1e-12)
     assert lim.objective(x) == pytest.approx(objective(x, prob, cfg), rel=1e-12)

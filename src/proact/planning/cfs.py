@@ -54,7 +54,6 @@ import numpy as np
 import quadprog
 from numpy.typing import ArrayLike, NDArray
 from pydantic import Field
-from scipy import sparse
 from scipy.linalg.lapack import dposv as _dposv
 
 from proact.config import Config
@@ -468,26 +467,44 @@ def predict_human_obstacles(
 
 
 # ---------------------------------------------------------------------------- solver
+class _Sparse:
+    """A matrix with few entries a row as (rows, width) column indices and weights (zero
+    padded): ``A @ x`` is one gather and one row-wise dot product."""
+
+    def __init__(self, A: FloatArray) -> None:
+        nz = A != 0.0
+        width = max(int(nz.sum(axis=1).max(initial=0)), 1)
+        self.cols = np.zeros((A.shape[0], width), dtype=np.intp)
+        self.w = np.zeros((A.shape[0], width))
+        for i in range(A.shape[0]):
+            (c,) = np.nonzero(nz[i])
+            self.cols[i, : c.size] = c
+            self.w[i, : c.size] = A[i, c]
+
+    def matvec(self, x: FloatArray, out: FloatArray | None = None) -> FloatArray:
+        return np.asarray(np.vecdot(self.w, x[self.cols], out=out))
+
+
 class _Limits:
     """The limit rows and the objective of one problem as sparse products: residual
     ``G_lim x - h_lim`` and J(x) = |M x - c|^2 (G_lim and M have at most 3 entries a row;
-    in CSR form a product is a few microseconds, against the dense matrices' memory traffic).
+    sparse products avoid the dense matrices' memory traffic).
     """
 
-    def __init__(
-        self, G_csr: sparse.csr_matrix, h_lim: FloatArray, M_csr: sparse.csr_matrix, c: FloatArray
-    ) -> None:
-        self.G, self.h, self.M, self.c = G_csr, h_lim, M_csr, c
+    def __init__(self, G_sp: _Sparse, h_lim: FloatArray, M_sp: _Sparse, c: FloatArray) -> None:
+        self.G, self.h, self.M, self.c = G_sp, h_lim, M_sp, c
         self.size = h_lim.size
 
     def residual(self, x: FloatArray, out: FloatArray | None = None) -> FloatArray:
         """G_lim x - h_lim (r,) for x (n dof,)."""
-        r = np.subtract(self.G @ x, self.h, out=out)
-        return np.asarray(r)
+        r = self.G.matvec(x, out)
+        r -= self.h
+        return r
 
     def objective(self, x: FloatArray) -> float:
         """J of x (n dof,)."""
-        r = self.M @ x - self.c
+        r = self.M.matvec(x)
+        r -= self.c
         return float(r @ r)
 
 
@@ -526,7 +543,7 @@ class _Rows:
         if self.pair.size:
             X = x.reshape(-1, self.g.shape[1])
             r_d = out[self.n_lim :]
-            np.einsum("pd,pd->p", self.g, X[self.step], out=r_d)
+            np.vecdot(self.g, X[self.step], out=r_d)
             np.negative(r_d, out=r_d)
             r_d -= self.h_dist
         return out
@@ -539,12 +556,11 @@ class _Rows:
             out[lim] = (
                 self.GR_lim[idx[lim]] if self.GR_lim is not None else self.G_lim[idx[lim]] @ R_inv
             )
-        if (~lim).any():
+        if not lim.all():
             dof = self.g.shape[1]
-            for i in np.flatnonzero(~lim).tolist():
-                r = int(idx[i]) - self.n_lim
-                k = int(self.step[r])
-                out[i] = -(self.g[r] @ R_inv[k * dof : (k + 1) * dof])
+            r = idx[~lim] - self.n_lim
+            blocks = R_inv.reshape(-1, dof, self.N)[self.step[r]]  # (kd, dof, N)
+            out[~lim] = -(self.g[r][:, None, :] @ blocks)[:, 0, :]
         return out
 
     def rows(self, idx: NDArray[np.intp]) -> FloatArray:
@@ -575,7 +591,7 @@ def _distance_rows(
     k, rest = np.divmod(pair, nc * m)
     d = dist.reshape(-1)[pair]
     d_req = np.minimum(d_min[rest % m], d + max_push)
-    return d - d_req - np.einsum("pd,pd->p", g, Q_ref[k])
+    return d - d_req - np.vecdot(g, Q_ref[k])
 
 
 class _QPInfeasible(Exception):
@@ -696,8 +712,8 @@ class CFSPlanner:
         self._R_inv = np.linalg.inv(L.T)
         self._G_lim, self._lim_kind = limit_rows(robot, n, self.config.dt)
         self._GR_lim = self._G_lim @ self._R_inv  # limit rows in the active-set metric
-        self._G_lim_csr = sparse.csr_matrix(self._G_lim)
-        self._M_csr = sparse.csr_matrix(self._M)
+        self._G_lim_sp = _Sparse(self._G_lim)
+        self._M_sp = _Sparse(self._M)
 
     def problem(
         self,
@@ -778,7 +794,10 @@ class CFSPlanner:
             problem.obs_r[-1:],
             gradients=False,
         )
-        short = td.dist[0] - problem.d_min[None, :]
+        return self._nearest(td.dist[0] - problem.d_min[None, :], problem)
+
+    def _nearest(self, short: FloatArray, problem: PlanningProblem) -> tuple[float, str]:
+        """min of short (nc, m) [m] and its pair as "robot capsule / obstacle"."""
         i, j = np.unravel_index(int(np.argmin(short)), short.shape)
         obs = problem.names[j] if problem.names else f"obstacle {j}"
         return float(short[i, j]), f"{self.robot.capsule_names[i]} / {obs}"
@@ -791,24 +810,36 @@ class CFSPlanner:
         n, dof = problem.horizon, self.robot.dof
         if n != cfg.horizon:
             raise PlanningError(f"problem horizon {n} differs from the planner's {cfg.horizon}")
-        gap, pair = self.goal_clearance(problem)
-        if gap < -cfg.feasibility_tolerance:
-            return self._hold(
-                problem,
-                t0,
-                "infeasible",
-                f"the goal is inside the forbidden zone: {pair} is {-gap:.3f} m closer than d_min",
-            )
         Q = (
             initial_trajectory(self.robot, problem, cfg.dt)
             if Q_init is None
             else np.array(Q_init, dtype=np.float64).reshape(n, dof)
         )
+        geo_first: PairGeometry | None = None
+        if problem.n_obstacles:
+            # The goal check and the first iterate's geometry in one pass: the goal is one
+            # more configuration, against the last predicted obstacles.
+            geo_all = self.kinematics.pair_geometry(
+                np.vstack([Q, problem.q_goal]),
+                np.concatenate([problem.obs_a, problem.obs_a[-1:]]),
+                np.concatenate([problem.obs_b, problem.obs_b[-1:]]),
+                np.concatenate([problem.obs_r, problem.obs_r[-1:]]),
+            )
+            geo_first = PairGeometry(*(v[:-1] for v in geo_all))
+            gap, pair = self._nearest(geo_all.dist[-1] - problem.d_min[None, :], problem)
+            if gap < -cfg.feasibility_tolerance:
+                return self._hold(
+                    problem,
+                    t0,
+                    "infeasible",
+                    f"the goal is inside the forbidden zone: {pair} is {-gap:.3f} m closer "
+                    "than d_min",
+                )
         c_off = cost_offset(problem, cfg)
         f = -2.0 * self._M.T @ c_off
         R_inv = self._R_inv
         G_lim, h_lim = self._G_lim, limit_bounds(self.robot, problem, cfg.dt)
-        limits = _Limits(self._G_lim_csr, h_lim, self._M_csr, c_off)
+        limits = _Limits(self._G_lim_sp, h_lim, self._M_sp, c_off)
         active_prev = np.zeros(0, dtype=np.intp)  # rows in the full numbering (see _Rows)
         status: PlanStatus = "max_iterations"
         reason = f"no fixed point within {cfg.max_iterations} iterations"
@@ -823,7 +854,13 @@ class CFSPlanner:
         for it in range(1, cfg.max_iterations + 1):
             x_ref = Q.reshape(-1)
             if m:
-                geo = self.kinematics.pair_geometry(Q, problem.obs_a, problem.obs_b, problem.obs_r)
+                geo = (
+                    geo_first
+                    if it == 1 and geo_first is not None
+                    else self.kinematics.pair_geometry(
+                        Q, problem.obs_a, problem.obs_b, problem.obs_r
+                    )
+                )
                 short3 = geo.dist - problem.d_min[None, None, :]
                 short = short3.reshape(-1)
                 J = limits.objective(x_ref)
@@ -857,8 +894,6 @@ class CFSPlanner:
                 sel = np.zeros(0, dtype=np.intp)
                 g_sel = np.zeros((0, dof))
             iterations = it
-            slack_lim = -limits.residual(x_ref)
-            width = np.maximum(np.abs(h_lim), 1e-12)
             push = cfg.max_push
             x: FloatArray | None = None
             calls = 0
@@ -887,7 +922,9 @@ class CFSPlanner:
                             x, act = fast
                             calls += 1
                         else:
-                            start = np.concatenate([slack_lim < 0.5 * width, near_d[sel]])
+                            slack_lim = -limits.residual(x_ref)
+                            near_lim = slack_lim < 0.5 * np.maximum(np.abs(h_lim), 1e-12)
+                            start = np.concatenate([near_lim, near_d[sel]])
                             start[act] = True
                             x, act, c = _solve_qp_screened(R_inv, f, G, start)
                             calls += c
@@ -897,7 +934,8 @@ class CFSPlanner:
                             break
                         # Rows left out hold if short >= bound |dq_k| (their slack, d_req =
                         # d_min for them as they are clear by more than any push).
-                        dq = np.linalg.norm((x - x_ref).reshape(n, dof), axis=1)  # (n,)
+                        dx = (x - x_ref).reshape(n, dof)
+                        dq = np.sqrt(np.vecdot(dx, dx))  # (n,) [rad]
                         risky = short3 < (geo.bound * dq[:, None])[:, :, None]
                         risky = risky.reshape(-1)
                         risky[sel] = False
@@ -922,9 +960,10 @@ class CFSPlanner:
                     f"CFS iteration {it}: the QP has no solution ({failure})",
                 )
                 return replace(res, iterations=it, qp_solves=qp_calls + calls)
-            last_step = float(np.max(np.linalg.norm((x - x_ref).reshape(n, dof), axis=1)))
+            dx = (x - x_ref).reshape(n, dof)
+            last_step = float(np.sqrt(np.vecdot(dx, dx).max()))
             qp_calls += calls
-            step = float(np.max(np.abs(x - x_ref)))
+            step = float(np.abs(dx).max())
             Q = x.reshape(n, dof)
             if step < cfg.tolerance:
                 status, reason = "converged", f"step {step:.2e} rad below tolerance"

@@ -54,7 +54,7 @@ def _cross(u: FloatArray, v: FloatArray) -> FloatArray:
 
 def _vdot(u: FloatArray, v: FloatArray) -> FloatArray:
     """u . v over the last axis."""
-    return np.einsum("...i,...i->...", u, v)
+    return np.vecdot(u, v)
 
 
 # Smallest positive divisor used in place of an exact zero (as in proact.geometry).
@@ -195,6 +195,17 @@ class TrajectoryKinematics:
         self._C2 = np.asarray([c[2] for c in self._chain_const[1:]])
         self._u = np.asarray([c[3] for c in self._chain_const[1:]])  # (dof, 3)
         self._prismatic = ~np.asarray(self._revolute[1:], dtype=bool)  # (dof,)
+        self._has_prismatic = bool(self._prismatic.any())
+        dof = self.dof
+        self._C0h = np.zeros((dof, 4, 5))
+        self._C0h[:, :3] = self._C0
+        self._C0h[:, 3, 3] = 1.0
+        self._C1h = np.zeros((dof, 4, 5))
+        self._C1h[:, :3] = self._C1
+        self._C2h = np.zeros((dof, 4, 5))
+        self._C2h[:, :3] = self._C2
+        self._F0 = np.zeros((3, 5))
+        self._F0[:, :3] = np.eye(3)
         self.n_capsules = len(specs)
         self.gradient_bound = self._gradient_bound()
 
@@ -209,7 +220,7 @@ class TrajectoryKinematics:
         axis end, whatever the configuration. Prismatic joints change those offsets: a
         robot with one gets +inf (no bound: the planner keeps every pair).
         """
-        if self._prismatic.any():
+        if self._has_prismatic:
             return np.full(self.n_capsules, np.inf)
         model = self._model
         out = np.zeros(self.n_capsules)
@@ -243,23 +254,20 @@ class TrajectoryKinematics:
         are formed in one pass before the (sequential) chain product."""
         n = Q.shape[0]
         nj = self._model.njoints
-        R = np.empty((n, nj, 3, 3))
-        p = np.empty((n, nj, 3))
-        R[:, 0] = np.eye(3)
-        p[:, 0] = 0.0
-        # blocks (n, dof, 3, 5) of every robot joint at once
-        blk = self._C0 + np.sin(Q)[:, :, None, None] * self._C1
-        blk += np.cos(Q)[:, :, None, None] * self._C2
-        if self._prismatic.any():
-            blk[:, self._prismatic, :, 3] += Q[:, self._prismatic, None] * self._u[self._prismatic]
-        W = np.empty((n, 3, self.dof))
+        # F[:, j] = [R_j | p_j | w_j] (n, nj, 3, 5); blocks (n, dof, 4, 5) of every robot
+        # joint at once, with a homogeneous last row [0 0 0 1 0] so that one product
+        # [R_par | p_par] @ block gives [R_j | p_j | w_j].
+        F = np.empty((n, nj, 3, 5))
+        F[:, 0] = self._F0
+        blk = self._C0h + np.sin(Q)[:, :, None, None] * self._C1h
+        blk += np.cos(Q)[:, :, None, None] * self._C2h
+        if self._has_prismatic:
+            blk[:, self._prismatic, :3, 3] += Q[:, self._prismatic, None] * self._u[self._prismatic]
         for j in range(1, nj):
-            i = j - 1  # robot joint index
-            par = self._joint_parent[j]
-            out = R[:, par] @ blk[:, i]  # (n, 3, 5)
-            R[:, j] = out[:, :, :3]
-            np.add(p[:, par], out[:, :, 3], out=p[:, j])
-            W[:, :, i] = out[:, :, 4]
+            np.matmul(F[:, self._joint_parent[j], :, :4], blk[:, j - 1], out=F[:, j])
+        R = F[..., :3]
+        p = F[..., 3]
+        W = F[:, 1:, :, 4].transpose(0, 2, 1)  # (n, 3, dof)
         J = np.empty((n, 6, self.dof))
         J[:, 3:] = W
         # velocity at the world origin: p_j x w_j (revolute), the axis w_j (prismatic)
@@ -267,7 +275,7 @@ class TrajectoryKinematics:
         J[:, 0] = pj[:, 1] * W[:, 2] - pj[:, 2] * W[:, 1]
         J[:, 1] = pj[:, 2] * W[:, 0] - pj[:, 0] * W[:, 2]
         J[:, 2] = pj[:, 0] * W[:, 1] - pj[:, 1] * W[:, 0]
-        if self._prismatic.any():
+        if self._has_prismatic:
             J[:, :3, self._prismatic] = W[:, :, self._prismatic]
             J[:, 3:, self._prismatic] = 0.0
         return R, p, J
@@ -331,7 +339,7 @@ class TrajectoryKinematics:
         nrm = self._normals(
             geo.pa[k, i, j], geo.diff[k, i, j], geo.axis[k, i, j], geo.d1[k, i], geo.d2[k, j]
         )  # (K, 6)
-        g = np.einsum("pc,pcd->pd", nrm, geo.J[k])
+        g = (nrm[:, None, :] @ geo.J[k])[:, 0, :]
         g *= self._mask[i]
         return g
 
