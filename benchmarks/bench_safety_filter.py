@@ -7,9 +7,8 @@ only in how the QP is solved. Printed: medians over interleaved repetitions [us]
 breakdown of proact's tick, and how far OSQP's answer (default settings) is from the exact one
 and how much it violates the safety rows.
 
-Before/after: the same scenes through a frozen copy of the filter as it was before the tick
-optimisation (benchmarks/ssa_before: finite-difference drift by a second FK + distance
-evaluation), interleaved with the current one, with the largest difference of their outputs.
+The breakdown also compares the closed-form drift (default) with the finite-difference one
+(a second FK + distance evaluation), which the filter used before.
 
 Run: .venv/bin/python benchmarks/bench_safety_filter.py [--repeat N]
 """
@@ -40,8 +39,6 @@ from proact.human.body import BodyModel
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
 from proact.robot import gen3, pair_distances
-from ssa_before.ssa import SSA as SSABefore
-from ssa_before.ssa import RobustSSA as RobustSSABefore
 
 Q_HOME = np.array([0.0, 0.6, 0.0, 1.8, 0.0, 0.9, 0.0])
 _KP_REL = np.array(
@@ -151,33 +148,6 @@ def main() -> None:
                 f"{scene:24s} {cls.__name__:10s} {prob.G.shape[0]:4d} {info.solver:>15s} "
                 f"{t['proact']:12.1f} {t['osqp']:18.1f} {t['osqp'] / t['proact']:6.2f} "
                 f"{osqp_status:>18s} {du:10.2e} {max(viol, 0.0):10.2e}"
-            )
-    # Before / after, same run, interleaved.
-    print("\nbefore (ssa_before, FD drift) vs after (current), whole filter tick, medians [us]:")
-    print(
-        f"{'scene':24s} {'filter':10s} {'status':>16s} {'before':>8s} {'after':>8s} "
-        f"{'speed-up':>8s} {'max|du|':>9s}"
-    )
-    pairs_of_classes = ((SSA, SSABefore), (RobustSSA, RobustSSABefore))
-    for scene, human in scenes.items():
-        for new_cls, old_cls in pairs_of_classes:
-            f_new, f_old = new_cls(robot, spec), old_cls(robot, spec)
-            u_new, i_new = f_new.filter(state, human, u_nom, dt)
-            u_old, i_old = f_old.filter(state, human, u_nom, dt)
-            status = (
-                i_new.status if i_new.status == i_old.status else f"{i_old.status}->{i_new.status}"
-            )
-            t = interleaved(
-                {
-                    "before": lambda f=f_old, h=human: f.filter(state, h, u_nom, dt),
-                    "after": lambda f=f_new, h=human: f.filter(state, h, u_nom, dt),
-                },
-                args.repeat,
-            )
-            print(
-                f"{scene:24s} {new_cls.__name__:10s} {status:>16s} {t['before']:8.1f} "
-                f"{t['after']:8.1f} {t['before'] / t['after']:8.2f} "
-                f"{float(np.abs(u_new - u_old).max()):9.2e}"
             )
     # Breakdown of one active SSA tick (quadprog).
     filt = SSA(robot, spec)
