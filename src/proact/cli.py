@@ -3,12 +3,13 @@
     proact demo [--out DIR] [--seed N] [--scenario FILE]   one proactive episode and its report
     proact report RUN_DIR                                 rebuild the report of a saved episode
     proact study NAME [--out DIR] [--jobs N] ...          a study (proact.experiments)
-    proact train [--method M] [--out FILE]                train the intention classifier
+    proact train [--out DIR] [--seed N]                   train the intention classifier
     proact bench [NAME]                                   run the benchmarks (benchmarks/)
 
 `study` and `train` call into `proact.experiments.run_study(name, out=..., jobs=...,
-scheduler=..., local_cluster=..., quick=...)` and `proact.intention.train_default(out=...,
-method=..., seed=...)`; until those exist the command says so and exits with status 2.
+scheduler=..., local_cluster=..., quick=...)` and
+`proact.intention.train_default.train_default(seed=..., out=...)`; where those are missing
+(a partial build) the command says so and exits with status 2.
 """
 
 from __future__ import annotations
@@ -174,17 +175,20 @@ def study(
 
 @app.command()
 def train(
-    method: Annotated[str, typer.Option(help="plain, noise, pgd or iada.")] = "iada",
-    out: Annotated[Path | None, typer.Option(help="Model file to write (.safetensors).")] = None,
-    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Folder for the model files (default: the packaged default model)."),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Data seed (same seed, same model).")] = 0,
 ) -> None:
-    """Train the intention classifier on simulated co-assembly data."""
-    train_default = _entry("proact.intention", "train_default")
+    """Train the container-task intention classifier (IADA on simulated workers, as the paper)."""
+    train_default = _entry("proact.intention.train_default", "train_default")
     if train_default is None:
         _fail("training (proact.intention.train_default) is not available in this build yet", 2)
         return
     try:
-        path = train_default(out=out, method=method, seed=seed)
+        with console.status("training (a few minutes on one core)"):
+            path = train_default(seed=seed, out=out)
     except ProactError as exc:
         _fail(str(exc))
         return

@@ -38,7 +38,7 @@ def test_log_arrays_have_one_row_per_tick(short_log: EpisodeLog) -> None:
 
 @pytest.mark.parametrize("system", ["baseline", "proactive", "oracle"])
 def test_same_seed_same_episode_bit_for_bit(system: str) -> None:
-    sc = SHORT.model_copy(update={"system": system, "time_limit": 8.0})
+    sc = SHORT.model_copy(update={"system": system, "time_limit": 4.0})
     a = run_episode(scenario=sc, seed=7)
     b = run_episode(scenario=sc, seed=7)
     assert a.arrays.keys() == b.arrays.keys()

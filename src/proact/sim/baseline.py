@@ -7,7 +7,9 @@ or keep the current goal; and whether an alert is up):
   surface (a `command` event); it never predicts.
 - `ProactiveDecider` (ours): the collaboration policy (`proact.policy.CollaborationPolicy`,
   the paper's f0/f1 with hysteresis) on the predicted intention and the tracked task state;
-  it steps the policy once per new intention frame.
+  it steps the policy once per new intention frame. Once a block is seen leaving the table
+  (object perception) and until it is inserted, the policy is fed that block as the
+  intention: the block in hand says more than the wrist's motion while carrying it.
 - `OracleDecider`: the same policy fed the worker's true intention every control tick and
   adopting a goal at the first frame (k = 1): it bounds what any intention predictor can give.
 
@@ -58,6 +60,7 @@ class Decider(Protocol):
         task_state: TaskState,
         command: int | None,
         new_frame: bool,
+        held: int | None,
     ) -> Decision: ...
 
 
@@ -74,8 +77,9 @@ class BaselineDecider:
         task_state: TaskState,
         command: int | None,
         new_frame: bool,
+        held: int | None,
     ) -> Decision:
-        del probs, task_state, new_frame
+        del probs, task_state, new_frame, held
         return Decision(goal_surface=command)
 
 
@@ -105,10 +109,14 @@ class ProactiveDecider:
         task_state: TaskState,
         command: int | None,
         new_frame: bool,
+        held: int | None,
     ) -> Decision:
         del command
         assert self._policy is not None
         if new_frame:
+            if held is not None:
+                # The block in the worker's hand (seen leaving the table) is what it is after.
+                probs = np.eye(len(probs))[held]
             d = self._policy.step_proba(probs, task_state)
             self._last = Decision(_surface(d.target), d.alert is not None)
         return self._last
@@ -135,8 +143,9 @@ class ScriptedDecider:
         task_state: TaskState,
         command: int | None,
         new_frame: bool,
+        held: int | None,
     ) -> Decision:
-        del probs, task_state, command, new_frame
+        del probs, task_state, command, new_frame, held
         period = self.script[-1][0] + (
             self.script[-1][0] - self.script[-2][0] if len(self.script) > 1 else 1.0
         )

@@ -23,6 +23,7 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,7 @@ from proact.human.safety_spec import SafetySpec
 from proact.human.scene import Worker
 from proact.human.worker import ScriptedWorker, SimulatedWorker, WorkerParams
 from proact.intention.model import IntentionClassifier, OnlineIntentionPredictor
+from proact.intention.train_default import load_default
 from proact.perception.sources import SimulatedSensor
 from proact.planning import CFSPlanner, GoalSolver, Replanner
 from proact.sim.baseline import (
@@ -60,8 +62,8 @@ from proact.sim.system import (
     PlannerLike,
     SimRobot,
     SimSensor,
-    StandinOracleIntention,
     System,
+    TrueIntention,
     build_filter,
 )
 from proact.sim.world import WORKER_VIEWPOINT, World, robot_with_container
@@ -157,6 +159,15 @@ def _spec(scenario: Scenario, handedness: str) -> SafetySpec:
     return spec.model_copy(update={"rules": rules})
 
 
+@lru_cache(maxsize=8)
+def _classifier(path: Path | None) -> IntentionClassifier:
+    """The intention classifier at `path`, or the shipped default (read once per process)."""
+    try:
+        return load_default() if path is None else IntentionClassifier.load(path)
+    except ProactError as exc:
+        raise ScenarioError(f"intention_model: {exc}") from None
+
+
 def _decider(scenario: Scenario, graph: TaskGraph) -> Decider:
     if scenario.system == "baseline":
         return BaselineDecider()
@@ -215,7 +226,7 @@ def build_system(
     scenario: Scenario, world: World, goals: GoalSolver, handedness: str
 ) -> tuple[System, list[str]]:
     """The robot side for the scenario's system and safety controller; also the stand-ins used."""
-    standins = []
+    standins: list[str] = []
     graph = container_task()
     spec = _spec(scenario, handedness)
     pc = scenario.planning
@@ -230,16 +241,10 @@ def build_system(
     else:
         perception = ExactPerception()
     intention: IntentionLike
-    if scenario.intention_model is not None:
-        try:
-            clf = IntentionClassifier.load(scenario.intention_model)
-        except ProactError as exc:
-            raise ScenarioError(f"intention_model: {exc}") from None
-        intention = ModelIntention(OnlineIntentionPredictor(clf))
-    else:
-        intention = StandinOracleIntention()
-        if scenario.system == "proactive":
-            standins.append("intention (true intention, no model given)")
+    if scenario.system == "proactive":
+        intention = ModelIntention(OnlineIntentionPredictor(_classifier(scenario.intention_model)))
+    else:  # the baseline ignores it, the oracle reads the truth itself
+        intention = TrueIntention()
     system = System(
         robot_model=world.robot,
         decider=_decider(scenario, graph),

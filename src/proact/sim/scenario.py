@@ -230,7 +230,7 @@ class Scenario(Config):
     rates: RatesConfig = RatesConfig()
     blocks: list[int] = Field(default_factory=lambda: list(range(1, 13)))
     time_limit: float = Field(300.0, gt=0)  # [s] simulated; the episode stops 'incomplete'
-    intention_model: Path | None = None  # a trained classifier; None: the stand-in (truth)
+    intention_model: Path | None = None  # proactive system's classifier; None: the shipped one
     settle_time: float = Field(0.2, ge=0)  # [s] still this long -> the container has settled
     robot_script: list[tuple[float, int]] = Field(
         default_factory=lambda: [(0.0, 1), (8.0, 2), (16.0, 3), (24.0, 4)]

@@ -59,9 +59,9 @@ __all__ = [
     "SensorInterface",
     "SimRobot",
     "SimSensor",
-    "StandinOracleIntention",
     "System",
     "TickInfo",
+    "TrueIntention",
     "build_filter",
 ]
 
@@ -253,8 +253,8 @@ class ModelIntention:
 
 
 @dataclass
-class StandinOracleIntention:
-    """Stand-in for a trained intention model: the true intention as a one-hot distribution."""
+class TrueIntention:
+    """The true intention as a one-hot distribution (for systems that do not predict)."""
 
     def update(
         self, *, t: float, keypoints: FloatArray, objects: FloatArray, true_intention: int
@@ -312,7 +312,7 @@ class System:
     planner: PlannerLike
     tracker: PDTracker | None = None
     perception: PerceptionLike = field(default_factory=ExactPerception)
-    intention: IntentionLike = field(default_factory=StandinOracleIntention)
+    intention: IntentionLike = field(default_factory=lambda: TrueIntention())
     safety: SafetyFilter | None = None
     progress: ProgressTracker = field(default_factory=lambda: ProgressTracker(container_task()))
     plan_with_bounds: bool = False
@@ -322,6 +322,7 @@ class System:
     _goal_surface: int = 0
     _command: int | None = None
     _objects: FloatArray = field(default_factory=lambda: np.full((N_BLOCKS, 3), np.nan))
+    _held: int | None = None  # block seen leaving the table and not inserted yet
 
     def __post_init__(self) -> None:
         if self.safety is None:
@@ -352,9 +353,16 @@ class System:
         if self._tick % self.perception_every == 0:
             frame = sensor.read(t)
             self._estimate = self.perception.step(t, frame.frames)
+            seen_before = np.isfinite(self._objects).all(axis=1)
+            seen_now = np.isfinite(frame.objects).all(axis=1)
+            gone = np.flatnonzero(seen_before & ~seen_now)
+            if len(gone):  # a block left the table: the worker picked it up
+                self._held = int(gone[-1]) + 1
             self._objects = frame.objects
             for b in frame.inserted:
                 self.progress.update(b)
+                if b == self._held:
+                    self._held = None
             if frame.commands:
                 self._command = frame.commands[-1]
         new_frame = self._tick % self.intention_every == 0
@@ -374,6 +382,7 @@ class System:
             task_state=self.progress.state,
             command=self._command,
             new_frame=new_frame,
+            held=self._held,
         )
         replanned = False
         goal_q: FloatArray | None = None
