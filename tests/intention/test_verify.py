@@ -174,3 +174,25 @@ def test_block_diagonal_hint_gives_the_same_bounds_as_the_dense_network() -> Non
     np.testing.assert_allclose(
         crown_margin_bounds(grouped, x0, 0.3, C), crown_margin_bounds(dense, x0, 0.3, C)
     )
+
+
+def test_grouped_milp_equals_the_dense_milp() -> None:
+    """Restricting the MILP to the blocks a margin reads gives the dense MILP's optimum."""
+    rng = np.random.default_rng(12)
+    g, h, d = 3, 4, 3
+    W1 = rng.normal(size=(g * h, d))
+    W2 = np.zeros((g * h, g * h))
+    for k in range(g):
+        W2[k * h : (k + 1) * h, k * h : (k + 1) * h] = rng.normal(size=(h, h)) / np.sqrt(h)
+    W3 = np.zeros((g, g * h))
+    for k in range(g):
+        W3[k, k * h : (k + 1) * h] = rng.normal(size=h)
+    bs = tuple(rng.normal(size=(1, n)) for n in (g * h, g * h, g))
+    x0 = rng.normal(size=d)
+    C, valid = margin_matrix([1], g)
+    dense = milp_worst_margin(ReluNetwork((W1, W2, W3), bs, 1), x0, 0.3, C[0], valid[0])
+    grouped = milp_worst_margin(ReluNetwork((W1, W2, W3), bs, g), x0, 0.3, C[0], valid[0])
+    assert grouped.optimal and dense.optimal
+    assert grouped.margin == pytest.approx(dense.margin, abs=1e-7)
+    z = ReluNetwork((W1, W2, W3), bs).forward(grouped.x[None])[0]
+    assert (C[0] @ z).min() == pytest.approx(grouped.margin, abs=1e-9)

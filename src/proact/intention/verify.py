@@ -313,6 +313,49 @@ def _cols(n_cols: int, parts: list[tuple[int, csr_matrix]]) -> csr_matrix:
     return csr_matrix(hstack(pieces))
 
 
+def _milp_grouped(
+    net: ReluNetwork,
+    x0: FloatArray,
+    eps: float,
+    C: FloatArray,
+    ok_rows: NDArray[np.bool_],
+    time_limit: float,
+) -> MilpResult:
+    """`milp_worst_margin` of a block-diagonal network: per margin row, only the blocks the
+    row reads (e.g. "other", class y and class j of the per-object design) enter the MILP."""
+    G = net.groups
+    W_L, b_L = net.weights[-1], net.biases[-1][0]
+    m = W_L.shape[1] // G
+    crown_lb = crown_margin_bounds(net, x0[None], eps, C[None])[0]
+    best = MilpResult(np.inf, x0.copy(), -1, True)
+    optimal = True
+    for j in np.argsort(crown_lb):
+        if not ok_rows[j] or crown_lb[j] >= best.margin:
+            continue
+        coef = C[j] @ W_L
+        used = [g for g in range(G) if np.any(coef[g * m : (g + 1) * m] != 0)]
+        W, b = [], []
+        for k in range(len(net.weights) - 1):
+            n = net.weights[k].shape[0] // G
+            rows = np.concatenate([np.arange(g * n, (g + 1) * n) for g in used])
+            if k == 0:
+                W.append(net.weights[0][rows])
+            else:
+                n_prev = net.weights[k].shape[1] // G
+                cols = np.concatenate([np.arange(g * n_prev, (g + 1) * n_prev) for g in used])
+                W.append(net.weights[k][np.ix_(rows, cols)])
+            b.append(net.biases[k][:, rows])
+        cols = np.concatenate([np.arange(g * m, (g + 1) * m) for g in used])
+        W.append(coef[cols][None, :])
+        b.append(np.array([[C[j] @ b_L]]))
+        sub = ReluNetwork(tuple(W), tuple(b), 1)
+        res = milp_worst_margin(sub, x0, eps, np.ones((1, 1)), None, time_limit)
+        optimal = optimal and res.optimal
+        if res.margin < best.margin:
+            best = MilpResult(res.margin, res.x, int(j), True)
+    return MilpResult(best.margin, best.x, best.row, optimal)
+
+
 @dataclass(frozen=True)
 class MilpResult:
     """The exact worst case of the margin over a ball.
@@ -349,6 +392,8 @@ def milp_worst_margin(
     C = np.asarray(C, dtype=float)
     r = C.shape[0]
     ok_rows = np.ones(r, dtype=bool) if valid is None else np.asarray(valid, bool).reshape(-1)
+    if net.groups > 1:
+        return _milp_grouped(net, x0, eps, C, ok_rows, time_limit)
     lo, hi = x0 - eps, x0 + eps
     bounds = preactivation_bounds(net, lo[None], hi[None], "best")
     crown_lb = crown_margin_bounds(net, x0[None], eps, C[None])[0]
