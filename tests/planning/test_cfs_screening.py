@@ -95,3 +95,19 @@ def test_sparse_limits_and_objective_equal_the_dense_ones():
     x = np.random.default_rng(9).normal(0.0, 1.0, 12 * 7)
     np.testing.assert_allclose(lim.residual(x), G @ x - h, atol=1e-12)
     assert lim.objective(x) == pytest.approx(objective(x, prob, cfg), rel=1e-12)
+
+
+def test_quadprog_fallback_gives_the_same_plan(monkeypatch):
+    """With the active-set continuation disabled every QP goes to quadprog over screened
+    rows; the plan (iterations, trajectory, objective) is the same."""
+    import proact.planning.cfs as cfs_module
+
+    sc = crossing_scene(0.2, swing=0.6)
+    planner = CFSPlanner(sc.robot, CFSConfig(horizon=12))
+    prob = planner.problem(sc.q_start, None, sc.q_goal, sc.obstacles, sc.d_min)
+    fast = planner.plan(prob)
+    monkeypatch.setattr(cfs_module, "_solve_on_active_set", lambda *a, **k: None)
+    slow = planner.plan(prob)
+    assert slow.iterations == fast.iterations and slow.status == fast.status == "converged"
+    np.testing.assert_allclose(slow.trajectory, fast.trajectory, atol=1e-8)
+    assert slow.objective == pytest.approx(fast.objective, rel=1e-10)

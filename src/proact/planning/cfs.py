@@ -30,9 +30,13 @@ same start (the benchmark and tests check the objective to 1e-4).
 Building the QP is apart from solving it: `cost_matrices`, `limit_constraints` and
 `distance_constraints` each return plain arrays in the convention
 ``min 1/2 x^T H x + f^T x  s.t.  G x <= h`` over x = [q_1; ...; q_n] (step-major), so each
-piece is testable alone. For speed, each QP is solved over a screened subset of rows (the
-rows near activity at the reference, plus those active in the previous QP); any row the
-solution violates is added and the QP solved again, so the answer is that of the full QP.
+piece is testable alone. For speed, each QP is solved by an active-set continuation from
+the previous QP's active rows (quadprog over a screened subset of rows when that fails), and
+distance rows (and their gradients) are formed only for pairs near activity or within reach
+of a step like the last one: a row left out is checked after the solve with a bound on the
+distance gradient (`TrajectoryKinematics.gradient_bound`: slack >= bound |q_k - q_ref_k|
+proves it holds) and added otherwise. Every answer satisfies the full QP's KKT conditions,
+so each iterate is that of plain CFS with every row (tests/planning check it).
 
 `solve_slsqp` states the identical problem for `scipy.optimize.minimize(method="SLSQP")`
 with the exact (non-linearised) distance constraints: the reference for tests and benchmark.
@@ -467,6 +471,12 @@ def predict_human_obstacles(
 
 
 # ---------------------------------------------------------------------------- solver
+# Distance pairs within this many times the last CFS step (times the gradient bound) of
+# activity get explicit rows; any other row is verified after the solve (exactness does not
+# depend on it; measured: 0, 0.5, 1 and 2 give the same times within noise).
+_REACH_FACTOR = 2.0
+
+
 class _Sparse:
     """A matrix with few entries a row as (rows, width) column indices and weights (zero
     padded): ``A @ x`` is one gather and one row-wise dot product."""
@@ -641,16 +651,19 @@ def _solve_on_active_set(
     active: NDArray[np.intp],
     *,
     max_changes: int = 25,
+    max_add: int = 4,
     tol: float = 1e-9,
 ) -> tuple[FloatArray, NDArray[np.intp]] | None:
     """The QP optimum by an active-set continuation from the guess `active`, or None.
 
     Solves the equality-constrained problem on the working set W (range-space method with
-    H^-1 = R_inv R_inv^T); drops the row with the most negative multiplier or adds the most
-    violated row, up to `max_changes` times. A result is returned only when it satisfies the
-    KKT conditions of the full QP (every row G x <= h to `tol`, every multiplier >= 0), so it
-    is exact; None sends the caller to quadprog. In late CFS iterations the active set
-    changes by a row or two, and this costs a fraction of a cold quadprog solve.
+    H^-1 = R_inv R_inv^T); drops the row with the most negative multiplier or adds the (up
+    to `max_add`) most violated rows, up to `max_changes` times. A result is returned only
+    when it satisfies the KKT conditions of the full QP (every row G x <= h to `tol`, every
+    multiplier >= 0), so it is exact; None sends the caller to quadprog. In late CFS
+    iterations the active set changes by a row or two, and this costs a fraction of a cold
+    quadprog solve; from an empty working set (the first iteration) it is still cheaper than
+    quadprog over the screened rows when few rows end active.
     """
     y = R_inv.T @ f
     x_u = -(R_inv @ y)  # unconstrained minimiser; a_i x_u = -b_i y with b_i = a_i R_inv
@@ -677,12 +690,14 @@ def _solve_on_active_set(
             x = x_u
         viol = G.residual(x)
         viol -= thresh
-        j = int(np.argmax(viol))
-        if viol[j] > 0.0:
-            if j in W:
+        bad = np.flatnonzero(viol > 0.0)
+        if bad.size:
+            if bad.size > max_add:  # the most violated first
+                bad = bad[np.argpartition(-viol[bad], max_add - 1)[:max_add]]
+            if any(int(j) in W for j in bad):
                 return None
-            W.append(j)
-            B = np.vstack([B, G.rows_times_r_inv(np.array([j], dtype=np.intp), R_inv)])
+            W.extend(int(j) for j in bad)
+            B = np.vstack([B, G.rows_times_r_inv(bad, R_inv)])
             continue
         return np.asarray(x), np.asarray(W, dtype=np.intp)
     return None
@@ -881,7 +896,7 @@ class CFSPlanner:
                 reach = (
                     np.full(geo.bound.shape, np.inf)
                     if np.isinf(last_step)
-                    else (2.0 * last_step) * geo.bound
+                    else (_REACH_FACTOR * last_step) * geo.bound
                 )  # (n, nc) [m]
                 want = (short3 < np.maximum(reach, cfg.screen_distance)[:, :, None]).reshape(-1)
                 act_d = active_prev[active_prev >= n_lim] - n_lim
@@ -917,7 +932,7 @@ class CFSPlanner:
                         )
                         act = active_prev.copy()
                         act[act >= n_lim] = n_lim + local[act[act >= n_lim] - n_lim]
-                        fast = _solve_on_active_set(R_inv, f, G, act) if it > 1 else None
+                        fast = _solve_on_active_set(R_inv, f, G, act)
                         if fast is not None:
                             x, act = fast
                             calls += 1
