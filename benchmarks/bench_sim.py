@@ -49,7 +49,7 @@ def breakdown(scenario: Scenario, seed: int) -> None:
     def patched_system(*args: Any, **kwargs: Any) -> Any:
         system, standins = build_system(*args, **kwargs)
         timed(system, "tick", acc, "tick (all stages below)")
-        timed(system.perception, "update", acc, "  perception")
+        timed(system.perception, "step", acc, "  perception")
         timed(system.intention, "update", acc, "  intention")
         timed(system.decider, "decide", acc, "  policy (decider)")
         timed(system.goals, "display_surface", acc, "  goals (IK)")
@@ -81,6 +81,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=3)
     ap.add_argument("--scenario", default="demo")
+    ap.add_argument("--breakdown-seed", type=int, default=0)
     args = ap.parse_args()
     sc = Scenario.preset(args.scenario)
     rows = []
@@ -91,11 +92,12 @@ def main() -> None:
             f"seed {seed}: {sim:6.1f} s simulated, wall {wall:6.2f} s ({sim / wall:5.1f}x), "
             f"cpu {cpu:6.2f} s ({sim / cpu:5.1f}x), {'completed' if done else 'INCOMPLETE'}"
         )
-    print(
-        f"median: {statistics.median(r[0] for r in rows):.1f}x wall, "
-        f"{statistics.median(r[1] for r in rows):.1f}x cpu (target >= 50x)"
-    )
-    breakdown(sc, 0)
+    if rows:
+        print(
+            f"median: {statistics.median(r[0] for r in rows):.1f}x wall, "
+            f"{statistics.median(r[1] for r in rows):.1f}x cpu (target >= 50x)"
+        )
+    breakdown(sc, args.breakdown_seed)
 
 
 if __name__ == "__main__":
