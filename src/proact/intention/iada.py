@@ -16,7 +16,8 @@ on D0, each iteration:
    between each root and its verified adversary join with the same label, without asking
    (D_adv, pseudo-labelled: if both ends are that class, the motion between them is too).
 5. **Retrain** (fine-tune for `retrain_epochs` on the augmented set, with added points
-   weighted `expert_weight` / `pseudo_weight`).
+   weighted `expert_weight` / `pseudo_weight`, by the same method as the initial training,
+   `base_method`: "plain" is the paper's IADA; "noise" keeps Gaussian augmentation on).
 
 **Stopping rule**: after `iterations` iterations; or earlier when the expert accepted fewer
 than `min_accepted` points in an iteration (nothing left to learn where the model is weak);
@@ -225,7 +226,7 @@ def run_iada(
             data = WindowSet.concat([data, *new_parts])
             weights = np.concatenate([weights, *new_w])
             is_root = np.concatenate([is_root, *new_root])
-            fit(model, data, "plain", retrain_cfg, gen, sample_weight=weights)
+            fit(model, data, base, retrain_cfg, gen, sample_weight=weights)
         r_after = verified_radii(model, probe, cfg.eps_max, cfg.bisection_steps, cfg.bound)
         gain = float(r_after.mean() - r.mean())
         no_help = no_help + 1 if gain < cfg.min_radius_gain else 0

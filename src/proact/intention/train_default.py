@@ -2,10 +2,14 @@
 
     python -m proact.intention.train_default [--out DIR] [--seed N]
 
-The paper's regime: IADA training (simulated expert) on 2 simulated workers x 2 trials, each
-trial on its own random block layout (`proact.human.population`, data seed `--seed`).
-Writes `container_default.safetensors` and its JSON sidecar. Deterministic: the same seed
-gives the same file. About 5 minutes on one core.
+The paper's data regime: 2 simulated workers x 2 trials, each trial on its own random block
+layout (`proact.human.population`, data seed `--seed`). The method is PGD adversarial
+training by default (`--method`): in the intention study (`proact.experiments.intention`) it
+matched every other method on clean unseen workers and layouts (100 % final decisions,
+~1.1 s median lead) and was the most robust to 1 cm keypoint noise (97.5 % vs 37.5 % plain,
+50.8 % IADA) and on recorded real motion (2.9 % false-alarm frames vs 33 % plain). Writes
+`container_default.safetensors` and its JSON sidecar. Deterministic: the same seed gives the
+same file. About 2 minutes on one core (IADA: ~5).
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from proact.intention.experts import SimulatedExpert
 from proact.intention.iada import IADALog
 from proact.intention.model import IntentionClassifier
 from proact.intention.task_data import CONTAINER_CLASSES, container_dataset, container_spec
-from proact.intention.train import TrainConfig, train
+from proact.intention.train import Method, TrainConfig, train
 
 __all__ = ["DEFAULT_MODEL", "default_config", "load_default", "train_default"]
 
@@ -31,7 +35,7 @@ def default_config() -> TrainConfig:
     return TrainConfig(features=container_spec(), epochs=40, stride=2)
 
 
-def train_default(seed: int = 0, out: Path | None = None) -> Path:
+def train_default(seed: int = 0, out: Path | None = None, method: Method = "pgd") -> Path:
     """Train the default model and save it to `out` (default: the packaged file)."""
     from proact.human.population import sample_population
 
@@ -41,7 +45,7 @@ def train_default(seed: int = 0, out: Path | None = None) -> Path:
     log = IADALog()
     clf = train(
         data,
-        "iada",
+        method,
         expert=SimulatedExpert(len(CONTAINER_CLASSES)),
         seed=seed,
         config=default_config(),
@@ -61,8 +65,9 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=None, help="weights file (default: packaged)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--method", choices=["plain", "noise", "pgd", "iada"], default="pgd")
     args = ap.parse_args(argv)
-    print(train_default(args.seed, args.out))
+    print(train_default(args.seed, args.out, args.method))
 
 
 if __name__ == "__main__":
