@@ -312,7 +312,12 @@ def _markdown(doc: dict[str, Any]) -> str:
             )
     lines += ["", f"contacts with avoided parts (all episodes): {doc['contacts_avoided']}"]
     if doc["targets"]:
-        lines += ["", "## targets (50-worker population)", ""]
+        n_pop = doc["comparison"]["population"]["units"]
+        lines += [
+            "",
+            f"## targets (random-layout population, {n_pop} workers; target set on 50)",
+            "",
+        ]
         for k, v in doc["targets"].items():
             val = f" ({100 * v['value']:.1f}%)" if "value" in v else ""
             lines.append(f"- {k}{val}: {'MET' if v['met'] else 'MISSED'}")
