@@ -657,8 +657,8 @@ def _solve_on_active_set(
     """The QP optimum by an active-set continuation from the guess `active`, or None.
 
     Solves the equality-constrained problem on the working set W (range-space method with
-    H^-1 = R_inv R_inv^T); drops the row with the most negative multiplier or adds the (up
-    to `max_add`) most violated rows, up to `max_changes` times. A result is returned only
+    H^-1 = R_inv R_inv^T); drops the rows with negative multipliers or adds the (up to
+    `max_add`) most violated rows, up to `max_changes` times. A result is returned only
     when it satisfies the KKT conditions of the full QP (every row G x <= h to `tol`, every
     multiplier >= 0), so it is exact; None sends the caller to quadprog. In late CFS
     iterations the active set changes by a row or two, and this costs a fraction of a cold
@@ -680,10 +680,11 @@ def _solve_on_active_set(
             _, mu, info = _dposv(B @ B.T, -(B @ y) - h[W], lower=1)
             if info != 0 or not np.isfinite(mu).all():
                 return None
-            k = int(np.argmin(mu))
-            if mu[k] < -1e-10:
-                W.pop(k)
-                B = np.delete(B, k, axis=0)
+            neg = mu < -1e-10
+            if neg.any():  # drop every row with a negative multiplier
+                keep = ~neg
+                W = [i for i, k in zip(W, keep.tolist(), strict=True) if k]
+                B = B[keep]
                 continue
             x = x_u - R_inv @ (B.T @ mu)
         else:
