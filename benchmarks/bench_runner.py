@@ -25,7 +25,7 @@ from proact.experiments.runner import SINGLE_THREAD_ENV, Job, run_job
 from proact.sim import Scenario, run_episode
 
 
-def _warm(_: int) -> int:
+def _warm(_: int = 0) -> int:
     import proact.sim  # noqa: F401  (the import is the warm-up)
 
     return os.getpid()
