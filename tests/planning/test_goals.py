@@ -109,3 +109,30 @@ def test_presentation_keeps_the_simulated_upright_worker_outside_d_min(robot):
         assert goal.success and "back" not in goal.reason, goal.reason
         assert goal.clearance > 0.05
         q = goal.q
+
+
+def test_stance_tracker_ignores_reaches_and_keeps_the_station_laterally() -> None:
+    """The median stance follows where the worker stands, not a reach's lean or a side step."""
+    from proact.planning import GoalConfig, StanceTracker
+
+    cfg = GoalConfig()
+    tracker = StanceTracker(cfg, window=10.0, period=0.2)
+    assert tracker.anchor() is None
+    body = BodyModel()
+    rng = np.random.default_rng(0)
+    for k in range(50):
+        kp = upright_worker_keypoints(hip_x=1.6)
+        if k % 3 == 0:  # a third of the samples lean 0.25 m forward and sideways
+            kp = kp + np.array([-0.25, -0.2, 0.0])
+        kp = kp + rng.normal(0.0, 0.005, kp.shape)
+        tracker.update(0.2 * k, HumanEstimate.exact(body.capsules(kp)))
+    anchor = tracker.anchor()
+    assert anchor is not None and not anchor.nominal
+    assert abs(anchor.hip[0] - 1.6) < 0.02
+    assert anchor.hip[1] == cfg.nominal_hip[1]
+    lateral = StanceTracker(cfg, track_lateral=True)
+    for k in range(20):
+        kp = upright_worker_keypoints(hip_x=1.6, hip_y=0.3)
+        lateral.update(0.2 * k, HumanEstimate.exact(body.capsules(kp)))
+    got = lateral.anchor()
+    assert got is not None and abs(got.hip[1] - 0.3) < 1e-9

@@ -164,3 +164,20 @@ def test_thread_mode_plans_in_the_background(scene):
         assert rp.plan is not None and rp.plan.feasible
     finally:
         rp.close()
+
+
+def test_holding_at_the_goal_replans_only_when_the_human_comes_inside_d_min(scene):
+    """At its goal the robot is not chased away by a worker moving outside d_min (the
+    worker reaching in to insert); coming inside d_min of the held pose triggers a plan."""
+    cfg = ReplanConfig(mode="deterministic", latency=0.0, min_interval=0.0)
+
+    def far_then_moving(t):  # moves 0.1 m but stays well clear of the held pose
+        return _human(0.0, hip_x=1.6 if t < 3.0 else 1.5)
+
+    log, rp = _run(scene, cfg, steps=500, human_at=far_then_moving)
+    assert np.abs(log[-1, :7] - scene.q_goal).max() < 0.02
+    assert rp.stats.triggers.get("human", 0) == 0
+    # Same run with hold_relevance_margin large enough to count the move as mattering.
+    eager = cfg.model_copy(update={"hold_relevance_margin": 5.0})
+    _, rp2 = _run(scene, eager, steps=500, human_at=far_then_moving)
+    assert rp2.stats.triggers.get("human", 0) >= 1

@@ -19,7 +19,7 @@ from proact.planning.cfs import (
     predict_human_obstacles,
     solve_slsqp,
 )
-from proact.planning.goals import GoalConfig, GoalSolver, JointGoal, WorkerAnchor
+from proact.planning.goals import GoalConfig, GoalSolver, JointGoal, StanceTracker, WorkerAnchor
 from proact.planning.kinematics import TrajectoryDistances, TrajectoryKinematics
 from proact.planning.replan import (
     FallbackReference,
@@ -46,6 +46,7 @@ __all__ = [
     "ReplanStats",
     "Replanner",
     "SplineReference",
+    "StanceTracker",
     "TrajectoryDistances",
     "TrajectoryKinematics",
     "WorkerAnchor",

@@ -56,7 +56,7 @@ from proact.robot.distance import pair_distances
 from proact.robot.ik import solve_ik
 from proact.robot.model import Robot
 
-__all__ = ["GoalConfig", "GoalSolver", "JointGoal", "WorkerAnchor"]
+__all__ = ["GoalConfig", "GoalSolver", "JointGoal", "StanceTracker", "WorkerAnchor"]
 
 FloatArray = NDArray[np.float64]
 
@@ -123,6 +123,60 @@ class WorkerAnchor:
             round(float(self.hip[1]) / bin_size),
             round(self.shoulder_height / bin_size),
         )
+
+
+class StanceTracker:
+    """Where the worker *stands*, as the running median of the estimated anchor.
+
+    A worker reaching for a block leans, twists and sways by 0.2-0.3 m; presenting the
+    container in front of that momentary pose puts it off to the side of where the worker
+    will stand to insert. The median over the last `window` [s] of estimates (sampled every
+    `period` [s]) follows a worker who steps to a new place but ignores the reaches.
+
+    Laterally the stance is the station's (`GoalConfig.nominal_hip[1]`) unless
+    `track_lateral`: a worker steps sideways to line the inserting hand up with the hole, so
+    following the hip sideways feeds back (display moves, worker steps, display moves ...);
+    measured in the demo episode, the hip drifted 0.2 m over four surfaces that way.
+    """
+
+    def __init__(
+        self,
+        config: GoalConfig,
+        *,
+        window: float = 10.0,
+        period: float = 0.2,
+        track_lateral: bool = False,
+    ) -> None:
+        self.config = config
+        self.track_lateral = track_lateral
+        self.period = period
+        self._n = max(1, round(window / period))
+        self._samples: list[tuple[FloatArray, float, FloatArray]] = []
+        self._last_t = -np.inf
+
+    def update(self, t: float, human: HumanEstimate | None) -> None:
+        """Add the estimate at time t [s] (sampled every `period`; nominal ones ignored)."""
+        if t - self._last_t < self.period:
+            return
+        a = WorkerAnchor.from_estimate(human, self.config)
+        if a.nominal:
+            return
+        self._last_t = t
+        self._samples.append((a.hip, a.shoulder_height, a.chest))
+        if len(self._samples) > self._n:
+            del self._samples[0]
+
+    def anchor(self) -> WorkerAnchor | None:
+        """The median stance, or None before any estimate."""
+        if not self._samples:
+            return None
+        hip = np.median(np.stack([s[0] for s in self._samples]), axis=0)
+        chest = np.median(np.stack([s[2] for s in self._samples]), axis=0)
+        height = float(np.median([s[1] for s in self._samples]))
+        if not self.track_lateral:
+            y = float(self.config.nominal_hip[1])
+            hip[1], chest[1] = y, y
+        return WorkerAnchor(hip, height, chest, False)
 
 
 @dataclass(frozen=True)
@@ -247,13 +301,22 @@ class GoalSolver:
         return q, False, self.clearance(q, human), "no IK solution with enough clearance"
 
     def display_surface(
-        self, surface: int, q_current: ArrayLike, human: HumanEstimate | None = None
+        self,
+        surface: int,
+        q_current: ArrayLike,
+        human: HumanEstimate | None = None,
+        anchor: WorkerAnchor | None = None,
     ) -> JointGoal:
-        """The joint goal presenting `surface` (1..4) to the worker (see the module docstring)."""
+        """The joint goal presenting `surface` (1..4) to the worker (see the module docstring).
+
+        The presentation is placed from `anchor` (e.g. a `StanceTracker`'s) when given, else
+        from `human`'s current pose; clearance is always checked against `human`.
+        """
         if not 1 <= surface <= N_SURFACES:
             raise ValueError(f"surface must be in 1..{N_SURFACES}, got {surface}")
         q_now = np.asarray(q_current, dtype=np.float64).reshape(self.robot.dof)
-        anchor = WorkerAnchor.from_estimate(human, self.config)
+        if anchor is None:
+            anchor = WorkerAnchor.from_estimate(human, self.config)
         key = (surface, *anchor.key(self.config.cache_bin))
         hit = self._cache.get(key)
         if hit is not None:

@@ -11,7 +11,10 @@ When to replan (checked each tick, at most one plan in flight, requests at least
 - the human moved enough to matter: an avoided part moved more than `human_move_threshold`
   since the human snapshot the current plan was made with, and the rest of the current plan
   comes within d_min + `relevance_margin` of the human now, or the plan itself was bent by
-  the human (its clearance was below `relevance_margin`) and may now be shortened;
+  the human (its clearance was below `relevance_margin`) and may now be shortened; once the
+  plan has reached the goal and the robot holds there, only when the human comes within
+  d_min + `hold_relevance_margin` of the held pose (a worker reaching in to insert must not
+  chase the container away; the safety controller guards the near term either way);
 - the plan is nearly consumed (less than `consumed_fraction` of its duration left) and its
   end is not the goal;
 - the robot is off the reference by more than `deviation_threshold` (the safety controller
@@ -81,6 +84,8 @@ class ReplanConfig(Config):
     goal_tolerance: float = Field(1e-3, gt=0.0)  # goal changed / reached
     human_move_threshold: float = Field(0.05, gt=0.0)
     relevance_margin: float = Field(0.15, ge=0.0)
+    hold_relevance_margin: float = Field(0.0, ge=0.0)  # [m] while holding at the goal
+    hold_tolerance: float = Field(0.02, gt=0.0)  # [rad] the robot counts as at its goal
     consumed_fraction: float = Field(0.5, ge=0.0, le=1.0)
     deviation_threshold: float = Field(0.1, gt=0.0)
     prediction_time: float = Field(0.5, ge=0.0, le=10.0)  # human velocity extrapolation
@@ -360,6 +365,11 @@ class Replanner:
                 float(np.max(np.linalg.norm(now.b - before.b, axis=1))),
             )
             if moved > cfg.human_move_threshold:
+                holding = reached and self._angle_gap(q, self._goal) < cfg.hold_tolerance
+                if holding:
+                    if self._remaining_clearance(t, human) < cfg.hold_relevance_margin:
+                        return "human"
+                    return None
                 if self._plan.min_clearance < cfg.relevance_margin:
                     return "human"
                 if self._remaining_clearance(t, human) < cfg.relevance_margin:

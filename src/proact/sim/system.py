@@ -43,6 +43,7 @@ from proact.human.safety_spec import SafetySpec
 from proact.intention.model import OnlineIntentionPredictor
 from proact.perception.filter import FilterConfig, KeypointFilter
 from proact.perception.sources import RawFrame, SimulatedSensor
+from proact.planning.goals import GoalConfig, StanceTracker, WorkerAnchor
 from proact.robot import Robot
 from proact.sim.baseline import Decider
 from proact.sim.scenario import SafetyConfig
@@ -117,7 +118,11 @@ class GoalsLike(Protocol):
     """What the tick needs from the goal solver (`proact.planning.GoalSolver`)."""
 
     def display_surface(
-        self, surface: int, q_current: FloatArray, human: HumanEstimate | None
+        self,
+        surface: int,
+        q_current: FloatArray,
+        human: HumanEstimate | None,
+        anchor: WorkerAnchor | None = None,
     ) -> Any: ...
 
 
@@ -323,8 +328,12 @@ class System:
     _command: int | None = None
     _objects: FloatArray = field(default_factory=lambda: np.full((N_BLOCKS, 3), np.nan))
     _held: int | None = None  # block seen leaving the table and not inserted yet
+    # Where the worker stands (median over seconds): a reach's lean must not move the display.
+    _stance: StanceTracker | None = None
 
     def __post_init__(self) -> None:
+        if self._stance is None:
+            self._stance = StanceTracker(getattr(self.goals, "config", GoalConfig()))
         if self.safety is None:
             self.safety = NoFilter(self.robot_model, self.spec)
         if self.tracker is None:
@@ -353,6 +362,8 @@ class System:
         if self._tick % self.perception_every == 0:
             frame = sensor.read(t)
             self._estimate = self.perception.step(t, frame.frames)
+            assert self._stance is not None
+            self._stance.update(t, self._estimate)
             seen_before = np.isfinite(self._objects).all(axis=1)
             seen_now = np.isfinite(frame.objects).all(axis=1)
             gone = np.flatnonzero(seen_before & ~seen_now)
@@ -387,7 +398,10 @@ class System:
         replanned = False
         goal_q: FloatArray | None = None
         if decision.goal_surface is not None and decision.goal_surface != self._goal_surface:
-            goal = self.goals.display_surface(decision.goal_surface, state.q, self._estimate)
+            assert self._stance is not None
+            goal = self.goals.display_surface(
+                decision.goal_surface, state.q, self._estimate, self._stance.anchor()
+            )
             goal_q = np.asarray(goal.q)
             self._goal_surface = decision.goal_surface
             replanned = True
