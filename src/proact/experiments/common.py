@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import math
 import time
@@ -244,3 +245,24 @@ def study_args(
     extra(ap)
     a = ap.parse_args(argv)
     return StudyOptions(a.out, a.quick, Engine(workers=a.jobs, dask=a.dask)), a
+
+
+def seeded_study_main(
+    name: str,
+    argv: Sequence[str] | None,
+    design: Callable[[bool], Any],
+    run: Callable[[StudyOptions, Any], Path],
+    default_seeds: int,
+) -> int:
+    """`python -m proact.experiments.<name> [--seeds N] [--time-limit T] ...` for a study whose
+    design (a dataclass with `seeds` and `time_limit`) is resized from the command line."""
+
+    def extra(ap: argparse.ArgumentParser) -> None:
+        ap.add_argument("--seeds", type=int, default=default_seeds)
+
+    opts, a = study_args(name, argv, extra)
+    d = design(opts.quick)
+    if not opts.quick:
+        d = dataclasses.replace(d, seeds=tuple(range(a.seeds)), time_limit=a.time_limit)
+    print(f"results: {run(opts, d)}")
+    return 0

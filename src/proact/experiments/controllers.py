@@ -10,9 +10,8 @@ minima), contacts with avoided and with allowed parts, and how often the filter 
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,9 +22,9 @@ from proact.experiments.common import (
     describe,
     markdown_table,
     run_logged,
+    seeded_study_main,
     stamp,
     standins_of,
-    study_args,
     vary,
     write_csv,
     write_json,
@@ -219,16 +218,7 @@ def run(opts: StudyOptions, d: _Design | None = None) -> Path:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """`python -m proact.experiments.controllers [--seeds N] [--time-limit T] ...`."""
-
-    def extra(ap: argparse.ArgumentParser) -> None:
-        ap.add_argument("--seeds", type=int, default=3)
-
-    opts, a = study_args("controllers", argv, extra)
-    d = _design(opts.quick)
-    if not opts.quick:
-        d = replace(d, seeds=tuple(range(a.seeds)), time_limit=a.time_limit)
-    print(f"results: {run(opts, d)}")
-    return 0
+    return seeded_study_main("controllers", argv, _design, run, default_seeds=3)
 
 
 if __name__ == "__main__":

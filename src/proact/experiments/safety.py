@@ -13,9 +13,8 @@ ticks where the filter acted shaded, the distance to the allowed parts dashed.
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,9 +24,9 @@ from proact.experiments.common import (
     StudyOptions,
     markdown_table,
     run_logged,
+    seeded_study_main,
     stamp,
     standins_of,
-    study_args,
     vary,
     write_csv,
     write_json,
@@ -220,16 +219,7 @@ def run(opts: StudyOptions, d: _Design | None = None) -> Path:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """`python -m proact.experiments.safety [--seeds N] [--time-limit T] ...` (a resized study)."""
-
-    def extra(ap: argparse.ArgumentParser) -> None:
-        ap.add_argument("--seeds", type=int, default=2)
-
-    opts, a = study_args("safety", argv, extra)
-    d = _design(opts.quick)
-    if not opts.quick:
-        d = replace(d, seeds=tuple(range(a.seeds)), time_limit=a.time_limit)
-    print(f"results: {run(opts, d)}")
-    return 0
+    return seeded_study_main("safety", argv, _design, run, default_seeds=2)
 
 
 if __name__ == "__main__":
