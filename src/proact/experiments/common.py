@@ -266,3 +266,11 @@ def seeded_study_main(
         d = dataclasses.replace(d, seeds=tuple(range(a.seeds)), time_limit=a.time_limit)
     print(f"results: {run(opts, d)}")
     return 0
+
+
+def write_summary(out: Path, lines: list[str], standins: Sequence[str]) -> None:
+    """Write `out/summary.md` from markdown `lines`, naming any simulator stand-ins in use."""
+    md = list(lines)
+    if standins:
+        md.append(f"\nsimulator stand-ins in use: {', '.join(standins)}")
+    (out / "summary.md").write_text("\n".join(md) + "\n", encoding="utf-8")

@@ -37,6 +37,7 @@ from proact.experiments.common import (
     standins_of,
     write_csv,
     write_json,
+    write_summary,
 )
 from proact.experiments.runner import EpisodeResult, Job
 from proact.geometry import Capsules
@@ -240,9 +241,7 @@ def analyse(
         f"{ol['min_distance_avoided']:.3f} m, {ol['contacts_avoided']} contacts, "
         f"{ol['frames_within_d_min']} frames inside d_min",
     ]
-    if doc["standins"]:
-        md.append(f"\nsimulator stand-ins in use: {', '.join(doc['standins'])}")
-    (out / "summary.md").write_text("\n".join(md) + "\n", encoding="utf-8")
+    write_summary(out, md, doc["standins"])
     return doc
 
 

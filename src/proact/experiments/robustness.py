@@ -29,6 +29,7 @@ from proact.experiments.common import (
     vary,
     write_csv,
     write_json,
+    write_summary,
 )
 from proact.experiments.runner import EpisodeResult, Job
 from proact.sim import Scenario
@@ -163,9 +164,7 @@ def analyse(results: list[EpisodeResult], out: Path, *, quick: bool = False) -> 
         "",
         f"contacts with avoided parts (all episodes): {doc['contacts_avoided']}",
     ]
-    if doc["standins"]:
-        md.append(f"\nsimulator stand-ins in use: {', '.join(doc['standins'])}")
-    (out / "summary.md").write_text("\n".join(md) + "\n", encoding="utf-8")
+    write_summary(out, md, doc["standins"])
     return doc
 
 
