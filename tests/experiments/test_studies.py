@@ -149,7 +149,7 @@ def test_controller_rows_aggregate_per_controller_and_system() -> None:
 def test_robustness_design_varies_orders_layouts_and_workers() -> None:
     jobs = robustness.jobs(quick=False)
     groups = {g: [j for j in jobs if j.tags["group"] == g] for g in robustness.GROUPS}
-    orders = {j.scenario.worker.params.surface_order for j in groups["preferences"]}
+    orders = {j.scenario.worker.params.get("surface_order") for j in groups["preferences"]}
     assert len(orders) == 4 and None not in orders
     assert len({j.scenario.layout.seed for j in groups["layouts"]}) == 6
     assert {j.scenario.worker.index for j in groups["workers"]} == set(range(8))

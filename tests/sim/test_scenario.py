@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from proact.errors import ScenarioError
@@ -77,3 +78,43 @@ def test_worker_params_layer_scene_defaults_under_the_scenario_keys() -> None:
     c = worker_params(WorkerConfig(model="population", index=5, population_seed=1))
     assert a == b and a != c
     assert a.insert_standoff == SCENE_WORKER_DEFAULTS["insert_standoff"]
+
+
+def test_study_variants_keep_the_population_members_own_parameters() -> None:
+    """Regression: `vary` dumps and re-validates the scenario; with `params` as a full
+    WorkerParams every key counted as given, so every population member became the default
+    worker (stature 1.75 m, speed 1.0, insert_standoff 0.25) in every study."""
+    from proact.experiments.common import vary
+    from proact.human.population import sample_population
+    from proact.sim.episode import worker_params
+    from proact.sim.scenario import SCENE_WORKER_DEFAULTS
+
+    pop = sample_population(50, np.random.default_rng(0))
+    base = Scenario.preset("table1")
+    for i in (0, 3, 7):
+        sc = vary(base, {"worker": {"model": "population", "index": i}, "layout": {"seed": 9}})
+        p = worker_params(sc.worker)
+        assert p.stature == pop[i].stature and p.speed == pop[i].speed
+        assert p.insert_standoff == SCENE_WORKER_DEFAULTS["insert_standoff"]
+        again = Scenario.model_validate(sc.model_dump(mode="json"))
+        assert worker_params(again.worker) == p
+    assert (
+        len(
+            {
+                worker_params(
+                    vary(base, {"worker": {"model": "population", "index": i}}).worker
+                ).stature
+                for i in range(10)
+            }
+        )
+        > 3
+    )
+
+
+def test_unknown_worker_parameter_is_named() -> None:
+    from proact.sim.scenario import WorkerConfig
+
+    with pytest.raises(ValueError, match="statue"):
+        WorkerConfig.model_validate({"params": {"statue": 1.8}})
+    with pytest.raises(ValueError, match="speed"):
+        WorkerConfig.model_validate({"params": {"speed": -1.0}})

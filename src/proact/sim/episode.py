@@ -192,8 +192,7 @@ def worker_params(cfg: WorkerConfig) -> WorkerParams:
         base = pop[cfg.index]
     else:
         base = WorkerParams()
-    overrides = {k: getattr(cfg.params, k) for k in cfg.params.model_fields_set}
-    return WorkerParams.model_validate(base.model_dump() | SCENE_WORKER_DEFAULTS | overrides)
+    return WorkerParams.model_validate(base.model_dump() | SCENE_WORKER_DEFAULTS | cfg.params)
 
 
 def _handedness(scenario: Scenario) -> str:

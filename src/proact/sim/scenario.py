@@ -27,7 +27,7 @@ from __future__ import annotations
 import itertools
 from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -174,14 +174,25 @@ class WorkerConfig(Config):
 
     model: Literal["default", "population", "scripted", "recorded"] = "default"
     # Keys given under `params` override the model's values; `SCENE_WORKER_DEFAULTS` applies
-    # under them (see proact.sim.episode.worker_params).
-    params: WorkerParams = WorkerParams()
+    # under them (see proact.sim.episode.worker_params). A plain mapping of the overridden
+    # keys only (checked against `WorkerParams`), so that dumping and re-validating a scenario
+    # (studies do, `proact.experiments.common.vary`) keeps a population member's own values.
+    params: dict[str, Any] = Field(default_factory=dict)
     index: int = Field(0, ge=0)
     population_seed: int = 0
     population_size: int = Field(50, ge=1)
     disturbances: bool = False
     file: Path | None = None
     placement: RecordedPlacement = RecordedPlacement()
+
+    @field_validator("params")
+    @classmethod
+    def _params(cls, v: dict[str, Any]) -> dict[str, Any]:
+        unknown = sorted(set(v) - set(WorkerParams.model_fields))
+        if unknown:
+            raise ValueError(f"unknown worker parameter(s) {unknown}")
+        checked = WorkerParams.model_validate(WorkerParams().model_dump() | v)
+        return {k: getattr(checked, k) for k in v}
 
     @model_validator(mode="after")
     def _check(self) -> WorkerConfig:
