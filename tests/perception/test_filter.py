@@ -282,8 +282,9 @@ def test_missing_keypoint_bound_grows_with_max_speed() -> None:
 
 
 def test_long_occlusion_is_bounded_by_the_rigid_forearm() -> None:
-    """A wrist hidden for 1 s while it circles the seen elbow: its bound stops growing at the
-    learnt forearm length + elbow bound instead of 2 m, and always holds the true wrist."""
+    """A wrist hidden for 1 s while it circles the seen elbow: its bound stops growing at twice
+    the learnt forearm length + the elbow bound (its centre is kept on the forearm's reach of
+    the elbow, not moved onto the elbow) instead of 2 m, and always holds the true wrist."""
     f = KeypointFilter()
     el = keypoint_index("r_elbow")
     fore = POSE[WR] - POSE[el]
@@ -299,8 +300,9 @@ def test_long_occlusion_is_bounded_by_the_rigid_forearm() -> None:
         f.update(RawFrame(i * DT, kp))
         s = f.keypoints(i * DT)
         assert np.linalg.norm(s.position[WR] - true_wrist) <= s.pos_bound[WR]
-    assert s.pos_bound[WR] <= L + s.pos_bound[el] + 0.02
-    assert s.pos_bound[WR] < 0.4
+    assert s.pos_bound[WR] <= 2 * L + s.pos_bound[el] + 0.02
+    assert s.pos_bound[WR] < 0.7
+    assert np.linalg.norm(s.position[WR] - s.position[el]) <= L + 0.02
     est = f.estimate(59 * DT)
     assert "r_hand" in est.capsules.names
 
@@ -536,3 +538,49 @@ def test_estimate_is_cached_until_the_next_update() -> None:
     f.update(RawFrame(0.1, POSE))
     b = f.estimate(0.2)
     assert b is not a and b.age == pytest.approx(0.1)
+
+
+def test_centres_stay_near_a_still_worker_through_the_default_sensor() -> None:
+    """Regression: occlusions and glitches of the default sensor must not move the reported
+    centres (which the SSA and the planner act on) far from a still worker. The segment cap
+    used to put a briefly hidden shoulder onto the neck (0.19 m) and a re-acquired glitch was
+    reported at the glitch: the 99th percentile error was 0.19 m; now it is ~5 cm."""
+    sensor = SimulatedSensor(SensorConfig(), np.random.default_rng(3))
+    f = KeypointFilter()
+    errors, covered = [], []
+    for k in range(int(60.0 / 0.03)):
+        t = k * 0.03
+        f.update_all(sensor.observe(t, POSE))
+        if t < 1.0:
+            continue
+        s = f.keypoints(t)
+        e = np.linalg.norm(s.position - POSE, axis=1)
+        errors.append(e)
+        covered.append(e <= s.pos_bound)
+    err = np.asarray(errors)
+    assert np.percentile(err, 99) < 0.07
+    assert np.mean(err > 0.10) < 0.002
+    assert np.mean(covered) > 0.99
+
+
+def test_an_unconfirmed_reacquisition_is_reported_at_the_anchor() -> None:
+    """A glitch that lasts until the gate has to accept it stays a bound, not a centre, until
+    it is confirmed; a glitch that ends in time never moves the centre."""
+    cfg = FilterConfig()
+    f = KeypointFilter(cfg)
+    for i in range(30):
+        f.update(RawFrame(i * DT, POSE))
+    jump = POSE.copy()
+    jump[WR] += np.array([0.0, 0.0, 0.25])
+    i = 30
+    while not f.tentative[WR]:  # rejected until reachable, then accepted as contested
+        f.update(RawFrame(i * DT, jump))
+        s = f.keypoints(i * DT)
+        np.testing.assert_allclose(s.position[WR], POSE[WR], atol=0.02)
+        i += 1
+        assert i < 60
+    s = f.keypoints((i - 1) * DT)
+    np.testing.assert_allclose(s.position[WR], POSE[WR], atol=0.02)
+    assert s.pos_bound[WR] >= 0.25  # the glitched track is inside the bound
+    f.update(RawFrame(i * DT, POSE))  # back to the anchor: switches back
+    np.testing.assert_allclose(f.keypoints(i * DT).position[WR], POSE[WR], atol=0.02)

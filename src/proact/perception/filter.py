@@ -44,15 +44,19 @@ one 33 ms frame later) or implausible, and is rejected and counted. Rejected or 
 keypoints are held: their balls keep growing, so a real motion the gate missed is accepted as
 soon as it is reachable. Such a contested re-acquisition (accepted after rejections) may itself
 be a lasting glitch, so the old track is kept as an anchor for `confirm_frames` accepted frames:
-meanwhile the reported ball also covers the anchor's ball, and a measurement back near the
-anchor switches back to it. Thus a multi-frame glitch costs a larger bound, not a wrong one.
+meanwhile the reported keypoint stays centred on the anchor (so a controller that uses the
+centre alone does not jump with a glitch) and its ball also covers the new track's ball, and a
+measurement back near the anchor switches back to it. Thus a multi-frame glitch costs a larger
+bound, not a wrong one, and the centre moves to the new track only once it is confirmed.
 
 Rigid segments: the filter learns the longest length seen of each skeleton segment (neck-nose,
 neck-shoulders, neck-hip, upper arms, forearms) from confirmed, simultaneously updated
-keypoint pairs. Once a length has `segment_min_samples` samples, a keypoint whose ball is
-larger than its neighbour's ball grown by that length (+ pos_margin) takes the latter: a wrist
-hidden behind the container for a second stays within a forearm of its seen elbow instead of
-within 2 m of where it was last seen. (Assumes the true segment lengths do not grow.)
+keypoint pairs. Once a length L has `segment_min_samples` samples, the truth of a keypoint also
+lies within its neighbour's ball grown by L (+ pos_margin): a wrist hidden behind the container
+for a second stays within a forearm of its seen elbow instead of within 2 m of where it was
+last seen. Its centre is then pulled onto the bone's reach from the neighbour (at most L from
+it, in the held direction), and its radius is the smaller of the two balls seen from there
+(at most 2 L plus the neighbour's radius). (Assumes the true segment lengths do not grow.)
 
 Validity: when no keypoint has been accepted for `timeout` [s] (or never), the estimate is
 `HumanEstimate.none` (valid=False): the safety controller must act on the worst case.
@@ -224,6 +228,9 @@ class KeypointFilter:
         self._trk = _Track.empty()  # the current hypothesis
         self._anc = _Track.empty()  # the anchor: the track before a contested re-acquisition
         self._tentative = np.zeros(N_KP, dtype=np.int64)  # accepted frames left to confirm
+        # While tentative: report the anchor's centre (True: the current track is the contested
+        # re-acquisition) or the current track's (False: switched back, the anchor is it).
+        self._centre_anchor = np.zeros(N_KP, dtype=bool)
         self._streak = np.zeros(N_KP, dtype=np.int64)  # consecutive rejections
         self._seg_len = np.zeros(len(_EDGES))  # [m] longest segment length seen
         self._seg_n = np.zeros(len(_EDGES), dtype=np.int64)  # fresh samples of it
@@ -330,9 +337,11 @@ class KeypointFilter:
         if contested.any():
             trk.copy_rows_to(self._anc, idx[contested])
             self._tentative[idx[contested]] = c.confirm_frames
+            self._centre_anchor[idx[contested]] = True
         if back.any():
             trk.swap_rows(self._anc, idx[back])
             self._tentative[idx[back]] = c.confirm_frames
+            self._centre_anchor[idx[back]] = False
         accepted = ok | back
         rej = idx[~accepted]
         st.rejected[rej] += 1
@@ -415,17 +424,27 @@ class KeypointFilter:
             r_vel = pr.r_vel
             tent = self._tentative[idx] > 0
             if tent.any():
-                # Unconfirmed re-acquisition: the ball around the estimate that also holds
-                # the anchor's ball.
+                # Unconfirmed re-acquisition: centred on the anchor (the established track;
+                # a jump the gate first rejected is more often a glitch than a real motion
+                # faster than the gate), with the ball also holding the new track's ball.
                 pa = self._predict(self._anc, idx[tent], t)
                 ca, ra = self._ball(pa)
-                radius[..., tent] = np.maximum(
-                    radius[..., tent], _norm(centre[..., tent, :] - ca) + ra
+                on_anchor = self._centre_anchor[idx[tent]]
+                sep = _norm(centre[..., tent, :] - ca)
+                va = np.broadcast_to(self._anc.v[idx[tent]], ca.shape)
+                v = v.copy()
+                vsep = _norm(v[..., tent, :] - va)
+                r_own, rv_own = radius[..., tent], r_vel[..., tent]
+                radius[..., tent] = np.where(
+                    on_anchor, np.maximum(ra, sep + r_own), np.maximum(r_own, sep + ra)
                 )
-                va = self._anc.v[idx[tent]]
-                r_vel[..., tent] = np.maximum(
-                    r_vel[..., tent], _norm(v[..., tent, :] - va) + pa.r_vel
+                r_vel[..., tent] = np.where(
+                    on_anchor,
+                    np.maximum(pa.r_vel, vsep + rv_own),
+                    np.maximum(rv_own, vsep + pa.r_vel),
                 )
+                centre[..., tent, :] = np.where(on_anchor[:, None], ca, centre[..., tent, :])
+                v[..., tent, :] = np.where(on_anchor[:, None], va, v[..., tent, :])
             pos[..., idx, :], rb[..., idx] = centre, radius
             vel[..., idx, :], rv[..., idx] = v, r_vel
             if self.config.use_segment_caps:
@@ -447,13 +466,22 @@ class KeypointFilter:
         for _ in range(2):
             for (i, j), L in zip(edges.tolist(), length.tolist(), strict=True):
                 for src, dst in ((i, j), (j, i)):
-                    cand = rb[..., src] + L
-                    better = cand < rb[..., dst]
+                    # The truth lies in dst's own ball and in src's ball grown by the bone.
+                    # Centre: dst's estimate pulled onto the bone's reach from src (a rigid
+                    # bone keeps its direction); radius: the smaller of the two balls seen
+                    # from that centre. (Centring on src would give the tightest ball but
+                    # moves a briefly hidden keypoint a whole bone away, e.g. a shoulder onto
+                    # the neck, which a controller using the centre would act on.)
+                    rel = pos[..., dst, :] - pos[..., src, :]
+                    dist = _norm(rel)
+                    scale = np.where(dist > L, L / np.maximum(dist, 1e-12), 1.0)
+                    centre = pos[..., src, :] + rel * scale[..., None]
+                    shift = dist - np.minimum(dist, L)
+                    cand = np.minimum(rb[..., dst] + shift, np.minimum(dist, L) + rb[..., src] + L)
+                    better = cand < rb[..., dst] - 1e-12
                     if np.any(better):
                         rb[..., dst] = np.where(better, cand, rb[..., dst])
-                        pos[..., dst, :] = np.where(
-                            better[..., None], pos[..., src, :], pos[..., dst, :]
-                        )
+                        pos[..., dst, :] = np.where(better[..., None], centre, pos[..., dst, :])
 
     @property
     def newest_stamp(self) -> float:
