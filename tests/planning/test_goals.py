@@ -136,3 +136,22 @@ def test_stance_tracker_ignores_reaches_and_keeps_the_station_laterally() -> Non
         lateral.update(0.2 * k, HumanEstimate.exact(body.capsules(kp)))
     got = lateral.anchor()
     assert got is not None and abs(got.hip[1] - 0.3) < 1e-9
+
+
+def test_min_backoff_presents_farther_and_is_not_served_from_a_nearer_cache(robot):
+    """min_backoff moves the presentation back toward the robot by at least that much; a
+    cached nearer pose of the same stance is not returned for it, a farther one is."""
+    solver = GoalSolver(robot)
+    human = _human(upright_worker_keypoints())
+    q0 = solver.home().q
+    near = solver.display_surface(1, q0, human)
+    step = solver.config.backoff_step
+    far = solver.display_surface(1, q0, human, min_backoff=step)
+    assert far.success and far.backoff >= step - 1e-12 and far.reason != "cached"
+    shift = near.T_world_container[:2, 3] - far.T_world_container[:2, 3]
+    to_worker = np.array([1.0, 0.0])  # the worker stands on +x
+    assert float(shift @ to_worker) == pytest.approx(far.backoff - near.backoff, abs=1e-9)
+    again = solver.display_surface(1, q0, human, min_backoff=step)
+    assert again.reason == "cached" and again.backoff == far.backoff
+    capped = solver.display_surface(1, q0, human, min_backoff=10.0)
+    assert capped.backoff <= solver.config.max_backoff + 1e-12

@@ -87,6 +87,14 @@ class GoalConfig(Config):
     home_center: tuple[float, float, float] = (0.35, 0.0, 0.35)  # [m] container centre at home
     home_yaw: float = 0.0  # [rad] rotation of the container about the vertical at home
     ik_seed: tuple[float, ...] = _KINOVA_HOME  # [rad] fallback IK seed
+    # A worker who leans into the presentation (head or torso inside d_min while carrying or
+    # inserting) and the robot holding its goal fight: the safety filter pushes the container
+    # away, the tracking pulls it back, it never settles. When the filter changed the command
+    # in at least `conflict_fraction` of the ticks over `conflict_window` [s] at one goal, and
+    # in each quarter of it (a sustained fight, not a reach passing by), the system presents
+    # farther away by one more `backoff_step` (kept for the episode).
+    conflict_window: float = Field(2.0, gt=0.0, le=30.0)
+    conflict_fraction: float = Field(0.15, gt=0.0, le=1.0)
 
 
 @dataclass(frozen=True)
@@ -185,7 +193,8 @@ class JointGoal:
 
     kind "display" (with `surface`) or "home"; `T_world_container` (4, 4) the container pose
     it realises; `clearance` [m] min over robot capsules x avoided parts of d - d_min at q
-    (+inf without a human); `success` False when IK did not converge (q is then the best try).
+    (+inf without a human); `success` False when IK did not converge (q is then the best try);
+    `backoff` [m] how far the presentation was moved back toward the robot.
     """
 
     q: FloatArray
@@ -195,6 +204,7 @@ class JointGoal:
     clearance: float
     success: bool
     reason: str = ""
+    backoff: float = 0.0  # [m] how far the pose was moved back toward the robot
 
 
 def _wrapped_distance(robot: Robot, q: FloatArray, q_ref: FloatArray) -> float:
@@ -306,11 +316,14 @@ class GoalSolver:
         q_current: ArrayLike,
         human: HumanEstimate | None = None,
         anchor: WorkerAnchor | None = None,
+        min_backoff: float = 0.0,
     ) -> JointGoal:
         """The joint goal presenting `surface` (1..4) to the worker (see the module docstring).
 
         The presentation is placed from `anchor` (e.g. a `StanceTracker`'s) when given, else
-        from `human`'s current pose; clearance is always checked against `human`.
+        from `human`'s current pose; clearance is always checked against `human`. The pose is
+        moved back toward the robot by at least `min_backoff` [m] (a worker who leans into the
+        presentation needs it farther away; see `proact.sim.system.System`).
         """
         if not 1 <= surface <= N_SURFACES:
             raise ValueError(f"surface must be in 1..{N_SURFACES}, got {surface}")
@@ -318,26 +331,34 @@ class GoalSolver:
         if anchor is None:
             anchor = WorkerAnchor.from_estimate(human, self.config)
         key = (surface, *anchor.key(self.config.cache_bin))
+        cfg = self.config
+        min_backoff = min(max(float(min_backoff), 0.0), cfg.max_backoff)
         hit = self._cache.get(key)
-        if hit is not None:
+        if hit is not None and hit.backoff >= min_backoff - 1e-9:
             clr = self.clearance(hit.q, human)
-            if clr >= self.config.clearance_margin:
+            if clr >= cfg.clearance_margin:
                 return JointGoal(
-                    hit.q, "display", surface, hit.T_world_container, clr, True, "cached"
+                    hit.q,
+                    "display",
+                    surface,
+                    hit.T_world_container,
+                    clr,
+                    True,
+                    "cached",
+                    hit.backoff,
                 )
         seeds = [q_now]
         if hit is not None:
             seeds.append(hit.q)
         seeds.append(self._seed)
-        cfg = self.config
-        n_steps = int(np.floor(cfg.max_backoff / cfg.backoff_step + 1e-9)) + 1
+        n_steps = int(np.floor((cfg.max_backoff - min_backoff) / cfg.backoff_step + 1e-9)) + 1
         last: JointGoal | None = None
         for s in range(n_steps):
-            backoff = s * cfg.backoff_step
+            backoff = min_backoff + s * cfg.backoff_step
             T_wc = self.container_pose(surface, anchor, backoff)
             q, ok, clr, why = self._solve(T_wc, seeds, q_now, human)
             reason = why if backoff == 0 else f"{why}; moved {backoff:.2f} m back toward the robot"
-            last = JointGoal(q, "display", surface, T_wc, clr, ok, reason)
+            last = JointGoal(q, "display", surface, T_wc, clr, ok, reason, backoff)
             if ok:
                 self._cache[key] = last
                 return last

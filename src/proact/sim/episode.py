@@ -426,5 +426,6 @@ def run_episode(
         "worker_viewpoint": WORKER_VIEWPOINT.tolist(),
         "standins": sorted(standins),
         "end_reason": end_reason,
+        "presentation_backoff": float(system.backoff),  # [m] leaning-worker adaptation
     }
     return EpisodeLog(arrays, events, meta, time.perf_counter() - wall0)

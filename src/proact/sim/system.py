@@ -16,6 +16,7 @@ ticks; between updates the last result is held.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, get_args
@@ -123,6 +124,7 @@ class GoalsLike(Protocol):
         q_current: FloatArray,
         human: HumanEstimate | None,
         anchor: WorkerAnchor | None = None,
+        min_backoff: float = 0.0,
     ) -> Any: ...
 
 
@@ -330,10 +332,19 @@ class System:
     _held: int | None = None  # block seen leaving the table and not inserted yet
     # Where the worker stands (median over seconds): a reach's lean must not move the display.
     _stance: StanceTracker | None = None
+    # Leaning-worker adaptation (GoalConfig.conflict_*): filter activity at the current goal,
+    # the presentation backoff [m] reached so far and the time the goal was last set.
+    _modified: deque[bool] = field(default_factory=deque)
+    _backoff: float = 0.0
+    _goal_t: float = -np.inf
+    _goal_cfg: GoalConfig = field(default_factory=GoalConfig)
 
     def __post_init__(self) -> None:
+        self._goal_cfg = getattr(self.goals, "config", GoalConfig())
+        n = max(1, round(self._goal_cfg.conflict_window / self.control_dt))
+        self._modified = deque(maxlen=n)
         if self._stance is None:
-            self._stance = StanceTracker(getattr(self.goals, "config", GoalConfig()))
+            self._stance = StanceTracker(self._goal_cfg)
         if self.safety is None:
             self.safety = NoFilter(self.robot_model, self.spec)
         if self.tracker is None:
@@ -342,6 +353,23 @@ class System:
     @property
     def estimate(self) -> HumanEstimate:
         return self._estimate
+
+    @property
+    def backoff(self) -> float:
+        """[m] how far presentations are moved back for this worker (leaning adaptation)."""
+        return self._backoff
+
+    def _conflict(self, t: float) -> bool:
+        """The robot and the worker fight over the current display goal (see GoalConfig)."""
+        cfg, log = self._goal_cfg, self._modified
+        if not self._goal_surface or self._backoff >= cfg.max_backoff - 1e-9:
+            return False
+        if log.maxlen is None or len(log) < log.maxlen or t - self._goal_t < cfg.conflict_window:
+            return False
+        if sum(log) < cfg.conflict_fraction * log.maxlen:
+            return False
+        flags = np.fromiter(log, dtype=bool, count=len(log))
+        return all(q.any() for q in np.array_split(flags, 4))  # sustained over the window
 
     def _planning_estimate(self) -> HumanEstimate:
         e = self._estimate
@@ -397,19 +425,32 @@ class System:
         )
         replanned = False
         goal_q: FloatArray | None = None
+        surface: int | None = None
         if decision.goal_surface is not None and decision.goal_surface != self._goal_surface:
+            surface = decision.goal_surface
+        elif self._conflict(t):
+            surface = self._goal_surface
+            self._backoff = min(
+                self._backoff + self._goal_cfg.backoff_step, self._goal_cfg.max_backoff
+            )
+        if surface is not None:
             assert self._stance is not None
             goal = self.goals.display_surface(
-                decision.goal_surface, state.q, self._estimate, self._stance.anchor()
+                surface, state.q, self._estimate, self._stance.anchor(), self._backoff
             )
             goal_q = np.asarray(goal.q)
-            self._goal_surface = decision.goal_surface
+            self._goal_surface = surface
+            self._goal_t = t
+            self._modified.clear()
             replanned = True
         self.planner.update(t, state.q, state.dq, goal_q, self._planning_estimate())
         ref = self.planner.reference(t + self.control_dt)
         u_nom = self.tracker.control(state, ref[0], ref[1], ref[2], dt=self.control_dt)
         u, info = self.safety.filter(state, self._estimate, u_nom, self.control_dt)
         robot.command(u)
+        self._modified.append(
+            bool(info.modified) and info.status in ("active", "infeasible", "degenerate")
+        )
         return TickInfo(
             u_nom,
             np.asarray(u),

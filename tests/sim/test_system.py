@@ -1,0 +1,137 @@
+"""System.tick wiring: the leaning-worker adaptation of the presentation (GoalConfig.conflict_*)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from proact.control import FilterInfo, RobotState
+from proact.human.estimate import HumanEstimate
+from proact.human.safety_spec import SafetySpec
+from proact.planning.demo import container_robot
+from proact.planning.goals import GoalConfig
+from proact.sim.baseline import Decision
+from proact.sim.system import SensorFrame, System
+
+DT = 0.03
+
+
+@dataclass
+class FakeRobot:
+    dof: int
+    t: float = 0.0
+
+    def read(self) -> RobotState:
+        return RobotState(np.zeros(self.dof), np.zeros(self.dof), self.t)
+
+    def command(self, u: np.ndarray) -> None:
+        self.t += DT
+
+
+class FakeSensor:
+    def read(self, t: float) -> SensorFrame:
+        return SensorFrame(t)
+
+
+@dataclass
+class ShowOne:
+    wants_truth_every_tick: bool = False
+
+    def decide(self, **_: object) -> Decision:
+        return Decision(goal_surface=1)
+
+
+@dataclass
+class RecordingGoals:
+    config: GoalConfig = field(default_factory=GoalConfig)
+    calls: list[tuple[int, float]] = field(default_factory=list)
+
+    def display_surface(self, surface, q_current, human, anchor=None, min_backoff=0.0):
+        self.calls.append((surface, min_backoff))
+
+        @dataclass
+        class G:
+            q: np.ndarray
+
+        return G(np.full(len(q_current), 0.1 * len(self.calls)))
+
+
+@dataclass
+class HoldPlanner:
+    q: np.ndarray | None = None
+    goals: list[np.ndarray] = field(default_factory=list)
+
+    def update(self, t, q, dq, goal, human) -> None:
+        self.q = np.asarray(q)
+        if goal is not None:
+            self.goals.append(np.asarray(goal))
+
+    def reference(self, t):
+        assert self.q is not None
+        z = np.zeros_like(self.q)
+        return self.q, z, z
+
+
+@dataclass
+class Filter:
+    """Modifies the command on the ticks `active(t)` says."""
+
+    active: object
+
+    def filter(self, state: RobotState, human: HumanEstimate, u_nom, dt):
+        on = bool(self.active(state.t))  # type: ignore[operator]
+        u = u_nom + (1.0 if on else 0.0)
+        return u, FilterInfo("active" if on else "idle", modified=on)
+
+
+def _system(active, config: GoalConfig | None = None) -> tuple[System, RecordingGoals]:
+    robot = container_robot()
+    goals = RecordingGoals(config or GoalConfig())
+    system = System(
+        robot_model=robot,
+        decider=ShowOne(),
+        spec=SafetySpec.default(),
+        control_dt=DT,
+        perception_every=1,
+        intention_every=3,
+        task_blocks=frozenset(range(1, 13)),
+        goals=goals,
+        planner=HoldPlanner(),
+        safety=Filter(active),  # type: ignore[arg-type]
+    )
+    return system, goals
+
+
+def _run(system: System, seconds: float) -> None:
+    robot, sensor = FakeRobot(system.robot_model.dof), FakeSensor()
+    for _ in range(round(seconds / DT)):
+        system.tick(robot, sensor)
+
+
+def test_a_fight_at_the_goal_presents_farther_step_by_step_up_to_the_cap() -> None:
+    """The filter changing every command at the goal: after each conflict window the same
+    surface is re-solved one backoff step farther, until max_backoff; never before."""
+    cfg = GoalConfig()
+    system, goals = _system(lambda t: True, cfg)
+    _run(system, 0.5 * cfg.conflict_window)
+    assert goals.calls == [(1, 0.0)]  # the first goal only
+    _run(system, 20.0)
+    backoffs = [b for _, b in goals.calls]
+    n_steps = round(cfg.max_backoff / cfg.backoff_step)
+    assert len(goals.calls) == 1 + n_steps
+    np.testing.assert_allclose(np.diff(backoffs), cfg.backoff_step)
+    assert system.backoff == pytest.approx(cfg.max_backoff)
+    assert all(s == 1 for s, _ in goals.calls)
+
+
+def test_brief_or_sparse_filter_activity_keeps_the_presentation() -> None:
+    """A reach past the container (0.8 s of activity: not in every quarter of the window) or
+    scattered corrections (one tick in ten, below conflict_fraction) keep the presentation."""
+    system, goals = _system(lambda t: 2.0 <= t < 2.8)
+    _run(system, 10.0)
+    system2, goals2 = _system(lambda t: round(t / DT) % 10 == 0)
+    _run(system2, 10.0)
+    assert goals.calls == [(1, 0.0)] and goals2.calls == [(1, 0.0)]
+    assert system.backoff == 0.0 and system2.backoff == 0.0
