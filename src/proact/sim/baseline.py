@@ -158,6 +158,11 @@ class ScriptedDecider:
         return Decision(goal_surface=surface)
 
 
-def OracleDecider(graph: TaskGraph) -> ProactiveDecider:
-    """The policy on the true intention, every tick, adopting a goal at once (k = 1)."""
-    return ProactiveDecider(graph, PolicyConfig(threshold=0.5, k=1), wants_truth_every_tick=True)
+def OracleDecider(graph: TaskGraph, config: PolicyConfig | None = None) -> ProactiveDecider:
+    """The policy on the true intention, every tick, adopting a goal at once (k = 1).
+
+    `config` (e.g. the proactive system's) gives the other settings (anticipation); its
+    threshold and k are replaced by 0.5 and 1."""
+    base = config if config is not None else PolicyConfig()
+    oracle = base.model_copy(update={"threshold": 0.5, "k": 1})
+    return ProactiveDecider(graph, oracle, wants_truth_every_tick=True)

@@ -172,12 +172,12 @@ def _decider(scenario: Scenario, graph: TaskGraph) -> Decider:
     if scenario.system == "baseline":
         return BaselineDecider()
     if scenario.system == "oracle":
-        return OracleDecider(graph)
+        return OracleDecider(graph, scenario.policy)
     if scenario.system == "scripted":
         return ScriptedDecider(
             list(scenario.robot_script), scenario.robot_script_period, scenario.rates.control_dt
         )
-    return ProactiveDecider(graph)
+    return ProactiveDecider(graph, scenario.policy)
 
 
 def worker_params(cfg: WorkerConfig) -> WorkerParams:

@@ -45,6 +45,7 @@ from proact.human.worker import WorkerParams
 from proact.perception.filter import FilterConfig
 from proact.perception.sources import SensorConfig
 from proact.planning import CFSConfig, GoalConfig, ReplanConfig
+from proact.policy import PolicyConfig
 
 __all__ = [
     "ControllerName",
@@ -238,6 +239,11 @@ class Scenario(Config):
     layout: LayoutConfig = LayoutConfig()
     perception: PerceptionConfig = PerceptionConfig()
     planning: PlanningConfig = PlanningConfig()
+    # The collaboration policy of the proactive and oracle systems (the oracle keeps its
+    # threshold 0.5 and k = 1). Anticipation on: when one surface is left, the robot turns to
+    # it as soon as the previous surface is done instead of waiting for the reach (the task
+    # graph already says where the worker goes); with no habit data it acts only then.
+    policy: PolicyConfig = PolicyConfig(anticipate=True)
     rates: RatesConfig = RatesConfig()
     blocks: list[int] = Field(default_factory=lambda: list(range(1, 13)))
     time_limit: float = Field(300.0, gt=0)  # [s] simulated; the episode stops 'incomplete'
