@@ -83,9 +83,16 @@ class HumanEstimate:
         return cls(valid=False, stamp=stamp, age=age)
 
     def parts(self, names: tuple[str, ...] | list[str]) -> HumanEstimate:
-        """The estimate restricted to the named parts that are present."""
+        """The estimate restricted to the named parts that are present.
+
+        When every present part is named the estimate itself is returned (no copy: the
+        planner restricts an already restricted estimate every tick).
+        """
         have = self.capsules.names or ()
-        idx = [i for i, n in enumerate(have) if n in set(names)]
+        wanted = set(names)
+        idx = [i for i, n in enumerate(have) if n in wanted]
+        if self.capsules.names is not None and len(idx) == len(have):
+            return self
         return HumanEstimate(
             self.capsules.subset(idx),
             self.vel_a[idx],

@@ -208,6 +208,10 @@ class TrajectoryKinematics:
         self._F0[:, :3] = np.eye(3)
         self.n_capsules = len(specs)
         self.gradient_bound = self._gradient_bound()
+        # Last forward kinematics: ((shape, bytes of Q), (a, b, J)); see `_segments_cached`.
+        self._fk_cache: (
+            tuple[tuple[tuple[int, ...], bytes], tuple[FloatArray, FloatArray, FloatArray]] | None
+        ) = None
 
     def _gradient_bound(self) -> FloatArray:
         """(nc,) an upper bound of |d dist / dq| (2-norm over the joints) of capsule c to any
@@ -294,6 +298,23 @@ class TrajectoryKinematics:
         pc = p[:, self._parent]
         return ends[..., 0] + pc, ends[..., 1] + pc
 
+    def _segments_cached(self, Q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """`capsule_segments` of Q (n, dof), reusing the last result when Q is the same.
+
+        The replanner checks a held pose against the moving human every tick: the same Q,
+        so its forward kinematics is computed once. One (key, value) attribute is read and
+        written as a whole, so concurrent use from two threads stays correct. The returned
+        arrays are shared: callers must not modify them.
+        """
+        key = (Q.shape, Q.tobytes())
+        cached = self._fk_cache
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        R, p, J = self._joint_poses(Q)
+        a, b = self._segments_from_poses(R, p)
+        self._fk_cache = (key, (a, b, J))
+        return a, b, J
+
     def pair_geometry(
         self,
         Q: ArrayLike,
@@ -310,8 +331,7 @@ class TrajectoryKinematics:
         Q = np.atleast_2d(np.asarray(Q, dtype=np.float64))
         if Q.shape[1] != self.dof:
             raise PlanningError(f"trajectory must have shape (n, {self.dof}), got {Q.shape}")
-        R, p, J = self._joint_poses(Q)
-        a, b = self._segments_from_poses(R, p)
+        a, b, J = self._segments_cached(Q)
         # Scalar products of every (robot, obstacle) axis pair from batched (nc, 3) x (3, m)
         # matrix products; the closest-point parameters as in `closest_points_segments`.
         d1 = b - a  # (n, nc, 3)

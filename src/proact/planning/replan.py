@@ -56,6 +56,7 @@ from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
 from proact.planning.cfs import (
     CFSPlanner,
+    PlanningProblem,
     PlanResult,
     minimum_jerk_duration,
     predict_human_obstacles,
@@ -216,6 +217,14 @@ class FallbackReference(Reference):
         return q, dq, ddq
 
 
+def _drop_repeated_tail(Q: FloatArray) -> FloatArray:
+    """Q (n, dof) without the rows of its trailing run of rows equal to the last one, except
+    the first row of that run (n >= 1 rows are kept)."""
+    same = (Q == Q[-1]).all(axis=1)
+    keep = Q.shape[0] - int(np.argmin(same[::-1])) + 1 if not same.all() else 1
+    return Q[:keep]
+
+
 # ---------------------------------------------------------------------------- the replanner
 @dataclass
 class ReplanStats:
@@ -355,7 +364,8 @@ class Replanner:
         remaining = self._ref.end_time - t
         if not reached and remaining < cfg.consumed_fraction * self._plan.duration:
             return "consumed"
-        now = human.parts(self.spec.avoided_parts).capsules
+        avoided = human.parts(self.spec.avoided_parts)
+        now = avoided.capsules
         before = self._plan_req.human
         if len(now) != len(before) or now.names != before.names:
             return "human"
@@ -367,25 +377,32 @@ class Replanner:
             if moved > cfg.human_move_threshold:
                 holding = reached and self._angle_gap(q, self._goal) < cfg.hold_tolerance
                 if holding:
-                    if self._remaining_clearance(t, human) < cfg.hold_relevance_margin:
+                    if self._remaining_clearance(t, avoided) < cfg.hold_relevance_margin:
                         return "human"
                     return None
                 if self._plan.min_clearance < cfg.relevance_margin:
                     return "human"
-                if self._remaining_clearance(t, human) < cfg.relevance_margin:
+                if self._remaining_clearance(t, avoided) < cfg.relevance_margin:
                     return "human"
         return None
 
     def _remaining_clearance(self, t: float, human: HumanEstimate) -> float:
-        """min d - d_min [m] of the rest of the current plan against the human now."""
+        """min d - d_min [m] of the rest of the current plan against the human now (its
+        avoided parts).
+
+        The human is held (no prediction), so every step sees the same obstacles and a run
+        of equal configurations at the end (the reference holding its last knot, the usual
+        case while the robot holds at its goal) has equal distances: only its first row is
+        evaluated (the minimum is the same, bit for bit, and a held pose costs 1 row, not 20).
+        """
         assert self._ref is not None and self._plan is not None
         dt = self._plan.dt
         times = t + dt * np.arange(1, self.planner.config.horizon + 1)
-        Q = np.stack([self._ref.evaluate(float(tk))[0] for tk in times])
+        Q = _drop_repeated_tail(np.stack([self._ref.evaluate(float(tk))[0] for tk in times]))
         caps, d_min = predict_human_obstacles(human, self.spec, 1, dt, prediction_time=0.0)
         if len(caps[0]) == 0:
             return float("inf")
-        prob = self.planner.problem(Q[0], None, Q[-1], caps[0], d_min)
+        prob = PlanningProblem.create(self.robot, Q[0], None, Q[-1], caps[0], d_min, len(Q))
         return self.planner.clearance(Q, prob)
 
     # ---------------------------------------------------------------- planning
