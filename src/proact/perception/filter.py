@@ -237,6 +237,7 @@ class KeypointFilter:
         self.stats = FilterStats()
         self.last_rejected = np.zeros(N_KP, dtype=bool)
         self._cache: tuple[tuple[float, int], HumanEstimate] | None = None
+        self._kp_cache: tuple[tuple[float, int], KeypointState] | None = None
 
     # ------------------------------------------------------------------ prediction
 
@@ -411,6 +412,34 @@ class KeypointFilter:
 
         A scalar `t` gives (9, 3) / (9,) arrays; `t` of shape (H,) gives (H, 9, 3) / (H, 9).
         """
+        if np.ndim(t) == 0:
+            kp = self._keypoints_at(float(t))  # (1, ...) arrays, shared with the estimate
+            return KeypointState(
+                kp.position[0].copy(),
+                kp.pos_bound[0].copy(),
+                kp.velocity[0].copy(),
+                kp.vel_bound[0].copy(),
+                kp.known.copy(),
+            )
+        return self._keypoints_many(np.asarray(t, dtype=np.float64))
+
+    def _keypoints_at(self, t: float) -> KeypointState:
+        """`keypoints` at the one time `t` [s] as a batch of one, (1, 9, 3) / (1, 9) arrays.
+
+        Cached until the next frame: the estimate and the intention model both ask for the
+        keypoints of the same tick. (A batch of one gives the same values as a scalar time:
+        every operation is elementwise or a per-row reduction.)
+        """
+        key = (t, self.stats.frames)
+        if self._kp_cache is None or self._kp_cache[0] != key:
+            kp = self._keypoints_many(np.array([t]))
+            for arr in (kp.position, kp.pos_bound, kp.velocity, kp.vel_bound, kp.known):
+                arr.flags.writeable = False  # shared: read-only
+            self._kp_cache = (key, kp)
+        return self._kp_cache[1]
+
+    def _keypoints_many(self, t: FloatArray) -> KeypointState:
+        """`keypoints` at the times `t` (H,) [s]."""
         lead = np.shape(t)
         idx = np.flatnonzero(self._known)
         pos = np.full((*lead, N_KP, 3), np.nan)
@@ -453,7 +482,14 @@ class KeypointFilter:
 
     def _cap_by_segments(self, pos: FloatArray, rb: FloatArray) -> None:
         """In place: a keypoint whose ball is larger than its neighbour's ball grown by the
-        segment length (a bone is rigid) takes that ball instead. Two passes along the chain."""
+        segment length (a bone is rigid) takes that ball instead. Two passes along the chain.
+
+        The steps (src -> dst along one bone) run in order, each seeing the updates of the
+        earlier ones. They are evaluated in one batch from the current step on: a step's
+        result is kept until the first step that changes a ball, which is applied, and the
+        batch is evaluated again after it (changes are rare, so this is one or two batches
+        instead of up to 32 single steps, with the same floating-point operations).
+        """
         usable = (self._seg_n >= self.config.segment_min_samples) & self._known[_EDGES].all(1)
         if not usable.any():
             return
@@ -463,25 +499,21 @@ class KeypointFilter:
         r_i, r_j = rb[..., edges[:, 0]], rb[..., edges[:, 1]]
         if not (np.any(r_i + length < r_j) or np.any(r_j + length < r_i)):
             return
-        for _ in range(2):
-            for (i, j), L in zip(edges.tolist(), length.tolist(), strict=True):
-                for src, dst in ((i, j), (j, i)):
-                    # The truth lies in dst's own ball and in src's ball grown by the bone.
-                    # Centre: dst's estimate pulled onto the bone's reach from src (a rigid
-                    # bone keeps its direction); radius: the smaller of the two balls seen
-                    # from that centre. (Centring on src would give the tightest ball but
-                    # moves a briefly hidden keypoint a whole bone away, e.g. a shoulder onto
-                    # the neck, which a controller using the centre would act on.)
-                    rel = pos[..., dst, :] - pos[..., src, :]
-                    dist = _norm(rel)
-                    scale = np.where(dist > L, L / np.maximum(dist, 1e-12), 1.0)
-                    centre = pos[..., src, :] + rel * scale[..., None]
-                    shift = dist - np.minimum(dist, L)
-                    cand = np.minimum(rb[..., dst] + shift, np.minimum(dist, L) + rb[..., src] + L)
-                    better = cand < rb[..., dst] - 1e-12
-                    if np.any(better):
-                        rb[..., dst] = np.where(better, cand, rb[..., dst])
-                        pos[..., dst, :] = np.where(better[..., None], centre, pos[..., dst, :])
+        # Steps in order: two passes; per bone (i, j) first i -> j, then j -> i.
+        src = np.tile(np.stack([edges[:, 0], edges[:, 1]], axis=1).reshape(-1), 2)
+        dst = np.tile(np.stack([edges[:, 1], edges[:, 0]], axis=1).reshape(-1), 2)
+        bone = np.tile(np.repeat(length, 2), 2)
+        k = 0
+        while k < src.size:
+            cand, centre, better = _segment_steps(pos, rb, src[k:], dst[k:], bone[k:])
+            hit = np.flatnonzero(better.reshape(-1, src.size - k).any(axis=0))
+            if hit.size == 0:
+                return
+            f, d = int(hit[0]), int(dst[k + hit[0]])
+            b = better[..., f]
+            rb[..., d] = np.where(b, cand[..., f], rb[..., d])
+            pos[..., d, :] = np.where(b[..., None], centre[..., f, :], pos[..., d, :])
+            k += f + 1
 
     @property
     def newest_stamp(self) -> float:
@@ -512,14 +544,18 @@ class KeypointFilter:
         return self._build_many(ts, t)
 
     def _build(self, t_eval: float, t_now: float) -> HumanEstimate:
-        return self._build_many(np.array([t_eval]), t_now)[0]
+        return self._build_many(np.array([t_eval]), t_now, single=True)[0]
 
-    def _build_many(self, ts: FloatArray, t_now: float) -> list[HumanEstimate]:
+    def _build_many(
+        self, ts: FloatArray, t_now: float, *, single: bool = False
+    ) -> list[HumanEstimate]:
+        """Estimates at the times `ts` (H,) [s]; `single`: ts is one time whose keypoints
+        may come from (and go to) the keypoint cache."""
         newest = self.newest_stamp
         age = t_now - newest if np.isfinite(newest) else np.inf
         if not age <= self.config.timeout:
             return [HumanEstimate.none(stamp=float(te), age=float(age)) for te in ts]
-        kp = self.keypoints(ts)
+        kp = self._keypoints_at(float(ts[0])) if single else self._keypoints_many(ts)
         a, b, radius, pb, va, vb, vbound = part_geometry(
             kp, self.body, self.config.v_max, self._radius
         )
@@ -546,6 +582,30 @@ class KeypointFilter:
             for arr in (out[-1].vel_a, out[-1].vel_b, out[-1].pos_bound, out[-1].vel_bound):
                 arr.flags.writeable = False  # shared by the estimate cache: read-only
         return out
+
+
+def _segment_steps(
+    pos: FloatArray, rb: FloatArray, src: NDArray[np.intp], dst: NDArray[np.intp], L: FloatArray
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """Segment-cap steps src -> dst with bone lengths L (K,) [m] from the balls (pos, rb):
+    the candidate radius (..., K), centre (..., K, 3) and whether it is smaller (..., K).
+
+    The truth lies in dst's own ball and in src's ball grown by the bone. Centre: dst's
+    estimate pulled onto the bone's reach from src (a rigid bone keeps its direction);
+    radius: the smaller of the two balls seen from that centre. (Centring on src would give
+    the tightest ball but moves a briefly hidden keypoint a whole bone away, e.g. a shoulder
+    onto the neck, which a controller using the centre would act on.)
+    """
+    p_src = pos[..., src, :]
+    rel = pos[..., dst, :] - p_src
+    dist = _norm(rel)
+    scale = np.where(dist > L, L / np.maximum(dist, 1e-12), 1.0)
+    centre = p_src + rel * scale[..., None]
+    near = np.minimum(dist, L)
+    shift = dist - near
+    r_dst = rb[..., dst]
+    cand = np.minimum(r_dst + shift, near + rb[..., src] + L)
+    return cand, centre, cand < r_dst - 1e-12
 
 
 # Keypoint rows of each part's end points a and b in `PARTS` order (hands: elbow, wrist).
