@@ -397,6 +397,16 @@ class Robot:
         pts = self._capsule_points_from_joints()
         return Capsules(pts[:, :3, 0], pts[:, :3, 1], self._caps_r, self.capsule_names)
 
+    def capsules_and_link_pose(self, q: ArrayLike, link: str) -> tuple[Capsules, FloatArray]:
+        """`capsules(q)` and `link_pose(q, link)` from one kinematics pass (the same values:
+        one joint pass, then the placement of that one frame, not of every frame)."""
+        fid = self._frame(link)
+        pin.forwardKinematics(self._model, self._data, self.to_pinocchio(q))
+        pts = self._capsule_points_from_joints()
+        caps = Capsules(pts[:, :3, 0], pts[:, :3, 1], self._caps_r, self.capsule_names)
+        T = pin.updateFramePlacement(self._model, self._data, fid).homogeneous
+        return caps, np.array(T)
+
     def _capsule_points_from_joints(self) -> FloatArray:
         """World end points a, b and link origin, (n, 4, 3) columns, from `_data.oMi`."""
         if not self._caps_joint_list:

@@ -220,8 +220,7 @@ class World:
         self._refresh()
 
     def _refresh(self) -> None:
-        self._capsules = self.robot.capsules(self.arm.q)
-        T_ee = self.robot.link_pose(self.arm.q, "end_effector_link")
+        self._capsules, T_ee = self.robot.capsules_and_link_pose(self.arm.q, "end_effector_link")
         T = T_ee @ self.container.T_ee_container
         self._T_world_container = T
         # the facing test of ContainerModel.facing_surface (max angle 0.35 rad), on cached normals
