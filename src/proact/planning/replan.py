@@ -103,6 +103,12 @@ class Reference:
     def end_time(self) -> float:  # pragma: no cover - interface
         raise NotImplementedError
 
+    def holding(self, t: float) -> bool:
+        """True when `evaluate` returns the final hold for every time >= t [s] (False when
+        not known)."""
+        del t
+        return False
+
 
 class SplineReference(Reference):
     """A plan's knots (n+1, dof) at t_start + k dt, joined by a clamped C2 cubic spline.
@@ -125,6 +131,9 @@ class SplineReference(Reference):
     @property
     def end_time(self) -> float:
         return self.t_start + self._n * self.dt
+
+    def holding(self, t: float) -> bool:
+        return t - self.t_start >= self._n * self.dt  # the test of `evaluate`, monotone in t
 
     def evaluate(self, t: float) -> RefTriple:
         tau = t - self.t_start
@@ -208,6 +217,9 @@ class FallbackReference(Reference):
     @property
     def end_time(self) -> float:
         return self.t_start + self.duration
+
+    def holding(self, t: float) -> bool:
+        return t - self.t_start >= self.duration  # the test of `evaluate`, monotone in t
 
     def evaluate(self, t: float) -> RefTriple:
         tau = min(max(t - self.t_start, 0.0), self.duration)
@@ -398,7 +410,10 @@ class Replanner:
         assert self._ref is not None and self._plan is not None
         dt = self._plan.dt
         times = t + dt * np.arange(1, self.planner.config.horizon + 1)
-        Q = _drop_repeated_tail(np.stack([self._ref.evaluate(float(tk))[0] for tk in times]))
+        if self._ref.holding(float(times[0])):  # every step is the hold pose
+            Q = self._ref.evaluate(float(times[0]))[0][None, :]
+        else:
+            Q = _drop_repeated_tail(np.stack([self._ref.evaluate(float(tk))[0] for tk in times]))
         caps, d_min = predict_human_obstacles(human, self.spec, 1, dt, prediction_time=0.0)
         if len(caps[0]) == 0:
             return float("inf")
