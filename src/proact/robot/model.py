@@ -262,6 +262,8 @@ class Robot:
         self._caps_pts_joint = pts
         self._caps_support = support
         self._caps_support.flags.writeable = False
+        # Last `capsule_kinematics`: (bytes of q, result).
+        self._kin_cache: tuple[bytes, CapsuleKinematics] | None = None
 
     def with_capsules(self, extra: Sequence[CapsuleSpec], *, replace: bool = False) -> Robot:
         """A copy of this robot with `extra` capsules added (e.g. a held payload)."""
@@ -401,9 +403,8 @@ class Robot:
         """`capsules(q)` and `link_pose(q, link)` from one kinematics pass (the same values:
         one joint pass, then the placement of that one frame, not of every frame)."""
         fid = self._frame(link)
-        pin.forwardKinematics(self._model, self._data, self.to_pinocchio(q))
-        pts = self._capsule_points_from_joints()
-        caps = Capsules(pts[:, :3, 0], pts[:, :3, 1], self._caps_r, self.capsule_names)
+        kin = self._capsule_kinematics(self._q(q))  # also fills the `capsule_kinematics` cache
+        caps = Capsules(kin.a, kin.b, self._caps_r, self.capsule_names)
         T = pin.updateFramePlacement(self._model, self._data, fid).homogeneous
         return caps, np.array(T)
 
@@ -420,12 +421,27 @@ class Robot:
 
         This is what a per-tick distance query needs: one pinocchio call, no per-link
         Jacobians. See `CapsuleKinematics` for how to get the Jacobian of a point.
+        The last result is kept: the simulated world computes it when the arm moves and the
+        safety filter asks for the same configuration (its arrays are read-only).
         """
+        q = self._q(q)
+        cached = self._kin_cache
+        if cached is not None and cached[0] == q.tobytes():
+            return cached[1]
+        return self._capsule_kinematics(q)
+
+    def _capsule_kinematics(self, q: FloatArray) -> CapsuleKinematics:
+        """`capsule_kinematics` computed (never from the cache), leaving the pinocchio data
+        at q; the result becomes the cached one."""
         qp = self.to_pinocchio(q)
         J = pin.computeJointJacobians(self._model, self._data, qp)  # also updates oMi
         pts = self._capsule_points_from_joints()
         J = np.array(J) if self._vi_identity else np.asarray(J)[:, self._vi]
-        return CapsuleKinematics(pts[:, :3, 0], pts[:, :3, 1], self._caps_r, J, self._caps_support)
+        kin = CapsuleKinematics(pts[:, :3, 0], pts[:, :3, 1], self._caps_r, J, self._caps_support)
+        for arr in (kin.a, kin.b, kin.J):
+            arr.flags.writeable = False  # shared through the cache
+        self._kin_cache = (q.tobytes(), kin)
+        return kin
 
     @staticmethod
     def point_jacobian_world(kin: CapsuleKinematics, index: int, point: ArrayLike) -> FloatArray:
