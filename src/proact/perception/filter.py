@@ -201,7 +201,7 @@ class _Prediction:
     p11: FloatArray
     r_a: FloatArray  # (n,) [m] Kalman n_sigma ball
     r_b: FloatArray  # (n,) [m] acceleration-bound ball
-    centre_c: FloatArray  # (n, 3) last estimate (speed-bound ball C)
+    centre_c: FloatArray  # (n, 3) last estimate (speed-bound ball C), not broadcast over times
     r_c: FloatArray  # (n,) [m]
     r_vel: FloatArray  # (n,) [m/s] velocity bound
 
@@ -255,15 +255,15 @@ class KeypointFilter:
         p01 = P[:, 0, 1] + tau * P[:, 1, 1] + (0.5 * q) * tau2
         p00 = P[:, 0, 0] + 2 * tau * P[:, 0, 1] + tau2 * P[:, 1, 1] + (q / 3) * tau2 * tau
         v = trk.v[idx]
-        x = trk.x[idx] + v * tau[..., None]
+        x0 = trk.x[idx]
+        x = x0 + v * tau[..., None]
         b, bv = trk.b[idx], trk.bv[idx]
         r_a = c.n_sigma * np.sqrt(p00) + c.pos_margin
         r_b = b + bv * tau + (0.5 * c.a_max) * tau2
         r_c = b + c.v_max * tau
         r_va = np.where(tau <= c.model_horizon, c.n_sigma * np.sqrt(p11) + c.vel_margin, np.inf)
         r_vel = np.minimum(np.minimum(r_va, bv + c.a_max * tau), c.v_max + _norm(v))
-        centre_c = np.broadcast_to(trk.x[idx], x.shape)
-        return _Prediction(tau, x, p00, p01, p11, r_a, r_b, centre_c, r_c, r_vel)
+        return _Prediction(tau, x, p00, p01, p11, r_a, r_b, x0, r_c, r_vel)
 
     def _take(self, pr: _Prediction, sel: NDArray[np.bool_]) -> _Prediction:
         return _Prediction(*(getattr(pr, f)[sel] for f in _PRED_FIELDS))
@@ -449,7 +449,7 @@ class KeypointFilter:
         if idx.size:
             pr = self._predict(self._trk, idx, t)
             centre, radius = self._ball(pr)
-            v = np.broadcast_to(self._trk.v[idx], centre.shape)
+            v = self._trk.v[idx]  # (n, 3): the same at every time
             r_vel = pr.r_vel
             tent = self._tentative[idx] > 0
             if tent.any():
@@ -461,7 +461,7 @@ class KeypointFilter:
                 on_anchor = self._centre_anchor[idx[tent]]
                 sep = _norm(centre[..., tent, :] - ca)
                 va = np.broadcast_to(self._anc.v[idx[tent]], ca.shape)
-                v = v.copy()
+                v = np.broadcast_to(v, centre.shape).copy()
                 vsep = _norm(v[..., tent, :] - va)
                 r_own, rv_own = radius[..., tent], r_vel[..., tent]
                 radius[..., tent] = np.where(
@@ -565,15 +565,20 @@ class KeypointFilter:
         out = []
         for h, te in enumerate(ts):
             good = ok[h]
-            names = tuple(p for p, g in zip(PARTS, good.tolist(), strict=True) if g)
-            caps = Capsules(a[h, good], b[h, good], radius[good], names)
+            if good.all():  # every part (the usual case): views, no copies
+                sel: slice | NDArray[np.bool_] = slice(None)
+                names = PARTS
+            else:
+                sel = good
+                names = tuple(p for p, g in zip(PARTS, good.tolist(), strict=True) if g)
+            caps = Capsules(a[h, sel], b[h, sel], radius[sel], names)
             out.append(
                 HumanEstimate(
                     caps,
-                    va[h, good],
-                    vb[h, good],
-                    pb[h, good],
-                    vbound[h, good],
+                    va[h, sel],
+                    vb[h, sel],
+                    pb[h, sel],
+                    vbound[h, sel],
                     True,
                     float(te),
                     float(max(age, 0.0)),
