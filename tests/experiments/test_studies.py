@@ -227,3 +227,18 @@ def test_study_command_line_options() -> None:
     assert opts.quick and opts.engine.dask == "local"
     with pytest.raises(ConfigError):
         study_args("x", ["--dask", "nonsense"], extra)
+
+
+@pytest.mark.parametrize(
+    "name", ["table1", "robustness", "safety", "controllers", "recorded", "intention", "realism"]
+)
+def test_every_study_runs_as_a_module(name: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """`python -m proact.experiments.<name> --help` prints its usage (regression: robustness and
+    recorded had no entry point and did nothing, silently, with exit code 0)."""
+    import importlib
+
+    mod = importlib.import_module(f"proact.experiments.{name}")
+    with pytest.raises(SystemExit) as exc:
+        mod.main(["--help"])
+    assert exc.value.code == 0
+    assert f"proact.experiments.{name}" in capsys.readouterr().out

@@ -354,7 +354,9 @@ def quick_config() -> IntentionStudyConfig:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m proact.experiments.intention", description=__doc__.splitlines()[0]
+    )
     ap.add_argument("--out", type=Path, default=Path("results/intention"))
     ap.add_argument("--config", type=Path, default=None, help="YAML IntentionStudyConfig")
     ap.add_argument("--quick", action="store_true", help="a small smoke run")

@@ -411,7 +411,10 @@ def _print(rows: list[list[str]]) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0] if __doc__ else None)
+    ap = argparse.ArgumentParser(
+        prog="python -m proact.experiments.realism",
+        description=__doc__.split("\n")[0] if __doc__ else None,
+    )
     ap.add_argument("--data", type=Path, default=default_data_dir())
     ap.add_argument("--out", type=Path, default=Path("results/realism"))
     ap.add_argument("--workers", type=int, default=20)

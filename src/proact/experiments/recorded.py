@@ -21,6 +21,7 @@ frame's distances. When `../shared` is absent the study writes a note and return
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +36,7 @@ from proact.experiments.common import (
     run_logged,
     stamp,
     standins_of,
+    study_args,
     write_csv,
     write_json,
     write_summary,
@@ -264,3 +266,17 @@ def run(opts: StudyOptions, data_dir: Path = DATA_DIR) -> Path:
     open_rows = [open_loop(p, reference, max_time=d.max_time) for p in recs[: d.recordings]]
     analyse(results, open_rows, out, quick=opts.quick)
     return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """`python -m proact.experiments.recorded [--out DIR] [--quick] [--jobs N] [--dask ADDR]`."""
+    opts, a = study_args("recorded", argv, lambda ap: None)
+    if a.time_limit is not None:
+        print("recorded: --time-limit is not supported (the study's episodes set their own)")
+        return 2
+    print(f"results: {run(opts)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

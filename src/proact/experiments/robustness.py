@@ -12,6 +12,7 @@ and the proactive/baseline ratio of the mean task times; a strip plot of all epi
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,6 +27,7 @@ from proact.experiments.common import (
     run_logged,
     stamp,
     standins_of,
+    study_args,
     vary,
     write_csv,
     write_json,
@@ -205,3 +207,17 @@ def run(opts: StudyOptions) -> Path:
     results = run_logged(jobs(opts.quick), opts, "robustness")
     analyse(results, out, quick=opts.quick)
     return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """`python -m proact.experiments.robustness [--out DIR] [--quick] [--jobs N] [--dask ADDR]`."""
+    opts, a = study_args("robustness", argv, lambda ap: None)
+    if a.time_limit is not None:
+        print("robustness: --time-limit is not supported (the study's episodes set their own)")
+        return 2
+    print(f"results: {run(opts)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
