@@ -47,6 +47,7 @@ class ShowOne:
 class RecordingGoals:
     config: GoalConfig = field(default_factory=GoalConfig)
     calls: list[tuple[int, float]] = field(default_factory=list)
+    fail_first: int = 0  # the first calls find no configuration with clearance
 
     def display_surface(self, surface, q_current, human, anchor=None, min_backoff=0.0):
         self.calls.append((surface, min_backoff))
@@ -54,8 +55,10 @@ class RecordingGoals:
         @dataclass
         class G:
             q: np.ndarray
+            success: bool
 
-        return G(np.full(len(q_current), 0.1 * len(self.calls)))
+        ok = len(self.calls) > self.fail_first
+        return G(np.full(len(q_current), 0.1 * len(self.calls)), ok)
 
 
 @dataclass
@@ -86,9 +89,11 @@ class Filter:
         return u, FilterInfo("active" if on else "idle", modified=on)
 
 
-def _system(active, config: GoalConfig | None = None) -> tuple[System, RecordingGoals]:
+def _system(
+    active, config: GoalConfig | None = None, fail_first: int = 0
+) -> tuple[System, RecordingGoals]:
     robot = container_robot()
-    goals = RecordingGoals(config or GoalConfig())
+    goals = RecordingGoals(config or GoalConfig(), fail_first=fail_first)
     system = System(
         robot_model=robot,
         decider=ShowOne(),
@@ -135,3 +140,21 @@ def test_brief_or_sparse_filter_activity_keeps_the_presentation() -> None:
     _run(system2, 10.0)
     assert goals.calls == [(1, 0.0)] and goals2.calls == [(1, 0.0)]
     assert system.backoff == 0.0 and system2.backoff == 0.0
+
+
+def test_a_goal_that_cannot_be_solved_is_retried_and_not_sent() -> None:
+    """Regression (safety_touch never finished): a display goal with no configuration that has
+    clearance (a hand reaching into the way) was sent anyway as a best-effort configuration
+    that shows no surface, and nothing ever solved it again. Now the planner keeps its goal
+    and the system solves again every goal_retry seconds until it succeeds."""
+    system, goals = _system(lambda t: False, fail_first=3)
+    planner = system.planner
+    assert isinstance(planner, HoldPlanner)
+    _run(system, 0.4)
+    assert len(goals.calls) == 1 and planner.goals == []
+    _run(system, 2.0)
+    assert len(goals.calls) == 4  # three failures 0.5 s apart, then the success
+    assert len(planner.goals) == 1
+    np.testing.assert_allclose(planner.goals[0], 0.4)
+    _run(system, 3.0)
+    assert len(goals.calls) == 4  # solved: no more attempts

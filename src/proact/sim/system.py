@@ -323,6 +323,7 @@ class System:
     safety: SafetyFilter | None = None
     progress: ProgressTracker = field(default_factory=lambda: ProgressTracker(container_task()))
     plan_with_bounds: bool = False
+    goal_retry: float = 0.5  # [s] between attempts at a goal that could not be solved
     _tick: int = 0
     _estimate: HumanEstimate = field(default_factory=HumanEstimate.none)
     _probs: FloatArray = field(default_factory=lambda: np.eye(N_CLASSES)[0])
@@ -338,6 +339,7 @@ class System:
     _backoff: float = 0.0
     _goal_t: float = -np.inf
     _goal_cfg: GoalConfig = field(default_factory=GoalConfig)
+    _goal_retry_t: float = np.inf  # [s] when to solve the current goal again (it failed)
 
     def __post_init__(self) -> None:
         self._goal_cfg = getattr(self.goals, "config", GoalConfig())
@@ -428,6 +430,8 @@ class System:
         surface: int | None = None
         if decision.goal_surface is not None and decision.goal_surface != self._goal_surface:
             surface = decision.goal_surface
+        elif t >= self._goal_retry_t:
+            surface = self._goal_surface  # the last goal could not be solved: try again
         elif self._conflict(t):
             surface = self._goal_surface
             self._backoff = min(
@@ -438,7 +442,14 @@ class System:
             goal = self.goals.display_surface(
                 surface, state.q, self._estimate, self._stance.anchor(), self._backoff
             )
-            goal_q = np.asarray(goal.q)
+            if getattr(goal, "success", True):
+                goal_q = np.asarray(goal.q)
+                self._goal_retry_t = np.inf
+            else:
+                # No presenting configuration with clearance now (e.g. a hand reaching into
+                # the way): keep the current goal and try again shortly; a best-effort IK
+                # configuration would not present the surface and nothing would move it on.
+                self._goal_retry_t = t + self.goal_retry
             self._goal_surface = surface
             self._goal_t = t
             self._modified.clear()
