@@ -155,7 +155,7 @@ def analyse(results: list[EpisodeResult], out: Path, *, quick: bool = False) -> 
             r["task_time_min"],
             r["task_time_max"],
             f"[{fmt(r['task_time_ci95_lo'], 1)}, {fmt(r['task_time_ci95_hi'], 1)}]",
-            r.get("ratio_to_baseline", float("nan")),
+            fmt(r.get("ratio_to_baseline", float("nan")), 3),
         ]
         for r in rows
     ]
