@@ -268,6 +268,19 @@ def seeded_study_main(
     return 0
 
 
+def fixed_study_main(
+    name: str, argv: Sequence[str] | None, run: Callable[[StudyOptions], Path]
+) -> int:
+    """`python -m proact.experiments.<name> [--out DIR] [--quick] [--jobs N] [--dask ADDR]` for a
+    study whose episodes set their own length (`--time-limit` is refused, exit code 2)."""
+    opts, a = study_args(name, argv, lambda ap: None)
+    if a.time_limit is not None:
+        print(f"{name}: --time-limit is not supported (the study's episodes set their own)")
+        return 2
+    print(f"results: {run(opts)}")
+    return 0
+
+
 def write_summary(out: Path, lines: list[str], standins: Sequence[str]) -> None:
     """Write `out/summary.md` from markdown `lines`, naming any simulator stand-ins in use."""
     md = list(lines)

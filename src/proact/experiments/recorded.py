@@ -32,11 +32,11 @@ from numpy.typing import NDArray
 from proact.experiments.common import (
     StudyOptions,
     describe,
+    fixed_study_main,
     markdown_table,
     run_logged,
     stamp,
     standins_of,
-    study_args,
     write_csv,
     write_json,
     write_summary,
@@ -270,12 +270,7 @@ def run(opts: StudyOptions, data_dir: Path = DATA_DIR) -> Path:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """`python -m proact.experiments.recorded [--out DIR] [--quick] [--jobs N] [--dask ADDR]`."""
-    opts, a = study_args("recorded", argv, lambda ap: None)
-    if a.time_limit is not None:
-        print("recorded: --time-limit is not supported (the study's episodes set their own)")
-        return 2
-    print(f"results: {run(opts)}")
-    return 0
+    return fixed_study_main("recorded", argv, run)
 
 
 if __name__ == "__main__":

@@ -22,12 +22,12 @@ import numpy as np
 from proact.experiments.common import (
     StudyOptions,
     describe,
+    fixed_study_main,
     fmt,
     markdown_table,
     run_logged,
     stamp,
     standins_of,
-    study_args,
     vary,
     write_csv,
     write_json,
@@ -211,12 +211,7 @@ def run(opts: StudyOptions) -> Path:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """`python -m proact.experiments.robustness [--out DIR] [--quick] [--jobs N] [--dask ADDR]`."""
-    opts, a = study_args("robustness", argv, lambda ap: None)
-    if a.time_limit is not None:
-        print("robustness: --time-limit is not supported (the study's episodes set their own)")
-        return 2
-    print(f"results: {run(opts)}")
-    return 0
+    return fixed_study_main("robustness", argv, run)
 
 
 if __name__ == "__main__":
