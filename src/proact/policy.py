@@ -26,7 +26,7 @@ trials); above `anticipation_threshold` the robot pre-positions for it before th
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -102,6 +102,9 @@ class PolicyConfig(Config):
     k: int = Field(2, ge=1)  # consecutive agreeing frames before a goal is adopted
     anticipate: bool = False  # pre-position for the predicted next group
     anticipation_threshold: float = Field(0.7, gt=0.0, le=1.0)
+    # When anticipating but no group reaches the threshold: turn to the display that minimises
+    # the expected turn to the next group's display (needs the policy's `turn_cost`).
+    preposition: bool = False
     habit_prior: float = Field(0.5, ge=0.0)  # pseudo-count per candidate group (Laplace)
 
 
@@ -176,10 +179,12 @@ class CollaborationPolicy:
         graph: TaskGraph,
         config: PolicyConfig | None = None,
         habits: HabitModel | None = None,
+        turn_cost: Callable[[int | str, int | str], float] | None = None,
     ) -> None:
         self.graph = graph
         self.config = config if config is not None else PolicyConfig()
         self.habits = habits if habits is not None else HabitModel(self.config.habit_prior)
+        self.turn_cost = turn_cost  # cost of turning from one display to another
         self.reset()
 
     def reset(self, target: DisplaySurface | None = None) -> None:
@@ -224,6 +229,35 @@ class CollaborationPolicy:
         best = max(open_groups, key=lambda k: (probs[k], -open_groups.index(k)))
         return best, probs[best]
 
+    def preposition_display(self, state: StateRef) -> int | str | None:
+        """The display minimising the expected `turn_cost` to the next group's display, or
+        None (no cost model, a group in progress, or the current target is as good).
+
+        Expectation over `HabitModel.probabilities` of the open groups; candidates are every
+        group's display; ties keep the current target (no move for nothing)."""
+        g, cost = self.graph, self.turn_cost
+        st = g.state(state)
+        if cost is None or st == g.goal or g.group_in_progress(st) is not None:
+            return None
+        open_groups = g.groups_open(st)
+        probs = self.habits.probabilities(g.groups_done(st), open_groups)
+        shown = {k: g.group(k).goal for k in open_groups}
+        nexts = [(probs[k], spec.display) for k, spec in shown.items() if spec is not None]
+        if not nexts:
+            return None
+        displays: list[int | str] = []
+        for grp in g.groups:
+            if grp.goal is not None and grp.goal.display not in displays:
+                displays.append(grp.goal.display)
+
+        def expected(d: int | str) -> float:
+            return sum(p * cost(d, nd) for p, nd in nexts)
+
+        best = min(displays, key=expected)
+        if self.target is not None and expected(best) >= expected(self.target.surface) - 1e-9:
+            return None
+        return best
+
     def end_trial(self, ops: Iterable[object]) -> None:
         """Learn this worker's group order from the operations of a finished trial."""
         order = group_order(self.graph, ops)
@@ -261,14 +295,14 @@ class CollaborationPolicy:
             and st.index != self._confirmed_state
         ):
             guess = self.predict_next_group(st)
+            display: int | str | None = None
             if guess is not None and guess[1] >= cfg.anticipation_threshold:
                 spec = self.graph.group(guess[0]).goal
-                if spec is not None and DisplaySurface(spec.display) != self.target:
-                    self.target, changed, self.anticipated = (
-                        DisplaySurface(spec.display),
-                        True,
-                        True,
-                    )
+                display = spec.display if spec is not None else None
+            elif cfg.preposition:
+                display = self.preposition_display(st)
+            if display is not None and DisplaySurface(display) != self.target:
+                self.target, changed, self.anticipated = DisplaySurface(display), True, True
         goal: Goal
         if self.alert is not None:
             goal = self.alert

@@ -244,3 +244,33 @@ def _write(tmp_path: Path, text: str) -> Path:
     p = tmp_path / "p.yaml"
     p.write_text(text, encoding="utf-8")
     return p
+
+
+def test_prepositions_to_the_display_of_least_expected_turn() -> None:
+    """Surface 3 done, 1, 2 and 4 open (uniform): the expected turn from DS_1 is
+    (0 + pi/2 + pi/2) / 3, from DS_3 (staying) (pi + pi/2 + pi/2) / 3, so the robot turns to
+    DS_1 before any reach. With 1 and 3 done and 2, 4 open every display ties: it stays. A
+    confirmed reach still wins, and without a turn cost (or with preposition off) nothing moves."""
+    from proact.sim.baseline import container_turn_cost
+
+    g = container_task()
+    cfg = PolicyConfig(anticipate=True, preposition=True)
+    pol = CollaborationPolicy(g, cfg, turn_cost=container_turn_cost)
+    s = g.run([7, 8, 9])[-1]  # surface 3 done
+    pol.reset(target=DisplaySurface(3))
+    d = pol.step(OTHER, 0.9, s)
+    assert d.changed and d.anticipated and d.target == DisplaySurface(1)
+    assert pol.step(OTHER, 0.9, s).target == DisplaySurface(1)  # no oscillation
+    tie = g.run([7, 8, 9, 1, 2, 3])[-1]  # surfaces 3 and 1 done: 2 and 4 at +-pi/2
+    pol.reset(target=DisplaySurface(1))
+    assert not pol.step(OTHER, 0.9, tie).changed
+    out = _run(pol, [(4, 0.9), (4, 0.9)], tie)  # a reach to block 4 (surface 2) is confirmed
+    assert out[-1].target == DisplaySurface(2) and not out[-1].anticipated
+    for other in (
+        CollaborationPolicy(g, cfg),
+        CollaborationPolicy(g, PolicyConfig(anticipate=True), turn_cost=container_turn_cost),
+    ):
+        other.reset(target=DisplaySurface(3))
+        assert other.step(OTHER, 0.9, s).target == DisplaySurface(3)
+    # Mid-surface there is nothing to pre-position for.
+    assert pol.preposition_display(g.run([7])[-1]) is None

@@ -24,6 +24,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from proact.container import ContainerModel
 from proact.policy import CollaborationPolicy, DisplaySurface, PolicyConfig
 from proact.task import TaskGraph, TaskState
 
@@ -34,6 +35,7 @@ __all__ = [
     "OracleDecider",
     "ProactiveDecider",
     "ScriptedDecider",
+    "container_turn_cost",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -89,6 +91,18 @@ def _surface(target: DisplaySurface | None) -> int | None:
     return int(target.surface)
 
 
+def container_turn_cost(a: int | str, b: int | str) -> float:
+    """[rad] the container's turn from showing surface `a` to showing `b` (the angle between
+    their outward normals); named sides other than 1..4 cost a quarter turn unless equal."""
+    if a == b:
+        return 0.0
+    if not (isinstance(a, int) and isinstance(b, int) and 1 <= a <= 4 and 1 <= b <= 4):
+        return float(np.pi / 2)
+    c = ContainerModel()
+    cos = float(np.clip(c.surface_normal(a) @ c.surface_normal(b), -1.0, 1.0))
+    return float(np.arccos(cos))
+
+
 @dataclass
 class ProactiveDecider:
     """The collaboration policy on the predicted intention and the tracked task state."""
@@ -100,7 +114,7 @@ class ProactiveDecider:
     _last: Decision = field(default_factory=Decision)
 
     def __post_init__(self) -> None:
-        self._policy = CollaborationPolicy(self.graph, self.config)
+        self._policy = CollaborationPolicy(self.graph, self.config, turn_cost=container_turn_cost)
 
     def decide(
         self,

@@ -242,8 +242,11 @@ class Scenario(Config):
     # The collaboration policy of the proactive and oracle systems (the oracle keeps its
     # threshold 0.5 and k = 1). Anticipation on: when one surface is left, the robot turns to
     # it as soon as the previous surface is done instead of waiting for the reach (the task
-    # graph already says where the worker goes); with no habit data it acts only then.
-    policy: PolicyConfig = PolicyConfig(anticipate=True)
+    # graph already says where the worker goes). Pre-positioning on: when several are left,
+    # it turns to the display of least expected turn to the next one (uniform over the open
+    # surfaces without habit data; e.g. surface 3 done: to the opposite surface 1, a quarter
+    # turn from 2 and 4). Measured on population workers 0-9: proactive 76.5 -> 72.2 s.
+    policy: PolicyConfig = PolicyConfig(anticipate=True, preposition=True)
     rates: RatesConfig = RatesConfig()
     blocks: list[int] = Field(default_factory=lambda: list(range(1, 13)))
     time_limit: float = Field(300.0, gt=0)  # [s] simulated; the episode stops 'incomplete'
