@@ -210,6 +210,20 @@ def standins_of(results: Iterable[EpisodeResult]) -> list[str]:
     return sorted({x for r in results for x in str(r.record.get("standins", "")).split(";") if x})
 
 
+def study_doc(
+    study: str, results: Iterable[EpisodeResult], quick: bool, **fields: Any
+) -> dict[str, Any]:
+    """A study's summary.json document: its name, size, time, `fields` in the order given,
+    and the simulator stand-ins the episodes used."""
+    return {
+        "study": study,
+        "quick": quick,
+        "when": stamp(),
+        **fields,
+        "standins": standins_of(results),
+    }
+
+
 def _merge(doc: dict[str, Any], changes: dict[str, Any]) -> None:
     for k, v in changes.items():
         if isinstance(v, dict) and isinstance(doc.get(k), dict):

@@ -23,8 +23,7 @@ from proact.experiments.common import (
     markdown_table,
     run_logged,
     seeded_study_main,
-    stamp,
-    standins_of,
+    study_doc,
     vary,
     write_csv,
     write_json,
@@ -115,19 +114,18 @@ def analyse(results: list[EpisodeResult], out: Path, *, quick: bool = False) -> 
     rows = summary_rows(results)
     write_csv(out / "controllers.csv", rows)
     _scatter(results, out / "controllers.png")
-    doc: dict[str, Any] = {
-        "study": "controllers",
-        "quick": quick,
-        "when": stamp(),
-        "rows": rows,
-        "contacts_avoided": sum(int(r.record["contacts_avoided"]) for r in results),
-        "contacts_avoided_with_ssa": sum(
+    doc = study_doc(
+        "controllers",
+        results,
+        quick,
+        rows=rows,
+        contacts_avoided=sum(int(r.record["contacts_avoided"]) for r in results),
+        contacts_avoided_with_ssa=sum(
             int(r.record["contacts_avoided"])
             for r in results
             if r.record["ctrl"] in ("ssa", "robust_ssa")
         ),
-        "standins": standins_of(results),
-    }
+    )
     write_json(out / "summary.json", doc)
     header = [
         "controller",

@@ -35,8 +35,7 @@ from proact.experiments.common import (
     fixed_study_main,
     markdown_table,
     run_logged,
-    stamp,
-    standins_of,
+    study_doc,
     write_csv,
     write_json,
     write_summary,
@@ -198,14 +197,7 @@ def analyse(
         "frames_within_d_min": sum(int(x["frames_within_d_min"]) for x in open_rows),
         "frames": sum(int(x["frames"]) for x in open_rows),
     }
-    doc: dict[str, Any] = {
-        "study": "recorded",
-        "quick": quick,
-        "when": stamp(),
-        "closed_loop": per_ctrl,
-        "open_loop": ol,
-        "standins": standins_of(results),
-    }
+    doc = study_doc("recorded", results, quick, closed_loop=per_ctrl, open_loop=ol)
     write_json(out / "summary.json", doc)
     header = [
         "controller",

@@ -26,8 +26,7 @@ from proact.experiments.common import (
     fmt,
     markdown_table,
     run_logged,
-    stamp,
-    standins_of,
+    study_doc,
     vary,
     write_csv,
     write_json,
@@ -127,14 +126,13 @@ def analyse(results: list[EpisodeResult], out: Path, *, quick: bool = False) -> 
     rows = summary_rows(results)
     write_csv(out / "robustness.csv", rows)
     _plot(results, out / "robustness.png")
-    doc: dict[str, Any] = {
-        "study": "robustness",
-        "quick": quick,
-        "when": stamp(),
-        "rows": rows,
-        "contacts_avoided": sum(int(r.record["contacts_avoided"]) for r in results),
-        "standins": standins_of(results),
-    }
+    doc = study_doc(
+        "robustness",
+        results,
+        quick,
+        rows=rows,
+        contacts_avoided=sum(int(r.record["contacts_avoided"]) for r in results),
+    )
     write_json(out / "summary.json", doc)
     header = [
         "group",

@@ -25,8 +25,7 @@ from proact.experiments.common import (
     markdown_table,
     run_logged,
     seeded_study_main,
-    stamp,
-    standins_of,
+    study_doc,
     vary,
     write_csv,
     write_json,
@@ -144,14 +143,13 @@ def analyse(results: list[EpisodeResult], out: Path, *, quick: bool = False) -> 
                 r.profile, f"{case}, {ctrl}, seed {r.record['seed']}", out / f"{case}-{ctrl}.png"
             )
     _overview(first, out / "safety_overview.png")
-    doc: dict[str, Any] = {
-        "study": "safety",
-        "quick": quick,
-        "when": stamp(),
-        "rows": rows,
-        "contacts_avoided": sum(int(x["contacts_avoided"]) for x in rows),
-        "standins": standins_of(results),
-    }
+    doc = study_doc(
+        "safety",
+        results,
+        quick,
+        rows=rows,
+        contacts_avoided=sum(int(x["contacts_avoided"]) for x in rows),
+    )
     write_json(out / "summary.json", doc)
     header = [
         "case",

@@ -33,9 +33,8 @@ from proact.experiments.common import (
     fmt,
     markdown_table,
     run_logged,
-    stamp,
-    standins_of,
     study_args,
+    study_doc,
     vary,
     write_csv,
     write_json,
@@ -215,17 +214,16 @@ def analyse(results: list[EpisodeResult], out: Path, *, quick: bool = False) -> 
         for pop in populations
     }
     contacts = sum(int(r.record["contacts_avoided"]) for r in results)
-    doc: dict[str, Any] = {
-        "study": "table1",
-        "quick": quick,
-        "when": stamp(),
-        "rows": rows,
-        "comparison": comparison,
-        "completion": completion,
-        "contacts_avoided": contacts,
-        "episodes": len(results),
-        "standins": standins_of(results),
-    }
+    doc = study_doc(
+        "table1",
+        results,
+        quick,
+        rows=rows,
+        comparison=comparison,
+        completion=completion,
+        contacts_avoided=contacts,
+        episodes=len(results),
+    )
     targets = _targets(doc)
     doc["targets"] = targets
     write_json(out / "summary.json", doc)
