@@ -10,7 +10,7 @@ minima), contacts with avoided and with allowed parts, and how often the filter 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -72,9 +72,8 @@ def jobs(quick: bool, d: _Design | None = None) -> list[Job]:
     return out
 
 
-def summary_rows(results: list[EpisodeResult]) -> list[dict[str, Any]]:
-    """One row per (controller, system) in `CONTROLLERS` x `SYSTEMS` order."""
-    rows = []
+def _cells(results: list[EpisodeResult]) -> Iterator[tuple[str, str, list[dict[str, Any]]]]:
+    """(controller, system, episode records) in `CONTROLLERS` x `SYSTEMS` order, non-empty."""
     for ctrl in CONTROLLERS:
         for system in SYSTEMS:
             sel = [
@@ -82,29 +81,35 @@ def summary_rows(results: list[EpisodeResult]) -> list[dict[str, Any]]:
                 for r in results
                 if r.record["ctrl"] == ctrl and r.record["system"] == system
             ]
-            if not sel:
-                continue
-            tt = describe([x["task_time"] for x in sel])
-            dmin = np.array([x["min_distance_avoided"] for x in sel], dtype=float)
-            rows.append(
-                {
-                    "controller": ctrl,
-                    "system": system,
-                    "episodes": len(sel),
-                    "completed": sum(bool(x["completed"]) for x in sel),
-                    "task_time_mean": tt.mean,
-                    "task_time_std": tt.std,
-                    "min_distance_avoided": float(np.min(dmin)),
-                    "min_distance_avoided_mean": float(np.mean(dmin)),
-                    "contacts_avoided": sum(int(x["contacts_avoided"]) for x in sel),
-                    "contact_time_avoided": sum(float(x["contacts_avoided_time"]) for x in sel),
-                    "contacts_allowed": sum(int(x["contacts_allowed"]) for x in sel),
-                    "filter_modified_fraction": float(
-                        np.mean([x["filter_modified_fraction"] for x in sel])
-                    ),
-                    "infeasible_ticks": sum(int(x["filter_infeasible_ticks"]) for x in sel),
-                }
-            )
+            if sel:
+                yield ctrl, system, sel
+
+
+def summary_rows(results: list[EpisodeResult]) -> list[dict[str, Any]]:
+    """One row per (controller, system) in `CONTROLLERS` x `SYSTEMS` order."""
+    rows = []
+    for ctrl, system, sel in _cells(results):
+        tt = describe([x["task_time"] for x in sel])
+        dmin = np.array([x["min_distance_avoided"] for x in sel], dtype=float)
+        rows.append(
+            {
+                "controller": ctrl,
+                "system": system,
+                "episodes": len(sel),
+                "completed": sum(bool(x["completed"]) for x in sel),
+                "task_time_mean": tt.mean,
+                "task_time_std": tt.std,
+                "min_distance_avoided": float(np.min(dmin)),
+                "min_distance_avoided_mean": float(np.mean(dmin)),
+                "contacts_avoided": sum(int(x["contacts_avoided"]) for x in sel),
+                "contact_time_avoided": sum(float(x["contacts_avoided_time"]) for x in sel),
+                "contacts_allowed": sum(int(x["contacts_allowed"]) for x in sel),
+                "filter_modified_fraction": float(
+                    np.mean([x["filter_modified_fraction"] for x in sel])
+                ),
+                "infeasible_ticks": sum(int(x["filter_infeasible_ticks"]) for x in sel),
+            }
+        )
     return rows
 
 
@@ -173,29 +178,21 @@ def _scatter(results: list[EpisodeResult], path: Path) -> None:
     ax = fig.subplots()
     markers = dict(zip(CONTROLLERS, ("x", "s", "^", "o", "D"), strict=True))
     colors = {"baseline": "#888888", "proactive": "#1f77b4"}
-    for ctrl in CONTROLLERS:
-        for system in SYSTEMS:
-            sel = [
-                r.record
-                for r in results
-                if r.record["ctrl"] == ctrl and r.record["system"] == system
-            ]
-            if not sel:
-                continue
-            # Incomplete episodes are drawn at their duration (the time limit), hollow.
-            tt = [x["task_time"] if np.isfinite(x["task_time"]) else x["duration"] for x in sel]
-            dd = [x["min_distance_avoided"] for x in sel]
-            done = [bool(x["completed"]) for x in sel]
-            face = [colors[system] if d else "none" for d in done]
-            ax.scatter(
-                tt,
-                dd,
-                marker=markers[ctrl],
-                facecolors=face,
-                edgecolors=colors[system],
-                label=f"{ctrl} / {system}",
-                s=36,
-            )
+    for ctrl, system, sel in _cells(results):
+        # Incomplete episodes are drawn at their duration (the time limit), hollow.
+        tt = [x["task_time"] if np.isfinite(x["task_time"]) else x["duration"] for x in sel]
+        dd = [x["min_distance_avoided"] for x in sel]
+        done = [bool(x["completed"]) for x in sel]
+        face = [colors[system] if d else "none" for d in done]
+        ax.scatter(
+            tt,
+            dd,
+            marker=markers[ctrl],
+            facecolors=face,
+            edgecolors=colors[system],
+            label=f"{ctrl} / {system}",
+            s=36,
+        )
     d_min = 0.35
     ax.axhline(d_min, color="k", ls=":", lw=1.0)
     ax.axhline(0.0, color="#d62728", lw=0.8)
