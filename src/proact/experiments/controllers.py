@@ -193,7 +193,7 @@ def _scatter(results: list[EpisodeResult], path: Path) -> None:
             label=f"{ctrl} / {system}",
             s=36,
         )
-    d_min = 0.35
+    d_min = Scenario.preset("controllers").safety.d_min
     ax.axhline(d_min, color="k", ls=":", lw=1.0)
     ax.axhline(0.0, color="#d62728", lw=0.8)
     ax.set_xlabel("task time [s] (hollow: incomplete, at the time limit)")

@@ -19,6 +19,7 @@ Every safety controller plugs in behind any of them (`proact.sim.system.System`)
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
@@ -98,9 +99,17 @@ def container_turn_cost(a: int | str, b: int | str) -> float:
         return 0.0
     if not (isinstance(a, int) and isinstance(b, int) and 1 <= a <= 4 and 1 <= b <= 4):
         return float(np.pi / 2)
+    return float(_turn_table()[a - 1, b - 1])
+
+
+@lru_cache(maxsize=1)
+def _turn_table() -> FloatArray:
+    """(4, 4) [rad] angles between the container's surface normals (computed once)."""
     c = ContainerModel()
-    cos = float(np.clip(c.surface_normal(a) @ c.surface_normal(b), -1.0, 1.0))
-    return float(np.arccos(cos))
+    n = np.stack([c.surface_normal(j) for j in range(1, 5)])
+    table = np.arccos(np.clip(n @ n.T, -1.0, 1.0))
+    table.flags.writeable = False
+    return table
 
 
 @dataclass
