@@ -314,28 +314,9 @@ def run_episode(
         world.t = t  # exact tick times (no accumulated rounding)
         view = world.view()
         step = worker.step(view, dt)
-        inserted: list[int] = []
-        commands: list[int] = []
-        for ev in step.events:
-            rec: dict[str, Any] = {
-                "t": t,
-                "kind": ev.kind,
-                "block": ev.block,
-                "surface": ev.surface,
-            }
-            if ev.kind == "grasp" and ev.block is not None:
-                rec["accepted"] = world.grasp(ev.block)
-            elif ev.kind == "drop" and ev.block is not None:
-                world.drop(ev.block)
-            elif ev.kind == "insert" and ev.block is not None:
-                ok = world.insert(ev.block)
-                rec["accepted"] = ok
-                if ok:
-                    inserted.append(ev.block)
-            elif ev.kind == "command" and ev.surface is not None:
-                commands.append(ev.surface)
-            events.append(rec)
-        sensor.observe(t, step.keypoints, view.block_positions, inserted, commands)
+        applied = world.apply(step.events, t)
+        events.extend(applied.records)
+        sensor.observe(t, step.keypoints, view.block_positions, applied.inserted, applied.commands)
         robot_caps = world.robot_capsules
         q, dq = world.arm.q.copy(), world.arm.dq.copy()
         facing = world.facing_surface()

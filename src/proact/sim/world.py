@@ -17,7 +17,9 @@ table on +x facing -x):
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,7 +29,7 @@ from proact.container import N_BLOCKS, ContainerModel, surface_of_block
 from proact.errors import ScenarioError
 from proact.geometry import Capsules
 from proact.human.population import sample_block_layout
-from proact.human.scene import SceneView
+from proact.human.scene import SceneView, WorkerEvent
 from proact.robot import Robot, gen3
 from proact.sim.scenario import LayoutConfig
 
@@ -36,6 +38,7 @@ __all__ = [
     "SLOT_X",
     "SLOT_Y",
     "WORKER_VIEWPOINT",
+    "AppliedEvents",
     "DoubleIntegrator",
     "World",
     "block_positions",
@@ -162,6 +165,20 @@ class DoubleIntegrator:
             v_new = np.where(lo | hi, 0.0, v_new)
         self.q = q_new
         self.dq = v_new
+
+
+@dataclass(frozen=True)
+class AppliedEvents:
+    """What the worker's events did to a world in one tick.
+
+    `records`: one log record per event (``t``, ``kind``, ``block``, ``surface`` and, for
+    grasps and insertions, ``accepted``); `inserted`: the blocks that went in; `commands`:
+    the surfaces the worker commanded (the baseline's button), in order.
+    """
+
+    records: tuple[dict[str, Any], ...] = ()
+    inserted: tuple[int, ...] = ()
+    commands: tuple[int, ...] = ()
 
 
 @dataclass
@@ -307,6 +324,32 @@ class World:
         if self.held == block:
             self.held = None
         return True
+
+    def apply(self, events: Iterable[WorkerEvent], t: float) -> AppliedEvents:
+        """Let the worker's `events` at time `t` [s] act on the world (grasp, drop, insert)."""
+        records: list[dict[str, Any]] = []
+        inserted: list[int] = []
+        commands: list[int] = []
+        for ev in events:
+            rec: dict[str, Any] = {
+                "t": t,
+                "kind": ev.kind,
+                "block": ev.block,
+                "surface": ev.surface,
+            }
+            if ev.kind == "grasp" and ev.block is not None:
+                rec["accepted"] = self.grasp(ev.block)
+            elif ev.kind == "drop" and ev.block is not None:
+                self.drop(ev.block)
+            elif ev.kind == "insert" and ev.block is not None:
+                ok = self.insert(ev.block)
+                rec["accepted"] = ok
+                if ok:
+                    inserted.append(ev.block)
+            elif ev.kind == "command" and ev.surface is not None:
+                commands.append(ev.surface)
+            records.append(rec)
+        return AppliedEvents(tuple(records), tuple(inserted), tuple(commands))
 
     @property
     def complete(self) -> bool:
