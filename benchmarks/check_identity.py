@@ -3,6 +3,7 @@
     python benchmarks/check_identity.py               # full episodes, compare with full.json
     python benchmarks/check_identity.py --record      # record full.json from this checkout
     python benchmarks/check_identity.py --short       # the test suite's truncated set (short.json)
+    python benchmarks/check_identity.py --short --only demo/   # a subset, by name
 
 Every shipped preset x the systems it applies to x seeds 0 and 1. The default test run
 checks the truncated set (`tests/sim/test_identity.py`); this script is the full-length check
@@ -28,11 +29,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--record", action="store_true", help="write the fingerprints instead")
     ap.add_argument("--short", action="store_true", help="the truncated set of the test suite")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--only", default="", help="only cases whose name contains this")
     ap.add_argument("--dir", type=Path, default=IDENTITY_DIR)
     args = ap.parse_args(argv)
+    if args.record and args.only:
+        ap.error("--record writes the whole set: it does not take --only")
     name = "short.json" if args.short else "full.json"
     path = args.dir / name
-    cases = identity_cases()
+    cases = [c for c in identity_cases() if args.only in c]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.jobs) as pool:
         results = dict(

@@ -51,6 +51,7 @@ from proact.sim.baseline import (
 )
 from proact.sim.distances import body_segments_batch, part_distances_batch
 from proact.sim.interpolate import InterpolationPlanner
+from proact.sim.rollout import rollout
 from proact.sim.scenario import SCENE_WORKER_DEFAULTS, Scenario, WorkerConfig
 from proact.sim.system import (
     FILTER_STATUSES,
@@ -309,12 +310,8 @@ def run_episode(
     end_reason = "time limit"
     n_steps = int(np.ceil(scenario.time_limit / dt - 1e-9))
     next_report = 0.0
-    for k in range(n_steps):
-        t = k * dt
-        world.t = t  # exact tick times (no accumulated rounding)
-        view = world.view()
-        step = worker.step(view, dt)
-        applied = world.apply(step.events, t)
+    for tick in rollout(world, worker, dt, range(n_steps)):
+        t, view, step, applied = tick.t, tick.view, tick.step, tick.applied
         events.extend(applied.records)
         sensor.observe(t, step.keypoints, view.block_positions, applied.inserted, applied.commands)
         robot_caps = world.robot_capsules

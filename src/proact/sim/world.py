@@ -246,6 +246,10 @@ class World:
         j = int(np.argmax(cosines))
         self._facing = j + 1 if cosines[j] >= np.cos(FACING_MAX_ANGLE) else None
 
+    def advance_to(self, t: float) -> None:
+        """Set the clock to `t` [s] (the episode sets exact tick times: no accumulated rounding)."""
+        self.t = t
+
     # ------------------------------------------------------------------ queries
     @property
     def robot_capsules(self) -> Capsules:
