@@ -141,3 +141,28 @@ def test_merged_keys_may_be_overridden(tmp_path: Path) -> None:
 
     cfg = load_config(_write(tmp_path, "a: &base\n  gain: 2\nb:\n  <<: *base\n  gain: 5\n"), Two)
     assert (cfg.a.gain, cfg.b.gain) == (2, 5)
+
+
+def test_with_changes_merges_nested_keys_and_validates() -> None:
+    """`with_changes` merges nested mappings key by key and validates the result; an unknown
+    key or a bad value is a ConfigError naming the key (model_copy would accept both)."""
+    from pydantic import Field
+
+    from proact.config import Config
+
+    class Inner(Config):
+        a: int = Field(1, ge=0)
+        b: str = "x"
+
+    class Outer(Config):
+        inner: Inner = Inner()
+        n: float = 0.5
+
+    cfg = Outer()
+    changed = cfg.with_changes({"inner": {"a": 3}, "n": 2.0})
+    assert changed == Outer(inner=Inner(a=3, b="x"), n=2.0)
+    assert cfg == Outer()  # unchanged: configs are frozen
+    with pytest.raises(ConfigError, match=r"key 'inner.c': unknown key"):
+        cfg.with_changes({"inner": {"c": 1}})
+    with pytest.raises(ConfigError, match=r"variant: key 'inner.a'"):
+        cfg.with_changes({"inner": {"a": -1}}, source="variant")

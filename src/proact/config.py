@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Self, TypeVar
 
 import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError
@@ -25,9 +25,32 @@ __all__ = ["Config", "ConfigT", "config_from_mapping", "format_validation_error"
 
 
 class Config(BaseModel):
-    """Base of all proact configs: frozen, unknown keys rejected, values validated."""
+    """Base of all proact configs: frozen, unknown keys rejected, values validated.
+
+    Change a config with `with_changes` (validated), never with pydantic's
+    ``model_copy(update=...)``, which skips validation and accepts misspelt keys.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+    def with_changes(self, changes: Mapping[str, Any], *, source: str | None = None) -> Self:
+        """This config with nested `changes` merged in and validated again.
+
+        A mapping merges into a mapping-valued field key by key (``{"worker": {"index": 3}}``
+        changes one key of `worker`); any other value replaces the field. An unknown key or a
+        bad value raises `ConfigError` naming `source` (default: the class name) and the key.
+        """
+        doc = self.model_dump()
+        _merge_into(doc, changes)
+        return config_from_mapping(doc, type(self), source=source or type(self).__name__)
+
+
+def _merge_into(doc: dict[str, Any], changes: Mapping[str, Any]) -> None:
+    for k, v in changes.items():
+        if isinstance(v, Mapping) and isinstance(doc.get(k), dict):
+            _merge_into(doc[k], v)
+        else:
+            doc[k] = v
 
 
 ConfigT = TypeVar("ConfigT", bound=BaseModel)
