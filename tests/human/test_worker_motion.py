@@ -21,9 +21,10 @@ from proact.human.motion import (
     movement_time,
     trunk_keypoints,
 )
-from proact.human.population import sample_block_layout, sample_population
+from proact.human.population import sample_population
 from proact.human.scene import WorkerEvent, WorkerStep
 from proact.human.worker import ScriptedWorker, WorkerParams, task_times
+from proact.layout import sample_block_layout
 
 from .worker_helpers import static_view
 

@@ -7,8 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from proact.layout import SLOT_X, block_positions, cluster_centres
 from proact.sim.scenario import LayoutConfig
-from proact.sim.world import SLOT_X, DoubleIntegrator, block_positions, cluster_centres
+from proact.sim.world import DoubleIntegrator
 
 
 def _arm(q: float = 0.0, v: float = 0.0, q_lim: float = np.inf) -> DoubleIntegrator:

@@ -129,7 +129,8 @@ def _mean_radius(clf: IntentionClassifier, test: IntentionDataset, n: int, eps: 
 
 def run_study(config: IntentionStudyConfig, out: Path) -> dict[str, object]:
     """Run the study and write its files into `out` (see module docstring)."""
-    from proact.human.population import sample_block_layout, sample_population
+    from proact.human.population import sample_population
+    from proact.layout import sample_block_layout
 
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(config.seed)

@@ -43,9 +43,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from proact.human.body import keypoint_index
-from proact.human.population import sample_block_layout, sample_population
+from proact.human.population import sample_population
 from proact.human.recorded import read_recording
 from proact.human.worker import Mode, SimulatedWorker, standalone_rollout, task_times
+from proact.layout import sample_block_layout
 
 __all__ = [
     "PAPER_BASELINE",

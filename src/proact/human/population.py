@@ -1,4 +1,4 @@
-"""Populations of workers and block layouts, sampled with a seed.
+"""Populations of workers, sampled with a seed (block layouts: `proact.layout`).
 
 `sample_population(n, rng)` draws n `WorkerParams`: body size (stature ~ N(1.73, 0.08) m,
 clipped), handedness (10 % left), posture (conservative / proactive, half each), speed
@@ -6,10 +6,6 @@ clipped), handedness (10 % left), posture (conservative / proactive, half each),
 preferences (surface order: a fixed habit for 60 % of workers, random per episode for the
 rest; block order: habit / random / nearest) and standing position. Disturbances are off
 unless `disturbances=True`, in which case each is switched on with a per-worker rate.
-
-`sample_block_layout(rng)` places the 12 blocks on the table in 4 clusters (one per surface),
-between the worker and the robot: cluster centres at x ~ 0.98 m, y in {-0.36, -0.12, 0.12,
-0.36} m in a random order (the environment setup), 3 blocks per cluster ~6 cm apart.
 """
 
 from __future__ import annotations
@@ -17,10 +13,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from proact.container import N_BLOCKS, N_SURFACES
+from proact.container import N_SURFACES
 from proact.human.worker import WorkerParams
 
-__all__ = ["sample_block_layout", "sample_population", "sample_worker"]
+__all__ = ["sample_population", "sample_worker"]
 
 FloatArray = NDArray[np.float64]
 
@@ -84,28 +80,3 @@ def sample_population(
     if n < 0:
         raise ValueError(f"sample_population: n must be >= 0, got {n}")
     return [sample_worker(rng, disturbances=disturbances) for _ in range(n)]
-
-
-def sample_block_layout(
-    rng: np.random.Generator,
-    *,
-    x: float = 1.14,
-    spacing: float = 0.06,
-    block_height: float = 0.05,
-) -> FloatArray:
-    """(12, 3) block centres [m] on the table in 4 clusters; block i in cluster ceil(i / 3)."""
-    slots = np.array([-0.30, -0.10, 0.10, 0.30])
-    order = rng.permutation(N_SURFACES)
-    pos = np.empty((N_BLOCKS, 3))
-    tri = spacing * np.array([[0.0, -0.5], [0.0, 0.5], [-0.85, 0.0]])
-    for s in range(N_SURFACES):
-        cx = x + rng.normal(0.0, 0.015)
-        cy = slots[order[s]] + rng.normal(0.0, 0.015)
-        rot = rng.uniform(0.0, 2 * np.pi)
-        c, si = np.cos(rot), np.sin(rot)
-        R = np.array([[c, -si], [si, c]])
-        perm = rng.permutation(3)
-        for k in range(3):
-            dxy = R @ tri[perm[k]] + rng.normal(0.0, 0.005, 2)
-            pos[3 * s + k] = (cx + dxy[0], cy + dxy[1], 0.5 * block_height)
-    return pos

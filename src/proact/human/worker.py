@@ -63,6 +63,7 @@ from proact.geometry import Capsules
 from proact.human.body import KEYPOINTS
 from proact.human.motion import BodyDims, Segment, elbow_position, movement_time, trunk_keypoints
 from proact.human.scene import OTHER, EventKind, SceneView, Worker, WorkerEvent, WorkerStep
+from proact.layout import PRESENTATION_CENTRE, STAND_X, STAND_Y
 
 __all__ = [
     "IdealRobot",
@@ -91,8 +92,8 @@ class WorkerParams(Config):
     lean_rest: float = Field(0.06, ge=0.0, le=0.5)  # [rad] trunk flexion at rest
     # [rad] trunk flexion while inserting, posture "proactive" (leaning in)
     lean_insert_proactive: float = Field(0.55, ge=0.0, le=0.9)
-    stand_x: float = Field(1.50, ge=0.9, le=1.8)  # [m] mid-hip x
-    stand_y: float = Field(0.0, ge=-0.5, le=0.5)  # [m] mid-hip y
+    stand_x: float = Field(STAND_X, ge=0.9, le=1.8)  # [m] mid-hip x
+    stand_y: float = Field(STAND_Y, ge=-0.5, le=0.5)  # [m] mid-hip y
 
     # Timing. Durations of movements: Fitts' law a + b log2(D/W + 1), divided by `speed`,
     # times a log-normal factor with sigma `duration_cv`.
@@ -910,7 +911,7 @@ class IdealRobot:
     `latency` [s] (0 = an oracle). It counts as settled `settle_time` [s] after arriving.
     """
 
-    center: tuple[float, float, float] = (0.65, 0.0, 0.35)
+    center: tuple[float, float, float] = PRESENTATION_CENTRE
     move_time: float = 2.5  # [s] mean time of a move
     move_spread: float = 0.0  # [s] each move takes move_time + U(-spread, spread)
     seed: int = 0  # of the move-time draws

@@ -6,7 +6,7 @@
 is NaN from its grasp until it is dropped back; inserted blocks stay NaN).
 
 `container_dataset(workers, n_trials, rng)` runs each worker for `n_trials` trials, each on a
-fresh random block layout (`proact.human.population.sample_block_layout`).
+fresh random block layout (`proact.layout.sample_block_layout`).
 """
 
 from __future__ import annotations
@@ -91,8 +91,8 @@ def container_dataset(
     dt: float = 1.0 / 30.0,
 ) -> IntentionDataset:
     """Roll out each worker (`WorkerParams`) `n_trials` times on fresh layouts."""
-    from proact.human.population import sample_block_layout
     from proact.human.worker import SimulatedWorker, WorkerParams, standalone_rollout
+    from proact.layout import sample_block_layout
 
     seqs = []
     for w, params in enumerate(workers):

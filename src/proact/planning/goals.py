@@ -26,10 +26,11 @@ that surface j faces the worker:
 - cache: the result is cached per (surface, worker position bin of `cache_bin` [m] in mid-hip
   x, y and shoulder height), so the same worker stance always gives the same configuration.
 
-Without a human estimate, a nominal worker is assumed: mid-hip at (1.50, 0, -0.02) m,
-shoulders 0.47 m above the table top (the defaults of `proact.human.worker`). With these the
-default presentation puts the container centre at (0.60, 0, 0.35) m, front face at x = 0.70 m.
-That is 5 cm nearer the robot than the worker model's idealised container (0.65, 0, 0.35):
+Without a human estimate, a nominal worker is assumed (`proact.layout`): mid-hip at
+(1.50, 0, -0.02) m, shoulders 0.47 m above the table top (the defaults of
+`proact.human.worker`). With these the default presentation puts the container centre at
+(0.60, 0, 0.35) m, front face at x = 0.70 m. That is 5 cm nearer the robot than the idealised
+robot's container (`proact.layout.PRESENTATION_CENTRE`, (0.65, 0, 0.35)):
 with the container axis vertical and the tool down, the Gen3 reaches x = 0.60 m at this height
 with joint 6 at ~96 % of its range, and x = 0.65 m not at all. The worker's wrist, 0.25 m in
 front of the hole, is then ~0.53 m from the shoulder (arm 0.59 m).
@@ -52,6 +53,7 @@ from proact.container import N_SURFACES, ContainerModel
 from proact.geometry import Capsules
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
+from proact.layout import NOMINAL_HIP_HEIGHT, NOMINAL_SHOULDER_HEIGHT, STAND_X, STAND_Y
 from proact.robot.distance import pair_distances
 from proact.robot.ik import solve_ik
 from proact.robot.model import Robot
@@ -82,8 +84,11 @@ class GoalConfig(Config):
     backoff_step: float = Field(0.05, gt=0.0, le=0.5)
     max_backoff: float = Field(0.3, ge=0.0, le=1.0)
     cache_bin: float = Field(0.05, gt=0.0, le=1.0)
-    nominal_hip: tuple[float, float, float] = (1.50, 0.0, -0.02)  # [m] mid-hip without estimate
-    nominal_shoulder_height: float = Field(0.47, gt=-0.5, le=2.0)  # [m] above the table top
+    # [m] mid-hip without estimate: the nominal worker of `proact.layout`
+    nominal_hip: tuple[float, float, float] = (STAND_X, STAND_Y, NOMINAL_HIP_HEIGHT)
+    nominal_shoulder_height: float = Field(
+        NOMINAL_SHOULDER_HEIGHT, gt=-0.5, le=2.0
+    )  # [m] above table
     home_center: tuple[float, float, float] = (0.35, 0.0, 0.35)  # [m] container centre at home
     home_yaw: float = 0.0  # [rad] rotation of the container about the vertical at home
     ik_seed: tuple[float, ...] = _KINOVA_HOME  # [rad] fallback IK seed

@@ -211,7 +211,7 @@ class LayoutConfig(Config):
 
     One of: `clusters` (4 (x, y) centres [m], cluster j holds the blocks of surface j),
     `file` (a YAML file with a `clusters` key), `seed` (a random layout from
-    `proact.human.population.sample_block_layout`: clusters permuted over the table slots,
+    `proact.layout.sample_block_layout`: clusters permuted over the table slots,
     jittered and turned). None of them: the default layout (cluster j in slot j).
     """
 

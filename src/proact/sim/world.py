@@ -5,9 +5,9 @@ table on +x facing -x):
 
 - The robot base sits at the origin on the table. The container (`proact.container`) is held
   on the end effector; the robot model used everywhere carries the container capsule.
-- Blocks 1..12 lie in 4 clusters on the worker's side of the table; cluster j holds the
-  three blocks of surface j. The four cluster slots are at x = `SLOT_X`, y = `SLOT_Y`;
-  a seeded layout permutes which surface's cluster sits in which slot and jitters them.
+- Blocks 1..12 lie in 4 clusters on the worker's side of the table, cluster j holding the
+  three blocks of surface j (`proact.layout`: the slots, the worker's stand and viewpoint,
+  `block_positions` of a `LayoutConfig`).
 - The robot is a joint-space double integrator: the command is a joint acceleration u held
   constant over a control period and integrated exactly at the physics step, with u clipped
   to the Gen3's acceleration limits, the velocity saturating at its limits (exactly: the
@@ -24,38 +24,23 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from proact.config import config_from_mapping, read_yaml
 from proact.container import N_BLOCKS, ContainerModel, surface_of_block
-from proact.errors import ScenarioError
 from proact.geometry import Capsules
-from proact.human.population import sample_block_layout
 from proact.human.scene import SceneView, WorkerEvent
+from proact.layout import WORKER_VIEWPOINT, block_positions
 from proact.robot import Robot, gen3
 from proact.sim.scenario import LayoutConfig
 
 __all__ = [
-    "BLOCK_HEIGHT",
-    "SLOT_X",
-    "SLOT_Y",
-    "WORKER_VIEWPOINT",
+    "WORKER_VIEWPOINT",  # re-exported from proact.layout (sim/episode.py imports it from here)
     "AppliedEvents",
     "DoubleIntegrator",
     "World",
-    "block_positions",
-    "cluster_centres",
     "robot_with_container",
 ]
 
 FloatArray = NDArray[np.float64]
 
-# Scene geometry, shared with the simulated worker (proact.human.worker: mid hip at x ~ 1.5 m,
-# container shown with its centre at (0.65, 0, 0.35)) and its block layouts
-# (proact.human.population.sample_block_layout: clusters at x ~ 1.14 m).
-SLOT_X = 1.14  # [m] x of the cluster slots (on the worker's side of the table)
-SLOT_Y = (-0.30, -0.10, 0.10, 0.30)  # [m] y of the four cluster slots
-BLOCK_HEIGHT = 0.025  # [m] block centres lie this high above the table
-BLOCK_OFFSETS = np.array([[0.0, -0.03, 0.0], [0.0, 0.03, 0.0], [-0.051, 0.0, 0.0]])  # in a cluster
-WORKER_VIEWPOINT = np.array([1.5, 0.0, 0.45])  # [m] where the worker looks from (facing test)
 FACING_MAX_ANGLE = 0.35  # [rad] a surface faces the worker within this angle
 
 
@@ -63,38 +48,6 @@ def robot_with_container(container: ContainerModel | None = None) -> Robot:
     """The Gen3 with the held container's capsule appended (the last capsule)."""
     c = ContainerModel() if container is None else container
     return gen3().with_capsules([c.capsule_spec()])
-
-
-class _ClusterFile(LayoutConfig):
-    """Schema of a layout file: just `clusters`."""
-
-
-def cluster_centres(cfg: LayoutConfig) -> FloatArray:
-    """(4, 2) [m] centre (x, y) of the cluster of surface j (row j - 1)."""
-    if cfg.clusters is not None:
-        return np.asarray(cfg.clusters, dtype=np.float64)
-    if cfg.file is not None:
-        data = read_yaml(cfg.file)
-        layout = config_from_mapping(data, _ClusterFile, source=str(cfg.file))
-        if layout.clusters is None:
-            raise ScenarioError(f"{cfg.file}: key 'clusters': required key is missing")
-        return np.asarray(layout.clusters, dtype=np.float64)
-    if cfg.seed is not None:
-        pos = sample_block_layout(np.random.default_rng(cfg.seed))
-        return np.stack([pos[3 * j : 3 * j + 3, :2].mean(axis=0) for j in range(4)])
-    return np.array([[SLOT_X, y] for y in SLOT_Y])
-
-
-def block_positions(cfg: LayoutConfig) -> FloatArray:
-    """(12, 3) [m] positions of blocks 1..12 on the table for a layout."""
-    if cfg.seed is not None:
-        return sample_block_layout(np.random.default_rng(cfg.seed))
-    c = cluster_centres(cfg)
-    pos = np.empty((N_BLOCKS, 3))
-    for i in range(1, N_BLOCKS + 1):
-        j = surface_of_block(i)
-        pos[i - 1] = np.array([c[j - 1, 0], c[j - 1, 1], BLOCK_HEIGHT]) + BLOCK_OFFSETS[(i - 1) % 3]
-    return pos
 
 
 @dataclass
