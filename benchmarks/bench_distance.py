@@ -31,10 +31,10 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from proact.container import ContainerModel
+from proact.container import robot_with_container
 from proact.geometry import Capsules, capsule_distance, capsule_distance_arrays
 from proact.human.body import BodyModel
-from proact.robot import Robot, gen3, min_distance_and_gradient, pair_distances
+from proact.robot import Robot, min_distance_and_gradient, pair_distances
 
 KEYPOINTS = np.array(  # a worker across the table, leaning in, BODY_25 upper-body order [m]
     [
@@ -164,7 +164,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=40, help="passes over the 64 configurations")
     args = parser.parse_args()
 
-    robot = gen3().with_capsules([ContainerModel().capsule_spec()])
+    robot = robot_with_container()
     human = BodyModel().capsules(KEYPOINTS)
     rng = np.random.default_rng(0)
     qs = [robot.random_q(rng) for _ in range(64)]

@@ -24,7 +24,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from proact.container import ContainerModel
+from proact.container import robot_with_container
 from proact.control import (
     SSA,
     PDTracker,
@@ -38,7 +38,7 @@ from proact.control.safety_index import evaluate_pairs
 from proact.human.body import BodyModel
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
-from proact.robot import gen3, pair_distances
+from proact.robot import pair_distances
 
 Q_HOME = np.array([0.0, 0.6, 0.0, 1.8, 0.0, 0.9, 0.0])
 _KP_REL = np.array(
@@ -108,7 +108,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=400)
     args = ap.parse_args()
-    robot = gen3().with_capsules([ContainerModel().capsule_spec()])
+    robot = robot_with_container()
     spec = SafetySpec.default()
     dt = 0.001  # [s] the arm's 1 kHz command period
     state = RobotState(Q_HOME, np.full(robot.dof, 0.05))

@@ -6,8 +6,10 @@ normals at 0, 90, 180, 270 degrees about z: +x, +y, -x, -y. Block i (1..12) goes
 (i - 1) % 3 of surface ceil(i / 3); a surface's three holes lie along z on its face.
 
 The robot "displays surface j" by turning the container so that n_j points at the worker
-(see `proact.planning.goals`). The container is modelled, for distances, as one capsule
-around its z axis that encloses the box.
+(see `proact.planning.goals`); `facing_surface_of(normals, to_viewer)` is the one test of
+which surface faces a viewer (within `FACING_MAX_ANGLE`). The container is modelled, for
+distances, as one capsule around its z axis that encloses the box;
+`robot_with_container()` is the Gen3 carrying it (its last capsule).
 """
 
 from __future__ import annotations
@@ -17,12 +19,22 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from proact.robot.model import CapsuleSpec
+from proact.robot.gen3 import gen3
+from proact.robot.model import CapsuleSpec, Robot
 
-__all__ = ["N_BLOCKS", "N_SURFACES", "ContainerModel", "surface_of_block"]
+__all__ = [
+    "FACING_MAX_ANGLE",
+    "N_BLOCKS",
+    "N_SURFACES",
+    "ContainerModel",
+    "facing_surface_of",
+    "robot_with_container",
+    "surface_of_block",
+]
 
 N_SURFACES = 4
 N_BLOCKS = 12
+FACING_MAX_ANGLE = 0.35  # [rad] a surface faces the viewer when its normal is this close
 FloatArray = NDArray[np.float64]
 
 
@@ -31,6 +43,30 @@ def surface_of_block(block: int) -> int:
     if not 1 <= block <= N_BLOCKS:
         raise ValueError(f"block must be in 1..{N_BLOCKS}, got {block}")
     return (block - 1) // 3 + 1
+
+
+def facing_surface_of(
+    normals_world: FloatArray, to_viewer: FloatArray, max_angle: float = FACING_MAX_ANGLE
+) -> int | None:
+    """The surface (1..4) whose outward normal points at the viewer within `max_angle` [rad].
+
+    `normals_world` (4, 3): the unit outward normals of surfaces 1..4 (world frame);
+    `to_viewer` (3,): the direction from the container to the viewer, any length (a caller
+    that wants the test level with the container zeroes its z first). None when no normal
+    is that close, or when `to_viewer` is shorter than 1 nm (no direction).
+    """
+    n = float(np.linalg.norm(to_viewer))
+    if n < 1e-9:
+        return None
+    cosines = normals_world @ (to_viewer / n)
+    j = int(np.argmax(cosines))
+    return j + 1 if cosines[j] >= np.cos(max_angle) else None
+
+
+def robot_with_container(container: ContainerModel | None = None) -> Robot:
+    """The Gen3 holding `container` (default `ContainerModel()`): its capsule appended last."""
+    c = ContainerModel() if container is None else container
+    return gen3().with_capsules([c.capsule_spec()])
 
 
 @dataclass(frozen=True)
@@ -96,14 +132,13 @@ class ContainerModel:
         return self.hole_positions() @ T[:3, :3].T + T[:3, 3]
 
     def facing_surface(
-        self, T_world_container: ArrayLike, viewer: ArrayLike, *, max_angle: float = 0.35
+        self,
+        T_world_container: ArrayLike,
+        viewer: ArrayLike,
+        *,
+        max_angle: float = FACING_MAX_ANGLE,
     ) -> int | None:
         """The surface whose normal points at `viewer` (3,) within `max_angle` [rad], if any."""
         T = np.asarray(T_world_container, dtype=np.float64)
         to_viewer = np.asarray(viewer, dtype=np.float64) - T[:3, 3]
-        n = np.linalg.norm(to_viewer)
-        if n < 1e-9:
-            return None
-        cosines = self.world_surface_normals(T) @ (to_viewer / n)
-        j = int(np.argmax(cosines))
-        return j + 1 if cosines[j] >= np.cos(max_angle) else None
+        return facing_surface_of(self.world_surface_normals(T), to_viewer, max_angle)

@@ -13,11 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from proact.container import ContainerModel
+from proact.container import robot_with_container
 from proact.control.base import FilterInfo, RobotState, SafetyFilter
 from proact.human.body import BodyModel
 from proact.human.estimate import HumanEstimate
-from proact.robot import Robot, gen3
+from proact.robot import Robot
 
 FloatArray = NDArray[np.float64]
 
@@ -41,7 +41,7 @@ _KP_REL = np.array(
 
 def container_robot() -> Robot:
     """The Gen3 holding the container."""
-    return gen3().with_capsules([ContainerModel().capsule_spec()])
+    return robot_with_container()
 
 
 def worker_keypoints(x0: float = 1.1, y0: float = 0.0) -> FloatArray:

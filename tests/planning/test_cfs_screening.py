@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import quadprog
 
+from proact.container import robot_with_container as container_robot
 from proact.geometry import Capsules
 from proact.planning.cfs import (
     CFSConfig,
@@ -18,7 +19,7 @@ from proact.planning.cfs import (
     limit_constraints,
     objective,
 )
-from proact.planning.demo import container_robot, crossing_scene
+from proact.planning.demo import crossing_scene
 from proact.planning.kinematics import TrajectoryKinematics
 
 

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from proact.container import ContainerModel
+from proact.container import robot_with_container as container_robot
 from proact.human.body import BodyModel
 from proact.human.estimate import HumanEstimate
-from proact.planning.demo import container_robot, leaning_worker_keypoints, upright_worker_keypoints
+from proact.planning.demo import leaning_worker_keypoints, upright_worker_keypoints
 from proact.planning.goals import GoalConfig, GoalSolver, WorkerAnchor
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from proact.container import robot_with_container as container_robot
 from proact.errors import PlanningError
 from proact.geometry import Capsules
-from proact.planning.demo import container_robot
 from proact.planning.kinematics import TrajectoryKinematics
 from proact.robot import pair_distances
 

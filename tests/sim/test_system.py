@@ -7,10 +7,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
+from proact.container import robot_with_container as container_robot
 from proact.control import FilterInfo, RobotState
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
-from proact.planning.demo import container_robot
 from proact.planning.goals import GoalConfig
 from proact.sim.baseline import Decision
 from proact.sim.system import SensorFrame, System

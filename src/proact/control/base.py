@@ -8,7 +8,7 @@ Every safety filter (SSA, robust SSA, the baselines) is a `SafetyFilter`::
 where `u` (dof,) is the joint acceleration [rad/s^2] to apply for the next `dt` [s] and `info` a
 frozen `FilterInfo` for logs. Filters are built with the same signature
 ``(robot, spec, config)``; `robot` is any `proact.robot.Robot` (for the co-assembly study the
-container-equipped Gen3, ``gen3().with_capsules([ContainerModel().capsule_spec()])``).
+container-equipped Gen3, `proact.container.robot_with_container()`).
 
 Contract (checked for every implementation by tests/control/test_contract.py):
 - the output is finite, has shape (dof,) and respects the acceleration limits ``|u| <= a_max``;

@@ -57,7 +57,13 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import Field, field_validator
 
 from proact.config import Config
-from proact.container import N_BLOCKS, N_SURFACES, ContainerModel, surface_of_block
+from proact.container import (
+    N_BLOCKS,
+    N_SURFACES,
+    ContainerModel,
+    facing_surface_of,
+    surface_of_block,
+)
 from proact.errors import BodyModelError, ConfigError
 from proact.geometry import Capsules
 from proact.human.body import KEYPOINTS
@@ -1003,11 +1009,7 @@ class IdealRobot:
         holes = self._holes_c @ R.T + p
         normals = self._normals_c @ R.T
         # Facing test from the worker's direction, level with the container.
-        to_me = np.array([viewer[0] - p[0], viewer[1] - p[1], 0.0])
-        to_me /= max(float(np.linalg.norm(to_me)), 1e-9)
-        cos = normals @ to_me
-        j = int(np.argmax(cos))
-        facing = j + 1 if cos[j] >= math.cos(0.35) else None
+        facing = facing_surface_of(normals, np.array([viewer[0] - p[0], viewer[1] - p[1], 0.0]))
         ca, cb = np.asarray(self._c.a, float), np.asarray(self._c.b, float)
         off = np.array([0.0, 0.0, self.container.mount_offset])
         ee = R @ (-off) + p  # end-effector origin (above the box: tool z points down)

@@ -15,15 +15,13 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from proact.container import ContainerModel
+from proact.container import ContainerModel, robot_with_container
 from proact.geometry import Capsules
 from proact.human.body import BodyModel
-from proact.robot import gen3
 from proact.robot.model import Robot
 
 __all__ = [
     "CrossingScene",
-    "container_robot",
     "crossing_scene",
     "leaning_worker_keypoints",
     "tool_down_pose",
@@ -33,11 +31,6 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 HOME_Q = np.deg2rad([0.0, 15.0, 180.0, -130.0, 0.0, 55.0, 90.0])  # Kinova's "home" [rad]
-
-
-def container_robot() -> Robot:
-    """The Gen3 with the container capsule on its end effector."""
-    return gen3().with_capsules([ContainerModel().capsule_spec()])
 
 
 def upright_worker_keypoints(hip_x: float = 1.32, hip_y: float = 0.0) -> FloatArray:
@@ -100,7 +93,7 @@ def crossing_scene(
     forearm and hand with 0.05 m) plus, with `fixtures`, 2 static capsules (a parts bin
     and a fixture post on the table, d_min 0.05 m): 10 capsules.
     """
-    robot = container_robot()
+    robot = robot_with_container()
     body = BodyModel().capsules(leaning_worker_keypoints(flexion))
     d_min = [0.05 if n in ("r_forearm", "r_hand") else 0.35 for n in body.names or ()]
     obstacles = body

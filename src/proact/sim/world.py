@@ -24,15 +24,22 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from proact.container import N_BLOCKS, ContainerModel, surface_of_block
+from proact.container import (
+    N_BLOCKS,
+    ContainerModel,
+    facing_surface_of,
+    robot_with_container,
+    surface_of_block,
+)
 from proact.geometry import Capsules
 from proact.human.scene import SceneView, WorkerEvent
 from proact.layout import WORKER_VIEWPOINT, block_positions
-from proact.robot import Robot, gen3
+from proact.robot import Robot
 from proact.sim.scenario import LayoutConfig
 
 __all__ = [
-    "WORKER_VIEWPOINT",  # re-exported from proact.layout (sim/episode.py imports it from here)
+    # re-exported (from proact.layout, proact.container): sim/episode.py imports them from here
+    "WORKER_VIEWPOINT",
     "AppliedEvents",
     "DoubleIntegrator",
     "World",
@@ -40,14 +47,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-FACING_MAX_ANGLE = 0.35  # [rad] a surface faces the worker within this angle
-
-
-def robot_with_container(container: ContainerModel | None = None) -> Robot:
-    """The Gen3 with the held container's capsule appended (the last capsule)."""
-    c = ContainerModel() if container is None else container
-    return gen3().with_capsules([c.capsule_spec()])
 
 
 @dataclass
@@ -193,11 +192,8 @@ class World:
         self._capsules, T_ee = self.robot.capsules_and_link_pose(self.arm.q, "end_effector_link")
         T = T_ee @ self.container.T_ee_container
         self._T_world_container = T
-        # the facing test of ContainerModel.facing_surface (max angle 0.35 rad), on cached normals
-        to_viewer = WORKER_VIEWPOINT - T[:3, 3]
-        cosines = (self._normals_C @ T[:3, :3].T) @ (to_viewer / np.linalg.norm(to_viewer))
-        j = int(np.argmax(cosines))
-        self._facing = j + 1 if cosines[j] >= np.cos(FACING_MAX_ANGLE) else None
+        # the facing test, on the cached container-frame normals
+        self._facing = facing_surface_of(self._normals_C @ T[:3, :3].T, WORKER_VIEWPOINT - T[:3, 3])
 
     def advance_to(self, t: float) -> None:
         """Set the clock to `t` [s] (the episode sets exact tick times: no accumulated rounding)."""
