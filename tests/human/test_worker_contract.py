@@ -19,7 +19,9 @@ from proact.human.scene import (
     WorkerStep,
     check_worker,
 )
-from proact.human.worker import ScriptedWorker, SimulatedWorker, WorkerParams, standalone_rollout
+from proact.human.scripted import ScriptedWorker
+from proact.human.worker import SimulatedWorker, WorkerParams
+from proact.sim.ideal import standalone_rollout
 
 from .worker_helpers import LAYOUT, static_view
 

@@ -23,8 +23,10 @@ from proact.human.motion import (
 )
 from proact.human.population import sample_population
 from proact.human.scene import WorkerEvent, WorkerStep
-from proact.human.worker import ScriptedWorker, WorkerParams, task_times
+from proact.human.scripted import ScriptedWorker
+from proact.human.worker import WorkerParams
 from proact.layout import sample_block_layout
+from proact.sim.metrics import task_times
 
 from .worker_helpers import static_view
 

@@ -10,13 +10,9 @@ from proact.geometry import capsule_distance
 from proact.human.body import BodyModel, keypoint_index
 from proact.human.safety_spec import SafetySpec
 from proact.human.scene import OTHER, WorkerStep
-from proact.human.worker import (
-    IdealRobot,
-    SimulatedWorker,
-    WorkerParams,
-    standalone_rollout,
-    task_times,
-)
+from proact.human.worker import SimulatedWorker, WorkerParams
+from proact.sim.ideal import IdealRobot, standalone_rollout
+from proact.sim.metrics import task_times
 
 from .worker_helpers import (
     ALL_BLOCKS,

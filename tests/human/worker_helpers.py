@@ -7,8 +7,8 @@ import numpy as np
 from proact.container import N_BLOCKS, surface_of_block
 from proact.geometry import Capsules
 from proact.human.scene import SceneView, WorkerStep
-from proact.human.worker import IdealRobot
 from proact.layout import sample_block_layout
+from proact.sim.ideal import IdealRobot
 
 LAYOUT = sample_block_layout(np.random.default_rng(7))
 DT = 1.0 / 30.0

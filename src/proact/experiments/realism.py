@@ -3,7 +3,7 @@
 Recorded: `../shared/data/human_assembly_data` (Intel RealSense D415 + OpenPose, 2 people x
 5 LEGO tasks x 2 trials, MIT licence), both wrists, 30 Hz assumed. Simulated: baseline-mode
 workers sampled with `proact.human.population.sample_population`, each doing a 12-block
-episode in `proact.human.worker.standalone_rollout` at 30 Hz, both wrists.
+episode in `proact.sim.ideal.standalone_rollout` at 30 Hz, both wrists.
 
 Both go through the same pipeline:
 
@@ -21,7 +21,7 @@ wrists (white, per axis, sd estimated from the recordings' second differences) b
 pipeline, since OpenPose + depth jitter moves a resting recorded wrist; clean simulated wrists
 at rest do not move at all.
 
-The timing table reports the baseline condition's times (`proact.human.worker.task_times`)
+The timing table reports the baseline condition's times (`proact.sim.metrics.task_times`)
 next to the paper's Table I. Nothing here is tuned to the proactive condition.
 
 Run: ``python -m proact.experiments.realism [--data DIR] [--out DIR] [--workers N] [--seed S]``
@@ -45,8 +45,10 @@ from numpy.typing import NDArray
 from proact.human.body import keypoint_index
 from proact.human.population import sample_population
 from proact.human.recorded import read_recording
-from proact.human.worker import Mode, SimulatedWorker, standalone_rollout, task_times
+from proact.human.worker import Mode, SimulatedWorker
 from proact.layout import sample_block_layout
+from proact.sim.ideal import standalone_rollout
+from proact.sim.metrics import task_times
 
 __all__ = [
     "PAPER_BASELINE",

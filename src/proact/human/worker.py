@@ -30,7 +30,7 @@ Geometry (defaults; world frame: robot base at the origin, table top z = 0, the 
 facing -x). Stature 1.75 m at a 0.95 m standing bench: mid-hip at x = 1.50 m (the population
 stands 0-0.1 m farther, never closer), shoulders 0.47 m above the table top and 0.18 m either
 side, arms 0.33 + 0.26 m; hands rest at the table edge, x = 1.34 m; blocks lie at x ~ 1.14 m
-(`proact.human.population.sample_block_layout`). The idealised container is shown with its
+(`proact.layout.sample_block_layout`). The idealised container is shown with its
 centre at (0.65, 0, 0.35) m, front face at x = 0.75 m. Inserting, the wrist is 0.25 m in front
 of the hole (plus 0.15 (1.75 - stature) for shorter conservative workers) with the elbow held
 out to the side. Measured against the container capsule and a crude arm (tests/human/
@@ -42,18 +42,19 @@ The ``"proactive"`` posture leans the trunk ~0.55 rad while carrying and inserti
 triggers the safety controller in the paper). Leaning down to the table for a block, tall
 workers (1.95 m) bring the head to ~0.29 m of the container; the others stay outside.
 
-`ScriptedWorker` plays back any keypoint array; `standalone_rollout` runs a worker against an
-idealised robot without the simulator (for training data and timing calibration).
+Elsewhere: `proact.human.scripted.ScriptedWorker` plays back any keypoint array;
+`proact.sim.ideal.standalone_rollout` runs a worker against an idealised robot without the
+simulator (training data, timing calibration) and `proact.sim.metrics.task_times` times it.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 from pydantic import Field, field_validator
 
 from proact.config import Config
@@ -61,26 +62,18 @@ from proact.container import (
     N_BLOCKS,
     N_SURFACES,
     ContainerModel,
-    facing_surface_of,
     surface_of_block,
 )
-from proact.errors import BodyModelError, ConfigError
-from proact.geometry import Capsules
+from proact.errors import ConfigError
 from proact.human.body import KEYPOINTS
 from proact.human.motion import BodyDims, Segment, elbow_position, movement_time, trunk_keypoints
-from proact.human.scene import OTHER, EventKind, SceneView, Worker, WorkerEvent, WorkerStep
-from proact.layout import PRESENTATION_CENTRE, STAND_X, STAND_Y
+from proact.human.scene import OTHER, EventKind, SceneView, WorkerEvent, WorkerStep
 
-__all__ = [
-    "IdealRobot",
-    "Mode",
-    "ScriptedWorker",
-    "SimulatedWorker",
-    "TaskTimes",
-    "WorkerParams",
-    "standalone_rollout",
-    "task_times",
-]
+# re-export: sim/episode.py imports ScriptedWorker from here (it lives in human/scripted.py)
+from proact.human.scripted import ScriptedWorker as ScriptedWorker
+from proact.layout import STAND_X, STAND_Y
+
+__all__ = ["Mode", "SimulatedWorker", "WorkerParams"]
 
 FloatArray = NDArray[np.float64]
 Mode = Literal["proactive", "baseline"]
@@ -835,348 +828,3 @@ class SimulatedWorker:
             held_block=self._held,
             done=self._done,
         )
-
-
-# ---------------------------------------------------------------------- scripted worker
-class ScriptedWorker:
-    """Plays back a keypoint array (T, 9, 3) [m] sampled every `dt` [s]; no events, intention 0.
-
-    Between samples the keypoints are interpolated linearly; after the last sample the last
-    frame is held and `done` is True. NaN keypoints (missing) are passed through as they are.
-    `intention` (T,) optionally gives ground-truth labels per sample.
-    """
-
-    def __init__(self, keypoints: ArrayLike, dt: float, intention: ArrayLike | None = None) -> None:
-        k = np.asarray(keypoints, dtype=np.float64)
-        if k.ndim != 3 or k.shape[1:] != (len(KEYPOINTS), 3) or k.shape[0] < 1:
-            raise BodyModelError(
-                f"ScriptedWorker: keypoints must have shape (T, {len(KEYPOINTS)}, 3), got {k.shape}"
-            )
-        if not (dt > 0 and math.isfinite(dt)):
-            raise ConfigError(f"ScriptedWorker: dt must be positive, got {dt}")
-        self._k = k
-        self._dt = float(dt)
-        lab = np.zeros(k.shape[0], dtype=np.int64) if intention is None else np.asarray(intention)
-        if lab.shape != (k.shape[0],):
-            raise BodyModelError(f"ScriptedWorker: intention must have shape ({k.shape[0]},)")
-        self._lab = lab.astype(np.int64)
-        self._t = 0.0
-
-    @classmethod
-    def from_file(cls, path: str, dt: float) -> ScriptedWorker:
-        """Load a `.npy` array (T, 9, 3) or a text file with 27 columns per row."""
-        from pathlib import Path
-
-        p = Path(path)
-        try:
-            arr = np.load(p) if p.suffix == ".npy" else np.loadtxt(p, ndmin=2)
-        except (OSError, ValueError) as exc:
-            raise BodyModelError(f"{p}: cannot read keypoints ({exc})") from None
-        if arr.ndim == 2:
-            if arr.shape[1] != 3 * len(KEYPOINTS):
-                raise BodyModelError(
-                    f"{p}: expected {3 * len(KEYPOINTS)} columns, got {arr.shape[1]}"
-                )
-            arr = arr.reshape(-1, len(KEYPOINTS), 3)
-        return cls(arr, dt)
-
-    @property
-    def duration(self) -> float:
-        """Time [s] of the last sample."""
-        return (self._k.shape[0] - 1) * self._dt
-
-    def _at(self, t: float) -> WorkerStep:
-        x = t / self._dt
-        n = self._k.shape[0]
-        if x >= n - 1:
-            return WorkerStep(self._k[-1].copy(), int(self._lab[-1]), "scripted", done=True)
-        i = math.floor(x)
-        f = x - i
-        k = self._k[i] if f == 0.0 else (1.0 - f) * self._k[i] + f * self._k[i + 1]
-        lab = int(self._lab[i] if f < 0.5 else self._lab[i + 1])
-        return WorkerStep(np.array(k, dtype=np.float64), lab, "scripted")
-
-    def reset(self, rng: np.random.Generator) -> WorkerStep:
-        self._t = 0.0
-        return self._at(0.0)
-
-    def step(self, view: SceneView, dt: float) -> WorkerStep:
-        self._t += dt
-        return self._at(self._t)
-
-
-# ---------------------------------------------------------------------- idealised robot
-@dataclass
-class IdealRobot:
-    """A container that turns to the needed surface in `move_time` [s], at a fixed pose.
-
-    The container's axis is vertical with its centre at `center` [m]; showing surface j turns
-    it about the vertical so that n_j points at +x (the worker). It starts turned 45 degrees
-    (no surface facing). `mode` "baseline" moves on `command` events; "proactive" moves on
-    the worker's `reach_start`/`change_mind` toward a block of another surface, after
-    `latency` [s] (0 = an oracle). It counts as settled `settle_time` [s] after arriving.
-    """
-
-    center: tuple[float, float, float] = PRESENTATION_CENTRE
-    move_time: float = 2.5  # [s] mean time of a move
-    move_spread: float = 0.0  # [s] each move takes move_time + U(-spread, spread)
-    seed: int = 0  # of the move-time draws
-    settle_time: float = 0.2  # [s]
-    latency: float = 0.0  # [s]
-    mode: Mode = "proactive"
-    container: ContainerModel = field(default_factory=ContainerModel)
-
-    def __post_init__(self) -> None:
-        self._angle = math.pi / 4
-        self._from = self._angle
-        self._to = self._angle
-        self._t_start = -math.inf
-        self._t_arrive = -math.inf
-        self._target: int | None = None
-        self._pending: list[tuple[float, int]] = []
-        self._c = self.container.capsule_spec()
-        self._rng = np.random.default_rng(self.seed)
-        self._move_T = self.move_time
-        self._holes_c = self.container.hole_positions()
-        self._normals_c = np.stack(
-            [self.container.surface_normal(j) for j in range(1, N_SURFACES + 1)]
-        )
-        self._T_static: tuple[float, FloatArray] | None = None
-        self._cache: tuple[FloatArray, FloatArray, FloatArray, int | None, Capsules] | None = None
-
-    @staticmethod
-    def _angle_for(surface: int) -> float:
-        # Container frame: z down (tool axis), so R = Rz(psi) Rx(pi) maps n_j = (cos a, sin a, 0)
-        # to (cos(psi - a), sin(psi - a), 0); it faces +x when psi = a.
-        return (surface - 1) * math.pi / 2
-
-    def T_world_container(self, t: float) -> FloatArray:
-        """(4, 4) container pose at time `t` [s] (read-only when static)."""
-        if t >= self._t_arrive:
-            if self._T_static is not None and self._T_static[0] == self._to:
-                return self._T_static[1]
-            ang = self._to
-        else:
-            from proact.human.motion import min_jerk
-
-            s, _, _ = min_jerk((t - self._t_start) / self._move_T)
-            ang = self._from + (self._to - self._from) * s
-        c, s_ = math.cos(ang), math.sin(ang)
-        Rz = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
-        Rx = np.diag([1.0, -1.0, -1.0])
-        T = np.eye(4)
-        T[:3, :3] = Rz @ Rx
-        T[:3, 3] = self.center
-        if t >= self._t_arrive:
-            T.flags.writeable = False
-            self._T_static = (ang, T)
-        return T
-
-    def command(self, t: float, surface: int) -> None:
-        """Start turning to `surface` at time `t` [s] (no-op if already going there)."""
-        if surface == self._target:
-            return
-        T = self.T_world_container(t)
-        cur = math.atan2(T[1, 0], T[0, 0])
-        goal = self._angle_for(surface)
-        delta = (goal - cur + math.pi) % (2 * math.pi) - math.pi  # shortest turn
-        self._from, self._to = cur, cur + delta
-        self._move_T = self.move_time + self.move_spread * float(self._rng.uniform(-1.0, 1.0))
-        self._t_start, self._t_arrive = t, t + self._move_T
-        self._target = surface
-
-    def on_events(self, events: tuple[WorkerEvent, ...]) -> None:
-        for e in events:
-            if self.mode == "baseline" and e.kind == "command" and e.surface is not None:
-                self.command(e.t, e.surface)
-            if self.mode == "proactive" and e.kind in ("reach_start", "change_mind") and e.block:
-                self._pending.append((e.t + self.latency, surface_of_block(e.block)))
-
-    def update(self, t: float) -> None:
-        keep = []
-        for tt, s in self._pending:
-            if tt <= t + 1e-9:
-                self.command(tt, s)
-            else:
-                keep.append((tt, s))
-        self._pending = keep
-
-    def _geometry(
-        self, T: FloatArray, viewer: FloatArray
-    ) -> tuple[FloatArray, FloatArray, int | None, Capsules]:
-        """Hole positions (12, 3), normals (4, 3), facing surface and capsules at pose `T`."""
-        R, p = T[:3, :3], T[:3, 3]
-        holes = self._holes_c @ R.T + p
-        normals = self._normals_c @ R.T
-        # Facing test from the worker's direction, level with the container.
-        facing = facing_surface_of(normals, np.array([viewer[0] - p[0], viewer[1] - p[1], 0.0]))
-        ca, cb = np.asarray(self._c.a, float), np.asarray(self._c.b, float)
-        off = np.array([0.0, 0.0, self.container.mount_offset])
-        ee = R @ (-off) + p  # end-effector origin (above the box: tool z points down)
-        elbow = np.array([0.30, 0.0, 0.80])
-        caps = Capsules(
-            np.stack([R @ (ca - off) + p, ee, elbow]),
-            np.stack([R @ (cb - off) + p, elbow, np.array([0.0, 0.0, 0.25])]),
-            np.array([self._c.radius, 0.06, 0.07]),
-            ("container", "forearm_link", "upper_arm_link"),
-        )
-        for arr in (holes, normals):
-            arr.flags.writeable = False
-        return holes, normals, facing, caps
-
-    def view(
-        self,
-        t: float,
-        block_positions: FloatArray,
-        inserted: frozenset[int],
-        viewer: FloatArray,
-    ) -> SceneView:
-        T = self.T_world_container(t)
-        moving = t < self._t_arrive
-        settled = t >= self._t_arrive + self.settle_time
-        if self._cache is None or (
-            self._cache[0] is not T and not np.array_equal(self._cache[0], T)
-        ):
-            self._cache = (T, *self._geometry(T, viewer))
-        _, holes, normals, facing, caps = self._cache
-        return SceneView(
-            t=t,
-            block_positions=block_positions,
-            hole_positions=holes,
-            surface_normals=normals,
-            facing_surface=facing,
-            container_settled=bool(settled and facing is not None),
-            robot_capsules=caps,
-            inserted=inserted,
-            robot_moving=moving,
-        )
-
-
-def standalone_rollout(
-    worker: Worker,
-    block_positions: ArrayLike,
-    rng: np.random.Generator,
-    *,
-    mode: Mode | None = None,
-    robot_move_time: float = 2.5,
-    robot_move_spread: float = 0.5,
-    robot_latency: float = 0.0,
-    blocks: tuple[int, ...] | None = None,
-    dt: float = 1.0 / 30.0,
-    t_max: float = 300.0,
-    robot: IdealRobot | None = None,
-) -> list[WorkerStep]:
-    """Run `worker` against an `IdealRobot`, without the simulator; returns one step per tick.
-
-    `block_positions` (12, 3) [m] are the blocks on the table (e.g. from
-    `proact.human.population.sample_block_layout`). `blocks` restricts the task to a subset
-    (the others count as absent); `mode` is the robot's condition (defaults to the worker's).
-    The robot shows the needed surface `robot_move_time` +- U(`robot_move_spread`) [s] after a
-    command (baseline; the paper: "it generally takes 2-3 seconds for the robot to move") or
-    after the worker starts reaching for a block of another surface plus `robot_latency` [s]
-    (proactive). Grasped blocks leave the table; `insert` events are accepted when the
-    block's surface faces the worker and the container is settled, otherwise the block goes
-    back to the table (a bad insert is logged as a drop). Stops when the worker is done or at
-    `t_max` [s]. Step i is at time i * dt; step 0 is `reset`. About 0.1-0.15 s of CPU per
-    12-block episode (~75 s simulated) at 30 Hz on one core.
-
-    Example (training data for an intention classifier)::
-
-        rng = np.random.default_rng(0)
-        for params in sample_population(20, rng):
-            steps = standalone_rollout(SimulatedWorker(params), sample_block_layout(rng), rng)
-            X = np.stack([s.keypoints for s in steps])  # (T, 9, 3) [m], every 1/30 s
-            y = np.array([s.intention for s in steps])  # 0 or the block being reached
-    """
-    pos0 = np.array(block_positions, dtype=np.float64)
-    if pos0.shape != (N_BLOCKS, 3):
-        raise ConfigError(f"standalone_rollout: block_positions must be (12, 3), got {pos0.shape}")
-    m: Mode = mode if mode is not None else getattr(worker, "mode", "proactive")
-    bot = robot
-    if bot is None:
-        bot = IdealRobot(
-            move_time=robot_move_time,
-            move_spread=robot_move_spread,
-            latency=robot_latency,
-            mode=m,
-            seed=int(rng.integers(2**62)),
-        )
-    pos = pos0.copy()
-    if blocks is not None:
-        for b in range(1, N_BLOCKS + 1):
-            if b not in blocks:
-                pos[b - 1] = np.nan
-    inserted: set[int] = set()
-    pos_view = pos.copy()
-    pos_view.flags.writeable = False
-    steps = [worker.reset(rng)]
-    viewer = steps[0].keypoints[_ROW["neck"]]
-    n = math.ceil(t_max / dt)
-    for i in range(1, n + 1):
-        t = i * dt
-        bot.update(t)
-        view = bot.view(t, pos_view, frozenset(inserted), viewer)
-        st = worker.step(view, dt)
-        steps.append(st)
-        for e in st.events:
-            if e.kind == "grasp" and e.block is not None:
-                pos[e.block - 1] = np.nan
-            elif e.kind == "drop" and e.block is not None:
-                pos[e.block - 1] = pos0[e.block - 1]
-            elif e.kind == "insert" and e.block is not None:
-                if view.facing_surface == surface_of_block(e.block) and view.container_settled:
-                    inserted.add(e.block)
-                else:
-                    pos[e.block - 1] = pos0[e.block - 1]
-        if st.events:
-            pos_view = pos.copy()
-            pos_view.flags.writeable = False
-        bot.on_events(st.events)
-        if st.done:
-            break
-    return steps
-
-
-@dataclass(frozen=True)
-class TaskTimes:
-    """Timing of one episode [s], defined from its insert events (the paper's Table I).
-
-    - `task`: episode start to the last insertion (12 blocks on 4 surfaces).
-    - `surfaces`: per surface, from the previous surface's last insertion (or the start) to
-      this surface's last insertion (3 blocks on 1 surface; they sum to `task`).
-    - `first_blocks`: per surface, from the previous surface's last insertion (or the start) to
-      this surface's first insertion: "1 block on 1 surface", which includes commanding and
-      waiting for the robot in the baseline.
-    - `next_blocks`: the other insertions, each from the previous insertion (no robot move).
-    """
-
-    task: float
-    surfaces: tuple[float, ...]
-    first_blocks: tuple[float, ...]
-    next_blocks: tuple[float, ...]
-
-
-def task_times(steps: list[WorkerStep]) -> TaskTimes:
-    """`TaskTimes` of an episode from its steps' insert events (blocks in surface order)."""
-    inserts = [(e.t, e.block) for s in steps for e in s.events if e.kind == "insert" and e.block]
-    if not inserts:
-        raise ConfigError("task_times: the episode has no insert events")
-    surfaces: list[float] = []
-    first: list[float] = []
-    nxt: list[float] = []
-    t_prev_surface = 0.0
-    t_prev = 0.0
-    cur: int | None = None
-    for i, (t, b) in enumerate(inserts):
-        s = surface_of_block(b)
-        if s != cur:
-            first.append(t - t_prev_surface)
-            cur = s
-        else:
-            nxt.append(t - t_prev)
-        last_of_surface = i + 1 == len(inserts) or surface_of_block(inserts[i + 1][1]) != s
-        if last_of_surface:
-            surfaces.append(t - t_prev_surface)
-            t_prev_surface = t
-        t_prev = t
-    return TaskTimes(inserts[-1][0], tuple(surfaces), tuple(first), tuple(nxt))

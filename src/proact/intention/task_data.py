@@ -91,8 +91,9 @@ def container_dataset(
     dt: float = 1.0 / 30.0,
 ) -> IntentionDataset:
     """Roll out each worker (`WorkerParams`) `n_trials` times on fresh layouts."""
-    from proact.human.worker import SimulatedWorker, WorkerParams, standalone_rollout
+    from proact.human.worker import SimulatedWorker, WorkerParams
     from proact.layout import sample_block_layout
+    from proact.sim.ideal import standalone_rollout
 
     seqs = []
     for w, params in enumerate(workers):

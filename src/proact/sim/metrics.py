@@ -28,6 +28,9 @@ Definitions (times in seconds; the episode starts at t = 0 with the worker at re
 - alerts: an alert is needed for a reach toward a block whose surface the task does not allow
   at that moment (another surface is in progress); it is missed when no alert is up during that
   reach. Raised alerts are counted by onsets; false alerts are onsets outside any such reach.
+
+`task_times(steps)` times a worker-only rollout (`proact.sim.ideal.standalone_rollout`: a list
+of `WorkerStep`s, no log) the same way from its insert events (`TaskTimes`, the paper's Table I).
 """
 
 from __future__ import annotations
@@ -39,6 +42,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from proact.container import surface_of_block
+from proact.errors import ConfigError
+from proact.human.scene import WorkerStep
 from proact.sim.episode import EpisodeLog
 
 __all__ = [
@@ -46,6 +51,7 @@ __all__ = [
     "Alerts",
     "Contacts",
     "FilterActivity",
+    "TaskTimes",
     "alerts",
     "block_times",
     "contacts",
@@ -60,6 +66,7 @@ __all__ = [
     "summarize",
     "surface_times",
     "task_time",
+    "task_times",
     "worker_wait_time",
 ]
 
@@ -326,3 +333,49 @@ def summarize(log: EpisodeLog) -> dict[str, Any]:
         "alerts_missed": al.missed,
         "alerts_false": al.false,
     }
+
+
+# ---------------------------------------------------------------------- worker rollouts
+@dataclass(frozen=True)
+class TaskTimes:
+    """Timing of one episode [s], defined from its insert events (the paper's Table I).
+
+    - `task`: episode start to the last insertion (12 blocks on 4 surfaces).
+    - `surfaces`: per surface, from the previous surface's last insertion (or the start) to
+      this surface's last insertion (3 blocks on 1 surface; they sum to `task`).
+    - `first_blocks`: per surface, from the previous surface's last insertion (or the start) to
+      this surface's first insertion: "1 block on 1 surface", which includes commanding and
+      waiting for the robot in the baseline.
+    - `next_blocks`: the other insertions, each from the previous insertion (no robot move).
+    """
+
+    task: float
+    surfaces: tuple[float, ...]
+    first_blocks: tuple[float, ...]
+    next_blocks: tuple[float, ...]
+
+
+def task_times(steps: list[WorkerStep]) -> TaskTimes:
+    """`TaskTimes` of an episode from its steps' insert events (blocks in surface order)."""
+    inserts = [(e.t, e.block) for s in steps for e in s.events if e.kind == "insert" and e.block]
+    if not inserts:
+        raise ConfigError("task_times: the episode has no insert events")
+    surfaces: list[float] = []
+    first: list[float] = []
+    nxt: list[float] = []
+    t_prev_surface = 0.0
+    t_prev = 0.0
+    cur: int | None = None
+    for i, (t, b) in enumerate(inserts):
+        s = surface_of_block(b)
+        if s != cur:
+            first.append(t - t_prev_surface)
+            cur = s
+        else:
+            nxt.append(t - t_prev)
+        last_of_surface = i + 1 == len(inserts) or surface_of_block(inserts[i + 1][1]) != s
+        if last_of_surface:
+            surfaces.append(t - t_prev_surface)
+            t_prev_surface = t
+        t_prev = t
+    return TaskTimes(inserts[-1][0], tuple(surfaces), tuple(first), tuple(nxt))

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,7 +42,9 @@ __all__ = [
     "WORKER_VIEWPOINT",
     "AppliedEvents",
     "DoubleIntegrator",
+    "EventTarget",
     "World",
+    "apply_worker_events",
     "robot_with_container",
 ]
 
@@ -131,6 +133,55 @@ class AppliedEvents:
     records: tuple[dict[str, Any], ...] = ()
     inserted: tuple[int, ...] = ()
     commands: tuple[int, ...] = ()
+
+
+class EventTarget(Protocol):
+    """What a worker's task events act on: a world's blocks (`World`, `sim.ideal.IdealWorld`)."""
+
+    def grasp(self, block: int) -> bool:
+        """The worker picks `block` up; whether that was possible."""
+        ...
+
+    def drop(self, block: int) -> None:
+        """The worker puts `block` back on the table."""
+        ...
+
+    def insert(self, block: int) -> bool:
+        """The worker inserts `block`; whether it went in."""
+        ...
+
+
+def apply_worker_events(
+    target: EventTarget, events: Iterable[WorkerEvent], t: float
+) -> AppliedEvents:
+    """Let the worker's `events` at time `t` [s] act on `target` (grasp, drop, insert).
+
+    One log record per event (``t``, ``kind``, ``block``, ``surface``; grasps and insertions
+    add ``accepted``); `command` events are collected, the others only recorded.
+    """
+    records: list[dict[str, Any]] = []
+    inserted: list[int] = []
+    commands: list[int] = []
+    for ev in events:
+        rec: dict[str, Any] = {
+            "t": t,
+            "kind": ev.kind,
+            "block": ev.block,
+            "surface": ev.surface,
+        }
+        if ev.kind == "grasp" and ev.block is not None:
+            rec["accepted"] = target.grasp(ev.block)
+        elif ev.kind == "drop" and ev.block is not None:
+            target.drop(ev.block)
+        elif ev.kind == "insert" and ev.block is not None:
+            ok = target.insert(ev.block)
+            rec["accepted"] = ok
+            if ok:
+                inserted.append(ev.block)
+        elif ev.kind == "command" and ev.surface is not None:
+            commands.append(ev.surface)
+        records.append(rec)
+    return AppliedEvents(tuple(records), tuple(inserted), tuple(commands))
 
 
 @dataclass
