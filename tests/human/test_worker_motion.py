@@ -1,5 +1,4 @@
-"""Movement primitives against closed forms and finite differences; population, scripted worker,
-timing metrics."""
+"""Movement primitives against closed forms and finite differences; population; scripted worker."""
 
 from __future__ import annotations
 
@@ -22,11 +21,8 @@ from proact.human.motion import (
     trunk_keypoints,
 )
 from proact.human.population import sample_population
-from proact.human.scene import WorkerEvent, WorkerStep
 from proact.human.scripted import ScriptedWorker
 from proact.human.worker import WorkerParams
-from proact.layout import sample_block_layout
-from proact.sim.metrics import task_times
 
 from .worker_helpers import static_view
 
@@ -137,18 +133,6 @@ def test_population_is_deterministic_and_varied() -> None:
     assert any(p.p_change_mind > 0 for p in d)
 
 
-def test_block_layout_clusters() -> None:
-    """Four clusters of three blocks (one per surface) on the table, seed-deterministic."""
-    lay = sample_block_layout(np.random.default_rng(3))
-    assert np.array_equal(lay, sample_block_layout(np.random.default_rng(3)))
-    assert not np.array_equal(lay, sample_block_layout(np.random.default_rng(4)))
-    assert lay.shape == (12, 3) and (lay[:, 2] > 0).all()
-    centres = lay.reshape(4, 3, 3).mean(axis=1)
-    spread = np.linalg.norm(lay.reshape(4, 3, 3) - centres[:, None], axis=2).max()
-    gaps = [np.linalg.norm(centres[i] - centres[j]) for i in range(4) for j in range(i)]
-    assert spread < 0.06 and min(gaps) > 0.12
-
-
 def test_params_validation() -> None:
     """Bad preferences or values are rejected at construction."""
     with pytest.raises(ValueError):
@@ -200,18 +184,3 @@ def test_scripted_worker_plays_back_and_interpolates(tmp_path: Path) -> None:
         ScriptedWorker(np.zeros((4, 8, 3)), 0.1)
     with pytest.raises(ConfigError):
         ScriptedWorker(k, 0.0)
-
-
-def test_task_times_definitions() -> None:
-    """Per-surface, first-block and next-block times from insert events."""
-    kp = np.zeros((9, 3))
-
-    def ins(t: float, b: int) -> WorkerStep:
-        return WorkerStep(kp, 0, "insert", (WorkerEvent("insert", t, b),))
-
-    steps = [ins(9.0, 1), ins(14.0, 2), ins(19.0, 3), ins(28.0, 10), ins(33.0, 12), ins(37.0, 11)]
-    tt = task_times(steps)
-    assert tt.task == 37.0
-    assert tt.surfaces == (19.0, 18.0)
-    assert tt.first_blocks == (9.0, 9.0)
-    assert tt.next_blocks == (5.0, 5.0, 5.0, 4.0)
