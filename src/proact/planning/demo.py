@@ -1,11 +1,11 @@
 """Reproducible planning scenes for tests, benchmarks and examples.
 
 `upright_worker_keypoints` and `leaning_worker_keypoints` give (9, 3) keypoints of a worker
-standing across the table (the geometry of `proact.human.worker`'s defaults: mid-hip at
-x = 1.32 m, shoulders 0.52 m above the table top, 0.18 m to either side), and `crossing_scene`
-a problem in which the Gen3 carries the container from one side of the worker to the other
-while the worker leans in, so that the straight joint-space path passes through the
-forbidden zone.
+standing across the table (world frame of `proact.layout`), closer than the simulated
+worker's stand (`proact.layout.STAND_X` = 1.50 m): mid-hip at x = 1.32 m, shoulders 0.52 m
+above the table top, 0.18 m to either side. `crossing_scene` is a problem in which the Gen3
+carries the container from one side of the worker to the other while the worker leans in, so
+that the straight joint-space path passes through the forbidden zone.
 """
 
 from __future__ import annotations
