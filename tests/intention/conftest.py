@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from proact.intention.config import TrainConfig
 from proact.intention.dataset import IntentionDataset
 from proact.intention.features import FeatureSpec
 from proact.intention.model import IntentionClassifier
 from proact.intention.synthetic import SyntheticConfig, synthetic_dataset
-from proact.intention.train import TrainConfig, train
+from proact.intention.train import train
 
 SYN = SyntheticConfig(n_objects=3)
 FAST = TrainConfig(epochs=40, stride=2, batch_size=64)

@@ -5,11 +5,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import pytest
 
+from proact.config import config_from_mapping
+from proact.errors import ConfigError
+from proact.intention.config import IADAConfig, TrainConfig
 from proact.intention.dataset import IntentionDataset
 from proact.intention.experts import Query, SimulatedExpert
-from proact.intention.iada import IADAConfig, IADALog, verified_radii
-from proact.intention.train import TrainConfig, train
+from proact.intention.iada import Adversaries, IADALog, TrainingSet, augment, verified_radii
+from proact.intention.train import train
 
 
 class RejectAll:
@@ -91,3 +95,52 @@ def test_verified_radius_is_zero_for_misclassified_points(
     assert np.all(r[pred != w.y] == 0)
     assert np.all((r >= 0) & (r <= 0.05))
     assert r[pred == w.y].mean() > 0
+
+
+def test_augment_adds_expert_points_as_roots_and_pseudo_points_on_the_segment(
+    syn_train: IntentionDataset, per_object_model
+) -> None:
+    """Step 4: an accepted adversary joins with the expert's label, weight `expert_weight`,
+    as a new root (D0'); `pseudo_per_point` points strictly between it and its root join with
+    the same label, weight `pseudo_weight`, and are never probed (D_adv); a rejected one
+    adds nothing."""
+    w = syn_train.windows(per_object_model.spec, stride=10)
+    data = TrainingSet.initial(w)
+    rng = np.random.default_rng(0)
+    roots = np.array([3, 7])
+    adv = Adversaries(w.X[roots] + 0.01, roots)
+    c = IADAConfig(pseudo_per_point=2, expert_weight=1.0, pseudo_weight=0.5)
+    new, n_acc = augment(data, adv, [2, None], c, rng)
+    n = len(w)
+    assert n_acc == 1 and len(new) == n + 3
+    np.testing.assert_array_equal(new.windows.X[:n], w.X)
+    np.testing.assert_array_equal(new.windows.y[n:], [2, 2, 2])
+    np.testing.assert_array_equal(new.windows.X[n], w.X[3] + 0.01)
+    np.testing.assert_array_equal(new.is_root[n:], [True, False, False])
+    np.testing.assert_array_equal(new.weight[n:], [1.0, 0.5, 0.5])
+    for x in new.windows.X[n + 1 :]:
+        lam = (x - w.X[3]) / 0.01
+        assert np.allclose(lam, lam[0]) and 0.2 <= lam[0] <= 0.9
+    np.testing.assert_array_equal(new.windows.objects[n:], np.repeat(w.objects[[3]], 3, axis=0))
+    same, none = augment(data, adv, [None, None], c, rng)
+    assert none == 0 and same is data
+
+
+def test_iada_never_imports_the_train_dispatcher() -> None:
+    """The loop is built from `fit` and `config` only: no iada <-> train import cycle."""
+    import ast
+    import inspect
+
+    import proact.intention.fit
+    import proact.intention.iada
+
+    for mod in (proact.intention.iada, proact.intention.fit):
+        tree = ast.parse(inspect.getsource(mod))
+        imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+        imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        assert "proact.intention.train" not in imported, mod.__name__
+
+
+def test_base_method_is_plain_or_noise() -> None:
+    with pytest.raises(ConfigError, match="base_method"):
+        config_from_mapping({"iada": {"base_method": "pgd"}}, TrainConfig, source="t.yaml")

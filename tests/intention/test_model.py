@@ -10,10 +10,11 @@ import pytest
 import torch
 
 from proact.errors import ModelError
+from proact.intention.config import TrainConfig
 from proact.intention.dataset import IntentionDataset
 from proact.intention.features import FeatureSpec
 from proact.intention.model import IntentionClassifier, OnlineIntentionPredictor, Window
-from proact.intention.train import TrainConfig, train
+from proact.intention.train import train
 
 
 def torch_logits(clf: IntentionClassifier, X: np.ndarray, O: np.ndarray, P: np.ndarray):

@@ -9,12 +9,12 @@ import pytest
 
 from proact.config import load_config
 from proact.errors import ConfigError
+from proact.intention.config import IADAConfig, TrainConfig
 from proact.intention.dataset import IntentionDataset
 from proact.intention.evaluate import evaluate
 from proact.intention.experts import SimulatedExpert
-from proact.intention.iada import IADAConfig
 from proact.intention.model import IntentionClassifier
-from proact.intention.train import TrainConfig, train
+from proact.intention.train import train
 
 from .conftest import FAST
 
@@ -79,7 +79,7 @@ def test_own_adam_matches_the_adam_formula() -> None:
     """The trainer's Adam (no torch.optim import) follows Kingma & Ba's update exactly."""
     import torch
 
-    from proact.intention.train import _Adam
+    from proact.intention.fit import _Adam
 
     p = torch.nn.Parameter(torch.tensor([1.0, -2.0], dtype=torch.float64))
     opt = _Adam([p], lr=0.1, weight_decay=0.01, total_steps=10)

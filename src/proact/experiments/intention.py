@@ -27,14 +27,15 @@ import numpy as np
 from pydantic import Field
 
 from proact.config import Config
+from proact.intention.config import IADAConfig, Method, TrainConfig
 from proact.intention.dataset import IntentionDataset, Sequence
 from proact.intention.evaluate import FRACTIONS, EvalResult, Predictor, evaluate
 from proact.intention.experts import SimulatedExpert
 from proact.intention.goal_inference import GoalInference, GoalInferenceConfig
-from proact.intention.iada import IADAConfig, IADALog, verified_radii
+from proact.intention.iada import IADALog, verified_radii
 from proact.intention.model import IntentionClassifier
 from proact.intention.task_data import WRISTS, container_dataset, container_spec
-from proact.intention.train import Method, TrainConfig, train
+from proact.intention.train import train
 
 __all__ = ["IntentionStudyConfig", "default_recorded_dir", "recorded_sequences", "run_study"]
 

@@ -7,12 +7,15 @@
     online = OnlineIntentionPredictor(clf); online.update(t, keypoints, block_positions)
 
 Modules: `features` (windows, object-relative affine features), `dataset`, `model`
-(classifier, files, online predictor), `train` (plain / noise / pgd / iada), `verify`
-(IBP, CROWN, MILP), `iada`, `experts`, `goal_inference` (training-free baseline),
-`evaluate`, `task_data` (container-task data from the simulated workers), `synthetic`
-(a tiny stand-in generator for tests), `train_default` (the shipped model).
+(classifier, files, online predictor), `config` (`TrainConfig`, `IADAConfig`), `train`
+(picks plain / noise / pgd / iada), `fit` (one supervised pass: plain, noise, PGD), `iada`
+(probe -> attack -> ask -> augment -> retrain), `verify` (IBP, CROWN, MILP), `experts`,
+`goal_inference` (training-free baseline), `evaluate`, `task_data` (container-task data from
+the simulated workers), `synthetic` (a tiny stand-in generator for tests), `train_default`
+(the shipped model).
 """
 
+from proact.intention.config import IADAConfig, TrainConfig
 from proact.intention.dataset import IntentionDataset, Sequence, WindowSet
 from proact.intention.experts import (
     Expert,
@@ -23,9 +26,9 @@ from proact.intention.experts import (
 )
 from proact.intention.features import FeatureSpec
 from proact.intention.goal_inference import GoalInference, GoalInferenceConfig
-from proact.intention.iada import IADAConfig, IADALog
+from proact.intention.iada import IADALog
 from proact.intention.model import IntentionClassifier, OnlineIntentionPredictor, Window
-from proact.intention.train import TrainConfig, train
+from proact.intention.train import train
 
 __all__ = [
     "Expert",

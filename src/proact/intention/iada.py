@@ -24,6 +24,10 @@ than `min_accepted` points in an iteration (nothing left to learn where the mode
 or when the mean verified radius of the probed roots has not grown by at least
 `min_radius_gain` [m] for `patience` consecutive iterations.
 
+`run_iada` reads as these steps: `probe_weak_regions` (1), `attack_boundary` (2),
+`ask_expert` (3), `augment` (4), then `fit` again (5); hyper-parameters in
+`proact.intention.config.IADAConfig`.
+
 Every iteration is logged (`IADALog`): what was probed, queried, accepted, rejected and
 pseudo-labelled, and how training/validation accuracy and the mean verified radius changed.
 """
@@ -32,45 +36,33 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import torch
-from pydantic import Field
 
-from proact.config import Config
+from proact.intention.config import IADAConfig, TrainConfig
 from proact.intention.dataset import WindowSet
 from proact.intention.experts import Expert, Query
+from proact.intention.features import FeatureSpec
+from proact.intention.fit import as_tensors, fit, pgd_attack
+from proact.intention.model import IntentionClassifier
 from proact.intention.verify import BoundMethod, margin_matrix, verified_radius
 
-if TYPE_CHECKING:
-    from proact.intention.model import IntentionClassifier
-    from proact.intention.train import TrainConfig
-
-__all__ = ["IADAConfig", "IADAIteration", "IADALog", "run_iada", "verified_radii"]
+__all__ = [
+    "Adversaries",
+    "IADAIteration",
+    "IADALog",
+    "Probe",
+    "TrainingSet",
+    "ask_expert",
+    "attack_boundary",
+    "augment",
+    "probe_weak_regions",
+    "run_iada",
+    "verified_radii",
+]
 
 _log = logging.getLogger("proact.intention.iada")
-
-
-class IADAConfig(Config):
-    """Every IADA hyper-parameter (units in the comments)."""
-
-    iterations: int = Field(4, ge=0)  # at most this many augment-and-retrain rounds
-    points_per_iteration: int = Field(300, ge=1)  # roots verified and attacked per round
-    eps_max: float = Field(0.06, gt=0)  # [m] upper end of the radius bisection
-    bisection_steps: int = Field(6, ge=1)
-    bound: BoundMethod = "best"  # "ibp", "crown" or "best" (max of both)
-    attack_factor: float = Field(1.5, ge=1.0)  # attack radius = factor * r + step
-    attack_step: float = Field(0.005, gt=0)  # [m]
-    attack_steps: int = Field(10, ge=1)  # PGD steps of the boundary attack
-    pseudo_per_point: int = Field(2, ge=0)  # pseudo-labelled points per accepted adversary
-    expert_weight: float = Field(1.0, gt=0)  # loss weight of expert-verified points
-    pseudo_weight: float = Field(0.5, gt=0)  # loss weight of pseudo-labelled points
-    retrain_epochs: int = Field(20, ge=1)  # fine-tuning epochs after each augmentation
-    min_accepted: int = Field(5, ge=0)  # stop when the expert accepts fewer points
-    min_radius_gain: float = Field(0.0005, ge=0)  # [m] a round "helps" if the radius grows this
-    patience: int = Field(2, ge=1)  # rounds without help before stopping
-    base_method: str = Field("plain", pattern="^(plain|noise)$")  # initial training of D0
 
 
 @dataclass(frozen=True)
@@ -125,6 +117,148 @@ def _accuracy(model: IntentionClassifier, w: WindowSet) -> float:
     return float(np.mean(np.argmax(p, axis=1) == w.y))
 
 
+@dataclass(frozen=True)
+class TrainingSet:
+    """The growing training set: D0, then D0' and D_adv appended round by round.
+
+    `windows` (n,); `weight` (n,) loss weight of each window (1 for D0); `is_root` (n,):
+    D0 and the expert-verified points D0', the only windows probed (pseudo-labelled ones
+    are not).
+    """
+
+    windows: WindowSet
+    weight: np.ndarray
+    is_root: np.ndarray
+
+    @classmethod
+    def initial(cls, d0: WindowSet) -> TrainingSet:
+        return cls(d0, np.ones(len(d0)), np.ones(len(d0), dtype=bool))
+
+    def __len__(self) -> int:
+        return len(self.windows)
+
+    def extended(self, parts: list[tuple[WindowSet, float, bool]]) -> TrainingSet:
+        """This set with each (windows, loss weight, is a root) part appended, in order."""
+        return TrainingSet(
+            WindowSet.concat([self.windows, *(w for w, _, _ in parts)]),
+            np.concatenate([self.weight, *(np.full(len(w), wt) for w, wt, _ in parts)]),
+            np.concatenate(
+                [self.is_root, *(np.full(len(w), root, dtype=bool) for w, _, root in parts)]
+            ),
+        )
+
+
+@dataclass(frozen=True)
+class Probe:
+    """Step 1's result: the roots verified this round and how far each is proven safe."""
+
+    index: np.ndarray  # (k,) rows of the training set
+    windows: WindowSet  # (k,) those roots
+    radius: np.ndarray  # (k,) [m] certified L-inf radius of each root's label
+
+
+@dataclass(frozen=True)
+class Adversaries:
+    """Step 2's result: misclassified points just outside the verified regions."""
+
+    X: np.ndarray  # (a, raw_dim) [m] raw windows the model gets wrong
+    root: np.ndarray  # (a,) training-set row each was found from
+
+    def __len__(self) -> int:
+        return len(self.root)
+
+
+def probe_weak_regions(
+    model: IntentionClassifier, data: TrainingSet, cfg: IADAConfig, rng: np.random.Generator
+) -> Probe:
+    """1. Verification probes for weak regions: draw up to `points_per_iteration` roots and
+    bisect each one's verified radius on [0, eps_max]."""
+    roots = np.flatnonzero(data.is_root)
+    pick = rng.choice(roots, size=min(cfg.points_per_iteration, roots.size), replace=False)
+    windows = data.windows.take(pick)
+    radius = verified_radii(model, windows, cfg.eps_max, cfg.bisection_steps, cfg.bound)
+    return Probe(pick, windows, radius)
+
+
+def attack_boundary(
+    model: IntentionClassifier, probe: Probe, cfg: IADAConfig, gen: torch.Generator
+) -> Adversaries:
+    """2. The attack finds adversarial points: PGD in the ball of radius
+    min(eps_max, attack_factor r + attack_step) around each root not verified up to eps_max;
+    the points the model then misclassifies."""
+    weak = np.flatnonzero(probe.radius < cfg.eps_max)
+    if not weak.size:
+        return Adversaries(np.zeros((0, probe.windows.X.shape[1])), np.zeros(0, dtype=int))
+    sub = probe.windows.take(weak)
+    r_adv = np.minimum(cfg.eps_max, cfg.attack_factor * probe.radius[weak] + cfg.attack_step)
+    X, O, P, y = as_tensors(sub)
+    r = torch.tensor(r_adv, dtype=torch.float32)
+    xa = pgd_attack(model, X, O, P, y, r, cfg.attack_steps, gen).numpy().astype(float)
+    pred = np.argmax(model.predict_proba_batch(xa, sub.objects, sub.present), axis=1)
+    fooled = pred != sub.y
+    return Adversaries(xa[fooled], probe.index[weak[fooled]])
+
+
+def ask_expert(
+    expert: Expert, adversaries: Adversaries, data: WindowSet, spec: FeatureSpec
+) -> list[int | None]:
+    """3. The expert is asked for labels: one `Query` per adversary (with its root and the
+    root's objects); a label, or None where the expert rejects the point."""
+    shape = (spec.n_samples, spec.net_points, 3)
+    queries = [
+        Query(
+            x.reshape(shape),
+            data.X[s].reshape(shape),
+            int(data.y[s]),
+            np.where(data.present[s][:, None], data.objects[s], np.nan),
+            spec.spacing,
+        )
+        for x, s in zip(adversaries.X, adversaries.root, strict=True)
+    ]
+    return expert.label(queries) if queries else []
+
+
+def augment(
+    data: TrainingSet,
+    adversaries: Adversaries,
+    labels: list[int | None],
+    cfg: IADAConfig,
+    rng: np.random.Generator,
+) -> tuple[TrainingSet, int]:
+    """4. The data set is augmented with D0' (the accepted adversaries, with the expert's
+    label, weight `expert_weight`, new roots) and D_adv (`pseudo_per_point` points drawn on
+    each root-adversary segment, same label, weight `pseudo_weight`). Returns the new set
+    and the number accepted."""
+    accepted = [i for i, a in enumerate(labels) if a is not None]
+    if not accepted:
+        return data, 0
+    ia = np.array(accepted)
+    label = np.array([labels[i] for i in accepted], dtype=np.int64)
+    s = adversaries.root[ia]
+    x_root, x_adv = data.windows.X[s], adversaries.X[ia]
+    ctx = data.windows.take(s)  # objects, presence, sequence and time of each root
+
+    def part(X: np.ndarray) -> WindowSet:
+        return WindowSet(X, ctx.objects, ctx.present, label, ctx.seq, ctx.t)
+
+    parts = [(part(x_adv), cfg.expert_weight, True)]  # D0'
+    for _ in range(cfg.pseudo_per_point):  # D_adv
+        lam = rng.uniform(0.2, 0.9, size=(len(accepted), 1))
+        parts.append((part(x_root + lam * (x_adv - x_root)), cfg.pseudo_weight, False))
+    return data.extended(parts), len(accepted)
+
+
+def _stop_reason(iteration: int, n_accepted: int, no_help: int, cfg: IADAConfig) -> str:
+    """Why the loop ends after round `iteration` (0-based), or "" to go on."""
+    if n_accepted < cfg.min_accepted:
+        return f"expert accepted {n_accepted} < min_accepted {cfg.min_accepted}"
+    if no_help >= cfg.patience:
+        return f"mean verified radius gained < {cfg.min_radius_gain} m for {no_help} rounds"
+    if iteration == cfg.iterations - 1:
+        return f"reached iterations = {cfg.iterations}"
+    return ""
+
+
 def run_iada(
     model: IntentionClassifier,
     windows: WindowSet,
@@ -135,125 +269,43 @@ def run_iada(
     log: IADALog | None = None,
 ) -> IntentionClassifier:
     """Run IADA (module docstring) on an initialised model; returns it trained."""
-    from proact.intention.train import fit, pgd_attack
-
     cfg = config.iada
-    spec = model.spec
-    shape = (spec.n_samples, spec.net_points, 3)
     log = log if log is not None else IADALog()
-    base: Literal["plain", "noise"] = "noise" if cfg.base_method == "noise" else "plain"
-    fit(model, windows, base, config, gen)
-    data = windows
-    weights = np.ones(len(windows))
-    is_root = np.ones(len(windows), dtype=bool)  # originals and expert-verified points
+    fit(model, windows, cfg.base_method, config, gen)  # the model trained on D0
+    data = TrainingSet.initial(windows)
     rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, (1,), generator=gen)))
+    retrain = config.with_changes({"epochs": cfg.retrain_epochs})
     no_help = 0
-    retrain_cfg = config.model_copy(update={"epochs": cfg.retrain_epochs})
     for it in range(cfg.iterations):
-        roots = np.flatnonzero(is_root)
-        pick = rng.choice(roots, size=min(cfg.points_per_iteration, roots.size), replace=False)
-        probe = data.take(pick)
-        r = verified_radii(model, probe, cfg.eps_max, cfg.bisection_steps, cfg.bound)
-        weak = np.flatnonzero(r < cfg.eps_max)
-        adv_X = np.zeros((0, data.X.shape[1]))
-        src = np.zeros(0, dtype=int)
-        if weak.size:
-            sub = probe.take(weak)
-            r_adv = np.minimum(cfg.eps_max, cfg.attack_factor * r[weak] + cfg.attack_step)
-            X, O, P, y = (
-                torch.tensor(sub.X, dtype=torch.float32),
-                torch.tensor(sub.objects, dtype=torch.float32),
-                torch.tensor(sub.present, dtype=torch.bool),
-                torch.tensor(sub.y, dtype=torch.long),
-            )
-            xa = (
-                pgd_attack(
-                    model,
-                    X,
-                    O,
-                    P,
-                    y,
-                    torch.tensor(r_adv, dtype=torch.float32),
-                    cfg.attack_steps,
-                    gen,
-                )
-                .numpy()
-                .astype(float)
-            )
-            pred = np.argmax(model.predict_proba_batch(xa, sub.objects, sub.present), axis=1)
-            fooled = pred != sub.y
-            adv_X = xa[fooled]
-            src = pick[weak[fooled]]
-        queries = []
-        for x, s in zip(adv_X, src, strict=True):
-            objects = np.where(data.present[s][:, None], data.objects[s], np.nan)
-            queries.append(
-                Query(
-                    x.reshape(shape),
-                    data.X[s].reshape(shape),
-                    int(data.y[s]),
-                    objects,
-                    spec.spacing,
-                )
-            )
-        answers = expert.label(queries) if queries else []
-        acc_idx = [i for i, a in enumerate(answers) if a is not None]
-        n_acc = len(acc_idx)
-        new_parts = []
-        new_w = []
-        new_root = []
-        if n_acc:
-            ia = np.array(acc_idx)
-            lab = np.array([answers[i] for i in acc_idx], dtype=np.int64)
-            s = src[ia]
-            base_w = data.take(s)
-            new_parts.append(
-                WindowSet(adv_X[ia], base_w.objects, base_w.present, lab, base_w.seq, base_w.t)
-            )
-            new_w.append(np.full(n_acc, cfg.expert_weight))
-            new_root.append(np.ones(n_acc, dtype=bool))
-            for _ in range(cfg.pseudo_per_point):
-                lam = rng.uniform(0.2, 0.9, size=(n_acc, 1))
-                xp = data.X[s] + lam * (adv_X[ia] - data.X[s])
-                new_parts.append(
-                    WindowSet(xp, base_w.objects, base_w.present, lab, base_w.seq, base_w.t)
-                )
-                new_w.append(np.full(n_acc, cfg.pseudo_weight))
-                new_root.append(np.zeros(n_acc, dtype=bool))
-        n_pseudo = n_acc * cfg.pseudo_per_point
+        probe = probe_weak_regions(model, data, cfg, rng)
+        adversaries = attack_boundary(model, probe, cfg, gen)
+        labels = ask_expert(expert, adversaries, data.windows, model.spec)
         n_before = len(data)
-        if new_parts:
-            data = WindowSet.concat([data, *new_parts])
-            weights = np.concatenate([weights, *new_w])
-            is_root = np.concatenate([is_root, *new_root])
-            fit(model, data, base, retrain_cfg, gen, sample_weight=weights)
-        r_after = verified_radii(model, probe, cfg.eps_max, cfg.bisection_steps, cfg.bound)
-        gain = float(r_after.mean() - r.mean())
+        data, n_accepted = augment(data, adversaries, labels, cfg, rng)
+        if n_accepted:  # 5. retrain on the augmented set
+            fit(model, data.windows, cfg.base_method, retrain, gen, sample_weight=data.weight)
+        radius_after = verified_radii(
+            model, probe.windows, cfg.eps_max, cfg.bisection_steps, cfg.bound
+        )
+        gain = float(radius_after.mean() - probe.radius.mean())
         no_help = no_help + 1 if gain < cfg.min_radius_gain else 0
-        reason = ""
-        if n_acc < cfg.min_accepted:
-            reason = f"expert accepted {n_acc} < min_accepted {cfg.min_accepted}"
-        elif no_help >= cfg.patience:
-            reason = f"mean verified radius gained < {cfg.min_radius_gain} m for {no_help} rounds"
-        elif it == cfg.iterations - 1:
-            reason = f"reached iterations = {cfg.iterations}"
         rec = IADAIteration(
             iteration=it + 1,
             n_train=n_before,
-            n_probed=len(pick),
-            mean_radius=float(r.mean()),
-            n_adversarial=len(queries),
-            n_accepted=n_acc,
-            n_rejected=len(queries) - n_acc,
-            n_pseudo=n_pseudo,
+            n_probed=len(probe.index),
+            mean_radius=float(probe.radius.mean()),
+            n_adversarial=len(adversaries),
+            n_accepted=n_accepted,
+            n_rejected=len(adversaries) - n_accepted,
+            n_pseudo=n_accepted * cfg.pseudo_per_point,
             train_accuracy=_accuracy(model, windows),
             val_accuracy=None if validation is None else _accuracy(model, validation),
-            mean_radius_after=float(r_after.mean()),
-            stop_reason=reason,
+            mean_radius_after=float(radius_after.mean()),
+            stop_reason=_stop_reason(it, n_accepted, no_help, cfg),
         )
         log.iterations.append(rec)
         _log.info("IADA %s", rec)
-        if reason:
+        if rec.stop_reason:
             break
     model.training["iada_log"] = log.rows()
     model.invalidate()

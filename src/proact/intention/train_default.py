@@ -19,11 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
+from proact.intention.config import Method, TrainConfig
 from proact.intention.experts import SimulatedExpert
 from proact.intention.iada import IADALog
 from proact.intention.model import IntentionClassifier
 from proact.intention.task_data import CONTAINER_CLASSES, container_dataset, container_spec
-from proact.intention.train import Method, TrainConfig, train
+from proact.intention.train import train
 
 __all__ = ["DEFAULT_MODEL", "default_config", "load_default", "train_default"]
 
