@@ -4,10 +4,19 @@ Every source produces `RawFrame`s: (9, 3) keypoints [m] in the world frame, orde
 `proact.human.body.KEYPOINTS`, with the capture time `stamp` [s]. A missing keypoint is a row
 of NaN. Frames reach the filter late (latency), some never (drops), possibly out of order.
 
-- `SimulatedSensor(config, rng)`: ground truth plus the faults seen in the recorded data:
-  Gaussian noise, latency with jitter, whole-frame drops, missed keypoints (occlusions lasting a
-  few frames) and tracking glitches (a keypoint jumps 0.1-0.3 m for one or a few frames).
-- `RecordedSource`: replays a (T, 9, 3) array (e.g. `Recording.to_world()`) at its frame rate.
+The contract, `KeypointSource`: `frames_until(t)` returns the frames that have arrived by
+time `t` [s] and were not returned before, in arrival order. `check_keypoint_source(make)`
+drives a source from `make()` twice and raises `SourceContractError` naming what is wrong
+(Gymnasium's `check_env` for keypoint sources). The implementations:
+
+- `SimulatedSource(SimulatedSensor(config, rng), truth)`: ground truth `truth(t)` plus the
+  faults seen in the recorded data: Gaussian noise, latency with jitter, whole-frame drops,
+  missed keypoints (occlusions lasting a few frames) and tracking glitches (a keypoint jumps
+  0.1-0.3 m for one or a few frames). `SimulatedSensor.observe(t, truth)` is the same sensor
+  driven by the caller (as the simulator does).
+- `RecordedSource`: replays a (T, 9, 3) array at its frame rate; `RecordedSource.from_recording`
+  reads a Human_Assembly_Data file (`proact.human.recorded`), `RecordedSource.from_openpose`
+  a sequence of OpenPose JSON files.
 - `read_openpose_json` / `read_openpose_sequence`: OpenPose's per-frame JSON output, either
   BODY_25 2-D keypoints back-projected with a given depth and camera intrinsics, or 3-D keypoints.
 """
@@ -16,9 +25,10 @@ from __future__ import annotations
 
 import heapq
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,13 +37,18 @@ from pydantic import Field, model_validator
 from proact.config import Config
 from proact.errors import PerceptionError
 from proact.human.body import KEYPOINTS
+from proact.human.recorded import RecordedPlacement, read_recording
 
 __all__ = [
     "CameraIntrinsics",
+    "KeypointSource",
     "RawFrame",
     "RecordedSource",
     "SensorConfig",
     "SimulatedSensor",
+    "SimulatedSource",
+    "SourceContractError",
+    "check_keypoint_source",
     "depth_at_pixels",
     "read_openpose_json",
     "read_openpose_sequence",
@@ -61,6 +76,17 @@ class RawFrame:
         object.__setattr__(self, "keypoints", k)
         if not np.isfinite(self.arrival):
             object.__setattr__(self, "arrival", float(self.stamp))
+
+
+@runtime_checkable
+class KeypointSource(Protocol):
+    """Delivers keypoint frames as time passes.
+
+    `frames_until(t)` returns the `RawFrame`s that have arrived by time `t` [s] (arrival <= t)
+    and were not returned before, in arrival order; `t` does not decrease between calls.
+    """
+
+    def frames_until(self, t: float) -> list[RawFrame]: ...
 
 
 # --------------------------------------------------------------------------- simulated sensor
@@ -195,6 +221,21 @@ class SimulatedSensor:
         return out
 
 
+@dataclass
+class SimulatedSource:
+    """`sensor` watching the ground truth `truth(t)` (9, 3) [m, world frame]: a `KeypointSource`.
+
+    `frames_until(t)` is `sensor.observe(t, truth(t))`, so call it every simulation tick (at
+    least at the sensor's frame rate), as `SimulatedSensor.observe` asks.
+    """
+
+    sensor: SimulatedSensor
+    truth: Callable[[float], ArrayLike]
+
+    def frames_until(self, t: float) -> list[RawFrame]:
+        return self.sensor.observe(t, self.truth(t))
+
+
 # --------------------------------------------------------------------------- recorded source
 
 
@@ -243,6 +284,45 @@ class RecordedSource:
 
     def reset(self) -> None:
         self._next = 0
+
+    @classmethod
+    def from_recording(
+        cls, path: str | Path, placement: RecordedPlacement | None = None, *, latency: float = 0.0
+    ) -> RecordedSource:
+        """A Human_Assembly_Data file (`proact.human.recorded`) placed in the world frame by
+        `placement` and replayed at its `fps` from t = 0, `latency` [s] late."""
+        placement = placement or RecordedPlacement()
+        return cls(read_recording(path).to_world(placement), placement.fps, latency=latency)
+
+    @classmethod
+    def from_openpose(
+        cls,
+        paths: Sequence[str | Path],
+        *,
+        fps: float = 30.0,
+        t0: float = 0.0,
+        latency: float = 0.0,
+        depth: float | ArrayLike | None = None,
+        intrinsics: CameraIntrinsics | None = None,
+        T_world_cam: ArrayLike | None = None,
+        min_confidence: float = 0.1,
+        units_per_metre: float = 1.0,
+    ) -> RecordedSource:
+        """OpenPose per-frame JSON files (sorted by name) replayed at `fps` from `t0`, `latency`
+        [s] late: the frames of `read_openpose_sequence` (same arguments), same stamps."""
+        if not paths:
+            raise PerceptionError("RecordedSource.from_openpose: no OpenPose files given")
+        frames = read_openpose_sequence(
+            paths,
+            fps=fps,
+            t0=t0,
+            depth=depth,
+            intrinsics=intrinsics,
+            T_world_cam=T_world_cam,
+            min_confidence=min_confidence,
+            units_per_metre=units_per_metre,
+        )
+        return cls(np.stack([f.keypoints for f in frames]), fps, t0, latency)
 
 
 # --------------------------------------------------------------------------- OpenPose JSON
@@ -412,3 +492,159 @@ def read_openpose_sequence(
         )
         for i, f in enumerate(files)
     ]
+
+
+# --------------------------------------------------------------------------- contract checker
+
+
+class SourceContractError(PerceptionError):
+    """A keypoint source breaks the `KeypointSource` contract (`check_keypoint_source`)."""
+
+
+_K = {name: i for i, name in enumerate(KEYPOINTS)}
+_UP = np.array([0.0, 0.0, 1.0])
+WORKSPACE_LOW = np.array([-4.0, -4.0, -1.5])  # [m] world-frame box every keypoint lies in
+WORKSPACE_HIGH = np.array([4.0, 4.0, 3.0])  # [m]
+_BONES: dict[str, tuple[str, str, float, float]] = {  # name: (keypoint, keypoint, min, max [m])
+    "shoulder width": ("l_shoulder", "r_shoulder", 0.15, 0.6),
+    "right upper arm": ("r_shoulder", "r_elbow", 0.1, 0.5),
+    "left upper arm": ("l_shoulder", "l_elbow", 0.1, 0.5),
+    "right forearm": ("r_elbow", "r_wrist", 0.1, 0.5),
+    "left forearm": ("l_elbow", "l_wrist", 0.1, 0.5),
+    "neck to shoulder midpoint": ("neck", "shoulders", 0.0, 0.1),
+}
+
+
+def _median_where_seen(values: FloatArray) -> float | None:
+    """Median of the finite entries of (n,) `values`; None if there are none."""
+    v = values[np.isfinite(values)]
+    return float(np.median(v)) if v.size else None
+
+
+def _check_body(name: str, K: FloatArray) -> int:
+    """Units, frame and keypoint order from (n, 9, 3) keypoints: medians over the frames that
+    show the keypoints each check needs (robust to glitches). Returns how many checks ran."""
+    pts = {n: K[:, i] for n, i in _K.items()}
+    pts["shoulders"] = 0.5 * (pts["l_shoulder"] + pts["r_shoulder"])
+    left = pts["l_shoulder"] - pts["r_shoulder"]  # toward the person's left
+    fwd = np.cross(left, _UP)  # left x up = forward, for a person with z up
+    fwd /= np.maximum(np.linalg.norm(fwd, axis=1, keepdims=True), 1e-9)
+    checks: list[tuple[str, FloatArray, float, float]] = [
+        (f"{bone} [m]", np.linalg.norm(pts[a] - pts[b], axis=1), lo, hi)
+        for bone, (a, b, lo, hi) in _BONES.items()
+    ]
+    z = {n: p[:, 2] for n, p in pts.items()}  # heights [m]
+    nose_ahead = np.sum((pts["nose"] - pts["neck"]) * fwd, axis=1)
+    checks += [
+        ("neck above mid_hip (z up) [m]", z["neck"] - z["mid_hip"], 0.2, 1.2),
+        ("nose above neck [m]", z["nose"] - z["neck"], 0.0, 0.5),
+        ("right shoulder level with the neck [m]", z["r_shoulder"] - z["neck"], -0.1, 0.1),
+        ("left shoulder level with the neck [m]", z["l_shoulder"] - z["neck"], -0.1, 0.1),
+        ("nose in front of the neck (left/right order) [m]", nose_ahead, 0.0, 0.5),
+        ("facing the robot (forward x < 0)", fwd[:, 0], -1.0, 0.0),
+        ("across the table from the robot (neck x > 0) [m]", pts["neck"][:, 0], 0.0, 4.0),
+    ]
+    ran = 0
+    for what, values, lo, hi in checks:
+        med = _median_where_seen(values)
+        if med is None:
+            continue
+        ran += 1
+        if not lo <= med <= hi:
+            raise SourceContractError(
+                f"{name}: {what}: median {med:.3f} outside [{lo}, {hi}]: not metres in the world "
+                f"frame (z up, worker on +x) in the order {', '.join(KEYPOINTS)}?"
+            )
+    return ran
+
+
+def check_keypoint_source(
+    make: Callable[[], KeypointSource],
+    *,
+    duration: float = 5.0,
+    dt: float = 0.01,
+    t_start: float = 0.0,
+    ordered: bool = True,
+) -> list[RawFrame]:
+    """Drive a fresh source from `make()` twice and check the `KeypointSource` contract.
+
+    `frames_until(t)` is called every `dt` [s] for t in [t_start, t_start + duration]. Checks:
+    the source is a `KeypointSource` and returns lists of `RawFrame`; keypoints are (9, 3)
+    float64, each row finite or all NaN (an unseen keypoint), within the workspace box
+    (`WORKSPACE_LOW`..`WORKSPACE_HIGH` [m]); stamps and arrivals finite, stamp <= arrival <=
+    t of the call, arrivals non-decreasing, no frame twice, stamps non-decreasing (unless
+    not `ordered`: a source with latency jitter may deliver a late frame after a newer one);
+    median body measures (bone lengths, the torso upright in z, the nose in front of the
+    shoulder line, the worker on +x facing -x) those of metres in the world frame in the
+    order `KEYPOINTS`; at least one frame and one body measure; and the second run equal to
+    the first bit for bit (same seed, same file). Returns the first run's frames; raises
+    `SourceContractError` naming the source, the frame and the fault.
+    """
+    times = t_start + dt * np.arange(round(duration / dt) + 1)
+
+    def run() -> tuple[str, list[tuple[float, RawFrame]]]:
+        src = make()
+        name = type(src).__name__
+        if not isinstance(src, KeypointSource):
+            raise SourceContractError(f"{name} does not implement KeypointSource.frames_until")
+        out: list[tuple[float, RawFrame]] = []
+        for t in times.tolist():
+            got = src.frames_until(t)
+            if not isinstance(got, list):
+                raise SourceContractError(f"{name}: frames_until returned {type(got).__name__}")
+            out.extend((t, f) for f in got)
+        return name, out
+
+    name, first = run()
+    if not first:
+        raise SourceContractError(f"{name}: delivered no frame in {duration} s")
+    last_arrival, last_stamp = -np.inf, -np.inf
+    for i, (t, f) in enumerate(first):
+        if not isinstance(f, RawFrame):
+            raise SourceContractError(f"{name} frame {i}: {type(f).__name__}, want RawFrame")
+        where = f"{name} frame {i} (stamp {f.stamp!r})"
+        k = f.keypoints
+        if not isinstance(k, np.ndarray) or k.shape != (N_KP, 3) or k.dtype != np.float64:
+            raise SourceContractError(f"{where}: keypoints must be a ({N_KP}, 3) float64 array")
+        seen = np.isfinite(k).all(axis=1)
+        if not (seen | np.isnan(k).all(axis=1)).all():
+            bad = [KEYPOINTS[j] for j in np.flatnonzero(~seen & ~np.isnan(k).all(axis=1))]
+            raise SourceContractError(f"{where}: rows {bad} are neither finite nor all NaN")
+        if ((k[seen] < WORKSPACE_LOW) | (k[seen] > WORKSPACE_HIGH)).any():
+            raise SourceContractError(
+                f"{where}: keypoints outside the workspace box {WORKSPACE_LOW.tolist()}.."
+                f"{WORKSPACE_HIGH.tolist()} m: not metres in the world frame?"
+            )
+        if not (np.isfinite(f.stamp) and np.isfinite(f.arrival)):
+            raise SourceContractError(f"{where}: stamp and arrival must be finite")
+        if not f.stamp <= f.arrival <= t + 1e-9:
+            raise SourceContractError(
+                f"{where}: want stamp <= arrival {f.arrival!r} <= the time asked {t!r}"
+            )
+        if f.arrival < last_arrival:
+            raise SourceContractError(f"{where}: arrived before the frame returned before it")
+        if ordered and f.stamp < last_stamp:
+            raise SourceContractError(f"{where}: stamp earlier than the frame before it")
+        last_arrival, last_stamp = f.arrival, max(last_stamp, f.stamp)
+    stamps = [f.stamp for _, f in first]
+    if len(set(stamps)) != len(stamps):
+        raise SourceContractError(f"{name}: a frame was returned twice (repeated stamps)")
+    if not _check_body(name, np.stack([f.keypoints for _, f in first])):
+        raise SourceContractError(f"{name}: no frame shows two connected keypoints to check")
+    _, second = run()
+    if len(second) != len(first):
+        raise SourceContractError(
+            f"{name}: a second source from make() gave {len(second)} frames, not {len(first)}"
+        )
+    for i, ((ta, a), (tb, b)) in enumerate(zip(first, second, strict=True)):
+        same = (
+            ta == tb
+            and a.stamp == b.stamp
+            and a.arrival == b.arrival
+            and np.array_equal(a.keypoints, b.keypoints, equal_nan=True)
+        )
+        if not same:
+            raise SourceContractError(
+                f"{name} frame {i}: the second run differs (not deterministic)"
+            )
+    return [f for _, f in first]
