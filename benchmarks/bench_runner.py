@@ -23,6 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from proact.experiments.runner import SINGLE_THREAD_ENV, Job, run_job
 from proact.sim import Scenario, run_episode
+from proact.sim.scenario import vary
 
 
 def _warm(_: int = 0) -> int:
@@ -32,7 +33,7 @@ def _warm(_: int = 0) -> int:
 
 
 def _batch(n: int, time_limit: float) -> list[Job]:
-    sc = Scenario.preset("short").model_copy(update={"time_limit": time_limit})
+    sc = vary(Scenario.preset("short"), {"time_limit": time_limit})
     return [Job(sc, seed) for seed in range(n)]
 
 
@@ -87,7 +88,7 @@ def main() -> None:
 
     # Simulation speed, one episode in this process.
     for name, limit in (("demo", a.demo_time), ("short", 60.0)):
-        sc = Scenario.preset(name).model_copy(update={"time_limit": limit})
+        sc = vary(Scenario.preset(name), {"time_limit": limit})
         log = run_episode(scenario=sc, seed=0)
         print(
             f"sim speed, preset {name!r}: {log.duration:.1f} s simulated in {log.wall_time:.2f} s "

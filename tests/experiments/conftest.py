@@ -6,8 +6,9 @@ import pytest
 
 from proact.experiments.runner import Engine, EpisodeResult, Job, run_jobs
 from proact.sim import Scenario
+from proact.sim.scenario import vary
 
-TINY = Scenario.preset("short").model_copy(update={"time_limit": 4.0})
+TINY = vary(Scenario.preset("short"), {"time_limit": 4.0})
 
 
 def tiny_jobs() -> list[Job]:

@@ -18,6 +18,7 @@ from proact.experiments.runner import (
     same_results,
 )
 from proact.sim import run_episode
+from proact.sim.scenario import vary
 
 from .conftest import TINY, tiny_jobs
 
@@ -73,7 +74,7 @@ def test_result_of_a_job_matches_the_log_of_the_same_episode(
 def test_job_can_save_its_log(tmp_path) -> None:  # type: ignore[no-untyped-def]
     from proact.sim import EpisodeLog
 
-    job = Job(TINY.model_copy(update={"time_limit": 0.5}), 3, log_dir=tmp_path / "ep")
+    job = Job(vary(TINY, {"time_limit": 0.5}), 3, log_dir=tmp_path / "ep")
     (res,) = run_jobs([job], engine=Engine(workers=0))
     log = EpisodeLog.load(tmp_path / "ep")
     assert log.meta["seed"] == 3

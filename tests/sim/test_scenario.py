@@ -84,10 +84,9 @@ def test_study_variants_keep_the_population_members_own_parameters() -> None:
     """Regression: `vary` dumps and re-validates the scenario; with `params` as a full
     WorkerParams every key counted as given, so every population member became the default
     worker (stature 1.75 m, speed 1.0, insert_standoff 0.25) in every study."""
-    from proact.experiments.common import vary
     from proact.human.population import sample_population
     from proact.sim.episode import worker_params
-    from proact.sim.scenario import SCENE_WORKER_DEFAULTS
+    from proact.sim.scenario import SCENE_WORKER_DEFAULTS, vary
 
     pop = sample_population(50, np.random.default_rng(0))
     base = Scenario.preset("table1")

@@ -21,12 +21,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydantic import ValidationError
 from scipy import stats as sps
 
-from proact.errors import ScenarioError
 from proact.experiments.runner import Engine, EpisodeResult, Job, run_jobs
-from proact.sim import Scenario
 
 __all__ = [
     "Stats",
@@ -38,7 +35,6 @@ __all__ = [
     "records",
     "run_logged",
     "standins_of",
-    "vary",
     "write_csv",
     "write_json",
 ]
@@ -222,27 +218,6 @@ def study_doc(
         **fields,
         "standins": standins_of(results),
     }
-
-
-def _merge(doc: dict[str, Any], changes: dict[str, Any]) -> None:
-    for k, v in changes.items():
-        if isinstance(v, dict) and isinstance(doc.get(k), dict):
-            _merge(doc[k], v)
-        else:
-            doc[k] = v
-
-
-def vary(base: Scenario, changes: dict[str, Any]) -> Scenario:
-    """`base` with nested `changes` merged in (e.g. ``{"worker": {"index": 3}}``), validated.
-
-    Unlike `model_copy(update=...)` a misspelt or unknown key is an error (`ScenarioError`).
-    """
-    doc = base.model_dump()
-    _merge(doc, changes)
-    try:
-        return Scenario.model_validate(doc)
-    except ValidationError as exc:
-        raise ScenarioError(f"study variant of scenario {base.name!r}: {exc}") from None
 
 
 def study_args(

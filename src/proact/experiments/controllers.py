@@ -24,13 +24,13 @@ from proact.experiments.common import (
     run_logged,
     seeded_study_main,
     study_doc,
-    vary,
     write_csv,
     write_json,
     write_summary,
 )
 from proact.experiments.runner import EpisodeResult, Job
 from proact.sim import Scenario
+from proact.sim.scenario import vary
 
 __all__ = ["CONTROLLERS", "SYSTEMS", "analyse", "jobs", "run"]
 

@@ -45,6 +45,7 @@ from proact.geometry import Capsules
 from proact.human.body import PARTS, BodyModel
 from proact.human.recorded import RecordedPlacement, read_recording
 from proact.sim import EpisodeLog, Scenario, run_episode
+from proact.sim.scenario import vary
 from proact.sim.system import part_distances
 
 __all__ = ["DATA_DIR", "analyse", "find_recordings", "jobs", "open_loop", "run"]
@@ -95,16 +96,15 @@ def jobs(quick: bool, data_dir: Path = DATA_DIR) -> list[Job]:
             duration = min(duration, d.max_time)
         worker = {"model": "recorded", "file": str(path.resolve())}
         for ctrl in d.controllers:
-            doc = base.model_dump(mode="json")
-            doc.update(
+            sc = vary(
+                base,
                 {
                     "name": f"recorded-{_label(path)}-{ctrl}",
                     "worker": worker,
                     "time_limit": duration,
-                }
+                    "safety": {"controller": ctrl},
+                },
             )
-            doc["safety"]["controller"] = ctrl
-            sc = Scenario.model_validate(doc)
             out.append(Job(sc, 0, tags={"recording": _label(path), "ctrl": ctrl}))
     return out
 
@@ -251,9 +251,9 @@ def run(opts: StudyOptions, data_dir: Path = DATA_DIR) -> Path:
     d = _design(opts.quick)
     results = run_logged(jobs(opts.quick, data_dir), opts, "recorded")
     # The reference robot motion: the first REFERENCE_TIME seconds of a demo episode.
-    ref_sc = Scenario.preset("demo").model_copy(update={"time_limit": REFERENCE_TIME})
+    ref_sc = vary(Scenario.preset("demo"), {"time_limit": REFERENCE_TIME})
     if opts.quick:
-        ref_sc = ref_sc.model_copy(update={"blocks": [1], "time_limit": 10.0})
+        ref_sc = vary(ref_sc, {"blocks": [1], "time_limit": 10.0})
     reference = run_episode(scenario=ref_sc, seed=0)
     open_rows = [open_loop(p, reference, max_time=d.max_time) for p in recs[: d.recordings]]
     analyse(results, open_rows, out, quick=opts.quick)

@@ -27,13 +27,13 @@ from proact.experiments.common import (
     markdown_table,
     run_logged,
     study_doc,
-    vary,
     write_csv,
     write_json,
     write_summary,
 )
 from proact.experiments.runner import EpisodeResult, Job
 from proact.sim import Scenario
+from proact.sim.scenario import vary
 
 __all__ = ["GROUPS", "SURFACE_ORDERS", "analyse", "jobs", "run"]
 

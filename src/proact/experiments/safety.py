@@ -26,13 +26,13 @@ from proact.experiments.common import (
     run_logged,
     seeded_study_main,
     study_doc,
-    vary,
     write_csv,
     write_json,
     write_summary,
 )
 from proact.experiments.runner import EpisodeResult, Job, Profile
 from proact.sim import Scenario
+from proact.sim.scenario import vary
 
 __all__ = ["CASES", "CONTROLLERS", "analyse", "jobs", "plot_profile", "run"]
 

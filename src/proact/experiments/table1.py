@@ -35,12 +35,12 @@ from proact.experiments.common import (
     run_logged,
     study_args,
     study_doc,
-    vary,
     write_csv,
     write_json,
 )
 from proact.experiments.runner import EpisodeResult, Job
 from proact.sim import Scenario
+from proact.sim.scenario import vary
 
 __all__ = ["PAPER_TABLE1", "SYSTEMS", "Table1Design", "analyse", "design", "jobs", "run"]
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from proact.sim.scenario import load_scenario, preset_names, preset_path
+from proact.sim.scenario import load_scenario, preset_names, preset_path, vary
 
 __all__ = ["SHORT_LIMIT", "identity_cases", "run_case"]
 
@@ -33,7 +33,6 @@ def identity_cases() -> list[str]:
 
 def run_case(case: str, short: bool = True) -> dict[str, Any]:
     """Run one identity case and return its fingerprint."""
-    from proact.experiments.common import vary
     from proact.sim.episode import run_episode
     from proact.sim.fingerprint import fingerprint
 

@@ -4,8 +4,9 @@ A `Scenario` says everything an episode needs apart from the seed: which system 
 robot (`baseline`, `proactive`, `oracle`, or `scripted`: a fixed sequence of surfaces, for
 replaying recorded motion against a robot doing its task), which safety controller filters
 it, which worker stands at the table, how the blocks lie, which blocks make up the task, the
-rates of the loop and the time limit. Studies vary these fields
-(``scenario.model_copy(update=...)``) and the seed.
+rates of the loop and the time limit. Studies vary these fields and the seed:
+``vary(scenario, {"worker": {"index": 3}})`` merges nested changes in and validates the result
+again (a misspelt key or a bad value is a `ScenarioError` naming the scenario and the key).
 
 Rates (chosen so that a 12-block episode runs well over 50x faster than real time on one
 core; each slower rate is an integer multiple of the control period):
@@ -19,12 +20,14 @@ The paper's tracking controller runs at about 30 Hz and its camera at 30 Hz; the
 rate matches them. (At 50 Hz the safety filter alone would take most of the time budget.)
 
 `load_scenario(path)` turns any fault in a file into one `ScenarioError` that names the file
-and the key. Shipped presets live in `proact/sim/scenarios/*.yaml` (`preset_path(name)`).
+and the key; `vary` is the one way to change a scenario (built on `Config.with_changes`).
+Shipped presets live in `proact/sim/scenarios/*.yaml` (`preset_path(name)`).
 """
 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
@@ -60,6 +63,7 @@ __all__ = [
     "load_scenario",
     "preset_names",
     "preset_path",
+    "vary",
 ]
 
 SystemName = Literal["baseline", "proactive", "oracle", "scripted"]
@@ -177,7 +181,7 @@ class WorkerConfig(Config):
     # Keys given under `params` override the model's values; `SCENE_WORKER_DEFAULTS` applies
     # under them (see proact.sim.episode.worker_params). A plain mapping of the overridden
     # keys only (checked against `WorkerParams`), so that dumping and re-validating a scenario
-    # (studies do, `proact.experiments.common.vary`) keeps a population member's own values.
+    # (studies do, `vary`) keeps a population member's own values.
     params: dict[str, Any] = Field(default_factory=dict)
     index: int = Field(0, ge=0)
     population_seed: int = 0
@@ -312,6 +316,18 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(str(exc)) from None
     layout_file = scenario.layout.file
     if layout_file is not None and not layout_file.is_absolute():
-        layout = scenario.layout.model_copy(update={"file": Path(path).parent / layout_file})
-        scenario = scenario.model_copy(update={"layout": layout})
+        scenario = vary(scenario, {"layout": {"file": Path(path).parent / layout_file}})
     return scenario
+
+
+def vary(scenario: Scenario, changes: Mapping[str, Any]) -> Scenario:
+    """`scenario` with nested `changes` merged in (e.g. ``{"worker": {"index": 3}}``), validated.
+
+    A mapping merges into a sub-config key by key; any other value replaces the field
+    (`Config.with_changes`). An unknown key or a bad value raises `ScenarioError` naming the
+    scenario and the key.
+    """
+    try:
+        return scenario.with_changes(changes, source=f"variant of scenario {scenario.name!r}")
+    except ConfigError as exc:
+        raise ScenarioError(str(exc)) from None
