@@ -5,18 +5,18 @@
   d_min line and the safety filter's activity shaded (as the paper's Fig. small_dist).
 - `plot_intention`: the intention probabilities over time, with the true intention.
 - `plot_task_graph`: the task's state graph with the path taken (`proact.task.render_task_graph`).
+
+Figures are `matplotlib.figure.Figure` objects saved with `fig.savefig` (no pyplot: no global
+figure state, no window, PNG through the Agg renderer whatever the configured backend).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import colormaps
+from matplotlib.figure import Figure
 
 from proact.sim import metrics
 from proact.sim.episode import EpisodeLog
@@ -38,8 +38,9 @@ def plot_timeline(log: EpisodeLog, out: str | Path) -> Path:
     """Task timeline: worker phases, robot goal and facing surface, insertions, alerts."""
     t, dt = log["t"], float(log.meta["control_dt"])
     phases = list(log.meta["phases"])
-    fig, ax = plt.subplots(figsize=(10, 3.2))
-    cmap = plt.get_cmap("tab10")
+    fig = Figure(figsize=(10, 3.2))
+    ax = fig.subplots()
+    cmap = colormaps["tab10"]
     for i, name in enumerate(phases):
         for a, b in _spans(log["phase"] == i, t, dt):
             ax.broken_barh([(a, b - a)], (2.6, 0.8), color=cmap(i % 10))
@@ -70,7 +71,8 @@ def plot_distance(log: EpisodeLog, out: str | Path) -> Path:
     t, dt = log["t"], float(log.meta["control_dt"])
     avoided = metrics.distance_profile(log)
     d_mins = [log.meta["d_min"][p] for p in log.meta["avoided_parts"]]
-    fig, ax = plt.subplots(figsize=(10, 3.2))
+    fig = Figure(figsize=(10, 3.2))
+    ax = fig.subplots()
     ax.plot(t, avoided, color="C0", lw=1.4, label="avoided parts")
     if log.meta["allowed_parts"]:
         allowed = metrics.distance_profile(log, log.meta["allowed_parts"])
@@ -96,10 +98,9 @@ def plot_intention(log: EpisodeLog, out: str | Path) -> Path:
     t = log["t"]
     probs = log["probs"]
     true = log["true_intention"]
-    fig, (ax, ax2) = plt.subplots(
-        2, 1, figsize=(10, 4), sharex=True, gridspec_kw={"height_ratios": [3, 1]}
-    )
-    cmap = plt.get_cmap("tab20")
+    fig = Figure(figsize=(10, 4))
+    ax, ax2 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+    cmap = colormaps["tab20"]
     for k in range(probs.shape[1]):
         if np.nanmax(probs[:, k]) < 0.05:
             continue
@@ -126,9 +127,8 @@ def plot_task_graph(log: EpisodeLog, out: str | Path) -> Path:
     return render_task_graph(graph, path, out, title="Task graph and the path taken")
 
 
-def _save(fig: plt.Figure, out: str | Path) -> Path:
+def _save(fig: Figure, out: str | Path) -> Path:
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
-    plt.close(fig)
     return out
