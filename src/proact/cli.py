@@ -6,20 +6,19 @@
     proact train [--out DIR] [--seed N]                   train the intention classifier
     proact bench [NAME]                                   run the benchmarks (benchmarks/)
 
-`study` and `train` call into `proact.experiments.run_study(name, out=..., jobs=...,
-scheduler=..., local_cluster=..., quick=...)` and
-`proact.intention.train_default.train_default(seed=..., out=...)`; where those are missing
-(a partial build) the command says so and exits with status 2.
+`study` runs a registered study (`proact.experiments.study`: table1, robustness, safety,
+controllers, recorded, realism, intention) through `proact.experiments.run_study`; `train`
+calls `proact.intention.train_default.train_default(seed=..., out=...)`. The heavy modules are
+imported when the command runs, not when the CLI starts.
 """
 
 from __future__ import annotations
 
-import importlib
 import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -128,18 +127,15 @@ def report(
     console.print(f"report: [bold]{index}[/]")
 
 
-def _entry(module: str, name: str) -> Any:
-    """`module.name`, or None when that part of proact is not there yet."""
-    try:
-        mod = importlib.import_module(module)
-    except ImportError:
-        return None
-    return getattr(mod, name, None)
-
-
 @app.command()
 def study(
-    name: Annotated[str, typer.Argument(help="Study name (e.g. table1, robustness, safety).")],
+    name: Annotated[
+        str,
+        typer.Argument(
+            help="Study name: table1, robustness, safety, controllers, recorded, realism, "
+            "intention."
+        ),
+    ],
     out: Annotated[Path | None, typer.Option(help="Results folder.")] = None,
     jobs: Annotated[int, typer.Option(help="Parallel episode processes.")] = 2,
     scheduler: Annotated[
@@ -153,10 +149,8 @@ def study(
     ] = False,
 ) -> None:
     """Run a study and write its results folder (see proact.experiments)."""
-    run_study = _entry("proact.experiments", "run_study")
-    if run_study is None:
-        _fail("the studies (proact.experiments.run_study) are not available in this build yet", 2)
-        return
+    from proact.experiments import run_study
+
     folder = out if out is not None else Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
     try:
         result = run_study(
@@ -182,10 +176,8 @@ def train(
     seed: Annotated[int, typer.Option(help="Data seed (same seed, same model).")] = 0,
 ) -> None:
     """Train the container-task intention classifier (IADA on simulated workers, as the paper)."""
-    train_default = _entry("proact.intention.train_default", "train_default")
-    if train_default is None:
-        _fail("training (proact.intention.train_default) is not available in this build yet", 2)
-        return
+    from proact.intention.train_default import train_default
+
     try:
         with console.status("training (a few minutes on one core)"):
             path = train_default(seed=seed, out=out)
