@@ -1,4 +1,4 @@
-"""Helpers shared by the studies: options, statistics, tables, files.
+"""Helpers shared by the studies: options, statistics, tables, files, the recorded data.
 
 Statistics: `describe(x)` gives n, mean, std (sample, ddof = 1), min, max and the two-sided
 95% confidence interval of the mean from Student's t (`t_{0.975, n-1} * std / sqrt(n)`);
@@ -8,16 +8,15 @@ Statistics: `describe(x)` gives n, mean, std (sample, ddof = 1), min, max and th
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import json
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeAlias, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -26,28 +25,36 @@ from scipy import stats as sps
 from proact.experiments.runner import Engine, EpisodeResult, Job, run_jobs
 
 __all__ = [
+    "DATA_FOLDER",
     "Stats",
     "StudyOptions",
     "bootstrap_ci",
+    "data_dir",
     "describe",
     "fmt",
     "markdown_table",
-    "records",
     "run_logged",
-    "standins_of",
+    "study_doc",
     "write_csv",
     "write_json",
+    "write_summary",
 ]
 
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
 FloatArray = NDArray[np.float64]
+T = TypeVar("T")
+# The recorded arm motion (Human_Assembly_Data, MIT licence) beside the repository: `data_dir()`.
+DATA_FOLDER = Path("shared") / "data" / "human_assembly_data"
 
 
 @dataclass(frozen=True)
 class StudyOptions:
-    """How a study runs: where it writes, how big it is, where its episodes run."""
+    """How a study runs (not what it runs: that is its design): where it writes, where its
+    episodes run, whether it reports progress."""
 
     out: Path
-    quick: bool = False
     engine: Engine = field(default_factory=Engine)
     verbose: bool = True  # print progress lines while episodes run
 
@@ -121,27 +128,35 @@ def bootstrap_ci(
     return float(np.quantile(vals, a)), float(np.quantile(vals, 1.0 - a))
 
 
-def records(results: Iterable[EpisodeResult]) -> list[dict[str, Any]]:
-    """The flat records of results."""
-    return [dict(r.record) for r in results]
+Row: TypeAlias = "Mapping[str, Any] | DataclassInstance"  # a typed record or a mapping
 
 
-def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
-    """Write dict rows (the union of their keys, in first-seen order) as CSV."""
+def _row_dict(row: Row) -> Mapping[str, Any]:
+    if dataclasses.is_dataclass(row) and not isinstance(row, type):
+        return {f.name: getattr(row, f.name) for f in dataclasses.fields(row)}
+    return row  # type: ignore[return-value]  # a Mapping (the only other Row)
+
+
+def write_csv(path: Path, rows: Sequence[Row]) -> Path:
+    """Write rows (typed records, whose fields are the columns, or mappings) as CSV: the
+    union of their keys in first-seen order."""
+    dicts = [_row_dict(r) for r in rows]
     keys: list[str] = []
-    for r in rows:
+    for r in dicts:
         for k in r:
             if k not in keys:
                 keys.append(k)
     with path.open("w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
-        for r in rows:
+        for r in dicts:
             w.writerow({k: r.get(k, "") for k in keys})
     return path
 
 
 def _jsonable(v: Any) -> Any:
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return _jsonable(_row_dict(v))
     if isinstance(v, dict):
         return {str(k): _jsonable(x) for k, x in v.items()}
     if isinstance(v, list | tuple):
@@ -185,7 +200,7 @@ def stamp() -> str:
     return time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
 
 
-def run_logged(jobs: Sequence[Job], opts: StudyOptions, label: str) -> list[EpisodeResult]:
+def run_logged(jobs: Sequence[Job[T]], opts: StudyOptions, label: str) -> list[EpisodeResult[T]]:
     """`run_jobs` on `opts.engine`, printing a progress line about every 10% when verbose."""
     t0 = time.perf_counter()
     n = len(jobs)
@@ -201,78 +216,25 @@ def run_logged(jobs: Sequence[Job], opts: StudyOptions, label: str) -> list[Epis
     return run_jobs(jobs, engine=opts.engine, progress=progress)
 
 
-def standins_of(results: Iterable[EpisodeResult]) -> list[str]:
-    """The simulator stand-ins any of the episodes used (from their records)."""
-    return sorted({x for r in results for x in str(r.record.get("standins", "")).split(";") if x})
+def study_doc(study: str, quick: bool, **fields: Any) -> dict[str, Any]:
+    """A study's summary.json document: its name, size, time, then `fields` in the order given."""
+    return {"study": study, "quick": quick, "when": stamp(), **fields}
 
 
-def study_doc(
-    study: str, results: Iterable[EpisodeResult], quick: bool, **fields: Any
-) -> dict[str, Any]:
-    """A study's summary.json document: its name, size, time, `fields` in the order given,
-    and the simulator stand-ins the episodes used."""
-    return {
-        "study": study,
-        "quick": quick,
-        "when": stamp(),
-        **fields,
-        "standins": standins_of(results),
-    }
+def write_summary(out: Path, lines: Sequence[str]) -> None:
+    """Write `out/summary.md` from markdown `lines`."""
+    (out / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
-def study_args(
-    name: str, argv: Sequence[str] | None, extra: Callable[[argparse.ArgumentParser], None]
-) -> tuple[StudyOptions, argparse.Namespace]:
-    """Parse `python -m proact.experiments.<name>` arguments: --out, --quick, --jobs, --dask,
-    plus the study's own size options added by `extra`."""
-    ap = argparse.ArgumentParser(prog=f"python -m proact.experiments.{name}")
-    ap.add_argument("--out", type=Path, default=Path("runs") / name)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
-    ap.add_argument("--dask", default=None, help="'local' or a scheduler address")
-    ap.add_argument("--time-limit", type=float, default=None, help="[s] per episode")
-    extra(ap)
-    a = ap.parse_args(argv)
-    return StudyOptions(a.out, a.quick, Engine(workers=a.jobs, dask=a.dask)), a
+def data_dir() -> Path | None:
+    """The recorded-motion data set (Human_Assembly_Data, `DATA_FOLDER`), or None if absent.
 
-
-def seeded_study_main(
-    name: str,
-    argv: Sequence[str] | None,
-    design: Callable[[bool], Any],
-    run: Callable[[StudyOptions, Any], Path],
-    default_seeds: int,
-) -> int:
-    """`python -m proact.experiments.<name> [--seeds N] [--time-limit T] ...` for a study whose
-    design (a dataclass with `seeds` and `time_limit`) is resized from the command line."""
-
-    def extra(ap: argparse.ArgumentParser) -> None:
-        ap.add_argument("--seeds", type=int, default=default_seeds)
-
-    opts, a = study_args(name, argv, extra)
-    d = design(opts.quick)
-    if not opts.quick:
-        d = dataclasses.replace(d, seeds=tuple(range(a.seeds)), time_limit=a.time_limit)
-    print(f"results: {run(opts, d)}")
-    return 0
-
-
-def fixed_study_main(
-    name: str, argv: Sequence[str] | None, run: Callable[[StudyOptions], Path]
-) -> int:
-    """`python -m proact.experiments.<name> [--out DIR] [--quick] [--jobs N] [--dask ADDR]` for a
-    study whose episodes set their own length (`--time-limit` is refused, exit code 2)."""
-    opts, a = study_args(name, argv, lambda ap: None)
-    if a.time_limit is not None:
-        print(f"{name}: --time-limit is not supported (the study's episodes set their own)")
-        return 2
-    print(f"results: {run(opts)}")
-    return 0
-
-
-def write_summary(out: Path, lines: list[str], standins: Sequence[str]) -> None:
-    """Write `out/summary.md` from markdown `lines`, naming any simulator stand-ins in use."""
-    md = list(lines)
-    if standins:
-        md.append(f"\nsimulator stand-ins in use: {', '.join(standins)}")
-    (out / "summary.md").write_text("\n".join(md) + "\n", encoding="utf-8")
+    Looked for as `<folder>/../shared/data/human_assembly_data` for each folder above this
+    module (the repository's, or a worktree's or an installed package's parents), nearest
+    first; the first that is a directory, resolved.
+    """
+    for up in Path(__file__).resolve().parents:
+        cand = up.parent / DATA_FOLDER
+        if cand.is_dir():
+            return cand.resolve()
+    return None

@@ -9,7 +9,8 @@ lead time, false alarms on "other" frames, the same on a copy of the test set wi
 keypoint noise (perception noise), mean verified radius on test windows, and the
 false-alarm rate on the recorded real motion (`../shared/data/human_assembly_data`, if present).
 
-    python -m proact.experiments.intention --out results/intention [--quick]
+    python -m proact.experiments.intention --out results/intention [--quick] [--config FILE]
+    proact study intention [--quick]
 
 writes `results.csv`, `results.json` (with confusions, IADA logs), `accuracy_vs_fraction.csv`,
 `accuracy_vs_fraction.png` and `summary.md` (the table) into the output folder.
@@ -17,16 +18,20 @@ writes `results.csv`, `results.json` (with confusions, IADA logs), `accuracy_vs_
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 from pydantic import Field
 
-from proact.config import Config
+from proact.config import Config, load_config
+from proact.experiments.common import data_dir
+from proact.experiments.runner import EpisodeResult
+from proact.experiments.study import Option, Sizes, Study
 from proact.intention.dataset import IntentionDataset, Sequence
 from proact.intention.evaluate import FRACTIONS, EvalResult, Predictor, evaluate
 from proact.intention.experts import SimulatedExpert
@@ -36,7 +41,16 @@ from proact.intention.model import IntentionClassifier
 from proact.intention.task_data import WRISTS, container_dataset, container_spec
 from proact.intention.train import Method, TrainConfig, train
 
-__all__ = ["IntentionStudyConfig", "default_recorded_dir", "recorded_sequences", "run_study"]
+__all__ = [
+    "STUDY",
+    "IntentionRow",
+    "IntentionStudyConfig",
+    "MethodRun",
+    "analyse",
+    "compare_methods",
+    "quick_config",
+    "recorded_sequences",
+]
 
 METHODS = ("plain", "noise", "pgd", "iada", "goal_inference")
 
@@ -55,7 +69,7 @@ class IntentionStudyConfig(Config):
     expert_trust_radius: float = Field(0.03, gt=0)  # [m] SimulatedExpert
     radius_windows: int = Field(300, ge=0)  # test windows for the mean verified radius
     radius_eps_max: float = Field(0.06, gt=0)  # [m]
-    recorded_dir: str | None = None  # None: ../shared/data/human_assembly_data if present
+    recorded_dir: str | None = None  # None: proact.experiments.common.data_dir(), if present
     recorded_neck: tuple[float, float, float] = (1.30, 0.0, 0.52)  # [m] worker's neck
     goal_inference: GoalInferenceConfig = Field(
         # the wrist ends 5 cm behind and 6 cm above a block it grasps (the worker model's
@@ -66,14 +80,67 @@ class IntentionStudyConfig(Config):
     )
 
 
-def default_recorded_dir() -> Path | None:
-    """../shared/data/human_assembly_data next to the repository, if it exists."""
-    here = Path(__file__).resolve()
-    for up in here.parents:
-        cand = up / ".." / "shared" / "data" / "human_assembly_data"
-        if cand.is_dir():
-            return cand.resolve()
-    return None
+@dataclass(frozen=True)
+class MethodRun:
+    """One trained (or, for goal inference, built) predictor, evaluated."""
+
+    all: EvalResult  # on the whole test set
+    unseen: EvalResult  # on the test workers never trained on
+    noisy: EvalResult  # on the test set with keypoint noise
+    mean_radius: float  # [m] mean verified radius on test windows (NaN: not a classifier)
+    false_alarm_recorded: float  # share of recorded frames with a reach decision (NaN: no data)
+    fires_per_min_recorded: float  # [1/min] reach onsets on the recorded motion
+    train_s: float  # [s] wall time of the training
+
+
+# The metrics of a table row: key -> its value in one run (averaged over the training seeds).
+METRICS: tuple[tuple[str, Callable[[MethodRun], float]], ...] = (
+    ("final_acc", lambda r: r.all.final_accuracy),
+    ("final_acc_unseen", lambda r: r.unseen.final_accuracy),
+    ("frame_acc", lambda r: r.all.frame_accuracy),
+    ("lead_median_s", lambda r: r.all.lead_median),
+    ("lead_median_unseen_s", lambda r: r.unseen.lead_median),
+    ("false_alarm_sim", lambda r: r.all.false_alarm_rate),
+    ("final_acc_noisy", lambda r: r.noisy.final_accuracy),
+    ("frame_acc_noisy", lambda r: r.noisy.frame_accuracy),
+    ("lead_median_noisy_s", lambda r: r.noisy.lead_median),
+    ("mean_radius_m", lambda r: r.mean_radius),
+    ("false_alarm_recorded", lambda r: r.false_alarm_recorded),
+    ("fires_per_min_recorded", lambda r: r.fires_per_min_recorded),
+    ("train_s", lambda r: r.train_s),
+)
+
+
+@dataclass(frozen=True)
+class IntentionRow:
+    """One (regime, method) row: each metric of `METRICS` averaged over the training seeds,
+    and its standard deviation over them (`sd`, only with more than one seed)."""
+
+    regime: str  # "<train workers>x<trials each>"
+    method: str
+    mean: dict[str, float]  # metric key -> mean
+    sd: dict[str, float] = field(default_factory=dict)  # metric key -> std (ddof 0)
+
+    @classmethod
+    def of(cls, regime: str, method: str, runs: list[MethodRun]) -> IntentionRow:
+        mean: dict[str, float] = {}
+        sd: dict[str, float] = {}
+        for key, pick in METRICS:
+            vals = [float(pick(r)) for r in runs]
+            mean[key] = float(np.mean(vals))
+            if len(vals) > 1:
+                sd[key] = float(np.std(vals))
+        return cls(regime, method, mean, sd)
+
+    def cells(self) -> dict[str, object]:
+        """The flat row of results.csv / results.json: regime, method, then each metric and
+        (with several seeds) its ``<key>_sd``."""
+        out: dict[str, object] = {"regime": self.regime, "method": self.method}
+        for key, _ in METRICS:
+            out[key] = self.mean[key]
+            if key in self.sd:
+                out[key + "_sd"] = self.sd[key]
+        return out
 
 
 def recorded_sequences(
@@ -127,7 +194,7 @@ def _mean_radius(clf: IntentionClassifier, test: IntentionDataset, n: int, eps: 
     return float(verified_radii(clf, w.take(idx), eps).mean())
 
 
-def run_study(config: IntentionStudyConfig, out: Path) -> dict[str, object]:
+def compare_methods(config: IntentionStudyConfig, out: Path) -> dict[str, Any]:
     """Run the study and write its files into `out` (see module docstring)."""
     from proact.human.population import sample_block_layout, sample_population
 
@@ -144,7 +211,7 @@ def run_study(config: IntentionStudyConfig, out: Path) -> dict[str, object]:
         workers[: config.n_test_workers], config.n_test_trials, rng, names=names
     )
     t_data = time.perf_counter() - t0
-    rec_dir = Path(config.recorded_dir) if config.recorded_dir else default_recorded_dir()
+    rec_dir = Path(config.recorded_dir) if config.recorded_dir else data_dir()
     recorded = (
         recorded_sequences(rec_dir, sample_block_layout(rng), config.recorded_neck)
         if rec_dir is not None and rec_dir.is_dir()
@@ -168,7 +235,7 @@ def run_study(config: IntentionStudyConfig, out: Path) -> dict[str, object]:
         tuple(s for s in test.sequences if int(s.group.split("/")[0][6:]) >= n_train_max),
         test.classes,
     )
-    rows: list[dict[str, object]] = []
+    rows: list[IntentionRow] = []
     details: dict[str, object] = {
         "config": config.model_dump(mode="json"),
         "data_seconds": t_data,
@@ -187,9 +254,7 @@ def run_study(config: IntentionStudyConfig, out: Path) -> dict[str, object]:
         tr = train_pool.subset(keep)
         regime = f"{n_w}x{n_t}"
         for method in config.methods:
-            results: list[
-                tuple[EvalResult, EvalResult, float, float, float, float, EvalResult]
-            ] = []
+            results: list[MethodRun] = []
             logs = []
             for seed in config.train_seeds if method != "goal_inference" else (0,):
                 t1 = time.perf_counter()
@@ -221,44 +286,35 @@ def run_study(config: IntentionStudyConfig, out: Path) -> dict[str, object]:
                 fa_rec, per_min = (
                     _decisions_on(predictor, recorded) if recorded else (float("nan"), float("nan"))
                 )
-                results.append((r_all, r_new, radius, fa_rec, per_min, t_train, r_noisy))
-            row: dict[str, object] = {"regime": regime, "method": method}
-            for key, pick in (
-                ("final_acc", lambda r: r[0].final_accuracy),
-                ("final_acc_unseen", lambda r: r[1].final_accuracy),
-                ("frame_acc", lambda r: r[0].frame_accuracy),
-                ("lead_median_s", lambda r: r[0].lead_median),
-                ("lead_median_unseen_s", lambda r: r[1].lead_median),
-                ("false_alarm_sim", lambda r: r[0].false_alarm_rate),
-                ("final_acc_noisy", lambda r: r[6].final_accuracy),
-                ("frame_acc_noisy", lambda r: r[6].frame_accuracy),
-                ("lead_median_noisy_s", lambda r: r[6].lead_median),
-                ("mean_radius_m", lambda r: r[2]),
-                ("false_alarm_recorded", lambda r: r[3]),
-                ("fires_per_min_recorded", lambda r: r[4]),
-                ("train_s", lambda r: r[5]),
-            ):
-                vals = [float(pick(r)) for r in results]
-                row[key] = float(np.mean(vals))
-                if len(vals) > 1:
-                    row[key + "_sd"] = float(np.std(vals))
+                results.append(
+                    MethodRun(
+                        all=r_all,
+                        unseen=r_new,
+                        noisy=r_noisy,
+                        mean_radius=radius,
+                        false_alarm_recorded=fa_rec,
+                        fires_per_min_recorded=per_min,
+                        train_s=t_train,
+                    )
+                )
+            row = IntentionRow.of(regime, method, results)
             rows.append(row)
             curve = np.mean(
-                [[r[0].accuracy_vs_fraction[f] for f in FRACTIONS] for r in results], axis=0
+                [[r.all.accuracy_vs_fraction[f] for f in FRACTIONS] for r in results], axis=0
             )
             curves[f"{regime} {method}"] = [float(c) for c in curve]
             details["runs"].append(  # type: ignore[attr-defined]
                 {
                     "regime": regime,
                     "method": method,
-                    "summary": [r[0].summary() for r in results],
-                    "summary_unseen": [r[1].summary() for r in results],
-                    "summary_noisy": [r[6].summary() for r in results],
-                    "confusion": [r[0].confusion.tolist() for r in results],
+                    "summary": [r.all.summary() for r in results],
+                    "summary_unseen": [r.unseen.summary() for r in results],
+                    "summary_noisy": [r.noisy.summary() for r in results],
+                    "confusion": [r.all.confusion.tolist() for r in results],
                     "iada_logs": logs if method == "iada" else [],
                 }
             )
-            print(_fmt_row(row), flush=True)
+            print(_fmt_row(row.cells()), flush=True)
     _write(out, rows, details, curves)
     return {"rows": rows, "details": details}
 
@@ -297,10 +353,11 @@ def _cell(key: str, fmt: str, v: object) -> str:
 
 def _write(
     out: Path,
-    rows: list[dict[str, object]],
+    table: list[IntentionRow],
     details: dict[str, object],
     curves: dict[str, list[float]],
 ) -> None:
+    rows = [r.cells() for r in table]
     keys = sorted({k for r in rows for k in r}, key=lambda k: (k not in ("regime", "method"), k))
     lines = [",".join(keys)]
     for r in rows:
@@ -318,12 +375,10 @@ def _write(
         )
     (out / "summary.md").write_text("\n".join(md) + "\n")
     try:
-        import matplotlib
+        from matplotlib.figure import Figure
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(6, 4))
+        fig = Figure(figsize=(6, 4))
+        ax = fig.subplots()
         for name, c in curves.items():
             ax.plot(FRACTIONS, c, "-o", ms=3, label=name)
         ax.set_xlabel("fraction of the reach observed")
@@ -332,7 +387,6 @@ def _write(
         ax.legend(fontsize=6)
         fig.tight_layout()
         fig.savefig(out / "accuracy_vs_fraction.png", dpi=100)
-        plt.close(fig)
     except Exception as exc:  # a plot must never lose the results
         print(f"plot skipped: {exc}")
 
@@ -353,23 +407,36 @@ def quick_config() -> IntentionStudyConfig:
     )
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(
-        prog="python -m proact.experiments.intention", description=__doc__.splitlines()[0]
-    )
-    ap.add_argument("--out", type=Path, default=Path("results/intention"))
-    ap.add_argument("--config", type=Path, default=None, help="YAML IntentionStudyConfig")
-    ap.add_argument("--quick", action="store_true", help="a small smoke run")
-    args = ap.parse_args(argv)
-    if args.config is not None:
-        from proact.config import load_config
+def analyse(
+    results: list[EpisodeResult[None]], config: IntentionStudyConfig, out: Path
+) -> dict[str, Any]:
+    """Run the comparison (no episodes: `results` is empty), write its files, print the table."""
+    doc = compare_methods(config, out)
+    print((out / "summary.md").read_text())
+    return doc
 
-        cfg = load_config(args.config, IntentionStudyConfig)
-    else:
-        cfg = quick_config() if args.quick else IntentionStudyConfig()
-    run_study(cfg, args.out)
-    print((args.out / "summary.md").read_text())
+
+def _no_jobs(config: IntentionStudyConfig) -> list[Any]:
+    return []
+
+
+def _config_file(config: IntentionStudyConfig, path: Path | None) -> IntentionStudyConfig:
+    return config if path is None else load_config(path, IntentionStudyConfig)
+
+
+STUDY = Study(
+    "intention",
+    Sizes(full=IntentionStudyConfig(), quick=quick_config()),
+    _no_jobs,
+    analyse,
+    options=(
+        Option("--config", Path, None, "YAML IntentionStudyConfig", _config_file, quick=True),
+    ),
+    out=Path("results/intention"),
+)
 
 
 if __name__ == "__main__":
-    main()
+    from proact.experiments.study import main
+
+    raise SystemExit(main("intention"))

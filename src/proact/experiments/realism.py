@@ -25,23 +25,28 @@ The timing table reports the baseline condition's times (`proact.human.worker.ta
 next to the paper's Table I. Nothing here is tuned to the proactive condition.
 
 Run: ``python -m proact.experiments.realism [--data DIR] [--out DIR] [--workers N] [--seed S]``
-writes `realism.csv`, `realism.png` and `timing.csv` into `--out` (default
-`results/realism`). Without the data folder the realism part is skipped (with a message)
-and only the timing table is written.
+(or ``proact study realism``) writes `realism.csv`, `realism.png` and `timing.csv` into
+`--out` (default `results/realism`). Without the data folder (`--data`, default
+`proact.experiments.common.data_dir()`) the realism part is skipped (with a message) and only
+the timing table is written.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from proact.experiments.common import data_dir
+from proact.experiments.runner import EpisodeResult
+from proact.experiments.study import Option, Sizes, Study
 from proact.human.body import keypoint_index
 from proact.human.population import sample_block_layout, sample_population
 from proact.human.recorded import read_recording
@@ -49,11 +54,12 @@ from proact.human.worker import Mode, SimulatedWorker, standalone_rollout, task_
 
 __all__ = [
     "PAPER_BASELINE",
+    "STUDY",
     "MotionStats",
+    "RealismDesign",
+    "analyse",
     "clean_track",
-    "default_data_dir",
     "estimate_noise_sd",
-    "main",
     "motion_stats",
     "recorded_wrist_tracks",
     "run_realism",
@@ -78,11 +84,6 @@ PAPER_BASELINE = {
     "surface (3 blocks)": (18.62, 2.73, 15.0, 23.0),
     "block (1 block, 1 surface)": (8.64, 1.68, 6.0, 12.0),
 }
-
-
-def default_data_dir() -> Path:
-    """`../shared/data/human_assembly_data` next to the repository."""
-    return Path(__file__).resolve().parents[3] / ".." / "shared" / "data" / "human_assembly_data"
 
 
 # ---------------------------------------------------------------------- pipeline (pure)
@@ -270,12 +271,10 @@ def _rows(stats: dict[str, MotionStats]) -> list[list[str]]:
 
 
 def _plot(stats: dict[str, MotionStats], path: Path) -> None:
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
+    fig = Figure(figsize=(13, 3.8))
+    ax = fig.subplots(1, 3)
     for name, s in stats.items():
         v = np.sort(s.speeds)
         ax[0].plot(np.maximum(v, 1e-3), np.linspace(0, 1, v.size), label=name)
@@ -309,18 +308,18 @@ def _plot(stats: dict[str, MotionStats], path: Path) -> None:
     ax[0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def run_realism(
-    data_dir: Path, out_dir: Path, *, n_workers: int = 20, seed: int = 0
+    folder: Path | None, out_dir: Path, *, n_workers: int = 20, seed: int = 0
 ) -> list[list[str]] | None:
-    """Compare simulated and recorded wrist motion; writes realism.csv/png. None if no data."""
-    if not Path(data_dir).is_dir():
-        print(f"realism: skipped, no recorded data at {data_dir}")
+    """Compare simulated and recorded wrist motion; writes realism.csv/png. None if no data
+    (`folder` None or absent)."""
+    if folder is None or not Path(folder).is_dir():
+        print(f"realism: skipped, no recorded data at {folder}")
         return None
     rng = np.random.default_rng(seed)
-    rec = recorded_wrist_tracks(Path(data_dir))
+    rec = recorded_wrist_tracks(Path(folder))
     sim = simulated_wrist_tracks(n_workers, rng)
     sigma = estimate_noise_sd([clean_track(p) for p in rec])
     noisy = [p + rng.normal(0.0, sigma, p.shape) for p in sim]
@@ -410,28 +409,72 @@ def _print(rows: list[list[str]]) -> None:
         )
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m proact.experiments.realism",
-        description=__doc__.split("\n")[0] if __doc__ else None,
-    )
-    ap.add_argument("--data", type=Path, default=default_data_dir())
-    ap.add_argument("--out", type=Path, default=Path("results/realism"))
-    ap.add_argument("--workers", type=int, default=20)
-    ap.add_argument("--seed", type=int, default=0)
-    a = ap.parse_args(argv)
-    timing = run_timing(a.out, n_workers=max(a.workers, 20), seed=a.seed)
+@dataclass(frozen=True)
+class RealismDesign:
+    """Sizes of the study: sampled workers for the timing table and the motion comparison."""
+
+    timing_workers: int
+    realism_workers: int
+    seed: int = 0  # the workers', layouts' and noise's seed
+    data: Path | None = None  # the recorded data; None: `data_dir()`
+
+
+SIZES = Sizes(full=RealismDesign(24, 20), quick=RealismDesign(6, 4))
+
+
+def analyse(results: list[EpisodeResult[None]], d: RealismDesign, out: Path) -> dict[str, Any]:
+    """Write the timing table, then the motion comparison (no episodes: `results` is empty)."""
+    timing = run_timing(out, n_workers=d.timing_workers, seed=d.seed)
     print(
         "Timing (standalone rollouts, robot move 2.5 +- 0.5 s; per-block = 1st block of a surface):"
     )
     _print(timing)
-    rows = run_realism(a.data, a.out, n_workers=a.workers, seed=a.seed)
+    folder = d.data if d.data is not None else data_dir()
+    rows = run_realism(folder, out, n_workers=d.realism_workers, seed=d.seed)
     if rows is not None:
         print("\nWrist motion, recorded vs simulated:")
         _print(rows)
-    print(f"\nwrote {a.out}")
-    return 0
+    return {"timing": timing, "realism": rows}
+
+
+def _no_jobs(d: RealismDesign) -> list[Any]:
+    return []
+
+
+def _workers(d: RealismDesign, n: int) -> RealismDesign:
+    # as the command line always has: the timing table takes at least 20 workers
+    return dataclasses.replace(d, timing_workers=max(n, 20), realism_workers=n)
+
+
+STUDY = Study(
+    "realism",
+    SIZES,
+    _no_jobs,
+    analyse,
+    options=(
+        Option(
+            "--data",
+            Path,
+            None,
+            "recorded data folder (default: ../shared/data/human_assembly_data, if found)",
+            lambda d, p: d if p is None else dataclasses.replace(d, data=p),
+            quick=True,
+        ),
+        Option("--workers", int, 20, "sampled workers (the timing table: at least 20)", _workers),
+        Option(
+            "--seed",
+            int,
+            0,
+            "seed of the workers, layouts and noise",
+            lambda d, s: dataclasses.replace(d, seed=s),
+            quick=True,
+        ),
+    ),
+    out=Path("results/realism"),
+)
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from proact.experiments.study import main
+
+    raise SystemExit(main("realism"))

@@ -12,7 +12,6 @@ and the proactive/baseline ratio of the mean task times; a strip plot of all epi
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,22 +19,30 @@ from typing import Any
 import numpy as np
 
 from proact.experiments.common import (
-    StudyOptions,
     describe,
-    fixed_study_main,
     fmt,
     markdown_table,
-    run_logged,
     study_doc,
     write_csv,
     write_json,
     write_summary,
 )
 from proact.experiments.runner import EpisodeResult, Job
+from proact.experiments.study import Sizes, Study
 from proact.sim import Scenario
 from proact.sim.scenario import vary
 
-__all__ = ["GROUPS", "SURFACE_ORDERS", "analyse", "jobs", "run"]
+__all__ = [
+    "GROUPS",
+    "STUDY",
+    "SURFACE_ORDERS",
+    "RobustnessDesign",
+    "RobustnessRow",
+    "Variant",
+    "analyse",
+    "jobs",
+    "summary_rows",
+]
 
 GROUPS: tuple[str, ...] = ("preferences", "layouts", "workers")
 SYSTEMS: tuple[str, ...] = ("baseline", "proactive")
@@ -50,22 +57,51 @@ SURFACE_ORDERS: tuple[tuple[int, ...], ...] = (
 
 
 @dataclass(frozen=True)
-class _Design:
-    orders: int
+class RobustnessDesign:
+    """Sizes of the study: how many surface orders, layouts and workers."""
+
+    orders: int  # the first of SURFACE_ORDERS
     layouts: int
     workers: int
-    blocks: tuple[int, ...] | None
-    time_limit: float | None
+    blocks: tuple[int, ...] | None  # None: the scenario's
+    time_limit: float | None  # [s] None: the scenario's
+    quick: bool = False
 
 
-def _design(quick: bool) -> _Design:
-    if quick:
-        return _Design(1, 1, 1, (1,), 25.0)
-    return _Design(4, 6, 8, None, None)
+SIZES = Sizes(
+    full=RobustnessDesign(4, 6, 8, None, None),
+    quick=RobustnessDesign(1, 1, 1, (1,), 25.0, quick=True),
+)
 
 
-def jobs(quick: bool) -> list[Job]:
-    d = _design(quick)
+@dataclass(frozen=True)
+class Variant:
+    """The tags of an episode: its group and the variant within it."""
+
+    group: str  # one of GROUPS
+    variant: str  # e.g. "4321", "layout 2", "worker 5"
+
+
+@dataclass(frozen=True)
+class RobustnessRow:
+    """One (group, system) row: completion and task time statistics [s]."""
+
+    group: str
+    system: str
+    episodes: int
+    completed: int
+    completion_rate: float
+    task_time_n: int
+    task_time_mean: float
+    task_time_std: float
+    task_time_min: float
+    task_time_max: float
+    task_time_ci95_lo: float
+    task_time_ci95_hi: float
+    ratio_to_baseline: float  # mean task time / the baseline's (NaN: no baseline)
+
+
+def jobs(d: RobustnessDesign) -> list[Job[Variant]]:
     base = Scenario.preset("robustness")
     default: dict[str, Any] = {"model": "default"}
     variants: list[tuple[str, str, dict[str, Any]]] = []
@@ -89,49 +125,61 @@ def jobs(quick: bool) -> list[Job]:
                 upd["blocks"] = list(d.blocks)
             if d.time_limit is not None:
                 upd["time_limit"] = d.time_limit
-            out.append(Job(vary(base, upd), 3000 + n, tags={"group": group, "variant": label}))
+            out.append(Job(vary(base, upd), 3000 + n, tags=Variant(group, label)))
     return out
 
 
-def summary_rows(results: list[EpisodeResult]) -> list[dict[str, Any]]:
+def _cell(
+    results: list[EpisodeResult[Variant]], group: str, system: str
+) -> list[EpisodeResult[Variant]]:
+    return [r for r in results if r.tags.group == group and r.record.system == system]
+
+
+def summary_rows(results: list[EpisodeResult[Variant]]) -> list[RobustnessRow]:
+    """One row per (group, system) in `GROUPS` x `SYSTEMS` order, non-empty cells only."""
     rows = []
     for group in GROUPS:
-        means: dict[str, float] = {}
-        for system in SYSTEMS:
-            sel = [
-                r.record
-                for r in results
-                if r.record["group"] == group and r.record["system"] == system
-            ]
-            if not sel:
-                continue
-            st = describe([x["task_time"] for x in sel])
-            means[system] = st.mean
-            row: dict[str, Any] = {"group": group, "system": system, "episodes": len(sel)}
-            row["completed"] = sum(bool(x["completed"]) for x in sel)
-            row["completion_rate"] = row["completed"] / len(sel)
-            row.update({f"task_time_{k}": v for k, v in st.row().items() if k != "n_missing"})
-            rows.append(row)
-        for row in rows:
-            if row["group"] == group and "baseline" in means:
-                row["ratio_to_baseline"] = (
-                    row["task_time_mean"] / means["baseline"] if means["baseline"] else float("nan")
+        cells = {s: sel for s in SYSTEMS if (sel := _cell(results, group, s))}
+        stats = {s: describe([r.record.task_time for r in sel]) for s, sel in cells.items()}
+        base = stats["baseline"].mean if "baseline" in stats else None
+        for system, sel in cells.items():
+            st = stats[system]
+            completed = sum(bool(r.record.completed) for r in sel)
+            ratio = st.mean / base if base else float("nan")
+            rows.append(
+                RobustnessRow(
+                    group,
+                    system,
+                    episodes=len(sel),
+                    completed=completed,
+                    completion_rate=completed / len(sel),
+                    task_time_n=st.n,
+                    task_time_mean=st.mean,
+                    task_time_std=st.std,
+                    task_time_min=st.min,
+                    task_time_max=st.max,
+                    task_time_ci95_lo=st.ci_lo,
+                    task_time_ci95_hi=st.ci_hi,
+                    ratio_to_baseline=ratio,
                 )
+            )
     return rows
 
 
-def analyse(results: list[EpisodeResult], out: Path, *, quick: bool = False) -> dict[str, Any]:
+def analyse(
+    results: list[EpisodeResult[Variant]], d: RobustnessDesign, out: Path
+) -> dict[str, Any]:
+    """Write the episodes, the table, the plot and the summary; return the summary doc."""
     out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "episodes.csv", [r.record for r in results])
+    write_csv(out / "episodes.csv", [r.row() for r in results])
     rows = summary_rows(results)
     write_csv(out / "robustness.csv", rows)
     _plot(results, out / "robustness.png")
     doc = study_doc(
         "robustness",
-        results,
-        quick,
+        d.quick,
         rows=rows,
-        contacts_avoided=sum(int(r.record["contacts_avoided"]) for r in results),
+        contacts_avoided=sum(int(r.record.contacts_avoided) for r in results),
     )
     write_json(out / "summary.json", doc)
     header = [
@@ -146,29 +194,29 @@ def analyse(results: list[EpisodeResult], out: Path, *, quick: bool = False) -> 
     ]
     body = [
         [
-            r["group"],
-            r["system"],
-            f"{r['completed']}/{r['episodes']}",
-            f"{fmt(r['task_time_mean'], 1)} ± {fmt(r['task_time_std'], 1)}",
-            r["task_time_min"],
-            r["task_time_max"],
-            f"[{fmt(r['task_time_ci95_lo'], 1)}, {fmt(r['task_time_ci95_hi'], 1)}]",
-            fmt(r.get("ratio_to_baseline", float("nan")), 3),
+            r.group,
+            r.system,
+            f"{r.completed}/{r.episodes}",
+            f"{fmt(r.task_time_mean, 1)} ± {fmt(r.task_time_std, 1)}",
+            r.task_time_min,
+            r.task_time_max,
+            f"[{fmt(r.task_time_ci95_lo, 1)}, {fmt(r.task_time_ci95_hi, 1)}]",
+            fmt(r.ratio_to_baseline, 3),
         ]
         for r in rows
     ]
     md = [
-        f"# Robustness ({'quick' if quick else 'full'}), {doc['when']}",
+        f"# Robustness ({'quick' if d.quick else 'full'}), {doc['when']}",
         "",
         markdown_table(header, body, digits=1),
         "",
         f"contacts with avoided parts (all episodes): {doc['contacts_avoided']}",
     ]
-    write_summary(out, md, doc["standins"])
+    write_summary(out, md)
     return doc
 
 
-def _plot(results: list[EpisodeResult], path: Path) -> None:
+def _plot(results: list[EpisodeResult[Variant]], path: Path) -> None:
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(7.5, 3.6))
@@ -176,16 +224,12 @@ def _plot(results: list[EpisodeResult], path: Path) -> None:
     colors = {"baseline": "#888888", "proactive": "#1f77b4"}
     for gi, group in enumerate(GROUPS):
         for si, system in enumerate(SYSTEMS):
-            sel = [
-                r.record
-                for r in results
-                if r.record["group"] == group and r.record["system"] == system
-            ]
+            sel = [r.record for r in _cell(results, group, system)]
             if not sel:
                 continue
             x0 = gi + (si - 0.5) * 0.3
-            tt = np.array([x["task_time"] if x["completed"] else x["duration"] for x in sel])
-            done = np.array([bool(x["completed"]) for x in sel])
+            tt = np.array([x.task_time if x.completed else x.duration for x in sel])
+            done = np.array([bool(x.completed) for x in sel])
             xs = x0 + np.linspace(-0.06, 0.06, len(sel))
             ax.scatter(
                 xs[done], tt[done], color=colors[system], s=18, label=system if gi == 0 else None
@@ -200,17 +244,10 @@ def _plot(results: list[EpisodeResult], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def run(opts: StudyOptions) -> Path:
-    out = opts.folder()
-    results = run_logged(jobs(opts.quick), opts, "robustness")
-    analyse(results, out, quick=opts.quick)
-    return out
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """`python -m proact.experiments.robustness [--out DIR] [--quick] [--jobs N] [--dask ADDR]`."""
-    return fixed_study_main("robustness", argv, run)
+STUDY = Study("robustness", SIZES, jobs, analyse)
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from proact.experiments.study import main
+
+    raise SystemExit(main("robustness"))

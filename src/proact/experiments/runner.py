@@ -4,16 +4,17 @@ An episode is a pure function of `(scenario, seed)` (`proact.sim.run_episode`), 
 results do not depend on which engine runs them; `run_jobs` returns them in the order of the
 jobs whatever the engine.
 
-    jobs = [Job(scenario, seed, tags={"worker": i}) for i, ...]
+    jobs = [Job(scenario, seed, tags=Unit(worker=i)) for i, ...]   # tags: a frozen dataclass
     results = run_jobs(jobs, engine=Engine(workers=2))              # local process pool
     results = run_jobs(jobs, engine=Engine(workers=1))              # one worker process
     results = run_jobs(jobs, engine=Engine(workers=0))              # in this process
     results = run_jobs(jobs, engine=Engine(workers=2, dask="local")) # a Dask LocalCluster
     results = run_jobs(jobs, engine=Engine(dask="tcp://127.0.0.1:8786"))  # a running scheduler
 
-A worker process sends back an `EpisodeResult`: the flat metric record
-(`proact.sim.metrics.summarize`), the per-surface and per-block times, and (when the job asks
-for it, `keep_profile=True`) the distance / filter profiles the safety plots need. Full logs
+A worker process sends back an `EpisodeResult`: the job's tags, the typed metric record
+(`EpisodeRecord`: `proact.sim.metrics.summarize` plus duration and counts), the per-surface
+and per-block times, and (when the job asks for it, `keep_profile=True`) the distance /
+filter profiles the safety plots need. `result.row()` is the flat CSV row (tags first). Full logs
 stay in the worker unless `Job.log_dir` is given, in which case the log is saved there.
 
 Identical results need identical floating-point work: a multi-threaded BLAS (or torch) sums
@@ -30,6 +31,7 @@ every OS). Local Dask clusters bind to 127.0.0.1 only, with one thread per worke
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import multiprocessing as mp
 import os
@@ -37,9 +39,9 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,6 +53,7 @@ from proact.sim import metrics as M
 __all__ = [
     "SINGLE_THREAD_ENV",
     "Engine",
+    "EpisodeRecord",
     "EpisodeResult",
     "Job",
     "Profile",
@@ -62,20 +65,22 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+TagsT = TypeVar("TagsT")
 
 
 @dataclass(frozen=True)
-class Job:
+class Job(Generic[TagsT]):
     """One episode to run: the scenario, the seed and labels that travel with the result.
 
-    `tags`: study labels (population, worker, trial, ...) copied into the result's record.
+    `tags`: the study's labels of the episode (population, worker, trial, ...), a frozen
+    dataclass (its fields lead the result's CSV row) or None.
     `keep_profile`: send back the per-tick distance and filter profiles.
     `log_dir`: save the full episode log in this folder (in the worker process).
     """
 
     scenario: Scenario
     seed: int
-    tags: dict[str, Any] = field(default_factory=dict)
+    tags: TagsT = None  # type: ignore[assignment]  # None (no labels) is the default of any TagsT
     keep_profile: bool = False
     log_dir: Path | None = None
 
@@ -95,13 +100,64 @@ class Profile:
 
 
 @dataclass(frozen=True)
-class EpisodeResult:
-    """What a study keeps of one episode."""
+class EpisodeRecord:
+    """The metrics of one episode (`proact.sim.metrics.summarize`, same names and order),
+    then its duration, wall time and block counts. Times in [s], distances in [m]."""
 
-    record: dict[str, Any]  # tags + metrics.summarize(log) + duration, wall_time
+    system: str
+    controller: str
+    seed: int
+    completed: bool
+    task_time: float  # NaN: not completed
+    surface_time_mean: float
+    block_time_mean: float
+    robot_idle_time: float
+    worker_wait_time: float
+    min_distance_avoided: float
+    min_distance_allowed: float  # inf: no contact-allowed parts
+    contacts_avoided: int
+    contacts_avoided_time: float
+    contacts_allowed: int
+    contacts_allowed_time: float
+    filter_active_fraction: float
+    filter_activations: int
+    filter_modified_fraction: float
+    filter_infeasible_ticks: int
+    prediction_accuracy: float
+    prediction_accuracy_reach: float
+    lead_time_mean: float
+    reaches_recognised: int
+    reaches: int
+    alerts_raised: int
+    alerts_needed: int
+    alerts_missed: int
+    alerts_false: int
+    duration: float  # simulated
+    wall_time: float
+    n_inserted: int
+    n_task_blocks: int
+
+
+@dataclass(frozen=True)
+class EpisodeResult(Generic[TagsT]):
+    """What a study keeps of one episode: its job's tags and its record."""
+
+    tags: TagsT
+    record: EpisodeRecord
     surface_times: list[float]  # [s] in the order finished
     block_times: list[float]  # [s] in the order inserted
     profile: Profile | None = None
+
+    def row(self) -> dict[str, Any]:
+        """The flat CSV row: the tags' fields, then the record's."""
+        return {**_fields(self.tags), **dataclasses.asdict(self.record)}
+
+
+def _fields(tags: object) -> dict[str, Any]:
+    """The fields of a tags dataclass ({} for None)."""
+    if dataclasses.is_dataclass(tags) and not isinstance(tags, type):
+        return dataclasses.asdict(tags)
+    return {}
 
 
 def _profile(log: EpisodeLog) -> Profile:
@@ -124,17 +180,18 @@ def _profile(log: EpisodeLog) -> Profile:
 
 
 def result_from_log(
-    log: EpisodeLog, tags: dict[str, Any] | None = None, keep_profile: bool = False
-) -> EpisodeResult:
-    """The `EpisodeResult` of a log (pure)."""
-    record: dict[str, Any] = dict(tags or {})
-    record.update(M.summarize(log))
-    record["duration"] = log.duration
-    record["wall_time"] = log.wall_time
-    record["n_inserted"] = int(log["n_inserted"][-1]) if len(log["t"]) else 0
-    record["n_task_blocks"] = len(log.meta["task_blocks"])
-    record["standins"] = ";".join(str(x) for x in log.meta.get("standins", []))
+    log: EpisodeLog, tags: TagsT, keep_profile: bool = False
+) -> EpisodeResult[TagsT]:
+    """The `EpisodeResult` of a log (pure), with the job's `tags`."""
+    record = EpisodeRecord(
+        **M.summarize(log),
+        duration=log.duration,
+        wall_time=log.wall_time,
+        n_inserted=int(log["n_inserted"][-1]) if len(log["t"]) else 0,
+        n_task_blocks=len(log.meta["task_blocks"]),
+    )
     return EpisodeResult(
+        tags=tags,
         record=record,
         surface_times=list(M.surface_times(log).values()),
         block_times=list(M.block_times(log).values()),
@@ -142,7 +199,7 @@ def result_from_log(
     )
 
 
-def run_job(job: Job) -> EpisodeResult:
+def run_job(job: Job[TagsT]) -> EpisodeResult[TagsT]:
     """Run one job (in whichever process calls it)."""
     log = run_episode(scenario=job.scenario, seed=job.seed)
     if job.log_dir is not None:
@@ -208,10 +265,10 @@ def _environ(env: dict[str, str]) -> Iterator[None]:
 
 
 def _run_pool(
-    jobs: Sequence[Job], workers: int, progress: ProgressFn | None
-) -> list[EpisodeResult]:
+    jobs: Sequence[Job[TagsT]], workers: int, progress: ProgressFn | None
+) -> list[EpisodeResult[TagsT]]:
     ctx = mp.get_context("spawn")
-    out: list[EpisodeResult | None] = [None] * len(jobs)
+    out: list[EpisodeResult[TagsT] | None] = [None] * len(jobs)
     with (
         _environ(SINGLE_THREAD_ENV),
         ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool,
@@ -225,8 +282,8 @@ def _run_pool(
 
 
 def _run_dask(
-    jobs: Sequence[Job], engine: Engine, progress: ProgressFn | None
-) -> list[EpisodeResult]:
+    jobs: Sequence[Job[TagsT]], engine: Engine, progress: ProgressFn | None
+) -> list[EpisodeResult[TagsT]]:
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError as exc:  # pragma: no cover - dask is a dev/extra dependency
@@ -248,7 +305,7 @@ def _run_dask(
     try:
         futures = client.map(run_job, list(jobs), pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
-        out: list[EpisodeResult | None] = [None] * len(jobs)
+        out: list[EpisodeResult[TagsT] | None] = [None] * len(jobs)
         for done, fut in enumerate(as_completed(futures), start=1):
             out[index[fut.key]] = fut.result()
             if progress is not None:
@@ -261,8 +318,8 @@ def _run_dask(
 
 
 def run_jobs(
-    jobs: Sequence[Job], *, engine: Engine | None = None, progress: ProgressFn | None = None
-) -> list[EpisodeResult]:
+    jobs: Sequence[Job[TagsT]], *, engine: Engine | None = None, progress: ProgressFn | None = None
+) -> list[EpisodeResult[TagsT]]:
     """Run `jobs` on `engine` (default: a 2-process pool); results in job order."""
     engine = engine or Engine()
     if not jobs:
@@ -285,11 +342,13 @@ def _same_value(a: Any, b: Any) -> bool:
     return bool(a == b)
 
 
-def same_results(a: EpisodeResult, b: EpisodeResult) -> bool:
+def same_results(a: EpisodeResult[Any], b: EpisodeResult[Any]) -> bool:
     """Whether two results are equal, bit for bit (NaN equal to NaN), ignoring wall time."""
-    ka = {k: v for k, v in a.record.items() if k != "wall_time"}
-    kb = {k: v for k, v in b.record.items() if k != "wall_time"}
-    if ka.keys() != kb.keys() or not all(_same_value(ka[k], kb[k]) for k in ka):
+    if a.tags != b.tags:
+        return False
+    ka = {k: v for k, v in dataclasses.asdict(a.record).items() if k != "wall_time"}
+    kb = {k: v for k, v in dataclasses.asdict(b.record).items() if k != "wall_time"}
+    if not all(_same_value(ka[k], kb[k]) for k in ka):
         return False
     if a.surface_times != b.surface_times or a.block_times != b.block_times:
         return False

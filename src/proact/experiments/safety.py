@@ -13,7 +13,7 @@ ticks where the filter acted shaded, the distance to the allowed parts dashed.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,41 +21,78 @@ from typing import Any
 import numpy as np
 
 from proact.experiments.common import (
-    StudyOptions,
     markdown_table,
-    run_logged,
-    seeded_study_main,
     study_doc,
     write_csv,
     write_json,
     write_summary,
 )
 from proact.experiments.runner import EpisodeResult, Job, Profile
+from proact.experiments.study import Option, Sizes, Study
 from proact.sim import Scenario
 from proact.sim.scenario import vary
 
-__all__ = ["CASES", "CONTROLLERS", "analyse", "jobs", "plot_profile", "run"]
+__all__ = [
+    "CASES",
+    "CONTROLLERS",
+    "STUDY",
+    "Case",
+    "SafetyDesign",
+    "SafetyRow",
+    "analyse",
+    "jobs",
+    "plot_profile",
+]
 
 CASES: tuple[str, ...] = ("safety_upright", "safety_lean", "safety_touch", "safety_early")
 CONTROLLERS: tuple[str, ...] = ("ssa", "robust_ssa")
 
 
 @dataclass(frozen=True)
-class _Design:
+class SafetyDesign:
+    """Sizes of the study: episode seeds and controllers per case."""
+
     seeds: tuple[int, ...]
     controllers: tuple[str, ...]
-    blocks: tuple[int, ...] | None
-    time_limit: float | None
+    blocks: tuple[int, ...] | None  # None: the scenario's
+    time_limit: float | None  # [s] None: the scenario's
+    quick: bool = False
 
 
-def _design(quick: bool) -> _Design:
-    if quick:
-        return _Design((0,), ("ssa",), (1,), 25.0)
-    return _Design((0, 1), CONTROLLERS, None, None)
+SIZES = Sizes(
+    full=SafetyDesign((0, 1), CONTROLLERS, None, None),
+    quick=SafetyDesign((0,), ("ssa",), (1,), 25.0, quick=True),
+)
 
 
-def jobs(quick: bool, d: _Design | None = None) -> list[Job]:
-    d = d or _design(quick)
+@dataclass(frozen=True)
+class Case:
+    """The tags of an episode: the worker case (a preset) and the controller."""
+
+    case: str  # one of CASES
+    ctrl: str  # one of CONTROLLERS
+
+
+@dataclass(frozen=True)
+class SafetyRow:
+    """One episode's distances [m], contacts and filter activity."""
+
+    case: str
+    controller: str
+    seed: int
+    completed: bool
+    task_time: float  # [s]
+    min_distance_avoided: float
+    min_distance_allowed: float
+    contacts_avoided: int
+    contacts_allowed: int
+    filter_active_fraction: float
+    filter_modified_fraction: float
+    filter_activations: int
+    infeasible_ticks: int
+
+
+def jobs(d: SafetyDesign) -> list[Job[Case]]:
     out = []
     for case in CASES:
         base = Scenario.preset(case)
@@ -70,7 +107,7 @@ def jobs(quick: bool, d: _Design | None = None) -> list[Job]:
                 upd["time_limit"] = d.time_limit
             sc = vary(base, upd)
             for seed in d.seeds:
-                out.append(Job(sc, seed, tags={"case": case, "ctrl": ctrl}, keep_profile=True))
+                out.append(Job(sc, seed, tags=Case(case, ctrl), keep_profile=True))
     return out
 
 
@@ -110,45 +147,45 @@ def _draw(ax: Any, p: Profile, title: str) -> None:
     ax.legend(fontsize=7, loc="upper right")
 
 
-def _row(r: EpisodeResult) -> dict[str, Any]:
+def _row(r: EpisodeResult[Case]) -> SafetyRow:
     rec = r.record
-    return {
-        "case": rec["case"],
-        "controller": rec["ctrl"],
-        "seed": rec["seed"],
-        "completed": rec["completed"],
-        "task_time": rec["task_time"],
-        "min_distance_avoided": rec["min_distance_avoided"],
-        "min_distance_allowed": rec["min_distance_allowed"],
-        "contacts_avoided": rec["contacts_avoided"],
-        "contacts_allowed": rec["contacts_allowed"],
-        "filter_active_fraction": rec["filter_active_fraction"],
-        "filter_modified_fraction": rec["filter_modified_fraction"],
-        "filter_activations": rec["filter_activations"],
-        "infeasible_ticks": rec["filter_infeasible_ticks"],
-    }
+    return SafetyRow(
+        case=r.tags.case,
+        controller=r.tags.ctrl,
+        seed=rec.seed,
+        completed=rec.completed,
+        task_time=rec.task_time,
+        min_distance_avoided=rec.min_distance_avoided,
+        min_distance_allowed=rec.min_distance_allowed,
+        contacts_avoided=rec.contacts_avoided,
+        contacts_allowed=rec.contacts_allowed,
+        filter_active_fraction=rec.filter_active_fraction,
+        filter_modified_fraction=rec.filter_modified_fraction,
+        filter_activations=rec.filter_activations,
+        infeasible_ticks=rec.filter_infeasible_ticks,
+    )
 
 
-def analyse(results: list[EpisodeResult], out: Path, *, quick: bool = False) -> dict[str, Any]:
+def analyse(results: list[EpisodeResult[Case]], d: SafetyDesign, out: Path) -> dict[str, Any]:
+    """Write the table, the profile plots and the summary; return the summary doc."""
     out.mkdir(parents=True, exist_ok=True)
     rows = [_row(r) for r in results]
     write_csv(out / "safety.csv", rows)
     # One figure per case x controller (first seed), and the paper-style overview.
-    first: dict[tuple[str, str], EpisodeResult] = {}
+    first: dict[tuple[str, str], EpisodeResult[Case]] = {}
     for r in results:
-        first.setdefault((r.record["case"], r.record["ctrl"]), r)
+        first.setdefault((r.tags.case, r.tags.ctrl), r)
     for (case, ctrl), r in first.items():
         if r.profile is not None:
             plot_profile(
-                r.profile, f"{case}, {ctrl}, seed {r.record['seed']}", out / f"{case}-{ctrl}.png"
+                r.profile, f"{case}, {ctrl}, seed {r.record.seed}", out / f"{case}-{ctrl}.png"
             )
     _overview(first, out / "safety_overview.png")
     doc = study_doc(
         "safety",
-        results,
-        quick,
+        d.quick,
         rows=rows,
-        contacts_avoided=sum(int(x["contacts_avoided"]) for x in rows),
+        contacts_avoided=sum(int(x.contacts_avoided) for x in rows),
     )
     write_json(out / "summary.json", doc)
     header = [
@@ -165,31 +202,31 @@ def analyse(results: list[EpisodeResult], out: Path, *, quick: bool = False) -> 
     ]
     body = [
         [
-            x["case"],
-            x["controller"],
-            x["seed"],
-            x["completed"],
-            x["task_time"],
-            x["min_distance_avoided"],
-            x["min_distance_allowed"],
-            x["contacts_avoided"],
-            x["contacts_allowed"],
-            f"{100 * x['filter_modified_fraction']:.1f}%",
+            x.case,
+            x.controller,
+            x.seed,
+            x.completed,
+            x.task_time,
+            x.min_distance_avoided,
+            x.min_distance_allowed,
+            x.contacts_avoided,
+            x.contacts_allowed,
+            f"{100 * x.filter_modified_fraction:.1f}%",
         ]
         for x in rows
     ]
     md = [
-        f"# Safety study ({'quick' if quick else 'full'}), {doc['when']}",
+        f"# Safety study ({'quick' if d.quick else 'full'}), {doc['when']}",
         "",
         markdown_table(header, body, digits=3),
         "",
         f"contacts with avoided parts (all episodes): {doc['contacts_avoided']}",
     ]
-    write_summary(out, md, doc["standins"])
+    write_summary(out, md)
     return doc
 
 
-def _overview(first: dict[tuple[str, str], EpisodeResult], path: Path) -> None:
+def _overview(first: dict[tuple[str, str], EpisodeResult[Case]], path: Path) -> None:
     from matplotlib.figure import Figure
 
     cases = [c for c in CASES if any(k[0] == c for k in first)]
@@ -207,17 +244,31 @@ def _overview(first: dict[tuple[str, str], EpisodeResult], path: Path) -> None:
     fig.savefig(path, dpi=100)
 
 
-def run(opts: StudyOptions, d: _Design | None = None) -> Path:
-    out = opts.folder()
-    results = run_logged(jobs(opts.quick, d), opts, "safety")
-    analyse(results, out, quick=opts.quick)
-    return out
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """`python -m proact.experiments.safety [--seeds N] [--time-limit T] ...` (a resized study)."""
-    return seeded_study_main("safety", argv, _design, run, default_seeds=2)
+STUDY = Study(
+    "safety",
+    SIZES,
+    jobs,
+    analyse,
+    options=(
+        Option(
+            "--seeds",
+            int,
+            2,
+            "episode seeds 0..N-1 per case and controller",
+            lambda d, n: dataclasses.replace(d, seeds=tuple(range(n))),
+        ),
+        Option(
+            "--time-limit",
+            float,
+            None,
+            "[s] per episode (default: the scenario's)",
+            lambda d, t: dataclasses.replace(d, time_limit=t),
+        ),
+    ),
+)
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from proact.experiments.study import main
+
+    raise SystemExit(main("safety"))

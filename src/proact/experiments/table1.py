@@ -18,8 +18,7 @@ is (calibrated to the paper's baseline by its own module).
 
 from __future__ import annotations
 
-import argparse
-from collections.abc import Sequence
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,22 +26,29 @@ from typing import Any
 import numpy as np
 
 from proact.experiments.common import (
-    StudyOptions,
     bootstrap_ci,
     describe,
     fmt,
     markdown_table,
-    run_logged,
-    study_args,
     study_doc,
     write_csv,
     write_json,
 )
 from proact.experiments.runner import EpisodeResult, Job
+from proact.experiments.study import Option, Sizes, Study
 from proact.sim import Scenario
 from proact.sim.scenario import vary
 
-__all__ = ["PAPER_TABLE1", "SYSTEMS", "Table1Design", "analyse", "design", "jobs", "run"]
+__all__ = [
+    "PAPER_TABLE1",
+    "STUDY",
+    "SYSTEMS",
+    "Table1Design",
+    "Table1Row",
+    "Unit",
+    "analyse",
+    "jobs",
+]
 
 SYSTEMS: tuple[str, ...] = ("baseline", "proactive", "oracle")
 LEVELS: tuple[str, ...] = ("task", "surface", "block")
@@ -67,12 +73,45 @@ class Table1Design:
     population_workers: int = 50
     blocks: tuple[int, ...] | None = None  # None: the scenario's (all 12)
     time_limit: float | None = None  # [s] None: the scenario's
+    quick: bool = False  # the quick size (named so in the summary)
 
 
-def design(quick: bool) -> Table1Design:
-    if quick:
-        return Table1Design(1, 1, 2, blocks=(1,), time_limit=30.0)
-    return Table1Design()
+SIZES = Sizes(
+    full=Table1Design(),
+    quick=Table1Design(1, 1, 2, blocks=(1,), time_limit=30.0, quick=True),
+)
+
+
+@dataclass(frozen=True)
+class Unit:
+    """The tags of an episode: which population, worker and trial (paired across systems)."""
+
+    population: str  # "paper" or "population"
+    worker: int
+    trial: int
+
+
+@dataclass(frozen=True)
+class Table1Row:
+    """One row of Table I: a (population, level, system) cell, ours beside the paper's."""
+
+    population: str
+    level: str  # "task", "surface" or "block"
+    system: str
+    n: int
+    mean: float  # [s]
+    std: float
+    min: float
+    max: float
+    ci95_lo: float  # 95% t interval of the mean
+    ci95_hi: float
+    n_missing: int
+    episodes: int
+    completed: int
+    paper_mean: float  # [s] NaN: the paper has no such cell
+    paper_std: float
+    paper_min: float
+    paper_max: float
 
 
 def _scenario(
@@ -91,11 +130,10 @@ def _scenario(
     return vary(base, changes)
 
 
-def jobs(quick: bool, base: Scenario | None = None, d: Table1Design | None = None) -> list[Job]:
+def jobs(d: Table1Design, base: Scenario | None = None) -> list[Job[Unit]]:
     """The episodes of the study, for every system (paired across systems)."""
     base = base or Scenario.preset("table1")
-    d = d or design(quick)
-    out: list[Job] = []
+    out: list[Job[Unit]] = []
     for system in SYSTEMS:
         for w in range(d.paper_workers):
             for trial in range(d.paper_trials):
@@ -103,7 +141,7 @@ def jobs(quick: bool, base: Scenario | None = None, d: Table1Design | None = Non
                     Job(
                         _scenario(base, system, w, trial, d),
                         seed=100 * w + trial,
-                        tags={"population": "paper", "worker": w, "trial": trial},
+                        tags=Unit("paper", w, trial),
                     )
                 )
         for w in range(d.population_workers):
@@ -111,32 +149,32 @@ def jobs(quick: bool, base: Scenario | None = None, d: Table1Design | None = Non
                 Job(
                     _scenario(base, system, w, 1000 + w, d),
                     seed=5000 + w,
-                    tags={"population": "population", "worker": w, "trial": 0},
+                    tags=Unit("population", w, 0),
                 )
             )
     return out
 
 
-def _values(results: list[EpisodeResult], level: str) -> list[float]:
+def _values(results: list[EpisodeResult[Unit]], level: str) -> list[float]:
     if level == "task":
-        return [float(r.record["task_time"]) for r in results]
+        return [float(r.record.task_time) for r in results]
     if level == "surface":
         return [x for r in results for x in r.surface_times]
     return [x for r in results for x in r.block_times]
 
 
 def _paired_task_times(
-    results: list[EpisodeResult], population: str
+    results: list[EpisodeResult[Unit]], population: str
 ) -> dict[str, dict[tuple[int, int], float]]:
     out: dict[str, dict[tuple[int, int], float]] = {s: {} for s in SYSTEMS}
     for r in results:
-        rec = r.record
-        if rec["population"] == population:
-            out[rec["system"]][(int(rec["worker"]), int(rec["trial"]))] = float(rec["task_time"])
+        if r.tags.population == population:
+            unit = (int(r.tags.worker), int(r.tags.trial))
+            out[r.record.system][unit] = float(r.record.task_time)
     return out
 
 
-def _comparison(results: list[EpisodeResult], population: str) -> dict[str, Any]:
+def _comparison(results: list[EpisodeResult[Unit]], population: str) -> dict[str, Any]:
     """Relative whole-task reductions with bootstrap intervals over (worker, trial) units."""
     tt = _paired_task_times(results, population)
     keys = sorted(set(tt["baseline"]) & set(tt["proactive"]) & set(tt["oracle"]))
@@ -168,56 +206,64 @@ def _comparison(results: list[EpisodeResult], population: str) -> dict[str, Any]
     return res
 
 
-def analyse(results: list[EpisodeResult], out: Path, *, quick: bool = False) -> dict[str, Any]:
+def _cell(
+    results: list[EpisodeResult[Unit]], population: str, system: str
+) -> list[EpisodeResult[Unit]]:
+    return [r for r in results if r.tags.population == population and r.record.system == system]
+
+
+def analyse(results: list[EpisodeResult[Unit]], d: Table1Design, out: Path) -> dict[str, Any]:
     """Write the tables, the plot and the summary of the study; return the summary doc."""
     out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "episodes.csv", [r.record for r in results])
-    rows: list[dict[str, Any]] = []
-    populations = sorted({str(r.record["population"]) for r in results}, reverse=True)
+    write_csv(out / "episodes.csv", [r.row() for r in results])
+    rows: list[Table1Row] = []
+    populations = sorted({str(r.tags.population) for r in results}, reverse=True)
+    nan = float("nan")
     for pop in populations:
         for level in LEVELS:
             for system in SYSTEMS:
-                sel = [
-                    r
-                    for r in results
-                    if r.record["population"] == pop and r.record["system"] == system
-                ]
+                sel = _cell(results, pop, system)
                 if not sel:
                     continue
                 st = describe(_values(sel, level))
-                paper = PAPER_TABLE1.get((system, level))
-                row: dict[str, Any] = {"population": pop, "level": level, "system": system}
-                row.update(st.row())
-                row["episodes"] = len(sel)
-                row["completed"] = sum(bool(r.record["completed"]) for r in sel)
-                for i, k in enumerate(("mean", "std", "min", "max")):
-                    row[f"paper_{k}"] = paper[i] if paper else float("nan")
-                rows.append(row)
+                paper = PAPER_TABLE1.get((system, level), (nan, nan, nan, nan))
+                rows.append(
+                    Table1Row(
+                        pop,
+                        level,
+                        system,
+                        n=st.n,
+                        mean=st.mean,
+                        std=st.std,
+                        min=st.min,
+                        max=st.max,
+                        ci95_lo=st.ci_lo,
+                        ci95_hi=st.ci_hi,
+                        n_missing=st.n_missing,
+                        episodes=len(sel),
+                        completed=sum(bool(r.record.completed) for r in sel),
+                        paper_mean=paper[0],
+                        paper_std=paper[1],
+                        paper_min=paper[2],
+                        paper_max=paper[3],
+                    )
+                )
     write_csv(out / "table1.csv", rows)
     comparison = {pop: _comparison(results, pop) for pop in populations}
     completion = {
         pop: {
             s: {
-                "episodes": sum(
-                    1 for r in results if r.record["population"] == pop and r.record["system"] == s
-                ),
-                "completed": sum(
-                    1
-                    for r in results
-                    if r.record["population"] == pop
-                    and r.record["system"] == s
-                    and r.record["completed"]
-                ),
+                "episodes": len(_cell(results, pop, s)),
+                "completed": sum(1 for r in _cell(results, pop, s) if r.record.completed),
             }
             for s in SYSTEMS
         }
         for pop in populations
     }
-    contacts = sum(int(r.record["contacts_avoided"]) for r in results)
+    contacts = sum(int(r.record.contacts_avoided) for r in results)
     doc = study_doc(
         "table1",
-        results,
-        quick,
+        d.quick,
         rows=rows,
         comparison=comparison,
         completion=completion,
@@ -253,7 +299,8 @@ def _markdown(doc: dict[str, Any]) -> str:
         "Times in seconds. 'surface' and 'block' pool every surface / block of every episode "
         "(definitions: proact.sim.metrics). CI: 95% t interval of the mean."
     )
-    for pop in sorted({r["population"] for r in doc["rows"]}, reverse=True):
+    rows: list[Table1Row] = doc["rows"]
+    for pop in sorted({r.population for r in rows}, reverse=True):
         lines += ["", f"## population: {pop}", ""]
         header = [
             "level",
@@ -267,25 +314,25 @@ def _markdown(doc: dict[str, Any]) -> str:
             "paper m/s/min/max",
         ]
         body = []
-        for r in doc["rows"]:
-            if r["population"] != pop:
+        for r in rows:
+            if r.population != pop:
                 continue
             paper = (
                 "-"
-                if np.isnan(r["paper_mean"])
-                else f"{r['paper_mean']:.2f} / {r['paper_std']:.2f} / "
-                f"{r['paper_min']:.0f} / {r['paper_max']:.0f}"
+                if np.isnan(r.paper_mean)
+                else f"{r.paper_mean:.2f} / {r.paper_std:.2f} / "
+                f"{r.paper_min:.0f} / {r.paper_max:.0f}"
             )
             body.append(
                 [
-                    r["level"],
-                    r["system"],
-                    r["n"],
-                    r["mean"],
-                    r["std"],
-                    r["min"],
-                    r["max"],
-                    f"[{fmt(r['ci95_lo'])}, {fmt(r['ci95_hi'])}]",
+                    r.level,
+                    r.system,
+                    r.n,
+                    r.mean,
+                    r.std,
+                    r.min,
+                    r.max,
+                    f"[{fmt(r.ci95_lo)}, {fmt(r.ci95_hi)}]",
                     paper,
                 ]
             )
@@ -319,15 +366,13 @@ def _markdown(doc: dict[str, Any]) -> str:
         for k, v in doc["targets"].items():
             val = f" ({100 * v['value']:.1f}%)" if "value" in v else ""
             lines.append(f"- {k}{val}: {'MET' if v['met'] else 'MISSED'}")
-    if doc["standins"]:
-        lines += ["", f"simulator stand-ins in use: {', '.join(doc['standins'])}"]
     return "\n".join(lines) + "\n"
 
 
-def _plot(rows: list[dict[str, Any]], path: Path) -> None:
+def _plot(rows: list[Table1Row], path: Path) -> None:
     from matplotlib.figure import Figure
 
-    pops = sorted({r["population"] for r in rows}, reverse=True)
+    pops = sorted({r.population for r in rows}, reverse=True)
     fig = Figure(figsize=(4.2 * len(LEVELS), 3.4 * max(len(pops), 1)))
     axes = fig.subplots(max(len(pops), 1), len(LEVELS), squeeze=False)
     colors = {"baseline": "#888888", "proactive": "#1f77b4", "oracle": "#2ca02c"}
@@ -339,23 +384,19 @@ def _plot(rows: list[dict[str, Any]], path: Path) -> None:
                     (
                         x
                         for x in rows
-                        if x["population"] == pop and x["level"] == level and x["system"] == system
+                        if x.population == pop and x.level == level and x.system == system
                     ),
                     None,
                 )
-                if r is None or not np.isfinite(r["mean"]):
+                if r is None or not np.isfinite(r.mean):
                     continue
                 err = (
-                    [[r["mean"] - r["ci95_lo"]], [r["ci95_hi"] - r["mean"]]]
-                    if np.isfinite(r["ci95_lo"])
-                    else None
+                    [[r.mean - r.ci95_lo], [r.ci95_hi - r.mean]] if np.isfinite(r.ci95_lo) else None
                 )
-                ax.bar(k, r["mean"], color=colors[system], yerr=err, capsize=4, label=system)
-                ax.plot([k, k], [r["min"], r["max"]], color="k", lw=0.8, alpha=0.5)
-                if np.isfinite(r["paper_mean"]):
-                    ax.plot(
-                        k, r["paper_mean"], "r_", ms=18, mew=2, label="paper" if k == 0 else None
-                    )
+                ax.bar(k, r.mean, color=colors[system], yerr=err, capsize=4, label=system)
+                ax.plot([k, k], [r.min, r.max], color="k", lw=0.8, alpha=0.5)
+                if np.isfinite(r.paper_mean):
+                    ax.plot(k, r.paper_mean, "r_", ms=18, mew=2, label="paper" if k == 0 else None)
             ax.set_xticks(range(len(SYSTEMS)), list(SYSTEMS))
             ax.set_title(f"{pop}: {level}")
             ax.set_ylabel("time [s]")
@@ -365,33 +406,45 @@ def _plot(rows: list[dict[str, Any]], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def run(opts: StudyOptions, d: Table1Design | None = None) -> Path:
-    """Run the study on `opts.engine`; write and return the results folder."""
-    out = opts.folder()
-    results = run_logged(jobs(opts.quick, d=d), opts, "table1")
-    analyse(results, out, quick=opts.quick)
-    return out
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """`python -m proact.experiments.table1 [--population-workers N] ...` (a resized study)."""
-
-    def extra(ap: argparse.ArgumentParser) -> None:
-        ap.add_argument("--paper-workers", type=int, default=5)
-        ap.add_argument("--paper-trials", type=int, default=2)
-        ap.add_argument("--population-workers", type=int, default=50)
-
-    opts, a = study_args("table1", argv, extra)
-    d = (
-        design(True)
-        if a.quick
-        else Table1Design(
-            a.paper_workers, a.paper_trials, a.population_workers, time_limit=a.time_limit
-        )
-    )
-    print(f"results: {run(opts, d)}")
-    return 0
+STUDY = Study(
+    "table1",
+    SIZES,
+    jobs,
+    analyse,
+    options=(
+        Option(
+            "--paper-workers",
+            int,
+            5,
+            "workers of the paper's population",
+            lambda d, n: dataclasses.replace(d, paper_workers=n),
+        ),
+        Option(
+            "--paper-trials",
+            int,
+            2,
+            "trials per paper worker",
+            lambda d, n: dataclasses.replace(d, paper_trials=n),
+        ),
+        Option(
+            "--population-workers",
+            int,
+            50,
+            "workers of the random-layout population",
+            lambda d, n: dataclasses.replace(d, population_workers=n),
+        ),
+        Option(
+            "--time-limit",
+            float,
+            None,
+            "[s] per episode (default: the scenario's)",
+            lambda d, t: dataclasses.replace(d, time_limit=t),
+        ),
+    ),
+)
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from proact.experiments.study import main
+
+    raise SystemExit(main("table1"))
