@@ -1,4 +1,4 @@
-"""The `proact` command: help everywhere, demo and report, clear messages for missing parts."""
+"""The `proact` command: help everywhere, demo and report, one clear message for a bad input."""
 
 from __future__ import annotations
 
@@ -54,3 +54,11 @@ def test_bench_with_unknown_name_lists_the_benchmarks() -> None:
     assert res.exit_code == 2
     text = " ".join(res.output.split())
     assert "no benchmark" in text or "no benchmarks/ folder" in text
+
+
+def test_unknown_study_names_the_studies() -> None:
+    res = runner.invoke(app, ["study", "nope"])
+    assert res.exit_code == 1
+    text = " ".join(res.output.split())
+    assert "no study 'nope'" in text and "table1" in text and "intention" in text
+    assert "Traceback" not in res.output
