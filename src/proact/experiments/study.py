@@ -132,7 +132,8 @@ def get_study(name: str) -> Study[Any, Any]:
 
 
 def _parser(study: Study[Any, Any]) -> argparse.ArgumentParser:
-    doc = sys.modules[f"proact.experiments.{study.name}"].__doc__ or ""
+    module = sys.modules.get(f"proact.experiments.{study.name}")
+    doc = (module.__doc__ if module is not None else None) or ""
     ap = argparse.ArgumentParser(
         prog=f"python -m proact.experiments.{study.name}",
         description=doc.strip().splitlines()[0] if doc.strip() else None,
