@@ -13,13 +13,14 @@ around its z axis that encloses the box.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from proact.robot.model import CapsuleSpec
 
-__all__ = ["N_BLOCKS", "N_SURFACES", "ContainerModel", "surface_of_block"]
+__all__ = ["N_BLOCKS", "N_SURFACES", "ContainerModel", "container_turn_cost", "surface_of_block"]
 
 N_SURFACES = 4
 N_BLOCKS = 12
@@ -107,3 +108,25 @@ class ContainerModel:
         cosines = self.world_surface_normals(T) @ (to_viewer / n)
         j = int(np.argmax(cosines))
         return j + 1 if cosines[j] >= np.cos(max_angle) else None
+
+
+def container_turn_cost(a: int | str, b: int | str) -> float:
+    """[rad] the container's turn from showing surface `a` to showing `b` (the angle between
+    their outward normals); named sides other than 1..4 cost a quarter turn unless equal.
+
+    The turn cost of `proact.policy.CollaborationPolicy`'s pre-positioning."""
+    if a == b:
+        return 0.0
+    if not (isinstance(a, int) and isinstance(b, int) and 1 <= a <= 4 and 1 <= b <= 4):
+        return float(np.pi / 2)
+    return float(_turn_table()[a - 1, b - 1])
+
+
+@lru_cache(maxsize=1)
+def _turn_table() -> FloatArray:
+    """(4, 4) [rad] angles between the container's surface normals (computed once)."""
+    c = ContainerModel()
+    n = np.stack([c.surface_normal(j) for j in range(1, 5)])
+    table = np.arccos(np.clip(n @ n.T, -1.0, 1.0))
+    table.flags.writeable = False
+    return table

@@ -41,12 +41,12 @@ __all__ = [
     "KEEP",
     "Alert",
     "CollaborationPolicy",
-    "Decision",
     "DisplaySurface",
     "Goal",
     "HabitModel",
     "Keep",
     "PolicyConfig",
+    "PolicyStep",
     "group_order",
 ]
 
@@ -109,8 +109,8 @@ class PolicyConfig(Config):
 
 
 @dataclass(frozen=True)
-class Decision:
-    """The policy's output for one frame.
+class PolicyStep:
+    """The policy's output for one frame (`CollaborationPolicy.step`).
 
     `goal` is what to act on now: the active Alert, else the new DisplaySurface on the frame
     the target changes, else KEEP. `target` is the surface the robot should be at (None until
@@ -265,13 +265,13 @@ class CollaborationPolicy:
             self.habits.observe(order)
 
     # ------------------------------------------------------------------ filtered decisions
-    def step_proba(self, proba: ArrayLike, state: StateRef) -> Decision:
+    def step_proba(self, proba: ArrayLike, state: StateRef) -> PolicyStep:
         """`step` from a class probability vector (n_classes,): H = argmax, p = max."""
         p = np.asarray(proba, dtype=np.float64).reshape(-1)
         h = int(np.argmax(p))
         return self.step(h, float(p[h]), state)
 
-    def step(self, intention: int, probability: float, state: StateRef) -> Decision:
+    def step(self, intention: int, probability: float, state: StateRef) -> PolicyStep:
         """One frame: predicted class `intention` with `probability`, task state `state`."""
         cfg = self.config
         st = self.graph.state(state)
@@ -310,4 +310,6 @@ class CollaborationPolicy:
             goal = self.target
         else:
             goal = KEEP
-        return Decision(goal, raw, self.target, self.alert, changed, self.anticipated, self._streak)
+        return PolicyStep(
+            goal, raw, self.target, self.alert, changed, self.anticipated, self._streak
+        )

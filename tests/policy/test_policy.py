@@ -251,7 +251,7 @@ def test_prepositions_to_the_display_of_least_expected_turn() -> None:
     (0 + pi/2 + pi/2) / 3, from DS_3 (staying) (pi + pi/2 + pi/2) / 3, so the robot turns to
     DS_1 before any reach. With 1 and 3 done and 2, 4 open every display ties: it stays. A
     confirmed reach still wins, and without a turn cost (or with preposition off) nothing moves."""
-    from proact.sim.baseline import container_turn_cost
+    from proact.container import container_turn_cost
 
     g = container_task()
     cfg = PolicyConfig(anticipate=True, preposition=True)

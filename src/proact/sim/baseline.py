@@ -19,13 +19,12 @@ Every safety controller plugs in behind any of them (`proact.sim.system.System`)
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from proact.container import ContainerModel
+from proact.container import container_turn_cost
 from proact.policy import CollaborationPolicy, DisplaySurface, PolicyConfig
 from proact.task import TaskGraph, TaskState
 
@@ -36,7 +35,6 @@ __all__ = [
     "OracleDecider",
     "ProactiveDecider",
     "ScriptedDecider",
-    "container_turn_cost",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -90,26 +88,6 @@ def _surface(target: DisplaySurface | None) -> int | None:
     if target is None:
         return None
     return int(target.surface)
-
-
-def container_turn_cost(a: int | str, b: int | str) -> float:
-    """[rad] the container's turn from showing surface `a` to showing `b` (the angle between
-    their outward normals); named sides other than 1..4 cost a quarter turn unless equal."""
-    if a == b:
-        return 0.0
-    if not (isinstance(a, int) and isinstance(b, int) and 1 <= a <= 4 and 1 <= b <= 4):
-        return float(np.pi / 2)
-    return float(_turn_table()[a - 1, b - 1])
-
-
-@lru_cache(maxsize=1)
-def _turn_table() -> FloatArray:
-    """(4, 4) [rad] angles between the container's surface normals (computed once)."""
-    c = ContainerModel()
-    n = np.stack([c.surface_normal(j) for j in range(1, 5)])
-    table = np.arccos(np.clip(n @ n.T, -1.0, 1.0))
-    table.flags.writeable = False
-    return table
 
 
 @dataclass
