@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from proact.container import N_BLOCKS, ContainerModel
+from proact.control import build_filter
 from proact.errors import ProactError, ScenarioError
 from proact.human.body import KEYPOINTS, PARTS, BodyModel
 from proact.human.population import sample_population
@@ -65,7 +66,6 @@ from proact.sim.system import (
     SimSensor,
     System,
     TrueIntention,
-    build_filter,
 )
 from proact.sim.world import WORKER_VIEWPOINT, World, robot_with_container
 from proact.task import ProgressTracker, TaskGraph, container_task

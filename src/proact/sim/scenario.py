@@ -34,6 +34,7 @@ from pydantic import Field, field_validator, model_validator
 
 from proact.config import Config, config_from_mapping, read_yaml
 from proact.control import (
+    ControllerName,
     RobustSSAConfig,
     SSAConfig,
     SSMConfig,
@@ -63,7 +64,6 @@ __all__ = [
 ]
 
 SystemName = Literal["baseline", "proactive", "oracle", "scripted"]
-ControllerName = Literal["none", "stop_in_zone", "iso_ssm", "ssa", "robust_ssa"]
 
 
 class RatesConfig(Config):

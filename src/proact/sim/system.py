@@ -26,15 +26,11 @@ from numpy.typing import NDArray
 
 from proact.container import N_BLOCKS, surface_of_block
 from proact.control import (
-    SSA,
     FilterStatus,
     NoFilter,
     PDTracker,
     RobotState,
-    RobustSSA,
     SafetyFilter,
-    SpeedSeparationMonitoring,
-    StopInZone,
     TrackingConfig,
 )
 from proact.geometry import Capsules, capsule_distance
@@ -47,7 +43,6 @@ from proact.perception.sources import RawFrame, SimulatedSensor
 from proact.planning.goals import GoalConfig, StanceTracker, WorkerAnchor
 from proact.robot import Robot
 from proact.sim.baseline import Decider
-from proact.sim.scenario import SafetyConfig
 from proact.sim.world import World
 from proact.task import ProgressTracker, container_task
 
@@ -64,7 +59,6 @@ __all__ = [
     "System",
     "TickInfo",
     "TrueIntention",
-    "build_filter",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -273,19 +267,6 @@ class TrueIntention:
 
 
 FILTER_STATUSES: tuple[str, ...] = get_args(FilterStatus)  # log code = index in this tuple
-
-
-def build_filter(cfg: SafetyConfig, robot: Robot, spec: SafetySpec) -> SafetyFilter:
-    """The scenario's safety controller for `robot` (with the container) and `spec`."""
-    if cfg.controller == "none":
-        return NoFilter(robot, spec)
-    if cfg.controller == "stop_in_zone":
-        return StopInZone(robot, spec, cfg.stop_in_zone)
-    if cfg.controller == "iso_ssm":
-        return SpeedSeparationMonitoring(robot, spec, cfg.iso_ssm)
-    if cfg.controller == "robust_ssa":
-        return RobustSSA(robot, spec, cfg.robust_ssa)
-    return SSA(robot, spec, cfg.ssa)
 
 
 # ---------------------------------------------------------------------- the tick
