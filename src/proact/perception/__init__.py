@@ -2,10 +2,12 @@
 
 - `sources`: `RawFrame`, `SimulatedSensor` / `SensorConfig`, `RecordedSource`, OpenPose JSON.
 - `filter`: `KeypointFilter` / `FilterConfig`: raw frames -> `proact.human.HumanEstimate`.
+- `held`: `HeldBlockTracker` (a block seen leaving the table is held until inserted).
 - `objects`: `ObjectDetector` (blocks, container) and `InsertionDetector` (block-inserted events).
 """
 
 from proact.perception.filter import FilterConfig, FilterStats, KeypointFilter
+from proact.perception.held import HeldBlockTracker
 from proact.perception.objects import (
     Detection,
     DetectorConfig,
@@ -31,6 +33,7 @@ __all__ = [
     "DetectorConfig",
     "FilterConfig",
     "FilterStats",
+    "HeldBlockTracker",
     "InsertionConfig",
     "InsertionDetection",
     "InsertionDetector",

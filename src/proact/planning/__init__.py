@@ -1,6 +1,7 @@
 """Motion planning: goals as joint targets, the CFS trajectory planner and replanning.
 
 - `goals`: `GoalSolver` turns "display surface j" / "home" into `JointGoal`s by IK.
+- `presenter`: `Presenter` decides when to solve a display goal (new surface, retry, backoff).
 - `cfs`: `CFSPlanner` (convex feasible set algorithm, one quadprog QP per iteration) and
   `solve_slsqp`, the identical problem for SciPy's SLSQP (the reference).
 - `replan`: `Replanner` decides when to replan, runs plans in a background thread or with a
@@ -21,6 +22,7 @@ from proact.planning.cfs import (
 )
 from proact.planning.goals import GoalConfig, GoalSolver, JointGoal, StanceTracker, WorkerAnchor
 from proact.planning.kinematics import TrajectoryDistances, TrajectoryKinematics
+from proact.planning.presenter import Presentation, Presenter
 from proact.planning.replan import (
     FallbackReference,
     Reference,
@@ -40,6 +42,8 @@ __all__ = [
     "PlanResult",
     "PlanStatus",
     "PlanningProblem",
+    "Presentation",
+    "Presenter",
     "QPPieces",
     "Reference",
     "ReplanConfig",
