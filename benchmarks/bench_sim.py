@@ -18,8 +18,11 @@ from collections import defaultdict
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from proact.sim import Scenario, run_episode
-from proact.sim import episode as episode_module
+from proact.sim.build import build_episode
+from proact.sim.episode import run
 
 
 def speed(scenario: Scenario, seed: int) -> tuple[float, float, float, bool]:
@@ -44,32 +47,22 @@ def timed(obj: Any, name: str, acc: dict[str, float], label: str) -> None:
 
 def breakdown(scenario: Scenario, seed: int) -> None:
     acc: dict[str, float] = defaultdict(float)
-    build_system, build_worker = episode_module.build_system, episode_module.build_worker
-
-    def patched_system(*args: Any, **kwargs: Any) -> Any:
-        system, standins = build_system(*args, **kwargs)
-        timed(system, "tick", acc, "tick (all stages below)")
-        timed(system.perception, "step", acc, "  perception")
+    episode = build_episode(scenario, np.random.default_rng(seed))
+    system = episode.system
+    timed(system, "tick", acc, "tick (all stages below)")
+    timed(system.perception, "step", acc, "  perception")
+    if system.intention is not None:
         timed(system.intention, "update", acc, "  intention")
-        timed(system.decider, "decide", acc, "  policy (decider)")
-        timed(system.goals, "display_surface", acc, "  goals (IK)")
-        timed(system.planner, "update", acc, "  planner update")
-        timed(system.planner, "reference", acc, "  planner reference")
-        timed(system.tracker, "control", acc, "  PD tracking")
-        timed(system.safety, "filter", acc, "  safety filter")
-        return system, standins
-
-    def patched_worker(*args: Any, **kwargs: Any) -> Any:
-        worker, hand = build_worker(*args, **kwargs)
-        timed(worker, "step", acc, "worker")
-        return worker, hand
-
-    episode_module.build_system = patched_system  # type: ignore[assignment]
-    episode_module.build_worker = patched_worker  # type: ignore[assignment]
+    timed(system.decider, "decide", acc, "  policy (decider)")
+    timed(system.presenter.goals, "display_surface", acc, "  goals (IK)")
+    timed(system.planner, "update", acc, "  planner update")
+    timed(system.planner, "reference", acc, "  planner reference")
+    timed(system.tracker, "control", acc, "  PD tracking")
+    timed(system.safety, "filter", acc, "  safety filter")
+    timed(episode.worker, "step", acc, "worker")
     w0 = time.perf_counter()
-    log = run_episode(scenario=scenario, seed=seed)
+    log = run(episode, seed=seed)
     wall = time.perf_counter() - w0
-    episode_module.build_system, episode_module.build_worker = build_system, build_worker
     n = len(log["t"])
     print(f"\nper control tick ({n} ticks, {log.duration:.1f} s simulated, {wall:.2f} s wall):")
     for k in sorted(acc, key=lambda k: -acc[k]):

@@ -38,7 +38,7 @@ def test_log_arrays_have_one_row_per_tick(short_log: EpisodeLog) -> None:
 
 @pytest.mark.parametrize("system", ["baseline", "proactive", "oracle"])
 def test_same_seed_same_episode_bit_for_bit(system: str) -> None:
-    sc = SHORT.model_copy(update={"system": system, "time_limit": 4.0})
+    sc = SHORT.with_changes({"system": system, "time_limit": 4.0})
     a = run_episode(scenario=sc, seed=7)
     b = run_episode(scenario=sc, seed=7)
     assert a.arrays.keys() == b.arrays.keys()
@@ -48,7 +48,7 @@ def test_same_seed_same_episode_bit_for_bit(system: str) -> None:
 
 
 def test_time_limit_gives_an_incomplete_result() -> None:
-    sc = SHORT.model_copy(update={"time_limit": 2.0})
+    sc = SHORT.with_changes({"time_limit": 2.0})
     log = run_episode(scenario=sc, seed=0)
     assert not log.completed
     assert 2.0 <= log.duration < 2.0 + sc.rates.control_dt
@@ -79,7 +79,7 @@ def test_loading_a_folder_without_a_log_fails_clearly(tmp_path: Path) -> None:
 
 
 def test_baseline_commands_before_reaching() -> None:
-    log = run_episode(scenario=SHORT.model_copy(update={"system": "baseline"}), seed=0)
+    log = run_episode(scenario=SHORT.with_changes({"system": "baseline"}), seed=0)
     kinds = [e["kind"] for e in log.events]
     assert kinds.index("command") < kinds.index("reach_start")
     assert log.completed

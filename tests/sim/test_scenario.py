@@ -63,7 +63,7 @@ def test_unknown_preset_lists_the_presets() -> None:
 
 def test_worker_params_layer_scene_defaults_under_the_scenario_keys() -> None:
     """Scene defaults apply to default and population workers; keys given in the file win."""
-    from proact.sim.episode import worker_params
+    from proact.sim.build import worker_params
     from proact.sim.scenario import SCENE_WORKER_DEFAULTS, WorkerConfig
 
     p = worker_params(WorkerConfig())
@@ -86,7 +86,7 @@ def test_study_variants_keep_the_population_members_own_parameters() -> None:
     worker (stature 1.75 m, speed 1.0, insert_standoff 0.25) in every study."""
     from proact.experiments.common import vary
     from proact.human.population import sample_population
-    from proact.sim.episode import worker_params
+    from proact.sim.build import worker_params
     from proact.sim.scenario import SCENE_WORKER_DEFAULTS
 
     pop = sample_population(50, np.random.default_rng(0))

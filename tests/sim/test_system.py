@@ -1,4 +1,5 @@
-"""System.tick wiring: the leaning-worker adaptation of the presentation (GoalConfig.conflict_*)."""
+"""System.tick wiring through its stages: the leaning-worker adaptation of the presentation
+(GoalConfig.conflict_*, in proact.planning.Presenter) and the retry of an unsolvable goal."""
 
 from __future__ import annotations
 
@@ -7,13 +8,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from proact.control import FilterInfo, RobotState
+from proact.control import FilterInfo, PDTracker, RobotState, TrackingConfig
 from proact.human.estimate import HumanEstimate
-from proact.human.safety_spec import SafetySpec
+from proact.planning import GoalConfig, Presenter
 from proact.planning.demo import container_robot
-from proact.planning.goals import GoalConfig
-from proact.sim.baseline import Decision
-from proact.sim.system import SensorFrame, System
+from proact.sim.deciders import Decision, DecisionInputs
+from proact.sim.system import ExactPerception, SensorFrame, System
+from proact.task import ProgressTracker, container_task
 
 DT = 0.03
 
@@ -37,9 +38,7 @@ class FakeSensor:
 
 @dataclass
 class ShowOne:
-    wants_truth_every_tick: bool = False
-
-    def decide(self, **_: object) -> Decision:
+    def decide(self, inputs: DecisionInputs) -> Decision:
         return Decision(goal_surface=1)
 
 
@@ -95,22 +94,23 @@ def _system(
     robot = container_robot()
     goals = RecordingGoals(config or GoalConfig(), fail_first=fail_first)
     system = System(
-        robot_model=robot,
+        perception=ExactPerception(),
+        intention=None,
         decider=ShowOne(),
-        spec=SafetySpec.default(),
+        presenter=Presenter(goals, DT),  # type: ignore[arg-type]
+        planner=HoldPlanner(),
+        tracker=PDTracker(robot, TrackingConfig(rate=1.0 / DT)),
+        safety=Filter(active),  # type: ignore[arg-type]
+        progress=ProgressTracker(container_task()),
         control_dt=DT,
         perception_every=1,
         intention_every=3,
-        task_blocks=frozenset(range(1, 13)),
-        goals=goals,
-        planner=HoldPlanner(),
-        safety=Filter(active),  # type: ignore[arg-type]
     )
     return system, goals
 
 
 def _run(system: System, seconds: float) -> None:
-    robot, sensor = FakeRobot(system.robot_model.dof), FakeSensor()
+    robot, sensor = FakeRobot(container_robot().dof), FakeSensor()
     for _ in range(round(seconds / DT)):
         system.tick(robot, sensor)
 

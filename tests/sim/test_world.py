@@ -123,3 +123,17 @@ def test_batched_part_distances_match_capsule_distance() -> None:
         ref = capsule_distance(R, H).dist.min(axis=0)
         np.testing.assert_allclose(d[k, ok], ref, atol=1e-9)
         assert np.isnan(d[k, ~ok]).all()
+
+
+def test_the_clock_is_set_in_one_place() -> None:
+    """Stepping the robot integrates the arm but leaves the clock alone; `advance_to` sets it."""
+    from proact.sim.scenario import LayoutConfig as Layout
+    from proact.sim.world import World
+
+    world = World.create(layout=Layout(), q0=np.zeros(7), task_blocks=frozenset({1}))
+    world.advance_to(0.3)
+    q0 = world.arm.q.copy()
+    world.step_robot(np.full(7, 1.0), 0.03, 3)
+    assert world.t == 0.3 and not np.array_equal(world.arm.q, q0)
+    world.advance_to(0.33)
+    assert world.t == 0.33

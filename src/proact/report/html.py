@@ -91,7 +91,6 @@ def build_report(log: EpisodeLog, folder: str | Path, *, title: str | None = Non
         ("seed", str(meta["seed"])),
         ("simulated time [s]", f"{log.duration:.2f}"),
         ("task blocks", ", ".join(str(b) for b in meta["task_blocks"])),
-        ("stand-ins (modules not yet real)", ", ".join(meta["standins"]) or "none"),
     ]
     info_rows = "".join(
         f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>" for k, v in info

@@ -1,56 +1,67 @@
-"""One control tick of the co-assembly system, behind small robot and sensor interfaces.
+"""One control tick of the co-assembly system, as a sequence of stages.
 
-    sensor frame -> perception -> human estimate ─┬─> intention ─┐
-                                                   └─> progress ─┴─> decider (policy) -> goal
-    goal -> planner (asynchronous) -> reference -> PD -> safety filter -> robot
+    read -> perceive -> intend -> decide -> present -> plan -> track -> filter -> command
 
-`System.tick` runs that chain once. It talks to the world only through `RobotInterface`
-(read the joint state, send a joint acceleration) and `SensorInterface` (read a frame of
-keypoints and task events), so the same wiring can drive a real arm with a real camera;
-`SimRobot` and `SimSensor` are the simulated implementations.
+`System.tick` calls one stage object after the other; each has a small protocol:
 
-Slow parts run at a fraction of the control rate (`proact.sim.scenario.RatesConfig`):
-perception every `perception_every` ticks, the intention model every `intention_every`
-ticks; between updates the last result is held.
+- read: `RobotInterface.read() -> RobotState` (joints, time) and, on perception ticks,
+  `SensorInterface.read(t) -> SensorFrame` (keypoint frames, blocks on the table, task events);
+- perceive: `Perception.step(t, frames) -> HumanEstimate` (`FilteredPerception`,
+  `ExactPerception`), `proact.perception.HeldBlockTracker.update(objects, inserted)`, and the
+  task progress (`proact.task.ProgressTracker`) from the insertions;
+- intend: `Intention.update(t, keypoints, objects) -> probs (13,)` (`ModelIntention`, a trained
+  classifier; `OracleIntention`, the truth, for the oracle only; None: the system predicts
+  nothing);
+- decide: `proact.sim.deciders.Decider.decide(DecisionInputs) -> Decision`;
+- present: `proact.planning.Presenter.update(...) -> Presentation` (the joint goal, if new);
+- plan: `Planner.update(t, q, dq, goal, human)`, `Planner.reference(t)`;
+- track: `Tracker.control(state, q_ref, dq_ref, ddq_ref, dt) -> u_nominal`;
+- filter: `proact.control.SafetyFilter.filter(state, human, u_nominal, dt) -> (u, info)`;
+- command: `RobotInterface.command(u)`.
+
+The system talks to the world only through `RobotInterface` and `SensorInterface`, so the
+same wiring can drive a real arm with a real camera; `SimRobot` and `SimSensor` are the
+simulated implementations. Ground truth reaches no stage but `OracleIntention`, which reads
+it from a `WorkerTruth` channel that only the oracle's builder hands out.
+
+Slow stages run at a fraction of the control rate (`proact.sim.scenario.RatesConfig`):
+perception every `perception_every` ticks, intention every `intention_every` ticks; between
+updates the last result is held. Systems are built by `proact.sim.build`.
 """
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, get_args
+from typing import Protocol, get_args
 
 import numpy as np
 from numpy.typing import NDArray
 
-from proact.container import N_BLOCKS, surface_of_block
-from proact.control import (
-    FilterStatus,
-    NoFilter,
-    PDTracker,
-    RobotState,
-    SafetyFilter,
-    TrackingConfig,
-)
+from proact.container import N_BLOCKS
+from proact.control import FilterStatus, RobotState, SafetyFilter
 from proact.geometry import Capsules, capsule_distance
 from proact.human.body import BodyModel
 from proact.human.estimate import HumanEstimate
-from proact.human.safety_spec import SafetySpec
 from proact.intention.model import OnlineIntentionPredictor
 from proact.perception.filter import FilterConfig, KeypointFilter
+from proact.perception.held import HeldBlockTracker
 from proact.perception.sources import RawFrame, SimulatedSensor
-from proact.planning.goals import GoalConfig, StanceTracker, WorkerAnchor
-from proact.robot import Robot
-from proact.sim.baseline import Decider
+from proact.planning.presenter import Presenter
+from proact.sim.deciders import Decider, DecisionInputs
 from proact.sim.world import World
-from proact.task import ProgressTracker, container_task
+from proact.task import ProgressTracker
 
 __all__ = [
     "FILTER_STATUSES",
+    "N_CLASSES",
     "ExactPerception",
     "FilteredPerception",
+    "Intention",
     "ModelIntention",
+    "OracleIntention",
+    "Perception",
+    "Planner",
     "RobotInterface",
     "SensorFrame",
     "SensorInterface",
@@ -58,14 +69,17 @@ __all__ = [
     "SimSensor",
     "System",
     "TickInfo",
-    "TrueIntention",
+    "Tracker",
+    "WorkerTruth",
+    "part_distances",
 ]
 
 FloatArray = NDArray[np.float64]
 N_CLASSES = N_BLOCKS + 1  # 0 other, 1..12 reach block i
+FILTER_STATUSES: tuple[str, ...] = get_args(FilterStatus)  # log code = index in this tuple
 
 
-# ---------------------------------------------------------------------- interfaces
+# ---------------------------------------------------------------------- robot and sensors
 class RobotInterface(Protocol):
     """The arm as the system sees it (simulated here; a driver on the real Gen3)."""
 
@@ -99,31 +113,12 @@ class SensorInterface(Protocol):
     def read(self, t: float) -> SensorFrame: ...
 
 
-class PlannerLike(Protocol):
-    """What the tick needs from a planner (`proact.planning.Replanner` has this shape)."""
-
-    def update(
-        self, t: float, q: FloatArray, dq: FloatArray, goal: FloatArray | None, human: HumanEstimate
-    ) -> None: ...
-
-    def reference(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]: ...
-
-
-class GoalsLike(Protocol):
-    """What the tick needs from the goal solver (`proact.planning.GoalSolver`)."""
-
-    def display_surface(
-        self,
-        surface: int,
-        q_current: FloatArray,
-        human: HumanEstimate | None,
-        anchor: WorkerAnchor | None = None,
-        min_backoff: float = 0.0,
-    ) -> Any: ...
-
-
 class SimRobot:
-    """The simulated arm: the world's double integrator at the physics step."""
+    """The simulated arm: the world's double integrator at the physics step.
+
+    `read` gives the world's clock as the state's time; `command` integrates one control
+    period (the world's clock is advanced by the episode loop, `proact.sim.rollout`).
+    """
 
     def __init__(self, world: World, control_dt: float, substeps: int) -> None:
         self.world = world
@@ -180,13 +175,19 @@ class SimSensor:
         return frame
 
 
-# ---------------------------------------------------------------------- stand-ins
-class PerceptionLike(Protocol):
-    """Keypoint frames -> the human estimate, and the keypoints it believes (for intention)."""
+# ---------------------------------------------------------------------- perception stages
+class Perception(Protocol):
+    """Keypoint frames -> the human estimate, and the keypoints it believes (for intention).
+
+    `step` with no frames keeps the last estimate (aged by the implementation if it ages
+    estimates); NaN keypoints (not seen) never raise.
+    """
 
     def step(self, t: float, frames: tuple[RawFrame, ...]) -> HumanEstimate: ...
 
-    def keypoints_now(self, t: float) -> FloatArray: ...
+    def keypoints_now(self, t: float) -> FloatArray:
+        """(9, 3) [m] the keypoints believed at `t` [s] (NaN: unknown)."""
+        ...
 
 
 class FilteredPerception:
@@ -204,7 +205,10 @@ class FilteredPerception:
 
 @dataclass
 class ExactPerception:
-    """Ground truth: the newest frame's capsules, velocities by finite differences, no bounds."""
+    """Ground truth: the newest frame's capsules, velocities by finite differences, no bounds.
+
+    Without frames the last estimate is kept as it was.
+    """
 
     body: BodyModel = field(default_factory=BodyModel)
     _last: Capsules | None = None
@@ -232,12 +236,12 @@ class ExactPerception:
         return self._keypoints
 
 
-class IntentionLike(Protocol):
-    """Class probabilities (13,) from the perceived keypoints and blocks."""
+# ---------------------------------------------------------------------- intention stages
+class Intention(Protocol):
+    """Class probabilities (13,) (0 other, i reaching block i) at time `t` [s] from the
+    perceived keypoints (9, 3) [m] and the blocks on the table (12, 3) [m] (NaN: not seen)."""
 
-    def update(
-        self, *, t: float, keypoints: FloatArray, objects: FloatArray, true_intention: int
-    ) -> FloatArray: ...
+    def update(self, t: float, keypoints: FloatArray, objects: FloatArray) -> FloatArray: ...
 
 
 @dataclass
@@ -246,27 +250,70 @@ class ModelIntention:
 
     predictor: OnlineIntentionPredictor
 
-    def update(
-        self, *, t: float, keypoints: FloatArray, objects: FloatArray, true_intention: int
-    ) -> FloatArray:
-        del true_intention
+    def update(self, t: float, keypoints: FloatArray, objects: FloatArray) -> FloatArray:
         return np.asarray(self.predictor.update(t, keypoints, objects))
 
 
 @dataclass
-class TrueIntention:
-    """The true intention as a one-hot distribution (for systems that do not predict)."""
+class WorkerTruth:
+    """The simulated worker's true intention this tick (0 other, i reaching block i).
+
+    Written by the episode loop before each tick; read by `OracleIntention` only (the oracle's
+    builder is the only one that hands this channel to a system).
+    """
+
+    intention: int = 0
+
+
+@dataclass
+class OracleIntention:
+    """The true intention as a one-hot distribution, read from the worker's `truth` channel.
+
+    Meant to run every control tick (the oracle system's `intention_every` is 1); keypoints
+    and blocks are ignored.
+    """
+
+    truth: WorkerTruth
+
+    def update(self, t: float, keypoints: FloatArray, objects: FloatArray) -> FloatArray:
+        del t, keypoints, objects
+        return np.eye(N_CLASSES)[self.truth.intention]
+
+
+# ---------------------------------------------------------------------- plan, track
+class Planner(Protocol):
+    """Goal -> a reference trajectory (`proact.planning.Replanner`, `InterpolationPlanner`)."""
 
     def update(
-        self, *, t: float, keypoints: FloatArray, objects: FloatArray, true_intention: int
-    ) -> FloatArray:
-        del t, keypoints, objects
-        p = np.zeros(N_CLASSES)
-        p[true_intention] = 1.0
-        return p
+        self, t: float, q: FloatArray, dq: FloatArray, goal: FloatArray | None, human: HumanEstimate
+    ) -> None: ...
+
+    def reference(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(q_ref, dq_ref, ddq_ref) (dof,) each at time `t` [s]."""
+        ...
 
 
-FILTER_STATUSES: tuple[str, ...] = get_args(FilterStatus)  # log code = index in this tuple
+class Tracker(Protocol):
+    """Reference -> nominal joint acceleration (`proact.control.PDTracker`)."""
+
+    def control(
+        self,
+        state: RobotState,
+        q_ref: FloatArray,
+        dq_ref: FloatArray | None = None,
+        ddq_ref: FloatArray | None = None,
+        dt: float | None = None,
+    ) -> FloatArray: ...
+
+
+def without_bounds(e: HumanEstimate) -> HumanEstimate:
+    """`e` with its position and velocity bounds set to zero (the planner's nominal view)."""
+    if not e.valid:
+        return e
+    n = len(e.capsules)
+    return HumanEstimate(
+        e.capsules, e.vel_a, e.vel_b, np.zeros(n), np.zeros(n), e.valid, e.stamp, e.age
+    )
 
 
 # ---------------------------------------------------------------------- the tick
@@ -279,7 +326,7 @@ class TickInfo:
     filter_status: int  # index in FILTER_STATUSES
     filter_modified: bool  # u differs from u_nominal
     phi: float  # [m^2] largest safety index over avoided pairs (NaN when not computed)
-    probs: FloatArray  # (13,) intention probabilities (last update)
+    probs: FloatArray | None  # (13,) intention probabilities (last update); None: no intention
     goal_surface: int  # 0: none yet
     alert: bool
     replanned: bool
@@ -287,51 +334,26 @@ class TickInfo:
 
 @dataclass
 class System:
-    """The robot side of the co-assembly: perception to command, one tick at a time."""
+    """The robot side of the co-assembly: the stages of one tick (module docstring)."""
 
-    robot_model: Robot
+    perception: Perception
+    intention: Intention | None  # None: the system predicts nothing (baseline, scripted)
     decider: Decider
-    spec: SafetySpec
+    presenter: Presenter
+    planner: Planner
+    tracker: Tracker
+    safety: SafetyFilter
+    progress: ProgressTracker
     control_dt: float  # [s]
-    perception_every: int
-    intention_every: int
-    task_blocks: frozenset[int]
-    goals: GoalsLike
-    planner: PlannerLike
-    tracker: PDTracker | None = None
-    perception: PerceptionLike = field(default_factory=ExactPerception)
-    intention: IntentionLike = field(default_factory=lambda: TrueIntention())
-    safety: SafetyFilter | None = None
-    progress: ProgressTracker = field(default_factory=lambda: ProgressTracker(container_task()))
-    plan_with_bounds: bool = False
-    goal_retry: float = 0.5  # [s] between attempts at a goal that could not be solved
+    perception_every: int = 1
+    intention_every: int = 1
+    held: HeldBlockTracker = field(default_factory=HeldBlockTracker)
+    plan_with_bounds: bool = False  # else the planner sees the estimate without its bounds
     _tick: int = 0
     _estimate: HumanEstimate = field(default_factory=HumanEstimate.none)
     _probs: FloatArray = field(default_factory=lambda: np.eye(N_CLASSES)[0])
-    _goal_surface: int = 0
     _command: int | None = None
     _objects: FloatArray = field(default_factory=lambda: np.full((N_BLOCKS, 3), np.nan))
-    _held: int | None = None  # block seen leaving the table and not inserted yet
-    # Where the worker stands (median over seconds): a reach's lean must not move the display.
-    _stance: StanceTracker | None = None
-    # Leaning-worker adaptation (GoalConfig.conflict_*): filter activity at the current goal,
-    # the presentation backoff [m] reached so far and the time the goal was last set.
-    _modified: deque[bool] = field(default_factory=deque)
-    _backoff: float = 0.0
-    _goal_t: float = -np.inf
-    _goal_cfg: GoalConfig = field(default_factory=GoalConfig)
-    _goal_retry_t: float = np.inf  # [s] when to solve the current goal again (it failed)
-
-    def __post_init__(self) -> None:
-        self._goal_cfg = getattr(self.goals, "config", GoalConfig())
-        n = max(1, round(self._goal_cfg.conflict_window / self.control_dt))
-        self._modified = deque(maxlen=n)
-        if self._stance is None:
-            self._stance = StanceTracker(self._goal_cfg)
-        if self.safety is None:
-            self.safety = NoFilter(self.robot_model, self.spec)
-        if self.tracker is None:
-            self.tracker = PDTracker(self.robot_model, TrackingConfig(rate=1.0 / self.control_dt))
 
     @property
     def estimate(self) -> HumanEstimate:
@@ -339,121 +361,65 @@ class System:
 
     @property
     def backoff(self) -> float:
-        """[m] how far presentations are moved back for this worker (leaning adaptation)."""
-        return self._backoff
+        """[m] how far presentations are moved back for this worker (`Presenter.backoff`)."""
+        return self.presenter.backoff
 
-    def _conflict(self, t: float) -> bool:
-        """The robot and the worker fight over the current display goal (see GoalConfig)."""
-        cfg, log = self._goal_cfg, self._modified
-        if not self._goal_surface or self._backoff >= cfg.max_backoff - 1e-9:
-            return False
-        if log.maxlen is None or len(log) < log.maxlen or t - self._goal_t < cfg.conflict_window:
-            return False
-        if sum(log) < cfg.conflict_fraction * log.maxlen:
-            return False
-        flags = np.fromiter(log, dtype=bool, count=len(log))
-        return all(q.any() for q in np.array_split(flags, 4))  # sustained over the window
-
-    def _planning_estimate(self) -> HumanEstimate:
-        e = self._estimate
-        if self.plan_with_bounds or not e.valid:
-            return e
-        n = len(e.capsules)
-        return HumanEstimate(
-            e.capsules, e.vel_a, e.vel_b, np.zeros(n), np.zeros(n), e.valid, e.stamp, e.age
-        )
-
-    def tick(
-        self, robot: RobotInterface, sensor: SensorInterface, *, true_intention: int = 0
-    ) -> TickInfo:
-        """Run one control tick: read, decide, plan, track, filter, command."""
-        assert self.tracker is not None and self.safety is not None
+    def tick(self, robot: RobotInterface, sensor: SensorInterface) -> TickInfo:
+        """Run one control tick: read, perceive, intend, decide, present, plan, track, filter,
+        command."""
         state = robot.read()
         t = state.t
-        if self._tick % self.perception_every == 0:
-            frame = sensor.read(t)
-            self._estimate = self.perception.step(t, frame.frames)
-            assert self._stance is not None
-            self._stance.update(t, self._estimate)
-            seen_before = np.isfinite(self._objects).all(axis=1)
-            seen_now = np.isfinite(frame.objects).all(axis=1)
-            gone = np.flatnonzero(seen_before & ~seen_now)
-            if len(gone):  # a block left the table: the worker picked it up
-                self._held = int(gone[-1]) + 1
-            self._objects = frame.objects
-            for b in frame.inserted:
-                self.progress.update(b)
-                if b == self._held:
-                    self._held = None
-            if frame.commands:
-                self._command = frame.commands[-1]
-        new_frame = self._tick % self.intention_every == 0
-        if self.decider.wants_truth_every_tick:
-            self._probs = np.eye(N_CLASSES)[true_intention]
-            new_frame = True
-        elif new_frame:
-            self._probs = self.intention.update(
-                t=t,
-                keypoints=self.perception.keypoints_now(t),
-                objects=self._objects,
-                true_intention=true_intention,
-            )
+        perceived = self._perceive(t, sensor)
+        new_frame = self._intend(t)
         self._tick += 1
         decision = self.decider.decide(
-            probs=self._probs,
-            task_state=self.progress.state,
-            command=self._command,
-            new_frame=new_frame,
-            held=self._held,
+            DecisionInputs(
+                self._probs, self.progress.state, self._command, new_frame, self.held.held
+            )
         )
-        replanned = False
-        goal_q: FloatArray | None = None
-        surface: int | None = None
-        if decision.goal_surface is not None and decision.goal_surface != self._goal_surface:
-            surface = decision.goal_surface
-        elif t >= self._goal_retry_t:
-            surface = self._goal_surface  # the last goal could not be solved: try again
-        elif self._conflict(t):
-            surface = self._goal_surface
-            self._backoff = min(
-                self._backoff + self._goal_cfg.backoff_step, self._goal_cfg.max_backoff
-            )
-        if surface is not None:
-            assert self._stance is not None
-            goal = self.goals.display_surface(
-                surface, state.q, self._estimate, self._stance.anchor(), self._backoff
-            )
-            if getattr(goal, "success", True):
-                goal_q = np.asarray(goal.q)
-                self._goal_retry_t = np.inf
-            else:
-                # No presenting configuration with clearance now (e.g. a hand reaching into
-                # the way): keep the current goal and try again shortly; a best-effort IK
-                # configuration would not present the surface and nothing would move it on.
-                self._goal_retry_t = t + self.goal_retry
-            self._goal_surface = surface
-            self._goal_t = t
-            self._modified.clear()
-            replanned = True
-        self.planner.update(t, state.q, state.dq, goal_q, self._planning_estimate())
-        ref = self.planner.reference(t + self.control_dt)
-        u_nom = self.tracker.control(state, ref[0], ref[1], ref[2], dt=self.control_dt)
+        shown = self.presenter.update(t, decision.goal_surface, state.q, self._estimate, perceived)
+        human_plan = self._estimate if self.plan_with_bounds else without_bounds(self._estimate)
+        self.planner.update(t, state.q, state.dq, shown.goal, human_plan)
+        q_ref, dq_ref, ddq_ref = self.planner.reference(t + self.control_dt)
+        u_nom = self.tracker.control(state, q_ref, dq_ref, ddq_ref, dt=self.control_dt)
         u, info = self.safety.filter(state, self._estimate, u_nom, self.control_dt)
         robot.command(u)
-        self._modified.append(
-            bool(info.modified) and info.status in ("active", "infeasible", "degenerate")
-        )
+        self.presenter.record_filter(info.status, info.modified)
         return TickInfo(
             u_nom,
             np.asarray(u),
             FILTER_STATUSES.index(info.status),
             bool(info.modified),
             float(info.phi_max) if np.isfinite(info.phi_max) else float("nan"),
-            self._probs,
-            self._goal_surface,
+            self._probs if self.intention is not None else None,
+            shown.surface,
             decision.alert,
-            replanned,
+            shown.solved,
         )
+
+    def _perceive(self, t: float, sensor: SensorInterface) -> bool:
+        """On perception ticks: read the sensors, update the estimate, the held block, the task
+        progress and the last command. Returns whether this was a perception tick."""
+        if self._tick % self.perception_every != 0:
+            return False
+        frame = sensor.read(t)
+        self._estimate = self.perception.step(t, frame.frames)
+        self.held.update(frame.objects, frame.inserted)
+        self._objects = frame.objects
+        for b in frame.inserted:
+            self.progress.update(b)
+        if frame.commands:
+            self._command = frame.commands[-1]
+        return True
+
+    def _intend(self, t: float) -> bool:
+        """On intention ticks: new class probabilities. Returns whether they are new."""
+        if self._tick % self.intention_every != 0:
+            return False
+        if self.intention is not None:
+            keypoints = self.perception.keypoints_now(t)
+            self._probs = self.intention.update(t, keypoints, self._objects)
+        return True
 
 
 def part_distances(robot_capsules: Capsules, human: Capsules, parts: Sequence[str]) -> FloatArray:
@@ -468,7 +434,3 @@ def part_distances(robot_capsules: Capsules, human: Capsules, parts: Sequence[st
         if p in index:
             out[k] = d[index[p]]
     return out
-
-
-def surfaces_of(blocks: frozenset[int]) -> frozenset[int]:
-    return frozenset(surface_of_block(b) for b in blocks)

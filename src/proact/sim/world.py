@@ -229,9 +229,11 @@ class World:
 
     # ------------------------------------------------------------------ dynamics
     def step_robot(self, u: FloatArray, control_dt: float, substeps: int) -> None:
-        """Hold acceleration `u` (dof,) for one control period, integrated at the physics step."""
+        """Hold acceleration `u` (dof,) for one control period, integrated at the physics step.
+
+        The clock is not advanced here: `advance_to` is the one place it is set.
+        """
         self.arm.step(u, control_dt / substeps, substeps)
-        self.t += control_dt
         moving = bool(np.max(np.abs(self.arm.dq)) > 0.02)  # [rad/s]
         self.still_for = 0.0 if moving else self.still_for + control_dt
         self._refresh()

@@ -1,0 +1,110 @@
+"""The episode log's arrays: one table of fields, and the recorder that fills it tick by tick.
+
+`LOG_FIELDS` is the one place a log array is declared: its name, dtype, shape and unit.
+`EpisodeRecorder.record(row)` takes one tick's values (a mapping with exactly the per-tick
+fields' names) and `EpisodeRecorder.arrays(...)` stacks them with the table's dtypes, then
+adds the derived fields (computed from the others once the episode is over). N is the
+number of ticks, dof the robot's joints.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import DTypeLike, NDArray
+
+from proact.human.body import BodyModel
+from proact.sim.distances import body_segments_batch, part_distances_batch
+
+__all__ = ["ARRAY_FIELDS", "LOG_FIELDS", "EpisodeRecorder", "LogField", "RecorderError"]
+
+
+@dataclass(frozen=True)
+class LogField:
+    """One array of the log: `name`, `dtype`, `shape` (N first) with its unit, and whether it
+    is `derived` from other fields after the episode instead of recorded each tick."""
+
+    name: str
+    dtype: DTypeLike
+    shape: str
+    doc: str
+    derived: bool = False
+
+
+LOG_FIELDS: tuple[LogField, ...] = (
+    LogField("t", np.float64, "(N,) [s]", "time at the start of each tick"),
+    LogField("q", np.float64, "(N, dof) [rad]", "joint positions"),
+    LogField("dq", np.float64, "(N, dof) [rad/s]", "joint velocities"),
+    LogField("u_nominal", np.float64, "(N, dof) [rad/s^2]", "PD output"),
+    LogField("u", np.float64, "(N, dof) [rad/s^2]", "after the safety filter"),
+    LogField("keypoints", np.float64, "(N, 9, 3) [m]", "the worker's true keypoints"),
+    LogField(
+        "robot_capsules",
+        np.float64,
+        "(N, n_caps, 2, 3) [m]",
+        "robot capsule axis end points (a, b)",
+    ),
+    LogField(
+        "part_distance",
+        np.float64,
+        "(N, 8) [m]",
+        "min robot distance to each part in PARTS (NaN: absent)",
+        derived=True,
+    ),
+    LogField("phi", np.float64, "(N,) [m^2]", "safety index reported by the filter (NaN: none)"),
+    LogField("filter_status", np.int8, "(N,)", "index in meta['filter_statuses']"),
+    LogField("filter_modified", np.bool_, "(N,)", "the filter changed the command"),
+    LogField("probs", np.float64, "(N, 13)", "intention probabilities held by the system"),
+    LogField("true_intention", np.int16, "(N,)", "0 other, i reaching block i"),
+    LogField(
+        "goal_surface", np.int8, "(N,)", "surface the robot is heading to / showing (0: none)"
+    ),
+    LogField("facing_surface", np.int8, "(N,)", "surface facing the worker (0: none)"),
+    LogField("settled", np.bool_, "(N,)", "the container is still"),
+    LogField("alert", np.bool_, "(N,)", "an alert is up"),
+    LogField("phase", np.int16, "(N,)", "the worker's phase, index in meta['phases']"),
+    LogField("n_inserted", np.int16, "(N,)", "blocks inserted so far"),
+)
+
+ARRAY_FIELDS: tuple[str, ...] = tuple(f.name for f in LOG_FIELDS)
+_RECORDED: tuple[LogField, ...] = tuple(f for f in LOG_FIELDS if not f.derived)
+_RECORDED_NAMES = frozenset(f.name for f in _RECORDED)
+
+
+class RecorderError(ValueError):
+    """A tick's row does not match the table of fields (a programming error)."""
+
+
+class EpisodeRecorder:
+    """Collects one row per tick and turns them into the log's arrays (`LOG_FIELDS`)."""
+
+    def __init__(self) -> None:
+        self._rows: dict[str, list[Any]] = {f.name: [] for f in _RECORDED}
+
+    def __len__(self) -> int:
+        return len(self._rows["t"])
+
+    def record(self, row: Mapping[str, Any]) -> None:
+        """One tick's values, keyed by exactly the recorded (non-derived) field names."""
+        if row.keys() != _RECORDED_NAMES:
+            missing = sorted(_RECORDED_NAMES - row.keys())
+            extra = sorted(row.keys() - _RECORDED_NAMES)
+            raise RecorderError(f"log row: missing {missing}, unknown {extra}")
+        for name, value in row.items():
+            self._rows[name].append(value)
+
+    def arrays(self, body: BodyModel, robot_radii: NDArray[np.float64]) -> dict[str, NDArray[Any]]:
+        """The recorded fields stacked with their dtypes (in table order), then the derived
+        ones: `part_distance` from the keypoints (with `body`) and the robot capsules (radii
+        `robot_radii` (n_caps,) [m])."""
+        out: dict[str, NDArray[Any]] = {
+            f.name: np.asarray(self._rows[f.name], dtype=f.dtype) for f in _RECORDED
+        }
+        seg_a, seg_b, seg_r = body_segments_batch(body, out["keypoints"])
+        out["part_distance"] = part_distances_batch(
+            out["robot_capsules"], robot_radii, seg_a, seg_b, seg_r
+        )
+        return out

@@ -1,0 +1,78 @@
+"""The episode recorder: one table of fields gives the log's names, dtypes and key order."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from proact.human.body import BodyModel
+from proact.sim.episode import ARRAY_FIELDS, EpisodeLog, LogError
+from proact.sim.recorder import LOG_FIELDS, EpisodeRecorder, RecorderError
+
+
+def _row(k: int) -> dict[str, object]:
+    return {
+        "t": 0.03 * k,
+        "q": np.zeros(7),
+        "dq": np.zeros(7),
+        "u_nominal": np.zeros(7),
+        "u": np.zeros(7),
+        "keypoints": np.full((9, 3), 0.5 + 0.01 * k),
+        "robot_capsules": np.zeros((3, 2, 3)),
+        "phi": float("nan"),
+        "filter_status": 1,
+        "filter_modified": False,
+        "probs": np.eye(13)[k % 13],
+        "true_intention": k % 13,
+        "goal_surface": 2,
+        "facing_surface": 0,
+        "settled": True,
+        "alert": False,
+        "phase": 0,
+        "n_inserted": k,
+    }
+
+
+def test_array_fields_are_the_table_in_order() -> None:
+    assert ARRAY_FIELDS == tuple(f.name for f in LOG_FIELDS)
+    assert len(set(ARRAY_FIELDS)) == len(ARRAY_FIELDS)
+
+
+def test_arrays_have_the_tables_dtypes_and_order() -> None:
+    """Recorded fields in table order, then the derived part distances; one row per tick."""
+    rec = EpisodeRecorder()
+    for k in range(4):
+        rec.record(_row(k))
+    arrays = rec.arrays(BodyModel(), np.full(3, 0.05))
+    derived = [f.name for f in LOG_FIELDS if f.derived]
+    assert list(arrays) == [f.name for f in LOG_FIELDS if not f.derived] + derived
+    for f in LOG_FIELDS:
+        assert arrays[f.name].dtype == np.dtype(f.dtype), f.name
+        assert arrays[f.name].shape[0] == len(rec) == 4, f.name
+    assert arrays["part_distance"].shape == (4, 8)
+
+
+def test_a_row_that_does_not_match_the_table_is_an_error() -> None:
+    rec = EpisodeRecorder()
+    bad = _row(0)
+    del bad["phase"]
+    with pytest.raises(RecorderError, match="phase"):
+        rec.record(bad)
+    with pytest.raises(RecorderError, match="extra"):
+        rec.record(_row(0) | {"extra": 1})
+    assert len(rec) == 0
+
+
+def test_loading_a_log_checks_every_field(tmp_path: Path) -> None:
+    """A saved log loads back; one that lacks a field of the table is a LogError."""
+    rec = EpisodeRecorder()
+    rec.record(_row(0))
+    arrays = rec.arrays(BodyModel(), np.full(3, 0.05))
+    EpisodeLog(arrays, [], {"completed": False, "t_end": 0.03}).save(tmp_path / "ok")
+    assert EpisodeLog.load(tmp_path / "ok").arrays.keys() == arrays.keys()
+    del arrays["probs"]
+    EpisodeLog(arrays, [], {"completed": False, "t_end": 0.03}).save(tmp_path / "bad")
+    with pytest.raises(LogError, match="probs"):
+        EpisodeLog.load(tmp_path / "bad")
