@@ -8,7 +8,7 @@ The builders, each usable alone:
 
 - `worker_params(cfg)`, `build_worker(scenario)`: the simulated (or scripted, recorded) worker;
 - `safety_spec(scenario, handedness)`: the paper's specification with the scenario's d_min;
-- `build_system(scenario, world, goals, handedness, truth)`: the robot side, stage by stage
+- `build_system(scenario, world, goals, spec, truth)`: the robot side, stage by stage
   (perception, intention, decider, presenter, planner, tracker, safety filter); only the
   oracle's intention stage is handed the worker's `truth` channel.
 """
@@ -188,11 +188,11 @@ def build_worker(scenario: Scenario) -> tuple[Worker, str]:
 
 
 def build_system(
-    scenario: Scenario, world: World, goals: GoalSolver, handedness: str, truth: WorkerTruth
+    scenario: Scenario, world: World, goals: GoalSolver, spec: SafetySpec, truth: WorkerTruth
 ) -> System:
-    """The robot side for the scenario's system and safety controller."""
+    """The robot side for the scenario's system and safety controller, protecting by `spec`;
+    `truth` is handed to the oracle's intention stage only."""
     graph = container_task()
-    spec = safety_spec(scenario, handedness)
     rates = scenario.rates
     oracle = scenario.system == "oracle"
     return System(
@@ -227,7 +227,7 @@ def build_episode(scenario: Scenario, rng: np.random.Generator) -> Episode:
     )
     worker, _ = build_worker(scenario)
     truth = WorkerTruth()
-    system = build_system(scenario, world, goals, handedness, truth)
+    system = build_system(scenario, world, goals, spec, truth)
     robot = SimRobot(world, rates.control_dt, rates.substeps)
     sensor = SimSensor(
         SimulatedSensor(scenario.perception.sensor, perception_rng)

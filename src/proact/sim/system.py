@@ -367,24 +367,31 @@ class System:
     def tick(self, robot: RobotInterface, sensor: SensorInterface) -> TickInfo:
         """Run one control tick: read, perceive, intend, decide, present, plan, track, filter,
         command."""
+        # read
         state = robot.read()
         t = state.t
+        # perceive, intend (at their rates)
         perceived = self._perceive(t, sensor)
         new_frame = self._intend(t)
         self._tick += 1
-        decision = self.decider.decide(
-            DecisionInputs(
-                self._probs, self.progress.state, self._command, new_frame, self.held.held
-            )
+        # decide
+        inputs = DecisionInputs(
+            self._probs, self.progress.state, self._command, new_frame, self.held.held
         )
+        decision = self.decider.decide(inputs)
+        # present
         shown = self.presenter.update(t, decision.goal_surface, state.q, self._estimate, perceived)
+        # plan
         human_plan = self._estimate if self.plan_with_bounds else without_bounds(self._estimate)
         self.planner.update(t, state.q, state.dq, shown.goal, human_plan)
         q_ref, dq_ref, ddq_ref = self.planner.reference(t + self.control_dt)
+        # track
         u_nom = self.tracker.control(state, q_ref, dq_ref, ddq_ref, dt=self.control_dt)
+        # filter
         u, info = self.safety.filter(state, self._estimate, u_nom, self.control_dt)
-        robot.command(u)
         self.presenter.record_filter(info.status, info.modified)
+        # command
+        robot.command(u)
         return TickInfo(
             u_nom,
             np.asarray(u),
