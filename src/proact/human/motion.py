@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from proact.trajectory import minimum_jerk as min_jerk  # re-export: the worker's name for it
+
 __all__ = [
     "BodyDims",
     "Segment",
@@ -35,17 +37,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-
-def min_jerk(tau: float) -> tuple[float, float, float]:
-    """Minimum-jerk phase σ(τ) = 10τ³ - 15τ⁴ + 6τ⁵ and its τ-derivatives; τ clipped to [0, 1]."""
-    t = min(max(tau, 0.0), 1.0)
-    t2 = t * t
-    t3 = t2 * t
-    s = t3 * (10.0 - 15.0 * t + 6.0 * t2)
-    ds = 30.0 * t2 * (1.0 - t) ** 2
-    dds = 60.0 * t * (1.0 - 3.0 * t + 2.0 * t2)
-    return s, ds, dds
 
 
 def movement_time(distance: float, width: float, a: float, b: float) -> float:

@@ -19,8 +19,9 @@ from pydantic import Field
 
 from proact.config import Config
 from proact.intention.dataset import IntentionDataset, Sequence
+from proact.trajectory import minimum_jerk
 
-__all__ = ["SyntheticConfig", "min_jerk", "random_layout", "synthetic_dataset", "synthetic_trial"]
+__all__ = ["SyntheticConfig", "random_layout", "synthetic_dataset", "synthetic_trial"]
 
 FloatArray = NDArray[np.float64]
 
@@ -36,12 +37,6 @@ class SyntheticConfig(Config):
     noise: float = Field(0.003, ge=0)  # [m] tracking noise
     rest: tuple[float, float, float] = (0.75, 0.0, 0.15)  # [m] hand at rest
     drop: tuple[float, float, float] = (0.35, 0.0, 0.35)  # [m] where objects are taken to
-
-
-def min_jerk(s: FloatArray) -> FloatArray:
-    """Minimum-jerk time scaling 10 s^3 - 15 s^4 + 6 s^5 on s in [0, 1]."""
-    s = np.clip(s, 0.0, 1.0)
-    return np.asarray(s**3 * (10 - 15 * s + 6 * s**2))
 
 
 def random_layout(rng: np.random.Generator, n_objects: int) -> FloatArray:
@@ -64,7 +59,7 @@ def _segment(
     rng: np.random.Generator, a: FloatArray, b: FloatArray, T: float, curve: float, rate: float
 ) -> FloatArray:
     n = max(2, round(T * rate))
-    s = min_jerk(np.arange(1, n + 1) / n)
+    s, _, _ = minimum_jerk(np.arange(1, n + 1) / n)
     d = b - a
     side = np.cross(d, [0.0, 0.0, 1.0])
     side = side / max(np.linalg.norm(side), 1e-9)

@@ -67,6 +67,7 @@ from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
 from proact.planning.kinematics import PairGeometry, TrajectoryDistances, TrajectoryKinematics
 from proact.robot.model import Robot
+from proact.trajectory import minimum_jerk, minimum_jerk_duration
 
 __all__ = [
     "CFSConfig",
@@ -84,8 +85,6 @@ __all__ = [
     "limit_bounds",
     "limit_constraints",
     "limit_rows",
-    "minimum_jerk",
-    "minimum_jerk_duration",
     "objective",
     "predict_human_obstacles",
     "solve_slsqp",
@@ -401,31 +400,12 @@ def distance_constraints(
     return G.reshape(n * nc * m, n * dof), rhs.reshape(-1)
 
 
-def minimum_jerk_duration(robot: Robot, delta: FloatArray) -> float:
-    """Shortest duration T [s] of a rest-to-rest minimum-jerk move by `delta` (dof,) that
-    respects v_max and a_max (peaks 1.875 |delta| / T and 5.7735 |delta| / T^2)."""
-    d = np.abs(np.asarray(delta, dtype=np.float64))
-    t_v = 1.875 * d / robot.v_max
-    t_a = np.sqrt(5.7735 * d / np.where(np.isfinite(robot.a_max), robot.a_max, np.inf))
-    return float(max(np.max(t_v), np.max(t_a), 0.0))
-
-
-def minimum_jerk(s: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Minimum-jerk profile 10 s^3 - 15 s^4 + 6 s^5 and its first two derivatives in s,
-    with s clipped to [0, 1]."""
-    s = np.clip(np.asarray(s, dtype=np.float64), 0.0, 1.0)
-    p = s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
-    dp = 30.0 * s**2 * (1.0 - s) ** 2
-    ddp = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s)
-    return p, dp, ddp
-
-
 def initial_trajectory(robot: Robot, problem: PlanningProblem, dt: float) -> FloatArray:
     """Straight joint-space line q0 -> q_goal with a minimum-jerk time law at the joints'
-    limits (`minimum_jerk_duration`), sampled at steps 1..n: (n, dof)."""
+    limits (`proact.trajectory.minimum_jerk_duration`), sampled at steps 1..n: (n, dof)."""
     n = problem.horizon
     delta = problem.q_goal - problem.q0
-    T = minimum_jerk_duration(robot, delta)
+    T = minimum_jerk_duration(delta, robot.v_max, robot.a_max)
     s = np.ones(n) if T <= 0 else np.arange(1, n + 1) * dt / T
     p, _, _ = minimum_jerk(s)
     return problem.q0[None, :] + p[:, None] * delta[None, :]

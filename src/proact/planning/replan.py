@@ -54,14 +54,9 @@ from proact.config import Config
 from proact.geometry import Capsules
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
-from proact.planning.cfs import (
-    CFSPlanner,
-    PlanningProblem,
-    PlanResult,
-    minimum_jerk_duration,
-    predict_human_obstacles,
-)
+from proact.planning.cfs import CFSPlanner, PlanningProblem, PlanResult, predict_human_obstacles
 from proact.robot.model import Robot
+from proact.trajectory import Quintic, minimum_jerk_duration
 
 __all__ = [
     "FallbackReference",
@@ -180,39 +175,16 @@ class FallbackReference(Reference):
             qg = np.where(robot.continuous, q0 + (d + np.pi) % (2 * np.pi) - np.pi, qg)
         self.q_start, self.q_goal = q0, qg
         delta = qg - q0
-        T = max(minimum_jerk_duration(robot, delta), 1e-3)
+        T = max(minimum_jerk_duration(delta, robot.v_max, robot.a_max), 1e-3)
         s = np.linspace(0.0, 1.0, 101)
         a_max = np.where(np.isfinite(robot.a_max), robot.a_max, np.inf)
         for _ in range(40):
-            coef = self._coefficients(q0, v0, qg, T)
-            _, v, a = self._eval(coef, s * T)
+            _, v, a = Quintic.to_rest(q0, v0, qg, T).evaluate(s * T)
             if np.all(np.abs(v) <= robot.v_max * (1 + 1e-9)) and np.all(np.abs(a) <= a_max):
                 break
             T *= 1.2
         self.duration = T
-        self._coef = self._coefficients(q0, v0, qg, T)
-
-    @staticmethod
-    def _coefficients(q0: FloatArray, v0: FloatArray, q1: FloatArray, T: float) -> FloatArray:
-        """(6, dof) coefficients c0..c5 of the quintic with the boundary conditions."""
-        # p(t) = q0 + v0 t + c3 t^3 + c4 t^4 + c5 t^5 (zero start acceleration); solve
-        # p(T) = q1, p'(T) = 0, p''(T) = 0 for c3, c4, c5.
-        d = q1 - q0 - v0 * T
-        A = np.array(
-            [[T**3, T**4, T**5], [3 * T**2, 4 * T**3, 5 * T**4], [6 * T, 12 * T**2, 20 * T**3]]
-        )
-        rhs = np.stack([d, -v0, np.zeros_like(v0)])
-        c345 = np.linalg.solve(A, rhs)
-        return np.vstack([q0, v0, np.zeros_like(q0), c345])
-
-    @staticmethod
-    def _eval(coef: FloatArray, tau: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        tau = np.asarray(tau, dtype=np.float64)[..., None]
-        c0, c1, c2, c3, c4, c5 = coef
-        q = c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
-        dq = c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))
-        ddq = 2 * c2 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5))
-        return q, dq, ddq
+        self._quintic = Quintic.to_rest(q0, v0, qg, T)
 
     @property
     def end_time(self) -> float:
@@ -222,11 +194,9 @@ class FallbackReference(Reference):
         return t - self.t_start >= self.duration  # the test of `evaluate`, monotone in t
 
     def evaluate(self, t: float) -> RefTriple:
-        tau = min(max(t - self.t_start, 0.0), self.duration)
-        q, dq, ddq = self._eval(self._coef, np.array(tau))
         if t - self.t_start >= self.duration:
             return self.q_goal.copy(), np.zeros_like(self.q_goal), np.zeros_like(self.q_goal)
-        return q, dq, ddq
+        return self._quintic.evaluate(max(t - self.t_start, 0.0))
 
 
 def _drop_repeated_tail(Q: FloatArray) -> FloatArray:

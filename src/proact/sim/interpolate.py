@@ -3,8 +3,9 @@
 `InterpolationPlanner` has the `update` / `reference` shape of `proact.planning.Replanner`,
 so a scenario can swap it in (`planning.planner: interpolate`) to see what the safety
 controller does alone, without obstacle-aware planning. From the current position and
-velocity it reaches the goal at rest, slowed so that the quintic's peak speed and
-acceleration stay within `speed` times the arm's limits; continuous joints take the short way.
+velocity it reaches the goal at rest along `proact.trajectory.Quintic`, over the minimum-jerk
+duration for `speed` times the arm's limits (`minimum_jerk_duration`, at least 0.2 s);
+continuous joints take the short way.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from numpy.typing import NDArray
 
 from proact.human.estimate import HumanEstimate
 from proact.robot import Robot
+from proact.trajectory import Quintic, minimum_jerk_duration
 
 __all__ = ["InterpolationPlanner"]
 
@@ -29,8 +31,7 @@ class InterpolationPlanner:
     robot: Robot
     speed: float = 0.6  # fraction of v_max / a_max used at the peak
     _t0: float = 0.0
-    _T: float = 0.0
-    _coef: FloatArray | None = None
+    _quintic: Quintic | None = None
     _goal: FloatArray | None = None
     _hold: FloatArray | None = field(default=None)
 
@@ -42,7 +43,11 @@ class InterpolationPlanner:
         goal: FloatArray | None,
         human: HumanEstimate,
     ) -> None:
+        """Start a quintic from (q, dq) (dof,) to `goal` (dof,) at time t [s]; a None goal keeps
+        the current reference. The human estimate is ignored."""
         del human
+        q = np.asarray(q, dtype=np.float64)
+        dq = np.asarray(dq, dtype=np.float64)
         if self._hold is None:
             self._hold = np.array(q, dtype=np.float64)
         if goal is None:
@@ -50,34 +55,20 @@ class InterpolationPlanner:
         g = np.array(goal, dtype=np.float64)
         cont = self.robot.continuous
         g[cont] = q[cont] + (g[cont] - q[cont] + np.pi) % (2 * np.pi) - np.pi
-        delta = g - q
-        T_v = np.max(1.875 * np.abs(delta) / (self.speed * self.robot.v_max))
-        T_a = np.sqrt(np.max(5.78 * np.abs(delta) / (self.speed * self.robot.a_max)))
-        T = max(float(T_v), float(T_a), 0.2)
-        # q(s) = c0 + c1 s + c2 s^2 + c3 s^3 + c4 s^4 + c5 s^5 with q(0) = q, q'(0) = dq,
-        # q''(0) = 0, q(T) = goal, q'(T) = q''(T) = 0.
-        A = np.array(
-            [
-                [T**3, T**4, T**5],
-                [3 * T**2, 4 * T**3, 5 * T**4],
-                [6 * T, 12 * T**2, 20 * T**3],
-            ]
-        )
-        rhs = np.stack([g - (q + dq * T), -dq, np.zeros_like(q)])
-        self._coef = np.vstack([q, dq, np.zeros_like(q), np.linalg.solve(A, rhs)])
-        self._t0, self._T, self._goal = t, T, g
+        v_lim, a_lim = self.speed * self.robot.v_max, self.speed * self.robot.a_max
+        T = max(minimum_jerk_duration(g - q, v_lim, a_lim), 0.2)
+        self._quintic = Quintic.to_rest(q, dq, g, T)
+        self._t0, self._goal = t, g
 
     def reference(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-        if self._coef is None or self._goal is None:
+        """(q, dq, ddq) (dof,) at time t [s]: the hold before the first goal, the quintic
+        toward the goal, the goal at rest after it."""
+        if self._quintic is None or self._goal is None:
             assert self._hold is not None, "call update() first"
             z = np.zeros_like(self._hold)
             return self._hold.copy(), z, z.copy()
-        s = min(max(t - self._t0, 0.0), self._T)
-        if s >= self._T:
+        tau = max(t - self._t0, 0.0)
+        if tau >= self._quintic.T:
             z = np.zeros_like(self._goal)
             return self._goal.copy(), z, z.copy()
-        c = self._coef
-        p = np.array([1, s, s**2, s**3, s**4, s**5])
-        v = np.array([0, 1, 2 * s, 3 * s**2, 4 * s**3, 5 * s**4])
-        a = np.array([0, 0, 2, 6 * s, 12 * s**2, 20 * s**3])
-        return p @ c, v @ c, a @ c
+        return self._quintic.evaluate(tau)
