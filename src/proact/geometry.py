@@ -10,14 +10,16 @@ capsules overlap) and the witness points on both surfaces, so that
 
 The segment-segment closest points follow the classical clamped-parameter solution
 (see Ericson, "Real-Time Collision Detection", sec. 5.1.9), vectorised over all pairs; it
-is exact for parallel, crossing, touching and zero-length segments.
+is exact for parallel, crossing, touching and zero-length segments. It is proact's one copy
+of that solver (`segment_closest_parameters`): the planner's trajectory distances and the
+episode logs' distances call it too.
 
 Cost: for the few-capsule sets of a control tick (about 9 x 8) the time goes into NumPy's
 per-call overhead, not arithmetic, so the implementation minimises the number of array
 operations: all dot products come from (n, 3) x (3, m) matrix products, the clamping needs no
-branches (see `_clamped_params`), buffers are reused in place, and the normal of touching axes
-is only computed when some pair touches. Tests check it against coal and against an exact
-rational-arithmetic reference (tests/geometry).
+branches (see `segment_closest_parameters`), buffers are reused in place, and the normal of
+touching axes is only computed when some pair touches. Tests check it against coal and against
+an exact rational-arithmetic reference (tests/geometry).
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ __all__ = [
     "capsule_distance_arrays",
     "closest_points_segments",
     "point_segment_distance",
+    "segment_closest_parameters",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -162,20 +165,27 @@ def closest_points_segments(
     f = np.einsum("...i,...i->...", d2, r)
     a, e, b, c, f = np.broadcast_arrays(a, e, b, c, f)
     shape = a.shape
-    s, t = _clamped_params(*(x.reshape(-1) for x in (a, e, b, c, f)))
+    s, t = segment_closest_parameters(*(x.reshape(-1) for x in (a, e, b, c, f)))
     return s.reshape(shape), t.reshape(shape)
 
 
-# Smallest positive divisor used in place of an exact zero (see `_clamped_params`).
+# Smallest positive divisor used in place of an exact zero (see `segment_closest_parameters`).
 _TINY = 1e-300
 
 
-def _clamped_params(
+def segment_closest_parameters(
     a: FloatArray, e: FloatArray, b: FloatArray, c: FloatArray, f: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """Closest-point parameters from the dot products of two segments (Ericson, 5.1.9).
+    """Closest-point parameters (s, t) in [0, 1] of segments a1 + s d1 and a2 + t d2 from
+    their dot products (Ericson, 5.1.9): the one segment-segment solver of proact.
 
-    With r = a1 - a2: a = d1.d1, e = d2.d2, b = d1.d2, c = d1.r, f = d2.r (broadcast).
+    With r = a1 - a2: a = d1.d1, e = d2.d2, b = d1.d2, c = d1.r, f = d2.r. `b`, `c` and `f`
+    have the pairs' shape (any, e.g. (n, m) or (n, nc, m)); `a` and `e` broadcast to it with
+    ``a * e`` of that shape (e.g. (n, 1) and (m,)). Callers form the dot products in the
+    batched way that suits their shapes (`closest_points_segments` from end points,
+    `capsule_distance_arrays` by matrix products, `proact.planning.kinematics` per trajectory
+    step, `proact.sim.distances` per tick) and share this.
+
     The squared axis distance |r + s d1 - t d2|^2 is a convex quadratic on [0, 1]^2. Its
     minimiser: s0 = the unconstrained optimum clamped to [0, 1]; t = the optimum for s0,
     clamped; s = the optimum for that t, clamped. (When t needs no clamping the last step
@@ -183,6 +193,7 @@ def _clamped_params(
     degenerate pair needs no branch: where a divisor is exactly zero, its numerator is exactly
     zero too (a = 0 means d1 = 0, hence b = c = 0; likewise for e), and dividing by `_TINY`
     gives 0. Zero-length segments (points) are thus exact, and near-parallel ones are stable.
+    NaN inputs give NaN parameters.
     """
     denom = a * e
     denom -= b * b
@@ -260,7 +271,7 @@ def capsule_distance_arrays(
     np.subtract(np.vecdot(d1, a1)[:, None], c, out=c)
     f = a1 @ d2.T
     f -= np.vecdot(d2, a2)
-    s, t = _clamped_params(a, e, b, c, f)
+    s, t = segment_closest_parameters(a, e, b, c, f)
     p = s[:, :, None] * d1[:, None, :]
     p += a1[:, None, :]
     q = t[:, :, None] * d2

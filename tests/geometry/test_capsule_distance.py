@@ -7,7 +7,12 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from proact.geometry import Capsules, capsule_distance, closest_points_segments
+from proact.geometry import (
+    Capsules,
+    capsule_distance,
+    closest_points_segments,
+    segment_closest_parameters,
+)
 from proact.geometry import point_segment_distance as psd
 from tests.geometry.cases import GENERATORS, Pair, pairs
 
@@ -210,6 +215,34 @@ def test_closest_points_segments_broadcasts_and_handles_points() -> None:
     assert np.linalg.norm(a1 + s * d1 - a2 - t * d2) == pytest.approx(1.0)
     S, T = closest_points_segments(np.zeros((4, 1, 3)), d1, np.zeros((1, 5, 3)), d2)
     assert S.shape == T.shape == (4, 5)
+
+
+def test_segment_parameters_from_batched_dot_products_equal_the_end_point_form() -> None:
+    """`segment_closest_parameters` on dot products broadcast from (n, 1) and (m,) (the
+    batched form the capsule distance and the planner use) gives, bit for bit, the
+    parameters `closest_points_segments` finds from the end points; a NaN segment gives NaN."""
+    rng = np.random.default_rng(11)
+    a1, a2 = rng.normal(size=(6, 3)), rng.normal(size=(5, 3))
+    d1, d2 = rng.normal(size=(6, 3)), rng.normal(size=(5, 3))
+    d1[0] = 0.0  # a point
+    d2[1] = 3.0 * d1[2]  # parallel
+    r = a1[:, None, :] - a2[None, :, :]
+    s, t = segment_closest_parameters(
+        np.einsum("ni,ni->n", d1, d1)[:, None],
+        np.einsum("mi,mi->m", d2, d2),
+        np.einsum("ni,mi->nm", d1, d2),
+        np.einsum("ni,nmi->nm", d1, r),
+        np.einsum("mi,nmi->nm", d2, r),
+    )
+    S, T = closest_points_segments(a1[:, None], d1[:, None], a2[None], d2[None])
+    assert s.shape == t.shape == (6, 5)
+    assert ((s >= 0) & (s <= 1) & (t >= 0) & (t <= 1)).all()
+    np.testing.assert_allclose(s, S, atol=1e-12)
+    np.testing.assert_allclose(t, T, atol=1e-12)
+    d2[3] = np.nan
+    S, T = closest_points_segments(a1[:, None], d1[:, None], a2[None], d2[None])
+    assert np.isnan(S[:, 3]).all() and np.isnan(T[:, 3]).all()
+    assert np.isfinite(np.delete(S, 3, axis=1)).all()
 
 
 def test_sphere_centred_on_a_segment_axis_gets_a_normal_across_that_axis() -> None:

@@ -65,7 +65,11 @@ from proact.errors import PlanningError
 from proact.geometry import Capsules
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
-from proact.planning.kinematics import PairGeometry, TrajectoryDistances, TrajectoryKinematics
+from proact.planning.kinematics import (
+    TrajectoryDistances,
+    TrajectoryKinematics,
+    TrajectoryPairGeometry,
+)
 from proact.robot.model import Robot
 from proact.trajectory import minimum_jerk, minimum_jerk_duration
 
@@ -731,7 +735,7 @@ class CFSPlanner:
             Q, problem.obs_a, problem.obs_b, problem.obs_r, gradients=grad
         )
 
-    def _pair_gradients(self, geo: PairGeometry, pair: NDArray[np.intp]) -> FloatArray:
+    def _pair_gradients(self, geo: TrajectoryPairGeometry, pair: NDArray[np.intp]) -> FloatArray:
         """Gradients (K, dof) of the flat pairs k * nc * m + i * m + j."""
         _, nc, m = geo.dist.shape
         k, rest = np.divmod(pair, nc * m)
@@ -811,7 +815,7 @@ class CFSPlanner:
             if Q_init is None
             else np.array(Q_init, dtype=np.float64).reshape(n, dof)
         )
-        geo_first: PairGeometry | None = None
+        geo_first: TrajectoryPairGeometry | None = None
         if problem.n_obstacles:
             # The goal check and the first iterate's geometry in one pass: the goal is one
             # more configuration, against the last predicted obstacles.
@@ -821,7 +825,7 @@ class CFSPlanner:
                 np.concatenate([problem.obs_b, problem.obs_b[-1:]]),
                 np.concatenate([problem.obs_r, problem.obs_r[-1:]]),
             )
-            geo_first = PairGeometry(*(v[:-1] for v in geo_all))
+            geo_first = TrajectoryPairGeometry(*(v[:-1] for v in geo_all))
             gap, pair = self._nearest(geo_all.dist[-1] - problem.d_min[None, :], problem)
             if gap < -cfg.feasibility_tolerance:
                 return self._hold(

@@ -28,9 +28,10 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from proact.errors import PlanningError
+from proact.geometry import segment_closest_parameters
 from proact.robot.model import Robot
 
-__all__ = ["PairGeometry", "TrajectoryDistances", "TrajectoryKinematics"]
+__all__ = ["TrajectoryDistances", "TrajectoryKinematics", "TrajectoryPairGeometry"]
 
 FloatArray = NDArray[np.float64]
 
@@ -57,37 +58,6 @@ def _vdot(u: FloatArray, v: FloatArray) -> FloatArray:
     return np.vecdot(u, v)
 
 
-# Smallest positive divisor used in place of an exact zero (as in proact.geometry).
-_TINY = 1e-300
-
-
-def _segment_params(
-    A: FloatArray, E: FloatArray, B: FloatArray, C: FloatArray, F: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """Closest-point parameters (s, t) in [0, 1] of segments a1 + s d1 and a2 + t d2 from
-    A = d1.d1, E = d2.d2, B = d1.d2, C = d1.(a1 - a2), F = d2.(a1 - a2) (broadcast).
-
-    The same clamped sequence as `proact.geometry.closest_points_segments` (Ericson 5.1.9):
-    s0 = the clamped unconstrained optimum, t = the clamped optimum for s0, s = the clamped
-    optimum for t; a zero divisor has a zero numerator and is replaced by a tiny one."""
-    den = A * E
-    den -= B * B
-    np.maximum(den, _TINY, out=den)
-    s = B * F
-    s -= C * E
-    s /= den
-    np.clip(s, 0.0, 1.0, out=s)
-    t = B * s
-    t += F
-    t /= np.maximum(E, _TINY)
-    np.clip(t, 0.0, 1.0, out=t)
-    s = B * t
-    s -= C
-    s /= np.maximum(A, _TINY)
-    np.clip(s, 0.0, 1.0, out=s)
-    return s, t
-
-
 def _skew3(v: FloatArray) -> FloatArray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
@@ -99,7 +69,7 @@ class TrajectoryDistances(NamedTuple):
     grad: FloatArray  # (n, nc, m, dof) d dist / d q_k
 
 
-class PairGeometry(NamedTuple):
+class TrajectoryPairGeometry(NamedTuple):
     """Robot x obstacle pairs along a trajectory, before gradients (see `pair_gradients`)."""
 
     dist: FloatArray  # (n, nc, m) surface distance [m], negative on overlap
@@ -321,7 +291,7 @@ class TrajectoryKinematics:
         obs_a: FloatArray,
         obs_b: FloatArray,
         obs_r: FloatArray,
-    ) -> PairGeometry:
+    ) -> TrajectoryPairGeometry:
         """Distances (n, nc, m) of trajectory Q (n, dof) to the obstacles, with what
         `pair_gradients` needs for the gradients of chosen pairs and the gradient bound.
 
@@ -333,7 +303,7 @@ class TrajectoryKinematics:
             raise PlanningError(f"trajectory must have shape (n, {self.dof}), got {Q.shape}")
         a, b, J = self._segments_cached(Q)
         # Scalar products of every (robot, obstacle) axis pair from batched (nc, 3) x (3, m)
-        # matrix products; the closest-point parameters as in `closest_points_segments`.
+        # matrix products, then the closest-point parameters of `proact.geometry`.
         d1 = b - a  # (n, nc, 3)
         d2 = obs_b - obs_a  # (n, m, 3)
         d2T = d2.transpose(0, 2, 1)
@@ -342,17 +312,21 @@ class TrajectoryKinematics:
         B = d1 @ d2T  # (n, nc, m)
         C = _vdot(d1, a)[:, :, None] - d1 @ obs_a.transpose(0, 2, 1)  # d1 . (a - obs_a)
         F = a @ d2T - _vdot(d2, obs_a)[:, None, :]  # d2 . (a - obs_a)
-        s, t = _segment_params(A, E, B, C, F)
+        s, t = segment_closest_parameters(A, E, B, C, F)
         pa = a[:, :, None, :] + s[..., None] * d1[:, :, None, :]  # closest axis points
         diff = pa - obs_a[:, None, :, :]
         diff -= t[..., None] * d2[:, None, :, :]
         axis = np.sqrt(_vdot(diff, diff))
         dist = axis - self.radius[None, :, None] - obs_r[:, None, :]
         bound = np.broadcast_to(self.gradient_bound, (Q.shape[0], self.n_capsules))
-        return PairGeometry(dist, pa, diff, axis, d1, d2, J, bound)
+        return TrajectoryPairGeometry(dist, pa, diff, axis, d1, d2, J, bound)
 
     def pair_gradients(
-        self, geo: PairGeometry, k: NDArray[np.intp], i: NDArray[np.intp], j: NDArray[np.intp]
+        self,
+        geo: TrajectoryPairGeometry,
+        k: NDArray[np.intp],
+        i: NDArray[np.intp],
+        j: NDArray[np.intp],
     ) -> FloatArray:
         """d dist[k, i, j] / d q_k (K, dof) for the pairs (step k, robot capsule i,
         obstacle j) given as index arrays (K,)."""

@@ -3,10 +3,8 @@
 The control loop needs distances at one instant (the safety filter computes its own); logs
 need them at every tick. Rather than calling `proact.geometry.capsule_distance` once per tick,
 `part_distances_batch` evaluates all ticks in one vectorised pass: the segment-segment closest
-points by the clamped-parameter method (minimise |r + s d1 - t d2|^2 over [0, 1]^2: clamp the
-unconstrained s, then the best t for it, then the best s for that t; Ericson, "Real-Time
-Collision Detection", 5.1.9), surface distance = axis distance - r1 - r2. Tests check it
-against `capsule_distance`.
+points by `proact.geometry.closest_points_segments` over (tick, robot capsule, body capsule),
+surface distance = axis distance - r1 - r2. Tests check it against `capsule_distance`.
 
 `body_segments_batch` is `proact.human.body.BodyModel.segments` over many frames.
 """
@@ -16,12 +14,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from proact.geometry import closest_points_segments
 from proact.human.body import PARTS, BodyModel, keypoint_index
 
 __all__ = ["body_segments_batch", "part_distances_batch"]
 
 FloatArray = NDArray[np.float64]
-_TINY = 1e-300
 
 
 def body_segments_batch(
@@ -72,18 +70,9 @@ def part_distances_batch(
     d1 = robot_ab[:, :, None, 1, :] - a1
     A2 = a2[:, None, :, :]  # (T, 1, m, 3)
     d2 = b2[:, None, :, :] - A2
-    r = a1 - A2  # (T, n, m, 3)
-    a = np.einsum("...i,...i->...", d1, d1)
-    e = np.einsum("...i,...i->...", d2, d2)
-    bb = np.einsum("...i,...i->...", d1, d2)
-    c = np.einsum("...i,...i->...", d1, r)
-    f = np.einsum("...i,...i->...", d2, r)
     with np.errstate(invalid="ignore"):
-        denom = np.maximum(a * e - bb * bb, _TINY)
-        s = np.clip((bb * f - c * e) / denom, 0.0, 1.0)
-        t = np.clip((bb * s + f) / np.maximum(e, _TINY), 0.0, 1.0)
-        s = np.clip((bb * t - c) / np.maximum(a, _TINY), 0.0, 1.0)
-        gap = r + s[..., None] * d1 - t[..., None] * d2
+        s, t = closest_points_segments(a1, d1, A2, d2)  # (T, n, m)
+        gap = (a1 - A2) + s[..., None] * d1 - t[..., None] * d2
         axis = np.sqrt(np.einsum("...i,...i->...", gap, gap))
         dist = axis - robot_r[None, :, None] - r2[None, None, :]
         out = np.min(dist, axis=1)  # NaN propagates for absent parts
