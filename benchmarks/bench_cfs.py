@@ -37,8 +37,9 @@ import types
 from pathlib import Path
 
 from proact.geometry import Capsules
-from proact.planning.cfs import CFSConfig, CFSPlanner, PlanResult, solve_slsqp
+from proact.planning.cfs import CFSConfig, CFSPlanner, PlanResult
 from proact.planning.demo import crossing_scene
+from proact.planning.reference import solve_slsqp
 
 
 def timed(fn: object, *args: object) -> tuple[PlanResult, float, float]:

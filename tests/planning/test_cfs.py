@@ -23,9 +23,9 @@ from proact.planning.cfs import (
     limit_constraints,
     objective,
     predict_human_obstacles,
-    solve_slsqp,
 )
 from proact.planning.demo import crossing_scene, leaning_worker_keypoints
+from proact.planning.reference import solve_slsqp
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,6 @@ from proact.geometry import Capsules
 from proact.planning.cfs import (
     CFSConfig,
     CFSPlanner,
-    _Limits,
     cost_offset,
     initial_trajectory,
     limit_constraints,
@@ -20,6 +19,7 @@ from proact.planning.cfs import (
 )
 from proact.planning.demo import container_robot, crossing_scene
 from proact.planning.kinematics import TrajectoryKinematics
+from proact.planning.qp import CostAndLimits
 
 
 def test_gradient_bound_holds_in_random_configurations():
@@ -83,7 +83,7 @@ def test_every_iterate_is_the_full_qp_optimum(horizon):
 
 
 def test_sparse_limits_and_objective_equal_the_dense_ones():
-    """`_Limits` gives G_lim x - h_lim and J(x) of the dense `limit_constraints` and
+    """`CostAndLimits` gives G_lim x - h_lim and J(x) of the dense `limit_constraints` and
     `objective` for a trajectory with a start velocity."""
     sc = crossing_scene(0.2, swing=0.6)
     cfg = CFSConfig(horizon=12)
@@ -91,7 +91,7 @@ def test_sparse_limits_and_objective_equal_the_dense_ones():
     static = Capsules(sc.obstacles.a, sc.obstacles.b, sc.obstacles.radius, sc.obstacles.names)
     prob = planner.problem(sc.q_start, np.full(7, 0.1), sc.q_goal, static, sc.d_min)
     G, h = limit_constraints(sc.robot, prob, cfg)
-    lim = _Limits(planner._G_lim_sp, h, planner._M_sp, cost_offset(prob, cfg))
+    lim = CostAndLimits(planner._G_lim_sp, h, planner._M_sp, cost_offset(prob, cfg))
     x = np.random.default_rng(9).normal(0.0, 1.0, 12 * 7)
     np.testing.assert_allclose(lim.residual(x), G @ x - h, atol=1e-12)
     assert lim.objective(x) == pytest.approx(objective(x, prob, cfg), rel=1e-12)
@@ -100,13 +100,13 @@ def test_sparse_limits_and_objective_equal_the_dense_ones():
 def test_quadprog_fallback_gives_the_same_plan(monkeypatch):
     """With the active-set continuation disabled every QP goes to quadprog over screened
     rows; the plan (iterations, trajectory, objective) is the same."""
-    import proact.planning.cfs as cfs_module
+    import proact.planning.qp as qp_module
 
     sc = crossing_scene(0.2, swing=0.6)
     planner = CFSPlanner(sc.robot, CFSConfig(horizon=12))
     prob = planner.problem(sc.q_start, None, sc.q_goal, sc.obstacles, sc.d_min)
     fast = planner.plan(prob)
-    monkeypatch.setattr(cfs_module, "_solve_on_active_set", lambda *a, **k: None)
+    monkeypatch.setattr(qp_module, "solve_on_active_set", lambda *a, **k: None)
     slow = planner.plan(prob)
     assert slow.iterations == fast.iterations and slow.status == fast.status == "converged"
     np.testing.assert_allclose(slow.trajectory, fast.trajectory, atol=1e-8)

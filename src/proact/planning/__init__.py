@@ -1,8 +1,11 @@
 """Motion planning: goals as joint targets, the CFS trajectory planner and replanning.
 
 - `goals`: `GoalSolver` turns "display surface j" / "home" into `JointGoal`s by IK.
-- `cfs`: `CFSPlanner` (convex feasible set algorithm, one quadprog QP per iteration) and
-  `solve_slsqp`, the identical problem for SciPy's SLSQP (the reference).
+- `cfs`: `CFSPlanner` (convex feasible set algorithm): the problem, the QP pieces and the
+  iteration (goal check -> screen -> linearise -> solve -> convergence test).
+- `qp`: the QP of one CFS iteration solved exactly over screened rows (active-set
+  continuation, quadprog fallback).
+- `reference`: `solve_slsqp`, the identical problem for SciPy's SLSQP (the reference).
 - `replan`: `Replanner` decides when to replan, runs plans in a background thread or with a
   modelled latency, and serves `reference(t) -> (q_ref, dq_ref, ddq_ref)`.
 - `kinematics`: batched capsule distances and gradients along a trajectory.
@@ -17,10 +20,10 @@ from proact.planning.cfs import (
     PlanStatus,
     QPPieces,
     predict_human_obstacles,
-    solve_slsqp,
 )
 from proact.planning.goals import GoalConfig, GoalSolver, JointGoal, StanceTracker, WorkerAnchor
 from proact.planning.kinematics import TrajectoryDistances, TrajectoryKinematics
+from proact.planning.reference import solve_slsqp
 from proact.planning.replan import (
     FallbackReference,
     Reference,

@@ -1,4 +1,4 @@
-"""Trajectory planning by the convex feasible set algorithm (CFS), and its SLSQP reference.
+"""Trajectory planning by the convex feasible set algorithm (CFS).
 
 The problem (the paper's Eq. 1, outer part): find joint positions q_1..q_n at times k dt from
 the current state (q_0, dq_0) to the goal q_G that minimise
@@ -27,19 +27,30 @@ repeats until the step max |q - q^r| falls below `tolerance`. A fixed point sati
 conditions of the original problem, so CFS and SLSQP reach the same local optimum from the
 same start (the benchmark and tests check the objective to 1e-4).
 
+The iteration (`CFSPlanner.plan`), each step a method of a few lines:
+
+1. goal check (once): a goal inside the forbidden zone ends the call (see below);
+2. distances at the reference q^r and the convergence test on the objective (the relative
+   change of J below `objective_tolerance` at a feasible reference);
+3. screen: choose the (step, robot capsule, obstacle) pairs that get explicit rows;
+4. linearise: their distance gradients at q^r;
+5. solve the QP (`proact.planning.qp`), checking the left-out rows afterwards;
+6. convergence test on the step max |q - q^r| < `tolerance`; q becomes the new q^r.
+
 Building the QP is apart from solving it: `cost_matrices`, `limit_constraints` and
 `distance_constraints` each return plain arrays in the convention
 ``min 1/2 x^T H x + f^T x  s.t.  G x <= h`` over x = [q_1; ...; q_n] (step-major), so each
-piece is testable alone. For speed, each QP is solved by an active-set continuation from
-the previous QP's active rows (quadprog over a screened subset of rows when that fails), and
-distance rows (and their gradients) are formed only for pairs near activity or within reach
-of a step like the last one: a row left out is checked after the solve with a bound on the
-distance gradient (`TrajectoryKinematics.gradient_bound`: slack >= bound |q_k - q_ref_k|
-proves it holds) and added otherwise. Every answer satisfies the full QP's KKT conditions,
-so each iterate is that of plain CFS with every row (tests/planning check it).
+piece is testable alone (`CFSPlanner.build_qp` assembles the full QP of one iteration). For
+speed, `plan` never forms the full QP: distance rows (and their gradients) are formed only
+for pairs near activity or within reach of a step like the last one; a row left out is
+checked after the solve with a bound on the distance gradient
+(`TrajectoryKinematics.gradient_bound`: slack >= bound |q_k - q_ref_k| proves it holds) and
+added otherwise. `proact.planning.qp` solves each QP exactly over the rows passed (its
+docstring states the QP and the KKT check), so each iterate is that of plain CFS with every
+row (tests/planning/test_cfs_screening.py checks it).
 
-`solve_slsqp` states the identical problem for `scipy.optimize.minimize(method="SLSQP")`
-with the exact (non-linearised) distance constraints: the reference for tests and benchmark.
+`proact.planning.reference.solve_slsqp` states the identical problem for SciPy's SLSQP with
+the exact (non-linearised) distance constraints: the reference for tests and benchmark.
 
 A goal inside the forbidden zone of the human (some pair closer than d_min at the goal
 against the last predicted human pose) is not an error: `plan` returns status "infeasible"
@@ -55,21 +66,21 @@ from functools import lru_cache
 from typing import Literal, NamedTuple
 
 import numpy as np
-import quadprog
 from numpy.typing import ArrayLike, NDArray
 from pydantic import Field
-from scipy.linalg.lapack import dposv as _dposv
 
 from proact.config import Config
 from proact.errors import PlanningError
 from proact.geometry import Capsules
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
+from proact.planning import qp
 from proact.planning.kinematics import (
     TrajectoryDistances,
     TrajectoryKinematics,
     TrajectoryPairGeometry,
 )
+from proact.planning.qp import CostAndLimits, QPInfeasible, SparseMatrix
 from proact.robot.model import Robot
 from proact.trajectory import minimum_jerk, minimum_jerk_duration
 
@@ -91,10 +102,10 @@ __all__ = [
     "limit_rows",
     "objective",
     "predict_human_obstacles",
-    "solve_slsqp",
 ]
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
 PlanStatus = Literal["converged", "max_iterations", "infeasible", "failed"]
 
 
@@ -454,129 +465,21 @@ def predict_human_obstacles(
     return out, d_min
 
 
-# ---------------------------------------------------------------------------- solver
+# ---------------------------------------------------------------------------- the planner
 # Distance pairs within this many times the last CFS step (times the gradient bound) of
 # activity get explicit rows; any other row is verified after the solve (exactness does not
 # depend on it; measured: 0, 0.5, 1 and 2 give the same times within noise).
 _REACH_FACTOR = 2.0
+# Solves of one iteration's QP, the push shrinking by 4 each time, before it counts as failed.
+_PUSH_ATTEMPTS = 6
 
 
-class _Sparse:
-    """A matrix with few entries a row as (rows, width) column indices and weights (zero
-    padded): ``A @ x`` is one gather and one row-wise dot product."""
-
-    def __init__(self, A: FloatArray) -> None:
-        nz = A != 0.0
-        width = max(int(nz.sum(axis=1).max(initial=0)), 1)
-        self.cols = np.zeros((A.shape[0], width), dtype=np.intp)
-        self.w = np.zeros((A.shape[0], width))
-        for i in range(A.shape[0]):
-            (c,) = np.nonzero(nz[i])
-            self.cols[i, : c.size] = c
-            self.w[i, : c.size] = A[i, c]
-
-    def matvec(self, x: FloatArray, out: FloatArray | None = None) -> FloatArray:
-        return np.asarray(np.vecdot(self.w, x[self.cols], out=out))
-
-
-class _Limits:
-    """The limit rows and the objective of one problem as sparse products: residual
-    ``G_lim x - h_lim`` and J(x) = |M x - c|^2 (G_lim and M have at most 3 entries a row;
-    sparse products avoid the dense matrices' memory traffic).
-    """
-
-    def __init__(self, G_sp: _Sparse, h_lim: FloatArray, M_sp: _Sparse, c: FloatArray) -> None:
-        self.G, self.h, self.M, self.c = G_sp, h_lim, M_sp, c
-        self.size = h_lim.size
-
-    def residual(self, x: FloatArray, out: FloatArray | None = None) -> FloatArray:
-        """G_lim x - h_lim (r,) for x (n dof,)."""
-        r = self.G.matvec(x, out)
-        r -= self.h
-        return r
-
-    def objective(self, x: FloatArray) -> float:
-        """J of x (n dof,)."""
-        r = self.M.matvec(x)
-        r -= self.c
-        return float(r @ r)
-
-
-class _Rows:
-    """G x <= h with G = [G_lim; G_dist] over the limit rows and a chosen subset of the
-    distance rows, without forming G_dist densely.
-
-    Local row i < n_lim is limit row i; local row n_lim + r is distance pair `pair[r]`
-    (flat index k * P + p over steps k and pairs p = i * m + j) with the single block
-    -g[r] at step k[r] (see `distance_constraints`). `rows` forms only the requested rows,
-    `residual` all of G x - h (the limit part by `_Limits`).
-    """
-
-    def __init__(
-        self,
-        G_lim: FloatArray,
-        h_lim: FloatArray,
-        limits: _Limits,
-        pair: NDArray[np.intp],
-        step: NDArray[np.intp],
-        g: FloatArray,
-        h_dist: FloatArray,
-        GR_lim: FloatArray | None = None,
-    ) -> None:
-        self.G_lim, self.limits = G_lim, limits
-        self.GR_lim = GR_lim  # G_lim @ R_inv, or None
-        self.pair, self.step, self.g = pair, step, g  # (K,), (K,), (K, dof)
-        self.n_lim = h_lim.size
-        self.h = np.concatenate([h_lim, h_dist])
-        self.h_dist = h_dist
-        self.N = G_lim.shape[1]
-
-    def residual(self, x: FloatArray) -> FloatArray:
-        out = np.empty(self.h.size)
-        self.limits.residual(x, out[: self.n_lim])
-        if self.pair.size:
-            X = x.reshape(-1, self.g.shape[1])
-            r_d = out[self.n_lim :]
-            np.vecdot(self.g, X[self.step], out=r_d)
-            np.negative(r_d, out=r_d)
-            r_d -= self.h_dist
-        return out
-
-    def rows_times_r_inv(self, idx: NDArray[np.intp], R_inv: FloatArray) -> FloatArray:
-        """rows(idx) @ R_inv (|idx|, N); a distance row touches only its step's block."""
-        out = np.empty((idx.size, self.N))
-        lim = idx < self.n_lim
-        if lim.any():
-            out[lim] = (
-                self.GR_lim[idx[lim]] if self.GR_lim is not None else self.G_lim[idx[lim]] @ R_inv
-            )
-        if not lim.all():
-            dof = self.g.shape[1]
-            r = idx[~lim] - self.n_lim
-            blocks = R_inv.reshape(-1, dof, self.N)[self.step[r]]  # (kd, dof, N)
-            out[~lim] = -(self.g[r][:, None, :] @ blocks)[:, 0, :]
-        return out
-
-    def rows(self, idx: NDArray[np.intp]) -> FloatArray:
-        out = np.zeros((idx.size, self.N))
-        lim = idx < self.n_lim
-        out[lim] = self.G_lim[idx[lim]]
-        if (~lim).any():
-            dof = self.g.shape[1]
-            r = idx[~lim] - self.n_lim
-            k = self.step[r]
-            rows_d = np.flatnonzero(~lim)
-            cols = k[:, None] * dof + np.arange(dof)[None, :]
-            out[rows_d[:, None], cols] = -self.g[r]
-        return out
-
-
-def _distance_rows(
+def _distance_bounds(
     Q_ref: FloatArray,
     dist: FloatArray,
     d_min: FloatArray,
     max_push: float,
-    pair: NDArray[np.intp],
+    pair: IntArray,
     g: FloatArray,
 ) -> FloatArray:
     """h (K,) of `distance_constraints`' rows for the flat pairs `pair` (K,) with their
@@ -588,104 +491,40 @@ def _distance_rows(
     return d - d_req - np.vecdot(g, Q_ref[k])
 
 
-class _QPInfeasible(Exception):
-    pass
+@dataclass(frozen=True)
+class _Iterate:
+    """A reference trajectory q^r and its distances: where CFS linearises."""
+
+    Q: FloatArray  # (n, dof) [rad] q^r_1..q^r_n
+    geo: TrajectoryPairGeometry | None  # None without obstacles
+    short: FloatArray  # (n, nc, m) [m] d - d_min at Q; empty without obstacles
 
 
-def _solve_qp_screened(
-    R_inv: FloatArray,
-    f: FloatArray,
-    G: _Rows,
-    start_rows: NDArray[np.bool_],
-    *,
-    max_rounds: int = 20,
-    tol: float = 1e-9,
-) -> tuple[FloatArray, NDArray[np.intp], int]:
-    """Solve the QP over a growing subset of rows until no other row is violated.
+@dataclass
+class _DistanceRows:
+    """The linearised distance rows of one iteration: flat pairs k * nc * m + i * m + j and
+    their gradients at the reference. Rows found unsafe to leave out are appended."""
 
-    `R_inv`: inverse Cholesky factor of H (H = R^T R). Returns (x, active row indices, number
-    of quadprog calls). Raises `_QPInfeasible`.
-    """
-    rows = start_rows.copy()
-    calls = 0
-    for _ in range(max_rounds):
-        idx = np.flatnonzero(rows)
-        calls += 1
-        try:
-            if idx.size:
-                sol = quadprog.solve_qp(R_inv, -f, -G.rows(idx).T, -G.h[idx], 0, True)
-            else:
-                sol = quadprog.solve_qp(R_inv, -f, np.zeros((f.size, 1)), np.array([-1.0]), 0, True)
-        except ValueError as exc:
-            raise _QPInfeasible(str(exc)) from None
-        x = sol[0]
-        viol = G.residual(x) > tol * (1.0 + np.abs(G.h))
-        new = viol & ~rows
-        if not new.any():
-            active = idx[np.asarray(sol[5], dtype=np.intp) - 1] if idx.size else idx
-            return x, active, calls
-        rows |= new
-    raise _QPInfeasible("the screened QP did not settle (too many rounds)")
+    pair: IntArray  # (K,)
+    g: FloatArray  # (K, dof)
+
+    def add(self, pair: IntArray, g: FloatArray) -> None:
+        self.pair = np.concatenate([self.pair, pair])
+        self.g = np.concatenate([self.g, g])
 
 
-def _solve_on_active_set(
-    R_inv: FloatArray,
-    f: FloatArray,
-    G: _Rows,
-    active: NDArray[np.intp],
-    *,
-    max_changes: int = 25,
-    max_add: int = 4,
-    tol: float = 1e-9,
-) -> tuple[FloatArray, NDArray[np.intp]] | None:
-    """The QP optimum by an active-set continuation from the guess `active`, or None.
+@dataclass
+class _Run:
+    """What one `plan` call carries from iteration to iteration."""
 
-    Solves the equality-constrained problem on the working set W (range-space method with
-    H^-1 = R_inv R_inv^T); drops the rows with negative multipliers or adds the (up to
-    `max_add`) most violated rows, up to `max_changes` times. A result is returned only
-    when it satisfies the KKT conditions of the full QP (every row G x <= h to `tol`, every
-    multiplier >= 0), so it is exact; None sends the caller to quadprog. In late CFS
-    iterations the active set changes by a row or two, and this costs a fraction of a cold
-    quadprog solve; from an empty working set (the first iteration) it is still cheaper than
-    quadprog over the screened rows when few rows end active.
-    """
-    y = R_inv.T @ f
-    x_u = -(R_inv @ y)  # unconstrained minimiser; a_i x_u = -b_i y with b_i = a_i R_inv
-    W = [int(i) for i in active]
-    h = G.h
-    B = G.rows_times_r_inv(np.asarray(W, dtype=np.intp), R_inv)  # (|W|, N) rows of G R_inv
-    thresh = np.abs(h)
-    thresh += 1.0
-    thresh *= tol
-    for _ in range(max_changes + 1):
-        if W:
-            # B B^T is positive definite while the working rows are independent; a failed
-            # Cholesky (info != 0) means they are not: leave it to quadprog.
-            _, mu, info = _dposv(B @ B.T, -(B @ y) - h[W], lower=1)
-            if info != 0 or not np.isfinite(mu).all():
-                return None
-            neg = mu < -1e-10
-            if neg.any():  # drop every row with a negative multiplier
-                keep = ~neg
-                W = [i for i, k in zip(W, keep.tolist(), strict=True) if k]
-                B = B[keep]
-                continue
-            x = x_u - R_inv @ (B.T @ mu)
-        else:
-            x = x_u
-        viol = G.residual(x)
-        viol -= thresh
-        bad = np.flatnonzero(viol > 0.0)
-        if bad.size:
-            if bad.size > max_add:  # the most violated first
-                bad = bad[np.argpartition(-viol[bad], max_add - 1)[:max_add]]
-            if any(int(j) in W for j in bad):
-                return None
-            W.extend(int(j) for j in bad)
-            B = np.vstack([B, G.rows_times_r_inv(bad, R_inv)])
-            continue
-        return np.asarray(x), np.asarray(W, dtype=np.intp)
-    return None
+    problem: PlanningProblem
+    f: FloatArray  # (N,) linear cost term
+    limits: CostAndLimits  # the limit rows (bounds of this start) and the objective
+    active: IntArray  # rows active in the last QP: limit rows, then n_lim + flat pair
+    last_step: float = np.inf  # [rad] largest |q_k - q^r_k| (2-norm over joints) so far
+    J_prev: float = np.inf  # objective of the last reference
+    J_change: float = np.inf  # |J - J_prev| at the current reference
+    qp_solves: int = 0
 
 
 class CFSPlanner:
@@ -712,8 +551,8 @@ class CFSPlanner:
         self._R_inv = np.linalg.inv(L.T)
         self._G_lim, self._lim_kind = limit_rows(robot, n, self.config.dt)
         self._GR_lim = self._G_lim @ self._R_inv  # limit rows in the active-set metric
-        self._G_lim_sp = _Sparse(self._G_lim)
-        self._M_sp = _Sparse(self._M)
+        self._G_lim_sp = SparseMatrix(self._G_lim)
+        self._M_sp = SparseMatrix(self._M)
 
     def problem(
         self,
@@ -804,154 +643,33 @@ class CFSPlanner:
 
     def plan(self, problem: PlanningProblem, Q_init: ArrayLike | None = None) -> PlanResult:
         """Run CFS on `problem` from the initial reference Q_init (n, dof) (default: the
-        straight line, `initial_trajectory`)."""
+        straight line, `initial_trajectory`).
+
+        The goal is checked once; then each iteration takes the distances at the reference,
+        tests convergence by the objective, screens the distance pairs, linearises them,
+        solves the QP and tests convergence by the step (see the module docstring).
+        """
         t0 = time.perf_counter()
         cfg = self.config
-        n, dof = problem.horizon, self.robot.dof
-        if n != cfg.horizon:
-            raise PlanningError(f"problem horizon {n} differs from the planner's {cfg.horizon}")
-        Q = (
-            initial_trajectory(self.robot, problem, cfg.dt)
-            if Q_init is None
-            else np.array(Q_init, dtype=np.float64).reshape(n, dof)
-        )
-        geo_first: TrajectoryPairGeometry | None = None
-        if problem.n_obstacles:
-            # The goal check and the first iterate's geometry in one pass: the goal is one
-            # more configuration, against the last predicted obstacles.
-            geo_all = self.kinematics.pair_geometry(
-                np.vstack([Q, problem.q_goal]),
-                np.concatenate([problem.obs_a, problem.obs_a[-1:]]),
-                np.concatenate([problem.obs_b, problem.obs_b[-1:]]),
-                np.concatenate([problem.obs_r, problem.obs_r[-1:]]),
-            )
-            geo_first = TrajectoryPairGeometry(*(v[:-1] for v in geo_all))
-            gap, pair = self._nearest(geo_all.dist[-1] - problem.d_min[None, :], problem)
-            if gap < -cfg.feasibility_tolerance:
-                return self._hold(
-                    problem,
-                    t0,
-                    "infeasible",
-                    f"the goal is inside the forbidden zone: {pair} is {-gap:.3f} m closer "
-                    "than d_min",
-                )
-        c_off = cost_offset(problem, cfg)
-        f = -2.0 * self._M.T @ c_off
-        R_inv = self._R_inv
-        G_lim, h_lim = self._G_lim, limit_bounds(self.robot, problem, cfg.dt)
-        limits = _Limits(self._G_lim_sp, h_lim, self._M_sp, c_off)
-        active_prev = np.zeros(0, dtype=np.intp)  # rows in the full numbering (see _Rows)
+        Q = self._initial_reference(problem, Q_init)
+        ref, refusal = self._check_goal(problem, Q)
+        if refusal:
+            return self._hold(problem, t0, "infeasible", refusal)
+        run = self._start(problem)
         status: PlanStatus = "max_iterations"
         reason = f"no fixed point within {cfg.max_iterations} iterations"
-        qp_calls = 0
-        iterations = 0
-        J_prev = np.inf
-        known_clearance: float | None = None
-        n_lim = h_lim.size
-        nc, m = self.robot.n_capsules, problem.n_obstacles
-        n_pairs = n * nc * m
-        last_step = np.inf  # [rad] largest |q_k - q_ref_k| (2-norm over joints) so far
+        iterations, clearance = 0, None
         for it in range(1, cfg.max_iterations + 1):
-            x_ref = Q.reshape(-1)
-            if m:
-                geo = (
-                    geo_first
-                    if it == 1 and geo_first is not None
-                    else self.kinematics.pair_geometry(
-                        Q, problem.obs_a, problem.obs_b, problem.obs_r
-                    )
-                )
-                short3 = geo.dist - problem.d_min[None, None, :]
-                short = short3.reshape(-1)
-                J = limits.objective(x_ref)
-                if (
-                    it > 1
-                    and abs(J_prev - J) <= cfg.objective_tolerance * max(abs(J), 1e-12)
-                    and short.min() >= -cfg.feasibility_tolerance
-                ):
-                    status = "converged"
-                    reason = f"objective change {abs(J_prev - J):.2e} below tolerance"
-                    known_clearance = float(short.min())  # of this Q: no re-evaluation
-                    break
-                J_prev = J
-                near_d = short < cfg.screen_distance
-                # Explicit rows: pairs near activity, within reach of a step twice the last
-                # one (|row change| <= bound |dq_k|), and the rows active in the last QP.
-                # Every other row is verified after the solve by the same bound.
-                reach = (
-                    np.full(geo.bound.shape, np.inf)
-                    if np.isinf(last_step)
-                    else (_REACH_FACTOR * last_step) * geo.bound
-                )  # (n, nc) [m]
-                want = (short3 < np.maximum(reach, cfg.screen_distance)[:, :, None]).reshape(-1)
-                act_d = active_prev[active_prev >= n_lim] - n_lim
-                want[act_d] = True
-                sel = np.flatnonzero(want)
-                g_sel = self._pair_gradients(geo, sel)
-            else:
-                short = np.zeros(0)
-                near_d = np.zeros(0, dtype=bool)
-                sel = np.zeros(0, dtype=np.intp)
-                g_sel = np.zeros((0, dof))
+            if it > 1:
+                ref = self._iterate(Q, problem)
+            if self._objective_converged(ref, run):
+                status = "converged"
+                reason = f"objective change {run.J_change:.2e} below tolerance"
+                clearance = float(ref.short.min())  # of this Q: no re-evaluation
+                break
+            rows = self._linearise(ref, self._screen(ref, run))
             iterations = it
-            push = cfg.max_push
-            x: FloatArray | None = None
-            calls = 0
-            failure = ""
-            for _attempt in range(6):
-                try:
-                    while True:
-                        local = np.full(n_pairs, -1, dtype=np.intp)
-                        local[sel] = np.arange(sel.size)
-                        G = _Rows(
-                            G_lim,
-                            h_lim,
-                            limits,
-                            sel,
-                            sel // (nc * m),
-                            g_sel,
-                            _distance_rows(Q, geo.dist, problem.d_min, push, sel, g_sel)
-                            if m
-                            else np.zeros(0),
-                            self._GR_lim,
-                        )
-                        act = active_prev.copy()
-                        act[act >= n_lim] = n_lim + local[act[act >= n_lim] - n_lim]
-                        fast = _solve_on_active_set(R_inv, f, G, act)
-                        if fast is not None:
-                            x, act = fast
-                            calls += 1
-                        else:
-                            slack_lim = -limits.residual(x_ref)
-                            near_lim = slack_lim < 0.5 * np.maximum(np.abs(h_lim), 1e-12)
-                            start = np.concatenate([near_lim, near_d[sel]])
-                            start[act] = True
-                            x, act, c = _solve_qp_screened(R_inv, f, G, start)
-                            calls += c
-                        active_prev = act.copy()
-                        active_prev[act >= n_lim] = n_lim + sel[act[act >= n_lim] - n_lim]
-                        if not m:
-                            break
-                        # Rows left out hold if short >= bound |dq_k| (their slack, d_req =
-                        # d_min for them as they are clear by more than any push).
-                        dx = (x - x_ref).reshape(n, dof)
-                        dq = np.sqrt(np.vecdot(dx, dx))  # (n,) [rad]
-                        risky = short3 < (geo.bound * dq[:, None])[:, :, None]
-                        risky = risky.reshape(-1)
-                        risky[sel] = False
-                        if not risky.any():
-                            break
-                        add = np.flatnonzero(risky)
-                        sel = np.concatenate([sel, add])
-                        g_sel = np.concatenate([g_sel, self._pair_gradients(geo, add)])
-                    break
-                except _QPInfeasible as exc:
-                    x = None
-                    calls += 1
-                    failure = str(exc)
-                    if short.size == 0 or short.min() >= 0.0:
-                        break  # a feasible reference: shrinking the push changes nothing
-                    push *= 0.25
+            x, failure = self._solve(ref, rows, run)
             if x is None:
                 res = self._hold(
                     problem,
@@ -959,17 +677,228 @@ class CFSPlanner:
                     "infeasible",
                     f"CFS iteration {it}: the QP has no solution ({failure})",
                 )
-                return replace(res, iterations=it, qp_solves=qp_calls + calls)
-            dx = (x - x_ref).reshape(n, dof)
-            last_step = float(np.sqrt(np.vecdot(dx, dx).max()))
-            qp_calls += calls
-            step = float(np.abs(dx).max())
-            Q = x.reshape(n, dof)
+                return replace(res, iterations=it, qp_solves=run.qp_solves)
+            step = self._step(ref, x, run)
+            Q = x.reshape(Q.shape)
             if step < cfg.tolerance:
                 status, reason = "converged", f"step {step:.2e} rad below tolerance"
                 break
-        clearance = self.clearance(Q, problem) if known_clearance is None else known_clearance
-        lim_ok = bool(np.all(limits.residual(Q.reshape(-1)) <= 1e-7))
+        return self._result(problem, Q, t0, run, iterations, status, reason, clearance)
+
+    # ---------------------------------------------------------------- the steps of `plan`
+    def _initial_reference(self, problem: PlanningProblem, Q_init: ArrayLike | None) -> FloatArray:
+        """The first reference (n, dof): Q_init, or the straight line."""
+        n, dof = problem.horizon, self.robot.dof
+        if n != self.config.horizon:
+            raise PlanningError(
+                f"problem horizon {n} differs from the planner's {self.config.horizon}"
+            )
+        if Q_init is None:
+            return initial_trajectory(self.robot, problem, self.config.dt)
+        return np.array(Q_init, dtype=np.float64).reshape(n, dof)
+
+    def _check_goal(self, problem: PlanningProblem, Q: FloatArray) -> tuple[_Iterate, str]:
+        """The first iterate at Q and, when the goal is inside the forbidden zone against the
+        last predicted obstacles, the reason to refuse it ("" otherwise).
+
+        The goal is one more configuration in the same distance pass as the reference."""
+        if not problem.n_obstacles:
+            return self._iterate(Q, problem), ""
+        geo_all = self.kinematics.pair_geometry(
+            np.vstack([Q, problem.q_goal]),
+            np.concatenate([problem.obs_a, problem.obs_a[-1:]]),
+            np.concatenate([problem.obs_b, problem.obs_b[-1:]]),
+            np.concatenate([problem.obs_r, problem.obs_r[-1:]]),
+        )
+        geo = TrajectoryPairGeometry(*(v[:-1] for v in geo_all))
+        first = _Iterate(Q, geo, geo.dist - problem.d_min[None, None, :])
+        gap, pair = self._nearest(geo_all.dist[-1] - problem.d_min[None, :], problem)
+        if gap < -self.config.feasibility_tolerance:
+            return first, (
+                f"the goal is inside the forbidden zone: {pair} is {-gap:.3f} m closer than d_min"
+            )
+        return first, ""
+
+    def _start(self, problem: PlanningProblem) -> _Run:
+        """The per-problem parts of the QP: the linear cost term and the limit bounds."""
+        c_off = cost_offset(problem, self.config)
+        h_lim = limit_bounds(self.robot, problem, self.config.dt)
+        return _Run(
+            problem,
+            -2.0 * self._M.T @ c_off,
+            CostAndLimits(self._G_lim_sp, h_lim, self._M_sp, c_off),
+            np.zeros(0, dtype=np.intp),
+        )
+
+    def _iterate(self, Q: FloatArray, problem: PlanningProblem) -> _Iterate:
+        """The distances of every (step, robot capsule, obstacle) pair at the reference Q."""
+        if not problem.n_obstacles:
+            return _Iterate(Q, None, np.zeros((Q.shape[0], self.robot.n_capsules, 0)))
+        geo = self.kinematics.pair_geometry(Q, problem.obs_a, problem.obs_b, problem.obs_r)
+        return _Iterate(Q, geo, geo.dist - problem.d_min[None, None, :])
+
+    def _objective_converged(self, ref: _Iterate, run: _Run) -> bool:
+        """Converged by the objective: the reference is feasible and J changed by less than
+        `objective_tolerance` (relative) since the last one. Only with obstacles (without,
+        the first QP is the optimum and the step test ends the loop)."""
+        if ref.geo is None:
+            return False
+        cfg = self.config
+        J = run.limits.objective(ref.Q.reshape(-1))
+        run.J_change = abs(run.J_prev - J)
+        if (
+            run.J_change <= cfg.objective_tolerance * max(abs(J), 1e-12)
+            and ref.short.min() >= -cfg.feasibility_tolerance
+        ):
+            return True
+        run.J_prev = J
+        return False
+
+    def _screen(self, ref: _Iterate, run: _Run) -> IntArray:
+        """The distance pairs that get explicit rows (flat indices): those near activity,
+        those within reach of a step twice the last one (|row change| <= bound |dq_k|), and
+        those active in the last QP. Every other row is verified after the solve."""
+        if ref.geo is None:
+            return np.zeros(0, dtype=np.intp)
+        reach = (
+            np.full(ref.geo.bound.shape, np.inf)
+            if np.isinf(run.last_step)
+            else (_REACH_FACTOR * run.last_step) * ref.geo.bound
+        )  # (n, nc) [m]
+        limit = np.maximum(reach, self.config.screen_distance)[:, :, None]
+        want = (ref.short < limit).reshape(-1)
+        n_lim = run.limits.size
+        want[run.active[run.active >= n_lim] - n_lim] = True
+        return np.flatnonzero(want)
+
+    def _linearise(self, ref: _Iterate, pair: IntArray) -> _DistanceRows:
+        """The distance gradients of the chosen pairs at the reference."""
+        if ref.geo is None:
+            return _DistanceRows(pair, np.zeros((0, self.robot.dof)))
+        return _DistanceRows(pair, self._pair_gradients(ref.geo, pair))
+
+    def _solve(
+        self, ref: _Iterate, rows: _DistanceRows, run: _Run
+    ) -> tuple[FloatArray | None, str]:
+        """The QP optimum x (n dof,), or None and why there is none.
+
+        A reference inside the forbidden zone asks each violated pair to gain at most
+        `max_push` (`distance_constraints`); when that QP has no solution the push shrinks
+        by 4, up to `_PUSH_ATTEMPTS` solves (a feasible reference has nothing to shrink)."""
+        push = self.config.max_push
+        failure = ""
+        for _ in range(_PUSH_ATTEMPTS):
+            try:
+                return self._solve_verified(ref, rows, run, push), ""
+            except QPInfeasible as exc:
+                run.qp_solves += 1
+                failure = str(exc)
+                if ref.short.size == 0 or ref.short.min() >= 0.0:
+                    break
+                push *= 0.25
+        return None, failure
+
+    def _solve_verified(
+        self, ref: _Iterate, rows: _DistanceRows, run: _Run, push: float
+    ) -> FloatArray:
+        """The optimum of the QP over every limit row and every distance row.
+
+        Solves over the explicit rows (`proact.planning.qp.solve`, warm-started from the last
+        QP's active rows), then checks the left-out distance rows by the gradient bound; any
+        that may be violated are linearised, added, and the QP is solved again."""
+        problem = run.problem
+        n_lim = run.limits.size
+        n_pairs = ref.short.size
+        while True:
+            G = self._rows(ref, rows, run, push)
+            local = np.full(n_pairs, -1, dtype=np.intp)
+            local[rows.pair] = np.arange(rows.pair.size)
+            act = run.active.copy()
+            act[act >= n_lim] = n_lim + local[act[act >= n_lim] - n_lim]
+            sol = qp.solve(
+                self._R_inv, run.f, G, act, lambda act: self._cold_start(ref, rows, run, act)
+            )
+            run.qp_solves += sol.solves
+            run.active = sol.active.copy()
+            d_rows = sol.active >= n_lim
+            run.active[d_rows] = n_lim + rows.pair[sol.active[d_rows] - n_lim]
+            if not problem.n_obstacles:
+                return sol.x
+            risky = self._unverified(ref, rows, sol.x)
+            if risky.size == 0:
+                return sol.x
+            assert ref.geo is not None
+            rows.add(risky, self._pair_gradients(ref.geo, risky))
+
+    def _cold_start(
+        self, ref: _Iterate, rows: _DistanceRows, run: _Run, act: IntArray
+    ) -> NDArray[np.bool_]:
+        """The rows quadprog starts from when the warm start fails (a mask over the local
+        rows): limit rows near activity at the reference, pairs near d_min, the guess `act`."""
+        slack_lim = -run.limits.residual(ref.Q.reshape(-1))
+        near_lim = slack_lim < 0.5 * np.maximum(np.abs(run.limits.h), 1e-12)
+        near_d = ref.short.reshape(-1)[rows.pair] < self.config.screen_distance
+        start = np.concatenate([near_lim, near_d])
+        start[act] = True
+        return start
+
+    def _rows(self, ref: _Iterate, rows: _DistanceRows, run: _Run, push: float) -> qp.QPRows:
+        """G x <= h of the limit rows and the explicit distance rows."""
+        problem = run.problem
+        nc, m = self.robot.n_capsules, problem.n_obstacles
+        h_dist = (
+            _distance_bounds(ref.Q, ref.geo.dist, problem.d_min, push, rows.pair, rows.g)
+            if ref.geo is not None
+            else np.zeros(0)
+        )
+        return qp.QPRows(
+            self._G_lim,
+            run.limits.h,
+            run.limits,
+            rows.pair,
+            rows.pair // (nc * m),
+            rows.g,
+            h_dist,
+            self._GR_lim,
+        )
+
+    def _unverified(self, ref: _Iterate, rows: _DistanceRows, x: FloatArray) -> IntArray:
+        """The left-out pairs not proven to hold at x: a row holds when its slack
+        d - d_min >= bound |dq_k| (d_req = d_min for them, as they are clear by more than
+        any push)."""
+        assert ref.geo is not None
+        n, dof = ref.Q.shape
+        dx = (x - ref.Q.reshape(-1)).reshape(n, dof)
+        dq = np.sqrt(np.vecdot(dx, dx))  # (n,) [rad]
+        risky = ref.short < (ref.geo.bound * dq[:, None])[:, :, None]
+        risky = risky.reshape(-1)
+        risky[rows.pair] = False
+        return np.flatnonzero(risky)
+
+    def _step(self, ref: _Iterate, x: FloatArray, run: _Run) -> float:
+        """max |x - q^r| [rad] (the convergence test's measure); records the largest
+        per-step 2-norm for the next screening."""
+        n, dof = ref.Q.shape
+        dx = (x - ref.Q.reshape(-1)).reshape(n, dof)
+        run.last_step = float(np.sqrt(np.vecdot(dx, dx).max()))
+        return float(np.abs(dx).max())
+
+    def _result(
+        self,
+        problem: PlanningProblem,
+        Q: FloatArray,
+        t0: float,
+        run: _Run,
+        iterations: int,
+        status: PlanStatus,
+        reason: str,
+        clearance: float | None,
+    ) -> PlanResult:
+        """The outcome for the last iterate Q (n, dof); `clearance` when already known."""
+        cfg = self.config
+        if clearance is None:
+            clearance = self.clearance(Q, problem)
+        lim_ok = bool(np.all(run.limits.residual(Q.reshape(-1)) <= 1e-7))
         feasible = lim_ok and clearance >= -cfg.feasibility_tolerance
         if not feasible:
             reason += (
@@ -986,94 +915,5 @@ class CFSPlanner:
             status,
             clearance,
             reason,
-            qp_calls,
+            run.qp_solves,
         )
-
-
-# ---------------------------------------------------------------------------- SLSQP reference
-def solve_slsqp(
-    planner: CFSPlanner,
-    problem: PlanningProblem,
-    Q_init: ArrayLike | None = None,
-    *,
-    max_iterations: int = 500,
-    ftol: float = 1e-12,
-) -> PlanResult:
-    """The identical problem by `scipy.optimize.minimize(method="SLSQP")`.
-
-    Same objective (`objective`), the same linear limit rows (`limit_constraints`) and the
-    exact distance constraints d_ij(q_k) - d_min_j >= 0 for every step and pair, with their
-    analytic gradients. Used as the reference for CFS in tests and the benchmark.
-    """
-    from scipy.optimize import minimize
-
-    t0 = time.perf_counter()
-    cfg = planner.config
-    n, dof = problem.horizon, planner.robot.dof
-    M, c = cost_residuals(problem, cfg)
-    G_lim, h_lim = limit_constraints(planner.robot, problem, cfg)
-    x0 = (
-        initial_trajectory(planner.robot, problem, cfg.dt)
-        if Q_init is None
-        else np.asarray(Q_init, dtype=np.float64)
-    ).reshape(-1)
-
-    def fun(x: FloatArray) -> float:
-        r = M @ x - c
-        return float(r @ r)
-
-    def jac(x: FloatArray) -> FloatArray:
-        return np.asarray(2.0 * M.T @ (M @ x - c))
-
-    cons: list[dict[str, object]] = [
-        {"type": "ineq", "fun": lambda x: h_lim - G_lim @ x, "jac": lambda x: -G_lim}
-    ]
-    if problem.n_obstacles:
-        cache: dict[bytes, TrajectoryDistances] = {}
-
-        def dist_eval(x: FloatArray) -> TrajectoryDistances:
-            key = x.tobytes()
-            if key not in cache:
-                cache.clear()
-                cache[key] = planner.kinematics.distances(
-                    x.reshape(n, dof), problem.obs_a, problem.obs_b, problem.obs_r
-                )
-            return cache[key]
-
-        def dfun(x: FloatArray) -> FloatArray:
-            return (dist_eval(x).dist - problem.d_min[None, None, :]).reshape(-1)
-
-        def djac(x: FloatArray) -> FloatArray:
-            g = dist_eval(x).grad
-            _, nc, m, _ = g.shape
-            Jd = np.zeros((n, nc * m, n, dof))
-            idx = np.arange(n)
-            Jd[idx, :, idx, :] = g.reshape(n, nc * m, dof)
-            return Jd.reshape(n * nc * m, n * dof)
-
-        cons.append({"type": "ineq", "fun": dfun, "jac": djac})
-    res = minimize(
-        fun,
-        x0,
-        jac=jac,
-        method="SLSQP",
-        constraints=cons,
-        options={"maxiter": max_iterations, "ftol": ftol},
-    )
-    Q = np.asarray(res.x).reshape(n, dof)
-    clearance = planner.clearance(Q, problem)
-    lim_ok = bool(np.all(G_lim @ Q.reshape(-1) - h_lim <= 1e-7))
-    feasible = lim_ok and clearance >= -cfg.feasibility_tolerance
-    status: PlanStatus = "converged" if res.success else "failed"
-    return PlanResult(
-        np.vstack([problem.q0, Q]),
-        cfg.dt,
-        int(res.nit),
-        time.perf_counter() - t0,
-        fun(np.asarray(res.x)),
-        feasible,
-        status,
-        clearance,
-        str(res.message),
-        0,
-    )
