@@ -64,7 +64,10 @@ class InterpolationPlanner:
         """(q, dq, ddq) (dof,) at time t [s]: the hold before the first goal, the quintic
         toward the goal, the goal at rest after it."""
         if self._quintic is None or self._goal is None:
-            assert self._hold is not None, "call update() first"
+            if self._hold is None:
+                raise RuntimeError(
+                    "InterpolationPlanner.reference: call update() with the robot state first"
+                )
             z = np.zeros_like(self._hold)
             return self._hold.copy(), z, z.copy()
         tau = max(t - self._t0, 0.0)
