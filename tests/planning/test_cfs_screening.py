@@ -76,7 +76,7 @@ def test_every_iterate_is_the_full_qp_optimum(horizon):
         td = planner.kinematics.distances(Q, prob.obs_a, prob.obs_b, prob.obs_r)
         qp = planner.build_qp(prob, Q, td)
         Q = quadprog.solve_qp(qp.H, -qp.f, -qp.G.T, -qp.h, 0)[0].reshape(Q.shape)
-        capped = CFSPlanner(sc.robot, cfg.model_copy(update={"max_iterations": k}))
+        capped = CFSPlanner(sc.robot, cfg.with_changes({"max_iterations": k}))
         res = capped.plan(prob)
         assert res.iterations == k
         np.testing.assert_allclose(res.trajectory[1:], Q, atol=1e-7, err_msg=f"iteration {k}")

@@ -178,6 +178,6 @@ def test_holding_at_the_goal_replans_only_when_the_human_comes_inside_d_min(scen
     assert np.abs(log[-1, :7] - scene.q_goal).max() < 0.02
     assert rp.stats.triggers.get("human", 0) == 0
     # Same run with hold_relevance_margin large enough to count the move as mattering.
-    eager = cfg.model_copy(update={"hold_relevance_margin": 5.0})
+    eager = cfg.with_changes({"hold_relevance_margin": 5.0})
     _, rp2 = _run(scene, eager, steps=500, human_at=far_then_moving)
     assert rp2.stats.triggers.get("human", 0) >= 1
