@@ -9,10 +9,6 @@ from pathlib import Path
 import proact
 
 SRC = Path(proact.__file__).resolve().parent
-# Not yet moved to the object API, by the part of the project that owns it (proact.intention):
-# `HumanExpert.render`. Remove it from here when it draws on a `Figure`.
-NOT_YET = {"intention/experts.py"}
-
 
 def _pyplot_uses(path: Path) -> list[int]:
     """Lines that import pyplot (or pylab) or select a backend globally."""
@@ -38,12 +34,13 @@ def _pyplot_uses(path: Path) -> list[int]:
 
 
 def test_no_module_in_src_uses_pyplot() -> None:
+    """Every module in src draws on `matplotlib.figure.Figure`; none imports pyplot."""
     found = {
         str(p.relative_to(SRC)): lines
         for p in sorted(SRC.rglob("*.py"))
         if (lines := _pyplot_uses(p))
     }
-    assert set(found) <= NOT_YET, found
+    assert found == {}, found
 
 
 def test_the_check_sees_pyplot(tmp_path: Path) -> None:

@@ -55,7 +55,7 @@ def test_time_limit_gives_an_incomplete_result() -> None:
 
 
 def test_robot_respects_its_limits(short_log: EpisodeLog) -> None:
-    from proact.sim.world import robot_with_container
+    from proact.container import robot_with_container
 
     robot = robot_with_container()
     assert np.all(np.abs(short_log["dq"]) <= robot.v_max + 1e-12)

@@ -72,9 +72,6 @@ from proact.errors import ConfigError
 from proact.human.body import KEYPOINTS
 from proact.human.motion import BodyDims, Segment, elbow_position, movement_time, trunk_keypoints
 from proact.human.scene import OTHER, EventKind, SceneView, WorkerEvent, WorkerStep
-
-# re-export: sim/episode.py imports ScriptedWorker from here (it lives in human/scripted.py)
-from proact.human.scripted import ScriptedWorker as ScriptedWorker
 from proact.layout import STAND_X, STAND_Y
 
 __all__ = ["Mode", "SimulatedWorker", "Stage", "WorkerGeometry", "WorkerParams"]

@@ -198,13 +198,11 @@ class InteractiveExpert:
     @staticmethod
     def render(q: Query, path: Path) -> Path:
         """Draw the query (top view and side view) to `path` (PNG)."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from matplotlib.figure import Figure  # no pyplot: no global figure state
 
         path.parent.mkdir(parents=True, exist_ok=True)
-        fig, axes = plt.subplots(1, 2, figsize=(8, 4))
+        fig = Figure(figsize=(8, 4))
+        axes = fig.subplots(1, 2)
         for ax, (i, j, name) in zip(
             axes, [(0, 1, "top (x, y)"), (0, 2, "side (x, z)")], strict=True
         ):
@@ -234,5 +232,4 @@ class InteractiveExpert:
         axes[0].legend(fontsize=7)
         fig.tight_layout()
         fig.savefig(path, dpi=80)
-        plt.close(fig)
         return path

@@ -328,7 +328,7 @@ class GoalSolver:
         The presentation is placed from `anchor` (e.g. a `StanceTracker`'s) when given, else
         from `human`'s current pose; clearance is always checked against `human`. The pose is
         moved back toward the robot by at least `min_backoff` [m] (a worker who leans into the
-        presentation needs it farther away; see `proact.sim.system.System`).
+        presentation needs it farther away; see `proact.planning.presenter.Presenter`).
         """
         if not 1 <= surface <= N_SURFACES:
             raise ValueError(f"surface must be in 1..{N_SURFACES}, got {surface}")

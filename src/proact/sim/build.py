@@ -21,14 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-from proact.container import ContainerModel
+from proact.container import ContainerModel, robot_with_container
 from proact.control import PDTracker, TrackingConfig, build_filter
 from proact.errors import ProactError, ScenarioError
 from proact.human.population import sample_population
 from proact.human.recorded import read_recording
 from proact.human.safety_spec import SafetySpec
 from proact.human.scene import Worker
-from proact.human.worker import ScriptedWorker, SimulatedWorker, WorkerParams
+from proact.human.scripted import ScriptedWorker
+from proact.human.worker import SimulatedWorker, WorkerParams
 from proact.intention.model import IntentionClassifier, OnlineIntentionPredictor
 from proact.intention.train_default import load_default
 from proact.perception.sources import SimulatedSensor
@@ -55,7 +56,7 @@ from proact.sim.system import (
     System,
     WorkerTruth,
 )
-from proact.sim.world import World, robot_with_container
+from proact.sim.world import World
 from proact.task import ProgressTracker, TaskGraph, container_task
 
 __all__ = [

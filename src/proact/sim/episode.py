@@ -36,12 +36,12 @@ from numpy.typing import NDArray
 from proact.container import N_BLOCKS
 from proact.errors import ProactError
 from proact.human.body import KEYPOINTS, PARTS, BodyModel
+from proact.layout import WORKER_VIEWPOINT
 from proact.sim.build import Episode, build_episode
 from proact.sim.recorder import ARRAY_FIELDS, EpisodeRecorder
 from proact.sim.rollout import rollout
 from proact.sim.scenario import Scenario
 from proact.sim.system import FILTER_STATUSES, N_CLASSES
-from proact.sim.world import WORKER_VIEWPOINT
 
 __all__ = ["ARRAY_FIELDS", "EpisodeLog", "LogError", "run", "run_episode"]
 

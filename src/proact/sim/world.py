@@ -38,14 +38,11 @@ from proact.robot import Robot
 from proact.sim.scenario import LayoutConfig
 
 __all__ = [
-    # re-exported (from proact.layout, proact.container): sim/episode.py imports them from here
-    "WORKER_VIEWPOINT",
     "AppliedEvents",
     "DoubleIntegrator",
     "EventTarget",
     "World",
     "apply_worker_events",
-    "robot_with_container",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -333,29 +330,7 @@ class World:
 
     def apply(self, events: Iterable[WorkerEvent], t: float) -> AppliedEvents:
         """Let the worker's `events` at time `t` [s] act on the world (grasp, drop, insert)."""
-        records: list[dict[str, Any]] = []
-        inserted: list[int] = []
-        commands: list[int] = []
-        for ev in events:
-            rec: dict[str, Any] = {
-                "t": t,
-                "kind": ev.kind,
-                "block": ev.block,
-                "surface": ev.surface,
-            }
-            if ev.kind == "grasp" and ev.block is not None:
-                rec["accepted"] = self.grasp(ev.block)
-            elif ev.kind == "drop" and ev.block is not None:
-                self.drop(ev.block)
-            elif ev.kind == "insert" and ev.block is not None:
-                ok = self.insert(ev.block)
-                rec["accepted"] = ok
-                if ok:
-                    inserted.append(ev.block)
-            elif ev.kind == "command" and ev.surface is not None:
-                commands.append(ev.surface)
-            records.append(rec)
-        return AppliedEvents(tuple(records), tuple(inserted), tuple(commands))
+        return apply_worker_events(self, events, t)
 
     @property
     def complete(self) -> bool:
