@@ -10,6 +10,7 @@ import proact
 
 SRC = Path(proact.__file__).resolve().parent
 
+
 def _pyplot_uses(path: Path) -> list[int]:
     """Lines that import pyplot (or pylab) or select a backend globally."""
     lines = []
