@@ -1,4 +1,4 @@
-"""The planner contract (`proact.sim.system.PlannerLike`), checked for every implementation.
+"""The planner contract (`proact.sim.system.Planner`), checked for every implementation.
 
 A planner is told the robot state, the goal (or None: keep the current one) and the human
 estimate once per control tick (`update(t, q, dq, goal, human)`) and serves the joint
@@ -26,14 +26,14 @@ from proact.planning import CFSPlanner, Replanner
 from proact.planning.demo import crossing_scene, upright_worker_keypoints
 from proact.robot.model import Robot
 from proact.sim.interpolate import InterpolationPlanner
-from proact.sim.system import PlannerLike
+from proact.sim.system import Planner
 
 SCENE = crossing_scene(0.3, swing=0.6, fixtures=False)
 ROBOT = SCENE.robot
 DT = 0.05  # [s] control tick of the rollouts
 TICKS = 160  # 8 s: every planner reaches the scene's goal well within it
 
-PLANNERS: dict[str, Callable[[Robot], PlannerLike]] = {
+PLANNERS: dict[str, Callable[[Robot], Planner]] = {
     "replanner-cfs": lambda robot: Replanner(CFSPlanner(robot)),
     "interpolation": lambda robot: InterpolationPlanner(robot),
 }
