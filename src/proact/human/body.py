@@ -24,6 +24,16 @@ circumference ~0.31 m (radius 0.05 m), forearm ~0.27 m (0.045 m), hand breadth ~
 (0.045 m, capsule length 0.10 m beyond the wrist so it reaches the fingertips), head breadth
 ~0.155 m and length ~0.20 m (radius 0.12 m around the neck-nose axis), chest depth ~0.25 m
 (torso radius 0.15 m around the neck-hip axis).
+
+Anthropometric ranges (`STATURE_RANGE`, `SEGMENT_RATIOS`, `segment_length_range`): the
+keypoint-to-keypoint distances of the rigid segments, as fractions of stature H, for the
+people the estimate is stated for (statures 1.50-2.00 m). Means after Drillis & Contini
+(Winter's table: upper arm 0.186 H, forearm 0.146 H, biacromial half-width ~0.13 H, shoulder to
+hip ~0.29 H, neck keypoint to nose ~0.115 H), widened by about +15 % for individual
+proportions and -35 % for where a keypoint detector puts a joint (recorded OpenPose upper arms
+are as short as 0.21 m). The perception filter uses them to
+judge whether a sighting can belong to a body (`proact.perception.bodyprior`) and to bound
+where an unseen keypoint can be.
 """
 
 from __future__ import annotations
@@ -37,7 +47,16 @@ from numpy.typing import ArrayLike, NDArray
 from proact.errors import BodyModelError
 from proact.geometry import Capsules
 
-__all__ = ["KEYPOINTS", "MIN_FOREARM", "PARTS", "BodyModel", "keypoint_index"]
+__all__ = [
+    "KEYPOINTS",
+    "MIN_FOREARM",
+    "PARTS",
+    "SEGMENT_RATIOS",
+    "STATURE_RANGE",
+    "BodyModel",
+    "keypoint_index",
+    "segment_length_range",
+]
 
 MIN_FOREARM = 0.02  # [m] shorter elbow-wrist distances give no hand direction
 
@@ -63,6 +82,33 @@ PARTS: tuple[str, ...] = (
     "l_hand",
 )
 _K = {n: i for i, n in enumerate(KEYPOINTS)}
+
+STATURE_RANGE: tuple[float, float] = (1.50, 2.00)  # [m] people the anthropometric ranges cover
+# Rigid segments of the keypoint skeleton: (lo, hi) keypoint distance as a fraction of stature.
+SEGMENT_RATIOS: dict[tuple[str, str], tuple[float, float]] = {
+    ("neck", "nose"): (0.08, 0.14),
+    ("neck", "r_shoulder"): (0.06, 0.14),
+    ("neck", "l_shoulder"): (0.06, 0.14),
+    ("neck", "mid_hip"): (0.22, 0.34),
+    ("r_shoulder", "r_elbow"): (0.12, 0.21),
+    ("r_elbow", "r_wrist"): (0.10, 0.17),
+    ("l_shoulder", "l_elbow"): (0.12, 0.21),
+    ("l_elbow", "l_wrist"): (0.10, 0.17),
+}
+
+
+def segment_length_range(
+    a: str, b: str, statures: tuple[float, float] = STATURE_RANGE
+) -> tuple[float, float]:
+    """(shortest, longest) distance [m] between keypoints `a` and `b` of one rigid segment
+    (`SEGMENT_RATIOS`, either order) over people of statures in `statures` [m]."""
+    ratio = SEGMENT_RATIOS.get((a, b)) or SEGMENT_RATIOS.get((b, a))
+    if ratio is None:
+        raise BodyModelError(
+            f"{a!r}-{b!r} is not a rigid segment; segments: {list(SEGMENT_RATIOS)}"
+        )
+    return ratio[0] * statures[0], ratio[1] * statures[1]
+
 
 # Keypoints each part is built from.
 _PART_KEYPOINTS: dict[str, tuple[str, ...]] = {
