@@ -1,17 +1,41 @@
 """The human state the controller acts on: capsules, their velocities and uncertainty bounds.
 
 A `HumanEstimate` is what perception hands to the safety controller and the planner each
-tick. Its guarantees (the contract the perception filter must honour):
+tick, for the time `stamp` it is asked for (ask for the time the command applies, e.g. now +
+the control period: the estimate is predicted to it). The contract (`check_estimate` checks the
+parts of it that one estimate can show; tests/perception measure the rest):
 
-- `capsules` holds only parts with a current estimate (names from `proact.human.body.PARTS`);
-  no NaN ever.
-- `vel_a`, `vel_b` (n, 3) [m/s] are the velocities of each capsule's axis end points.
-- `pos_bound` (n,) [m]: the true axis end points lie within this distance of the estimate;
-  `vel_bound` (n,) [m/s]: likewise for their velocities. The safety controller inflates the
-  capsules by `pos_bound` and takes the worst case over `vel_bound` (robust SSA).
-- `valid` is False when there is no usable estimate at all (no data for too long): the
-  safety controller must then act on the worst case (brake).
-- `stamp` [s] is the time the estimate refers to; `age` [s] how stale its newest data are.
+- **Validity.** `valid` is True when there is a usable estimate: a person has been tracked
+  (confirmed keypoints) since the filter started. With nothing seen at all it is False, with no
+  capsules, and `lost` is True.
+- **Every part, always.** While valid, every part of `proact.human.body.PARTS` of the tracked
+  person is present, whatever was seen: a part whose keypoints were never seen (e.g. the nose
+  occluded from the start) or are not believed yet is placed from the body model relative to
+  what is seen, with a bound that holds every body of stature 1.50-2.00 m
+  (`proact.perception.bodyprior`). Nothing is ever NaN or inf.
+- **Covering bounds.** The true capsule axis end points of each part lie within `pos_bound`
+  (n,) [m] of `safe_a`, `safe_b` (n, 3) [m], and their velocities within `vel_bound` (n,) [m/s]
+  of `vel_a`, `vel_b` (n, 3) [m/s], with the probability the filter states and the tests
+  measure (target 99.9 % per tick and part, over the simulated sensor's faults), as long as
+  the person moves within the modelled envelope (keypoint speed <= 2 m/s, acceleration
+  <= 25 m/s^2, segment lengths in the anthropometric ranges).
+- **Honest growth.** While no data arrive the bounds grow at that envelope and never shrink
+  (successive estimates at non-decreasing times): there is no timeout to "no human". `age` [s]
+  is the time since the newest accepted measurement; `lost` is True once it exceeds the
+  filter's `lost_after` (the control side's cue for its fail-safe retreat), while `valid` stays
+  True and the region keeps growing.
+- **Two centres.** `capsules` holds the planning centres: a smooth best estimate that does not
+  jump with a glitch, an occlusion or a body-model placement. The safety balls are `safe_a`,
+  `safe_b` + `pos_bound` (+ the capsule radius): the tightest balls known to hold the truth,
+  whose centres may lie elsewhere (e.g. on the neighbour keypoint of a long-hidden wrist, or
+  between an established track and a not yet confirmed re-acquisition). A safety controller uses
+  `safe_capsules` (or `for_safety()`); `plan_bound` is the covering radius around the planning
+  centres. By default (`safe_a`/`safe_b` not given) both are the same, as for ground truth.
+- **More than one person.** `person` (n,) numbers the person each capsule belongs to: 0 is the
+  tracked worker (part names as in `PARTS`), further people (a second person, or a ghost
+  skeleton that could not be ruled out) follow with names suffixed ``#1``, ``#2``, ... (e.g.
+  ``head#1``). A safety spec does not know those names, so they count as avoided with the
+  largest d_min. `parts(names)` keeps every person's parts of the named kinds.
 """
 
 from __future__ import annotations
@@ -21,9 +45,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from proact.errors import PerceptionError
 from proact.geometry import Capsules
+from proact.human.body import PARTS
 
-__all__ = ["HumanEstimate"]
+__all__ = ["HumanEstimate", "base_part", "check_estimate", "person_part"]
 
 FloatArray = NDArray[np.float64]
 
@@ -36,6 +62,16 @@ def _zeros() -> FloatArray:
     return np.zeros(0)
 
 
+def person_part(part: str, person: int) -> str:
+    """Capsule name of `part` of person `person` (0: the worker, plain name; else ``part#k``)."""
+    return part if person == 0 else f"{part}#{person}"
+
+
+def base_part(name: str) -> str:
+    """The part kind of a capsule name: ``"head#1"`` -> ``"head"``."""
+    return name.split("#", 1)[0]
+
+
 @dataclass(frozen=True)
 class HumanEstimate:
     """Human capsules with velocities and bounds at time `stamp` (see module docstring)."""
@@ -43,11 +79,15 @@ class HumanEstimate:
     capsules: Capsules = field(default_factory=Capsules.empty)
     vel_a: FloatArray = field(default_factory=_zeros3)  # (n, 3) [m/s]
     vel_b: FloatArray = field(default_factory=_zeros3)  # (n, 3) [m/s]
-    pos_bound: FloatArray = field(default_factory=_zeros)  # (n,) [m]
+    pos_bound: FloatArray = field(default_factory=_zeros)  # (n,) [m] around safe_a / safe_b
     vel_bound: FloatArray = field(default_factory=_zeros)  # (n,) [m/s]
     valid: bool = False
     stamp: float = 0.0  # [s]
     age: float = 0.0  # [s]
+    safe_a: FloatArray | None = None  # (n, 3) [m] safety-ball centres; None: capsules.a
+    safe_b: FloatArray | None = None  # (n, 3) [m]; None: capsules.b
+    lost: bool | None = None  # no data for longer than lost_after; None: `not valid`
+    person: NDArray[np.intp] | None = None  # (n,) person of each capsule; None: all 0
 
     def __post_init__(self) -> None:
         n = len(self.capsules)
@@ -55,6 +95,60 @@ class HumanEstimate:
             object.__setattr__(self, name, np.asarray(getattr(self, name), float).reshape(n, 3))
         for name in ("pos_bound", "vel_bound"):
             object.__setattr__(self, name, np.asarray(getattr(self, name), float).reshape(n))
+        for name, default in (("safe_a", self.capsules.a), ("safe_b", self.capsules.b)):
+            v = getattr(self, name)
+            object.__setattr__(
+                self, name, default if v is None else np.asarray(v, float).reshape(n, 3)
+            )
+        if self.lost is None:
+            object.__setattr__(self, "lost", not self.valid)
+        p = np.zeros(n, np.intp) if self.person is None else np.asarray(self.person, np.intp)
+        object.__setattr__(self, "person", p.reshape(n))
+
+    @property
+    def n_people(self) -> int:
+        """Number of people the estimate holds (0 when it holds no capsule)."""
+        assert self.person is not None
+        return int(self.person.max()) + 1 if self.person.size else 0
+
+    @property
+    def safe_capsules(self) -> Capsules:
+        """The capsules on the safety-ball centres (inflate by `pos_bound` to cover the truth)."""
+        assert self.safe_a is not None and self.safe_b is not None
+        if self.safe_a is self.capsules.a and self.safe_b is self.capsules.b:
+            return self.capsules
+        c = self.capsules
+        return Capsules(self.safe_a, self.safe_b, c.radius, c.names)
+
+    @property
+    def plan_bound(self) -> FloatArray:
+        """(n,) [m] covering radius around the planning centres `capsules`:
+        pos_bound + the distance from each planning end point to its safety centre."""
+        assert self.safe_a is not None and self.safe_b is not None
+        if self.safe_a is self.capsules.a and self.safe_b is self.capsules.b:
+            return self.pos_bound
+        da = np.linalg.norm(self.capsules.a - self.safe_a, axis=1)
+        db = np.linalg.norm(self.capsules.b - self.safe_b, axis=1)
+        return np.asarray(self.pos_bound + np.maximum(da, db))
+
+    def for_safety(self) -> HumanEstimate:
+        """This estimate with the safety-ball centres as its capsules (what a safety filter
+        that reads `capsules` and `pos_bound` should be given)."""
+        caps = self.safe_capsules
+        if caps is self.capsules:
+            return self
+        return HumanEstimate(
+            caps,
+            self.vel_a,
+            self.vel_b,
+            self.pos_bound,
+            self.vel_bound,
+            self.valid,
+            self.stamp,
+            self.age,
+            lost=self.lost,
+            person=self.person,
+        )
 
     @classmethod
     def exact(
@@ -79,20 +173,22 @@ class HumanEstimate:
 
     @classmethod
     def none(cls, stamp: float = 0.0, age: float = float("inf")) -> HumanEstimate:
-        """No usable estimate: the controller must act on the worst case."""
-        return cls(valid=False, stamp=stamp, age=age)
+        """No usable estimate (nothing tracked): the controller must act on the worst case."""
+        return cls(valid=False, stamp=stamp, age=age, lost=True)
 
     def parts(self, names: tuple[str, ...] | list[str]) -> HumanEstimate:
-        """The estimate restricted to the named parts that are present.
+        """The estimate restricted to the parts of the named kinds (of every person) present.
 
-        When every present part is named the estimate itself is returned (no copy: the
+        When every present part is kept the estimate itself is returned (no copy: the
         planner restricts an already restricted estimate every tick).
         """
         have = self.capsules.names or ()
         wanted = set(names)
-        idx = [i for i, n in enumerate(have) if n in wanted]
+        idx = [i for i, n in enumerate(have) if base_part(n) in wanted]
         if self.capsules.names is not None and len(idx) == len(have):
             return self
+        assert self.safe_a is not None and self.safe_b is not None and self.person is not None
+        same = self.safe_a is self.capsules.a and self.safe_b is self.capsules.b
         return HumanEstimate(
             self.capsules.subset(idx),
             self.vel_a[idx],
@@ -102,4 +198,56 @@ class HumanEstimate:
             self.valid,
             self.stamp,
             self.age,
+            None if same else self.safe_a[idx],
+            None if same else self.safe_b[idx],
+            self.lost,
+            self.person[idx],
         )
+
+
+def check_estimate(est: HumanEstimate, parts: tuple[str, ...] = PARTS) -> None:
+    """Raise `PerceptionError` naming every violated clause of the contract one estimate can
+    show (module docstring): finite arrays of consistent shapes, non-negative bounds, a finite
+    stamp and age >= 0, valid -> every part of `parts` of person 0 present once (and every
+    other person's too), not valid -> lost and no capsules, names unique."""
+    problems: list[str] = []
+    n = len(est.capsules)
+    arrays = {
+        "capsules.a": est.capsules.a,
+        "capsules.b": est.capsules.b,
+        "safe_a": est.safe_a,
+        "safe_b": est.safe_b,
+        "vel_a": est.vel_a,
+        "vel_b": est.vel_b,
+        "pos_bound": est.pos_bound,
+        "vel_bound": est.vel_bound,
+    }
+    for name, arr in arrays.items():
+        if arr is None or not np.isfinite(arr).all():
+            problems.append(f"{name} is not finite")
+    if (est.pos_bound < 0).any() or (est.vel_bound < 0).any():
+        problems.append("negative bound")
+    if not np.isfinite(est.stamp):
+        problems.append(f"stamp {est.stamp} is not finite")
+    if not est.age >= 0:
+        problems.append(f"age {est.age} is not >= 0")
+    names = est.capsules.names
+    if n and names is None:
+        problems.append("capsules have no names")
+    names = names or ()
+    if len(set(names)) != len(names):
+        problems.append(f"duplicate part names {names}")
+    if est.valid:
+        assert est.person is not None
+        for k in range(est.n_people):
+            want = {person_part(p, k) for p in parts}
+            missing = sorted(want - set(names))
+            if missing:
+                problems.append(f"valid estimate lacks parts {missing}")
+    else:
+        if n:
+            problems.append("invalid estimate holds capsules")
+        if not est.lost:
+            problems.append("invalid estimate is not lost")
+    if problems:
+        raise PerceptionError("HumanEstimate contract: " + "; ".join(problems))
