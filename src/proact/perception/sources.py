@@ -6,7 +6,10 @@ of NaN. Frames reach the filter late (latency), some never (drops), possibly out
 
 - `SimulatedSensor(config, rng)`: ground truth plus the faults seen in the recorded data:
   Gaussian noise, latency with jitter, whole-frame drops, missed keypoints (occlusions lasting a
-  few frames) and tracking glitches (a keypoint jumps 0.1-0.3 m for one or a few frames).
+  few frames) and tracking glitches (a keypoint jumps 0.1-0.3 m for one or a few frames); and,
+  off by default (for red-team tests), long skeleton dropouts (0.2-2 s), NaN/inf values, bad
+  first sightings (the first frames of a sighting offset by up to 3 m) and ghost skeletons (a
+  second skeleton 0.5-1 m away, listed before or after the worker's).
 - `RecordedSource`: replays a (T, 9, 3) array (e.g. `Recording.to_world()`) at its frame rate.
 - `read_openpose_json` / `read_openpose_sequence`: OpenPose's per-frame JSON output, either
   BODY_25 2-D keypoints back-projected with a given depth and camera intrinsics, or 3-D keypoints.
@@ -48,11 +51,14 @@ class RawFrame:
     """One sensor frame: `keypoints` (9, 3) [m] world frame (NaN rows = missing), `stamp` [s].
 
     `stamp` is the capture time; `arrival` [s] when the frame reached the consumer (>= stamp).
+    `others`: further skeletons (each (9, 3)) the detector found in the same image (a second
+    person, or a ghost); the order of people in a frame means nothing (`skeletons`).
     """
 
     stamp: float
     keypoints: FloatArray
     arrival: float = float("nan")
+    others: tuple[FloatArray, ...] = ()
 
     def __post_init__(self) -> None:
         k = np.asarray(self.keypoints, dtype=np.float64)
@@ -61,6 +67,19 @@ class RawFrame:
         object.__setattr__(self, "keypoints", k)
         if not np.isfinite(self.arrival):
             object.__setattr__(self, "arrival", float(self.stamp))
+        if self.others:
+            others = tuple(np.asarray(o, dtype=np.float64) for o in self.others)
+            for o in others:
+                if o.shape != (N_KP, 3):
+                    raise PerceptionError(
+                        f"RawFrame: other skeletons must be ({N_KP}, 3), got {o.shape}"
+                    )
+            object.__setattr__(self, "others", others)
+
+    @property
+    def skeletons(self) -> tuple[FloatArray, ...]:
+        """Every skeleton of the frame, (9, 3) each: `keypoints` first, then `others`."""
+        return (self.keypoints, *self.others)
 
 
 # --------------------------------------------------------------------------- simulated sensor
@@ -84,11 +103,31 @@ class SensorConfig(Config):
     jump_min: float = Field(0.1, ge=0.0)  # [m] glitch offset size, uniform in [min, max]
     jump_max: float = Field(0.3, ge=0.0)  # [m]
     jump_mean_frames: float = Field(1.5, ge=1.0)  # mean glitch length [frames]
+    # Red-team faults, off by default (no random draw is made for a fault that is off).
+    dropout_prob: float = Field(0.0, ge=0.0, le=1.0)  # per frame: the skeleton vanishes (NaN)
+    dropout_min: float = Field(0.2, ge=0.0)  # [s] dropout length, uniform in [min, max]
+    dropout_max: float = Field(2.0, ge=0.0)  # [s]
+    nonfinite_prob: float = Field(0.0, ge=0.0, le=1.0)  # per keypoint and frame: NaN or +-inf
+    bad_first_prob: float = Field(0.0, ge=0.0, le=1.0)  # a sighting starts with bad frames
+    bad_first_frames: int = Field(2, ge=1)  # frames of a bad first sighting
+    bad_first_min: float = Field(0.5, ge=0.0)  # [m] its offset, uniform in [min, max]
+    bad_first_max: float = Field(3.0, ge=0.0)  # [m]
+    ghost_prob: float = Field(0.0, ge=0.0, le=1.0)  # per frame: a ghost skeleton appears
+    ghost_min: float = Field(0.5, ge=0.0)  # [m] its horizontal distance, uniform in [min, max]
+    ghost_max: float = Field(1.0, ge=0.0)  # [m]
+    ghost_duration: float = Field(2.0, gt=0.0)  # [s]
+    ghost_first_prob: float = Field(0.5, ge=0.0, le=1.0)  # per frame: listed before the worker
 
     @model_validator(mode="after")
-    def _jump_range(self) -> SensorConfig:
-        if self.jump_max < self.jump_min:
-            raise ValueError("jump_max must be >= jump_min")
+    def _ranges(self) -> SensorConfig:
+        for lo, hi in (
+            ("jump_min", "jump_max"),
+            ("dropout_min", "dropout_max"),
+            ("bad_first_min", "bad_first_max"),
+            ("ghost_min", "ghost_max"),
+        ):
+            if getattr(self, hi) < getattr(self, lo):
+                raise ValueError(f"{hi} must be >= {lo}")
         return self
 
     @classmethod
@@ -113,6 +152,8 @@ class SensorTruth:
     dropped: bool
     missed: NDArray[np.bool_]  # (9,)
     jumped: NDArray[np.bool_]  # (9,)
+    faulty: bool = False  # a red-team fault (dropout, bad first sighting) hit the whole frame
+    ghost: FloatArray | None = None  # (9, 3) the ghost skeleton shown, if any
 
 
 @dataclass
@@ -135,12 +176,76 @@ class SimulatedSensor:
     _jump_left: NDArray[np.int64] = field(init=False)
     _jump_offset: FloatArray = field(init=False)
     _count: int = field(init=False, default=0)
+    _dropout_until: float = field(init=False, default=-np.inf)
+    _bad_left: int = field(init=False, default=0)
+    _bad_offset: FloatArray = field(init=False)
+    _sighting: bool = field(init=False, default=True)  # the next shown frame starts a sighting
+    _ghost_until: float = field(init=False, default=-np.inf)
+    _ghost_offset: FloatArray = field(init=False)
 
     def __post_init__(self) -> None:
         self._next_capture = self.t0
         self._miss_left = np.zeros(N_KP, dtype=np.int64)
         self._jump_left = np.zeros(N_KP, dtype=np.int64)
         self._jump_offset = np.zeros((N_KP, 3))
+        self._bad_offset = np.zeros((N_KP, 3))
+        self._ghost_offset = np.zeros(3)
+
+    def _red_team(
+        self, stamp: float, truth: FloatArray, meas: FloatArray
+    ) -> tuple[FloatArray, tuple[FloatArray, ...], bool, FloatArray | None]:
+        """The off-by-default faults applied to one frame's measurement `meas` (9, 3): returns
+        the worker's skeleton, the other skeletons, whether a fault hit the whole frame, and
+        the ghost. Draws nothing for a fault whose probability is 0."""
+        c, rng = self.config, self.rng
+        faulty = False
+        if c.dropout_prob > 0.0 and stamp >= self._dropout_until and rng.random() < c.dropout_prob:
+            self._dropout_until = stamp + rng.uniform(c.dropout_min, c.dropout_max)
+        if stamp < self._dropout_until:
+            meas = np.full((N_KP, 3), np.nan)
+            self._sighting = True
+            faulty = True
+        elif c.bad_first_prob > 0.0 and self._sighting:
+            self._sighting = False
+            if rng.random() < c.bad_first_prob:
+                self._bad_left = c.bad_first_frames
+                d = rng.normal(size=3)
+                d *= rng.uniform(c.bad_first_min, c.bad_first_max) / max(
+                    float(np.linalg.norm(d)), 1e-12
+                )
+                whole = rng.random() < 0.5  # the whole skeleton, else one keypoint
+                self._bad_offset = np.zeros((N_KP, 3))
+                if whole:
+                    self._bad_offset[:] = d
+                else:
+                    self._bad_offset[int(rng.integers(N_KP))] = d
+        if self._bad_left > 0 and not faulty:
+            self._bad_left -= 1
+            meas = meas + self._bad_offset
+            faulty = True
+        if c.nonfinite_prob > 0.0:
+            rows = np.flatnonzero(rng.random(N_KP) < c.nonfinite_prob)
+            if rows.size:  # one coordinate of the keypoint becomes NaN, +inf or -inf
+                meas = meas.copy()
+                cols = rng.integers(3, size=rows.size)
+                meas[rows, cols] = rng.choice(np.array([np.nan, np.inf, -np.inf]), size=rows.size)
+        others: tuple[FloatArray, ...] = ()
+        ghost = None
+        if c.ghost_prob > 0.0:
+            if stamp >= self._ghost_until and rng.random() < c.ghost_prob:
+                self._ghost_until = stamp + c.ghost_duration
+                ang = rng.uniform(0.0, 2.0 * np.pi)
+                dist = rng.uniform(c.ghost_min, c.ghost_max)
+                self._ghost_offset = dist * np.array([np.cos(ang), np.sin(ang), 0.0])
+            if stamp < self._ghost_until:
+                ghost = (
+                    truth + self._ghost_offset + rng.normal(0.0, max(c.noise_std, 1e-9), (N_KP, 3))
+                )
+                if rng.random() < c.ghost_first_prob:
+                    meas, others = ghost, (meas,)
+                else:
+                    others = (ghost,)
+        return meas, others, faulty, ghost
 
     def _durations(self, n: int, mean: float) -> NDArray[np.int64]:
         # Geometric lengths >= 1 frame with the given mean.
@@ -168,12 +273,15 @@ class SimulatedSensor:
         meas = np.asarray(truth, dtype=np.float64) + noise
         meas[jumped] += self._jump_offset[jumped]
         meas[missed] = np.nan
+        meas, others, faulty, ghost = self._red_team(stamp, np.asarray(truth, float), meas)
         if self.keep_history:
             self.history.append(
-                SensorTruth(stamp, np.array(truth, dtype=float), dropped, missed, jumped)
+                SensorTruth(
+                    stamp, np.array(truth, dtype=float), dropped, missed, jumped, faulty, ghost
+                )
             )
         if not dropped:
-            frame = RawFrame(stamp, meas, stamp + delay)
+            frame = RawFrame(stamp, meas, stamp + delay, others)
             heapq.heappush(self._queue, (frame.arrival, self._count, frame))
 
     def observe(self, t: float, keypoints_true: ArrayLike) -> list[RawFrame]:
