@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from proact.human.body import KEYPOINTS, PARTS, BodyModel, keypoint_index
-from proact.human.estimate import HumanEstimate
+from proact.human.estimate import HumanEstimate, check_estimate
 from proact.human.recorded import read_recording
 from proact.perception.filter import FilterConfig, KeypointFilter, KeypointState, part_geometry
 from proact.perception.sources import RawFrame, RecordedSource, SensorConfig, SimulatedSensor
@@ -37,22 +37,34 @@ POSE = np.array(
 
 
 def finite_estimate(est: HumanEstimate) -> bool:
-    arrays = (est.capsules.a, est.capsules.b, est.vel_a, est.vel_b, est.pos_bound, est.vel_bound)
+    arrays = [est.capsules.a, est.capsules.b, est.vel_a, est.vel_b, est.pos_bound, est.vel_bound]
+    arrays += [est.safe_a, est.safe_b]  # type: ignore[list-item]
     return all(np.isfinite(a).all() for a in arrays) and np.isfinite(est.stamp)
 
 
+def settled(cfg: FilterConfig | None = None, frames: int = 10) -> KeypointFilter:
+    """A filter that has tracked the still POSE for `frames` frames (stamps up to -DT)."""
+    f = KeypointFilter(cfg)
+    for i in range(frames):
+        f.update(RawFrame((i - frames) * DT, POSE))
+    assert f.tracked
+    return f
+
+
 def run_track(track: np.ndarray, *, latency: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """Feed noise-free frames with the right wrist on `track` (T, 3); per-frame wrist error
-    and bound of the estimate at capture time + latency."""
+    """Feed noise-free frames of the body moved rigidly with the right wrist on `track` (T, 3)
+    after a still start; per-frame wrist error of the safety ball's centre and its bound, at
+    capture time + latency."""
     f = KeypointFilter()
+    for i in range(10):
+        f.update(RawFrame((i - 10) * DT, POSE + (track[0] - POSE[WR])))
     err, bound = [], []
     for i, x in enumerate(track):
-        kp = POSE.copy()
-        kp[WR] = x
+        kp = POSE + (x - POSE[WR])
         f.update(RawFrame(i * DT, kp))
         s = f.keypoints(i * DT + latency)
         x_true = track[min(i + round(latency / DT), len(track) - 1)]
-        err.append(np.linalg.norm(s.position[WR] - x_true))
+        err.append(np.linalg.norm(s.safe[WR] - x_true))
         bound.append(s.pos_bound[WR])
     return np.array(err), np.array(bound)
 
@@ -69,12 +81,14 @@ def replay(keypoints: np.ndarray) -> tuple[KeypointFilter, list[HumanEstimate]]:
 
 @pytest.mark.parametrize("name", sorted(p.name for p in DATA.glob("*.txt")))
 def test_recorded_excerpts_pass_without_nan(name: str) -> None:
-    """Every recorded excerpt (NaN rows, zero shoulders, glitches) gives finite, valid estimates."""
+    """Every recorded excerpt (NaN rows, zero shoulders, glitches) gives finite estimates that
+    honour the contract, valid from the third frame on (a first sighting needs 3 frames)."""
     kp = read_recording(DATA / name).to_world()
     _, ests = replay(kp)
-    assert all(e.valid for e in ests)
+    assert all(e.valid for e in ests[2:])
     assert all(finite_estimate(e) for e in ests)
-    assert all(len(e.capsules) > 0 for e in ests)
+    for e in ests:
+        check_estimate(e)
 
 
 def test_nan_rows_are_held_with_a_growing_bound() -> None:
@@ -85,8 +99,10 @@ def test_nan_rows_are_held_with_a_growing_bound() -> None:
     assert "r_forearm" in during.capsules.names
     i0, i1 = before.capsules.index("r_forearm"), during.capsules.index("r_forearm")
     assert during.pos_bound[i1] > before.pos_bound[i0]
-    # Parts whose keypoints the recording never has (right shoulder) are left out.
-    assert "r_upper_arm" not in during.capsules.names and "torso" not in during.capsules.names
+    # Parts whose keypoints the recording never has (right shoulder, hip) are placed from the
+    # body model, with a bound of at least a segment.
+    for part in ("r_upper_arm", "torso"):
+        assert during.pos_bound[during.capsules.index(part)] > 0.1
 
 
 def test_recorded_glitches_are_rejected() -> None:
@@ -98,8 +114,9 @@ def test_recorded_glitches_are_rejected() -> None:
     assert f.stats.rejected.sum() >= 10
     raw = kp[:, WR]
     assert np.nanmax(np.linalg.norm(np.diff(raw, axis=0), axis=1)) / DT > 5.0
+    ests = ests[2:]
     j = [e.capsules.index("r_forearm") for e in ests]
-    w = np.array([e.capsules.b[i] for e, i in zip(ests, j, strict=True)])
+    w = np.array([e.safe_b[i] for e, i in zip(ests, j, strict=True)])  # type: ignore[index]
     r = np.array([e.pos_bound[i] for e, i in zip(ests, j, strict=True)])
     gap = np.linalg.norm(np.diff(w, axis=0), axis=1) - r[:-1] - r[1:]
     assert (gap <= 2.0 * DT + 1e-9).all()
@@ -123,7 +140,7 @@ def test_all_shared_recordings_pass_without_nan() -> None:
         f = KeypointFilter()
         for i in range(len(src)):
             f.update_all(src.frames_until(src.stamp(i)))
-            if i % every == 0:
+            if i % every == 0 and i >= 3:
                 est = f.estimate(src.stamp(i))
                 assert est.valid and finite_estimate(est), (path, i)
 
@@ -193,9 +210,10 @@ def coverage(seed: int, duration: float = 15.0) -> tuple[float, float]:
         a1, b1, _ = body.segments(kp[i + 1])
         a0, b0, _ = body.segments(kp[i - 1])
         idx = [PARTS.index(n) for n in est.capsules.names]
+        assert idx == list(range(len(PARTS)))
         e = np.maximum(
-            np.linalg.norm(est.capsules.a - a[idx], axis=1),
-            np.linalg.norm(est.capsules.b - b[idx], axis=1),
+            np.linalg.norm(est.safe_a - a[idx], axis=1),
+            np.linalg.norm(est.safe_b - b[idx], axis=1),
         )
         ev = np.maximum(
             np.linalg.norm(est.vel_a - (a1 - a0)[idx] / (2 * dt), axis=1),
@@ -221,10 +239,12 @@ def test_part_axes_agree_with_the_body_model() -> None:
     body = BodyModel(scale=1.1)
     f = KeypointFilter(body=body)
     for _ in range(20):
-        kp = POSE + rng.normal(0, 0.05, POSE.shape)
+        kp = POSE + rng.normal(0, 0.02, POSE.shape)
         f.reset()
-        f.update(RawFrame(0.0, kp))
-        s = f.keypoints(0.0)
+        for i in range(3):
+            f.update(RawFrame(i * DT, kp))
+        s = f.keypoints(2 * DT)
+        assert s.known.all() and np.array_equal(s.position, s.safe)
         a, b, r, *_ = part_geometry(s, body, 2.0)
         a_ref, b_ref, r_ref = body.segments(kp)
         np.testing.assert_allclose(a, a_ref, atol=1e-12)
@@ -238,15 +258,14 @@ def test_hand_tip_bound_covers_direction_error(age: float) -> None:
     and the bound is nearly attained (tight direction-error formula, and the e >= |d| case)."""
     rng = np.random.default_rng(4)
     body = BodyModel()
-    f = KeypointFilter()
-    f.update(RawFrame(0.0, POSE))
-    s = f.keypoints(age)  # older estimates: larger bounds
+    f = settled()
+    s = f.keypoints(-DT + age)  # older estimates: larger bounds
     _, b, _, pb, *_ = part_geometry(s, body, 2.0)
     h = PARTS.index("r_hand")
     el, wr = keypoint_index("r_elbow"), keypoint_index("r_wrist")
     worst = 0.0
     for k_try in range(2000):
-        kp = s.position.copy()
+        kp = s.safe.copy()
         for k in (el, wr):
             d = rng.normal(size=3)
             scale = 1.0 if k_try % 2 else rng.uniform() ** (1 / 3)  # surface or inside
@@ -299,8 +318,8 @@ def test_long_occlusion_is_bounded_by_the_rigid_forearm() -> None:
         kp[WR] = np.nan
         f.update(RawFrame(i * DT, kp))
         s = f.keypoints(i * DT)
-        assert np.linalg.norm(s.position[WR] - true_wrist) <= s.pos_bound[WR]
-    assert s.pos_bound[WR] <= 2 * L + s.pos_bound[el] + 0.02
+        assert np.linalg.norm(s.safe[WR] - true_wrist) <= s.pos_bound[WR]
+    assert s.pos_bound[WR] <= L + s.pos_bound[el] + 0.02  # a forearm from the elbow
     assert s.pos_bound[WR] < 0.7
     assert np.linalg.norm(s.position[WR] - s.position[el]) <= L + 0.02
     est = f.estimate(59 * DT)
@@ -338,7 +357,7 @@ def test_real_fast_move_is_followed_and_bounded_meanwhile() -> None:
     (rejections, then a tentative re-acquisition) the bound holds the truth."""
     n = 6  # 0.3 m at 2 m/s lasts 4.5 frames: the truth moves 6.7 cm per frame
     track = [POSE[WR] + [0, 0, min(0.3, 2.0 * DT * max(i - 29, 0))] for i in range(30 + n + 20)]
-    f = KeypointFilter()
+    f = settled()
     errs = []
     for i, x in enumerate(track):
         kp = POSE.copy()
@@ -346,7 +365,7 @@ def test_real_fast_move_is_followed_and_bounded_meanwhile() -> None:
         f.update(RawFrame(i * DT, kp))
         s = f.keypoints(i * DT)
         errs.append(np.linalg.norm(s.position[WR] - x))
-        assert errs[-1] <= s.pos_bound[WR]
+        assert np.linalg.norm(s.safe[WR] - x) <= s.pos_bound[WR]
     assert errs[-1] < 2e-3
 
 
@@ -362,27 +381,33 @@ def test_multi_frame_glitch_keeps_the_truth_in_the_bound() -> None:
             kp[WR] += [0.15, 0.0, 0.0]
         f.update(RawFrame(i * DT, kp))
         s = f.keypoints(i * DT)
-        assert np.linalg.norm(s.position[WR] - POSE[WR]) <= s.pos_bound[WR]
+        assert np.linalg.norm(s.safe[WR] - POSE[WR]) <= s.pos_bound[WR]
     assert np.linalg.norm(f.keypoints(59 * DT).position[WR] - POSE[WR]) < 5e-3
 
 
-def test_no_data_for_the_timeout_gives_no_estimate() -> None:
-    """Valid while data are fresher than the timeout; then HumanEstimate.none; valid again
-    as soon as data resume."""
-    cfg = FilterConfig(timeout=0.5)
+def test_no_data_is_lost_not_gone_and_the_region_keeps_growing() -> None:
+    """No timeout to "no human": with no data the estimate stays valid, every part present,
+    `lost` once the data are older than lost_after, and every bound keeps growing at the
+    speed envelope (2 m/s); not lost again as soon as data resume."""
+    cfg = FilterConfig(lost_after=0.5)
     f = KeypointFilter(cfg)
     for i in range(10):
-        assert f.step(i * DT, [RawFrame(i * DT, POSE)]).valid
+        est = f.step(i * DT, [RawFrame(i * DT, POSE)])
+        assert est.valid == (i >= 2)
+        assert est.lost == (i < 2)
     last = 9 * DT
-    assert f.estimate(last + 0.49).valid
-    assert f.estimate(last + 0.49).age == pytest.approx(0.49)
+    fresh = f.estimate(last + 0.49)
+    assert fresh.valid and not fresh.lost and fresh.age == pytest.approx(0.49)
     stale = f.estimate(last + 0.51)
-    assert not stale.valid and len(stale.capsules) == 0
-    assert stale.age == pytest.approx(0.51)
+    assert stale.valid and stale.lost and stale.age == pytest.approx(0.51)
+    check_estimate(stale)
+    later = f.estimate(last + 2.0)
+    assert (later.pos_bound - stale.pos_bound >= 2.0 * 1.49 - 1e-9).all()
     # All-NaN frames are no data either.
     f.update(RawFrame(last + 0.6, np.full((9, 3), np.nan)))
-    assert not f.estimate(last + 0.6).valid
-    assert f.step(last + 0.7, [RawFrame(last + 0.7, POSE)]).valid
+    assert f.estimate(last + 0.6).lost
+    back = f.step(last + 0.7, [RawFrame(last + 0.7, POSE)])
+    assert back.valid and not back.lost and back.age == 0.0
 
 
 def test_never_seen_filter_is_invalid() -> None:
@@ -390,11 +415,10 @@ def test_never_seen_filter_is_invalid() -> None:
 
 
 def test_late_frames_are_skipped_and_counted() -> None:
-    f = KeypointFilter()
-    f.update(RawFrame(1.0, POSE))
-    f.update(RawFrame(0.9, POSE + 0.05))
+    f = settled()
+    f.update(RawFrame(-5 * DT, POSE + 0.05))
     assert (f.stats.late == 1).all()
-    np.testing.assert_allclose(f.keypoints(1.0).position, POSE)
+    np.testing.assert_allclose(f.keypoints(0.0).position, POSE)
 
 
 @settings(max_examples=60, deadline=None)
@@ -425,8 +449,10 @@ def test_arbitrary_garbage_never_raises_and_never_gives_nan(
         f.update(RawFrame(stamp, np.asarray(values).reshape(9, 3)))
         est = f.estimate(t_query)
         assert finite_estimate(est)
+        check_estimate(est)
         for p in f.predict(t_query, [0.0, 0.1, 1.0]):
             assert finite_estimate(p)
+            check_estimate(p)
 
 
 # ------------------------------------------------------------------ prediction, determinism
@@ -437,9 +463,7 @@ def test_prediction_extrapolates_with_growing_bounds() -> None:
     and carry the validity and age of time t."""
     f = KeypointFilter()
     for i in range(40):
-        kp = POSE.copy()
-        kp[WR] += [0.0, i * DT, 0.0]
-        f.update(RawFrame(i * DT, kp))
+        f.update(RawFrame(i * DT, POSE + np.array([0.0, i * DT, 0.0])))  # the body walks sideways
     t = 39 * DT
     taus = [0.0, 0.1, 0.3, 1.0]
     preds = f.predict(t, taus)
@@ -447,7 +471,7 @@ def test_prediction_extrapolates_with_growing_bounds() -> None:
     assert np.all(np.diff(hand) > 0)
     for tau, p in zip(taus, preds, strict=True):
         assert p.valid and p.stamp == pytest.approx(t + tau) and p.age == pytest.approx(0.0)
-        wrist = p.capsules.b[p.capsules.index("r_forearm")]
+        wrist = p.safe_b[p.capsules.index("r_forearm")]  # type: ignore[index]
         truth = POSE[WR] + [0.0, 39 * DT + tau, 0.0]
         assert np.linalg.norm(wrist - truth) <= p.pos_bound[p.capsules.index("r_forearm")]
     w01 = preds[1].capsules.b[preds[1].capsules.index("r_forearm")]
@@ -502,6 +526,8 @@ def test_batched_prediction_equals_single_estimates() -> None:
             (p.vel_b, e.vel_b),
             (p.pos_bound, e.pos_bound),
             (p.vel_bound, e.vel_bound),
+            (p.safe_a, e.safe_a),
+            (p.safe_b, e.safe_b),
         ):
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
 
@@ -530,7 +556,7 @@ def test_degenerate_forearm_keeps_the_hand_with_a_covering_bound() -> None:
 
 
 def test_estimate_is_cached_until_the_next_update() -> None:
-    f = KeypointFilter()
+    f = settled()
     f.update(RawFrame(0.0, POSE))
     a = f.estimate(0.1)
     assert f.estimate(0.1) is a
@@ -556,7 +582,7 @@ def test_centres_stay_near_a_still_worker_through_the_default_sensor() -> None:
         s = f.keypoints(t)
         e = np.linalg.norm(s.position - POSE, axis=1)
         errors.append(e)
-        covered.append(e <= s.pos_bound)
+        covered.append(np.linalg.norm(s.safe - POSE, axis=1) <= s.pos_bound)
     err = np.asarray(errors)
     assert np.percentile(err, 99) < 0.07
     assert np.mean(err > 0.10) < 0.002
@@ -581,6 +607,8 @@ def test_an_unconfirmed_reacquisition_is_reported_at_the_anchor() -> None:
         assert i < 60
     s = f.keypoints((i - 1) * DT)
     np.testing.assert_allclose(s.position[WR], POSE[WR], atol=0.02)
-    assert s.pos_bound[WR] >= 0.25  # the glitched track is inside the bound
+    # The safety ball holds both the anchor and the glitched track.
+    assert np.linalg.norm(s.safe[WR] - POSE[WR]) <= s.pos_bound[WR]
+    assert np.linalg.norm(s.safe[WR] - jump[WR]) <= s.pos_bound[WR]
     f.update(RawFrame(i * DT, POSE))  # back to the anchor: switches back
     np.testing.assert_allclose(f.keypoints(i * DT).position[WR], POSE[WR], atol=0.02)

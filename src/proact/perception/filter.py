@@ -1,10 +1,12 @@
-"""Keypoint filter: raw, faulty frames -> the `HumanEstimate` the controller acts on.
+"""Keypoint filter: raw, faulty frames of one person -> the `HumanEstimate` the controller acts on.
 
 Input: `RawFrame`s (9, 3) [m] world frame, stamped with their capture time, possibly late, out
-of order, dropped, with NaN rows (missed keypoints) and glitches. Output at any query time t:
-a `HumanEstimate` (capsules per part via `BodyModel`, end-point velocities, `pos_bound`,
-`vel_bound`, `valid`, `stamp` = t, `age` = t - newest accepted capture), honouring the contract
-of `proact.human.estimate`: only parts with an estimate, never a NaN.
+of order, dropped, with NaN/inf rows (missed keypoints), glitches and bad first sightings.
+Output at any query time t (ask for the time the command applies, t_apply = now + the control
+period: the estimate is predicted to it, so sensor latency and the period are compensated):
+a `HumanEstimate` honouring the contract of `proact.human.estimate` (every part present
+while tracked, covering bounds that grow honestly, `age`, `lost`, planning centres apart from
+safety balls). One person; `proact.perception.multi.PeopleTracker` runs one filter per person.
 
 Estimator (per keypoint, the three axes independent with the same 2 x 2 covariance):
 a constant-velocity Kalman filter with white-acceleration process noise of spectral density
@@ -13,57 +15,65 @@ a constant-velocity Kalman filter with white-acceleration process noise of spect
 stamp difference). The estimated velocity is projected onto |v| <= v_max (a convex set holding
 the truth, so the projection never moves the estimate away from it).
 
-Physical assumptions (documented limits of the guarantee):
+Physical envelope (documented limits of the guarantee):
 - speed: no keypoint moves faster than `v_max` = 2.0 m/s (ISO 13855's hand/arm approach speed
   K = 2000 mm/s; on six glitch-free recorded trials the frame-to-frame wrist speed has
   p95 0.39, p99.9 1.5 and max 2.3 m/s, the max including measurement noise);
 - acceleration: no keypoint accelerates faster than `a_max` = 25 m/s^2 (fast point-to-point
-  reaches peak near 10-15 m/s^2; minimum-jerk reach of 0.4 m in 0.4 s: 14 m/s^2).
+  reaches peak near 10-15 m/s^2; minimum-jerk reach of 0.4 m in 0.4 s: 14 m/s^2);
+- body: segment lengths within `proact.human.body.SEGMENT_RATIOS` x stature, 1.50-2.00 m.
 
-Bounds. At each accepted update the filter sets the position bound b = n_sigma sqrt(P_pp) +
-`pos_margin` and velocity bound bv = n_sigma sqrt(P_vv) + `vel_margin` (capped by v_max + |v|,
-true for any speed <= v_max). At a later time t (tau = t - t_update: latency, drops, misses),
-the keypoint is reported in the smallest of three balls:
+Balls. At each accepted update the filter sets the position bound b = n_sigma sqrt(P_pp) +
+`pos_margin` and velocity bound bv = n_sigma_vel sqrt(P_vv) + `vel_margin` (capped by v_max +
+|v|, true for any speed <= v_max). At a later time t (tau = t - t_update: latency, the control
+period, drops, misses) the keypoint's own ball is the smallest of three:
   A (model):            centre x + v tau, radius n_sigma sqrt(P_pp(tau)) + pos_margin, the
                         Kalman prediction's own spread; trusted only for tau <= `model_horizon`;
   B (acceleration bound): centre x + v tau, radius b + bv tau + a_max tau^2 / 2;
   C (speed bound, "hold"): centre x,        radius b + v_max tau.
 A or B win for short gaps (latency compensation by prediction), C for long ones (hold the last
 estimate and grow the bound with max human speed x time). The velocity bound is the smallest
-of n_sigma sqrt(P_vv(tau)) + vel_margin (tau <= model_horizon), bv + a_max tau and v_max + |v|.
-Capsule end-point bounds follow from the keypoint bounds of the part (linear for head, torso
-and arms; the hand's far end adds hand_length x the largest direction error of the forearm,
-2 sin(arcsin(e / |d|) / 2) for a forearm d known to within e).
-With the default sensor (1 cm noise, 50 ms latency, drops, occlusions, glitches) the bounds
-hold the truth in > 99 % of ticks (tests/perception/test_filter.py measures it).
+of n_sigma_vel sqrt(P_vv(tau)) + vel_margin (tau <= model_horizon), bv + a_max tau and v_max + |v|.
+n_sigma, n_sigma_vel, q and the margins are calibrated so that the balls hold the truth in
+>= 99.9 % of (tick, part) over the simulated faults (tests/perception/test_coverage.py).
 
-Gating (jump rejection): a measurement z is accepted only if its innovation is within
-`gate_sigmas` standard deviations of the prediction AND z lies in both physical balls B and C
-(widened by `gate_sigmas` x `meas_std`). Otherwise it is impossible (e.g. a wrist 0.3 m away
-one 33 ms frame later) or implausible, and is rejected and counted. Rejected or missing
-keypoints are held: their balls keep growing, so a real motion the gate missed is accepted as
-soon as it is reachable. Such a contested re-acquisition (accepted after rejections) may itself
-be a lasting glitch, so the old track is kept as an anchor for `confirm_frames` accepted frames:
-meanwhile the reported keypoint stays centred on the anchor (so a controller that uses the
-centre alone does not jump with a glitch) and its ball also covers the new track's ball, and a
-measurement back near the anchor switches back to it. Thus a multi-frame glitch costs a larger
-bound, not a wrong one, and the centre moves to the new track only once it is confirmed.
+Body model (`proact.perception.bodyprior`). Every keypoint also lies within any other
+keypoint's ball grown by the body's longest chain of segments between them: the learnt segment
+lengths (longest seen, once `segment_min_samples` confirmed pairs) where known, else the
+anthropometric maxima. The safety ball of a keypoint is the smallest of these (`reach_balls`),
+so a wrist hidden for a second stays within a forearm of its seen elbow, and a keypoint never
+seen (the nose occluded from the start) is within reach of what is seen: every keypoint, and so
+every part, is present while anything is tracked. Planning centres stay smooth: a hidden
+keypoint's is pulled onto the bone's reach from its neighbour (in the held direction), a never
+seen one is placed as in the nominal upright pose (`bodyprior.TEMPLATE`) from its neighbour.
 
-Rigid segments: the filter learns the longest length seen of each skeleton segment (neck-nose,
-neck-shoulders, neck-hip, upper arms, forearms) from confirmed, simultaneously updated
-keypoint pairs. Once a length L has `segment_min_samples` samples, the truth of a keypoint also
-lies within its neighbour's ball grown by L (+ pos_margin): a wrist hidden behind the container
-for a second stays within a forearm of its seen elbow instead of within 2 m of where it was
-last seen. Its centre is then pulled onto the bone's reach from the neighbour (at most L from
-it, in the held direction), and its radius is the smaller of the two balls seen from there
-(at most 2 L plus the neighbour's radius). (Assumes the true segment lengths do not grow.)
+Gating. A measurement is used only if it is plausible for the body (`bodyprior.plausible_rows`:
+within `max_range` of the origin, within reach of every established keypoint's ball, and the
+frame consistent with itself) and, for an established keypoint, its innovation is within
+`gate_sigmas` standard deviations of the prediction AND it lies in balls B and C (widened by
+`gate_sigmas` x `meas_std`). Otherwise it is impossible (a wrist 0.3 m away one 33 ms frame
+later) or implausible, and is rejected and counted; the keypoint is held, its balls keep
+growing, so a real motion the gate missed is accepted as soon as it is reachable. Such a
+contested re-acquisition (accepted after rejections) may itself be a lasting glitch, so the old
+track is kept as an anchor for `confirm_frames` accepted frames: meanwhile the planning centre
+stays on the anchor and the safety ball is the smallest ball holding both tracks' balls; a
+measurement back near the anchor switches back to it.
 
-Validity: when no keypoint has been accepted for `timeout` [s] (or never), the estimate is
-`HumanEstimate.none` (valid=False): the safety controller must act on the worst case.
-A keypoint never seen leaves its parts out (nothing is invented); one seen before is held.
+First sightings. A keypoint's first plausible sighting starts a track that is believed only
+after `init_frames` consecutive consistent frames; a sighting out of its gate restarts it
+(a bad first sighting, even a whole skeleton 3 m off for a frame or two, is replaced, never
+held against the truth). Until then the keypoint gets the body-model ball from the established
+ones. With no established keypoint at all the estimate is `HumanEstimate.none` (valid=False).
 
-`predict(t, taus)` gives the capsules at t + tau with bounds (the same balls, evaluated later),
-for the planner; validity and age are those at t.
+Staleness. There is no timeout: once a person is tracked the estimate stays valid and its balls
+keep growing at the envelope while no data arrive (successive estimates at non-decreasing times
+within one data epoch never shrink a part's bound: the filter keeps the largest bound it has
+reported since the last accepted measurement, a larger ball around a covering centre still
+covering). `age` is the time since the newest accepted measurement and `lost` is set once it
+exceeds `lost_after` [s]: the control side's cue for its fail-safe.
+
+`predict(t, taus)` gives the estimates at t + tau with bounds (the same balls, evaluated later),
+for the planner; validity, age and lost are those at t.
 """
 
 from __future__ import annotations
@@ -79,36 +89,27 @@ from proact.config import Config
 from proact.geometry import Capsules
 from proact.human.body import KEYPOINTS, PARTS, BodyModel, keypoint_index
 from proact.human.estimate import HumanEstimate
+from proact.perception.bodyprior import (
+    ANTHRO_MAX,
+    SKELETON_EDGES,
+    path_lengths,
+    plausible_rows,
+    reach_balls,
+    template_centres,
+)
 from proact.perception.sources import RawFrame
 
-__all__ = ["FilterConfig", "FilterStats", "KeypointFilter", "KeypointState"]
+__all__ = ["FilterConfig", "FilterStats", "KeypointFilter", "KeypointState", "part_geometry"]
 
 FloatArray = NDArray[np.float64]
 N_KP = len(KEYPOINTS)
 _K = {n: keypoint_index(n) for n in KEYPOINTS}
+_EDGES = SKELETON_EDGES  # rigid segments of the keypoint skeleton, as row pairs (8, 2)
 
 
 def _norm(x: FloatArray) -> FloatArray:
     """Norms over the last axis: (..., 3) -> (...)."""
     return np.asarray(np.sqrt(np.einsum("...i,...i->...", x, x)))
-
-
-# Rigid segments of the keypoint skeleton (BODY_25 upper body), as row pairs.
-_EDGES = np.array(
-    [
-        [_K[a], _K[b]]
-        for a, b in (
-            ("neck", "nose"),
-            ("neck", "r_shoulder"),
-            ("neck", "l_shoulder"),
-            ("neck", "mid_hip"),
-            ("r_shoulder", "r_elbow"),
-            ("r_elbow", "r_wrist"),
-            ("l_shoulder", "l_elbow"),
-            ("l_elbow", "l_wrist"),
-        )
-    ]
-)
 
 
 class FilterConfig(Config):
@@ -118,20 +119,28 @@ class FilterConfig(Config):
     process_psd: float = Field(1.0, gt=0.0)  # [m^2/s^3] white-acceleration spectral density
     v_max: float = Field(2.0, gt=0.0)  # [m/s] max keypoint speed
     a_max: float = Field(25.0, gt=0.0)  # [m/s^2] max keypoint acceleration
-    n_sigma: float = Field(3.5, gt=0.0)  # bound = n_sigma x std (+ margin)
+    n_sigma: float = Field(3.5, gt=0.0)  # position bound = n_sigma x std (+ margin)
+    n_sigma_vel: float = Field(3.5, gt=0.0)  # velocity bound = n_sigma_vel x std (+ margin)
     pos_margin: float = Field(0.01, ge=0.0)  # [m] model-error allowance on position bounds
     vel_margin: float = Field(0.1, ge=0.0)  # [m/s] same for velocity bounds
     gate_sigmas: float = Field(4.5, gt=0.0)  # measurement-noise allowance of the gate [x meas_std]
     model_horizon: float = Field(0.15, ge=0.0)  # [s] longest gap over which ball A is trusted
     confirm_frames: int = Field(3, ge=1)  # accepted frames that confirm a contested re-acquisition
-    timeout: float = Field(0.5, gt=0.0)  # [s] no accepted data this long -> valid=False
+    init_frames: int = Field(3, ge=1)  # consecutive consistent frames that confirm a new track
+    lost_after: float = Field(0.5, gt=0.0)  # [s] no accepted data this long -> lost (still valid)
     segment_min_samples: int = Field(10, ge=1)  # fresh pairs before a segment length is used
-    use_segment_caps: bool = True  # bound a held keypoint by its neighbour + segment length
+    # Bound a seen keypoint by its neighbours' balls + the body's reach (off: only keypoints
+    # with no ball of their own get one from the body model).
+    use_segment_caps: bool = True
+    plausibility_tol: float = Field(0.05, ge=0.0)  # [m] slack of the body-plausibility gate
+    max_range: float = Field(10.0, gt=0.0)  # [m] farther from the origin: not a keypoint
 
 
 @dataclass
 class FilterStats:
-    """Counters per keypoint (9,): accepted, rejected (implausible jumps), missing, late."""
+    """Counters per keypoint (9,): accepted, rejected (implausible jumps or bodies), missing,
+    late, implausible (for the body model; also counted as rejected), restarted (a track not
+    yet believed restarted at a measurement outside its gate)."""
 
     frames: int = 0
     bad_stamps: int = 0
@@ -139,19 +148,33 @@ class FilterStats:
     rejected: NDArray[np.int64] = field(default_factory=lambda: np.zeros(N_KP, np.int64))
     missing: NDArray[np.int64] = field(default_factory=lambda: np.zeros(N_KP, np.int64))
     late: NDArray[np.int64] = field(default_factory=lambda: np.zeros(N_KP, np.int64))
+    implausible: NDArray[np.int64] = field(default_factory=lambda: np.zeros(N_KP, np.int64))
+    restarted: NDArray[np.int64] = field(default_factory=lambda: np.zeros(N_KP, np.int64))
 
 
 @dataclass(frozen=True)
 class KeypointState:
-    """Per-keypoint estimate at one time: centres (9, 3) [m], bounds (9,) [m], velocities
-    (9, 3) [m/s], velocity bounds (9,) [m/s]; `known` (9,) marks keypoints ever seen (rows of
-    unknown keypoints are NaN)."""
+    """Per-keypoint estimate at one time: planning centres `position` (9, 3) [m], safety balls
+    `safe_position` (9, 3) [m] + `pos_bound` (9,) [m] (hold the truth), velocities (9, 3) [m/s]
+    and their bounds (9,) [m/s]; `known` (9,) marks keypoints with an estimate (all of them
+    while a person is tracked; rows of the others are NaN). `safe_position` None: `position`."""
 
     position: FloatArray
     pos_bound: FloatArray
     velocity: FloatArray
     vel_bound: FloatArray
     known: NDArray[np.bool_]
+    safe_position: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        if self.safe_position is None:
+            object.__setattr__(self, "safe_position", self.position)
+
+    @property
+    def safe(self) -> FloatArray:
+        """`safe_position`, typed."""
+        assert self.safe_position is not None
+        return self.safe_position
 
 
 @dataclass
@@ -209,22 +232,37 @@ class _Prediction:
 _PRED_FIELDS = tuple(_Prediction.__dataclass_fields__)
 
 
-class KeypointFilter:
-    """Per-keypoint constant-velocity Kalman filter with physical gating and growing bounds.
+@dataclass(frozen=True)
+class _Balls:
+    """Per-keypoint output arrays over query times (H, 9, ...) (see `KeypointState`)."""
 
-    `update(frame)` takes one `RawFrame`; `estimate(t)` returns the `HumanEstimate` at `t` [s];
-    `predict(t, taus)` the estimates at t + tau. Deterministic (no randomness).
+    plan: FloatArray  # (H, 9, 3)
+    safe: FloatArray  # (H, 9, 3)
+    radius: FloatArray  # (H, 9), inf: no ball
+    vel: FloatArray  # (H, 9, 3)
+    r_vel: FloatArray  # (H, 9)
+
+
+class KeypointFilter:
+    """Per-keypoint constant-velocity Kalman filter with body-model gating and growing bounds.
+
+    `update(frame)` takes one `RawFrame`; `estimate(t)` returns the `HumanEstimate` at `t` [s]
+    (now, or the time the command applies); `predict(t, taus)` the estimates at t + tau.
+    Deterministic (no randomness).
     """
 
     def __init__(self, config: FilterConfig | None = None, body: BodyModel | None = None) -> None:
         self.config = config or FilterConfig()
         self.body = body or BodyModel()
         self._radius = np.array([self.body.radius(part) for part in PARTS])  # (8,) [m]
+        self._radius.flags.writeable = False
         self.reset()
 
     def reset(self) -> None:
         """Forget everything (no keypoint known, stats cleared)."""
-        self._known = np.zeros(N_KP, dtype=bool)
+        self._known = np.zeros(N_KP, dtype=bool)  # a track exists (maybe not believed yet)
+        self._conf = np.zeros(N_KP, dtype=bool)  # the track is believed (confirmed)
+        self._init_n = np.zeros(N_KP, dtype=np.int64)  # consistent frames of an unconfirmed track
         self._trk = _Track.empty()  # the current hypothesis
         self._anc = _Track.empty()  # the anchor: the track before a contested re-acquisition
         self._tentative = np.zeros(N_KP, dtype=np.int64)  # accepted frames left to confirm
@@ -234,10 +272,56 @@ class KeypointFilter:
         self._streak = np.zeros(N_KP, dtype=np.int64)  # consecutive rejections
         self._seg_len = np.zeros(len(_EDGES))  # [m] longest segment length seen
         self._seg_n = np.zeros(len(_EDGES), dtype=np.int64)  # fresh samples of it
+        self._paths_cache: tuple[bytes, FloatArray] | None = None
         self.stats = FilterStats()
         self.last_rejected = np.zeros(N_KP, dtype=bool)
+        self._version = 0  # bumped whenever a track changes (a new data epoch)
+        self._floor: tuple[int, float, FloatArray, FloatArray] | None = None
         self._cache: tuple[tuple[float, int], HumanEstimate] | None = None
         self._kp_cache: tuple[tuple[float, int], KeypointState] | None = None
+
+    # ------------------------------------------------------------------ state
+
+    @property
+    def tracked(self) -> bool:
+        """A person is tracked: some keypoint's track is confirmed."""
+        return bool(self._conf.any())
+
+    @property
+    def confirmed(self) -> NDArray[np.bool_]:
+        """(9,) keypoints whose track is believed."""
+        return self._conf.copy()
+
+    @property
+    def newest_stamp(self) -> float:
+        """[s] stamp of the newest accepted measurement of a confirmed keypoint (-inf if none)."""
+        return float(self._trk.t[self._conf].max()) if self._conf.any() else -np.inf
+
+    @property
+    def tentative(self) -> NDArray[np.bool_]:
+        """(9,) keypoints whose last re-acquisition after rejected frames is not yet confirmed."""
+        return np.asarray(self._tentative > 0)
+
+    def age(self, t: float) -> float:
+        """[s] time since the newest accepted measurement at `t` (inf when nothing tracked)."""
+        newest = self.newest_stamp
+        return max(t - newest, 0.0) if np.isfinite(newest) else float("inf")
+
+    def _paths(self) -> FloatArray:
+        """(9, 9) [m] longest keypoint distances of this body: learnt segment lengths (+ margin,
+        at most the anthropometric maxima) where known, else the maxima."""
+        usable = self._seg_n >= self.config.segment_min_samples
+        if not self.config.use_segment_caps:
+            usable = np.zeros_like(usable)
+        edge = np.where(
+            usable, np.minimum(self._seg_len + self.config.pos_margin, ANTHRO_MAX), ANTHRO_MAX
+        )
+        key = edge.tobytes()
+        if self._paths_cache is None or self._paths_cache[0] != key:
+            P = path_lengths(edge)
+            P.flags.writeable = False
+            self._paths_cache = (key, P)
+        return self._paths_cache[1]
 
     # ------------------------------------------------------------------ prediction
 
@@ -261,7 +345,7 @@ class KeypointFilter:
         r_a = c.n_sigma * np.sqrt(p00) + c.pos_margin
         r_b = b + bv * tau + (0.5 * c.a_max) * tau2
         r_c = b + c.v_max * tau
-        r_va = np.where(tau <= c.model_horizon, c.n_sigma * np.sqrt(p11) + c.vel_margin, np.inf)
+        r_va = np.where(tau <= c.model_horizon, c.n_sigma_vel * np.sqrt(p11) + c.vel_margin, np.inf)
         r_vel = np.minimum(np.minimum(r_va, bv + c.a_max * tau), c.v_max + _norm(v))
         return _Prediction(tau, x, p00, p01, p11, r_a, r_b, x0, r_c, r_vel)
 
@@ -290,7 +374,8 @@ class KeypointFilter:
     # ------------------------------------------------------------------ update
 
     def update(self, frame: RawFrame) -> None:
-        """Take one frame; NaN rows, late frames and implausible jumps are handled, never raised."""
+        """Take one frame (its first skeleton); NaN/inf rows, late frames, implausible sightings
+        and jumps are handled, never raised."""
         c = self.config
         st = self.stats
         trk = self._trk
@@ -303,24 +388,80 @@ class KeypointFilter:
         z = frame.keypoints
         finite = np.isfinite(z).all(axis=1)
         st.missing += ~finite
-        R = c.meas_std**2
-        # First sighting: position = measurement, velocity unknown (|v| <= v_max).
-        new = np.flatnonzero(finite & ~self._known)
-        if new.size:
-            self._known[new] = True
-            trk.t[new] = t_m
-            trk.x[new] = z[new]
-            trk.v[new] = 0.0
-            trk.P[new] = np.array([[R, 0.0], [0.0, (c.v_max / c.n_sigma) ** 2]])
-            self._set_bounds(trk, new)
-            st.accepted[new] += 1
-        old = finite & self._known
-        old[new] = False
-        late = old & (t_m <= trk.t)
+        late = finite & self._known & (t_m <= trk.t)
         st.late += late
-        idx = np.flatnonzero(old & ~late)
-        if idx.size == 0:
+        rows = finite & ~late
+        if not rows.any():
             return
+        # Body plausibility: against the believed keypoints' own balls at t_m, and in-frame.
+        ref = self._own_balls(np.array([t_m]))
+        plaus = plausible_rows(
+            z, rows, ref.safe[0], ref.radius[0], self._paths(), c.plausibility_tol,
+            max_range=c.max_range,
+        )  # fmt: skip
+        bad = rows & ~plaus
+        if bad.any():
+            st.implausible += bad
+            st.rejected += bad & self._conf
+            self._streak[bad & self._conf] += 1
+            self.last_rejected |= bad & self._conf
+            self._init_n[bad & ~self._conf] = 0  # an unbelieved track must start over
+        rows &= plaus
+        changed = self._update_unconfirmed(t_m, z, rows & ~self._conf)
+        idx = np.flatnonzero(rows & self._conf)
+        if idx.size:
+            changed |= self._update_confirmed(t_m, z, idx)
+        if changed:
+            self._version += 1
+
+    def _init_rows(self, t_m: float, z: FloatArray, rows: NDArray[np.intp]) -> None:
+        """Start tracks at the measurements: position = z, velocity unknown (|v| <= v_max)."""
+        c, trk = self.config, self._trk
+        trk.t[rows] = t_m
+        trk.x[rows] = z[rows]
+        trk.v[rows] = 0.0
+        trk.P[rows] = np.array([[c.meas_std**2, 0.0], [0.0, (c.v_max / c.n_sigma) ** 2]])
+        self._set_bounds(trk, rows)
+
+    def _update_unconfirmed(self, t_m: float, z: FloatArray, rows: NDArray[np.bool_]) -> bool:
+        """First sightings and tracks not yet believed: start, follow within the gate, restart
+        outside it; believed after `init_frames` consecutive consistent frames."""
+        if not rows.any():
+            return False
+        st = self.stats
+        new = rows & ~self._known
+        old = np.flatnonzero(rows & self._known)
+        follow = np.zeros(N_KP, dtype=bool)
+        if old.size:
+            ok = self._gate(self._predict(self._trk, old, t_m), z[old])
+            follow[old[ok]] = True
+            restart = old[~ok]
+            st.restarted[restart] += 1
+            self._init_n[restart] = 0
+            new[restart] = True
+        start = np.flatnonzero(new | (follow & (self._init_n == 0)))
+        if start.size:
+            self._known[start] = True
+            self._init_rows(t_m, z, start)
+            self._init_n[start] = 1
+        cont = np.flatnonzero(follow & (self._init_n > 0))
+        cont = cont[~np.isin(cont, start)]
+        if cont.size:
+            self._kalman(t_m, z, cont, self._predict(self._trk, cont, t_m))
+            self._init_n[cont] += 1
+        st.accepted[rows] += 1
+        done = rows & (self._init_n >= self.config.init_frames)
+        if done.any():
+            self._conf[done] = True
+            self._streak[done] = 0
+            self._tentative[done] = 0
+        return True
+
+    def _update_confirmed(self, t_m: float, z: FloatArray, idx: NDArray[np.intp]) -> bool:
+        """Gate, anchors and the Kalman update of believed keypoints `idx`."""
+        c = self.config
+        st = self.stats
+        trk = self._trk
         pr = self._predict(trk, idx, t_m)
         ok = self._gate(pr, z[idx])
         # A keypoint still confirming a contested re-acquisition may jump back to its anchor.
@@ -350,15 +491,22 @@ class KeypointFilter:
         self.last_rejected[rej] = True
         acc = idx[accepted]
         if acc.size == 0:
-            return
+            return False
         fresh = contested | back
         confirming = acc[(self._tentative[acc] > 0) & ~fresh[accepted]]
         self._tentative[confirming] -= 1
         self._streak[acc] = 0
         if back.any():  # swapped rows: predict again from the restored track
             pr = self._predict(trk, idx, t_m)
-        pr = self._take(pr, accepted)
-        # Update (the same scalar gain on each axis).
+        self._kalman(t_m, z, acc, self._take(pr, accepted))
+        st.accepted[acc] += 1
+        self._learn_segments(acc)
+        return True
+
+    def _kalman(self, t_m: float, z: FloatArray, acc: NDArray[np.intp], pr: _Prediction) -> None:
+        """Kalman update of rows `acc` with their prediction `pr` (the same gain on each axis)."""
+        c, trk = self.config, self._trk
+        R = c.meas_std**2
         s = pr.p00 + R
         k0, k1 = pr.p00 / s, pr.p01 / s
         innov = z[acc] - pr.x
@@ -373,15 +521,13 @@ class KeypointFilter:
         trk.P[acc, 1, 1] = pr.p11 - k1 * pr.p01
         trk.t[acc] = t_m
         self._set_bounds(trk, acc)
-        st.accepted[acc] += 1
-        self._learn_segments(acc)
 
     def _learn_segments(self, acc: NDArray[np.intp]) -> None:
         """Longest length of each segment whose two keypoints were both just updated (and
         are confirmed): a rigid bone is at most this long (+ pos_margin)."""
         fresh = np.zeros(N_KP, dtype=bool)
         fresh[acc] = True
-        fresh &= self._tentative == 0
+        fresh &= (self._tentative == 0) & self._conf
         both = fresh[_EDGES[:, 0]] & fresh[_EDGES[:, 1]]
         if both.any():
             e = _EDGES[both]
@@ -393,7 +539,7 @@ class KeypointFilter:
         c = self.config
         trk.b[idx] = c.n_sigma * np.sqrt(trk.P[idx, 0, 0]) + c.pos_margin
         cap = c.v_max + _norm(trk.v[idx])
-        trk.bv[idx] = np.minimum(c.n_sigma * np.sqrt(trk.P[idx, 1, 1]) + c.vel_margin, cap)
+        trk.bv[idx] = np.minimum(c.n_sigma_vel * np.sqrt(trk.P[idx, 1, 1]) + c.vel_margin, cap)
 
     def update_all(self, frames: Iterable[RawFrame]) -> None:
         """`update` each frame in turn."""
@@ -405,7 +551,75 @@ class KeypointFilter:
         self.update_all(frames)
         return self.estimate(t)
 
-    # ------------------------------------------------------------------ output
+    # ------------------------------------------------------------------ keypoint balls
+
+    def _own_balls(self, t: FloatArray) -> _Balls:
+        """The believed keypoints' own balls at the times `t` (H,) (no body model; inf radius
+        for the other rows), with the tentative re-acquisitions merged with their anchors."""
+        lead = np.shape(t)
+        idx = np.flatnonzero(self._conf)
+        plan = np.zeros((*lead, N_KP, 3))
+        safe = np.zeros((*lead, N_KP, 3))
+        rad = np.full((*lead, N_KP), np.inf)
+        vel = np.zeros((*lead, N_KP, 3))
+        rv = np.full((*lead, N_KP), self.config.v_max)
+        if not idx.size:
+            return _Balls(plan, safe, rad, vel, rv)
+        h = self.config.model_horizon
+        pr = self._predict(self._trk, idx, t)
+        centre, radius = self._ball(pr)
+        # Planning centre: the Kalman prediction, extrapolated no further than the model horizon.
+        p = self._trk.x[idx] + self._trk.v[idx] * np.minimum(pr.tau, h)[..., None]
+        v = np.broadcast_to(self._trk.v[idx], centre.shape).copy()
+        r_vel = pr.r_vel
+        tent = self._tentative[idx] > 0
+        if tent.any():
+            # Unconfirmed re-acquisition: planned on the anchor (the established track; a jump
+            # the gate first rejected is more often a glitch than a real motion faster than
+            # the gate); the safety ball is the smallest ball holding both tracks' balls.
+            ti = idx[tent]
+            pa = self._predict(self._anc, ti, t)
+            ca, ra = self._ball(pa)
+            on_anchor = self._centre_anchor[ti]
+            c_own, r_own = centre[..., tent, :], radius[..., tent]
+            gap = c_own - ca
+            sep = _norm(gap)
+            big = 0.5 * (sep + ra + r_own)
+            t_meb = np.where(sep > 1e-12, (big - ra) / np.maximum(sep, 1e-12), 0.0)
+            c_meb = ca + gap * t_meb[..., None]
+            hold_a = ra >= sep + r_own  # one ball holds the other
+            hold_o = r_own >= sep + ra
+            centre[..., tent, :] = np.where(
+                hold_a[..., None], ca, np.where(hold_o[..., None], c_own, c_meb)
+            )
+            radius[..., tent] = np.where(hold_a, ra, np.where(hold_o, r_own, big))
+            va = np.broadcast_to(self._anc.v[ti], ca.shape)
+            vsep = _norm(v[..., tent, :] - va)
+            rv_own = r_vel[..., tent]
+            r_vel[..., tent] = np.where(
+                on_anchor,
+                np.maximum(pa.r_vel, vsep + rv_own),
+                np.maximum(rv_own, vsep + pa.r_vel),
+            )
+            pa_plan = self._anc.x[ti] + self._anc.v[ti] * np.minimum(pa.tau, h)[..., None]
+            p[..., tent, :] = np.where(on_anchor[:, None], pa_plan, p[..., tent, :])
+            v[..., tent, :] = np.where(on_anchor[:, None], va, v[..., tent, :])
+        plan[..., idx, :], safe[..., idx, :], rad[..., idx] = p, centre, radius
+        vel[..., idx, :], rv[..., idx] = v, r_vel
+        return _Balls(plan, safe, rad, vel, rv)
+
+    def match_balls(self, t: float) -> tuple[FloatArray, FloatArray]:
+        """Where each keypoint's track expects it at `t` [s], for associating skeletons with
+        people: centres (9, 3) [m] and radii (9,) [m] (inf: no track) of the believed
+        keypoints' own balls, and of the not yet believed tracks' gates."""
+        own = self._own_balls(np.array([float(t)]))
+        centre, radius = own.safe[0].copy(), own.radius[0].copy()
+        new = np.flatnonzero(self._known & ~self._conf)
+        if new.size:
+            pr = self._predict(self._trk, new, float(t))
+            centre[new] = pr.x
+            radius[new] = self.config.gate_sigmas * np.sqrt(pr.p00 + self.config.meas_std**2)
+        return centre, radius
 
     def keypoints(self, t: float | FloatArray) -> KeypointState:
         """Per-keypoint centres and bounds at time `t` [s] (see the module docstring).
@@ -420,6 +634,7 @@ class KeypointFilter:
                 kp.velocity[0].copy(),
                 kp.vel_bound[0].copy(),
                 kp.known.copy(),
+                kp.safe[0].copy(),
             )
         return self._keypoints_many(np.asarray(t, dtype=np.float64))
 
@@ -427,190 +642,125 @@ class KeypointFilter:
         """`keypoints` at the one time `t` [s] as a batch of one, (1, 9, 3) / (1, 9) arrays.
 
         Cached until the next frame: the estimate and the intention model both ask for the
-        keypoints of the same tick. (A batch of one gives the same values as a scalar time:
-        every operation is elementwise or a per-row reduction.)
+        keypoints of the same tick.
         """
         key = (t, self.stats.frames)
         if self._kp_cache is None or self._kp_cache[0] != key:
             kp = self._keypoints_many(np.array([t]))
-            for arr in (kp.position, kp.pos_bound, kp.velocity, kp.vel_bound, kp.known):
+            for arr in (kp.position, kp.pos_bound, kp.velocity, kp.vel_bound, kp.known, kp.safe):
                 arr.flags.writeable = False  # shared: read-only
             self._kp_cache = (key, kp)
         return self._kp_cache[1]
 
     def _keypoints_many(self, t: FloatArray) -> KeypointState:
-        """`keypoints` at the times `t` (H,) [s]."""
-        lead = np.shape(t)
-        idx = np.flatnonzero(self._known)
-        pos = np.full((*lead, N_KP, 3), np.nan)
-        vel = np.full((*lead, N_KP, 3), np.nan)
-        rb = np.full((*lead, N_KP), np.nan)
-        rv = np.full((*lead, N_KP), np.nan)
-        if idx.size:
-            pr = self._predict(self._trk, idx, t)
-            centre, radius = self._ball(pr)
-            v = self._trk.v[idx]  # (n, 3): the same at every time
-            r_vel = pr.r_vel
-            tent = self._tentative[idx] > 0
-            if tent.any():
-                # Unconfirmed re-acquisition: centred on the anchor (the established track;
-                # a jump the gate first rejected is more often a glitch than a real motion
-                # faster than the gate), with the ball also holding the new track's ball.
-                pa = self._predict(self._anc, idx[tent], t)
-                ca, ra = self._ball(pa)
-                on_anchor = self._centre_anchor[idx[tent]]
-                sep = _norm(centre[..., tent, :] - ca)
-                va = np.broadcast_to(self._anc.v[idx[tent]], ca.shape)
-                v = np.broadcast_to(v, centre.shape).copy()
-                vsep = _norm(v[..., tent, :] - va)
-                r_own, rv_own = radius[..., tent], r_vel[..., tent]
-                radius[..., tent] = np.where(
-                    on_anchor, np.maximum(ra, sep + r_own), np.maximum(r_own, sep + ra)
-                )
-                r_vel[..., tent] = np.where(
-                    on_anchor,
-                    np.maximum(pa.r_vel, vsep + rv_own),
-                    np.maximum(rv_own, vsep + pa.r_vel),
-                )
-                centre[..., tent, :] = np.where(on_anchor[:, None], ca, centre[..., tent, :])
-                v[..., tent, :] = np.where(on_anchor[:, None], va, v[..., tent, :])
-            pos[..., idx, :], rb[..., idx] = centre, radius
-            vel[..., idx, :], rv[..., idx] = v, r_vel
-            if self.config.use_segment_caps:
-                self._cap_by_segments(pos, rb)
-        return KeypointState(pos, rb, vel, rv, self._known.copy())
+        """`keypoints` at the times `t` (H,) [s]: own balls, then the body model."""
+        own = self._own_balls(t)
+        if not self._conf.any():
+            nan3 = np.full(own.plan.shape, np.nan)
+            nan = np.full(own.radius.shape, np.nan)
+            return KeypointState(nan3, nan, nan3.copy(), nan.copy(), self._conf.copy(), nan3)
+        P = self._paths()
+        safe, radius, ref = reach_balls(own.safe, own.radius, P)
+        if not self.config.use_segment_caps:  # the body model only where there is no own ball
+            mine = np.isfinite(own.radius)
+            ref = np.where(mine, np.arange(N_KP), ref)
+            safe = np.where(mine[..., None], own.safe, safe)
+            radius = np.where(mine, own.radius, radius)
+        plan = own.plan
+        moved = ref != np.arange(N_KP)  # the ball is a neighbour's, grown by the reach
+        if moved.any():
+            seen = np.broadcast_to(self._conf, moved.shape)
+            ref_plan = np.take_along_axis(own.plan, ref[..., None], axis=-2)
+            # A hidden keypoint's planning centre: pulled onto the reach of the neighbour, in
+            # the held direction (a rigid bone keeps its direction); a never believed one's:
+            # the nominal pose from the neighbour.
+            rel = own.plan - ref_plan
+            dist = _norm(rel)
+            reach = P[ref, np.arange(N_KP)]  # (..., 9) [m] P[ref[k], k]
+            scale = np.where(dist > reach, reach / np.maximum(dist, 1e-12), 1.0)
+            pulled = ref_plan + rel * scale[..., None]
+            placed = template_centres(own.plan, ref)
+            new = np.where(seen[..., None], pulled, placed)
+            plan = np.where(moved[..., None], new, own.plan)
+        known = np.ones(N_KP, dtype=bool)
+        return KeypointState(plan, radius, own.vel, own.r_vel, known, safe)
 
-    def _cap_by_segments(self, pos: FloatArray, rb: FloatArray) -> None:
-        """In place: a keypoint whose ball is larger than its neighbour's ball grown by the
-        segment length (a bone is rigid) takes that ball instead. Two passes along the chain.
-
-        The steps (src -> dst along one bone) run in order, each seeing the updates of the
-        earlier ones. They are evaluated in one batch from the current step on: a step's
-        result is kept until the first step that changes a ball, which is applied, and the
-        batch is evaluated again after it (changes are rare, so this is one or two batches
-        instead of up to 32 single steps, with the same floating-point operations).
-        """
-        usable = (self._seg_n >= self.config.segment_min_samples) & self._known[_EDGES].all(1)
-        if not usable.any():
-            return
-        edges = _EDGES[usable]
-        length = self._seg_len[usable] + self.config.pos_margin
-        # Quick exit: no keypoint's ball exceeds its neighbour's grown ball (the usual case).
-        r_i, r_j = rb[..., edges[:, 0]], rb[..., edges[:, 1]]
-        if not (np.any(r_i + length < r_j) or np.any(r_j + length < r_i)):
-            return
-        # Steps in order: two passes; per bone (i, j) first i -> j, then j -> i.
-        src = np.tile(np.stack([edges[:, 0], edges[:, 1]], axis=1).reshape(-1), 2)
-        dst = np.tile(np.stack([edges[:, 1], edges[:, 0]], axis=1).reshape(-1), 2)
-        bone = np.tile(np.repeat(length, 2), 2)
-        k = 0
-        while k < src.size:
-            cand, centre, better = _segment_steps(pos, rb, src[k:], dst[k:], bone[k:])
-            hit = np.flatnonzero(better.reshape(-1, src.size - k).any(axis=0))
-            if hit.size == 0:
-                return
-            f, d = int(hit[0]), int(dst[k + hit[0]])
-            b = better[..., f]
-            rb[..., d] = np.where(b, cand[..., f], rb[..., d])
-            pos[..., d, :] = np.where(b[..., None], centre[..., f, :], pos[..., d, :])
-            k += f + 1
-
-    @property
-    def newest_stamp(self) -> float:
-        """[s] stamp of the newest accepted measurement (-inf if none)."""
-        return float(self._trk.t[self._known].max()) if self._known.any() else -np.inf
-
-    @property
-    def tentative(self) -> NDArray[np.bool_]:
-        """(9,) keypoints whose last re-acquisition after rejected frames is not yet confirmed."""
-        return np.asarray(self._tentative > 0)
+    # ------------------------------------------------------------------ output
 
     def estimate(self, t: float) -> HumanEstimate:
-        """The human estimate at `t` [s] (see the module docstring).
+        """The human estimate at `t` [s]: now, or later (the time the command applies).
 
         Repeated calls with the same `t` and no update in between return the same object.
         """
         key = (float(t), self.stats.frames)
         if self._cache is None or self._cache[0] != key:
-            self._cache = (key, self._build(t, t))
+            self._cache = (key, self._build_many(np.array([float(t)]), float(t), store=True)[0])
         return self._cache[1]
 
     def predict(self, t: float, taus: Sequence[float]) -> list[HumanEstimate]:
-        """Estimates at t + tau for each tau [s] >= 0, with validity and age of time `t`.
+        """Estimates at t + tau for each tau [s] >= 0, with validity, age and lost of time `t`.
 
         All horizons are computed in one batch (cheaper than calling `estimate` per tau).
         """
         ts = t + np.asarray(taus, dtype=np.float64).reshape(-1)
         return self._build_many(ts, t)
 
-    def _build(self, t_eval: float, t_now: float) -> HumanEstimate:
-        return self._build_many(np.array([t_eval]), t_now, single=True)[0]
-
     def _build_many(
-        self, ts: FloatArray, t_now: float, *, single: bool = False
+        self, ts: FloatArray, t_now: float, *, store: bool = False
     ) -> list[HumanEstimate]:
-        """Estimates at the times `ts` (H,) [s]; `single`: ts is one time whose keypoints
-        may come from (and go to) the keypoint cache."""
-        newest = self.newest_stamp
-        age = t_now - newest if np.isfinite(newest) else np.inf
-        if not age <= self.config.timeout:
-            return [HumanEstimate.none(stamp=float(te), age=float(age)) for te in ts]
-        kp = self._keypoints_at(float(ts[0])) if single else self._keypoints_many(ts)
+        """Estimates at the times `ts` (H,) [s]. Bounds never shrink along non-decreasing
+        times of one data epoch (`_floor`); `store`: ts is one time whose keypoints may come
+        from (and go to) the keypoint cache, and whose bounds become the new floor."""
+        if not self._conf.any():
+            return [HumanEstimate.none(stamp=float(te)) for te in ts]
+        age = self.age(t_now)
+        lost = bool(age > self.config.lost_after)
+        kp = self._keypoints_at(float(ts[0])) if store else self._keypoints_many(ts)
         a, b, radius, pb, va, vb, vbound = part_geometry(
             kp, self.body, self.config.v_max, self._radius
         )
-        ok = np.isfinite(pb) & np.isfinite(vbound)
-        for arr in (a, b, va, vb):
-            ok &= np.isfinite(arr).all(axis=-1)
+        pa, pbb = part_axes(kp.position, self.body)
+        floor = self._floor if self._floor is not None and self._floor[0] == self._version else None
         out = []
         for h, te in enumerate(ts):
-            good = ok[h]
-            if good.all():  # every part (the usual case): views, no copies
-                sel: slice | NDArray[np.bool_] = slice(None)
-                names = PARTS
-            else:
-                sel = good
-                names = tuple(p for p, g in zip(PARTS, good.tolist(), strict=True) if g)
-            caps = Capsules(a[h, sel], b[h, sel], radius[sel], names)
-            out.append(
-                HumanEstimate(
-                    caps,
-                    va[h, sel],
-                    vb[h, sel],
-                    pb[h, sel],
-                    vbound[h, sel],
-                    True,
-                    float(te),
-                    float(max(age, 0.0)),
-                )
+            pos_b, vel_b = pb[h], vbound[h]
+            if floor is not None and te >= floor[1]:
+                pos_b, vel_b = np.maximum(pos_b, floor[2]), np.maximum(vel_b, floor[3])
+            floor = (self._version, float(te), pos_b, vel_b)
+            est = HumanEstimate(
+                Capsules(pa[h], pbb[h], radius, PARTS),
+                va[h],
+                vb[h],
+                pos_b,
+                vel_b,
+                True,
+                float(te),
+                age,
+                a[h],
+                b[h],
+                lost,
             )
-            for arr in (out[-1].vel_a, out[-1].vel_b, out[-1].pos_bound, out[-1].vel_bound):
-                arr.flags.writeable = False  # shared by the estimate cache: read-only
+            for arr in (est.vel_a, est.vel_b, est.pos_bound, est.vel_bound, est.safe_a, est.safe_b):
+                if arr is not None:
+                    arr.flags.writeable = False  # shared by the estimate cache: read-only
+            out.append(est)
+        if store:
+            self._floor = floor
         return out
 
 
-def _segment_steps(
-    pos: FloatArray, rb: FloatArray, src: NDArray[np.intp], dst: NDArray[np.intp], L: FloatArray
-) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
-    """Segment-cap steps src -> dst with bone lengths L (K,) [m] from the balls (pos, rb):
-    the candidate radius (..., K), centre (..., K, 3) and whether it is smaller (..., K).
-
-    The truth lies in dst's own ball and in src's ball grown by the bone. Centre: dst's
-    estimate pulled onto the bone's reach from src (a rigid bone keeps its direction);
-    radius: the smaller of the two balls seen from that centre. (Centring on src would give
-    the tightest ball but moves a briefly hidden keypoint a whole bone away, e.g. a shoulder
-    onto the neck, which a controller using the centre would act on.)
-    """
-    p_src = pos[..., src, :]
-    rel = pos[..., dst, :] - p_src
-    dist = _norm(rel)
-    scale = np.where(dist > L, L / np.maximum(dist, 1e-12), 1.0)
-    centre = p_src + rel * scale[..., None]
-    near = np.minimum(dist, L)
-    shift = dist - near
-    r_dst = rb[..., dst]
-    cand = np.minimum(r_dst + shift, near + rb[..., src] + L)
-    return cand, centre, cand < r_dst - 1e-12
+def part_axes(position: FloatArray, body: BodyModel) -> tuple[FloatArray, FloatArray]:
+    """Capsule axes a, b (..., 8, 3) of every part from keypoints (..., 9, 3), as
+    `BodyModel.segments`, except that a hand whose forearm is degenerate (< 1e-9 m) is a ball
+    at the wrist (the planning centres of a capped wrist may sit on its elbow)."""
+    a, b = position[..., _A_KP, :].copy(), position[..., _B_KP, :].copy()
+    s = body.head_axis_start
+    a[..., 0, :] = (1 - s) * a[..., 0, :] + s * b[..., 0, :]
+    d = position[..., _HAND_WR, :] - position[..., _HAND_EL, :]
+    dn = _norm(d)
+    u = np.where((dn > 1e-9)[..., None], d / np.maximum(dn, 1e-9)[..., None], 0.0)
+    b[..., _HANDS, :] = position[..., _HAND_WR, :] + (body.hand_length * body.scale) * u
+    return a, b
 
 
 # Keypoint rows of each part's end points a and b in `PARTS` order (hands: elbow, wrist).
@@ -626,9 +776,10 @@ _HAND_WR = np.array([_K["r_wrist"], _K["l_wrist"]])
 def part_geometry(
     kp: KeypointState, body: BodyModel, v_max: float, radius: FloatArray | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Capsule axes a, b (8, 3), radii (8,), position bounds (8,), end-point velocities
+    """Safety capsule axes a, b (8, 3), radii (8,), position bounds (8,), end-point velocities
     vel_a, vel_b (8, 3) and velocity bounds (8,) of every part in `PARTS` order, from keypoint
-    centres and bounds. Rows of parts with an unknown keypoint are NaN.
+    safety balls (`KeypointState.safe_position`, `pos_bound`) and velocities (leading batch
+    dimensions allowed). Rows of parts with an unknown keypoint are NaN.
 
     The axes are those of `BodyModel.segments` (a test checks they agree). Bounds: an end point
     that is a convex combination of keypoints gets the same combination of their bounds; the
@@ -638,7 +789,7 @@ def part_geometry(
     L ((|d'| + e') / (|d| - e) + |d'| / |d|), capped at 1.5 v_max + |v| (a hand 0.1 m beyond a
     >= 0.2 m forearm moves at most 1.5 x the faster arm keypoint).
     """
-    p, r, v, rv = kp.position, kp.pos_bound, kp.velocity, kp.vel_bound
+    p, r, v, rv = kp.safe, kp.pos_bound, kp.velocity, kp.vel_bound
     a, b = p[..., _A_KP, :], p[..., _B_KP, :]
     ra, rb = r[..., _A_KP], r[..., _B_KP]
     va, vb = v[..., _A_KP, :], v[..., _B_KP, :]
