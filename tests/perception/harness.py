@@ -93,10 +93,11 @@ def run(
     lead: float = DT,
     t_start: float = 1.0,
     check: bool = False,
+    hide: tuple[int, ...] = (),
 ) -> Coverage:
     """Feed `kp` (T, 9, 3) (one frame of truth per tick DT) through the sensor into the
     estimator; evaluate the estimate at tick time + `lead` (a multiple of DT) against the
-    truth then, for ticks after `t_start` [s]."""
+    truth then, for ticks after `t_start` [s]. Keypoint rows `hide` are never seen."""
     f = estimator if estimator is not None else KeypointFilter(FilterConfig())
     sim = SimulatedSensor(sensor, np.random.default_rng(seed))
     a_all, b_all, _ = _segments(kp)
@@ -108,6 +109,8 @@ def run(
     for i in range(len(kp) - k):
         t = i * DT
         for fr in sim.observe(t, kp[i]):
+            if hide:
+                fr.keypoints[list(hide)] = np.nan
             f.update(fr)
         est = f.estimate(t + lead)
         if check:
@@ -166,7 +169,9 @@ FAULTS: dict[str, SensorConfig] = {
         bad_first_prob=1.0, dropout_prob=0.005, dropout_min=0.2, dropout_max=1.0
     ),
     "ghosts": SensorConfig(ghost_prob=0.02, ghost_min=0.5, ghost_max=1.0),
+    "never_seen_nose": SensorConfig(),  # with hide=(0,): the nose occluded from the start
 }
+HIDE: dict[str, tuple[int, ...]] = {"never_seen_nose": (0,)}
 WORKERS: tuple[tuple[float, float], ...] = ((1.55, 1.0), (1.75, 1.3), (1.95, 1.6))
 
 
@@ -180,7 +185,7 @@ def report(t_max: float = 60.0, seeds: tuple[int, ...] = (0,)) -> None:  # pragm
         parts = []
         for (_, _, seed), kp in motions.items():
             est = PeopleTracker() if name == "ghosts" else None
-            parts.append(run(kp, cfg, seed + 100, estimator=est))
+            parts.append(run(kp, cfg, seed + 100, estimator=est, hide=HIDE.get(name, ())))
         c = Coverage.join(parts)
         total.append(c)
         print(

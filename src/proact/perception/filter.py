@@ -6,7 +6,9 @@ Output at any query time t (ask for the time the command applies, t_apply = now 
 period: the estimate is predicted to it, so sensor latency and the period are compensated):
 a `HumanEstimate` honouring the contract of `proact.human.estimate` (every part present
 while tracked, covering bounds that grow honestly, `age`, `lost`, planning centres apart from
-safety balls). One person; `proact.perception.multi.PeopleTracker` runs one filter per person.
+safety balls). One person: of a frame's several skeletons it follows the one that fits its
+track best (`match_cost`) and ignores the others; `proact.perception.multi.PeopleTracker` runs
+one filter per person, so that the others are obstacles too.
 
 Estimator (per keypoint, the three axes independent with the same 2 x 2 covariance):
 a constant-velocity Kalman filter with white-acceleration process noise of spectral density
@@ -54,7 +56,8 @@ frame consistent with itself) and, for an established keypoint, its innovation i
 `gate_sigmas` x `meas_std`). Otherwise it is impossible (a wrist 0.3 m away one 33 ms frame
 later) or implausible, and is rejected and counted; the keypoint is held, its balls keep
 growing, so a real motion the gate missed is accepted as soon as it is reachable. Such a
-contested re-acquisition (accepted after rejections) may itself be a lasting glitch, so the old
+contested re-acquisition (accepted after rejections, or with an innovation above
+`contest_distance`: a glitch inside a gate widened by a gap) may itself be a glitch, so the old
 track is kept as an anchor for `confirm_frames` accepted frames: meanwhile the planning centre
 stays on the anchor and the safety ball is the smallest ball holding both tracks' balls; a
 measurement back near the anchor switches back to it.
@@ -116,16 +119,17 @@ class FilterConfig(Config):
     """Parameters of `KeypointFilter` (see the module docstring for their meaning)."""
 
     meas_std: float = Field(0.01, gt=0.0)  # [m] per-axis measurement noise
-    process_psd: float = Field(1.0, gt=0.0)  # [m^2/s^3] white-acceleration spectral density
+    process_psd: float = Field(0.5, gt=0.0)  # [m^2/s^3] white-acceleration spectral density
     v_max: float = Field(2.0, gt=0.0)  # [m/s] max keypoint speed
     a_max: float = Field(25.0, gt=0.0)  # [m/s^2] max keypoint acceleration
-    n_sigma: float = Field(3.5, gt=0.0)  # position bound = n_sigma x std (+ margin)
-    n_sigma_vel: float = Field(3.5, gt=0.0)  # velocity bound = n_sigma_vel x std (+ margin)
+    n_sigma: float = Field(4.0, gt=0.0)  # position bound = n_sigma x std (+ margin)
+    n_sigma_vel: float = Field(4.0, gt=0.0)  # velocity bound = n_sigma_vel x std (+ margin)
     pos_margin: float = Field(0.01, ge=0.0)  # [m] model-error allowance on position bounds
     vel_margin: float = Field(0.1, ge=0.0)  # [m/s] same for velocity bounds
     gate_sigmas: float = Field(4.5, gt=0.0)  # measurement-noise allowance of the gate [x meas_std]
     model_horizon: float = Field(0.15, ge=0.0)  # [s] longest gap over which ball A is trusted
     confirm_frames: int = Field(3, ge=1)  # accepted frames that confirm a contested re-acquisition
+    contest_distance: float = Field(0.05, gt=0.0)  # [m] a larger innovation is contested too
     init_frames: int = Field(3, ge=1)  # consecutive consistent frames that confirm a new track
     lost_after: float = Field(0.5, gt=0.0)  # [s] no accepted data this long -> lost (still valid)
     segment_min_samples: int = Field(10, ge=1)  # fresh pairs before a segment length is used
@@ -386,6 +390,10 @@ class KeypointFilter:
             st.bad_stamps += 1
             return
         z = frame.keypoints
+        if frame.others and self._known.any():
+            # Several skeletons (the order of people means nothing): follow the one that fits.
+            costs = [self.match_cost(s, t_m) for s in frame.skeletons]
+            z = frame.skeletons[int(np.argmin(costs))]
         finite = np.isfinite(z).all(axis=1)
         st.missing += ~finite
         late = finite & self._known & (t_m <= trk.t)
@@ -473,13 +481,18 @@ class KeypointFilter:
             in_anchor &= t_m > self._anc.t[ti]
             back[tent] = in_anchor
         back &= ~ok
-        # Accepted on the current track after rejections: keep the old track as the anchor
-        # until the new one is confirmed (the bound covers both meanwhile).
-        contested = ok & (self._streak[idx] > 0) & ~tent
+        # Accepted on the current track after rejections, or with an innovation larger than
+        # noise (a glitch inside a gate widened by a gap would otherwise poison the track):
+        # keep the old track as the anchor until the new one is confirmed (the safety ball
+        # holds both meanwhile).
+        jump = _norm(z[idx] - pr.x) > c.contest_distance
+        contested = ok & ((self._streak[idx] > 0) | jump) & ~tent
         if contested.any():
             trk.copy_rows_to(self._anc, idx[contested])
             self._tentative[idx[contested]] = c.confirm_frames
-            self._centre_anchor[idx[contested]] = True
+            # Planned on the anchor after rejections (a jump the gate first refused is more
+            # often a glitch); on the new track after a large but gated innovation.
+            self._centre_anchor[idx[contested]] = self._streak[idx[contested]] > 0
         if back.any():
             trk.swap_rows(self._anc, idx[back])
             self._tentative[idx[back]] = c.confirm_frames
@@ -620,6 +633,24 @@ class KeypointFilter:
             centre[new] = pr.x
             radius[new] = self.config.gate_sigmas * np.sqrt(pr.p00 + self.config.meas_std**2)
         return centre, radius
+
+    def match_cost(self, z: FloatArray, t: float) -> float:
+        """How well skeleton `z` (9, 3) [m] at time `t` [s] fits this person, from the
+        track's own balls (`match_balls`) at the keypoints both have: inf when the median of
+        distance / (radius + noise allowance) exceeds 1 (most keypoints lie where the person
+        cannot be) or they share no keypoint; else the median of distance + radius [m] (a track
+        that knows little, its balls grown large, explains a skeleton poorly)."""
+        centre, radius = self.match_balls(t)
+        rows = np.isfinite(z).all(axis=1) & np.isfinite(radius)
+        if not rows.any():
+            return float("inf")
+        c = self.config
+        g = c.gate_sigmas * c.meas_std + c.plausibility_tol
+        d = _norm(z[rows] - centre[rows])
+        r = radius[rows]
+        if not np.median(d / (r + g)) <= 1.0:
+            return float("inf")
+        return float(np.median(d + r))
 
     def keypoints(self, t: float | FloatArray) -> KeypointState:
         """Per-keypoint centres and bounds at time `t` [s] (see the module docstring).

@@ -4,12 +4,13 @@ A frame may hold several skeletons (`RawFrame.skeletons`: a second person, or a 
 worker 0.5-1 m away), in any order. `PeopleTracker` keeps one track (a `KeypointFilter`) per
 person and never lets a track silently switch to another skeleton:
 
-- **Association.** Each skeleton is scored against each track (`match_cost`): the median over
-  the keypoints both have of d / (r + g), d the distance of the measured keypoint from the
-  track's ball centre at the frame's stamp, r that ball's radius (it holds the truth) and g the
-  gate's noise allowance. A skeleton is compatible with a track when the cost is <= 1 (most of
-  its keypoints lie where that person can be). Pairs are assigned greedily, lowest cost first,
-  one skeleton per track; a skeleton compatible with no track starts a new one (up to
+- **Association.** Each skeleton is scored against each track (`match_cost`), over the
+  keypoints both have, with d the distance of the measured keypoint from the track's ball
+  centre at the frame's stamp, r that ball's radius (it holds the truth) and g the gate's noise
+  allowance: compatible when the median of d / (r + g) is <= 1 (most of its keypoints lie
+  where that person can be), ranked by the median of d + r (a track unseen for long, its balls
+  grown large, explains a skeleton worse than a fresh one). Pairs are assigned greedily, best
+  first, one skeleton per track; a skeleton compatible with no track starts a new one (up to
   `max_people`). So a ghost next to a tracked worker (balls of a few cm) never enters the
   worker's track, and while it lasts it is a second person, an obstacle like the first.
 - **The worker.** Person 0 is the first person tracked (the earliest track to be confirmed);
@@ -57,18 +58,9 @@ class TrackerConfig(Config):
 
 
 def match_cost(f: KeypointFilter, z: FloatArray, t: float) -> float:
-    """How well skeleton `z` (9, 3) [m] at time `t` [s] fits the person of filter `f`: the
-    median over the keypoints both have of distance / (radius + noise allowance) of the
-    track's own balls (`KeypointFilter.match_balls`); inf when they share no keypoint.
-    <= 1: compatible."""
-    centre, radius = f.match_balls(t)
-    rows = np.isfinite(z).all(axis=1) & np.isfinite(radius)
-    if not rows.any():
-        return float("inf")
-    c = f.config
-    g = c.gate_sigmas * c.meas_std + c.plausibility_tol
-    d = np.linalg.norm(z[rows] - centre[rows], axis=1)
-    return float(np.median(d / (radius[rows] + g)))
+    """`KeypointFilter.match_cost`: how well skeleton `z` (9, 3) at `t` fits the person of `f`
+    (inf: incompatible; else [m], lower is better)."""
+    return f.match_cost(z, t)
 
 
 @dataclass
@@ -131,7 +123,7 @@ class PeopleTracker:
         free_people = set(range(len(self._people)))
         while cost.size:  # greedy, lowest cost first (a few people x a few skeletons)
             pi, sj = (int(k) for k in np.unravel_index(int(np.argmin(cost)), cost.shape))
-            if not cost[pi, sj] <= 1.0:
+            if not np.isfinite(cost[pi, sj]):
                 break
             taken[sj] = pi
             free_people.discard(pi)
