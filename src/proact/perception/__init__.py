@@ -1,11 +1,15 @@
 """proact.perception: keypoint sources, the keypoint filter and object detections.
 
 - `sources`: `RawFrame`, `SimulatedSensor` / `SensorConfig`, `RecordedSource`, OpenPose JSON.
-- `filter`: `KeypointFilter` / `FilterConfig`: raw frames -> `proact.human.HumanEstimate`.
+- `filter`: `KeypointFilter` / `FilterConfig`: raw frames of one person -> the
+  `proact.human.HumanEstimate` (its contract: `proact.human.estimate`).
+- `bodyprior`: anthropometric reach of the skeleton: body-model balls, plausibility gate.
+- `multi`: `PeopleTracker` / `TrackerConfig`: several skeletons per frame, one filter per person.
 - `objects`: `ObjectDetector` (blocks, container) and `InsertionDetector` (block-inserted events).
 """
 
 from proact.perception.filter import FilterConfig, FilterStats, KeypointFilter
+from proact.perception.multi import PeopleTracker, TrackerConfig
 from proact.perception.objects import (
     Detection,
     DetectorConfig,
@@ -36,10 +40,12 @@ __all__ = [
     "InsertionDetector",
     "KeypointFilter",
     "ObjectDetector",
+    "PeopleTracker",
     "RawFrame",
     "RecordedSource",
     "SensorConfig",
     "SimulatedSensor",
+    "TrackerConfig",
     "depth_at_pixels",
     "read_openpose_json",
     "read_openpose_sequence",
