@@ -51,22 +51,25 @@ def settled(cfg: FilterConfig | None = None, frames: int = 10) -> KeypointFilter
     return f
 
 
-def run_track(track: np.ndarray, *, latency: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def run_track(
+    track: np.ndarray, *, latency: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Feed noise-free frames of the body moved rigidly with the right wrist on `track` (T, 3)
-    after a still start; per-frame wrist error of the safety ball's centre and its bound, at
-    capture time + latency."""
+    after a still start; per-frame wrist error of the planning centre, of the safety ball's
+    centre and the ball's radius, at capture time + latency."""
     f = KeypointFilter()
     for i in range(10):
         f.update(RawFrame((i - 10) * DT, POSE + (track[0] - POSE[WR])))
-    err, bound = [], []
+    err, safe, bound = [], [], []
     for i, x in enumerate(track):
         kp = POSE + (x - POSE[WR])
         f.update(RawFrame(i * DT, kp))
         s = f.keypoints(i * DT + latency)
         x_true = track[min(i + round(latency / DT), len(track) - 1)]
-        err.append(np.linalg.norm(s.safe[WR] - x_true))
+        err.append(np.linalg.norm(s.position[WR] - x_true))
+        safe.append(np.linalg.norm(s.safe[WR] - x_true))
         bound.append(s.pos_bound[WR])
-    return np.array(err), np.array(bound)
+    return np.array(err), np.array(safe), np.array(bound)
 
 
 # ------------------------------------------------------------------ recorded data
@@ -153,39 +156,55 @@ def test_step_response_settles_within_five_frames() -> None:
     within 5 frames (167 ms), overshoot < 25 %, and the bound always holds the truth."""
     h = 0.05
     track = np.array([POSE[WR] + [0, 0, h * (i >= 20)] for i in range(60)])
-    err, bound = run_track(track)
+    err, safe, bound = run_track(track)
     assert (err[25:] < 0.1 * h).all()
     assert err[21:].max() < 0.25 * h
-    assert (err <= bound).all()
+    assert (safe <= bound).all()
+
+
+def envelope_path(speed: float, n: int, start: int, length: float = np.inf) -> np.ndarray:
+    """Distance (n,) [m] per frame of a motion from rest at frame `start` that accelerates at
+    the envelope's 25 m/s^2 to `speed` [m/s] and, if `length` is finite, brakes at 25 m/s^2 to
+    stop after `length` [m] (sampled every 1 ms)."""
+    a, h = 25.0, 1e-3
+    x, v, out = 0.0, 0.0, []
+    for i in range(n):
+        for _ in range(round(DT / h) if i > start else 0):
+            brake = v * v / (2 * a) >= length - x
+            v = max(v - a * h, 0.0) if brake else min(v + a * h, speed)
+            x = min(x + v * h, length)
+        out.append(x)
+    return np.array(out)
 
 
 @pytest.mark.parametrize("speed", [0.5, 1.0, 2.0])
 def test_ramp_lag_is_bounded_and_vanishes(speed: float) -> None:
-    """Starting to move at constant speed: the lag error stays below speed x 1 frame and is
-    < 1 mm after 0.2 s (the constant-velocity model has no steady ramp lag)."""
-    track = np.array([POSE[WR] + [0, speed * max(i - 20, 0) * DT, 0] for i in range(60)])
-    err, bound = run_track(track)
+    """Starting to move (accelerating at the envelope's 25 m/s^2) to a constant speed: the lag
+    error stays below speed x 1 frame and is < 1 mm after 1/3 s (the constant-velocity model
+    has no steady ramp lag), and the bound always holds the truth."""
+    track = POSE[WR] + envelope_path(speed, 60, 20)[:, None] * np.array([0.0, 1.0, 0.0])
+    err, safe, bound = run_track(track)
     assert err.max() < speed * DT
-    assert err[26:].max() < 1e-3
-    assert (err <= bound).all()
+    assert err[30:].max() < 1e-3
+    assert (safe <= bound).all()
 
 
 def test_latency_is_compensated_by_prediction() -> None:
     """With 100 ms latency, the estimate at the current time tracks the current truth of a
     1 m/s ramp to < 5 mm (holding the delayed value would lag by 0.1 m)."""
     track = np.array([POSE[WR] + [0, 1.0 * i * DT, 0] for i in range(60)])
-    err, bound = run_track(track, latency=0.1)
+    err, safe, bound = run_track(track, latency=0.1)
     assert err[30:-3].max() < 5e-3
-    assert (err[:-3] <= bound[:-3]).all()
+    assert (safe[:-3] <= bound[:-3]).all()
 
 
 def test_minimum_jerk_reach_is_tracked_inside_the_bound() -> None:
     """A 0.4 m reach in 0.5 s (peak 1.5 m/s) is tracked within 1.5 cm, inside the bound."""
     s = np.clip((np.arange(60) * DT - 0.3) / 0.5, 0, 1)
     track = POSE[WR] + min_jerk(s)[:, None] * np.array([-0.4, 0.0, 0.0])
-    err, bound = run_track(track)
+    err, safe, bound = run_track(track)
     assert err.max() < 0.015
-    assert (err <= bound).all()
+    assert (safe <= bound).all()
 
 
 # ------------------------------------------------------------------ bounds
@@ -353,10 +372,11 @@ def test_impossible_jump_is_rejected_and_counted() -> None:
 
 
 def test_real_fast_move_is_followed_and_bounded_meanwhile() -> None:
-    """A real 0.3 m displacement done at 2 m/s is followed, and while the filter still doubts it
+    """A real 0.3 m displacement done at 2 m/s (within the envelope's acceleration) is
+    followed, and while the filter still doubts it
     (rejections, then a tentative re-acquisition) the bound holds the truth."""
-    n = 6  # 0.3 m at 2 m/s lasts 4.5 frames: the truth moves 6.7 cm per frame
-    track = [POSE[WR] + [0, 0, min(0.3, 2.0 * DT * max(i - 29, 0))] for i in range(30 + n + 20)]
+    # 0.3 m at up to 2 m/s (25 m/s^2 on and off): up to 6.7 cm per frame.
+    track = POSE[WR] + envelope_path(2.0, 56, 29, 0.3)[:, None] * np.array([0.0, 0.0, 1.0])
     f = settled()
     errs = []
     for i, x in enumerate(track):
