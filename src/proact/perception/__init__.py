@@ -1,13 +1,17 @@
 """proact.perception: keypoint sources, the keypoint filter and object detections.
 
 - `sources`: `RawFrame`, `SimulatedSensor` / `SensorConfig`, `RecordedSource`, OpenPose JSON.
-- `filter`: `KeypointFilter` / `FilterConfig`: raw frames -> `proact.human.HumanEstimate`.
+- `filter`: `KeypointFilter` / `FilterConfig`: raw frames of one person -> the
+  `proact.human.HumanEstimate` (its contract: `proact.human.estimate`).
+- `bodyprior`: anthropometric reach of the skeleton: body-model balls, plausibility gate.
+- `multi`: `PeopleTracker` / `TrackerConfig`: several skeletons per frame, one filter per person.
 - `held`: `HeldBlockTracker` (a block seen leaving the table is held until inserted).
 - `objects`: `ObjectDetector` (blocks, container) and `InsertionDetector` (block-inserted events).
 """
 
 from proact.perception.filter import FilterConfig, FilterStats, KeypointFilter
 from proact.perception.held import HeldBlockTracker
+from proact.perception.multi import PeopleTracker, TrackerConfig
 from proact.perception.objects import (
     Detection,
     DetectorConfig,
@@ -44,12 +48,14 @@ __all__ = [
     "KeypointFilter",
     "KeypointSource",
     "ObjectDetector",
+    "PeopleTracker",
     "RawFrame",
     "RecordedSource",
     "SensorConfig",
     "SimulatedSensor",
     "SimulatedSource",
     "SourceContractError",
+    "TrackerConfig",
     "check_keypoint_source",
     "depth_at_pixels",
     "read_openpose_json",
