@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from proact.control.safety_index import SafetyIndex, evaluate_pairs, robust_terms
+from proact.control.safety_index import (
+    SafetyIndex,
+    coasting_point_acceleration,
+    evaluate_pairs,
+    robust_terms,
+)
 from proact.geometry import Capsules
 from proact.robot import pair_distances
 from tests.control.scenes import BODY, Q_HOME, container_robot, worker_keypoints
@@ -247,3 +252,19 @@ def test_drift_scenes_cover_every_parameter_case() -> None:
         ft = (pairs.t > 0) & (pairs.t < 1)
         seen += [(fs & ft).sum(), (fs & ~ft).sum(), (~fs & ft).sum(), (~fs & ~ft).sum()]
     assert (seen > 0).all()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_coasting_point_acceleration_matches_central_difference(seed: int) -> None:
+    """The acceleration of capsule end points (material points) along q(t) = q + t dq equals
+    the second central difference of their positions."""
+    rng = np.random.default_rng(seed)
+    q = Q_HOME + rng.uniform(-0.5, 0.5, ROBOT.dof)
+    dq = rng.uniform(-1.0, 1.0, ROBOT.dof)
+    kin = ROBOT.capsule_kinematics(q)
+    acc = coasting_point_acceleration(ROBOT, kin.J, kin.support, dq, kin.a)
+    h = 1e-4
+    up = ROBOT.capsules(q + h * dq).a
+    dn = ROBOT.capsules(q - h * dq).a
+    mid = ROBOT.capsules(q).a
+    np.testing.assert_allclose(acc, (up - 2 * mid + dn) / h**2, atol=2e-5)

@@ -21,6 +21,7 @@ from proact.control import (
     solve_projection,
 )
 from proact.control.safety_index import evaluate_pairs
+from proact.control.ssa import hazard_rows
 from proact.errors import ConfigError
 from proact.geometry import Capsules
 from proact.human.estimate import HumanEstimate
@@ -38,6 +39,10 @@ ROBOT = container_robot()
 SPEC = SafetySpec.default()
 DOF = ROBOT.dof
 BIG = np.full(DOF, 50.0)
+# Q_HOME holds the container partly below the table top: tests of the human rows alone use
+# the filters without their table model (the table rows: tests/control/test_environment_rows.py).
+HUMAN_ONLY = SSAConfig(environment=None)
+ROBUST_HUMAN_ONLY = RobustSSAConfig(environment=None)
 
 
 # ---------------------------------------------------------------------- solve_projection
@@ -123,6 +128,73 @@ def test_violated_row_without_gradient_is_degenerate() -> None:
     assert res2.status == "degenerate" and res2.u[0] <= 1e-12
 
 
+def test_row_the_arm_cannot_affect_is_a_hazard_not_a_constraint() -> None:
+    """A violated row with a gradient of 1e-6 (a shoulder-link row) normalised to unit norm
+    demands ~2e5 rad/s^2 and swamps the least-violation fallback: the other row, which the box
+    allows to meet, is left violated by 5. Reported as a hazard instead, it is dropped
+    (status degenerate) and the other row is met exactly."""
+    G = np.zeros((2, DOF))
+    G[0, :2] = 1e-6
+    G[1, :2] = (1.0, -1.0)
+    h = np.array([-0.3, -5.0])
+    box = np.full(DOF, 10.0)
+    today = solve_projection(np.zeros(DOF), G, h, -box, box)
+    assert today.status == "infeasible" and G[1] @ today.u - h[1] > 4.9
+    hazard = hazard_rows(G, h, np.abs(G) @ box, box, min_authority=0.1)
+    assert hazard.tolist() == [True, False]
+    res = solve_projection(np.zeros(DOF), G, h, -box, box, hazard=hazard)
+    assert res.status == "degenerate" and G[1] @ res.u <= h[1] + 1e-9
+    np.testing.assert_allclose(res.u[:2], [-2.5, 2.5], atol=1e-9)
+
+
+def test_hazard_rows_need_both_no_reach_and_low_authority() -> None:
+    """A low-authority row that the arm can still meet, and a high-authority row it cannot
+    (the arm does its best on that one in the fallback), are constraints, not hazards."""
+    a_max = np.full(DOF, 5.0)
+    G = np.zeros((3, DOF))
+    G[0, 0] = 1e-3  # reach 5e-3
+    G[1, 0] = 1e-3
+    G[2, 0] = 1.0  # reach 5
+    h = np.array([-1e-3, -1.0, -6.0])
+    authority = np.array([0.005, 0.005, 5.0])  # [m/s^2]
+    assert hazard_rows(G, h, authority, a_max, 0.1).tolist() == [False, True, False]
+    assert not hazard_rows(G, h, authority, a_max, 0.0).any()  # min_authority 0: none
+
+
+def _head_over_the_shoulder() -> tuple[RobotState, HumanEstimate]:
+    """A head just above and behind the shoulder, sinking: its shoulder-link row has a
+    gradient of ~8e-4 m/rad (joint 1 turns that link about the vertical) and cannot be met."""
+    c = np.array([[-0.075, 0.286, 0.665]])
+    head = Capsules(c, c + np.array([[0.0, 0.0, 0.1]]), [0.1], ("head",))
+    v = np.array([[-0.15, 0.35, -0.41]])
+    human = HumanEstimate(head, v, v.copy(), np.zeros(1), np.zeros(1), True, 0.0, 0.0)
+    dq = np.array([0.009, 0.071, -0.122, -0.044, 0.198, 0.137, -0.206])
+    return RobotState(Q_HOME, dq), human
+
+
+def test_shoulder_row_is_reported_and_the_other_rows_are_met() -> None:
+    """With the hazard test off (min_authority 0, the former fallback) the shoulder row drags
+    the solution to the box corners and the half-arm rows stay violated; with it, the shoulder
+    row is named as a hazard, counted, and every other row holds."""
+    state, human = _head_over_the_shoulder()
+    old = SSA(ROBOT, SPEC, SSAConfig(min_authority=0.0, environment=None))
+    u_old, info_old = old.filter(state, human, np.zeros(DOF), 0.01)
+    filt = SSA(ROBOT, SPEC, HUMAN_ONLY)
+    prob = filt.build(state, human, 0.01)
+    assert prob.hazard.sum() == 1 and prob.authority[prob.hazard][0] < 0.01
+    others = ~prob.hazard
+    assert info_old.status == "infeasible"
+    assert (prob.G[others] @ u_old - prob.h[others]).max() > 0.05
+    u, info = filt.filter(state, human, np.zeros(DOF), 0.01)
+    assert info.status == "degenerate" and info.n_hazard == 1
+    assert info.hazards == (("shoulder_link", "head"),)
+    assert (prob.G[others] @ u - prob.h[others] <= 1e-7).all()
+    assert filt.stats.hazard == 1 and filt.stats.degenerate == 1
+    assert filt.stats.hazard_pairs == {("shoulder_link", "head"): 1}
+    filt.filter(state, human, np.zeros(DOF), 0.01)
+    assert filt.stats.hazard == 2 and filt.stats.hazard_rows == 2
+
+
 # ---------------------------------------------------------------------- building the problem
 def _near_scene(v: float = -0.5, x0: float = 1.02) -> tuple[RobotState, HumanEstimate]:
     state = RobotState(Q_HOME, np.zeros(DOF))
@@ -159,13 +231,13 @@ def test_rows_are_the_safety_index_condition() -> None:
     names = caps.names or ()
     r = prob.rows[index_rows]
     assert {names[j] for j in r[:, 1]} <= set(SPEC.avoided_parts)
-    assert {names[j] for j in prob.rows[~index_rows, 1]} <= set(SPEC.allowed_parts)
+    assert {names[j] for j in prob.rows[prob.kind == 1, 1]} <= set(SPEC.allowed_parts)
     assert (phi[r[:, 0], r[:, 1]] >= -filt.config.activation_margin).all()
 
 
 def test_far_human_gives_no_rows_and_passes_nominal() -> None:
     """Nothing near: no rows, the nominal passes, status idle."""
-    filt = SSA(ROBOT, SPEC)
+    filt = SSA(ROBOT, SPEC, HUMAN_ONLY)
     state, human = _near_scene(v=0.0, x0=2.5)
     u_nom = np.full(DOF, 0.1)
     u, info = filt.filter(state, human, u_nom, 0.01)
@@ -216,6 +288,7 @@ def test_head_at_the_fixed_base_is_degenerate() -> None:
     state = RobotState(Q_HOME, np.full(DOF, 0.3))
     u, info = filt.filter(state, human, np.ones(DOF), 0.01)
     assert info.status == "degenerate" and filt.stats.degenerate == 1
+    assert ("base_link", "head") in info.hazards and filt.stats.hazard == 1
     np.testing.assert_array_equal(u, braking_control(ROBOT, state.dq, 0.01))
 
 
@@ -247,12 +320,12 @@ def test_approach_speed_toward_the_working_hand_is_capped() -> None:
     dq = -0.08 * g / (g @ g)  # the nearest robot point moves at 0.08 m/s toward the hand
     state = RobotState(Q_HOME, dq)
     u_nom = np.zeros(DOF)
-    filt = SSA(ROBOT, spec)
+    filt = SSA(ROBOT, spec, HUMAN_ONLY)
     u, info = filt.filter(state, human, u_nom, dt)
     near = pairs.D[:, 0] < filt.config.approach_distance
     speeds = -(pairs.grad[near, 0] @ (state.dq + u * dt))
     assert (speeds <= 0.05 + 1e-9).all() and info.approach_capped and info.modified
-    off = SSA(ROBOT, spec, SSAConfig(approach_cap=False))
+    off = SSA(ROBOT, spec, SSAConfig(approach_cap=False, environment=None))
     u_off, info_off = off.filter(state, human, u_nom, dt)
     assert info_off.status == "idle" and -(g @ (dq + u_off * dt)) > 0.075
 
@@ -272,8 +345,9 @@ def test_robust_far_screen_is_an_upper_bound(seed: int) -> None:
         pos_bound=rng.uniform(0, 0.05),
         vel_bound=scale * rng.uniform(0, 0.3),
     )
-    screened = RobustSSA(ROBOT, SPEC).build(state, human, 0.005)
-    full = RobustSSA(ROBOT, SPEC, RobustSSAConfig(activation_margin=1e9)).build(state, human, 0.005)
+    screened = RobustSSA(ROBOT, SPEC, ROBUST_HUMAN_ONLY).build(state, human, 0.005)
+    full_cfg = RobustSSAConfig(activation_margin=1e9, environment=None)
+    full = RobustSSA(ROBOT, SPEC, full_cfg).build(state, human, 0.005)
     assert (full.phi <= screened.phi + 1e-12).all()
     if screened.G.shape[0] == 0:
         assert full.phi.max() < -RobustSSAConfig().activation_margin
@@ -283,8 +357,9 @@ def test_robust_far_screen_takes_effect_for_a_still_far_worker() -> None:
     """A still worker 1 m away and a slow arm: the screen applies (phi is the cheap bound)."""
     state = RobotState(Q_HOME, np.full(DOF, 0.05))
     human = estimate(worker_keypoints(2.0), np.zeros(3), pos_bound=0.02, vel_bound=0.1)
-    screened = RobustSSA(ROBOT, SPEC).build(state, human, 0.005)
-    full = RobustSSA(ROBOT, SPEC, RobustSSAConfig(activation_margin=1e9)).build(state, human, 0.005)
+    screened = RobustSSA(ROBOT, SPEC, ROBUST_HUMAN_ONLY).build(state, human, 0.005)
+    full_cfg = RobustSSAConfig(activation_margin=1e9, environment=None)
+    full = RobustSSA(ROBOT, SPEC, full_cfg).build(state, human, 0.005)
     assert screened.G.shape[0] == 0 and not np.allclose(screened.phi, full.phi)
     assert (full.phi <= screened.phi).all()
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import abc
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Literal, NamedTuple
 
@@ -84,8 +84,10 @@ class FilterInfo:
 
     status: "idle" (nominal passed, nothing near), "active" (nominal modified to meet the
         constraints), "infeasible" (no control meets them: fallback taken), "degenerate"
-        (a violated constraint has no control authority, e.g. zero gradient: braking),
-        "no_human" (invalid estimate: braking), "braking" (a baseline's stop).
+        (a degraded mode: a violated constraint has no control authority, e.g. zero gradient
+        or a hazard row, see `hazards`; it is dropped and the others are solved, or the arm
+        brakes when none is left), "no_human" (invalid estimate: braking), "braking" (a
+        baseline's stop).
     min_distance [m]: smallest robot x avoided-part distance (inf when none).
     phi_max [m^2]: largest safety index over avoided pairs (-inf when none or not computed).
     n_active: constraints handed to the solver (SSA) or pairs in violation (baselines).
@@ -94,6 +96,11 @@ class FilterInfo:
     solver: "none", "closed_form", "quadprog", "least_violation", "brake", "scale".
     violation: largest remaining constraint violation of the returned `u` (0 when met).
     approach_capped: True when the approach-speed cap near an allowed part was binding.
+    n_hazard: rows reported as hazards (violated, and the arm cannot act on them: e.g. a
+        shoulder-link row with a gradient of ~1e-6 m/rad); they are not solved.
+    hazards: (robot capsule, human part or "table" / "floor") of each hazard row.
+    environment_distance [m]: smallest height of a constrained robot capsule above the table
+        top or the floor (inf when the filter has no environment model).
     """
 
     status: FilterStatus
@@ -105,11 +112,18 @@ class FilterInfo:
     solver: str = "none"
     violation: float = 0.0
     approach_capped: bool = False
+    n_hazard: int = 0
+    hazards: tuple[tuple[str, str], ...] = ()
+    environment_distance: float = float("inf")  # [m]
 
 
 @dataclass
 class FilterStats:
-    """Counters over a filter's lifetime (reset with `SafetyFilter.reset`)."""
+    """Counters over a filter's lifetime (reset with `SafetyFilter.reset`).
+
+    `hazard` counts ticks with at least one hazard row, `hazard_rows` the rows, and
+    `hazard_pairs` the rows per (robot capsule, human part / surface) name pair.
+    """
 
     ticks: int = 0
     active: int = 0
@@ -118,10 +132,18 @@ class FilterStats:
     no_human: int = 0
     braking: int = 0
     modified: int = 0
+    hazard: int = 0
+    hazard_rows: int = 0
+    hazard_pairs: dict[tuple[str, str], int] = field(default_factory=dict)
 
     def count(self, info: FilterInfo) -> None:
         self.ticks += 1
         self.modified += int(info.modified)
+        if info.n_hazard:
+            self.hazard += 1
+            self.hazard_rows += info.n_hazard
+            for pair in info.hazards:
+                self.hazard_pairs[pair] = self.hazard_pairs.get(pair, 0) + 1
         if info.status == "active":
             self.active += 1
         elif info.status == "infeasible":

@@ -67,6 +67,7 @@ __all__ = [
     "RobustTerms",
     "SafetyIndex",
     "analytic_drift",
+    "coasting_point_acceleration",
     "evaluate_pairs",
     "robust_terms",
 ]
@@ -265,6 +266,32 @@ def analytic_drift(
     Pdd += sd[:, None] * d1dot
     Pdd -= td[:, None] * d2dot
     return ndot_w + np.vecdot(n, Pdd)
+
+
+def coasting_point_acceleration(
+    robot: Robot, J: FloatArray, support: FloatArray, dq: FloatArray, points: FloatArray
+) -> FloatArray:
+    """(k, 3) [m/s^2] acceleration of material points along the coasting motion (ddq = 0).
+
+    `points` (k, 3) [m] move rigidly with the links whose joints `support` (k, dof) masks; `J`
+    (6, dof) are the world joint twists (`Robot.capsule_kinematics`). As in `analytic_drift`:
+    P'' = vdot + wdot x P + w x P' with the link twist (v, w) and its rate from the Lie
+    brackets of the joint twists. Used for the table rows of the safety filter (a fixed plane:
+    the drift of the height is the z component).
+    """
+    Jdq = J * dq
+    Vp = Jdq @ _joint_ancestors(robot).T
+    dof = Jdq.shape[1]
+    wp = Vp[3:]
+    X = _cross0(
+        np.concatenate([wp, Vp[:3], wp], axis=1),
+        np.concatenate([Jdq[:3], Jdq[3:], Jdq[3:]], axis=1),
+    )
+    VA = support @ np.concatenate((Jdq, X[:, :dof] + X[:, dof : 2 * dof], X[:, 2 * dof :])).T
+    v, w, av, aw = VA[:, :3], VA[:, 3:6], VA[:, 6:9], VA[:, 9:]
+    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    Pdot = v + _cross1(w, P)
+    return av + _cross1(aw, P) + _cross1(w, Pdot)
 
 
 _PERM1 = np.array([1, 2, 0])

@@ -26,17 +26,33 @@ solution: `SSA.build(state, human, dt) -> SSAProblem` holds (G, h) and the box, 
 `solve_projection` solves any such problem.
 
 Safe actions when the problem cannot be solved (never the nominal control):
-- a violated row with no control authority (zero gradient, e.g. the fixed base link, or a
-  pair at a singular configuration) -> "degenerate": that row is dropped and the others are
-  solved as usual (least-violation if they conflict); with `fallback="brake"`, or when no
-  other row is left, maximum braking. The nominal is never returned as is in this case unless
-  it already meets every remaining row;
+- a violated row the arm cannot act on -> "degenerate" (a degraded mode, counted): that row is
+  a *hazard*: it is dropped, named in `FilterInfo.hazards` and counted in
+  `FilterStats.hazard` / `hazard_pairs`, and the others are solved as usual (least-violation
+  if they conflict); with `fallback="brake"`, or when no other row is left, maximum braking.
+  The nominal is never returned as is in this case unless it already meets every remaining
+  row. A row is a hazard when its gradient is zero (e.g. the fixed base link) or when both
+  (`hazard_rows`): no acceleration within |u| <= a_max meets it, and the arm's authority
+  along it, the largest acceleration sum_j |g_j| a_max_j [m/s^2] it can give the row's
+  witness point along the normal, is below `min_authority` (0.1 m/s^2 by default, 4 % of
+  the Gen3's ~2.5 m/s^2 Cartesian deceleration). Such rows are typically a shoulder-link
+  row (joint 1 turns that link about the vertical: gradients of 1e-6..1e-3 m/rad) with a
+  part above or behind the base. Kept, and normalised to unit gradient for the fallback, they
+  demanded ~1e5 rad/s^2 and swamped every other row; a row with authority that the arm cannot
+  fully meet stays in the fallback, which then does its best on it;
 - no u meets all rows within the box -> "infeasible": `fallback="least_violation"` (default)
   solves  min (u - u_nom)^T W (u - u_nom) + rho |s|^2  s.t.  G_n u <= h_n + s, s >= 0, box,
   with the rows normalised to unit gradient norm (so s is an acceleration shortfall [rad/s^2]
   and rho = `slack_weight` makes the violation nearly minimal); `fallback="brake"` brakes;
 - an invalid human estimate -> "no_human": maximum braking (`SafetyFilter.filter`).
 All are counted in `SafetyFilter.stats`.
+
+Beyond the paper: the table and the floor (`proact.environment`, `SSAConfig.environment`).
+Every robot capsule but the exempt ones (base and shoulder links) gets, near the table top (or
+the floor beyond the table's footprint), one more index row built like the human rows, with
+D its height above the surface, d_min the `clearance` and phi = c^2 - D |D| - lambda Ddot
+(`SSA._environment_rows`). These rows are `kind` `ROW_ENVIRONMENT` with `TABLE` / `FLOOR` as
+the second entry of `rows`; the smallest height is `FilterInfo.environment_distance`.
 
 Beyond the paper: approach-speed cap near the allowed parts. Within `approach_distance` [m] of
 an allowed part (the working hand and forearm), the speed of the robot witness point toward it
@@ -91,7 +107,14 @@ from proact.control.base import (
     braking_control,
     human_columns,
 )
-from proact.control.safety_index import PairGeometry, PairState, SafetyIndex, robust_terms
+from proact.control.safety_index import (
+    PairGeometry,
+    PairState,
+    SafetyIndex,
+    coasting_point_acceleration,
+    robust_terms,
+)
+from proact.environment import EnvironmentConfig, RobotEnvironment, robot_environment
 from proact.errors import ConfigError
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
@@ -104,12 +127,15 @@ __all__ = [
     "SSAConfig",
     "SSAProblem",
     "SolveResult",
+    "hazard_rows",
     "solve_projection",
 ]
 
 FloatArray = NDArray[np.float64]
 
 _GRAD_EPS = 1e-9  # rows with a smaller gradient norm have no control authority
+ROW_INDEX, ROW_APPROACH, ROW_ENVIRONMENT = 0, 1, 2  # `SSAProblem.kind`
+TABLE, FLOOR = -1, -2  # `SSAProblem.rows[:, 1]` of an environment row
 
 
 class SSAConfig(Config):
@@ -136,6 +162,11 @@ class SSAConfig(Config):
     approach_speed_default: float | None = Field(None, gt=0.0)  # [m/s] when the spec has none
     position_margin: float = Field(0.02, ge=0.0)  # [rad] kept from bounded joint limits
     tol: float = Field(1e-9, ge=0.0)  # feasibility tolerance of a row
+    # [m/s^2] a row that no |u| <= a_max meets and along which the arm cannot accelerate its
+    # witness point by this much is a hazard, not a constraint (module docstring)
+    min_authority: float = Field(0.1, ge=0.0)
+    # the table and the floor (None: no environment rows)
+    environment: EnvironmentConfig | None = EnvironmentConfig()
 
 
 class RobustSSAConfig(SSAConfig):
@@ -148,9 +179,15 @@ class RobustSSAConfig(SSAConfig):
 class SSAProblem(NamedTuple):
     """One tick's QP: min (u - u_nom)^T W (u - u_nom) s.t. G u <= h, lo <= u <= hi.
 
-    `rows` (k, 2) holds (robot capsule, human capsule) per row, `kind` (k,) 0 for a safety-index
-    row and 1 for an approach-speed row; `pairs` is the evaluation against every human capsule
-    of the estimate, `avoid` the indices of the avoided ones and `phi` (n, len(avoid)) their index.
+    `rows` (k, 2) holds (robot capsule, human capsule) per row (`TABLE` / `FLOOR` in place of
+    the human capsule for an environment row), `kind` (k,) `ROW_INDEX` (0) for a human
+    safety-index row, `ROW_APPROACH` (1) for an approach-speed row, `ROW_ENVIRONMENT` (2) for
+    a table/floor row; `pairs` is the evaluation against every human capsule of the estimate,
+    `avoid` the indices of the avoided ones and `phi` (n, len(avoid)) their index.
+    `authority` (k,) [m/s^2] is the largest acceleration the arm can give a row's witness point
+    along its normal within |u| <= a_max (inf for approach rows), `hazard` (k,) marks the rows
+    the solver drops and reports (`hazard_rows`), `environment` the table/floor heights (None
+    when the filter has no environment).
     """
 
     G: FloatArray  # (k, dof)
@@ -162,6 +199,28 @@ class SSAProblem(NamedTuple):
     pairs: PairState | None
     avoid: NDArray[np.intp]  # (m_avoided,) human capsule indices of the avoided parts
     phi: FloatArray  # (n, m_avoided) [m^2] (robust upper bound for RobustSSA)
+    authority: FloatArray  # (k,) [m/s^2]
+    hazard: NDArray[np.bool_]  # (k,)
+    environment: RobotEnvironment | None = None
+
+
+def hazard_rows(
+    G: FloatArray,
+    h: FloatArray,
+    authority: FloatArray,
+    a_max: FloatArray,
+    min_authority: float,
+    tol: float = 1e-9,
+) -> NDArray[np.bool_]:
+    """Rows (k,) of G u <= h that are hazards: no |u| <= a_max (dof,) meets them
+    (sum_j |G_ij| a_max_j < -h_i, the largest decrease of G_i u) and their `authority` (k,)
+    [m/s^2] is below `min_authority`. Such a row is counted and reported, not solved: the arm
+    cannot act on it, and normalised to unit gradient it would demand an acceleration of
+    -h_i / |G_i| (~1e5 rad/s^2 for a shoulder-link row) that swamps every other row."""
+    if G.shape[0] == 0:
+        return np.zeros(0, dtype=bool)
+    reach = np.abs(G) @ a_max
+    return np.asarray((authority < min_authority) & (reach < -h - tol))
 
 
 class SolveResult(NamedTuple):
@@ -204,10 +263,13 @@ def solve_projection(
     brake: FloatArray | None = None,
     slack_weight: float = 1e6,
     tol: float = 1e-9,
+    hazard: NDArray[np.bool_] | None = None,
 ) -> SolveResult:
     """argmin (u - u_nom)^T W (u - u_nom) s.t. G u <= h (k, dof), lo <= u <= hi (module docstring).
 
     `brake` (dof,) is the braking control used for degenerate rows and `fallback="brake"`.
+    Rows marked in `hazard` (k,) are dropped like rows without gradient (`hazard_rows`): the
+    status is then "degenerate" and the other rows are solved as usual.
     """
     dof = u_nom.shape[0]
     if G.shape[0] == 0:
@@ -216,6 +278,8 @@ def solve_projection(
     brake_u = np.minimum(np.maximum(np.zeros(dof) if brake is None else brake, lo), hi)
     Gn, hn, norm = _normalise(G, h)
     dead = norm <= _GRAD_EPS
+    if hazard is not None:
+        dead = dead | hazard
     degenerate = bool((h[dead] < -tol).any())
     if dead.any():
         Gn, hn = Gn[~dead], hn[~dead]
@@ -298,11 +362,15 @@ class SSA(SafetyFilter):
             np.zeros(0),
             np.zeros((0, 2), dtype=np.intp),
             np.zeros(0, dtype=np.intp),
+            np.zeros(0),
+            np.zeros(0, dtype=bool),
         )
         for arr in self._no_rows:
             arr.flags.writeable = False
         self._no_phi = np.zeros((robot.n_capsules, 0))
         self._no_phi.flags.writeable = False
+        self._a_cap = np.minimum(robot.a_max, 1e6)  # finite stand-in for an unlimited joint
+        self._a_cap.flags.writeable = False
 
     @staticmethod
     def _default_config() -> SSAConfig:
@@ -350,6 +418,7 @@ class SSA(SafetyFilter):
         h_parts: list[FloatArray] = []
         rows: list[NDArray[np.intp]] = []
         kinds: list[NDArray[np.intp]] = []
+        auth: list[FloatArray] = []
         everything: PairState | None = None
         phi = self._no_phi
         want_cap = cfg.approach_cap and cols.allow.size > 0
@@ -370,12 +439,14 @@ class SSA(SafetyFilter):
                     bound = np.where(p >= 0.0, -cfg.eta - p / cfg.recovery_time, -p / dt)
                     lam = self.index.lam
                     # phi_dot = worst(-2 D Ddot) - lam (g.u + c - cut) <= bound
-                    G_parts.append(-lam * everything.grad[ii, avj])
+                    g = everything.grad[ii, avj]
+                    G_parts.append(-lam * g)
                     if terms.drift_cut is not None:
                         c = c - terms.drift_cut[ii, jj]
                     h_parts.append(bound - _worst_2DDdot(terms, ii, jj) + lam * c)
                     rows.append(_row_pairs(ii, avj))
-                    kinds.append(np.zeros(ii.size, dtype=np.intp))
+                    kinds.append(np.full(ii.size, ROW_INDEX, dtype=np.intp))
+                    auth.append(np.abs(g) @ self._a_cap)
             if want_cap:
                 al = cols.allow
                 cap = cols.speed_cap  # resolved: finite caps of the allowed parts in `al`
@@ -388,17 +459,64 @@ class SSA(SafetyFilter):
                     G_parts.append(-dt * g)
                     h_parts.append(cap[jj] + g @ state.dq)
                     rows.append(_row_pairs(ii, alj))
-                    kinds.append(np.ones(ii.size, dtype=np.intp))
+                    kinds.append(np.full(ii.size, ROW_APPROACH, dtype=np.intp))
+                    auth.append(np.full(ii.size, np.inf))
+        env: RobotEnvironment | None = None
+        if cfg.environment is not None:
+            env = robot_environment(self.robot, state.q, cfg.environment)
+            env_rows = self._environment_rows(state, env, cfg.environment, dt)
+            if env_rows is not None:
+                G_parts.append(env_rows[0])
+                h_parts.append(env_rows[1])
+                rows.append(env_rows[2])
+                kinds.append(np.full(env_rows[2].shape[0], ROW_ENVIRONMENT, dtype=np.intp))
+                auth.append(env_rows[3])
         if len(G_parts) == 1:
-            G, h, r, kd = G_parts[0], h_parts[0], rows[0], kinds[0]
+            G, h, r, kd, au = G_parts[0], h_parts[0], rows[0], kinds[0], auth[0]
         elif G_parts:
             G = np.concatenate(G_parts, axis=0)
             h = np.concatenate(h_parts)
             r = np.concatenate(rows, axis=0)
             kd = np.concatenate(kinds)
+            au = np.concatenate(auth)
         else:
-            G, h, r, kd = self._no_rows
-        return SSAProblem(G, h, lo, hi, r, kd, everything, av, phi)
+            G, h, r, kd, au, _ = self._no_rows
+        hz = hazard_rows(G, h, au, self._a_cap, cfg.min_authority, cfg.tol)
+        return SSAProblem(G, h, lo, hi, r, kd, everything, av, phi, au, hz, env)
+
+    def _environment_rows(
+        self, state: RobotState, env: RobotEnvironment, env_cfg: EnvironmentConfig, dt: float
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.intp], FloatArray] | None:
+        """(G, h, rows, authority) of the table/floor rows, or None when none is near.
+
+        The index of a capsule at height D [m] above its surface is, like a human pair's with
+        d_min = `clearance` c, phi = c^2 - D |D| - lambda Ddot (D |D|: still increasing in D
+        when the capsule penetrates, D < 0), Ddot = g . dq, and the rows are those of the human
+        pairs: -lambda g . u <= b(phi) + 2 |D| Ddot + lambda c_drift, with c_drift the z
+        acceleration of the witness point along the coasting motion (0 for drift="none").
+        """
+        cfg = self.config
+        lam = self.index.lam
+        c2 = env_cfg.clearance * env_cfg.clearance
+        Ddot = env.grad @ state.dq
+        phi = c2 - env.dist * np.abs(env.dist) - lam * Ddot
+        cand = np.flatnonzero(phi >= -cfg.activation_margin)
+        if cand.size == 0:
+            return None
+        g = env.grad[cand]
+        if self.index.drift_method == "none":
+            c = np.zeros(cand.size)
+        else:
+            c = coasting_point_acceleration(
+                self.robot, env.J, env.support[cand], state.dq, env.point[cand]
+            )[:, 2]
+        p = phi[cand]
+        bound = np.where(p >= 0.0, -cfg.eta - p / cfg.recovery_time, -p / dt)
+        h = bound + 2.0 * np.abs(env.dist[cand]) * Ddot[cand] + lam * c
+        r = np.empty((cand.size, 2), dtype=np.intp)
+        r[:, 0] = env.capsules[cand]
+        r[:, 1] = np.where(env.on_table[cand], TABLE, FLOOR)
+        return -lam * g, h, r, np.abs(g) @ self._a_cap
 
     def _drift(
         self,
@@ -449,6 +567,7 @@ class SSA(SafetyFilter):
             brake=brake,
             slack_weight=cfg.slack_weight,
             tol=cfg.tol,
+            hazard=prob.hazard,
         )
         min_d, phi_max, nearest = float("inf"), float("-inf"), None
         if prob.pairs is not None and prob.avoid.size:
@@ -461,9 +580,15 @@ class SSA(SafetyFilter):
             nearest = (self.robot.capsule_names[i], names[jh] if names is not None else str(jh))
         modified = bool((res.u != u_nominal).any())  # both (dof,), finite
         capped = False
-        if res.status != "idle" and (prob.kind == 1).any():
-            Gc, hc = prob.G[prob.kind == 1], prob.h[prob.kind == 1]
+        if res.status != "idle" and (prob.kind == ROW_APPROACH).any():
+            Gc, hc = prob.G[prob.kind == ROW_APPROACH], prob.h[prob.kind == ROW_APPROACH]
             capped = bool(np.any(Gc @ res.u - hc >= -1e-6 * (1 + np.abs(hc))))
+        hazards: tuple[tuple[str, str], ...] = ()
+        if prob.hazard.any():
+            hazards = tuple(self._row_name(human, i, j) for i, j in prob.rows[prob.hazard])
+        env_d = float("inf")
+        if prob.environment is not None and prob.environment.dist.size:
+            env_d = float(prob.environment.dist.min())
         info = FilterInfo(
             status=res.status,
             min_distance=min_d,
@@ -474,8 +599,18 @@ class SSA(SafetyFilter):
             solver=res.solver,
             violation=res.violation,
             approach_capped=capped,
+            n_hazard=len(hazards),
+            hazards=hazards,
+            environment_distance=env_d,
         )
         return res.u, info
+
+    def _row_name(self, human: HumanEstimate, i: int, j: int) -> tuple[str, str]:
+        """(robot capsule, human part / "table" / "floor") of row pair (i, j)."""
+        if j == TABLE or j == FLOOR:
+            return self.robot.capsule_names[i], "table" if j == TABLE else "floor"
+        names = human.capsules.names
+        return self.robot.capsule_names[i], names[j] if names is not None else str(j)
 
 
 class RobustSSA(SSA):
