@@ -42,6 +42,7 @@ from proact.config import Config
 from proact.robot.model import Robot
 
 __all__ = [
+    "DEFAULT_ENVIRONMENT",
     "EnvironmentConfig",
     "EnvironmentDistances",
     "RobotEnvironment",
@@ -73,6 +74,9 @@ class EnvironmentConfig(Config):
         if not self.floor < self.table_top:
             raise ValueError(f"floor ({self.floor}) must lie below table_top ({self.table_top})")
         return self
+
+
+DEFAULT_ENVIRONMENT = EnvironmentConfig()  # the study's table and floor
 
 
 class EnvironmentDistances(NamedTuple):

@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 
 from proact.container import ContainerModel
+from proact.environment import DEFAULT_ENVIRONMENT, environment_clearance, robot_environment
 from proact.human.body import BodyModel
 from proact.human.estimate import HumanEstimate
+from proact.human.motion import BodyDims
 from proact.planning.demo import container_robot, leaning_worker_keypoints, upright_worker_keypoints
 from proact.planning.goals import GoalConfig, GoalSolver, WorkerAnchor
 
@@ -155,3 +157,37 @@ def test_min_backoff_presents_farther_and_is_not_served_from_a_nearer_cache(robo
     assert again.reason == "cached" and again.backoff == far.backoff
     capped = solver.display_surface(1, q0, human, min_backoff=10.0)
     assert capped.backoff <= solver.config.max_backoff + 1e-12
+
+
+def _short_worker_keypoints() -> np.ndarray:
+    """An upright worker of stature 1.55 m at the 0.95 m table: shoulders at 0.30 m above the
+    table top (neck 0.29 H above a mid-hip 0.53 H - 0.95 m high, `BodyDims.from_stature`)."""
+    dims = BodyDims.from_stature(1.55, 0.95)
+    kp = upright_worker_keypoints()
+    shoulder_z = dims.hip_height + dims.trunk - 0.02
+    kp[:, 2] += shoulder_z - kp[2, 2]
+    return kp
+
+
+def test_short_worker_gets_the_container_above_the_table(robot):
+    """A 1.55 m worker: presented 0.12 m below the shoulders, the container's capsule would
+    reach below the table top (without the table model it does); with it, every surface's goal
+    keeps the container and every link but the base and shoulder >= clearance above the top,
+    still facing the worker at the same horizontal place."""
+    human = _human(_short_worker_keypoints())
+    env = DEFAULT_ENVIRONMENT
+    blind = GoalSolver(robot, environment=None)
+    g0 = blind.display_surface(1, blind.home().q, human)
+    assert g0.success
+    assert robot_environment(robot, g0.q, env).dist.min() < 0.0  # below the table top
+    solver = GoalSolver(robot)
+    cont = ContainerModel()
+    q = solver.home().q
+    for j in range(1, 5):
+        goal = solver.display_surface(j, q, human)
+        assert goal.success, goal.reason
+        assert environment_clearance(robot, goal.q, env) >= 0.0
+        T_wc = robot.link_pose(goal.q, "end_effector_link") @ cont.T_ee_container
+        np.testing.assert_allclose(T_wc[:2, 3], g0.T_world_container[:2, 3], atol=1e-4)
+        assert T_wc[2, 3] > g0.T_world_container[2, 3] + 0.05
+        q = goal.q

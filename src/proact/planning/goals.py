@@ -5,7 +5,10 @@ that surface j faces the worker:
 
 - position: the container centre lies `distance` [m] horizontally from the worker's mid-hip
   toward the robot base, shifted `lateral_offset` [m] toward the worker's right, at
-  `height_below_shoulder` [m] below the worker's shoulder line. The mid-hip is used (not the
+  `height_below_shoulder` [m] below the worker's shoulder line, but never so low that the
+  container's capsule comes within the table model's `clearance` of the table top
+  (`proact.environment`; centre z >= 0.24 m for the default container and table: a worker
+  shorter than ~1.6 m gets the container at that height). The mid-hip is used (not the
   chest) because it does not move when the worker leans: a leaning worker does not pull the
   container toward the robot; the safety controller and the planner handle the lean.
 - orientation: the outward normal n_j points horizontally at the worker's chest (a point 30 %
@@ -19,7 +22,8 @@ that surface j faces the worker:
 - joints: IK (`proact.robot.solve_ik`) seeded first with the current q, then with the
   cached solution of the same worker position bin, then with the home pose. Of the
   converged solutions that keep every robot capsule (container included) at least d_min
-  (plus `clearance_margin`) from the worker's avoided parts, the one nearest the current q
+  (plus `clearance_margin`) from the worker's avoided parts, and every capsule but the base
+  and shoulder links `clearance` above the table top, the one nearest the current q
   (continuous joints compared modulo 2 pi) wins. If none, the pose is moved back toward
   the robot in steps of `backoff_step` up to `max_backoff` (also covers a worker standing out
   of reach).
@@ -49,6 +53,7 @@ from pydantic import Field
 
 from proact.config import Config
 from proact.container import N_SURFACES, ContainerModel
+from proact.environment import DEFAULT_ENVIRONMENT, EnvironmentConfig, environment_clearance
 from proact.geometry import Capsules
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
@@ -222,11 +227,22 @@ class GoalSolver:
         container: ContainerModel | None = None,
         config: GoalConfig | None = None,
         spec: SafetySpec | None = None,
+        environment: EnvironmentConfig | None = DEFAULT_ENVIRONMENT,  # None: no table
     ) -> None:
         self.robot = robot
         self.container = ContainerModel() if container is None else container
         self.config = GoalConfig() if config is None else config
         self.spec = SafetySpec.default() if spec is None else spec
+        self.environment = environment
+        # Lowest container centre [m]: the vertical container capsule clears the table top.
+        cap = self.container.capsule_spec()
+        m = self.container.mount_offset
+        below = max(abs(cap.a[2] - m), abs(cap.b[2] - m))  # axis end below the centre [m]
+        self._min_center_z = (
+            -np.inf
+            if environment is None
+            else environment.table_top + environment.clearance + below + cap.radius
+        )
         seed = np.asarray(self.config.ik_seed, dtype=np.float64)
         self._seed = robot.clip(seed if seed.shape == (robot.dof,) else np.zeros(robot.dof))
         self._cache: dict[tuple[int, int, int, int], JointGoal] = {}
@@ -244,7 +260,7 @@ class GoalSolver:
         right = np.array([u[1], -u[0]])  # the worker's right: forward x up
         center = np.empty(3)
         center[:2] = anchor.hip[:2] + (cfg.distance + backoff) * u + cfg.lateral_offset * right
-        center[2] = anchor.shoulder_height - cfg.height_below_shoulder
+        center[2] = max(anchor.shoulder_height - cfg.height_below_shoulder, self._min_center_z)
         return self._pose_facing(surface, center, anchor.chest)
 
     def _pose_facing(self, surface: int, center: FloatArray, target: FloatArray) -> FloatArray:
@@ -302,6 +318,9 @@ class GoalSolver:
             clr = self.clearance(ik.q, human)
             if clr < self.config.clearance_margin:
                 continue
+            env = self.environment
+            if env is not None and environment_clearance(self.robot, ik.q, env) < 0.0:
+                continue  # a link or the container below the table top + clearance
             cost = _wrapped_distance(self.robot, ik.q, q_current)
             if best is None or cost < best[0] - 1e-12:
                 best = (cost, ik.q, clr)
