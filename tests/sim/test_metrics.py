@@ -145,3 +145,60 @@ def test_summarize_is_a_flat_record() -> None:
     s = M.summarize(log)
     assert s["task_time"] == 1.5 and s["completed"] is True
     assert all(not isinstance(v, dict | list) for v in s.values())
+
+
+def _log_with_unknown_head() -> EpisodeLog:
+    """10 ticks: the head's distance unknown (NaN) on ticks 2-5, the torso known throughout
+    (0.5 m, except -0.05 on tick 4: a contact while the head is unknown); the working hand
+    unknown on tick 8."""
+    av = np.array([0.5, 0.4, np.nan, np.nan, np.nan, np.nan, 0.3, 0.6, 0.6, 0.6])
+    al = np.full(10, 0.2)
+    al[8] = np.nan
+    log = make_log(10, dist_avoided=av, dist_allowed=al)
+    log["part_distance"][:, PARTS.index("torso")] = 0.5
+    log["part_distance"][4, PARTS.index("torso")] = -0.05
+    return log
+
+
+def test_unknown_distances_are_counted_per_part_set() -> None:
+    """Ticks with a NaN distance are reported (number, fraction, per part), never as far."""
+    log = _log_with_unknown_head()
+    u = M.unknown_distances(log)
+    assert (u.ticks, u.fraction) == (4, pytest.approx(0.4))
+    assert u.per_part["head"] == 4 and u.per_part["torso"] == 0
+    ua = M.unknown_distances(log, ALLOWED)
+    assert (ua.ticks, ua.per_part["r_hand"]) == (1, 1)
+    np.testing.assert_array_equal(np.flatnonzero(M.unknown_distance_mask(log)), [2, 3, 4, 5])
+
+
+def test_a_contact_is_never_hidden_by_an_unknown_part() -> None:
+    """A known contact (torso at -0.05 m) while the head is unknown is a contact; the other
+    unknown ticks may hide one and are counted apart, not as free of contact."""
+    log = _log_with_unknown_head()
+    c = M.contacts(log)
+    assert c.avoided == 1 and c.avoided_time == pytest.approx(DT)
+    assert c.avoided_unknown == 3  # ticks 2, 3, 5 (tick 4 is a known contact)
+    assert c.allowed == 0 and c.allowed_unknown == 1
+    assert M.min_distance(log) == pytest.approx(-0.05)
+
+
+def test_all_unknown_is_not_far() -> None:
+    """Distances never known: the minimum is NaN (unknown), not +inf (far); every tick is
+    counted as unknown, and none as a contact or as contact-free."""
+    log = make_log(5, dist_avoided=np.full(5, np.nan))
+    for p in AVOIDED:
+        log["part_distance"][:, PARTS.index(p)] = np.nan
+    assert np.isnan(M.min_distance(log))
+    assert np.isnan(M.distance_profile(log)).all()
+    assert M.unknown_distances(log).fraction == 1.0
+    c = M.contacts(log)
+    assert c.avoided == 0 and c.avoided_unknown == 5
+
+
+def test_summarize_reports_unknown_distances() -> None:
+    s = M.summarize(_log_with_unknown_head())
+    assert s["unknown_distance_ticks_avoided"] == 4
+    assert s["unknown_distance_fraction_avoided"] == pytest.approx(0.4)
+    assert s["unknown_distance_ticks_allowed"] == 1
+    assert s["contacts_avoided"] == 1 and s["contacts_avoided_unknown"] == 3
+    assert "filter_degenerate_ticks" in s

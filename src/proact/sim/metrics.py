@@ -16,8 +16,16 @@ Definitions (times in seconds; the episode starts at t = 0 with the worker at re
   starts with "wait" (waiting for the robot).
 - distance profile: per tick, the smallest robot-to-part distance over a set of parts;
   minimum distance: its minimum over the episode.
+- unknown distances: a part's true distance is unknown (NaN in the log) when one of its
+  keypoints is missing or not finite (e.g. a gap in a recording). Unknown is never far: a
+  tick where any part of a set is unknown is counted (`unknown_distances`: ticks and fraction
+  per part set, and per part); there the profile is only an upper bound of the true smallest
+  distance (the minimum over the known parts), NaN where no part is known, and a minimum
+  distance over an episode with such ticks is an upper bound too (NaN if nothing is known).
 - contacts: a contact is a maximal run of ticks with distance <= 0; counted separately for the
-  avoided and the contact-allowed parts.
+  avoided and the contact-allowed parts. A tick with no known contact but an unknown distance
+  may hide one: such ticks are counted apart (`Contacts.avoided_unknown`, `allowed_unknown`),
+  never as free of contact.
 - filter activity: ticks whose filter status is not "idle" (fraction, number of onsets,
   counts per status) and ticks where the filter changed the command.
 - prediction accuracy: argmax of the logged probabilities equals the true intention (over all
@@ -46,6 +54,7 @@ __all__ = [
     "Alerts",
     "Contacts",
     "FilterActivity",
+    "UnknownDistances",
     "alerts",
     "block_times",
     "contacts",
@@ -60,6 +69,8 @@ __all__ = [
     "summarize",
     "surface_times",
     "task_time",
+    "unknown_distance_mask",
+    "unknown_distances",
     "worker_wait_time",
 ]
 
@@ -150,7 +161,8 @@ def distance_profile(
 ) -> FloatArray:
     """(N,) [m] per tick, the smallest distance to `parts` (default: the avoided parts).
 
-    NaN on ticks where none of the parts is present.
+    Where a part's distance is unknown (`unknown_distance_mask`) the value is the minimum over
+    the known parts, an upper bound of the true one; NaN on ticks where no part is known.
     """
     cols = _part_columns(log, parts)
     d = log["part_distance"][:, cols]
@@ -161,9 +173,39 @@ def distance_profile(
 
 
 def min_distance(log: EpisodeLog, parts: list[str] | tuple[str, ...] | None = None) -> float:
-    """[m] the minimum over the episode of `distance_profile` (inf if never seen)."""
+    """[m] the minimum over the episode of `distance_profile`; NaN if no distance is ever known
+    (unknown is not far). With unknown ticks (`unknown_distances`) it is an upper bound."""
     prof = distance_profile(log, parts)
-    return float(np.nanmin(prof)) if np.isfinite(prof).any() else float("inf")
+    return float(np.nanmin(prof)) if np.isfinite(prof).any() else float("nan")
+
+
+def unknown_distance_mask(
+    log: EpisodeLog, parts: list[str] | tuple[str, ...] | None = None
+) -> NDArray[np.bool_]:
+    """(N,) True on ticks where the distance of any of `parts` (default: avoided) is unknown."""
+    d = log["part_distance"][:, _part_columns(log, parts)]
+    return np.asarray(np.isnan(d).any(axis=1))
+
+
+@dataclass(frozen=True)
+class UnknownDistances:
+    """Ticks on which a part set's smallest distance is not known (module docstring)."""
+
+    ticks: int  # ticks with at least one part's distance unknown
+    fraction: float  # of all ticks (0 for an empty log)
+    per_part: dict[str, int]  # unknown ticks per part
+
+
+def unknown_distances(
+    log: EpisodeLog, parts: list[str] | tuple[str, ...] | None = None
+) -> UnknownDistances:
+    """How often the distance to `parts` (default: the avoided parts) is unknown."""
+    chosen = list(log.meta["avoided_parts"] if parts is None else parts)
+    d = log["part_distance"][:, _part_columns(log, chosen)]
+    unknown = np.isnan(d)
+    n = int(np.count_nonzero(unknown.any(axis=1)))
+    per_part = {p: int(np.count_nonzero(unknown[:, k])) for k, p in enumerate(chosen)}
+    return UnknownDistances(n, n / len(d) if len(d) else 0.0, per_part)
 
 
 def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
@@ -175,23 +217,35 @@ def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
 
 @dataclass(frozen=True)
 class Contacts:
-    """Contacts (runs of distance <= 0) with avoided and with allowed parts."""
+    """Contacts (runs of distance <= 0) with avoided and with allowed parts.
+
+    `avoided_unknown` / `allowed_unknown`: ticks without a known contact on which some part's
+    distance is unknown, so a contact cannot be ruled out (not counted as contacts, never as
+    free of contact).
+    """
 
     avoided: int
     avoided_time: float  # [s]
     allowed: int
     allowed_time: float  # [s]
+    avoided_unknown: int = 0  # ticks
+    allowed_unknown: int = 0  # ticks
 
 
 def contacts(log: EpisodeLog) -> Contacts:
     """Count contacts with the avoided and, separately, the contact-allowed parts."""
     dt = _dt(log)
-    res = []
+    res: list[float] = []
+    unknown: list[int] = []
+    n = len(log["t"])
     for parts in (log.meta["avoided_parts"], log.meta["allowed_parts"]):
-        prof = distance_profile(log, parts) if parts else np.full(len(log["t"]), np.nan)
-        touch = np.nan_to_num(prof, nan=np.inf) <= 0.0
+        prof = distance_profile(log, parts) if parts else np.full(n, np.nan)
+        # A known part at <= 0 is a contact whatever the unknown ones do.
+        touch = np.isfinite(prof) & (prof <= 0.0)
         res += [len(_runs(touch)), float(np.count_nonzero(touch)) * dt]
-    return Contacts(int(res[0]), res[1], int(res[2]), res[3])
+        maybe = unknown_distance_mask(log, parts) & ~touch if parts else np.zeros(n, bool)
+        unknown.append(int(np.count_nonzero(maybe)))
+    return Contacts(int(res[0]), res[1], int(res[2]), res[3], unknown[0], unknown[1])
 
 
 @dataclass(frozen=True)
@@ -299,6 +353,8 @@ def summarize(log: EpisodeLog) -> dict[str, Any]:
     lt = [x for x in lead_times(log) if x is not None]
     al = alerts(log)
     allowed = log.meta["allowed_parts"]
+    unk_av = unknown_distances(log)
+    unk_al = unknown_distances(log, allowed) if allowed else UnknownDistances(0, 0.0, {})
     return {
         "system": log.meta["system"],
         "controller": log.meta["controller"],
@@ -311,11 +367,16 @@ def summarize(log: EpisodeLog) -> dict[str, Any]:
         "worker_wait_time": worker_wait_time(log),
         "min_distance_avoided": min_distance(log),
         "min_distance_allowed": min_distance(log, allowed) if allowed else float("inf"),
+        "unknown_distance_ticks_avoided": unk_av.ticks,
+        "unknown_distance_fraction_avoided": unk_av.fraction,
+        "unknown_distance_ticks_allowed": unk_al.ticks,
+        "unknown_distance_fraction_allowed": unk_al.fraction,
         **{f"contacts_{k}": v for k, v in asdict(c).items()},
         "filter_active_fraction": f.active_fraction,
         "filter_activations": f.activations,
         "filter_modified_fraction": f.modified_fraction,
         "filter_infeasible_ticks": f.counts.get("infeasible", 0),
+        "filter_degenerate_ticks": f.counts.get("degenerate", 0),  # hazard rows: degraded mode
         "prediction_accuracy": acc_all,
         "prediction_accuracy_reach": acc_reach,
         "lead_time_mean": float(np.mean(lt)) if lt else float("nan"),
