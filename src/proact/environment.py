@@ -39,17 +39,20 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import Field, model_validator
 
 from proact.config import Config
-from proact.robot.model import Robot
+from proact.robot.model import CapsuleKinematics, Robot
 
 __all__ = [
     "DEFAULT_ENVIRONMENT",
     "EnvironmentConfig",
     "EnvironmentDistances",
     "RobotEnvironment",
+    "RobotHeights",
     "capsule_surface_distances",
     "environment_capsules",
     "environment_clearance",
+    "height_gradients",
     "robot_environment",
+    "robot_heights",
     "trajectory_environment_constraints",
 ]
 
@@ -96,11 +99,14 @@ def capsule_surface_distances(
     a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
     b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
     r = np.asarray(radius, dtype=np.float64).reshape(-1)
-    end = (b[:, 2] < a[:, 2]).astype(np.intp)
-    p = np.where(end[:, None] == 1, b, a)
+    lower_b = b[:, 2] < a[:, 2]
+    p = np.where(lower_b[:, None], b, a)
     (x0, x1), (y0, y1) = env.table_x, env.table_y
-    on_table = (p[:, 0] >= x0 - r) & (p[:, 0] <= x1 + r) & (p[:, 1] >= y0 - r) & (p[:, 1] <= y1 + r)
+    # Over the footprint grown by r: |x - centre| <= half width + r (same for y).
+    on_table = np.abs(p[:, 0] - 0.5 * (x0 + x1)) <= 0.5 * (x1 - x0) + r
+    on_table &= np.abs(p[:, 1] - 0.5 * (y0 + y1)) <= 0.5 * (y1 - y0) + r
     surface = np.where(on_table, env.table_top, env.floor)
+    end = lower_b.astype(np.intp)
     return EnvironmentDistances(p[:, 2] - r - surface, p, end, surface, on_table)
 
 
@@ -115,6 +121,38 @@ def environment_capsules(robot: Robot, env: EnvironmentConfig) -> NDArray[np.int
     """Indices (k,) of the robot capsules the environment constrains (all but `exempt`;
     exempt names the robot does not have are ignored)."""
     return _capsule_indices(robot.capsule_names, env.exempt)
+
+
+class RobotHeights(NamedTuple):
+    """The constrained capsules' heights at one configuration (no gradients)."""
+
+    capsules: NDArray[np.intp]  # (k,) robot capsule indices (`environment_capsules`)
+    dist: FloatArray  # (k,) [m] D above the surface below
+    point: FloatArray  # (k, 3) [m] witness points
+    on_table: NDArray[np.bool_]  # (k,) table top (True) or floor (False)
+
+
+def robot_heights(robot: Robot, q: ArrayLike, env: EnvironmentConfig) -> RobotHeights:
+    """`RobotHeights` of `robot` at q (dof,) from its (cached) capsule kinematics."""
+    kin = robot.capsule_kinematics(q)
+    idx = environment_capsules(robot, env)
+    ed = capsule_surface_distances(kin.a[idx], kin.b[idx], kin.radius[idx], env)
+    return RobotHeights(idx, ed.dist, ed.point, ed.on_table)
+
+
+def height_gradients(
+    kin: CapsuleKinematics, capsules: NDArray[np.intp], points: FloatArray
+) -> FloatArray:
+    """dD/dq (k, dof) [m/rad] of the witness `points` (k, 3) on robot `capsules` (k,): the z
+    row of the point Jacobian J_v + w x p, masked by the capsule's joints;
+    (w x p)_z = w_x p_y - w_y p_x."""
+    C = np.empty((points.shape[0], 3))  # (1, p_y, -p_x) times the rows (v_z, w_x, w_y)
+    C[:, 0] = 1.0
+    C[:, 1] = points[:, 1]
+    C[:, 2] = -points[:, 0]
+    gz = C @ kin.J[2:5]
+    gz *= kin.support[capsules]
+    return gz
 
 
 class RobotEnvironment(NamedTuple):
@@ -132,15 +170,11 @@ class RobotEnvironment(NamedTuple):
 def robot_environment(robot: Robot, q: ArrayLike, env: EnvironmentConfig) -> RobotEnvironment:
     """`RobotEnvironment` of `robot` at q (dof,): one (cached) kinematics pass."""
     kin = robot.capsule_kinematics(q)
-    idx = environment_capsules(robot, env)
-    ed = capsule_surface_distances(kin.a[idx], kin.b[idx], kin.radius[idx], env)
-    support = kin.support[idx]
-    # z row of the witness's linear Jacobian: J_v + w x p, masked by the capsule's joints;
-    # (w x p)_z = w_x p_y - w_y p_x.
-    p = ed.point
-    gz = kin.J[2][None, :] + kin.J[3][None, :] * p[:, 1:2] - kin.J[4][None, :] * p[:, 0:1]
-    gz *= support
-    return RobotEnvironment(idx, ed.dist, gz, p, ed.on_table, support, kin.J)
+    h = robot_heights(robot, q, env)
+    grad = height_gradients(kin, h.capsules, h.point)
+    return RobotEnvironment(
+        h.capsules, h.dist, grad, h.point, h.on_table, kin.support[h.capsules], kin.J
+    )
 
 
 def environment_clearance(robot: Robot, q: ArrayLike, env: EnvironmentConfig) -> float:

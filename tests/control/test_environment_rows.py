@@ -95,12 +95,25 @@ def test_nominal_into_the_table_is_stopped_above_it(cls: type[SSA]) -> None:
     assert lowest_off < -0.1
 
 
-def test_filter_reports_the_height_above_the_table() -> None:
-    """FilterInfo.environment_distance is the lowest constrained capsule's height."""
+def test_the_screen_never_hides_a_table_row() -> None:
+    """Where the cheap screen skips the table, no capsule's index is within the margin (random
+    configurations and joint speeds, some near the table)."""
     filt = SSA(ROBOT, SPEC)
-    _, info = filt.filter(RobotState(Q_HIGH, np.zeros(DOF)), FAR, np.zeros(DOF), 0.01)
-    assert info.environment_distance == pytest.approx(_height(Q_HIGH))
-    _, info_off = SSA(ROBOT, SPEC, SSAConfig(environment=None)).filter(
-        RobotState(Q_HIGH, np.zeros(DOF)), FAR, np.zeros(DOF), 0.01
-    )
-    assert info_off.environment_distance == float("inf")
+    env_cfg = filt.config.environment
+    assert env_cfg is not None
+    rng = np.random.default_rng(3)
+    skipped = 0
+    for _ in range(300):
+        q = Q_HIGH + rng.uniform(-0.6, 0.6, DOF)
+        state = RobotState(q, rng.choice([0.0, 0.2, 1.0]) * rng.uniform(-1, 1, DOF))
+        if filt._near_environment(state, env_cfg):
+            continue
+        skipped += 1
+        env = robot_environment(ROBOT, q, env_cfg)
+        phi = (
+            env_cfg.clearance**2
+            - env.dist * np.abs(env.dist)
+            - filt.index.lam * (env.grad @ state.dq)
+        )
+        assert (phi < -filt.config.environment_margin).all()
+    assert skipped > 50

@@ -99,8 +99,6 @@ class FilterInfo:
     n_hazard: rows reported as hazards (violated, and the arm cannot act on them: e.g. a
         shoulder-link row with a gradient of ~1e-6 m/rad); they are not solved.
     hazards: (robot capsule, human part or "table" / "floor") of each hazard row.
-    environment_distance [m]: smallest height of a constrained robot capsule above the table
-        top or the floor (inf when the filter has no environment model).
     """
 
     status: FilterStatus
@@ -114,7 +112,6 @@ class FilterInfo:
     approach_capped: bool = False
     n_hazard: int = 0
     hazards: tuple[tuple[str, str], ...] = ()
-    environment_distance: float = float("inf")  # [m]
 
 
 @dataclass

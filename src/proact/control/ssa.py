@@ -51,8 +51,10 @@ Beyond the paper: the table and the floor (`proact.environment`, `SSAConfig.envi
 Every robot capsule but the exempt ones (base and shoulder links) gets, near the table top (or
 the floor beyond the table's footprint), one more index row built like the human rows, with
 D its height above the surface, d_min the `clearance` and phi = c^2 - D |D| - lambda Ddot
-(`SSA._environment_rows`). These rows are `kind` `ROW_ENVIRONMENT` with `TABLE` / `FLOOR` as
-the second entry of `rows`; the smallest height is `FilterInfo.environment_distance`.
+(`SSA._environment_rows`, after a cheap screen that skips the table when no capsule can be
+near it, `SSA._near_environment`). These rows are `kind` `ROW_ENVIRONMENT` with `TABLE` /
+`FLOOR` as the second entry of `rows`; `SSAProblem.environment` holds the heights when
+computed.
 
 Beyond the paper: approach-speed cap near the allowed parts. Within `approach_distance` [m] of
 an allowed part (the working hand and forearm), the speed of the robot witness point toward it
@@ -114,7 +116,13 @@ from proact.control.safety_index import (
     coasting_point_acceleration,
     robust_terms,
 )
-from proact.environment import EnvironmentConfig, RobotEnvironment, robot_environment
+from proact.environment import (
+    DEFAULT_ENVIRONMENT,
+    EnvironmentConfig,
+    RobotEnvironment,
+    environment_capsules,
+    robot_environment,
+)
 from proact.errors import ConfigError
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
@@ -166,7 +174,12 @@ class SSAConfig(Config):
     # witness point by this much is a hazard, not a constraint (module docstring)
     min_authority: float = Field(0.1, ge=0.0)
     # the table and the floor (None: no environment rows)
-    environment: EnvironmentConfig | None = EnvironmentConfig()
+    environment: EnvironmentConfig | None = DEFAULT_ENVIRONMENT
+    # [m^2] a capsule gets a table row when its index is >= -margin (D < 0.1 m at rest; the
+    # human pairs' activation_margin is scaled for d_min = 0.35 m and would put a row on every
+    # capsule within 0.22 m of the table). One step changes the index by
+    # dt |phi_dot| <= dt (2 |D Ddot| + lambda |Dddot|), ~0.005 m^2 at 33 Hz for 0.1 m, 1 m/s.
+    environment_margin: float = Field(0.01, ge=0.0)
 
 
 class RobustSSAConfig(SSAConfig):
@@ -371,6 +384,15 @@ class SSA(SafetyFilter):
         self._no_phi.flags.writeable = False
         self._a_cap = np.minimum(robot.a_max, 1e6)  # finite stand-in for an unlimited joint
         self._a_cap.flags.writeable = False
+        self._env_capsules = (
+            np.zeros(0, dtype=np.intp)
+            if cfg.environment is None
+            else environment_capsules(robot, cfg.environment)
+        )
+        radii = np.asarray([c.radius for c in robot.capsule_specs], dtype=np.float64)
+        self._env_lift = np.full(robot.n_capsules, -np.inf)  # exempt: never the lowest
+        self._env_lift[self._env_capsules] = radii[self._env_capsules]
+        self._r_max = float(radii.max(initial=0.0))
 
     @staticmethod
     def _default_config() -> SSAConfig:
@@ -462,7 +484,7 @@ class SSA(SafetyFilter):
                     kinds.append(np.full(ii.size, ROW_APPROACH, dtype=np.intp))
                     auth.append(np.full(ii.size, np.inf))
         env: RobotEnvironment | None = None
-        if cfg.environment is not None:
+        if cfg.environment is not None and self._near_environment(state, cfg.environment):
             env = robot_environment(self.robot, state.q, cfg.environment)
             env_rows = self._environment_rows(state, env, cfg.environment, dt)
             if env_rows is not None:
@@ -484,6 +506,26 @@ class SSA(SafetyFilter):
         hz = hazard_rows(G, h, au, self._a_cap, cfg.min_authority, cfg.tol)
         return SSAProblem(G, h, lo, hi, r, kd, everything, av, phi, au, hz, env)
 
+    def _near_environment(self, state: RobotState, env_cfg: EnvironmentConfig) -> bool:
+        """False when no table/floor row can be a candidate (a cheap screen on the lowest
+        capsule end): every capsule is D >= D_lb above its surface (D_lb = lowest end minus
+        radius minus the table top, the higher surface), and a robot point moves at most at
+        2 R sum|dq| (R: the farthest capsule point from the base; joint axes pass through the
+        capsules), so phi < -margin for all when D_lb^2 > c^2 + margin + lambda 2 R sum|dq|."""
+        kin = self.robot.capsule_kinematics(state.q)
+        if self._env_capsules.size == 0:
+            return False
+        low = np.minimum(kin.a[:, 2], kin.b[:, 2])
+        low -= self._env_lift  # the radius
+        d_lb = float(low.min()) - env_cfg.table_top
+        if d_lb <= 0.0:
+            return True
+        # |p| <= sqrt(3) max |coordinate| + r for every capsule point p.
+        far = 1.7320508075688772 * max(float(np.abs(kin.a).max()), float(np.abs(kin.b).max()))
+        speed = 2.0 * (far + self._r_max) * float(np.abs(state.dq).sum())
+        c2 = env_cfg.clearance * env_cfg.clearance
+        return d_lb * d_lb <= c2 + self.config.environment_margin + self.index.lam * speed
+
     def _environment_rows(
         self, state: RobotState, env: RobotEnvironment, env_cfg: EnvironmentConfig, dt: float
     ) -> tuple[FloatArray, FloatArray, NDArray[np.intp], FloatArray] | None:
@@ -500,7 +542,7 @@ class SSA(SafetyFilter):
         c2 = env_cfg.clearance * env_cfg.clearance
         Ddot = env.grad @ state.dq
         phi = c2 - env.dist * np.abs(env.dist) - lam * Ddot
-        cand = np.flatnonzero(phi >= -cfg.activation_margin)
+        cand = np.flatnonzero(phi >= -cfg.environment_margin)
         if cand.size == 0:
             return None
         g = env.grad[cand]
@@ -586,9 +628,6 @@ class SSA(SafetyFilter):
         hazards: tuple[tuple[str, str], ...] = ()
         if prob.hazard.any():
             hazards = tuple(self._row_name(human, i, j) for i, j in prob.rows[prob.hazard])
-        env_d = float("inf")
-        if prob.environment is not None and prob.environment.dist.size:
-            env_d = float(prob.environment.dist.min())
         info = FilterInfo(
             status=res.status,
             min_distance=min_d,
@@ -601,7 +640,6 @@ class SSA(SafetyFilter):
             approach_capped=capped,
             n_hazard=len(hazards),
             hazards=hazards,
-            environment_distance=env_d,
         )
         return res.u, info
 
