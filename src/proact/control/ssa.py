@@ -177,8 +177,9 @@ class SSAConfig(Config):
     environment: EnvironmentConfig | None = DEFAULT_ENVIRONMENT
     # [m^2] a capsule gets a table row when its index is >= -margin (D < 0.1 m at rest; the
     # human pairs' activation_margin is scaled for d_min = 0.35 m and would put a row on every
-    # capsule within 0.22 m of the table). One step changes the index by
-    # dt |phi_dot| <= dt (2 |D Ddot| + lambda |Dddot|), ~0.005 m^2 at 33 Hz for 0.1 m, 1 m/s.
+    # capsule within 0.22 m of the table). One 33 Hz step changes the index by
+    # dt |phi_dot| = dt |2 |D| Ddot + lambda Dddot|: 0.006 m^2 from the first term at 0.1 m and
+    # 1 m/s; a capsule diving faster gets its row later, the recovery term then pulls it back.
     environment_margin: float = Field(0.01, ge=0.0)
 
 
