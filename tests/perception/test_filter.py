@@ -14,7 +14,8 @@ from proact.human.estimate import HumanEstimate, check_estimate
 from proact.human.recorded import read_recording
 from proact.perception.filter import FilterConfig, KeypointFilter, KeypointState, part_geometry
 from proact.perception.sources import RawFrame, RecordedSource, SensorConfig, SimulatedSensor
-from proact.perception.synthetic import min_jerk, synthetic_motion
+from proact.perception.synthetic import synthetic_motion
+from proact.trajectory import minimum_jerk
 
 DATA = Path(__file__).parents[1] / "data" / "human_assembly"
 SHARED = Path(__file__).parents[2] / ".." / "shared" / "data" / "human_assembly_data"
@@ -201,7 +202,7 @@ def test_latency_is_compensated_by_prediction() -> None:
 def test_minimum_jerk_reach_is_tracked_inside_the_bound() -> None:
     """A 0.4 m reach in 0.5 s (peak 1.5 m/s) is tracked within 1.5 cm, inside the bound."""
     s = np.clip((np.arange(60) * DT - 0.3) / 0.5, 0, 1)
-    track = POSE[WR] + min_jerk(s)[:, None] * np.array([-0.4, 0.0, 0.0])
+    track = POSE[WR] + minimum_jerk(s)[0][:, None] * np.array([-0.4, 0.0, 0.0])
     err, safe, bound = run_track(track)
     assert err.max() < 0.015
     assert (safe <= bound).all()

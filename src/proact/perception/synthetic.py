@@ -12,17 +12,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from proact.human.body import KEYPOINTS, keypoint_index
+from proact.trajectory import minimum_jerk
 
-__all__ = ["min_jerk", "synthetic_motion"]
+__all__ = ["synthetic_motion"]
 
 FloatArray = NDArray[np.float64]
 _K = {n: keypoint_index(n) for n in KEYPOINTS}
-
-
-def min_jerk(s: FloatArray) -> FloatArray:
-    """Minimum-jerk profile 10 s^3 - 15 s^4 + 6 s^5 of normalised time s in [0, 1]."""
-    s = np.clip(s, 0.0, 1.0)
-    return np.asarray(s**3 * (10 - 15 * s + 6 * s**2))
 
 
 def _elbow(shoulder: FloatArray, wrist: FloatArray, side: float) -> FloatArray:
@@ -78,7 +73,7 @@ def synthetic_motion(
             v_peak = rng.uniform(*peak_speed)
             dur = max(1.875 * dist / v_peak, 0.15)  # min-jerk peak speed = 1.875 D / T
             n = max(int(np.ceil(dur / dt)), 1)
-            s = min_jerk(np.arange(1, n + 1, dtype=np.float64) * (dt / dur))
+            s = minimum_jerk(np.arange(1, n + 1, dtype=np.float64) * (dt / dur))[0]
             seg = pos + s[:, None] * (target - pos)
             m = min(n, T - i)
             wrist[i : i + m] = seg[:m]
