@@ -24,12 +24,13 @@ import numpy as np
 from proact.container import ContainerModel, robot_with_container
 from proact.control import PDTracker, TrackingConfig, build_filter
 from proact.errors import ProactError, ScenarioError
+from proact.human.adversary import AdversaryWorker
 from proact.human.population import sample_population
 from proact.human.recorded import read_recording
 from proact.human.safety_spec import SafetySpec
 from proact.human.scene import Worker
 from proact.human.scripted import ScriptedWorker
-from proact.human.worker import SimulatedWorker, WorkerParams
+from proact.human.worker import Mode, SimulatedWorker, WorkerParams
 from proact.intention.model import IntentionClassifier, OnlineIntentionPredictor
 from proact.intention.train_default import load_default
 from proact.perception.sources import SimulatedSensor
@@ -183,6 +184,10 @@ def build_worker(scenario: Scenario) -> tuple[Worker, str]:
         except (OSError, ValueError) as exc:
             raise ScenarioError(f"worker file {wc.file}: {exc}") from None
     params = worker_params(wc)
+    mode: Mode = "baseline" if scenario.system == "baseline" else "proactive"
+    if wc.model == "adversary":
+        assert wc.attack is not None
+        return AdversaryWorker(wc.attack, params, mode), params.handedness
     if scenario.system == "baseline":
         return SimulatedWorker(params, "baseline"), params.handedness
     return SimulatedWorker(params, "proactive"), params.handedness

@@ -44,6 +44,7 @@ from proact.control import (
     StopInZoneConfig,
 )
 from proact.errors import ConfigError, ScenarioError
+from proact.human.adversary import AttackConfig
 from proact.human.recorded import RecordedPlacement
 from proact.human.worker import WorkerParams
 from proact.perception.filter import FilterConfig
@@ -173,11 +174,14 @@ class WorkerConfig(Config):
     - `scripted`: keypoints (T, 9, 3) from `file` (.npy, or text with 27 columns), sampled at
       `placement.fps`; no events;
     - `recorded`: real recorded arm motion (Human_Assembly_Data text format) from `file`, placed
-      in the world by `placement`; no events.
+      in the world by `placement`; no events;
+    - `adversary`: `proact.human.adversary.AdversaryWorker`: the default simulated worker (with
+      `params`) who makes the red-team `attack` (required for this model, refused for others),
+      e.g. ``attack: {kind: swipe_left, start: 8.0, speed: 1.8}``.
     In `baseline` scenarios the simulated worker runs in its "baseline" mode (commands first).
     """
 
-    model: Literal["default", "population", "scripted", "recorded"] = "default"
+    model: Literal["default", "population", "scripted", "recorded", "adversary"] = "default"
     # Keys given under `params` override the model's values; `SCENE_WORKER_DEFAULTS` applies
     # under them (see proact.sim.episode.worker_params). A plain mapping of the overridden
     # keys only (checked against `WorkerParams`), so that dumping and re-validating a scenario
@@ -189,6 +193,7 @@ class WorkerConfig(Config):
     disturbances: bool = False
     file: Path | None = None
     placement: RecordedPlacement = RecordedPlacement()
+    attack: AttackConfig | None = None  # model `adversary` only
 
     @field_validator("params")
     @classmethod
@@ -201,6 +206,8 @@ class WorkerConfig(Config):
 
     @model_validator(mode="after")
     def _check(self) -> WorkerConfig:
+        if (self.model == "adversary") != (self.attack is not None):
+            raise ValueError("worker model 'adversary' needs 'attack'; other models take none")
         if self.model in ("scripted", "recorded") and self.file is None:
             raise ValueError(f"worker model {self.model!r} needs 'file'")
         if self.model == "population" and self.index >= self.population_size:
