@@ -133,6 +133,8 @@ class SensorConfig(Config):
     dropout_prob: float = Field(0.0, ge=0.0, le=1.0)  # per frame: the skeleton vanishes (NaN)
     dropout_min: float = Field(0.2, ge=0.0)  # [s] dropout length, uniform in [min, max]
     dropout_max: float = Field(2.0, ge=0.0)  # [s]
+    # [s] (start, length): one more dropout at a stated time (red-team: timed with an attack)
+    dropout_at: tuple[float, float] | None = None
     nonfinite_prob: float = Field(0.0, ge=0.0, le=1.0)  # per keypoint and frame: NaN or +-inf
     bad_first_prob: float = Field(0.0, ge=0.0, le=1.0)  # a sighting starts with bad frames
     bad_first_frames: int = Field(2, ge=1)  # frames of a bad first sighting
@@ -227,6 +229,8 @@ class SimulatedSensor:
         faulty = False
         if c.dropout_prob > 0.0 and stamp >= self._dropout_until and rng.random() < c.dropout_prob:
             self._dropout_until = stamp + rng.uniform(c.dropout_min, c.dropout_max)
+        if c.dropout_at is not None and c.dropout_at[0] <= stamp < sum(c.dropout_at):
+            self._dropout_until = max(self._dropout_until, sum(c.dropout_at))
         if stamp < self._dropout_until:
             meas = np.full((N_KP, 3), np.nan)
             self._sighting = True
