@@ -10,7 +10,6 @@ minima), contacts with avoided and with allowed parts, and how often the filter 
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +26,7 @@ from proact.experiments.common import (
     write_summary,
 )
 from proact.experiments.runner import EpisodeRecord, EpisodeResult, Job
-from proact.experiments.study import Option, Sizes, Study
+from proact.experiments.study import Sizes, Study, seeds_option, time_limit_option
 from proact.sim import Scenario
 from proact.sim.scenario import vary
 
@@ -238,20 +237,8 @@ STUDY = Study(
     jobs,
     analyse,
     options=(
-        Option(
-            "--seeds",
-            int,
-            3,
-            "episode seeds per controller and system",
-            lambda d, n: dataclasses.replace(d, seeds=tuple(range(n))),
-        ),
-        Option(
-            "--time-limit",
-            float,
-            None,
-            "[s] per episode (default: the scenario's)",
-            lambda d, t: dataclasses.replace(d, time_limit=t),
-        ),
+        seeds_option(3, "episode seeds per controller and system"),
+        time_limit_option(),
     ),
 )
 

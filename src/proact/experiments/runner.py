@@ -115,14 +115,21 @@ class EpisodeRecord:
     worker_wait_time: float
     min_distance_avoided: float
     min_distance_allowed: float  # inf: no contact-allowed parts
+    unknown_distance_ticks_avoided: int  # ticks on which some avoided part's distance is unknown
+    unknown_distance_fraction_avoided: float
+    unknown_distance_ticks_allowed: int
+    unknown_distance_fraction_allowed: float
     contacts_avoided: int
     contacts_avoided_time: float
     contacts_allowed: int
     contacts_allowed_time: float
+    contacts_avoided_unknown: int  # ticks on which a contact cannot be ruled out
+    contacts_allowed_unknown: int
     filter_active_fraction: float
     filter_activations: int
     filter_modified_fraction: float
     filter_infeasible_ticks: int
+    filter_degenerate_ticks: int  # hazard rows (degraded mode)
     prediction_accuracy: float
     prediction_accuracy_reach: float
     lead_time_mean: float

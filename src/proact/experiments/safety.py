@@ -13,7 +13,6 @@ ticks where the filter acted shaded, the distance to the allowed parts dashed.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,7 +27,7 @@ from proact.experiments.common import (
     write_summary,
 )
 from proact.experiments.runner import EpisodeResult, Job, Profile
-from proact.experiments.study import Option, Sizes, Study
+from proact.experiments.study import Sizes, Study, seeds_option, time_limit_option
 from proact.sim import Scenario
 from proact.sim.scenario import vary
 
@@ -250,20 +249,8 @@ STUDY = Study(
     jobs,
     analyse,
     options=(
-        Option(
-            "--seeds",
-            int,
-            2,
-            "episode seeds 0..N-1 per case and controller",
-            lambda d, n: dataclasses.replace(d, seeds=tuple(range(n))),
-        ),
-        Option(
-            "--time-limit",
-            float,
-            None,
-            "[s] per episode (default: the scenario's)",
-            lambda d, t: dataclasses.replace(d, time_limit=t),
-        ),
+        seeds_option(2, "episode seeds 0..N-1 per case and controller"),
+        time_limit_option(),
     ),
 )
 

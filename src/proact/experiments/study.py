@@ -27,6 +27,7 @@ heavy ones, e.g. `intention` with torch, only when asked for) and returns its `S
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import sys
 from collections.abc import Callable, Sequence
@@ -48,6 +49,8 @@ __all__ = [
     "parse_args",
     "run",
     "run_study",
+    "seeds_option",
+    "time_limit_option",
 ]
 
 D = TypeVar("D")  # a study's design
@@ -95,6 +98,24 @@ class Option(Generic[D]):
     @property
     def dest(self) -> str:
         return self.flag.lstrip("-").replace("-", "_")
+
+
+def seeds_option(default: int, help: str) -> Option[Any]:
+    """``--seeds N``: the design's `seeds` become 0..N-1."""
+    return Option(
+        "--seeds", int, default, help, lambda d, n: dataclasses.replace(d, seeds=tuple(range(n)))
+    )
+
+
+def time_limit_option() -> Option[Any]:
+    """``--time-limit T``: the design's `time_limit` [s] per episode (None: the scenario's)."""
+    return Option(
+        "--time-limit",
+        float,
+        None,
+        "[s] per episode (default: the scenario's)",
+        lambda d, t: dataclasses.replace(d, time_limit=t),
+    )
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ from proact.experiments.common import (
     write_json,
 )
 from proact.experiments.runner import EpisodeResult, Job
-from proact.experiments.study import Option, Sizes, Study
+from proact.experiments.study import Option, Sizes, Study, time_limit_option
 from proact.sim import Scenario
 from proact.sim.scenario import vary
 
@@ -433,13 +433,7 @@ STUDY = Study(
             "workers of the random-layout population",
             lambda d, n: dataclasses.replace(d, population_workers=n),
         ),
-        Option(
-            "--time-limit",
-            float,
-            None,
-            "[s] per episode (default: the scenario's)",
-            lambda d, t: dataclasses.replace(d, time_limit=t),
-        ),
+        time_limit_option(),
     ),
 )
 
