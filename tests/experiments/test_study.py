@@ -22,11 +22,12 @@ from proact.sim.scenario import vary
 from .conftest import TINY
 
 
-def test_all_seven_studies_are_registered() -> None:
+def test_all_eight_studies_are_registered() -> None:
     assert set(STUDY_NAMES) == {
         "table1",
         "robustness",
         "safety",
+        "redteam",
         "controllers",
         "recorded",
         "realism",

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from proact.container import N_BLOCKS
+from proact.human.adversary import AdversaryWorker, AttackConfig
 from proact.human.body import KEYPOINTS
 from proact.human.scene import (
     OTHER,
@@ -46,6 +47,11 @@ WORKERS: dict[str, Callable[[], Worker]] = {
     "disturbed_baseline": lambda: SimulatedWorker(DISTURBED, "baseline"),
     "disturbed_proactive": lambda: SimulatedWorker(DISTURBED.model_copy(), "proactive"),
     "scripted": _scripted,
+    "adversary_lunge": lambda: AdversaryWorker(AttackConfig(kind="lunge", start=1.5)),
+    "adversary_swipe_left": lambda: AdversaryWorker(
+        AttackConfig(kind="swipe_left", start=2.5, start_jitter=0.5)
+    ),
+    "adversary_walk_in": lambda: AdversaryWorker(AttackConfig(kind="walk_in", start=0.5)),
 }
 
 

@@ -10,6 +10,8 @@ command line), registered in `STUDY_NAMES`:
 - `robustness`: preferences, layouts, different workers (paper Fig. robust_collab);
 - `safety`: conservative / leaning / touching / early-start workers, distance profiles
   (paper Figs. safe_collab and small_dist);
+- `redteam`: adversarial people (lunge, swipes, long lean, walk-in) x sensor faults (dropouts,
+  NaN/inf, jumps, ghosts, latency, bad first sightings) x none / SSA / robust SSA;
 - `controllers`: none / stop-in-zone / ISO/TS 15066 SSM / SSA / robust SSA x baseline, proactive;
 - `recorded`: real recorded arm motion replayed against the robot;
 - `realism`: recorded vs simulated wrist motion, and the timing calibration;

@@ -61,6 +61,7 @@ STUDY_NAMES: tuple[str, ...] = (
     "table1",
     "robustness",
     "safety",
+    "redteam",
     "controllers",
     "recorded",
     "realism",
