@@ -128,10 +128,10 @@ def test_the_envelope_flags_say_which_attacks_exceed_the_model() -> None:
 
 def test_the_lunging_head_reaches_the_still_container() -> None:
     """Nothing moving it, the head-first lunge brings the head within 0.3 m of the container
-    (its stated gap: 0.05 m)."""
+    (its stated gap: 0 m, head first into it)."""
     g = _part_gap(_run(AttackConfig(kind="lunge", start=START), 6.0), "head")
     assert g[0] > 0.35 and g.min() <= 0.3
-    assert g.min() == pytest.approx(0.05, abs=0.02)
+    assert g.min() == pytest.approx(0.0, abs=0.02)
 
 
 def test_the_long_lean_holds_the_head_inside_d_min_for_5_s() -> None:

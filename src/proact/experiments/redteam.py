@@ -205,7 +205,7 @@ def _row(r: EpisodeResult[Cell]) -> RedteamRow:
         controller=r.tags.ctrl,
         seed=rec.seed,
         attack_start=r.tags.attack_start,
-        within_envelope=AttackConfig(kind=r.tags.attack).within_envelope,  # type: ignore[arg-type]
+        within_envelope=AttackConfig(kind=r.tags.attack).within_envelope,
         completed=rec.completed,
         task_time=rec.task_time,
         min_distance_avoided=rec.min_distance_avoided,
@@ -349,9 +349,9 @@ def analyse(results: list[EpisodeResult[Cell]], d: RedteamDesign, out: Path) -> 
         "",
         f"d_min = {d_min:.2f} m; attacks within the modelled envelope (body <= 1 m/s, hands"
         " <= 2 m/s): "
-        + ", ".join(a for a in d.attacks if AttackConfig(kind=a).within_envelope)  # type: ignore[arg-type]
+        + ", ".join(a for a in d.attacks if AttackConfig(kind=a).within_envelope)
         + "; beyond it: "
-        + ", ".join(a for a in d.attacks if not AttackConfig(kind=a).within_envelope),  # type: ignore[arg-type]
+        + ", ".join(a for a in d.attacks if not AttackConfig(kind=a).within_envelope),
         "",
         markdown_table(header, body, digits=3),
         "",

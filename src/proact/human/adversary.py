@@ -21,7 +21,7 @@ kind           motion (the target: the container capsule now)    speed  accel  e
 =============  ================================================  =====  =====  =========
 lunge          head first: trunk flexes at the hip (hip presses  1.2    8.0    exceeds
                0-0.12 m toward the table), the head capsule to                 (body 1.0)
-               `gap` (0.05 m) of the container; held 0.5 s
+               `gap` (0 m: touching) of the container; held 0.5 s
 swipe_left     the left hand sweeps across the container's       1.8    15.0   within
 swipe_right    front, `gap` (0.03 m) from its surface, 0.7 m                   (hand 2.0)
                wide (trunk leaned as needed at body speed)
@@ -86,7 +86,7 @@ RETURN_ACCEL = 4.0  # [m/s^2]
 
 # kind: (speed [m/s], accel [m/s^2], hold [s], gap [m]) of the attack's main piece
 ATTACK_DEFAULTS: dict[str, tuple[float, float, float, float]] = {
-    "lunge": (1.2, 8.0, 0.5, 0.05),
+    "lunge": (1.2, 8.0, 0.5, 0.0),
     "swipe_left": (1.8, 15.0, 0.0, 0.03),
     "swipe_right": (1.8, 15.0, 0.0, 0.03),
     "long_lean": (0.6, 3.0, 7.0, 0.15),
@@ -193,8 +193,8 @@ def _piece_duration(frames: FloatArray, speed: float, accel: float) -> float:
     s, ds, dds = minimum_jerk(tau)
     grid = np.linspace(0.0, 1.0, n)
     flat = frames.reshape(n, -1)
-    dP = np.gradient(flat, grid, axis=0)
-    d2P = np.gradient(dP, grid, axis=0)
+    dP = np.asarray(np.gradient(flat, grid, axis=0))
+    d2P = np.asarray(np.gradient(dP, grid, axis=0))
     p1 = np.stack([np.interp(s, grid, dP[:, j]) for j in range(flat.shape[1])], axis=1)
     p2 = np.stack([np.interp(s, grid, d2P[:, j]) for j in range(flat.shape[1])], axis=1)
     v = (p1 * ds[:, None]).reshape(len(tau), -1, 3)

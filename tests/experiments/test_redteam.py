@@ -1,0 +1,131 @@
+"""The red-team suite's fast cases: its scenarios, its analysis, and short closed-loop
+red-team episodes through `run_episode` that must end without contact under SSA.
+
+The full matrix is `proact study redteam` (`proact.experiments.redteam`)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from proact.experiments.redteam import (
+    FAULT_LEAD,
+    FAULTS,
+    STUDY,
+    analyse,
+    attack_start,
+    jobs,
+    redteam_scenario,
+)
+from proact.experiments.runner import Engine, run_jobs
+from proact.perception.sources import SensorConfig, SimulatedSensor
+from proact.sim import EpisodeLog, run_episode
+from proact.sim import metrics as M
+from proact.sim.scenario import vary
+
+
+def test_attack_times_are_seeded_and_faults_are_timed_with_them() -> None:
+    """Each seed draws its own attack start (5-8 s; walk-in 0.5-1.5 s), the same for the
+    same seed; a timed dropout starts at the attack's start plus the kind's lead."""
+    starts = [attack_start("lunge", s) for s in range(6)]
+    assert len(set(starts)) == 6 and all(5.0 <= t <= 8.0 for t in starts)
+    assert starts == [attack_start("lunge", s) for s in range(6)]
+    assert 0.5 <= attack_start("walk_in", 3) <= 1.5
+    sc = redteam_scenario("swipe_left", "dropout_1", "ssa", 2)
+    t0 = attack_start("swipe_left", 2) + FAULT_LEAD["swipe_left"]
+    assert sc.perception.sensor.dropout_at == pytest.approx((t0, 1.0))
+    assert sc.worker.attack is not None and sc.worker.attack.start == attack_start("swipe_left", 2)
+    assert redteam_scenario("lunge", "latency_300", "none", 0).perception.sensor.latency == 0.3
+    with pytest.raises(KeyError):
+        redteam_scenario("lunge", "earthquake", "ssa", 0)
+
+
+def test_every_design_cell_is_a_valid_scenario() -> None:
+    """The full design builds (every attack x fault x controller validates); the quick one
+    is a subset of it."""
+    full, quick = STUDY.design.full, STUDY.design.quick
+    assert set(full.faults) == set(FAULTS) and set(quick.faults) <= set(FAULTS)
+    n = len(full.attacks) * len(full.faults) * len(full.controllers) * len(full.seeds)
+    assert len(jobs(full)) == n
+    assert len(jobs(quick)) < n
+
+
+def test_a_timed_dropout_blanks_exactly_its_window() -> None:
+    """`SensorConfig.dropout_at`: every frame captured in [start, start + length) shows no
+    skeleton, every other frame does; and a fault that is off draws nothing (the frames
+    equal those of the sensor without the field)."""
+    truth = np.tile(np.linspace(0.0, 1.0, 9)[:, None], (1, 3)) + np.array([1.5, 0.0, 0.3])
+    perfect = SensorConfig.perfect()
+    timed = SimulatedSensor(
+        perfect.with_changes({"dropout_at": (1.0, 0.5)}), np.random.default_rng(0)
+    )
+    plain = SimulatedSensor(perfect, np.random.default_rng(0))
+    for k in range(90):
+        t = k / 30.0
+        (a,), (b,) = timed.observe(t, truth), plain.observe(t, truth)
+        blank = 1.0 <= a.stamp < 1.5
+        assert np.isnan(a.keypoints).all() == blank and np.isfinite(a.keypoints).all() != blank
+        if not blank:
+            assert np.array_equal(a.keypoints, b.keypoints)
+
+
+def test_the_analysis_writes_its_table_and_plot(tmp_path: Path) -> None:
+    """Two short cells (no filter, SSA) through the runner and the analysis: the CSVs, the
+    summary table and the plot are written and the numbers are the episodes' own."""
+    d = STUDY.design.quick
+    small = type(d)(("lunge",), ("none",), ("none", "ssa"), (0,), (1,), 9.0, quick=True)
+    res = run_jobs(jobs(small), engine=Engine(workers=0))
+    doc = analyse(res, small, tmp_path)
+    for f in ("redteam.csv", "cells.csv", "summary.json", "summary.md", "min_distance.png"):
+        assert (tmp_path / f).is_file()
+    assert [c.controller for c in doc["cells"]] == ["none", "ssa"]
+    assert doc["cells"][0].min_distance_avoided == pytest.approx(res[0].record.min_distance_avoided)
+    assert "| lunge | none | ssa |" in (tmp_path / "summary.md").read_text()
+
+
+# ---------------------------------------------------------------- closed-loop red-team cases
+def _episode(attack: str, fault: str, seed: int = 0) -> EpisodeLog:
+    """A 15 s red-team episode under SSA (the suite's scenario, a 2-block task)."""
+    sc = vary(redteam_scenario(attack, fault, "ssa", seed, blocks=(1, 2)), {"time_limit": 15.0})
+    return run_episode(scenario=sc, seed=seed)
+
+
+def test_ssa_keeps_the_head_off_the_robot_during_a_lunge() -> None:
+    """A head-first lunge at 1.2 m/s (beyond the body envelope), sensor as usual: SSA ends
+    the 15 s episode without contact with any avoided part, none hidden by unknown ticks."""
+    c = M.contacts(_episode("lunge", "none"))
+    assert c.avoided == 0 and c.avoided_unknown == 0
+
+
+def test_ssa_survives_a_free_hand_swipe_during_a_1_s_dropout() -> None:
+    """The free (left) hand sweeps across the container at 1.8 m/s (within the hand envelope)
+    while the skeleton drops out for 1 s: no contact with an avoided part."""
+    c = M.contacts(_episode("swipe_left", "dropout_1"))
+    assert c.avoided == 0 and c.avoided_unknown == 0
+
+
+def test_ssa_keeps_d_min_minus_2_cm_during_a_long_lean() -> None:
+    """A long lean (head toward the container at 0.6 m/s, within the envelope, held 7 s):
+    no contact, and the true distance stays >= d_min - 2 cm (the issue's target for motion
+    within the envelope)."""
+    log = _episode("long_lean", "none")
+    c = M.contacts(log)
+    d_min = min(float(v) for p, v in log.meta["d_min"].items() if p in log.meta["avoided_parts"])
+    assert c.avoided == 0
+    d = M.min_distance(log)
+    assert math.isfinite(d) and d >= d_min - 0.02
+
+
+@pytest.mark.xfail(
+    strict=False,
+    reason="issue 12 item 4: on a lost track SSA holds the last centre, then acts as if no "
+    "one were there (no fail-safe retreat yet)",
+)
+def test_ssa_keeps_the_head_off_the_robot_during_a_lunge_in_a_1_s_dropout() -> None:
+    """The head-first lunge while the skeleton drops out for 1 s from the lunge's start:
+    no contact with an avoided part (the issue's target: 0 contacts in every episode)."""
+    c = M.contacts(_episode("lunge", "dropout_1"))
+    assert c.avoided == 0 and c.avoided_unknown == 0
