@@ -508,3 +508,122 @@ def test_analytic_and_finite_difference_drift_build_the_same_problem(
     uf, i_f = fd.filter(state, human, u_nom, 0.001)
     assert ia.status == i_f.status and ia.n_active == i_f.n_active
     np.testing.assert_allclose(ua, uf, atol=1e-3)
+
+
+# ---------------------------------------------------------------------- robust SSA's layers
+def test_robust_nominal_layer_adds_plain_ssa_rows() -> None:
+    """With `nominal_layer`, every row of plain SSA (same lambda, the centres) is a row of the
+    robust problem, and its index is the larger of the two layers'."""
+    rng = np.random.default_rng(3)
+    state = RobotState(Q_HOME + rng.uniform(-0.2, 0.2, DOF), rng.uniform(-0.5, 0.5, DOF))
+    human = estimate(worker_keypoints(1.0), np.array([-0.3, 0, 0]), pos_bound=0.05, vel_bound=0.3)
+    plain = SSA(ROBOT, SPEC, HUMAN_ONLY).build(state, human, 0.03)
+    cfg = RobustSSAConfig(environment=None, nominal_layer=True, robust_d_min=0.2)
+    both = RobustSSA(ROBOT, SPEC, cfg).build(state, human, 0.03)
+    assert plain.G.shape[0] > 0
+    for g, h in zip(plain.G, plain.h, strict=True):
+        match = np.all(np.isclose(both.G, g), axis=1) & np.isclose(both.h, h)
+        assert match.any()
+    assert (both.phi >= plain.phi - 1e-12).all()
+
+
+def test_robust_d_min_and_lambda_set_the_bound_layer() -> None:
+    """The bound layer's index is d_r^2 - (D - eps_p)^2 - lambda_r Ddot_lo: a smaller margin
+    or lambda gives a smaller index, and robust_d_min above the spec's d_min changes nothing."""
+    state = RobotState(Q_HOME, np.zeros(DOF))
+    human = estimate(worker_keypoints(1.0), np.array([-0.3, 0, 0]), pos_bound=0.05, vel_bound=0.3)
+    far = 1e9  # every pair evaluated in full
+
+    def phi(**kw: float) -> np.ndarray:
+        cfg = RobustSSAConfig(environment=None, activation_margin=far, **kw)
+        return RobustSSA(ROBOT, SPEC, cfg).build(state, human, 0.03).phi
+
+    base = phi()
+    np.testing.assert_allclose(phi(robust_d_min=1.0), base)
+    small = phi(robust_d_min=0.2)
+    np.testing.assert_allclose(small, base - (0.35**2 - 0.2**2), rtol=0, atol=1e-12)
+    # an approaching worker, a still arm: Ddot_lo <= 0 on every pair, so lambda only adds
+    no_lam = phi(robust_lam=0.0)
+    assert (no_lam <= base + 1e-12).all() and (no_lam < base).any()
+
+
+def test_capsule_spin_ignores_the_turn_about_the_capsule_axis() -> None:
+    """`capsule_spin` is |w x d| / |d| <= |w| <= sum|dq|, and a link turning about its own
+    capsule axis has no spin (its axis points do not move)."""
+    from proact.control.safety_index import capsule_spin
+
+    idx = SSA(ROBOT, SPEC).index
+    caps = Capsules(np.array([[1.0, 0, 0.3]]), np.array([[1.0, 0, 0.6]]), np.array([0.1]), None)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = Q_HOME + rng.uniform(-0.3, 0.3, DOF)
+        dq = rng.uniform(-1, 1, DOF)
+        _, geo = idx.evaluate(q, dq, caps, np.zeros((1, 3)), np.zeros((1, 3)))
+        s = capsule_spin(geo, dq)
+        w = geo.support @ (geo.J[3:] * dq).T
+        assert (s <= np.linalg.norm(w, axis=1) + 1e-12).all()
+        assert (s <= np.abs(dq).sum() + 1e-12).all()
+    # the last joint alone: the capsules of the links it moves whose axis is that joint's axis
+    q = Q_HOME
+    dq = np.zeros(DOF)
+    dq[-1] = 2.0
+    _, geo = idx.evaluate(q, dq, caps, np.zeros((1, 3)), np.zeros((1, 3)))
+    axis = geo.J[3:, -1] / np.linalg.norm(geo.J[3:, -1])
+    d = geo.d1 / np.maximum(np.linalg.norm(geo.d1, axis=1), 1e-12)[:, None]
+    along = (geo.support[:, -1] > 0) & (np.abs(d @ axis) > 1 - 1e-9)
+    s = capsule_spin(geo, dq)
+    assert along.any()
+    np.testing.assert_allclose(s[along], 0.0, atol=1e-9)
+
+
+def test_robust_terms_cap_the_human_approach_at_the_speed_envelope() -> None:
+    """v_h_max caps the human's worst approach speed: with a velocity bound far above the
+    envelope, Ddot_lo is n . v_r - turn - shift - v_h_max; without it, the bound's value."""
+    from proact.control.safety_index import robust_terms
+
+    state = RobotState(Q_HOME, np.zeros(DOF))
+    human = estimate(worker_keypoints(1.0), np.zeros(3), pos_bound=0.0, vel_bound=5.0)
+    pairs = SSA(ROBOT, SPEC).index.pairs(
+        state.q, state.dq, human.capsules, human.vel_a, human.vel_b
+    )
+    args = (pairs, state.dq, human.vel_a, human.vel_b, human.pos_bound, human.vel_bound)
+    free = robust_terms(*args)
+    capped = robust_terms(*args, v_h_max=2.0)
+    np.testing.assert_allclose(free.Ddot_lo, pairs.Ddot - 5.0)
+    np.testing.assert_allclose(capped.Ddot_lo, -2.0)
+
+
+def test_layered_robust_ssa_keeps_its_margin_under_perception_error() -> None:
+    """The lagging estimate of `test_robust_ssa_holds_under_perception_error_where_ssa_fails`
+    with the shipped layered settings: the true distance stays >= the bound layer's margin
+    (and plain SSA's layer keeps the centres at d_min)."""
+    velocity = np.array([-0.4, 0.0, 0.0])
+
+    def truth(t: float) -> tuple[np.ndarray, np.ndarray]:
+        tt = min(t, 1.0)
+        return worker_keypoints(1.2) + velocity * tt, velocity if t < 1.0 else np.zeros(3)
+
+    def perceive(t: float, kp: np.ndarray, v: np.ndarray) -> HumanEstimate:
+        return estimate(
+            kp + np.array([0.27, 0, 0]), np.zeros(3), pos_bound=0.27, vel_bound=0.5, stamp=t
+        )
+
+    cfg = RobustSSAConfig(
+        nominal_layer=True, robust_d_min=0.22, robust_lam=0.03, exact_spin=True, v_h_max=2.0
+    )
+    tracker = PDTracker(ROBOT)
+    out = {}
+    for name, filt in (("ssa", SSA(ROBOT, SPEC)), ("robust", RobustSSA(ROBOT, SPEC, cfg))):
+        trace = simulate(
+            filt,
+            Q_HOME,
+            truth,
+            lambda s: tracker.control(s, Q_HOME, dt=0.005),
+            dt=0.005,
+            steps=300,
+            perceive=perceive,
+            true_distance=lambda q, kp: avoided_distance(ROBOT, SPEC.avoided_parts, q, kp),
+        )
+        out[name] = trace.true_min_distance.min()
+    assert out["ssa"] < 0.22 - 0.02
+    assert out["robust"] >= 0.22 - TOL

@@ -67,6 +67,7 @@ __all__ = [
     "RobustTerms",
     "SafetyIndex",
     "analytic_drift",
+    "capsule_spin",
     "coasting_point_acceleration",
     "evaluate_pairs",
     "robust_terms",
@@ -348,6 +349,9 @@ def robust_terms(
     vel_bound: FloatArray,
     r_min: float = 0.05,
     robot_velocity: FloatArray | None = None,
+    *,
+    spin: FloatArray | None = None,
+    v_h_max: float | None = None,
 ) -> RobustTerms:
     """Bounds of D and Ddot (and the drift) over human end points within `pos_bound` (m,) [m]
     and velocities within `vel_bound` (m,) [m/s] of the estimate (vel_a, vel_b (m, 3)), for
@@ -360,6 +364,15 @@ def robust_terms(
     points' (exact for the linear velocity field along a capsule).
 
     `robot_velocity` (n, m, 3) [m/s], if given, is ``pairs.robot_velocity(dq)`` already computed.
+
+    `spin` (n,) [rad/s], if given, replaces sum|dq| in the witness-shift term: the angular
+    speed of each robot capsule's link about axes normal to the capsule axis
+    (`capsule_spin`); a shift delta along the axis d changes the point's velocity by
+    w x delta, of norm |w x d| |delta| / |d| (exact for a rigid link; the spin about the
+    capsule's own axis moves no axis point). `v_h_max` [m/s], if given, caps the human
+    witness point's worst approach speed along the normal (-n . v_h_true <= v_h_max... as
+    the normal points human -> robot, n . v_h_true <= v_h_max): the speed envelope bounds it
+    whatever the velocity bound says (a held keypoint's bound is v_max + |v|).
     """
     dq = np.asarray(dq, dtype=np.float64)
     eps_p = np.broadcast_to(np.asarray(pos_bound, dtype=np.float64)[None, :], pairs.D.shape)
@@ -376,17 +389,36 @@ def robust_terms(
     uncertain = eps_p > 0
     spread_hi = np.where(uncertain, np.maximum(vn_a, vn_b) - vn_h, 0.0)
     spread_lo = np.where(uncertain, vn_h - np.minimum(vn_a, vn_b), 0.0)
-    common = eps_v + np.minimum(eps_p / r, 2.0) * v_rel + 2.0 * float(np.abs(dq).sum()) * eps_p
+    if spin is None:
+        shift = 2.0 * float(np.abs(dq).sum()) * eps_p
+    else:
+        shift = 2.0 * np.asarray(spin, dtype=np.float64)[:, None] * eps_p
+    turn = np.minimum(eps_p / r, 2.0) * v_rel
+    common = eps_v + turn + shift
     # The drift's centripetal part |v_tan|^2 / r changes by at most (2 |v_tan| eps_v + eps_v^2) / r
     # when the relative velocity is off by eps_v (exact for two points, first order otherwise).
     drift_margin = (2.0 * v_tan * eps_v + eps_v**2) / r
+    Ddot_lo = pairs.Ddot - common - spread_hi
+    if v_h_max is not None:
+        # Ddot_true = n . v_r_true - n . v_h_true >= (n . v_r - turn - shift) - v_h_max
+        Ddot_lo = np.maximum(Ddot_lo, np.vecdot(pairs.normal, v_r) - turn - shift - v_h_max)
     return RobustTerms(
         pairs.D - eps_p,
         pairs.D + eps_p,
-        pairs.Ddot - common - spread_hi,
+        Ddot_lo,
         pairs.Ddot + common + spread_lo,
         drift_margin,
     )
+
+
+def capsule_spin(geo: PairGeometry, dq: FloatArray) -> FloatArray:
+    """(n,) [rad/s] angular speed of each robot capsule's link about the axes normal to the
+    capsule axis, |w x d| / |d| (|w| for a capsule of zero length), at joint velocity dq."""
+    w = geo.support @ (geo.J[3:] * dq).T  # (n, 3) link angular velocities
+    L = np.sqrt(np.vecdot(geo.d1, geo.d1))
+    d = geo.d1 / np.where(L > 1e-12, L, 1.0)[:, None]
+    along = np.where(L > 1e-12, np.vecdot(w, d), 0.0)
+    return np.asarray(np.sqrt(np.maximum(np.vecdot(w, w) - along * along, 0.0)))
 
 
 class SafetyIndex:

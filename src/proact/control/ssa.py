@@ -84,6 +84,19 @@ index used is the upper bound phi_r = d_min^2 - max(D - eps_p, 0)^2 - lambda Ddo
 and the row uses the worst -2 D Ddot over the four corners of that box and the drift lowered by the
 margin and by a_h_max. phi_r <= 0 implies phi_true <= 0. Plain `SSA` uses eps = 0 and a_h = 0.
 
+Layers (`RobustSSAConfig`; the defaults keep the single bound layer above). The bound layer
+may have its own margin `robust_d_min` and lambda `robust_lam`, and `nominal_layer` adds plain
+SSA's rows on the centres (the spec's d_min, `lam`): robust SSA is then never less careful than
+SSA, and its bound layer guarantees true D >= robust_d_min whatever the bound. Why a smaller
+margin is right for the bound layer: plain SSA's d_min must hold a design value of the sensing
+uncertainty Z_d, the bound layer takes Z_d from the estimate (`proact.control.separation`).
+Two optional tightenings of the terms above, both exact for the stated physics:
+`exact_spin` replaces sum|dq| in assumption 4 by the link's angular speed about the normals of
+its capsule axis (`capsule_spin`: the witness point slides along the axis, and the turn about
+the axis moves no axis point; the container turning on the last joint has ~0 spin), and
+`v_h_max` caps the human's worst normal approach speed at the speed envelope (a held keypoint's
+velocity bound is v_max + |v|, above what any person does).
+
 Discrete time: u is held for dt, so the continuous-time decrease holds to O(dt^2) per step; the
 closed-loop tests state the tolerance they allow.
 """
@@ -113,6 +126,7 @@ from proact.control.safety_index import (
     PairGeometry,
     PairState,
     SafetyIndex,
+    capsule_spin,
     coasting_point_acceleration,
     robust_terms,
 )
@@ -184,10 +198,24 @@ class SSAConfig(Config):
 
 
 class RobustSSAConfig(SSAConfig):
-    """SSA settings plus the human acceleration bound of robust SSA."""
+    """SSA settings plus those of robust SSA's layers (module docstring, "Layers").
+
+    `robust_d_min` [m] and `robust_lam` [m s] are the bound layer's margin and lambda (None:
+    the spec's d_min, resp. `lam`); with `nominal_layer` plain SSA's rows on the centres, with
+    the spec's d_min and `lam`, are added. Values from `proact.control.separation`.
+    """
 
     a_h_max: float = Field(2.0, ge=0.0)  # [m/s^2] worst human witness-point acceleration
     r_min: float = Field(0.05, gt=0.0)  # [m] floor of the axis distance in eps_p / r
+    robust_d_min: float | None = Field(None, gt=0.0, le=2.0)  # [m] the bound layer's d_min
+    robust_lam: float | None = Field(None, ge=0.0)  # [m s] the bound layer's lambda
+    nominal_layer: bool = False  # also plain SSA's rows on the centres
+    # the robot witness point's velocity change under a shift along its capsule axis from the
+    # link's angular speed about the normal of that axis (else the bound sum|dq|)
+    exact_spin: bool = False
+    # [m/s] no human point approaches faster than this (the speed envelope of the estimate's
+    # contract); None: only the estimate's velocity bound limits it
+    v_h_max: float | None = Field(None, gt=0.0)
 
 
 class SSAProblem(NamedTuple):
@@ -415,19 +443,21 @@ class SSA(SafetyFilter):
         return cols
 
     # ------------------------------------------------------------------ uncertainty hook
-    def _index_terms(
+    def _index_layers(
         self,
         pairs: PairState,
+        geo: PairGeometry,
         av: NDArray[np.intp],
         d_min: FloatArray,
         human: HumanEstimate,
         dq: FloatArray,
-    ) -> _IndexTerms:
-        """phi (n, len(av)) for the human capsules `av` of the evaluation `pairs`, and the
-        pieces of the rows' worst -2 D Ddot and drift reduction (`_IndexTerms`)."""
+    ) -> tuple[_IndexTerms, ...]:
+        """The index layers over the human capsules `av` of the evaluation `pairs`: each its
+        phi (n, len(av)), its lambda and the pieces of its rows' worst -2 D Ddot and drift
+        reduction (`_IndexTerms`). Plain SSA has one layer (the centres, no bounds)."""
         D, Ddot = pairs.D[:, av], pairs.Ddot[:, av]
         phi = self.index.compute_barrier(D, Ddot, d_min)
-        return _IndexTerms(phi, D, D, Ddot, Ddot, None)
+        return (_IndexTerms(phi, D, D, Ddot, Ddot, None, self.index.lam),)
 
     # ------------------------------------------------------------------ problem
     def build(self, state: RobotState, human: HumanEstimate, dt: float) -> SSAProblem:
@@ -451,16 +481,20 @@ class SSA(SafetyFilter):
                 state.q, state.dq, human.capsules, human.vel_a, human.vel_b
             )
             if av.size:
-                terms = self._index_terms(everything, av, cols.d_min, human, state.dq)
-                phi = terms.phi
-                cand = phi >= -cfg.activation_margin
-                if cand.any():
+                layers = self._index_layers(everything, geo, av, cols.d_min, human, state.dq)
+                phi = layers[0].phi
+                for terms in layers:
+                    if terms is not layers[0]:
+                        phi = np.maximum(phi, terms.phi)
+                    cand = terms.phi >= -cfg.activation_margin
+                    if not cand.any():
+                        continue
                     ii, jj = np.nonzero(cand)
                     avj = av[jj]
                     c = self._drift(state, human, everything, geo, cand, ii, jj)
-                    p = phi[ii, jj]
+                    p = terms.phi[ii, jj]
                     bound = np.where(p >= 0.0, -cfg.eta - p / cfg.recovery_time, -p / dt)
-                    lam = self.index.lam
+                    lam = terms.lam
                     # phi_dot = worst(-2 D Ddot) - lam (g.u + c - cut) <= bound
                     g = everything.grad[ii, avj]
                     G_parts.append(-lam * g)
@@ -666,15 +700,36 @@ class RobustSSA(SSA):
     def _default_config() -> SSAConfig:
         return RobustSSAConfig()
 
-    def _index_terms(
+    def _index_layers(
         self,
         pairs: PairState,
+        geo: PairGeometry,
+        av: NDArray[np.intp],
+        d_min: FloatArray,
+        human: HumanEstimate,
+        dq: FloatArray,
+    ) -> tuple[_IndexTerms, ...]:
+        cfg = self.config
+        robust = self._bound_layer(pairs, geo, av, d_min, human, dq)
+        if not cfg.nominal_layer:
+            return (robust,)
+        return (*super()._index_layers(pairs, geo, av, d_min, human, dq), robust)
+
+    def _bound_layer(
+        self,
+        pairs: PairState,
+        geo: PairGeometry,
         av: NDArray[np.intp],
         d_min: FloatArray,
         human: HumanEstimate,
         dq: FloatArray,
     ) -> _IndexTerms:
+        """The layer over the bounds: phi_r with the bound layer's d_min and lambda."""
         cfg = self.config
+        lam = self.index.lam if cfg.robust_lam is None else cfg.robust_lam
+        if cfg.robust_d_min is not None:
+            d_min = np.minimum(d_min, cfg.robust_d_min)
+        d2 = np.asarray(d_min)[None, :] ** 2
         # Cheap screen: an upper bound of phi_r from speed bounds alone. If every pair is below
         # -activation_margin by it, no row is needed and the full robust terms are skipped;
         # phi_max is then reported as this bound. |Ddot_lo| <= 3 (|v_r| + |v_h|) + eps_v
@@ -697,9 +752,9 @@ class RobustSSA(SSA):
             + 2.0 * v_h
         )
         D_lo = np.maximum(pairs.D[:, av] - eps_p, 0.0)
-        phi_ub = d_min**2 - D_lo**2 + self.index.lam * speed
+        phi_ub = d2 - D_lo**2 + lam * speed
         if float(phi_ub.max()) < -cfg.activation_margin:
-            return _IndexTerms(phi_ub, D_lo, D_lo, phi_ub, phi_ub, None)  # no row can be made
+            return _IndexTerms(phi_ub, D_lo, D_lo, phi_ub, phi_ub, None, lam)  # no row
         sub = pairs.columns(av)
         rt = robust_terms(
             sub,
@@ -710,17 +765,21 @@ class RobustSSA(SSA):
             human.vel_bound[av],
             cfg.r_min,
             vr[:, av],
+            spin=capsule_spin(geo, dq) if cfg.exact_spin else None,
+            v_h_max=cfg.v_h_max,
         )
         D_lo = np.maximum(rt.D_lo, 0.0)
         D_hi = np.maximum(rt.D_hi, 0.0)
-        phi = self.index.compute_barrier(D_lo, rt.Ddot_lo, d_min)
-        return _IndexTerms(phi, D_lo, D_hi, rt.Ddot_lo, rt.Ddot_hi, rt.drift_margin + cfg.a_h_max)
+        phi = d2 - D_lo**2 - lam * rt.Ddot_lo
+        cut = rt.drift_margin + cfg.a_h_max
+        return _IndexTerms(phi, D_lo, D_hi, rt.Ddot_lo, rt.Ddot_hi, cut, lam)
 
 
 class _IndexTerms(NamedTuple):
-    """A filter's safety index over the avoided pairs (n, m_avoided) and the bounds the rows
-    take their worst -2 D Ddot from (the four corners of [D_lo, D_hi] x [Ddot_lo, Ddot_hi]; for
-    plain SSA both ends coincide) and the drift reduction (None: zero)."""
+    """One layer of a filter's safety index over the avoided pairs (n, m_avoided): phi, the
+    bounds its rows take their worst -2 D Ddot from (the four corners of [D_lo, D_hi] x
+    [Ddot_lo, Ddot_hi]; for plain SSA both ends coincide), the drift reduction (None: zero)
+    and the layer's lambda [m s]."""
 
     phi: FloatArray
     D_lo: FloatArray
@@ -728,6 +787,7 @@ class _IndexTerms(NamedTuple):
     Ddot_lo: FloatArray
     Ddot_hi: FloatArray
     drift_cut: FloatArray | None
+    lam: float
 
 
 def _worst_2DDdot(terms: _IndexTerms, ii: NDArray[np.intp], jj: NDArray[np.intp]) -> FloatArray:

@@ -1,0 +1,146 @@
+"""Protective separation: the safety index's d_min and lambda from the arm's stopping capability.
+
+ISO/TS 15066:2016 (5.5.4.2.3, speed and separation monitoring) asks for a protective separation
+distance, at the moment t0 a hazard is detected,
+
+    S_p = S_h + S_r + S_s + C + Z_d + Z_r                                          [m]
+    S_h = v_h (T_r + T_s)    the person's travel while the robot reacts and stops
+    S_r = v_r T_r            the robot's travel during its reaction time T_r
+    S_s = v_r^2 / (2 a_r)    its stopping distance at the deceleration a_r (T_s = v_r / a_r)
+    C                        intrusion distance (body parts reaching past what is tracked)
+    Z_d, Z_r                 position uncertainty of the person (sensing) and of the robot
+
+with v_h [m/s] the person's approach speed, v_r [m/s] the robot's speed toward the person,
+a_r [m/s^2] its deceleration along the separation, T_r [s] the reaction time (sensor latency not
+compensated by prediction + the period over which a command is held).
+
+SSA's index phi = d^2 - D^2 - lambda Ddot turns positive (the filter starts to act) at
+D_trig(v) = sqrt(d^2 + lambda v), v = v_h + v_r the closing speed. In the spirit of the
+standard, ask D_trig >= S_p over the speed envelope v_r <= v_r_max, v_h <= v_h_max:
+
+- the speed-independent part is the margin, d = C + Z_d + Z_r (`ssa_parameters`: d_min);
+- lambda >= (S_p^2 - d^2) / v for every (v_r, v_h). With x = S_p - d,
+  x / v = T_r + v_r (v_h + v_r / 2) / (a_r v) grows with both speeds and so does
+  (S_p^2 - d^2) / v = (x / v) (2 d + x): the maximum is at the corner, in closed form
+  lambda = (2 d + x*) x* / (v_r_max + v_h_max), x* = S_h + S_r + S_s there.
+
+Like the standard, this asks the robot to be *stopped* when the person arrives, not to outrun
+a person who keeps coming (SSA goes on retreating where it can; `proact.control.ssa`).
+
+The two filters take Z_d differently:
+- plain SSA acts on the estimate's centres, so its d_min must contain a design value of Z_d;
+- robust SSA covers the estimate's bound every tick (its rows use D - pos_bound and the
+  velocity bound), so its bound layer's margin is d_min - Z_d,design = C + Z_r
+  (`RobustSSAConfig.robust_d_min`): the same clearance of the truth as SSA's at the design
+  bound, and an honest one when the bound grows.
+
+The shipped values (`proact.sim.scenario.SafetyConfig`), with the Gen3's ~2.5 m/s^2 Cartesian
+deceleration and a held command of one 33 Hz period (T_r = 0.03 s; the estimate is predicted to
+the command time, so the latency is in Z_d, not in T_r):
+- d_min = 0.35 m (the paper) read as C + Z_d + Z_r with Z_d,design ~0.13 m (the perception
+  filter's median position bound at the command time) and Z_r ~0.01 m: C ~0.21 m;
+- lambda = 0.05 s (the shipped SSA value) covers, by `supported_robot_speed`, a robot approach
+  of 0.20 m/s toward a still person and 0.09 m/s toward one approaching at 1 m/s; lambda = 0.2 s
+  (`SSAConfig`'s default) covers 0.51 m/s with 1 m/s of human approach. The shipped 0.05 s is
+  kept (with 0.2 s the index holds the container away from every inserting arm, see
+  `SafetyConfig`): it is an ISO-consistent choice only for a robot that approaches a person
+  slowly near d_min, which the presentation motion (settling in front of the worker) does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = [
+    "SSAParameters",
+    "protective_separation",
+    "ssa_lambda",
+    "ssa_parameters",
+    "supported_robot_speed",
+]
+
+
+def protective_separation(
+    v_h: float,
+    v_r: float,
+    t_react: float,
+    a_r: float,
+    c: float = 0.0,
+    z_d: float = 0.0,
+    z_r: float = 0.0,
+) -> float:
+    """S_p [m] of ISO/TS 15066 (module docstring) for human speed `v_h` and robot speed `v_r`
+    [m/s] toward each other, reaction time `t_react` [s], robot deceleration `a_r` [m/s^2],
+    intrusion `c` and uncertainties `z_d`, `z_r` [m]."""
+    if a_r <= 0 or t_react < 0 or v_h < 0 or v_r < 0:
+        raise ValueError("protective_separation: needs a_r > 0 and non-negative speeds, t_react")
+    t_stop = v_r / a_r
+    return v_h * (t_react + t_stop) + v_r * t_react + v_r * v_r / (2.0 * a_r) + c + z_d + z_r
+
+
+def ssa_lambda(d: float, v_h_max: float, v_r_max: float, t_react: float, a_r: float) -> float:
+    """The smallest lambda [s] (m s per m/s) with sqrt(d^2 + lambda v) >= S_p over the envelope
+    (module docstring): (2 d + x) x / (v_r_max + v_h_max), x = S_p - d at the corner."""
+    v = v_h_max + v_r_max
+    if v <= 0:
+        return 0.0
+    x = protective_separation(v_h_max, v_r_max, t_react, a_r)
+    return (2.0 * d + x) * x / v
+
+
+def supported_robot_speed(
+    d: float, lam: float, v_h: float, t_react: float, a_r: float, v_hi: float = 10.0
+) -> float:
+    """The largest robot approach speed [m/s] (up to `v_hi`) that index (d, lam) covers at
+    human speed `v_h` (`ssa_lambda` <= lam; bisection: `ssa_lambda` grows with v_r)."""
+    if ssa_lambda(d, v_h, 0.0, t_react, a_r) > lam:
+        return 0.0
+    lo, hi = 0.0, v_hi
+    if ssa_lambda(d, v_h, hi, t_react, a_r) <= lam:
+        return hi
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if ssa_lambda(d, v_h, mid, t_react, a_r) <= lam:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@dataclass(frozen=True)
+class SSAParameters:
+    """Index parameters from `ssa_parameters` (lengths [m], lambda [s])."""
+
+    d_min: float  # C + Z_d + Z_r: plain SSA's margin (on the estimate's centres)
+    lam: float  # lambda of plain SSA
+    robust_d_min: float  # C + Z_r: robust SSA's bound-layer margin (Z_d from the estimate)
+    robust_lam: float  # lambda of the bound layer (same envelope, margin robust_d_min)
+
+
+def ssa_parameters(
+    *,
+    a_r: float,
+    control_dt: float,
+    latency: float = 0.0,
+    v_h_max: float,
+    v_r_max: float,
+    c: float,
+    z_d: float,
+    z_r: float = 0.01,
+) -> SSAParameters:
+    """d_min and lambda for plain SSA and robust SSA's bound layer (module docstring).
+
+    `a_r` [m/s^2] the robot's deceleration along the separation; `control_dt` [s] the period a
+    command is held (the filter's period); `latency` [s] sensor latency *not* compensated by the
+    estimate's prediction; `v_h_max`, `v_r_max` [m/s] the speed envelope; `c`, `z_d`, `z_r` [m]
+    the intrusion distance and the position uncertainties (z_d the design bound for plain SSA).
+    """
+    t_react = control_dt + latency
+    d = c + z_d + z_r
+    d_r = c + z_r
+    return SSAParameters(
+        d,
+        ssa_lambda(d, v_h_max, v_r_max, t_react, a_r),
+        d_r,
+        ssa_lambda(d_r, v_h_max, v_r_max, t_react, a_r),
+    )

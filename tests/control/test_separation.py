@@ -1,0 +1,80 @@
+"""The protective separation of ISO/TS 15066 and the SSA parameters derived from it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from proact.control.separation import (
+    protective_separation,
+    ssa_lambda,
+    ssa_parameters,
+    supported_robot_speed,
+)
+
+
+def test_protective_separation_closed_form() -> None:
+    """S_p = v_h (T_r + v_r/a) + v_r T_r + v_r^2/(2a) + C + Z_d + Z_r, term by term."""
+    # still robot: the person's travel over the reaction time only
+    assert protective_separation(1.6, 0.0, 0.1, 2.0) == pytest.approx(0.16)
+    # still person: reaction travel + stopping distance
+    assert protective_separation(0.0, 1.0, 0.1, 2.0) == pytest.approx(0.1 + 0.25)
+    # both, with the static terms
+    sp = protective_separation(1.0, 1.0, 0.1, 2.0, c=0.2, z_d=0.1, z_r=0.01)
+    assert sp == pytest.approx(1.0 * (0.1 + 0.5) + 0.1 + 0.25 + 0.31)
+    with pytest.raises(ValueError):
+        protective_separation(1.0, 1.0, 0.1, 0.0)
+
+
+def test_lambda_still_robot_closed_form() -> None:
+    """With v_r = 0, x = v_h T_r and lambda = (2 d + v_h T_r) T_r."""
+    d, vh, tr = 0.35, 1.0, 0.03
+    assert ssa_lambda(d, vh, 0.0, tr, 2.5) == pytest.approx((2 * d + vh * tr) * tr)
+
+
+def test_lambda_still_person_closed_form() -> None:
+    """With v_h = 0, x = v_r T_r + v_r^2 / (2 a)."""
+    d, vr, tr, a = 0.2, 0.5, 0.03, 2.5
+    x = vr * tr + vr**2 / (2 * a)
+    assert ssa_lambda(d, 0.0, vr, tr, a) == pytest.approx((2 * d + x) * x / vr)
+
+
+def test_lambda_trigger_covers_the_envelope() -> None:
+    """With the derived lambda the index turns positive no later than S_p for every speed
+    pair of the envelope (the maximum sits at the corner), and a smaller lambda misses it."""
+    d, vh_max, vr_max, tr, a = 0.35, 1.0, 0.5, 0.03, 2.5
+    lam = ssa_lambda(d, vh_max, vr_max, tr, a)
+    for vh in np.linspace(0.0, vh_max, 11):
+        for vr in np.linspace(0.0, vr_max, 11):
+            if vh + vr == 0:
+                continue
+            trig = math.sqrt(d * d + lam * (vh + vr))
+            assert trig >= d + protective_separation(vh, vr, tr, a) - 1e-12
+    trig = math.sqrt(d * d + 0.95 * lam * (vh_max + vr_max))
+    assert trig < d + protective_separation(vh_max, vr_max, tr, a)
+
+
+def test_supported_speed_inverts_lambda() -> None:
+    """supported_robot_speed is the inverse of ssa_lambda in v_r."""
+    d, vh, tr, a = 0.35, 1.0, 0.03, 2.5
+    lam = ssa_lambda(d, vh, 0.4, tr, a)
+    assert supported_robot_speed(d, lam, vh, tr, a) == pytest.approx(0.4, abs=1e-6)
+    assert supported_robot_speed(d, 0.0, vh, tr, a) == 0.0
+
+
+def test_parameters_split_the_sensing_uncertainty() -> None:
+    """Plain SSA's margin holds Z_d, the bound layer's does not; the lambdas follow."""
+    p = ssa_parameters(
+        a_r=2.5, control_dt=0.03, v_h_max=1.0, v_r_max=0.2, c=0.21, z_d=0.13, z_r=0.01
+    )
+    assert p.d_min == pytest.approx(0.35)
+    assert p.robust_d_min == pytest.approx(0.22)
+    assert p.lam == pytest.approx(ssa_lambda(0.35, 1.0, 0.2, 0.03, 2.5))
+    assert p.robust_lam < p.lam  # a smaller margin needs less anticipation
+    # uncompensated latency lengthens the reaction time
+    late = ssa_parameters(
+        a_r=2.5, control_dt=0.03, latency=0.2, v_h_max=1.0, v_r_max=0.2, c=0.21, z_d=0.13
+    )
+    assert late.lam > p.lam
