@@ -32,6 +32,10 @@ def _row(k: int) -> dict[str, object]:
         "alert": False,
         "phase": 0,
         "n_inserted": k,
+        "estimate_lost": False,
+        "failsafe": 0,
+        "filter_hazards": 0,
+        "n_people": 1,
     }
 
 

@@ -10,6 +10,20 @@ frozen `FilterInfo` for logs. Filters are built with the same signature
 ``(robot, spec, config)``; `robot` is any `proact.robot.Robot` (for the co-assembly study the
 container-equipped Gen3, `proact.container.robot_with_container()`).
 
+What a filter acts on (`SafetyFilter.safety_view`): the estimate's safety balls
+(`HumanEstimate.for_safety()`: the capsules on the safety-ball centres `safe_a`/`safe_b`, with
+`pos_bound` around them), never the planning centres. A filter whose constraints cover
+`pos_bound` itself (robust SSA; stop-in-zone and SSM subtract it) gets just that
+(`covers_bounds`). A filter that acts on the centres only (plain SSA) gets, while the
+person's data are fresh (`HumanEstimate.age` within `fresh_age`), the estimate as it is (the
+paper's SSA on the estimate's centres, as before); once they are stale (a dropout, latency
+beyond the fresh level) or the person is lost, the safety balls with every part whose bound
+has grown beyond its fresh-measurement level inflated by the excess (`stale_inflated`:
+radius + max(pos_bound - fresh, 0), the whole bound when lost), so it keeps clear of the whole
+region the part may be in. Not inflated under fresh data: a single occluded or contested
+keypoint (bounds of 0.3-0.4 m on ~10 % of ticks under the default sensor; inflating them
+stopped every insertion, measured); robust SSA covers those.
+
 Contract (checked for every implementation by tests/control/test_contract.py):
 - the output is finite, has shape (dof,) and respects the acceleration limits ``|u| <= a_max``;
 - an invalid human estimate (``HumanEstimate.valid is False``) makes a filter that brakes on
@@ -51,6 +65,7 @@ __all__ = [
     "braking_control",
     "human_columns",
     "split_human",
+    "stale_inflated",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -226,6 +241,36 @@ def acceleration_bounds(
     return lo, hi
 
 
+def stale_inflated(
+    human: HumanEstimate, fresh: FloatArray | float, cap: float = float("inf")
+) -> HumanEstimate:
+    """`human` (safety centres as its capsules, `for_safety()`) with each part's radius grown
+    by the part of its bound above the fresh-measurement level `fresh` (n,) or scalar [m]
+    (the whole bound when `human.lost`), at most `cap` [m]; `pos_bound` keeps the rest
+    (radius + pos_bound still covers the truth). Unchanged (the same object) when no part is
+    above its level."""
+    if not human.valid or len(human.capsules) == 0:
+        return human
+    pb = human.pos_bound
+    level = np.zeros_like(pb) if human.lost else np.broadcast_to(fresh, pb.shape)
+    grow = np.minimum(np.maximum(pb - level, 0.0), cap)
+    if not grow.any():
+        return human
+    c = human.capsules
+    return HumanEstimate(
+        Capsules(c.a, c.b, c.radius + grow, c.names),
+        human.vel_a,
+        human.vel_b,
+        pb - grow,
+        human.vel_bound,
+        human.valid,
+        human.stamp,
+        human.age,
+        lost=human.lost,
+        person=human.person,
+    )
+
+
 @dataclass(frozen=True)
 class HumanSplit:
     """The human estimate split by the safety specification.
@@ -316,6 +361,9 @@ class SafetyFilter(abc.ABC):
 
     #: Whether the filter brakes when the human estimate is invalid (all but `NoFilter`).
     brakes_without_human: bool = True
+    #: Whether the filter's constraints cover `pos_bound` itself (module docstring); if not,
+    #: stale parts reach it inflated (`safety_view`).
+    covers_bounds: bool = True
 
     def __init__(self, robot: Robot, spec: SafetySpec, config: Config) -> None:
         self.robot = robot
@@ -327,10 +375,36 @@ class SafetyFilter(abc.ABC):
         """Clear the counters."""
         self.stats = FilterStats()
 
+    def safety_view(self, human: HumanEstimate) -> HumanEstimate:
+        """What the filter acts on (module docstring): the safety balls, and for a filter that
+        does not cover the bounds every stale part's region (`stale_inflated` with
+        `fresh_bound`)."""
+        if self.covers_bounds:
+            return human.for_safety()
+        if not human.valid or not (human.lost or human.age > self.fresh_age()):
+            return human
+        view = human.for_safety()
+        return stale_inflated(view, self.fresh_bound(view), self.inflation_cap())
+
+    def fresh_age(self) -> float:
+        """[s] data of the person up to this age count as fresh (`safety_view`)."""
+        return float("inf")
+
+    def fresh_bound(self, human: HumanEstimate) -> FloatArray:
+        """(n,) [m] the parts' fresh-measurement bound levels (for `safety_view`; a filter
+        that does not cover the bounds overrides it from its settings)."""
+        return np.zeros(len(human.capsules))
+
+    def inflation_cap(self) -> float:
+        """[m] at most this much is added to a radius by `safety_view`."""
+        return float("inf")
+
     def filter(
         self, state: RobotState, human: HumanEstimate, u_nominal: ArrayLike, dt: float
     ) -> tuple[FloatArray, FilterInfo]:
-        """Safe joint acceleration (dof,) [rad/s^2] for the next `dt` [s], and what was done."""
+        """Safe joint acceleration (dof,) [rad/s^2] for the next `dt` [s], and what was done.
+
+        The filter acts on `safety_view(human)` (module docstring)."""
         dof = self.robot.dof
         u_nom = np.asarray(u_nominal, dtype=np.float64).reshape(-1)
         if u_nom.shape != (dof,) or state.q.shape != (dof,):
@@ -352,7 +426,7 @@ class SafetyFilter(abc.ABC):
             u = braking_control(self.robot, state.dq, dt)
             info = FilterInfo("no_human", modified=True, solver="brake")
         else:
-            u, info = self._filter(state, human, u_nom, dt)
+            u, info = self._filter(state, self.safety_view(human), u_nom, dt)
         self.stats.count(info)
         return u, info
 

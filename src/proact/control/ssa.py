@@ -181,6 +181,18 @@ class SSAConfig(Config):
     # dt |phi_dot| = dt |2 |D| Ddot + lambda Dddot|: 0.006 m^2 from the first term at 0.1 m and
     # 1 m/s; a capsule diving faster gets its row later, the recovery term then pulls it back.
     environment_margin: float = Field(0.01, ge=0.0)
+    # How plain SSA consumes the estimate (`SafetyFilter.safety_view`): data up to
+    # `fresh_age` [s] old are fresh (the default sensor's 0.05 s latency + the 0.03 s control
+    # period + two 30 Hz frames); older, each part whose bound is above its fresh level [m]
+    # (the median bound at the time the command applies under the default sensor: 0.105 m for
+    # the body parts, 0.205 m for the hands, whose far end adds the forearm's direction error)
+    # is inflated by the excess, a lost person's parts by their whole bound, by at most
+    # `max_inflation` [m] (beyond ~1 m the region covers the arm's reach: nothing the filter
+    # does keeps clear of all of it; the fail-safe's retreat is what is left).
+    fresh_age: float = Field(0.15, ge=0.0)
+    fresh_bound: float = Field(0.105, ge=0.0)
+    fresh_bound_hand: float = Field(0.205, ge=0.0)
+    max_inflation: float = Field(1.0, ge=0.0)
 
 
 class RobustSSAConfig(SSAConfig):
@@ -371,6 +383,7 @@ class SSA(SafetyFilter):
                 )
             self._w = w
         self._columns: dict[tuple[tuple[str, ...] | None, int], HumanColumns] = {}
+        self._fresh: dict[tuple[str, tuple[str, ...]], FloatArray] = {}
         self._no_rows = (
             np.zeros((0, robot.dof)),
             np.zeros(0),
@@ -398,6 +411,30 @@ class SSA(SafetyFilter):
     @staticmethod
     def _default_config() -> SSAConfig:
         return SSAConfig()
+
+    # ------------------------------------------------------------------ the estimate consumed
+    covers_bounds = False  # the paper's SSA acts on the centres: stale parts come inflated
+
+    def inflation_cap(self) -> float:
+        return self.config.max_inflation
+
+    def fresh_age(self) -> float:
+        return self.config.fresh_age
+
+    def fresh_bound(self, human: HumanEstimate) -> FloatArray:
+        """(n,) [m] `fresh_bound`, `fresh_bound_hand` for the hands (of every person)."""
+        names = human.capsules.names or ()
+        key = ("fresh", names)
+        got = self._fresh.get(key)
+        if got is None or got.shape[0] != len(human.capsules):
+            cfg = self.config
+            got = np.array(
+                [cfg.fresh_bound_hand if n.split("#")[0].endswith("_hand") else cfg.fresh_bound
+                 for n in names] if names else np.full(len(human.capsules), cfg.fresh_bound),
+                dtype=np.float64,
+            )  # fmt: skip
+            self._fresh[key] = got
+        return got
 
     def _human_columns(self, human: HumanEstimate) -> HumanColumns:
         key = (human.capsules.names, len(human.capsules))
@@ -656,6 +693,7 @@ class RobustSSA(SSA):
     """SSA whose rows hold for the worst case over the estimate's bounds (module docstring)."""
 
     config: RobustSSAConfig
+    covers_bounds = True  # the worst case over the full bounds
 
     def __init__(
         self, robot: Robot, spec: SafetySpec, config: RobustSSAConfig | None = None

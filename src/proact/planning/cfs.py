@@ -91,6 +91,7 @@ __all__ = [
     "PlanStatus",
     "PlanningProblem",
     "QPPieces",
+    "avoided_obstacles",
     "cost_matrices",
     "cost_offset",
     "cost_operator",
@@ -445,12 +446,11 @@ def predict_human_obstacles(
     """
     if not human.valid or len(human.capsules) == 0:
         return [Capsules.empty()] * horizon, np.zeros(0)
-    sub = human.parts(spec.avoided_parts)
+    sub, d_min = avoided_obstacles(human, spec)
     caps = sub.capsules
     if len(caps) == 0:
         return [Capsules.empty()] * horizon, np.zeros(0)
     names = caps.names or tuple(f"part{i}" for i in range(len(caps)))
-    d_min = np.asarray([spec.d_min(nm) for nm in names]) if caps.names else np.full(len(caps), 0.35)
     out = []
     for k in range(1, horizon + 1):
         tk = min(k * dt, prediction_time)
@@ -463,6 +463,45 @@ def predict_human_obstacles(
             )
         )
     return out, d_min
+
+
+def avoided_obstacles(human: HumanEstimate, spec: SafetySpec) -> tuple[HumanEstimate, FloatArray]:
+    """The parts of `human` to keep away from and their d_min (m,) [m]: the worker's avoided
+    parts (`spec.avoided_parts`) with the spec's d_min, and every part of any other person
+    (names ``part#k``: the spec's allowed contact is the worker's only) with its largest d_min.
+    One person: ``human.parts(spec.avoided_parts)``, as before."""
+    names = human.capsules.names
+    if names is None:
+        return human, np.full(len(human.capsules), 0.35)
+    avoided = set(spec.avoided_parts)
+    idx = [i for i, n in enumerate(names) if "#" in n or n in avoided]
+    worst = max(spec.d_min(p) for p in spec.avoided_parts) if spec.avoided_parts else 0.35
+    if not any("#" in n for n in names):
+        sub = human.parts(spec.avoided_parts)
+    else:
+        sub = _subset(human, idx)
+    sub_names = sub.capsules.names or ()
+    d_min = np.asarray([worst if "#" in n else spec.d_min(n) for n in sub_names], dtype=np.float64)
+    return sub, d_min.reshape(-1)
+
+
+def _subset(e: HumanEstimate, idx: list[int]) -> HumanEstimate:
+    """`e` restricted to the capsules `idx`."""
+    assert e.safe_a is not None and e.safe_b is not None and e.person is not None
+    return HumanEstimate(
+        e.capsules.subset(idx),
+        e.vel_a[idx],
+        e.vel_b[idx],
+        e.pos_bound[idx],
+        e.vel_bound[idx],
+        e.valid,
+        e.stamp,
+        e.age,
+        e.safe_a[idx],
+        e.safe_b[idx],
+        e.lost,
+        e.person[idx],
+    )
 
 
 # ---------------------------------------------------------------------------- the planner

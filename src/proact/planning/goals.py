@@ -59,6 +59,7 @@ from proact.geometry import Capsules
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
 from proact.layout import NOMINAL_HIP_HEIGHT, NOMINAL_SHOULDER_HEIGHT, STAND_X, STAND_Y
+from proact.planning.cfs import avoided_obstacles
 from proact.robot.distance import pair_distances
 from proact.robot.ik import solve_ik
 from proact.robot.model import Robot
@@ -292,9 +293,8 @@ class GoalSolver:
     def _avoided(self, human: HumanEstimate | None) -> tuple[Capsules, FloatArray]:
         if human is None or not human.valid or len(human.capsules) == 0:
             return Capsules.empty(), np.zeros(0)
-        sub = human.parts(self.spec.avoided_parts).capsules
-        names = sub.names or ()
-        return sub, np.asarray([self.spec.d_min(nm) for nm in names])
+        sub, d_min = avoided_obstacles(human, self.spec)  # every other person's parts too
+        return sub.capsules, d_min
 
     def clearance(self, q: ArrayLike, human: HumanEstimate | None) -> float:
         """min of d - d_min [m] over robot capsules x avoided parts at q; +inf without one."""

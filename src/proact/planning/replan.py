@@ -54,7 +54,13 @@ from proact.config import Config
 from proact.geometry import Capsules
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
-from proact.planning.cfs import CFSPlanner, PlanningProblem, PlanResult, predict_human_obstacles
+from proact.planning.cfs import (
+    CFSPlanner,
+    PlanningProblem,
+    PlanResult,
+    avoided_obstacles,
+    predict_human_obstacles,
+)
 from proact.robot.model import Robot
 from proact.trajectory import Quintic, minimum_jerk_duration
 
@@ -260,6 +266,17 @@ class Replanner:
         self._dirty = False  # the goal changed and no plan was requested for it yet
         self.stats = ReplanStats()
 
+    def restart(self, t: float, q: ArrayLike, dq: ArrayLike) -> None:
+        """Take over from (q, dq) at `t` [s] after another stage drove the arm (the fail-safe's
+        retreat): the old plan and any plan in flight are dropped, the reference holds q, and
+        the next `update` requests a plan to the goal from there."""
+        q = np.asarray(q, dtype=np.float64).reshape(self.robot.dof)
+        self._ref = FallbackReference(self.robot, t, q, np.asarray(dq, np.float64), None)
+        self._plan, self._plan_req, self._pending = None, None, None
+        self._failed = False
+        self._dirty = self._goal is not None
+        self._last_request = -np.inf
+
     def close(self) -> None:
         """Stop the background thread (thread mode)."""
         if self._executor is not None:
@@ -346,7 +363,7 @@ class Replanner:
         remaining = self._ref.end_time - t
         if not reached and remaining < cfg.consumed_fraction * self._plan.duration:
             return "consumed"
-        avoided = human.parts(self.spec.avoided_parts)
+        avoided, _ = avoided_obstacles(human, self.spec)
         now = avoided.capsules
         before = self._plan_req.human
         if len(now) != len(before) or now.names != before.names:
@@ -421,7 +438,7 @@ class Replanner:
             # The warm start holds the old end; ramp it onto the (unwrapped) goal.
             Q_init[-1] = problem.q_goal
         req = _Request(
-            t, t_s, self._goal.copy(), human.parts(self.spec.avoided_parts).capsules, v_s
+            t, t_s, self._goal.copy(), avoided_obstacles(human, self.spec)[0].capsules, v_s
         )
         self._last_request = t
         self._dirty = False

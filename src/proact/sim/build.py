@@ -9,8 +9,8 @@ The builders, each usable alone:
 - `worker_params(cfg)`, `build_worker(scenario)`: the simulated (or scripted, recorded) worker;
 - `safety_spec(scenario, handedness)`: the paper's specification with the scenario's d_min;
 - `build_system(scenario, world, goals, spec, truth)`: the robot side, stage by stage
-  (perception, intention, decider, presenter, planner, tracker, safety filter); only the
-  oracle's intention stage is handed the worker's `truth` channel.
+  (perception, intention, decider, presenter, fail-safe, planner, tracker, safety filter);
+  only the oracle's intention stage is handed the worker's `truth` channel.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import numpy as np
 
 from proact.container import ContainerModel, robot_with_container
 from proact.control import PDTracker, TrackingConfig, build_filter
+from proact.control.failsafe import FailSafe
 from proact.errors import ProactError, ScenarioError
 from proact.human.population import sample_population
 from proact.human.recorded import read_recording
@@ -63,6 +64,7 @@ __all__ = [
     "Episode",
     "build_decider",
     "build_episode",
+    "build_failsafe",
     "build_intention",
     "build_perception",
     "build_planner",
@@ -210,7 +212,17 @@ def build_system(
         # the oracle's truth arrives every control tick, not at the intention model's rate
         intention_every=1 if oracle else rates.intention_every,
         plan_with_bounds=scenario.planning.plan_with_bounds,
+        failsafe=build_failsafe(scenario, world, goals),
     )
+
+
+def build_failsafe(scenario: Scenario, world: World, goals: GoalSolver) -> FailSafe | None:
+    """The fail-safe stage retreating from the goal solver's home pose (None without a safety
+    filter: controller "none" has no safety behaviour at all)."""
+    cfg = scenario.safety.failsafe
+    if scenario.safety.controller == "none" or not cfg.enabled:
+        return None
+    return FailSafe(world.robot, goals.home().q, cfg)
 
 
 def build_episode(scenario: Scenario, rng: np.random.Generator) -> Episode:

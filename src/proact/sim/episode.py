@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from proact.container import N_BLOCKS
+from proact.control.failsafe import FailSafeMode
 from proact.errors import ProactError
 from proact.human.body import KEYPOINTS, PARTS, BodyModel
 from proact.layout import WORKER_VIEWPOINT
@@ -41,9 +42,9 @@ from proact.sim.build import Episode, build_episode
 from proact.sim.recorder import ARRAY_FIELDS, EpisodeRecorder
 from proact.sim.rollout import rollout
 from proact.sim.scenario import Scenario
-from proact.sim.system import FILTER_STATUSES, N_CLASSES
+from proact.sim.system import FILTER_STATUSES, N_CLASSES, System
 
-__all__ = ["ARRAY_FIELDS", "EpisodeLog", "LogError", "run", "run_episode"]
+__all__ = ["ARRAY_FIELDS", "EpisodeLog", "LogError", "degraded_counts", "run", "run_episode"]
 
 FloatArray = NDArray[np.float64]
 
@@ -175,6 +176,10 @@ def run(
                 "alert": info.alert,
                 "phase": phases.index(step.phase),
                 "n_inserted": len(world.inserted),
+                "estimate_lost": info.estimate_lost,
+                "failsafe": info.failsafe,
+                "filter_hazards": info.n_hazard,
+                "n_people": info.n_people,
             }
         )
         if progress is not None and t >= next_report:
@@ -215,8 +220,33 @@ def run(
         "worker_viewpoint": WORKER_VIEWPOINT.tolist(),
         "end_reason": end_reason,
         "presentation_backoff": float(system.backoff),  # [m] leaning-worker adaptation
+        "failsafe_modes": [m.name.lower() for m in FailSafeMode],
+        "degraded": degraded_counts(arrays, system),
     }
     return EpisodeLog(arrays, events, meta, time.perf_counter() - wall0)
+
+
+def degraded_counts(arrays: dict[str, NDArray[Any]], system: System) -> dict[str, int]:
+    """Ticks spent in each degraded mode (from the log's arrays) and the fail-safe's takeovers:
+    the worker lost after a first sighting, never seen, each fail-safe mode but normal, the
+    safety filter's braking on no estimate, infeasible and degenerate ticks, ticks with hazard
+    rows (and the rows), ticks with more than one person in the estimate."""
+    fs = arrays["failsafe"]
+    status = arrays["filter_status"]
+    unseen = fs == int(FailSafeMode.UNSEEN)
+    out = {
+        "lost_ticks": int((arrays["estimate_lost"] & ~unseen).sum()),
+        "unseen_ticks": int(unseen.sum()),
+        "failsafe_takeovers": system.failsafe.retreats if system.failsafe is not None else 0,
+    }
+    for m in (FailSafeMode.RETREAT, FailSafeMode.HOLD, FailSafeMode.CONFIRM):
+        out[f"failsafe_{m.name.lower()}_ticks"] = int((fs == int(m)).sum())
+    for name in ("no_human", "infeasible", "degenerate"):
+        out[f"filter_{name}_ticks"] = int((status == FILTER_STATUSES.index(name)).sum())
+    out["filter_hazard_ticks"] = int((arrays["filter_hazards"] > 0).sum())
+    out["filter_hazard_rows"] = int(arrays["filter_hazards"].sum())
+    out["several_people_ticks"] = int((arrays["n_people"] > 1).sum())
+    return out
 
 
 class _LoggedTruth:

@@ -60,6 +60,11 @@ class InterpolationPlanner:
         self._quintic = Quintic.to_rest(q, dq, g, T)
         self._t0, self._goal = t, g
 
+    def restart(self, t: float, q: FloatArray, dq: FloatArray) -> None:
+        """Hold q (dof,) from `t` [s] until the next goal (after the fail-safe drove the arm)."""
+        del t, dq
+        self._hold, self._quintic, self._goal = np.array(q, dtype=np.float64), None, None
+
     def reference(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(q, dq, ddq) (dof,) at time t [s]: the hold before the first goal, the quintic
         toward the goal, the goal at rest after it."""

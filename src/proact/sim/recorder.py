@@ -67,6 +67,15 @@ LOG_FIELDS: tuple[LogField, ...] = (
     LogField("alert", np.bool_, "(N,)", "an alert is up"),
     LogField("phase", np.int16, "(N,)", "the worker's phase, index in meta['phases']"),
     LogField("n_inserted", np.int16, "(N,)", "blocks inserted so far"),
+    LogField(
+        "estimate_lost",
+        np.bool_,
+        "(N,)",
+        "the worker is lost (no data for lost_after, or never seen)",
+    ),
+    LogField("failsafe", np.int8, "(N,)", "fail-safe mode, index in meta['failsafe_modes']"),
+    LogField("filter_hazards", np.int16, "(N,)", "safety-filter rows reported as hazards"),
+    LogField("n_people", np.int8, "(N,)", "people in the human estimate"),
 )
 
 ARRAY_FIELDS: tuple[str, ...] = tuple(f.name for f in LOG_FIELDS)

@@ -43,6 +43,7 @@ from proact.control import (
     SSMConfig,
     StopInZoneConfig,
 )
+from proact.control.failsafe import FailSafeConfig
 from proact.errors import ConfigError, ScenarioError
 from proact.human.recorded import RecordedPlacement
 from proact.human.worker import WorkerParams
@@ -110,6 +111,8 @@ class SafetyConfig(Config):
     robust_ssa: RobustSSAConfig = RobustSSAConfig(lam=0.05)
     stop_in_zone: StopInZoneConfig = StopInZoneConfig()
     iso_ssm: SSMConfig = SSMConfig()
+    # the retreat when the worker is lost (proact.control.failsafe; off for controller "none")
+    failsafe: FailSafeConfig = FailSafeConfig()
 
 
 class PlanningConfig(Config):

@@ -1,22 +1,32 @@
 """One control tick of the co-assembly system, as a sequence of stages.
 
-    read -> perceive -> intend -> decide -> present -> plan -> track -> filter -> command
+    read -> perceive -> intend -> decide -> present -> fail-safe -> plan -> track -> filter
+         -> command
 
 `System.tick` calls one stage object after the other; each has a small protocol:
 
 - read: `RobotInterface.read() -> RobotState` (joints, time) and, on perception ticks,
   `SensorInterface.read(t) -> SensorFrame` (keypoint frames, blocks on the table, task events);
-- perceive: `Perception.step(t, frames) -> HumanEstimate` (`FilteredPerception`,
-  `ExactPerception`), `proact.perception.HeldBlockTracker.update(objects, inserted)`, and the
-  task progress (`proact.task.ProgressTracker`) from the insertions;
+- perceive: `Perception.step(t, frames)` (`FilteredPerception`, `ExactPerception`) takes the
+  frames, and every tick `Perception.estimate(t + control_dt) -> HumanEstimate` gives the
+  estimate at the time the command applies (latency and the control period compensated, the
+  bounds grown to then); `proact.perception.HeldBlockTracker.update(objects, inserted)`, and
+  the task progress (`proact.task.ProgressTracker`) from the insertions;
 - intend: `Intention.update(t, keypoints, objects) -> probs (13,)` (`ModelIntention`, a trained
   classifier; `OracleIntention`, the truth, for the oracle only; None: the system predicts
   nothing);
 - decide: `proact.sim.deciders.Decider.decide(DecisionInputs) -> Decision`;
 - present: `proact.planning.Presenter.update(...) -> Presentation` (the joint goal, if new);
-- plan: `Planner.update(t, q, dq, goal, human)`, `Planner.reference(t)`;
+- fail-safe: `proact.control.failsafe.FailSafe.update(t, human, state) -> retreat goal | None`:
+  while the worker is lost it drives the reference to a retreat pose away from the last known
+  region and holds there; after a confirmed re-acquisition the planner takes over again from
+  where the arm is, toward the task goal (`Planner.restart`, then the goal);
+- plan: `Planner.update(t, q, dq, goal, human)`, `Planner.reference(t)` (or the fail-safe's
+  `reference(t)` while it is active);
 - track: `Tracker.control(state, q_ref, dq_ref, ddq_ref, dt) -> u_nominal`;
-- filter: `proact.control.SafetyFilter.filter(state, human, u_nominal, dt) -> (u, info)`;
+- filter: `proact.control.SafetyFilter.filter(state, human, u_nominal, dt) -> (u, info)`, on
+  the estimate's safety balls with every stale part's grown region
+  (`SafetyFilter.safety_view`);
 - command: `RobotInterface.command(u)`.
 
 The system talks to the world only through `RobotInterface` and `SensorInterface`, so the
@@ -40,12 +50,14 @@ from numpy.typing import NDArray
 
 from proact.container import N_BLOCKS
 from proact.control import FilterStatus, RobotState, SafetyFilter
+from proact.control.failsafe import FailSafe, FailSafeMode
 from proact.geometry import Capsules, capsule_distance
 from proact.human.body import BodyModel
 from proact.human.estimate import HumanEstimate
 from proact.intention.model import OnlineIntentionPredictor
-from proact.perception.filter import FilterConfig, KeypointFilter
+from proact.perception.filter import FilterConfig
 from proact.perception.held import HeldBlockTracker
+from proact.perception.multi import PeopleTracker, TrackerConfig
 from proact.perception.sources import RawFrame, SimulatedSensor
 from proact.planning.presenter import Presenter
 from proact.sim.deciders import Decider, DecisionInputs
@@ -179,11 +191,15 @@ class SimSensor:
 class Perception(Protocol):
     """Keypoint frames -> the human estimate, and the keypoints it believes (for intention).
 
-    `step` with no frames keeps the last estimate (aged by the implementation if it ages
-    estimates); NaN keypoints (not seen) never raise.
+    `step` takes the frames that arrived by `t` [s] and returns the estimate at `t`; with no
+    frames it keeps the last estimate (aged by the implementation if it ages estimates); NaN
+    keypoints (not seen) never raise. `estimate(t)` is the estimate at a time `t` at or after
+    the last step's (the time the command applies).
     """
 
     def step(self, t: float, frames: tuple[RawFrame, ...]) -> HumanEstimate: ...
+
+    def estimate(self, t: float) -> HumanEstimate: ...
 
     def keypoints_now(self, t: float) -> FloatArray:
         """(9, 3) [m] the keypoints believed at `t` [s] (NaN: unknown)."""
@@ -191,13 +207,18 @@ class Perception(Protocol):
 
 
 class FilteredPerception:
-    """`proact.perception.KeypointFilter`: gating, Kalman smoothing, bounds, staleness."""
+    """`proact.perception.PeopleTracker`: one `KeypointFilter` per person (gating, Kalman
+    smoothing, bounds, staleness); a second skeleton is a second person (an obstacle too,
+    parts ``head#1``, ...), never a silent switch of the worker's track."""
 
     def __init__(self, config: FilterConfig, body: BodyModel | None = None) -> None:
-        self.filter = KeypointFilter(config, body)
+        self.filter = PeopleTracker(TrackerConfig(filter=config), body)
 
     def step(self, t: float, frames: tuple[RawFrame, ...]) -> HumanEstimate:
         return self.filter.step(t, frames)
+
+    def estimate(self, t: float) -> HumanEstimate:
+        return self.filter.estimate(t)
 
     def keypoints_now(self, t: float) -> FloatArray:
         return np.asarray(self.filter.keypoints(t).position)
@@ -207,7 +228,8 @@ class FilteredPerception:
 class ExactPerception:
     """Ground truth: the newest frame's capsules, velocities by finite differences, no bounds.
 
-    Without frames the last estimate is kept as it was.
+    Without frames the last estimate is kept as it was; `estimate(t)` is that estimate (the
+    truth arrives without delay: nothing to predict).
     """
 
     body: BodyModel = field(default_factory=BodyModel)
@@ -230,6 +252,10 @@ class ExactPerception:
         self._last, self._last_t = caps, frame.stamp
         self._keypoints = frame.keypoints
         self._estimate = HumanEstimate.exact(caps, va, vb, stamp=frame.stamp)
+        return self._estimate
+
+    def estimate(self, t: float) -> HumanEstimate:
+        del t
         return self._estimate
 
     def keypoints_now(self, t: float) -> FloatArray:
@@ -292,6 +318,10 @@ class Planner(Protocol):
         """(q_ref, dq_ref, ddq_ref) (dof,) each at time `t` [s]."""
         ...
 
+    def restart(self, t: float, q: FloatArray, dq: FloatArray) -> None:
+        """Drop the current reference and hold q from `t` [s] (another stage drove the arm)."""
+        ...
+
 
 class Tracker(Protocol):
     """Reference -> nominal joint acceleration (`proact.control.PDTracker`)."""
@@ -312,7 +342,16 @@ def without_bounds(e: HumanEstimate) -> HumanEstimate:
         return e
     n = len(e.capsules)
     return HumanEstimate(
-        e.capsules, e.vel_a, e.vel_b, np.zeros(n), np.zeros(n), e.valid, e.stamp, e.age
+        e.capsules,
+        e.vel_a,
+        e.vel_b,
+        np.zeros(n),
+        np.zeros(n),
+        e.valid,
+        e.stamp,
+        e.age,
+        lost=e.lost,
+        person=e.person,
     )
 
 
@@ -330,6 +369,10 @@ class TickInfo:
     goal_surface: int  # 0: none yet
     alert: bool
     replanned: bool
+    estimate_lost: bool = False  # no usable data for lost_after (or nothing seen yet)
+    failsafe: int = 0  # `FailSafeMode` value of the tick
+    n_hazard: int = 0  # safety-filter rows reported as hazards
+    n_people: int = 0  # people in the estimate
 
 
 @dataclass
@@ -349,11 +392,14 @@ class System:
     intention_every: int = 1
     held: HeldBlockTracker = field(default_factory=HeldBlockTracker)
     plan_with_bounds: bool = False  # else the planner sees the estimate without its bounds
+    failsafe: FailSafe | None = None  # None: no fail-safe stage (the filter alone)
     _tick: int = 0
     _estimate: HumanEstimate = field(default_factory=HumanEstimate.none)
     _probs: FloatArray = field(default_factory=lambda: np.eye(N_CLASSES)[0])
     _command: int | None = None
     _objects: FloatArray = field(default_factory=lambda: np.full((N_BLOCKS, 3), np.nan))
+    _task_goal: FloatArray | None = None  # the last task goal (presentation) sent or held
+    _resend: bool = False  # hand the task goal to the planner again (the fail-safe ended)
 
     @property
     def estimate(self) -> HumanEstimate:
@@ -365,13 +411,14 @@ class System:
         return self.presenter.backoff
 
     def tick(self, robot: RobotInterface, sensor: SensorInterface) -> TickInfo:
-        """Run one control tick: read, perceive, intend, decide, present, plan, track, filter,
-        command."""
+        """Run one control tick: read, perceive, intend, decide, present, fail-safe, plan, track,
+        filter, command."""
         # read
         state = robot.read()
         t = state.t
         # perceive, intend (at their rates)
         perceived = self._perceive(t, sensor)
+        self._estimate = self.perception.estimate(t + self.control_dt)
         new_frame = self._intend(t)
         self._tick += 1
         # decide
@@ -381,10 +428,17 @@ class System:
         decision = self.decider.decide(inputs)
         # present
         shown = self.presenter.update(t, decision.goal_surface, state.q, self._estimate, perceived)
+        # fail-safe
+        mode = self._fail_safe(t, state)
         # plan
-        human_plan = self._estimate if self.plan_with_bounds else without_bounds(self._estimate)
-        self.planner.update(t, state.q, state.dq, shown.goal, human_plan)
-        q_ref, dq_ref, ddq_ref = self.planner.reference(t + self.control_dt)
+        if mode is None:
+            human_plan = self._estimate if self.plan_with_bounds else without_bounds(self._estimate)
+            self.planner.update(t, state.q, state.dq, self._goal(shown.goal), human_plan)
+            q_ref, dq_ref, ddq_ref = self.planner.reference(t + self.control_dt)
+        else:
+            self._task_goal = self._task_goal if shown.goal is None else shown.goal
+            assert self.failsafe is not None
+            q_ref, dq_ref, ddq_ref = self.failsafe.reference(t + self.control_dt)
         # track
         u_nom = self.tracker.control(state, q_ref, dq_ref, ddq_ref, dt=self.control_dt)
         # filter
@@ -402,7 +456,36 @@ class System:
             shown.surface,
             decision.alert,
             shown.solved,
+            bool(self._estimate.lost),
+            int(self.failsafe.mode) if self.failsafe is not None else 0,
+            int(info.n_hazard),
+            self._estimate.n_people,
         )
+
+    def _fail_safe(self, t: float, state: RobotState) -> FailSafeMode | None:
+        """The fail-safe's mode while it drives the arm, else None. On its hand-back the
+        planner restarts from the arm's state (its old reference is stale)."""
+        if self.failsafe is None:
+            return None
+        was_active = self.failsafe.active
+        self.failsafe.update(t, self._estimate, state)
+        if self.failsafe.active:
+            return self.failsafe.mode
+        if was_active:
+            self.planner.restart(t, state.q, state.dq)
+            self._resend = True
+        return None
+
+    def _goal(self, shown: FloatArray | None) -> FloatArray | None:
+        """The goal for the planner: the presentation's new one, or, once on resuming after
+        the fail-safe, the last task goal (sent before or held back during the retreat)."""
+        if shown is not None:
+            self._task_goal, self._resend = shown, False
+            return shown
+        if self._resend:
+            self._resend = False
+            return self._task_goal
+        return None
 
     def _perceive(self, t: float, sensor: SensorInterface) -> bool:
         """On perception ticks: read the sensors, update the estimate, the held block, the task
@@ -410,7 +493,7 @@ class System:
         if self._tick % self.perception_every != 0:
             return False
         frame = sensor.read(t)
-        self._estimate = self.perception.step(t, frame.frames)
+        self.perception.step(t, frame.frames)
         self.held.update(frame.objects, frame.inserted)
         self._objects = frame.objects
         for b in frame.inserted:
