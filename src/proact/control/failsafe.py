@@ -71,21 +71,33 @@ class FailSafeConfig(Config):
 def retreat_pose(
     robot: Robot, home_q: ArrayLike, bearing: float, base_joint: int = 0
 ) -> FloatArray:
-    """(dof,) [rad] `home_q` turned about `base_joint` so that the arm's horizontal direction
-    (of its farthest capsule end from the base axis) points opposite `bearing` [rad] (the
-    worker's direction seen from the base, in the world x-y plane)."""
+    """(dof,) [rad] `home_q` turned about `base_joint` (a vertical axis through the base) so
+    that the arm's horizontal direction (of its farthest capsule end from the base axis)
+    points opposite `bearing` [rad] (the worker's direction seen from the base, in the world
+    x-y plane)."""
     q = np.array(home_q, dtype=np.float64).reshape(robot.dof)
+    arm = _arm_bearing(robot, q)
+    q1 = q.copy()
+    q1[base_joint] += 0.1
+    sign = 1.0 if _wrap(_arm_bearing(robot, q1) - arm) > 0.0 else -1.0  # the axis' sense
+    q[base_joint] += sign * _wrap(bearing + math.pi - arm)
+    if not robot.continuous[base_joint]:
+        lo, hi = robot.q_min[base_joint], robot.q_max[base_joint]
+        q[base_joint] = float(np.clip(q[base_joint], lo, hi))
+    return q
+
+
+def _wrap(a: float) -> float:
+    """`a` [rad] in [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _arm_bearing(robot: Robot, q: FloatArray) -> float:
+    """[rad] horizontal direction of the arm's farthest capsule end from the base axis."""
     kin = robot.capsule_kinematics(q)
     pts = np.concatenate([kin.a, kin.b])
     far = pts[int(np.argmax(np.hypot(pts[:, 0], pts[:, 1])))]
-    arm = math.atan2(float(far[1]), float(far[0]))
-    turn = (bearing + math.pi - arm + math.pi) % (2.0 * math.pi) - math.pi
-    q[base_joint] += turn
-    if not robot.continuous[base_joint]:
-        q[base_joint] = float(
-            np.clip(q[base_joint], robot.q_min[base_joint], robot.q_max[base_joint])
-        )
-    return q
+    return math.atan2(float(far[1]), float(far[0]))
 
 
 def _bearing(est: HumanEstimate) -> float | None:
