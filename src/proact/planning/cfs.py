@@ -70,6 +70,11 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import Field
 
 from proact.config import Config
+from proact.environment import (
+    DEFAULT_ENVIRONMENT,
+    EnvironmentConfig,
+    trajectory_environment_constraints,
+)
 from proact.errors import PlanningError
 from proact.geometry import Capsules
 from proact.human.estimate import HumanEstimate
@@ -131,6 +136,8 @@ class CFSConfig(Config):
     )  # [m] pairs nearer than d_min + this start in the QP
     max_push: float = Field(0.1, gt=0.0)  # [m] most a violated pair is asked to gain per iteration
     regularization: float = Field(1e-9, ge=0.0)  # added to the Hessian diagonal
+    # the table and the floor: every step keeps `clearance` above them (None: no rows)
+    environment: EnvironmentConfig | None = DEFAULT_ENVIRONMENT
 
 
 class QPPieces(NamedTuple):
@@ -537,6 +544,25 @@ class _Iterate:
     Q: FloatArray  # (n, dof) [rad] q^r_1..q^r_n
     geo: TrajectoryPairGeometry | None  # None without obstacles
     short: FloatArray  # (n, nc, m) [m] d - d_min at Q; empty without obstacles
+    env: _EnvironmentRows | None = None  # the table/floor rows at Q (None: no environment)
+
+
+@dataclass(frozen=True)
+class _EnvironmentRows:
+    """The linearised table/floor rows at a reference Q (n, dof), from
+    `proact.environment.trajectory_environment_constraints`: one per (step k, constrained
+    capsule c), flat index k * nce + c; the height gradient g (n nce, dof) and the room
+    D - clearance (n nce,) [m] at Q. The row is D - clearance + g (q_k - q_ref_k) >= 0, like a
+    distance row with d_min = clearance (and the same `max_push` cap when it is violated)."""
+
+    step: IntArray  # (n nce,)
+    g: FloatArray  # (n nce, dof) [m/rad]
+    room: FloatArray  # (n nce,) [m]
+    gq: FloatArray  # (n nce,) g . q_ref_k
+
+    def bounds(self, push: float) -> FloatArray:
+        """h of the rows -g q_k <= h for the push cap `push` [m]."""
+        return np.asarray(self.room - np.minimum(0.0, self.room + push) - self.gq)
 
 
 @dataclass
@@ -640,6 +666,9 @@ class CFSPlanner:
         if distances is not None and problem.n_obstacles:
             Gd, hd = distance_constraints(Q_ref, distances, problem.d_min)
             G, h = np.vstack([G, Gd]), np.concatenate([h, hd])
+        if self.config.environment is not None:
+            Ge, he = trajectory_environment_constraints(self.robot, Q_ref, self.config.environment)
+            G, h = np.vstack([G, Ge]), np.concatenate([h, he])
         return QPPieces(H, f, G, h)
 
     def _hold(
@@ -743,6 +772,7 @@ class CFSPlanner:
         The goal is one more configuration in the same distance pass as the reference."""
         if not problem.n_obstacles:
             return self._iterate(Q, problem), ""
+        env = self._environment(Q)
         geo_all = self.kinematics.pair_geometry(
             np.vstack([Q, problem.q_goal]),
             np.concatenate([problem.obs_a, problem.obs_a[-1:]]),
@@ -750,7 +780,7 @@ class CFSPlanner:
             np.concatenate([problem.obs_r, problem.obs_r[-1:]]),
         )
         geo = TrajectoryPairGeometry(*(v[:-1] for v in geo_all))
-        first = _Iterate(Q, geo, geo.dist - problem.d_min[None, None, :])
+        first = _Iterate(Q, geo, geo.dist - problem.d_min[None, None, :], env)
         gap, pair = self._nearest(geo_all.dist[-1] - problem.d_min[None, :], problem)
         if gap < -self.config.feasibility_tolerance:
             return first, (
@@ -770,11 +800,30 @@ class CFSPlanner:
         )
 
     def _iterate(self, Q: FloatArray, problem: PlanningProblem) -> _Iterate:
-        """The distances of every (step, robot capsule, obstacle) pair at the reference Q."""
+        """The distances of every (step, robot capsule, obstacle) pair at the reference Q,
+        and the table/floor rows there."""
+        env = self._environment(Q)
         if not problem.n_obstacles:
-            return _Iterate(Q, None, np.zeros((Q.shape[0], self.robot.n_capsules, 0)))
+            return _Iterate(Q, None, np.zeros((Q.shape[0], self.robot.n_capsules, 0)), env)
         geo = self.kinematics.pair_geometry(Q, problem.obs_a, problem.obs_b, problem.obs_r)
-        return _Iterate(Q, geo, geo.dist - problem.d_min[None, None, :])
+        return _Iterate(Q, geo, geo.dist - problem.d_min[None, None, :], env)
+
+    def _environment(self, Q: FloatArray) -> _EnvironmentRows | None:
+        """The table/floor rows at the reference Q (n, dof) (`_EnvironmentRows`)."""
+        env = self.config.environment
+        if env is None:
+            return None
+        n, dof = Q.shape
+        G, h = trajectory_environment_constraints(self.robot, Q, env)
+        nce = h.size // n
+        if nce == 0:
+            return None
+        G4 = G.reshape(n, nce, n, dof)
+        k = np.arange(n)
+        g = -G4[k, :, k, :].reshape(n * nce, dof)  # the height gradients, block k of row k
+        step = np.repeat(k, nce)
+        gq = np.vecdot(g, Q[step])
+        return _EnvironmentRows(step, g, h + gq, gq)  # h = D - clearance - g q_ref
 
     def _objective_converged(self, ref: _Iterate, run: _Run) -> bool:
         """Converged by the objective: the reference is feasible and J changed by less than
@@ -807,7 +856,8 @@ class CFSPlanner:
         limit = np.maximum(reach, self.config.screen_distance)[:, :, None]
         want = (ref.short < limit).reshape(-1)
         n_lim = run.limits.size
-        want[run.active[run.active >= n_lim] - n_lim] = True
+        pairs = run.active[run.active >= n_lim] - n_lim
+        want[pairs[pairs < want.size]] = True  # (environment rows are numbered after)
         return np.flatnonzero(want)
 
     def _linearise(self, ref: _Iterate, pair: IntArray) -> _DistanceRows:
@@ -832,7 +882,8 @@ class CFSPlanner:
             except QPInfeasible as exc:
                 run.qp_solves += 1
                 failure = str(exc)
-                if ref.short.size == 0 or ref.short.min() >= 0.0:
+                env_ok = ref.env is None or ref.env.room.min() >= 0.0
+                if (ref.short.size == 0 or ref.short.min() >= 0.0) and env_ok:
                     break
                 push *= 0.25
         return None, failure
@@ -848,19 +899,24 @@ class CFSPlanner:
         problem = run.problem
         n_lim = run.limits.size
         n_pairs = ref.short.size
+        n_env = ref.env.step.size if ref.env is not None else 0
+        env_ids = n_pairs + np.arange(n_env)  # environment rows after every distance pair
         while True:
             G = self._rows(ref, rows, run, push)
-            local = np.full(n_pairs, -1, dtype=np.intp)
-            local[rows.pair] = np.arange(rows.pair.size)
+            ids = np.concatenate([rows.pair, env_ids])  # local row n_lim + r is pair ids[r]
+            local = np.full(n_pairs + n_env, -1, dtype=np.intp)
+            local[ids] = np.arange(ids.size)
             act = run.active.copy()
+            act = act[(act < n_lim) | (act - n_lim < n_pairs + n_env)]
             act[act >= n_lim] = n_lim + local[act[act >= n_lim] - n_lim]
+            act = act[act >= 0]
             sol = qp.solve(
                 self._R_inv, run.f, G, act, lambda act: self._cold_start(ref, rows, run, act)
             )
             run.qp_solves += sol.solves
             run.active = sol.active.copy()
             d_rows = sol.active >= n_lim
-            run.active[d_rows] = n_lim + rows.pair[sol.active[d_rows] - n_lim]
+            run.active[d_rows] = n_lim + ids[sol.active[d_rows] - n_lim]
             if not problem.n_obstacles:
                 return sol.x
             risky = self._unverified(ref, rows, sol.x)
@@ -877,12 +933,16 @@ class CFSPlanner:
         slack_lim = -run.limits.residual(ref.Q.reshape(-1))
         near_lim = slack_lim < 0.5 * np.maximum(np.abs(run.limits.h), 1e-12)
         near_d = ref.short.reshape(-1)[rows.pair] < self.config.screen_distance
-        start = np.concatenate([near_lim, near_d])
+        near_e = (
+            ref.env.room < self.config.screen_distance if ref.env is not None else np.zeros(0, bool)
+        )
+        start = np.concatenate([near_lim, near_d, near_e])
         start[act] = True
         return start
 
     def _rows(self, ref: _Iterate, rows: _DistanceRows, run: _Run, push: float) -> qp.QPRows:
-        """G x <= h of the limit rows and the explicit distance rows."""
+        """G x <= h of the limit rows, the explicit distance rows and every table/floor row
+        (after the distance rows; they are few: one per step and constrained capsule)."""
         problem = run.problem
         nc, m = self.robot.n_capsules, problem.n_obstacles
         h_dist = (
@@ -890,16 +950,15 @@ class CFSPlanner:
             if ref.geo is not None
             else np.zeros(0)
         )
-        return qp.QPRows(
-            self._G_lim,
-            run.limits.h,
-            run.limits,
-            rows.pair,
-            rows.pair // (nc * m),
-            rows.g,
-            h_dist,
-            self._GR_lim,
-        )
+        step = rows.pair // (nc * m) if m else np.zeros(0, dtype=np.intp)
+        pair, g = rows.pair, rows.g
+        if ref.env is not None:
+            n_pairs = ref.short.size
+            pair = np.concatenate([pair, n_pairs + np.arange(ref.env.step.size)])
+            step = np.concatenate([step, ref.env.step])
+            g = np.concatenate([g, ref.env.g])
+            h_dist = np.concatenate([h_dist, ref.env.bounds(push)])
+        return qp.QPRows(self._G_lim, run.limits.h, run.limits, pair, step, g, h_dist, self._GR_lim)
 
     def _unverified(self, ref: _Iterate, rows: _DistanceRows, x: FloatArray) -> IntArray:
         """The left-out pairs not proven to hold at x: a row holds when its slack
