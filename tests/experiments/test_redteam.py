@@ -119,11 +119,6 @@ def test_ssa_keeps_d_min_minus_2_cm_during_a_long_lean() -> None:
     assert math.isfinite(d) and d >= d_min - 0.02
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="issue 12 item 4: on a lost track SSA holds the last centre, then acts as if no "
-    "one were there (no fail-safe retreat yet)",
-)
 def test_ssa_keeps_the_head_off_the_robot_during_a_lunge_in_a_1_s_dropout() -> None:
     """The head-first lunge while the skeleton drops out for 1 s from the lunge's start:
     no contact with an avoided part (the issue's target: 0 contacts in every episode)."""
