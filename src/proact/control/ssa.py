@@ -199,8 +199,9 @@ class SSAConfig(Config):
     # `fresh_age` [s] old are fresh (the default sensor's 0.05 s latency + the 0.03 s control
     # period + up to four 30 Hz frames dropped; at 0.15 s, two frames, the 2 % frame drops
     # alone inflated often enough to slow the demo from 63 to 84 s, measured); older, each part
-    # whose bound is above its fresh level [m] (the median bound at the time the command applies under the default sensor: 0.105 m for
-    # the body parts, 0.205 m for the hands, whose far end adds the forearm's direction error)
+    # whose bound is above its fresh level [m] (the median bound at the time the command
+    # applies under the default sensor: 0.105 m for the body parts, 0.205 m for the hands,
+    # whose far end adds the forearm's direction error)
     # is inflated by the excess, a lost person's parts by their whole bound, by at most
     # `max_inflation` [m] (beyond ~1 m the region covers the arm's reach: nothing the filter
     # does keeps clear of all of it; the fail-safe's retreat is what is left).
