@@ -29,26 +29,18 @@ def _array_digest(a: np.ndarray[Any, Any]) -> str:
     return _digest(head + a.tobytes())
 
 
-# Meta keys that describe how an episode was built, not what happened in it.
-_NOT_RESULTS = frozenset({"standins"})
-
-
-def _result_meta(meta: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in meta.items() if k not in _NOT_RESULTS}
-
-
 def fingerprint(log: EpisodeLog) -> dict[str, Any]:
     """`{"arrays": {name: digest}, "events": digest, "meta": digest, ...}` of `log`.
 
     Digests cover dtype, shape and bytes of every array, and the canonical JSON of the
-    events and of the meta (keys sorted); the wall time and `_NOT_RESULTS` are left out
-    (they are not results).
+    events and of the meta (keys sorted); the wall time is left out (it is not a
+    result).
     `t_end`, `completed` and `n_ticks` are kept in clear to make a difference readable.
     """
     return {
         "arrays": {k: _array_digest(v) for k, v in sorted(log.arrays.items())},
         "events": _digest(json.dumps(log.events, sort_keys=True).encode()),
-        "meta": _digest(json.dumps(_result_meta(log.meta), sort_keys=True).encode()),
+        "meta": _digest(json.dumps(log.meta, sort_keys=True).encode()),
         "t_end": float(log.meta["t_end"]),
         "completed": bool(log.meta["completed"]),
         "n_ticks": len(log.arrays["t"]),
