@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 import quadprog
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from proact.config import config_from_mapping
@@ -16,6 +19,7 @@ from proact.control import (
     RobotState,
     RobustSSA,
     RobustSSAConfig,
+    SafetyFilter,
     SSAConfig,
     braking_control,
     solve_projection,
@@ -464,20 +468,10 @@ def test_robust_ssa_holds_under_perception_error_where_ssa_fails() -> None:
             kp + np.array([0.0599, 0, 0]), np.zeros(3), pos_bound=0.06, vel_bound=0.4, stamp=t
         )
 
-    tracker = PDTracker(ROBOT)
-    results = {}
-    for name, filt in (("ssa", SSA(ROBOT, SPEC)), ("robust", RobustSSA(ROBOT, SPEC))):
-        trace = simulate(
-            filt,
-            Q_HOME,
-            truth,
-            lambda s: tracker.control(s, Q_HOME, dt=0.005),
-            dt=0.005,
-            steps=250,
-            perceive=perceive,
-            true_distance=lambda q, kp: avoided_distance(ROBOT, SPEC.avoided_parts, q, kp),
-        )
-        results[name] = trace.true_min_distance.min()
+    results = {
+        "ssa": _held_min_distance(SSA(ROBOT, SPEC), truth, perceive, steps=250),
+        "robust": _held_min_distance(RobustSSA(ROBOT, SPEC), truth, perceive, steps=250),
+    }
     assert results["ssa"] < 0.35 - 0.03
     assert results["robust"] >= 0.35 - TOL
 
@@ -611,19 +605,32 @@ def test_layered_robust_ssa_keeps_its_margin_under_perception_error() -> None:
     cfg = RobustSSAConfig(
         nominal_layer=True, robust_d_min=0.22, robust_lam=0.03, exact_spin=True, v_h_max=2.0
     )
-    tracker = PDTracker(ROBOT)
-    out = {}
-    for name, filt in (("ssa", SSA(ROBOT, SPEC)), ("robust", RobustSSA(ROBOT, SPEC, cfg))):
-        trace = simulate(
-            filt,
-            Q_HOME,
-            truth,
-            lambda s: tracker.control(s, Q_HOME, dt=0.005),
-            dt=0.005,
-            steps=300,
-            perceive=perceive,
-            true_distance=lambda q, kp: avoided_distance(ROBOT, SPEC.avoided_parts, q, kp),
-        )
-        out[name] = trace.true_min_distance.min()
+    out = {
+        "ssa": _held_min_distance(SSA(ROBOT, SPEC), truth, perceive, steps=300),
+        "robust": _held_min_distance(RobustSSA(ROBOT, SPEC, cfg), truth, perceive, steps=300),
+    }
     assert out["ssa"] < 0.22 - 0.02
     assert out["robust"] >= 0.22 - TOL
+
+
+def _held_min_distance(
+    filt: SafetyFilter,
+    truth: Callable[[float], tuple[NDArray[np.float64], NDArray[np.float64]]],
+    perceive: Callable[[float, NDArray[np.float64], NDArray[np.float64]], HumanEstimate],
+    *,
+    steps: int,
+) -> float:
+    """[m] the closest true distance to the avoided parts while PD holds Q_HOME through `filt`
+    (5 ms steps) and the human moves as `truth`, perceived through `perceive`."""
+    tracker = PDTracker(ROBOT)
+    trace = simulate(
+        filt,
+        Q_HOME,
+        truth,
+        lambda s: tracker.control(s, Q_HOME, dt=0.005),
+        dt=0.005,
+        steps=steps,
+        perceive=perceive,
+        true_distance=lambda q, kp: avoided_distance(ROBOT, SPEC.avoided_parts, q, kp),
+    )
+    return float(trace.true_min_distance.min())
