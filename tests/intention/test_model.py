@@ -170,3 +170,38 @@ def test_online_predictor_rejects_time_going_back(per_object_model: IntentionCla
     online.update(1.0, np.zeros(3), ctx)
     with pytest.raises(ModelError, match="time"):
         online.update(0.5, np.zeros(3), ctx)
+
+
+@pytest.mark.parametrize("arch", ["global", "per_object"])
+def test_state_shapes_are_those_of_the_torch_network(arch: str) -> None:
+    """`state_shapes` (used by `load` without torch) names every tensor of the torch state dict
+    with its shape, for both designs."""
+    from proact.intention.model import state_shapes
+    from proact.intention.torchnet import TorchNet
+
+    spec = FeatureSpec(arch=arch, n_objects=3 if arch == "per_object" else 0)
+    hidden = (7, 5)
+    n_classes = spec.n_classes if arch == "per_object" else 4
+    net = TorchNet(spec, hidden, n_classes)
+    expected = {k: tuple(v.shape) for k, v in net.state_dict().items()}
+    assert state_shapes(spec, hidden, n_classes) == expected
+
+
+def test_a_loaded_model_gives_its_weights_to_the_torch_network_on_demand(
+    per_object_model: IntentionClassifier, tmp_path: Path
+) -> None:
+    """`load` keeps the file's weights as arrays; the torch network, built on first use of
+    `net`, holds exactly them, and its forward agrees with the NumPy one."""
+    path = per_object_model.save(tmp_path / "m.safetensors")
+    back = IntentionClassifier.load(path)
+    assert back._net is None  # nothing built by loading or by predicting
+    w = np.random.default_rng(2).normal(size=(4, back.spec.raw_dim))
+    O = np.random.default_rng(3).normal(size=(4, 3, 3))
+    P = np.ones((4, 3), dtype=bool)
+    z = back.logits_batch(w, O, P)
+    assert back._net is None
+    for k, v in per_object_model.net.state_dict().items():
+        np.testing.assert_array_equal(back.net.state_dict()[k].numpy(), v.numpy())
+    np.testing.assert_allclose(torch_logits(back, w, O, P), z, rtol=1e-4, atol=1e-4)
+    again = back.save(tmp_path / "again.safetensors")
+    assert IntentionClassifier.load(again).logits_batch(w, O, P).tolist() == z.tolist()

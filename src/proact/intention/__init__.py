@@ -26,7 +26,6 @@ from proact.intention.experts import (
 )
 from proact.intention.features import FeatureSpec
 from proact.intention.goal_inference import GoalInference, GoalInferenceConfig
-from proact.intention.iada import IADALog
 from proact.intention.model import IntentionClassifier, OnlineIntentionPredictor, Window
 from proact.intention.train import train
 
@@ -50,3 +49,13 @@ __all__ = [
     "WindowSet",
     "train",
 ]
+
+
+def __getattr__(name: str) -> object:
+    """`IADALog` on first use: `proact.intention.iada` imports torch, which the simulation,
+    importing this package for the NumPy classifier, must not pay for."""
+    if name == "IADALog":
+        from proact.intention.iada import IADALog
+
+        return IADALog
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

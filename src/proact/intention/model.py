@@ -24,13 +24,11 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 from numpy.typing import ArrayLike, NDArray
 from pydantic import ValidationError
-from torch import nn
 
 from proact.errors import ModelError
 from proact.intention.dataset import Sequence
@@ -41,6 +39,9 @@ from proact.intention.features import (
     object_feature_matrices,
 )
 
+if TYPE_CHECKING:
+    from proact.intention.torchnet import TorchNet
+
 __all__ = [
     "FORMAT",
     "VERSION",
@@ -48,6 +49,7 @@ __all__ = [
     "OnlineIntentionPredictor",
     "ReluNetwork",
     "Window",
+    "state_shapes",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -126,69 +128,34 @@ class ReluNetwork:
         return ReluNetwork(tuple(W), tuple(b), 1)
 
 
-def _mlp(d_in: int, hidden: tuple[int, ...], d_out: int) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    d = d_in
-    for h in hidden:
-        layers += [nn.Linear(d, h), nn.ReLU()]
-        d = h
-    layers.append(nn.Linear(d, d_out))
-    return nn.Sequential(*layers)
+def state_shapes(
+    spec: FeatureSpec, hidden: tuple[int, ...], n_classes: int
+) -> dict[str, tuple[int, ...]]:
+    """Names and shapes of the torch network's state dict (`TorchNet.state_dict()`), computed
+    without torch: the feature matrices, their normalisation and each head's linear layers
+    (named `<head>.<2 k>.weight` (out, in) / `.bias` (out,), as in an `nn.Sequential` of Linear
+    and ReLU)."""
+    d_g = global_feature_matrix(spec).shape
+    out: dict[str, tuple[int, ...]] = {
+        "G": d_g,
+        "glob_mean": (d_g[0],),
+        "glob_std": (d_g[0],),
+    }
 
+    def head(name: str, d_in: int, d_out: int) -> None:
+        sizes = (d_in, *hidden, d_out)
+        for k in range(len(sizes) - 1):
+            out[f"{name}.{2 * k}.weight"] = (sizes[k + 1], sizes[k])
+            out[f"{name}.{2 * k}.bias"] = (sizes[k + 1],)
 
-def _linears(seq: nn.Sequential) -> list[nn.Linear]:
-    return [m for m in seq if isinstance(m, nn.Linear)]
-
-
-class _Net(nn.Module):
-    """The torch network; inputs are raw windows and object positions."""
-
-    G: torch.Tensor
-    glob_mean: torch.Tensor
-    glob_std: torch.Tensor
-    A: torch.Tensor
-    B: torch.Tensor
-    obj_mean: torch.Tensor
-    obj_std: torch.Tensor
-    obj: nn.Sequential
-    other: nn.Sequential
-    mlp: nn.Sequential
-
-    def __init__(self, spec: FeatureSpec, hidden: tuple[int, ...], n_classes: int) -> None:
-        super().__init__()
-        self.spec = spec
-        G = global_feature_matrix(spec)
-        self.register_buffer("G", torch.tensor(G, dtype=torch.float32))
-        self.register_buffer("glob_mean", torch.zeros(G.shape[0]))
-        self.register_buffer("glob_std", torch.ones(G.shape[0]))
-        if spec.arch == "per_object":
-            A, B = object_feature_matrices(spec)
-            self.register_buffer("A", torch.tensor(A, dtype=torch.float32))
-            self.register_buffer("B", torch.tensor(B, dtype=torch.float32))
-            self.register_buffer("obj_mean", torch.zeros(A.shape[0]))
-            self.register_buffer("obj_std", torch.ones(A.shape[0]))
-            self.obj = _mlp(A.shape[0], hidden, 1)
-            self.other = _mlp(G.shape[0], hidden, 1)
-        else:
-            self.mlp = _mlp(G.shape[0], hidden, n_classes)
-
-    def features(
-        self, X: torch.Tensor, O: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """Normalised (global (B, d_g), per-object (B, n_obj, d_o) or None) features."""
-        g = (X @ self.G.T - self.glob_mean) / self.glob_std
-        if self.spec.arch != "per_object":
-            return g, None
-        f = (X @ self.A.T)[:, None, :] + O @ self.B.T
-        return g, (f - self.obj_mean) / self.obj_std
-
-    def forward(self, X: torch.Tensor, O: torch.Tensor, present: torch.Tensor) -> torch.Tensor:
-        g, f = self.features(X, O)
-        if f is None:
-            return self.mlp(g)
-        s = self.obj(f)[..., 0]  # (B, n_obj)
-        s = torch.where(present, s, torch.full_like(s, ABSENT_LOGIT))
-        return torch.cat([self.other(g), s], dim=1)
+    if spec.arch == "per_object":
+        A, B = object_feature_matrices(spec)
+        out |= {"A": A.shape, "B": B.shape, "obj_mean": (A.shape[0],), "obj_std": (A.shape[0],)}
+        head("obj", A.shape[0], 1)
+        head("other", d_g[0], 1)
+    else:
+        head("mlp", d_g[0], n_classes)
+    return out
 
 
 class IntentionClassifier:
@@ -210,8 +177,34 @@ class IntentionClassifier:
         self.classes = tuple(classes)
         self.hidden = tuple(int(h) for h in hidden)
         self.training: dict[str, Any] = dict(training or {})
-        self.net = _Net(spec, self.hidden, len(self.classes))
+        self._net: TorchNet | None = None  # built on first use of `net` (imports torch)
+        # Weights read by `load` (float32, the file's names), until a torch network takes them.
+        self._loaded: dict[str, NDArray[np.float32]] | None = None
         self._np_cache: dict[str, FloatArray] | None = None
+
+    @property
+    def net(self) -> TorchNet:
+        """The PyTorch network (training, gradients). Built, and torch imported, on first use;
+        inference (`predict_*`, `relu_network`, `OnlineIntentionPredictor`) never needs it."""
+        if self._net is None:
+            import torch
+
+            from proact.intention.torchnet import TorchNet
+
+            self._net = TorchNet(self.spec, self.hidden, len(self.classes))
+            if self._loaded is not None:
+                state = {k: torch.from_numpy(v.copy()) for k, v in self._loaded.items()}
+                self._net.load_state_dict(state)
+                self._loaded = None
+        return self._net
+
+    def _state(self) -> dict[str, NDArray[np.float32]]:
+        """The network's weights and normalisation as float32 arrays, by state-dict name."""
+        if self._net is None and self._loaded is not None:
+            return self._loaded
+        return {
+            k: v.detach().cpu().numpy().astype(np.float32) for k, v in self.net.state_dict().items()
+        }
 
     @property
     def n_classes(self) -> int:
@@ -220,6 +213,8 @@ class IntentionClassifier:
     # -- normalisation -------------------------------------------------------------------
     def fit_normalisation(self, X: FloatArray, objects: FloatArray, present: ArrayLike) -> None:
         """Set feature means/stds from training windows (X (m, raw), objects (m, n, 3))."""
+        import torch
+
         with torch.no_grad():
             Xt = torch.tensor(X, dtype=torch.float32)
             g = Xt @ self.net.G.T
@@ -241,10 +236,7 @@ class IntentionClassifier:
     # -- inference -----------------------------------------------------------------------
     def _arrays(self) -> dict[str, FloatArray]:
         if self._np_cache is None:
-            self._np_cache = {
-                k: v.detach().cpu().numpy().astype(np.float64)
-                for k, v in self.net.state_dict().items()
-            }
+            self._np_cache = {k: v.astype(np.float64) for k, v in self._state().items()}
         return self._np_cache
 
     def logits_batch(self, X: FloatArray, objects: FloatArray, present: ArrayLike) -> FloatArray:
@@ -343,10 +335,7 @@ class IntentionClassifier:
         if p.suffix != ".safetensors":
             p = p.with_suffix(".safetensors")
         p.parent.mkdir(parents=True, exist_ok=True)
-        tensors = {
-            k: v.detach().cpu().numpy().astype(np.float32).copy()
-            for k, v in self.net.state_dict().items()
-        }
+        tensors = {k: v.copy() for k, v in self._state().items()}
         save_file(tensors, str(p))
         meta = {
             "format": FORMAT,
@@ -396,7 +385,7 @@ class IntentionClassifier:
             raise ModelError(f"{p}: weights file not found") from None
         except (SafetensorError, OSError, ValueError) as exc:
             raise ModelError(f"{p}: corrupt safetensors file ({exc})") from None
-        expected = {k: tuple(v.shape) for k, v in model.net.state_dict().items()}
+        expected = state_shapes(spec, hidden, len(classes))
         got = {k: tuple(v.shape) for k, v in tensors.items()}
         if expected != got:
             missing = sorted(set(expected) - set(got))
@@ -407,7 +396,7 @@ class IntentionClassifier:
         bad = [k for k, v in tensors.items() if not np.all(np.isfinite(v))]
         if bad:
             raise ModelError(f"{p}: non-finite values in {bad}")
-        model.net.load_state_dict({k: torch.from_numpy(v.copy()) for k, v in tensors.items()})
+        model._loaded = {k: np.asarray(v, dtype=np.float32) for k, v in tensors.items()}
         model.invalidate()
         return model
 

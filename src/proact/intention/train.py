@@ -19,17 +19,14 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, get_args
 
-import torch
-
 from proact.errors import ConfigError
 from proact.intention.config import Method, TrainConfig
 from proact.intention.dataset import IntentionDataset
-from proact.intention.fit import default_spec, fit, new_model
-from proact.intention.iada import IADALog, run_iada
 from proact.intention.model import IntentionClassifier
 
 if TYPE_CHECKING:
     from proact.intention.experts import Expert
+    from proact.intention.iada import IADALog
 
 __all__ = ["train"]
 
@@ -49,6 +46,11 @@ def train(
     record is appended to `log` when given, and `validation` (optional) is only used to
     report accuracy in that log, never to train.
     """
+    import torch  # here, not at import: the simulation imports this package without training
+
+    from proact.intention.fit import default_spec, fit, new_model
+    from proact.intention.iada import run_iada
+
     cfg = config or TrainConfig()
     if method not in get_args(Method):
         raise ConfigError(f"train: method must be plain, noise, pgd or iada, got {method!r}")

@@ -21,7 +21,6 @@ import numpy as np
 
 from proact.intention.config import Method, TrainConfig
 from proact.intention.experts import SimulatedExpert
-from proact.intention.iada import IADALog
 from proact.intention.model import IntentionClassifier
 from proact.intention.task_data import CONTAINER_CLASSES, container_dataset, container_spec
 from proact.intention.train import train
@@ -39,6 +38,7 @@ def default_config() -> TrainConfig:
 def train_default(seed: int = 0, out: Path | None = None, method: Method = "pgd") -> Path:
     """Train the default model and save it to `out` (default: the packaged file)."""
     from proact.human.population import sample_population
+    from proact.intention.iada import IADALog  # imports torch: only when training
 
     rng = np.random.default_rng(seed)
     workers = sample_population(2, rng)
