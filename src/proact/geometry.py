@@ -91,6 +91,23 @@ class Capsules:
         return int(self.a.shape[0])
 
     @classmethod
+    def _trusted(
+        cls, a: FloatArray, b: FloatArray, radius: FloatArray, names: tuple[str, ...] | None
+    ) -> Capsules:
+        """Capsules from arrays an internal producer guarantees (float64, a and b (n, 3),
+        radius (n,), finite, radii >= 0, names a tuple of n or None), without re-checking them:
+        for hot loops whose inputs were validated at the boundary. The arrays are made
+        read-only, as by the checked constructor."""
+        for arr in (a, b, radius):
+            arr.flags.writeable = False
+        caps = object.__new__(cls)
+        object.__setattr__(caps, "a", a)
+        object.__setattr__(caps, "b", b)
+        object.__setattr__(caps, "radius", radius)
+        object.__setattr__(caps, "names", names)
+        return caps
+
+    @classmethod
     def empty(cls) -> Capsules:
         """No capsules (shape (0, 3))."""
         z = np.zeros((0, 3))

@@ -213,6 +213,25 @@ def acceleration_bounds(
     """
     q = np.asarray(q, dtype=np.float64)
     dq = np.asarray(dq, dtype=np.float64)
+    # The tracker and the safety filter ask for the same state's box each tick: the last box
+    # is kept (a pure function of its key) and handed out as copies.
+    global _last_box
+    key = (robot, q.tobytes(), dq.tobytes(), float(dt), float(position_margin))
+    last = _last_box
+    if last is not None and last[0] == key:
+        return last[1].copy(), last[2].copy()
+    lo, hi = _acceleration_box(robot, q, dq, dt, position_margin)
+    _last_box = (key, lo.copy(), hi.copy())
+    return lo, hi
+
+
+_last_box: tuple[tuple[Robot, bytes, bytes, float, float], FloatArray, FloatArray] | None = None
+
+
+def _acceleration_box(
+    robot: Robot, q: FloatArray, dq: FloatArray, dt: float, position_margin: float
+) -> tuple[FloatArray, FloatArray]:
+    """`acceleration_bounds` computed (q, dq float64 (dof,))."""
     a = robot.a_max
     hi = np.minimum(a, (robot.v_max - dq) / dt)
     lo = np.maximum(_neg(robot), (-robot.v_max - dq) / dt)

@@ -105,6 +105,43 @@ class HumanEstimate:
         p = np.zeros(n, np.intp) if self.person is None else np.asarray(self.person, np.intp)
         object.__setattr__(self, "person", p.reshape(n))
 
+    @classmethod
+    def _trusted(
+        cls,
+        capsules: Capsules,
+        vel_a: FloatArray,
+        vel_b: FloatArray,
+        pos_bound: FloatArray,
+        vel_bound: FloatArray,
+        valid: bool,
+        stamp: float,
+        age: float,
+        safe_a: FloatArray,
+        safe_b: FloatArray,
+        lost: bool,
+    ) -> HumanEstimate:
+        """One person's estimate from arrays an internal producer guarantees (float64; vel_a,
+        vel_b, safe_a, safe_b (n, 3) and the bounds (n,) for the n capsules), without the
+        conversions and reshapes of the checked constructor: for the perception loop, which
+        builds every estimate from arrays it owns. Person 0 for every capsule."""
+        est = object.__new__(cls)
+        for name, value in (
+            ("capsules", capsules),
+            ("vel_a", vel_a),
+            ("vel_b", vel_b),
+            ("pos_bound", pos_bound),
+            ("vel_bound", vel_bound),
+            ("valid", valid),
+            ("stamp", stamp),
+            ("age", age),
+            ("safe_a", safe_a),
+            ("safe_b", safe_b),
+            ("lost", lost),
+            ("person", np.zeros(len(capsules), np.intp)),
+        ):
+            object.__setattr__(est, name, value)
+        return est
+
     @property
     def n_people(self) -> int:
         """Number of people the estimate holds (0 when it holds no capsule)."""

@@ -89,6 +89,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from proact.config import Config
+from proact.errors import GeometryError
 from proact.geometry import Capsules
 from proact.human.body import KEYPOINTS, PARTS, BodyModel, keypoint_index
 from proact.human.estimate import HumanEstimate
@@ -283,6 +284,9 @@ class KeypointFilter:
         self._floor: tuple[int, float, FloatArray, FloatArray] | None = None
         self._cache: tuple[tuple[float, int], HumanEstimate] | None = None
         self._kp_cache: tuple[tuple[float, int], KeypointState] | None = None
+        # `_own_balls` at one time for the frame being taken (association and plausibility ask
+        # for the same one); dropped before the tracks change.
+        self._frame_balls: tuple[float, _Balls] | None = None
 
     # ------------------------------------------------------------------ state
 
@@ -402,7 +406,7 @@ class KeypointFilter:
         if not rows.any():
             return
         # Body plausibility: against the believed keypoints' own balls at t_m, and in-frame.
-        ref = self._own_balls(np.array([t_m]))
+        ref = self._own_balls_at(t_m)
         plaus = plausible_rows(
             z, rows, ref.safe[0], ref.radius[0], self._paths(), c.plausibility_tol,
             max_range=c.max_range,
@@ -415,6 +419,7 @@ class KeypointFilter:
             self.last_rejected |= bad & self._conf
             self._init_n[bad & ~self._conf] = 0  # an unbelieved track must start over
         rows &= plaus
+        self._frame_balls = None  # the tracks change from here
         changed = self._update_unconfirmed(t_m, z, rows & ~self._conf)
         idx = np.flatnonzero(rows & self._conf)
         if idx.size:
@@ -621,11 +626,18 @@ class KeypointFilter:
         vel[..., idx, :], rv[..., idx] = v, r_vel
         return _Balls(plan, safe, rad, vel, rv)
 
+    def _own_balls_at(self, t: float) -> _Balls:
+        """`_own_balls` at the one time `t` [s], (1, 9, ...) arrays (read them, never write:
+        they are cached until the tracks next change)."""
+        if self._frame_balls is None or self._frame_balls[0] != t:
+            self._frame_balls = (t, self._own_balls(np.array([t])))
+        return self._frame_balls[1]
+
     def match_balls(self, t: float) -> tuple[FloatArray, FloatArray]:
         """Where each keypoint's track expects it at `t` [s], for associating skeletons with
         people: centres (9, 3) [m] and radii (9,) [m] (inf: no track) of the believed
         keypoints' own balls, and of the not yet believed tracks' gates."""
-        own = self._own_balls(np.array([float(t)]))
+        own = self._own_balls_at(float(t))
         centre, radius = own.safe[0].copy(), own.radius[0].copy()
         new = np.flatnonzero(self._known & ~self._conf)
         if new.size:
@@ -751,6 +763,8 @@ class KeypointFilter:
             kp, self.body, self.config.v_max, self._radius
         )
         pa, pbb = part_axes(kp.position, self.body)
+        if not (np.isfinite(pa).all() and np.isfinite(pbb).all()):  # the one check, for all H
+            raise GeometryError("KeypointFilter: non-finite part axes while tracked")
         floor = self._floor if self._floor is not None and self._floor[0] == self._version else None
         out = []
         for h, te in enumerate(ts):
@@ -758,23 +772,13 @@ class KeypointFilter:
             if floor is not None and te >= floor[1]:
                 pos_b, vel_b = np.maximum(pos_b, floor[2]), np.maximum(vel_b, floor[3])
             floor = (self._version, float(te), pos_b, vel_b)
-            est = HumanEstimate(
-                Capsules(pa[h], pbb[h], radius, PARTS),
-                va[h],
-                vb[h],
-                pos_b,
-                vel_b,
-                True,
-                float(te),
-                age,
-                a[h],
-                b[h],
-                lost,
-            )
-            for arr in (est.vel_a, est.vel_b, est.pos_bound, est.vel_bound, est.safe_a, est.safe_b):
-                if arr is not None:
-                    arr.flags.writeable = False  # shared by the estimate cache: read-only
-            out.append(est)
+            # Trusted construction: every array is this filter's own, of the right shape.
+            caps = Capsules._trusted(pa[h], pbb[h], radius, PARTS)
+            arrays = (va[h], vb[h], pos_b, vel_b, a[h], b[h])
+            for arr in arrays:
+                arr.flags.writeable = False  # shared by the estimate cache: read-only
+            out.append(HumanEstimate._trusted(caps, *arrays[:4], True, float(te), age,
+                                              *arrays[4:], lost))  # fmt: skip
         if store:
             self._floor = floor
         return out

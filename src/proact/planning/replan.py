@@ -42,6 +42,7 @@ start velocity, zero at the end); after its end the reference holds the last kno
 from __future__ import annotations
 
 import concurrent.futures as cf
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -63,6 +64,8 @@ from proact.planning.cfs import (
 )
 from proact.robot.model import Robot
 from proact.trajectory import Quintic, minimum_jerk_duration
+
+_TWO_PI = 2 * math.pi  # the same float as numpy's 2 * np.pi
 
 __all__ = [
     "FallbackReference",
@@ -110,6 +113,10 @@ class Reference:
         del t
         return False
 
+    def positions(self, times: FloatArray) -> FloatArray:
+        """q (H, dof) at the times (H,) [s]: the rows `evaluate(t)[0]`, bit for bit."""
+        return np.stack([self.evaluate(float(tk))[0] for tk in times])
+
 
 class SplineReference(Reference):
     """A plan's knots (n+1, dof) at t_start + k dt, joined by a clamped C2 cubic spline.
@@ -152,6 +159,32 @@ class SplineReference(Reference):
         dq = (3.0 * c3 * s + 2.0 * c2) * s + c1
         ddq = 6.0 * c3 * s + 2.0 * c2
         return q, dq, ddq
+
+    def positions(self, times: FloatArray) -> FloatArray:
+        """q (H, dof) at the times (H,) [s] in one batch: per row the same float operations
+        as `evaluate` (the piece and offset found per time in plain floats, the polynomial
+        evaluated for all rows at once), so the rows equal `evaluate(t)[0]` bit for bit."""
+        n, dt, t0 = self._n, self.dt, self.t_start
+        piece: list[int] = []
+        offset: list[float] = []
+        for t in times.tolist():
+            tau = t - t0
+            if tau >= n * dt:  # the hold: the last knot (set below), as in `evaluate`
+                piece.append(-1)
+                offset.append(0.0)
+                continue
+            tau = max(tau, 0.0)
+            i = min(int(tau // dt), n - 1)
+            piece.append(i)
+            offset.append(tau - i * dt)
+        idx = np.array(piece, dtype=np.intp)
+        s = np.array(offset)[:, None]
+        c3, c2, c1, c0 = self._c[:, idx]  # (H, dof) each
+        q = ((c3 * s + c2) * s + c1) * s + c0
+        held = idx < 0
+        if held.any():
+            q[held] = self.knots[-1]
+        return np.asarray(q)
 
 
 class FallbackReference(Reference):
@@ -248,6 +281,7 @@ class Replanner:
     ) -> None:
         self.planner = planner
         self.robot = planner.robot
+        self._continuous = tuple(bool(c) for c in np.asarray(self.robot.continuous).reshape(-1))
         self.spec = SafetySpec.default() if spec is None else spec
         self.config = ReplanConfig() if config is None else config
         self.stats = ReplanStats()
@@ -264,6 +298,7 @@ class Replanner:
         self._last_request = -np.inf
         self._failed = False
         self._dirty = False  # the goal changed and no plan was requested for it yet
+        self._last_q_ref: tuple[Reference, float, FloatArray] | None = None
         self.stats = ReplanStats()
 
     def restart(self, t: float, q: ArrayLike, dq: ArrayLike) -> None:
@@ -298,7 +333,19 @@ class Replanner:
         self._poll(t)
         if self._ref is None:
             raise RuntimeError("Replanner.reference: call update() with the robot state first")
-        return self._ref.evaluate(t)
+        triple = self._ref.evaluate(t)
+        # The next tick's `update` at this t (now + the control period) asks again for q.
+        self._last_q_ref = (self._ref, t, triple[0].copy())
+        return triple
+
+    def _q_ref(self, t: float) -> FloatArray:
+        """q (dof,) of the reference at `t` [s] (read only), from the last `reference` call
+        when it asked for the same time of the same reference."""
+        assert self._ref is not None
+        last = self._last_q_ref
+        if last is not None and last[0] is self._ref and last[1] == t:
+            return last[2]
+        return self._ref.evaluate(t)[0]
 
     # ---------------------------------------------------------------- tick
     def update(
@@ -342,9 +389,21 @@ class Replanner:
         self._request(t, q, dq, human, warm=trigger != "goal")
 
     def _angle_gap(self, a: FloatArray, b: FloatArray) -> float:
-        d = a - b
-        d = np.where(self.robot.continuous, (d + np.pi) % (2 * np.pi) - np.pi, d)
-        return float(np.max(np.abs(d)))
+        """max_j |a_j - b_j| [rad or m], continuous joints' differences wrapped to [-pi, pi).
+
+        Plain floats (a handful of joints: cheaper than numpy's per-call cost); the same IEEE
+        operations as the array form, so the same value bit for bit (NaN propagates)."""
+        gap = 0.0
+        for x, y, wrap in zip(a.tolist(), b.tolist(), self._continuous, strict=True):
+            d = x - y
+            if wrap:
+                d = (d + math.pi) % _TWO_PI - math.pi
+            g = abs(d)
+            if g > gap or g != g:  # g != g: NaN, kept (nothing compares greater than it)
+                gap = g
+                if g != g:
+                    break
+        return gap
 
     def _trigger(self, t: float, q: FloatArray, human: HumanEstimate) -> str | None:
         """Why a plan is needed now, or None."""
@@ -356,7 +415,7 @@ class Replanner:
             return "retry" if self._failed else "first"
         if self._plan is None or self._plan_req is None:
             return None
-        q_r, _, _ = self._ref.evaluate(t)
+        q_r = self._q_ref(t)
         if self._angle_gap(q, q_r) > cfg.deviation_threshold:
             return "deviation"
         reached = self._angle_gap(self._plan.goal, self._goal) <= cfg.goal_tolerance
@@ -400,7 +459,7 @@ class Replanner:
         if self._ref.holding(float(times[0])):  # every step is the hold pose
             Q = self._ref.evaluate(float(times[0]))[0][None, :]
         else:
-            Q = _drop_repeated_tail(np.stack([self._ref.evaluate(float(tk))[0] for tk in times]))
+            Q = _drop_repeated_tail(self._ref.positions(times))
         caps, d_min = predict_human_obstacles(human, self.spec, 1, dt, prediction_time=0.0)
         if len(caps[0]) == 0:
             return float("inf")

@@ -404,7 +404,8 @@ class Robot:
         one joint pass, then the placement of that one frame, not of every frame)."""
         fid = self._frame(link)
         kin = self._capsule_kinematics(self._q(q))  # also fills the `capsule_kinematics` cache
-        caps = Capsules(kin.a, kin.b, self._caps_r, self.capsule_names)
+        # Trusted: q was checked finite by `_q`, so are the kinematics; the radii at __init__.
+        caps = Capsules._trusted(kin.a, kin.b, self._caps_r, self.capsule_names)
         T = pin.updateFramePlacement(self._model, self._data, fid).homogeneous
         return caps, np.array(T)
 

@@ -1,0 +1,192 @@
+"""Speed of this checkout against a baseline checkout, in one interleaved run (issue 14).
+
+    .venv/bin/python benchmarks/bench_speed.py [--baseline /work/main/src] [--rounds 3]
+        [--study-episodes 20] [--study-time 4] [--skip-study]
+
+Every measurement runs in a fresh process with PYTHONPATH set to one of the two source trees,
+the trees alternating (A B, B A, ...), so both see the same machine load; medians and the
+ratio this/baseline are printed (the machine is shared: compare ratios, not absolute times).
+
+1. start-up: wall time of `python -c "import proact.sim, proact.experiments.runner"` (what a
+   study's worker process pays before its first episode) and whether torch got imported;
+2. the demo episode (seed 0), one per round and tree: simulated seconds per CPU second and per
+   wall second, the median control tick (`System.tick`) and safety-filter call, and the
+   shares of the tick's stages;
+3. a study of `--study-episodes` short episodes (the `short` preset cut at `--study-time`
+   simulated seconds, seeds 0..) through `run_jobs` on 1 and on 2 worker processes, the whole
+   process timed (start-up included): the 2-worker speed-up over 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parents[1] / "src"
+
+STARTUP = "import sys; import proact.sim, proact.experiments.runner; print('torch' in sys.modules)"
+
+EPISODE = r"""
+import json, sys, time
+from collections import defaultdict
+import numpy as np
+from proact.sim import Scenario
+from proact.sim.build import build_episode
+from proact.sim.episode import run
+
+episode = build_episode(Scenario.preset("demo"), np.random.default_rng(0))
+system = episode.system
+calls = defaultdict(list)
+
+def timed(obj, name, label):
+    fn = getattr(obj, name)
+    def wrapper(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            calls[label].append(time.perf_counter() - t0)
+    setattr(obj, name, wrapper)
+
+timed(system, "tick", "tick")
+timed(system.perception, "step", "perception step")
+timed(system.perception, "estimate", "perception estimate")
+timed(system.planner, "update", "replan update")
+timed(system.planner, "reference", "replan reference")
+timed(system.tracker, "control", "PD")
+timed(system.safety, "filter", "safety filter")
+timed(episode.worker, "step", "worker")
+c0, w0 = time.process_time(), time.perf_counter()
+log = run(episode, seed=0)
+cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+print(json.dumps({
+    "sim": log.duration, "cpu": cpu, "wall": wall, "ticks": len(log["t"]),
+    "completed": bool(log.completed),
+    "median_us": {k: 1e6 * float(np.median(v)) for k, v in calls.items()},
+    "total_s": {k: float(np.sum(v)) for k, v in calls.items()},
+}))
+"""
+
+STUDY = r"""
+import sys
+from proact.experiments.runner import Engine, Job, run_jobs
+from proact.sim import Scenario
+from proact.sim.scenario import vary
+
+n, limit, workers = int(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
+sc = vary(Scenario.preset("short"), {"time_limit": limit})
+results = run_jobs([Job(sc, seed) for seed in range(n)], engine=Engine(workers=workers))
+print(len(results))
+"""
+
+
+def _run(src: Path, code: str, *args: str) -> tuple[float, str]:
+    env = dict(os.environ, PYTHONPATH=str(src))
+    t0 = time.perf_counter()
+    res = subprocess.run(
+        [sys.executable, "-c", code, *args], env=env, capture_output=True, text=True, check=False
+    )
+    wall = time.perf_counter() - t0
+    if res.returncode != 0:
+        raise RuntimeError(f"{src}: child failed:\n{res.stderr[-3000:]}")
+    return wall, res.stdout.strip().splitlines()[-1]
+
+
+def _med(xs: list[float]) -> float:
+    return statistics.median(xs)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--baseline", type=Path, default=Path("/work/main/src"))
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--startup-rounds", type=int, default=5)
+    ap.add_argument("--study-episodes", type=int, default=20)
+    ap.add_argument("--study-time", type=float, default=4.0)
+    ap.add_argument("--skip-study", action="store_true")
+    a = ap.parse_args()
+    trees = {"baseline": a.baseline.resolve(), "this": HERE}
+    print(f"baseline {trees['baseline']}, this {trees['this']}")
+    print(f"load average {os.getloadavg()}, cpus {os.cpu_count()}", flush=True)
+
+    def order(k: int) -> list[str]:
+        return ["baseline", "this"] if k % 2 == 0 else ["this", "baseline"]
+
+    # 1. start-up
+    start: dict[str, list[float]] = {k: [] for k in trees}
+    torch_seen: dict[str, str] = {}
+    for k in range(a.startup_rounds):
+        for name in order(k):
+            wall, out = _run(trees[name], STARTUP)
+            start[name].append(wall)
+            torch_seen[name] = out
+    print("\nstart-up (import proact.sim + runner, whole process, median):")
+    for name in trees:
+        print(f"  {name:>8}: {_med(start[name]):.2f} s (torch imported: {torch_seen[name]})")
+    print(f"  ratio this/baseline: {_med(start['this']) / _med(start['baseline']):.2f}", flush=True)
+
+    # 2. the demo episode
+    eps: dict[str, list[dict[str, Any]]] = {k: [] for k in trees}
+    for k in range(a.rounds):
+        for name in order(k):
+            _, out = _run(trees[name], EPISODE)
+            eps[name].append(json.loads(out))
+            e = eps[name][-1]
+            print(
+                f"  round {k} {name:>8}: {e['sim'] / e['cpu']:5.1f}x real time per CPU s, "
+                f"tick median {e['median_us']['tick']:.0f} us",
+                flush=True,
+            )
+    print("\ndemo episode, seed 0 (medians over rounds):")
+    summary: dict[str, dict[str, float]] = {}
+    for name in trees:
+        rows = eps[name]
+        s = {
+            "x_cpu": _med([r["sim"] / r["cpu"] for r in rows]),
+            "x_wall": _med([r["sim"] / r["wall"] for r in rows]),
+            "cpu_per_tick_us": _med([1e6 * r["cpu"] / r["ticks"] for r in rows]),
+        }
+        for key in rows[0]["median_us"]:
+            s[f"median {key} us"] = _med([r["median_us"][key] for r in rows])
+        for key in rows[0]["total_s"]:
+            s[f"share {key}"] = _med([r["total_s"][key] / r["total_s"]["tick"] for r in rows])
+        summary[name] = s
+        print(f"  {name}: {rows[0]['ticks']} ticks, completed {rows[0]['completed']}")
+    print(f"  {'':<34}{'baseline':>12}{'this':>12}{'this/base':>11}")
+    for key in summary["this"]:
+        b, t = summary["baseline"].get(key, float("nan")), summary["this"][key]
+        print(f"  {key:<34}{b:12.3f}{t:12.3f}{t / b:11.2f}")
+
+    # 3. the study, whole process
+    if a.skip_study:
+        return
+    study: dict[tuple[str, int], list[float]] = {}
+    for k in range(max(1, a.rounds - 1)):
+        for name in order(k):
+            for workers in (1, 2) if k % 2 == 0 else (2, 1):
+                wall, _ = _run(
+                    trees[name], STUDY, str(a.study_episodes), str(a.study_time), str(workers)
+                )
+                study.setdefault((name, workers), []).append(wall)
+                print(f"  round {k} {name:>8} {workers} worker(s): {wall:.1f} s", flush=True)
+    print(
+        f"\nstudy of {a.study_episodes} 'short' episodes cut at {a.study_time} s, whole process "
+        "(median wall):"
+    )
+    for name in trees:
+        one, two = _med(study[(name, 1)]), _med(study[(name, 2)])
+        print(
+            f"  {name:>8}: 1 worker {one:.1f} s, 2 workers {two:.1f} s, speed-up {one / two:.2f}x"
+        )
+    print(f"load average after {os.getloadavg()}")
+
+
+if __name__ == "__main__":
+    main()
