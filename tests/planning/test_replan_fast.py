@@ -68,3 +68,24 @@ def test_spline_positions_equal_evaluate_row_by_row(seed: int, n: int, t0: float
     times[:3] = [t0, t0 + n * dt, t0 + dt * np.floor(n / 2)]  # piece ends, the hold's start
     want = np.stack([ref.evaluate(float(t))[0] for t in times])
     assert np.array_equal(ref.positions(times), want)
+
+
+def test_avoided_obstacles_reuses_only_the_same_estimate() -> None:
+    """The kept answer of `avoided_obstacles` is handed out for the same estimate and spec
+    objects only (d_min as a fresh copy); another estimate gets its own answer."""
+    from proact.human.body import BodyModel
+    from proact.human.estimate import HumanEstimate
+    from proact.human.safety_spec import SafetySpec
+    from proact.planning.cfs import _avoided_obstacles, avoided_obstacles
+    from proact.planning.demo import leaning_worker_keypoints
+
+    spec = SafetySpec.default()
+    h1 = HumanEstimate.exact(BodyModel().capsules(leaning_worker_keypoints(0.3, hip_x=1.32)))
+    h2 = HumanEstimate.exact(BodyModel().capsules(leaning_worker_keypoints(0.5, hip_x=1.20)))
+    s1, d1 = avoided_obstacles(h1, spec)
+    d1[:] = -1.0  # a caller writing into its d_min does not change the kept one
+    s1b, d1b = avoided_obstacles(h1, spec)
+    assert s1b is s1 and np.array_equal(d1b, _avoided_obstacles(h1, spec)[1])
+    s2, d2 = avoided_obstacles(h2, spec)
+    f2, g2 = _avoided_obstacles(h2, spec)
+    assert np.array_equal(s2.capsules.a, f2.capsules.a) and np.array_equal(d2, g2)

@@ -40,6 +40,7 @@ __all__ = [
     "ANTHRO_PATH",
     "SKELETON_EDGES",
     "TEMPLATE",
+    "gather_rows",
     "path_lengths",
     "plausible_rows",
     "reach_balls",
@@ -104,16 +105,30 @@ def reach_balls(
     grown by P[j, k] it is (..., 9)."""
     cand = radii[..., :, None] + P  # (..., j, k)
     ref = np.argmin(cand, axis=-2)  # (..., k)
+    if ref.ndim == 2:  # (H, 9): the filter's case, plain fancy indexing (the same gather)
+        rows = np.arange(ref.shape[0])[:, None]
+        return centres[rows, ref], cand[rows, ref, _COLS], ref
     radius = np.take_along_axis(cand, ref[..., None, :], axis=-2)[..., 0, :]
     centre = np.take_along_axis(centres, ref[..., None], axis=-2)
     return centre, radius, ref
 
 
+_COLS = np.arange(len(TEMPLATE))  # keypoint columns k, for gathers over rows ref[k]
+
+
 def template_centres(centres: FloatArray, ref: NDArray[np.intp]) -> FloatArray:
     """Planning centres (..., 9, 3): keypoint k placed from its reference row ref[k] as in
     the nominal pose, centres[ref[k]] + TEMPLATE[k] - TEMPLATE[ref[k]]."""
-    base = np.take_along_axis(centres, ref[..., None], axis=-2)
+    base = gather_rows(centres, ref)
     return np.asarray(base + (TEMPLATE - TEMPLATE[ref]))
+
+
+def gather_rows(values: FloatArray, ref: NDArray[np.intp]) -> FloatArray:
+    """values[..., ref[..., k], :] for each k: rows of `values` (..., 9, d) picked by `ref`
+    (..., 9) (`np.take_along_axis` along the keypoint axis; plain indexing for (H, 9))."""
+    if ref.ndim == 2 and values.ndim == 3:
+        return np.asarray(values[np.arange(ref.shape[0])[:, None], ref])
+    return np.take_along_axis(values, ref[..., None], axis=-2)
 
 
 def plausible_rows(

@@ -96,6 +96,7 @@ from proact.human.estimate import HumanEstimate
 from proact.perception.bodyprior import (
     ANTHRO_MAX,
     SKELETON_EDGES,
+    gather_rows,
     path_lengths,
     plausible_rows,
     reach_balls,
@@ -114,6 +115,17 @@ _EDGES = SKELETON_EDGES  # rigid segments of the keypoint skeleton, as row pairs
 def _norm(x: FloatArray) -> FloatArray:
     """Norms over the last axis: (..., 3) -> (...)."""
     return np.asarray(np.sqrt(np.einsum("...i,...i->...", x, x)))
+
+
+def _median(x: FloatArray) -> float:
+    """`np.median` of a few values (n,) n >= 1, in plain floats: the middle value, or the
+    mean (a + b) / 2 of the two middle ones, as numpy computes it; NaN if any is NaN."""
+    v = sorted(x.tolist())
+    n = len(v)
+    if any(e != e for e in v):  # NaN
+        return float("nan")
+    m = n // 2
+    return v[m] if n % 2 else (v[m - 1] + v[m]) / 2
 
 
 class FilterConfig(Config):
@@ -337,19 +349,21 @@ class KeypointFilter:
         """Rows `idx` of `trk` predicted to time `t` [s] (tau clipped at 0).
 
         A scalar `t` gives arrays over the n rows; `t` of shape (H,) gives (H, n, ...) arrays.
+        `idx` holds distinct rows in increasing order (as `np.flatnonzero` gives them).
         """
         c = self.config
-        tau = np.maximum(np.asarray(t, dtype=np.float64)[..., None] - trk.t[idx], 0.0)
+        if idx.size == N_KP:  # every row, in order: the track's own arrays (read, never written)
+            t0, P, v, x0, b, bv = trk.t, trk.P, trk.v, trk.x, trk.b, trk.bv
+        else:
+            t0, P, v, x0 = trk.t[idx], trk.P[idx], trk.v[idx], trk.x[idx]
+            b, bv = trk.b[idx], trk.bv[idx]
+        tau = np.maximum(np.asarray(t, dtype=np.float64)[..., None] - t0, 0.0)
         tau2 = tau * tau
-        P = trk.P[idx]
         q = c.process_psd
         p11 = P[:, 1, 1] + q * tau
         p01 = P[:, 0, 1] + tau * P[:, 1, 1] + (0.5 * q) * tau2
         p00 = P[:, 0, 0] + 2 * tau * P[:, 0, 1] + tau2 * P[:, 1, 1] + (q / 3) * tau2 * tau
-        v = trk.v[idx]
-        x0 = trk.x[idx]
         x = x0 + v * tau[..., None]
-        b, bv = trk.b[idx], trk.bv[idx]
         r_a = c.n_sigma * np.sqrt(p00) + c.pos_margin
         r_b = b + bv * tau + (0.5 * c.a_max) * tau2
         r_c = b + c.v_max * tau
@@ -574,21 +588,19 @@ class KeypointFilter:
     def _own_balls(self, t: FloatArray) -> _Balls:
         """The believed keypoints' own balls at the times `t` (H,) (no body model; inf radius
         for the other rows), with the tentative re-acquisitions merged with their anchors."""
-        lead = np.shape(t)
         idx = np.flatnonzero(self._conf)
-        plan = np.zeros((*lead, N_KP, 3))
-        safe = np.zeros((*lead, N_KP, 3))
-        rad = np.full((*lead, N_KP), np.inf)
-        vel = np.zeros((*lead, N_KP, 3))
-        rv = np.full((*lead, N_KP), self.config.v_max)
         if not idx.size:
-            return _Balls(plan, safe, rad, vel, rv)
+            return self._scatter_balls(np.shape(t), idx)
         h = self.config.model_horizon
         pr = self._predict(self._trk, idx, t)
         centre, radius = self._ball(pr)
+        full = idx.size == N_KP  # every keypoint believed (the usual case): no gather, no scatter
+        x_t = self._trk.x if full else self._trk.x[idx]
+        v_t = self._trk.v if full else self._trk.v[idx]
         # Planning centre: the Kalman prediction, extrapolated no further than the model horizon.
-        p = self._trk.x[idx] + self._trk.v[idx] * np.minimum(pr.tau, h)[..., None]
-        v = np.broadcast_to(self._trk.v[idx], centre.shape).copy()
+        p = x_t + v_t * np.minimum(pr.tau, h)[..., None]
+        v = np.empty_like(centre)
+        v[...] = v_t  # the velocities at every time (a broadcast copy)
         r_vel = pr.r_vel
         tent = self._tentative[idx] > 0
         if tent.any():
@@ -622,8 +634,23 @@ class KeypointFilter:
             pa_plan = self._anc.x[ti] + self._anc.v[ti] * np.minimum(pa.tau, h)[..., None]
             p[..., tent, :] = np.where(on_anchor[:, None], pa_plan, p[..., tent, :])
             v[..., tent, :] = np.where(on_anchor[:, None], va, v[..., tent, :])
-        plan[..., idx, :], safe[..., idx, :], rad[..., idx] = p, centre, radius
-        vel[..., idx, :], rv[..., idx] = v, r_vel
+        if full:
+            return _Balls(p, centre, radius, v, r_vel)  # all fresh arrays of the full shapes
+        return self._scatter_balls(np.shape(t), idx, _Balls(p, centre, radius, v, r_vel))
+
+    def _scatter_balls(
+        self, lead: tuple[int, ...], idx: NDArray[np.intp], rows: _Balls | None = None
+    ) -> _Balls:
+        """Balls of all 9 keypoints over times of shape `lead` from those of the rows `idx`
+        (`rows`, (..., n, ...) arrays); the other rows have no ball (inf radius, speed v_max)."""
+        plan = np.zeros((*lead, N_KP, 3))
+        safe = np.zeros((*lead, N_KP, 3))
+        rad = np.full((*lead, N_KP), np.inf)
+        vel = np.zeros((*lead, N_KP, 3))
+        rv = np.full((*lead, N_KP), self.config.v_max)
+        if rows is not None:
+            plan[..., idx, :], safe[..., idx, :], rad[..., idx] = rows.plan, rows.safe, rows.radius
+            vel[..., idx, :], rv[..., idx] = rows.vel, rows.r_vel
         return _Balls(plan, safe, rad, vel, rv)
 
     def _own_balls_at(self, t: float) -> _Balls:
@@ -660,9 +687,9 @@ class KeypointFilter:
         g = c.gate_sigmas * c.meas_std + c.plausibility_tol
         d = _norm(z[rows] - centre[rows])
         r = radius[rows]
-        if not np.median(d / (r + g)) <= 1.0:
+        if not _median(d / (r + g)) <= 1.0:
             return float("inf")
-        return float(np.median(d + r))
+        return _median(d + r)
 
     def keypoints(self, t: float | FloatArray) -> KeypointState:
         """Per-keypoint centres and bounds at time `t` [s] (see the module docstring).
@@ -713,7 +740,7 @@ class KeypointFilter:
         moved = ref != np.arange(N_KP)  # the ball is a neighbour's, grown by the reach
         if moved.any():
             seen = np.broadcast_to(self._conf, moved.shape)
-            ref_plan = np.take_along_axis(own.plan, ref[..., None], axis=-2)
+            ref_plan = gather_rows(own.plan, ref)
             # A hidden keypoint's planning centre: pulled onto the reach of the neighbour, in
             # the held direction (a rigid bone keeps its direction); a never believed one's:
             # the nominal pose from the neighbour.

@@ -476,7 +476,25 @@ def avoided_obstacles(human: HumanEstimate, spec: SafetySpec) -> tuple[HumanEsti
     """The parts of `human` to keep away from and their d_min (m,) [m]: the worker's avoided
     parts (`spec.avoided_parts`) with the spec's d_min, and every part of any other person
     (names ``part#k``: the spec's allowed contact is the worker's only) with its largest d_min.
-    One person: ``human.parts(spec.avoided_parts)``, as before."""
+    One person: ``human.parts(spec.avoided_parts)``, as before.
+
+    The last answer is kept (the replanner, its clearance check and the goal solver ask about
+    the same estimate in one tick): the same `human` and `spec` objects (both immutable) give
+    the same restricted estimate object back (read it, never write) and a copy of d_min."""
+    global _last_avoided
+    last = _last_avoided
+    if last is not None and last[0] is human and last[1] is spec:
+        return last[2], last[3].copy()
+    sub, d_min = _avoided_obstacles(human, spec)
+    _last_avoided = (human, spec, sub, d_min.copy())
+    return sub, d_min
+
+
+_last_avoided: tuple[HumanEstimate, SafetySpec, HumanEstimate, FloatArray] | None = None
+
+
+def _avoided_obstacles(human: HumanEstimate, spec: SafetySpec) -> tuple[HumanEstimate, FloatArray]:
+    """`avoided_obstacles` computed."""
     names = human.capsules.names
     if names is None:
         return human, np.full(len(human.capsules), 0.35)
