@@ -10,8 +10,9 @@ ratio this/baseline are printed (the machine is shared: compare ratios, not abso
 1. start-up: wall time of `python -c "import proact.sim, proact.experiments.runner"` (what a
    study's worker process pays before its first episode) and whether torch got imported;
 2. the demo episode (seed 0), one per round and tree: simulated seconds per CPU second and per
-   wall second, the median control tick (`System.tick`) and safety-filter call, and the
-   shares of the tick's stages;
+   wall second, the median CPU time of a control tick (`System.tick`) and of the stages'
+   calls (thread CPU time, so that other processes' load does not count), and the stages'
+   shares of the tick;
 3. a study of `--study-episodes` short episodes (the `short` preset cut at `--study-time`
    simulated seconds, seeds 0..) through `run_jobs` on 1 and on 2 worker processes, the whole
    process timed (start-up included): the 2-worker speed-up over 1.
@@ -22,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -48,11 +50,11 @@ calls = defaultdict(list)
 def timed(obj, name, label):
     fn = getattr(obj, name)
     def wrapper(*args, **kwargs):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()  # CPU of this thread: robust to the machine's load
         try:
             return fn(*args, **kwargs)
         finally:
-            calls[label].append(time.perf_counter() - t0)
+            calls[label].append(time.thread_time() - t0)
     setattr(obj, name, wrapper)
 
 timed(system, "tick", "tick")
@@ -87,16 +89,21 @@ print(len(results))
 """
 
 
-def _run(src: Path, code: str, *args: str) -> tuple[float, str]:
+def _run(src: Path, code: str, *args: str) -> tuple[float, float, str]:
+    """Run `code` in a fresh interpreter on the tree `src`: wall [s], CPU of the process and
+    its children [s], and the last line printed."""
     env = dict(os.environ, PYTHONPATH=str(src))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     res = subprocess.run(
         [sys.executable, "-c", code, *args], env=env, capture_output=True, text=True, check=False
     )
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
     if res.returncode != 0:
         raise RuntimeError(f"{src}: child failed:\n{res.stderr[-3000:]}")
-    return wall, res.stdout.strip().splitlines()[-1]
+    return wall, cpu, res.stdout.strip().splitlines()[-1]
 
 
 def _med(xs: list[float]) -> float:
@@ -121,22 +128,31 @@ def main() -> None:
 
     # 1. start-up
     start: dict[str, list[float]] = {k: [] for k in trees}
+    start_cpu: dict[str, list[float]] = {k: [] for k in trees}
     torch_seen: dict[str, str] = {}
     for k in range(a.startup_rounds):
         for name in order(k):
-            wall, out = _run(trees[name], STARTUP)
+            wall, cpu, out = _run(trees[name], STARTUP)
             start[name].append(wall)
+            start_cpu[name].append(cpu)
             torch_seen[name] = out
     print("\nstart-up (import proact.sim + runner, whole process, median):")
     for name in trees:
-        print(f"  {name:>8}: {_med(start[name]):.2f} s (torch imported: {torch_seen[name]})")
-    print(f"  ratio this/baseline: {_med(start['this']) / _med(start['baseline']):.2f}", flush=True)
+        print(
+            f"  {name:>8}: wall {_med(start[name]):.2f} s, cpu {_med(start_cpu[name]):.2f} s "
+            f"(torch imported: {torch_seen[name]})"
+        )
+    print(
+        f"  ratio this/baseline: wall {_med(start['this']) / _med(start['baseline']):.2f}, "
+        f"cpu {_med(start_cpu['this']) / _med(start_cpu['baseline']):.2f}",
+        flush=True,
+    )
 
     # 2. the demo episode
     eps: dict[str, list[dict[str, Any]]] = {k: [] for k in trees}
     for k in range(a.rounds):
         for name in order(k):
-            _, out = _run(trees[name], EPISODE)
+            _, _, out = _run(trees[name], EPISODE)
             eps[name].append(json.loads(out))
             e = eps[name][-1]
             print(
@@ -171,11 +187,15 @@ def main() -> None:
     for k in range(max(1, a.rounds - 1)):
         for name in order(k):
             for workers in (1, 2) if k % 2 == 0 else (2, 1):
-                wall, _ = _run(
+                wall, cpu, _ = _run(
                     trees[name], STUDY, str(a.study_episodes), str(a.study_time), str(workers)
                 )
                 study.setdefault((name, workers), []).append(wall)
-                print(f"  round {k} {name:>8} {workers} worker(s): {wall:.1f} s", flush=True)
+                print(
+                    f"  round {k} {name:>8} {workers} worker(s): wall {wall:.1f} s, "
+                    f"cpu {cpu:.1f} s",
+                    flush=True,
+                )
     print(
         f"\nstudy of {a.study_episodes} 'short' episodes cut at {a.study_time} s, whole process "
         "(median wall):"
