@@ -113,9 +113,9 @@ class Reference:
         del t
         return False
 
-    def positions(self, times: FloatArray) -> FloatArray:
+    def positions(self, times: ArrayLike) -> FloatArray:
         """q (H, dof) at the times (H,) [s]: the rows `evaluate(t)[0]`, bit for bit."""
-        return np.stack([self.evaluate(float(tk))[0] for tk in times])
+        return np.stack([self.evaluate(float(tk))[0] for tk in np.asarray(times).reshape(-1)])
 
 
 class SplineReference(Reference):
@@ -160,14 +160,14 @@ class SplineReference(Reference):
         ddq = 6.0 * c3 * s + 2.0 * c2
         return q, dq, ddq
 
-    def positions(self, times: FloatArray) -> FloatArray:
+    def positions(self, times: ArrayLike) -> FloatArray:
         """q (H, dof) at the times (H,) [s] in one batch: per row the same float operations
         as `evaluate` (the piece and offset found per time in plain floats, the polynomial
         evaluated for all rows at once), so the rows equal `evaluate(t)[0]` bit for bit."""
         n, dt, t0 = self._n, self.dt, self.t_start
         piece: list[int] = []
         offset: list[float] = []
-        for t in times.tolist():
+        for t in np.asarray(times, dtype=np.float64).reshape(-1).tolist():
             tau = t - t0
             if tau >= n * dt:  # the hold: the last knot (set below), as in `evaluate`
                 piece.append(-1)
