@@ -1,30 +1,41 @@
 """The `proact` command.
 
-    proact demo [--out DIR] [--seed N] [--scenario FILE]   one proactive episode and its report
+    proact --version                                      the installed version
+    proact demo [--out DIR] [--seed N] [--scenario FILE]  one proactive episode and its report
     proact report RUN_DIR                                 rebuild the report of a saved episode
-    proact study NAME [--out DIR] [--jobs N] ...          a study (proact.experiments)
-    proact train [--out DIR] [--seed N]                   train the intention classifier
+    proact study NAME [--quick] [--out DIR] [--jobs N] [--scheduler ADDR | --local-cluster]
+                 [study options, e.g. --seeds N]          a study (proact.experiments)
+    proact train [--method pgd] [--seed N] [--out DIR | --overwrite-default]
+                                                          train the intention classifier
     proact bench [NAME]                                   run the benchmarks (benchmarks/)
 
-`study` runs a registered study (`proact.experiments.study`: table1, robustness, safety,
-controllers, recorded, realism, intention) through `proact.experiments.run_study`; `train`
-calls `proact.intention.train_default.train_default(seed=..., out=...)`. The heavy modules are
-imported when the command runs, not when the CLI starts.
+`study` runs a registered study (`proact.experiments.study.STUDY_NAMES`) through
+`proact.experiments.run_study`; `proact study --help` lists the studies and their options.
+`train` calls `proact.intention.train_default.train_default`. Every input (scenario and the
+files it names, seed, output folder, scheduler address, study options) is checked before the
+work starts; a fault prints one line, ``error: <file or option>: <fault>``, and exits 1 (2 for
+a usage error). Messages go through `logging` (logger ``proact``; `--verbose` for debug
+output, `--quiet` for warnings only); third-party warnings show only with `--verbose`. The
+heavy modules are imported when a command runs, not when the CLI starts.
 """
 
 from __future__ import annotations
 
+import logging
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.logging import RichHandler
 from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
+from typer.core import TyperCommand
 
 from proact.errors import ProactError
 
@@ -34,19 +45,66 @@ app = typer.Typer(
     add_completion=False,
 )
 console = Console()
+log = logging.getLogger("proact")
+
+# Warnings of these packages are their own business (matplotlib's marker notices, Dask's port
+# and shutdown notices): shown with --verbose only.
+THIRD_PARTY = r"(matplotlib|mpl_toolkits|distributed|dask|bokeh|tornado|torch|pinocchio)(\..*)?"
 
 
 def _fail(message: str, code: int = 1) -> None:
-    console.print(f"[bold red]error:[/] {message}")
+    """Print ``error: message`` (one line, no traceback) and exit with `code`."""
+    console.print(f"[bold red]error:[/] {escape(message)}", soft_wrap=True)
     raise typer.Exit(code)
+
+
+def _setup_logging(verbose: bool, quiet: bool) -> None:
+    level = logging.DEBUG if verbose else (logging.WARNING if quiet else logging.INFO)
+    handler = RichHandler(
+        console=Console(stderr=True), show_path=False, show_time=False, markup=False
+    )
+    root = logging.getLogger()
+    root.handlers[:] = [handler]
+    root.setLevel(logging.WARNING)  # third-party loggers: warnings and errors only
+    log.setLevel(level)
+    logging.captureWarnings(True)
+    if not verbose:
+        warnings.filterwarnings("ignore", module=THIRD_PARTY)
+        for name in ("distributed", "bokeh", "tornado"):
+            logging.getLogger(name).setLevel(logging.ERROR)
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        from proact import __version__
+
+        typer.echo(f"proact {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_version_callback, is_eager=True, help="Print the version."
+        ),
+    ] = False,
+    verbose: Annotated[
+        bool, typer.Option("--verbose", "-v", help="Debug messages and third-party warnings.")
+    ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Warnings and errors only.")] = False,
+) -> None:
+    """proact: proactive, safe human-robot co-assembly (simulation, studies, reports)."""
+    _setup_logging(verbose, quiet)
 
 
 @app.command()
 def version() -> None:
-    """Print the proact version."""
+    """Print the proact version (as `proact --version`)."""
     from proact import __version__
 
-    typer.echo(__version__)
+    typer.echo(f"proact {__version__}")
 
 
 def _summary_table(rows: list[tuple[str, str]], title: str) -> Table:
@@ -64,22 +122,27 @@ def demo(
         Path | None,
         typer.Option(help="Report folder (default: ./runs/demo-<timestamp>)."),
     ] = None,
-    seed: Annotated[int, typer.Option(help="Random seed of the episode.")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="Random seed of the episode (>= 0).")] = 0,
     scenario: Annotated[
         Path | None,
         typer.Option(help="Scenario YAML file (default: the shipped 'demo' preset)."),
     ] = None,
 ) -> None:
-    """Run one proactive episode with the default worker and write its HTML report."""
+    """Run one proactive episode with the default worker and write its HTML report.
+
+    The scenario, every file it names and the report folder are checked before the episode
+    starts."""
+    from proact.config import writable_folder
     from proact.report import build_report, summary_rows
     from proact.sim import Scenario, load_scenario, run_episode
 
+    folder = out if out is not None else Path("runs") / time.strftime("demo-%Y%m%d-%H%M%S")
     try:
         sc = Scenario.preset("demo") if scenario is None else load_scenario(scenario)
+        writable_folder(folder, "--out")
     except ProactError as exc:
         _fail(str(exc))
         return
-    folder = out if out is not None else Path("runs") / time.strftime("demo-%Y%m%d-%H%M%S")
     n_blocks = len(sc.blocks)
     with Progress(
         TextColumn("[bold]{task.description}"),
@@ -127,64 +190,129 @@ def report(
     console.print(f"report: [bold]{index}[/]")
 
 
-@app.command()
+class _StudyCommand(TyperCommand):
+    """`proact study`: its help lists every registered study with its own options (read from
+    the registry when the help is shown, so a newly registered study is listed too)."""
+
+    def format_help(self, ctx: Any, formatter: Any) -> None:
+        from proact.experiments.study import (
+            STUDY_NAMES,
+            get_study,
+            options_help,
+            study_summary,
+        )
+
+        blocks = ["Studies (NAME), each with its own options:"]
+        for name in STUDY_NAMES:
+            st = get_study(name)
+            line = f"{name}: {study_summary(name)} Options: {options_help(st)}"
+            blocks.append(escape(line))
+        self.epilog = "\n\n".join(blocks)
+        super().format_help(ctx, formatter)
+
+
+@app.command(
+    cls=_StudyCommand,
+    context_settings={"allow_extra_args": True, "ignore_unknown_options": True},
+)
 def study(
-    name: Annotated[
-        str,
-        typer.Argument(
-            help="Study name: table1, robustness, safety, controllers, recorded, realism, "
-            "intention."
+    ctx: typer.Context,
+    name: Annotated[str, typer.Argument(help="Study name (listed below).")],
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Results folder (default: runs/NAME-<time>, or the study's own)."),
+    ] = None,
+    quick: Annotated[
+        bool,
+        typer.Option(
+            "--quick", help="A small version of the study: a check of the pipeline, no verdicts."
         ),
-    ],
-    out: Annotated[Path | None, typer.Option(help="Results folder.")] = None,
-    jobs: Annotated[int, typer.Option(help="Parallel episode processes.")] = 2,
+    ] = False,
+    jobs: Annotated[int, typer.Option(min=0, help="Parallel episode processes.")] = 2,
     scheduler: Annotated[
-        str | None, typer.Option(help="Dask scheduler address (tcp://host:port).")
+        str | None, typer.Option(help="A running Dask scheduler (tcp://host:port).")
     ] = None,
     local_cluster: Annotated[
-        bool, typer.Option(help="Start a local Dask cluster on 127.0.0.1.")
+        bool, typer.Option("--local-cluster", help="Start a local Dask cluster on 127.0.0.1.")
     ] = False,
-    quick: Annotated[
-        bool, typer.Option(help="A small version of the study (for a check).")
+    dashboard: Annotated[
+        bool,
+        typer.Option("--dashboard", help="Start the Dask dashboard (off unless asked for)."),
     ] = False,
 ) -> None:
-    """Run a study and write its results folder (see proact.experiments)."""
+    """Run a study and write its results folder (summary.json, summary.md, tables, plots).
+
+    Other options after NAME are the study's own (below), all checked before any episode."""
     from proact.experiments import run_study
 
-    folder = out if out is not None else Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
     try:
         result = run_study(
             name,
-            out=folder,
+            out=out,
             jobs=jobs,
             scheduler=scheduler,
             local_cluster=local_cluster,
             quick=quick,
+            dashboard=dashboard,
+            options=list(ctx.args),
         )
     except ProactError as exc:
         _fail(str(exc))
         return
-    console.print(f"results: [bold]{result}[/]")
+    console.print(f"results: [bold]{escape(str(result))}[/]")
 
 
 @app.command()
 def train(
+    method: Annotated[
+        str,
+        typer.Option(
+            help="Training method: pgd (adversarial, the shipped model's), iada (the paper's), "
+            "plain or noise."
+        ),
+    ] = "pgd",
+    seed: Annotated[int, typer.Option(min=0, help="Data seed (same seed, same model).")] = 0,
     out: Annotated[
         Path | None,
-        typer.Option(help="Folder for the model files (default: the packaged default model)."),
+        typer.Option(
+            help="Folder for the model: DIR/container_default.safetensors and its .json "
+            "sidecar (default: runs/model-<time>)."
+        ),
     ] = None,
-    seed: Annotated[int, typer.Option(help="Data seed (same seed, same model).")] = 0,
+    overwrite_default: Annotated[
+        bool,
+        typer.Option(
+            "--overwrite-default",
+            help="Replace the packaged default model (src/proact/intention/data).",
+        ),
+    ] = False,
 ) -> None:
-    """Train the container-task intention classifier (IADA on simulated workers, as the paper)."""
-    from proact.intention.train_default import train_default
+    """Train the container-task intention classifier on simulated workers (PGD by default).
 
+    Never replaces the packaged model unless --overwrite-default is given."""
+    from proact.config import writable_folder
+
+    if method not in ("pgd", "iada", "plain", "noise"):
+        _fail(f"--method {method!r}: expected one of pgd, iada, plain, noise", 2)
+        return
+    if overwrite_default and out is not None:
+        _fail("give either --out DIR or --overwrite-default, not both", 2)
+        return
+    from proact.intention.train_default import DEFAULT_MODEL, train_default
+
+    if overwrite_default:
+        target = DEFAULT_MODEL
+    else:
+        folder = out if out is not None else Path("runs") / time.strftime("model-%Y%m%d-%H%M%S")
+        target = folder / DEFAULT_MODEL.name
     try:
-        with console.status("training (a few minutes on one core)"):
-            path = train_default(seed=seed, out=out)
+        writable_folder(target.parent, "--out")
+        with console.status(f"training ({method}, seed {seed}; a few minutes on one core)"):
+            path = train_default(seed=seed, out=target, method=method)  # type: ignore[arg-type]
     except ProactError as exc:
         _fail(str(exc))
         return
-    console.print(f"model: [bold]{path}[/]")
+    console.print(f"model: [bold]{escape(str(path))}[/] (and {escape(path.stem)}.json)")
 
 
 def _bench_dir() -> Path | None:

@@ -12,6 +12,7 @@ unknown keys. `load_config(path, Model)` reads YAML and turns any fault into one
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Self, TypeVar
@@ -21,7 +22,15 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from proact.errors import ConfigError
 
-__all__ = ["Config", "ConfigT", "config_from_mapping", "format_validation_error", "load_config"]
+__all__ = [
+    "Config",
+    "ConfigT",
+    "config_from_mapping",
+    "format_validation_error",
+    "load_config",
+    "read_yaml",
+    "writable_folder",
+]
 
 
 class Config(BaseModel):
@@ -131,6 +140,12 @@ def read_yaml(path: str | Path) -> Any:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a folder, not a YAML file") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{path}: not a text file (byte {exc.start} is not UTF-8); expected YAML"
+        ) from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read file ({exc.strerror})") from None
     try:
@@ -145,3 +160,20 @@ def read_yaml(path: str | Path) -> Any:
 def load_config(path: str | Path, model: type[ConfigT]) -> ConfigT:
     """Load and validate a YAML file into the config class `model`."""
     return config_from_mapping(read_yaml(path), model, source=str(path))
+
+
+def writable_folder(path: str | Path, key: str = "--out") -> Path:
+    """Create the folder `path` (and its parents) if missing and check that files can be
+    written in it; return it. Raises `ConfigError` naming `key` and the path when it is a
+    file, cannot be created or is not writable, so that the fault shows before a long run."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"{key} {path}: exists and is not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / f".proact-write-check-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(f"{key} {path}: cannot write there ({exc.strerror or exc})") from None
+    return path

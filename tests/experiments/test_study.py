@@ -16,7 +16,7 @@ from proact.errors import ConfigError
 from proact.experiments import STUDY_NAMES, get_study, run_study
 from proact.experiments.common import StudyOptions, write_csv
 from proact.experiments.runner import Engine, EpisodeResult, Job
-from proact.experiments.study import Sizes, Study, main, parse_args, run
+from proact.experiments.study import Sizes, Study, options_parser, parse_args, run
 from proact.sim.scenario import vary
 
 from .conftest import TINY
@@ -37,25 +37,21 @@ def test_all_eight_studies_are_registered() -> None:
 
 
 @pytest.mark.parametrize("name", STUDY_NAMES)
-def test_every_study_has_help_and_a_quick_size(
-    name: str, capsys: pytest.CaptureFixture[str]
-) -> None:
-    """`python -m proact.experiments.<name> --help` prints its usage with the common options and
-    its own; its quick size is another, smaller design than the full one."""
+def test_every_study_has_options_and_a_quick_size(name: str) -> None:
+    """Every study parses the common options and its own; its quick size is another, smaller
+    design than the full one."""
     study = get_study(name)
-    with pytest.raises(SystemExit) as exc:
-        main(name, ["--help"])
-    assert exc.value.code == 0
-    usage = capsys.readouterr().out
-    assert f"python -m proact.experiments.{name}" in usage
-    for flag in ("--out", "--quick", "--jobs", "--dask", *(o.flag for o in study.options)):
-        assert flag in usage
+    parser = options_parser(study)
+    flags = {a for action in parser._actions for a in action.option_strings}
+    common = {"--out", "--quick", "--jobs", "--scheduler", "--local-cluster", "--dashboard"}
+    assert common | {o.flag for o in study.options} == flags
     assert study.design.quick != study.design.full
     assert parse_args(study, ["--quick"])[0] == study.design.quick
 
 
 def test_a_study_module_runs_as_a_program() -> None:
-    """The `__main__` block of a study module goes through the one `main`."""
+    """`python -m proact.experiments.<name>` is a thin wrapper of `proact study <name>`: the
+    same help, the same one-line errors."""
     res = subprocess.run(
         [sys.executable, "-m", "proact.experiments.robustness", "--help"],
         capture_output=True,
@@ -63,16 +59,26 @@ def test_a_study_module_runs_as_a_program() -> None:
         check=False,
     )
     assert res.returncode == 0, res.stderr
-    assert "python -m proact.experiments.robustness" in res.stdout
+    assert "Usage: proact study" in res.stdout and "--local-cluster" in res.stdout
+    res = subprocess.run(
+        [sys.executable, "-m", "proact.experiments.safety", "--seeds", "x"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert res.returncode == 1
+    assert "--seeds: invalid int value: 'x'" in res.stdout and "Traceback" not in res.stderr
 
 
 def test_command_line_options_resize_the_full_design_only() -> None:
     table1 = get_study("table1")
     d, opts = parse_args(table1, ["--jobs", "3", "--population-workers", "4", "--time-limit", "90"])
     assert (d.paper_workers, d.population_workers, d.time_limit) == (5, 4, 90.0)
-    assert opts.engine == Engine(workers=3) and opts.out == Path("runs") / "table1"
-    d, opts = parse_args(table1, ["--quick", "--population-workers", "4", "--dask", "local"])
+    assert opts.engine == Engine(workers=3) and opts.out.parent == Path("runs")
+    assert opts.out.name.startswith("table1-")
+    d, opts = parse_args(table1, ["--quick", "--population-workers", "4", "--local-cluster"])
     assert d == table1.design.quick and opts.engine.dask == "local"
+    assert not opts.engine.dashboard
     safety = get_study("safety")
     assert parse_args(safety, ["--seeds", "3"])[0].seeds == (0, 1, 2)
     assert parse_args(safety, [])[0] == safety.design.full  # the defaults change nothing
@@ -90,11 +96,13 @@ def test_intention_config_file_applies_to_either_size(tmp_path: Path) -> None:
         assert d.n_test_workers == 3 and d.methods == ("plain",)
 
 
-def test_bad_engine_options_are_refused(capsys: pytest.CaptureFixture[str]) -> None:
+def test_bad_engine_options_are_refused() -> None:
     with pytest.raises(ConfigError, match="scheduler address"):
-        parse_args(get_study("table1"), ["--dask", "nonsense"])
-    assert main("table1", ["--dask", "nonsense"]) == 2
-    assert "scheduler address" in capsys.readouterr().err
+        parse_args(get_study("table1"), ["--scheduler", "nonsense"])
+    with pytest.raises(ConfigError, match="not both"):
+        parse_args(get_study("table1"), ["--scheduler", "tcp://127.0.0.1:1", "--local-cluster"])
+    with pytest.raises(ConfigError, match="proact study table1: unrecognized arguments: --seeds"):
+        parse_args(get_study("table1"), ["--seeds", "3"])
 
 
 def test_run_study_errors(tmp_path: Path) -> None:
@@ -102,6 +110,8 @@ def test_run_study_errors(tmp_path: Path) -> None:
         run_study("nope", out=tmp_path)
     with pytest.raises(ConfigError, match="not both"):
         run_study("table1", out=tmp_path, scheduler="tcp://127.0.0.1:1", local_cluster=True)
+    with pytest.raises(ConfigError, match="--population-workers: invalid int value"):
+        run_study("table1", out=tmp_path, options=["--population-workers", "many"])
 
 
 @dataclass(frozen=True)

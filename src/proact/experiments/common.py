@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import logging
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -22,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats as sps
 
+from proact.config import writable_folder
 from proact.experiments.runner import Engine, EpisodeResult, Job, run_jobs
 
 __all__ = [
@@ -45,6 +47,7 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 T = TypeVar("T")
+log = logging.getLogger("proact.experiments")
 # The recorded arm motion (Human_Assembly_Data, MIT licence) beside the repository: `data_dir()`.
 DATA_FOLDER = Path("shared") / "data" / "human_assembly_data"
 
@@ -59,8 +62,8 @@ class StudyOptions:
     verbose: bool = True  # print progress lines while episodes run
 
     def folder(self) -> Path:
-        self.out.mkdir(parents=True, exist_ok=True)
-        return self.out
+        """The results folder, created; `ConfigError` if it cannot be written."""
+        return writable_folder(self.out, "--out")
 
 
 @dataclass(frozen=True)
@@ -201,19 +204,38 @@ def stamp() -> str:
 
 
 def run_logged(jobs: Sequence[Job[T]], opts: StudyOptions, label: str) -> list[EpisodeResult[T]]:
-    """`run_jobs` on `opts.engine`, printing a progress line about every 10% when verbose."""
-    t0 = time.perf_counter()
+    """`run_jobs` on `opts.engine`; when verbose, a log line (logger ``proact.experiments``)
+    and a rich progress bar of the episodes (on stderr, transient)."""
     n = len(jobs)
-    step = max(1, n // 10)
+    if not opts.verbose:
+        return run_jobs(jobs, engine=opts.engine)
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
-    def progress(done: int, total: int) -> None:
-        if opts.verbose and (done % step == 0 or done == total):
-            el = time.perf_counter() - t0
-            print(f"[{label}] {done}/{total} episodes, {el:.0f} s elapsed", flush=True)
-
-    if opts.verbose:
-        print(f"[{label}] {n} episodes on {opts.engine.label}", flush=True)
-    return run_jobs(jobs, engine=opts.engine, progress=progress)
+    t0 = time.perf_counter()
+    log.info("%s: %d episodes on %s", label, n, opts.engine.label)
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    ) as bar:
+        task = bar.add_task(f"{label} episodes", total=n)
+        results = run_jobs(
+            jobs, engine=opts.engine, progress=lambda done, _: bar.update(task, completed=done)
+        )
+    log.info("%s: %d episodes done in %.0f s", label, n, time.perf_counter() - t0)
+    return results
 
 
 def study_doc(study: str, quick: bool, **fields: Any) -> dict[str, Any]:

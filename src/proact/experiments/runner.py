@@ -32,9 +32,11 @@ every OS). Local Dask clusters bind to 127.0.0.1 only, with one thread per worke
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import multiprocessing as mp
 import os
+import socket
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -221,10 +223,12 @@ class Engine:
     `workers`: worker processes (0: serially in this process; ignored for a remote scheduler).
     `dask`: None (no Dask), "local" (start a `distributed.LocalCluster` on 127.0.0.1 with
     `workers` single-threaded worker processes) or a scheduler address ("tcp://host:port").
+    `dashboard`: start the LocalCluster's HTTP dashboard (on a free port); off by default.
     """
 
     workers: int = 2
     dask: str | None = None
+    dashboard: bool = False
 
     def __post_init__(self) -> None:
         if self.workers < 0:
@@ -234,6 +238,21 @@ class Engine:
                 f"Engine: dask must be 'local' or a scheduler address like tcp://127.0.0.1:8786, "
                 f"got {self.dask!r}"
             )
+
+    def check(self, timeout: float = 3.0) -> None:
+        """Raise `ConfigError` at once if the Dask scheduler address cannot be reached (a TCP
+        connection within `timeout` [s]); nothing to check for the other engines."""
+        if self.dask is None or self.dask == "local":
+            return
+        host, port = _host_port(self.dask)
+        try:
+            with socket.create_connection((host, port), timeout=timeout):
+                pass
+        except OSError as exc:
+            reason = exc.strerror or type(exc).__name__
+            raise ConfigError(
+                f"--scheduler {self.dask}: cannot reach the Dask scheduler ({reason})"
+            ) from None
 
     @property
     def label(self) -> str:
@@ -246,7 +265,34 @@ class Engine:
         return f"process pool ({self.workers} single-threaded processes)"
 
 
+def _host_port(address: str) -> tuple[str, int]:
+    """(host, port) of a scheduler address ``proto://host:port`` (port default 8786)."""
+    rest = address.split("://", 1)[1]
+    host, _, port = rest.rpartition(":")
+    if not host:
+        return rest, 8786
+    try:
+        return host.strip("[]"), int(port)
+    except ValueError:
+        raise ConfigError(f"--scheduler {address}: the port {port!r} is not a number") from None
+
+
 ProgressFn = Callable[[int, int], None]
+
+
+@contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """Dask's own INFO/WARNING chatter ("worker still alive, killing", port notices) kept
+    out of the user's terminal for the block: its loggers show errors only."""
+    loggers = [logging.getLogger(n) for n in ("distributed", "bokeh", "tornado")]
+    old = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, old, strict=True):
+            lg.setLevel(level)
 
 
 SINGLE_THREAD_ENV: dict[str, str] = {
@@ -297,30 +343,38 @@ def _run_dask(
         raise ConfigError(
             "Dask is not installed: pip install 'proact[dask]' or run without --dask"
         ) from exc
-    cluster = None
-    if engine.dask == "local":
-        cluster = LocalCluster(
-            host="127.0.0.1",
-            n_workers=max(engine.workers, 1),
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-        )
-        client = Client(cluster)
-    else:
-        client = Client(engine.dask)
-    try:
-        futures = client.map(run_job, list(jobs), pure=False)
-        index = {f.key: i for i, f in enumerate(futures)}
-        out: list[EpisodeResult[TagsT] | None] = [None] * len(jobs)
-        for done, fut in enumerate(as_completed(futures), start=1):
-            out[index[fut.key]] = fut.result()
-            if progress is not None:
-                progress(done, len(jobs))
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    engine.check()
+    with _quiet_dask():
+        cluster = None
+        if engine.dask == "local":
+            cluster = LocalCluster(
+                host="127.0.0.1",
+                n_workers=max(engine.workers, 1),
+                threads_per_worker=1,
+                processes=True,
+                # None: no HTTP server at all (not even a busy-port warning).
+                dashboard_address="127.0.0.1:0" if engine.dashboard else None,
+            )
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(engine.dask, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise ConfigError(
+                    f"--scheduler {engine.dask}: cannot connect to the Dask scheduler ({exc})"
+                ) from None
+        try:
+            futures = client.map(run_job, list(jobs), pure=False)
+            index = {f.key: i for i, f in enumerate(futures)}
+            out: list[EpisodeResult[TagsT] | None] = [None] * len(jobs)
+            for done, fut in enumerate(as_completed(futures), start=1):
+                out[index[fut.key]] = fut.result()
+                if progress is not None:
+                    progress(done, len(jobs))
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
     return [r for r in out if r is not None]
 
 

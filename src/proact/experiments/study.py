@@ -11,15 +11,18 @@ A study (`Study(name, design, jobs, analyse)`) is
 - `options`: its own command-line options, each resizing the full design (`Option`).
 
 `run(study, design, opts)` is the one runner: the jobs on `opts.engine`, then the analysis.
-`main(name, argv)` is the one command line, `python -m proact.experiments.<name>`:
+`proact study NAME [options]` (`proact.cli`, `run_study`) is the one command line; every
+study takes the same common options and its own (`options_parser`):
 
-    --out DIR      the results folder (default runs/<name>, or the study's own)
-    --quick        the quick size (the study's size options are ignored)
-    --jobs N       worker processes (a local pool, or a local Dask cluster's workers)
-    --dask ADDR    'local' or a Dask scheduler address (tcp://host:port)
-    ...            the study's own options (e.g. table1 --population-workers N)
+    --out DIR              the results folder (default runs/<name>-<time>, or the study's own)
+    --quick                the quick size: a check of the pipeline; it judges no target
+    --jobs N               worker processes (a local pool, or a local Dask cluster's workers)
+    --scheduler ADDR       a running Dask scheduler (tcp://host:port)
+    --local-cluster        a Dask LocalCluster on 127.0.0.1
+    --dashboard            start the Dask dashboard (off unless asked for)
+    ...                    the study's own options (e.g. table1 --population-workers N)
 
-`proact study NAME` (`run_study`) runs a registered study at its full or quick size.
+`python -m proact.experiments.<name> ...` is a thin wrapper of it (`main`).
 Every study is registered in `STUDY_NAMES`; `get_study(name)` imports its module (the
 heavy ones, e.g. `intention` with torch, only when asked for) and returns its `STUDY`.
 """
@@ -30,12 +33,13 @@ import argparse
 import dataclasses
 import importlib
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, NoReturn, TypeVar
 
-from proact.errors import ConfigError, ProactError
+from proact.errors import ConfigError
 from proact.experiments.common import StudyOptions, run_logged
 from proact.experiments.runner import Engine, EpisodeResult, Job
 
@@ -44,12 +48,17 @@ __all__ = [
     "Option",
     "Sizes",
     "Study",
+    "default_out",
+    "engine_for",
     "get_study",
     "main",
+    "options_help",
+    "options_parser",
     "parse_args",
     "run",
     "run_study",
     "seeds_option",
+    "study_summary",
     "time_limit_option",
 ]
 
@@ -139,6 +148,7 @@ def run(study: Study[D, T], design: D, opts: StudyOptions) -> Path:
     """Run `study` at size `design`: its episodes on `opts.engine`, then its analysis into
     `opts.out`; return the results folder."""
     out = opts.folder()
+    opts.engine.check()
     jobs = study.jobs(design)
     results = run_logged(jobs, opts, study.name) if jobs else []
     study.analyse(results, design, out)
@@ -153,68 +163,119 @@ def get_study(name: str) -> Study[Any, Any]:
     return study
 
 
-def _parser(study: Study[Any, Any]) -> argparse.ArgumentParser:
-    module = sys.modules.get(f"proact.experiments.{study.name}")
-    doc = (module.__doc__ if module is not None else None) or ""
-    ap = argparse.ArgumentParser(
-        prog=f"python -m proact.experiments.{study.name}",
-        description=doc.strip().splitlines()[0] if doc.strip() else None,
-    )
-    out = study.out if study.out is not None else Path("runs") / study.name
-    ap.add_argument("--out", type=Path, default=out, help=f"results folder (default {out})")
-    ap.add_argument(
-        "--quick", action="store_true", help="the quick size (size options are ignored)"
-    )
-    ap.add_argument("--jobs", type=int, default=2, help="worker processes")
-    ap.add_argument("--dask", default=None, help="'local' or a scheduler address")
+def study_summary(name: str) -> str:
+    """The first line of study `name`'s module docstring (imports the module)."""
+    doc = importlib.import_module(f"proact.experiments.{name}").__doc__ or ""
+    lines = doc.strip().splitlines()
+    return lines[0].strip() if lines else ""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises `ConfigError` (one line) instead of printing usage and exiting."""
+
+    def error(self, message: str) -> NoReturn:
+        raise ConfigError(f"{self.prog}: {message}")
+
+
+def default_out(study: Study[Any, Any]) -> Path:
+    """The default results folder: the study's own, else ``runs/<name>-<UTC time>``."""
+    if study.out is not None:
+        return study.out
+    return Path("runs") / f"{study.name}-{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}"
+
+
+def options_parser(study: Study[Any, Any], *, common: bool = True) -> argparse.ArgumentParser:
+    """The parser of `proact study NAME`: the common options (`common`), then the study's own."""
+    ap = _Parser(prog=f"proact study {study.name}", add_help=False)
+    if common:
+        ap.add_argument("--out", type=Path, default=None)
+        ap.add_argument("--quick", action="store_true")
+        ap.add_argument("--jobs", type=int, default=2)
+        ap.add_argument("--scheduler", default=None)
+        ap.add_argument("--local-cluster", dest="local_cluster", action="store_true")
+        ap.add_argument("--dashboard", action="store_true")
     for o in study.options:
         ap.add_argument(o.flag, dest=o.dest, type=o.type, default=o.default, help=o.help)
     return ap
 
 
+def options_help(study: Study[Any, Any]) -> str:
+    """The study's own options on one line: ``--flag VALUE (help; default ...); ...``."""
+    if not study.options:
+        return "(no options of its own)"
+    parts = []
+    for o in study.options:
+        default = "" if "default" in o.help else f"; default {o.default}"
+        parts.append(f"{o.flag} {o.dest.upper()} ({o.help}{default})")
+    return "; ".join(parts)
+
+
+def engine_for(
+    jobs: int, scheduler: str | None, local_cluster: bool, dashboard: bool = False
+) -> Engine:
+    """The `Engine` that the common options ask for (`--scheduler` and `--local-cluster`
+    exclude each other)."""
+    if scheduler is not None and local_cluster:
+        raise ConfigError("give either a Dask scheduler address or --local-cluster, not both")
+    if jobs < 0:
+        raise ConfigError(f"--jobs must be >= 0, got {jobs}")
+    dask = scheduler if scheduler is not None else ("local" if local_cluster else None)
+    return Engine(workers=jobs, dask=dask, dashboard=dashboard)
+
+
 def parse_args(study: Study[D, Any], argv: Sequence[str] | None) -> tuple[D, StudyOptions]:
-    """The design and the run options that the command line `argv` asks for."""
-    a = _parser(study).parse_args(argv)
+    """The design and the run options that the command line `argv` asks for
+    (`proact study NAME ARGV...`); a bad option raises `ConfigError`."""
+    a = options_parser(study).parse_args(list(argv or ()))
     design = study.design.pick(a.quick)
     for o in study.options:
         if o.quick or not a.quick:
             design = o.apply(design, getattr(a, o.dest))
-    return design, StudyOptions(a.out, Engine(workers=a.jobs, dask=a.dask))
+    out = a.out if a.out is not None else default_out(study)
+    engine = engine_for(a.jobs, a.scheduler, a.local_cluster, a.dashboard)
+    return design, StudyOptions(out, engine)
 
 
 def main(name: str, argv: Sequence[str] | None = None) -> int:
-    """`python -m proact.experiments.<name> [options]`: run the study, print its folder.
+    """`python -m proact.experiments.<name> [options]`: a thin wrapper of
+    ``proact study <name> [options]`` (the same parser, the same messages).
 
-    Exit status 0; 2 for a bad option value (a `ProactError`, printed without a traceback).
+    Exit status 0; 1 for a bad option value (printed as one line, without a traceback).
     """
-    study = get_study(name)
+    from proact.cli import app
+
+    args = list(sys.argv[1:] if argv is None else argv)
     try:
-        design, opts = parse_args(study, argv)
-        folder = run(study, design, opts)
-    except ProactError as exc:
-        print(f"{name}: error: {exc}", file=sys.stderr)
-        return 2
-    print(f"results: {folder}")
+        app(["study", name, *args], prog_name="proact", standalone_mode=True)
+    except SystemExit as exc:
+        return int(exc.code or 0) if not isinstance(exc.code, str) else 1
     return 0
 
 
 def run_study(
     name: str,
     *,
-    out: Path,
+    out: Path | None = None,
     jobs: int = 2,
     scheduler: str | None = None,
     local_cluster: bool = False,
     quick: bool = False,
+    dashboard: bool = False,
+    options: Sequence[str] = (),
 ) -> Path:
     """Run study `name` at its full (or quick) size into folder `out` (`proact study`).
 
     `jobs`: worker processes (pool, or local Dask cluster); `scheduler`: a Dask scheduler
-    address; `local_cluster`: start a Dask LocalCluster on 127.0.0.1.
+    address; `local_cluster`: start a Dask LocalCluster on 127.0.0.1; `dashboard`: start the
+    Dask dashboard (off by default); `options`: the study's own options as command-line words
+    (e.g. ``["--seeds", "3"]``). Every option is checked before any episode runs.
     """
     study = get_study(name)
-    if scheduler is not None and local_cluster:
-        raise ConfigError("give either a Dask scheduler address or --local-cluster, not both")
-    dask = scheduler if scheduler is not None else ("local" if local_cluster else None)
-    opts = StudyOptions(out=Path(out), engine=Engine(workers=jobs, dask=dask))
-    return run(study, study.design.pick(quick), opts)
+    engine = engine_for(jobs, scheduler, local_cluster, dashboard)
+    a = options_parser(study, common=False).parse_args(list(options))
+    design = study.design.pick(quick)
+    for o in study.options:
+        if o.quick or not quick:
+            design = o.apply(design, getattr(a, o.dest))
+    folder = Path(out) if out is not None else default_out(study)
+    return run(study, design, StudyOptions(out=folder, engine=engine))

@@ -1,6 +1,6 @@
 """Rebuild the default container-task classifier shipped in `proact/intention/data/`.
 
-    python -m proact.intention.train_default [--out DIR] [--seed N]
+    proact train [--method pgd] [--seed N] [--out DIR | --overwrite-default]
 
 The paper's data regime: 2 simulated workers x 2 trials, each trial on its own random block
 layout (`proact.human.population`, data seed `--seed`). The method is PGD adversarial
@@ -14,7 +14,6 @@ same file. About 2 minutes on one core (IADA: ~5).
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
@@ -63,12 +62,13 @@ def load_default() -> IntentionClassifier:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=None, help="weights file (default: packaged)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--method", choices=["plain", "noise", "pgd", "iada"], default="pgd")
-    args = ap.parse_args(argv)
-    print(train_default(args.seed, args.out, args.method))
+    """`python -m proact.intention.train_default ...`: a thin wrapper of ``proact train ...``
+    (the same options: --method, --seed, --out DIR, --overwrite-default)."""
+    import sys
+
+    from proact.cli import app
+
+    app(["train", *(sys.argv[1:] if argv is None else argv)], prog_name="proact")
 
 
 if __name__ == "__main__":
