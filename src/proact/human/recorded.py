@@ -49,9 +49,11 @@ from proact.errors import PerceptionError
 from proact.human.body import KEYPOINTS
 
 __all__ = [
+    "MAX_RANGE",
     "RECORDED_COLUMNS",
     "RecordedPlacement",
     "Recording",
+    "check_metres",
     "derive_body_keypoints",
     "read_recording",
     "rotation_world_camera",
@@ -199,8 +201,34 @@ class Recording:
         return out
 
 
+# [m] no coordinate of a person seen by a depth camera is farther than this from the camera.
+MAX_RANGE = 10.0
+
+
+def check_metres(points: FloatArray, source: str | Path) -> None:
+    """Raise `PerceptionError` naming `source` if any finite coordinate of `points` (any shape,
+    [m]) exceeds `MAX_RANGE` in magnitude: millimetres (values in the hundreds), or garbage
+    such as 1e300, would otherwise run and report distances of hundreds of metres."""
+    finite = np.abs(points[np.isfinite(points)])
+    if finite.size == 0:
+        return
+    big = float(finite.max())
+    if big > MAX_RANGE:
+        hint = (
+            " (it looks like millimetres: divide by 1000)"
+            if 100.0 <= big <= 1e5 and float(np.median(finite)) > MAX_RANGE
+            else ""
+        )
+        raise PerceptionError(
+            f"{source}: a coordinate of {big:.4g} m, beyond the {MAX_RANGE:.0f} m a camera sees; "
+            f"coordinates must be in metres{hint}"
+        )
+
+
 def read_recording(path: str | Path) -> Recording:
-    """Read a T x 18 Human_Assembly_Data file; malformed files raise `PerceptionError`."""
+    """Read a T x 18 Human_Assembly_Data file [m]; malformed files raise `PerceptionError`
+    naming the file (and line): not text, wrong column count, not numbers, no rows, infinite
+    values, coordinates beyond `MAX_RANGE` (e.g. millimetres)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -226,6 +254,7 @@ def read_recording(path: str | Path) -> Recording:
     pts = np.asarray(rows, dtype=np.float64).reshape(-1, 6, 3)
     if np.isinf(pts).any():
         raise PerceptionError(f"{path}: contains infinite values")
+    check_metres(pts, path)
     zero = (pts == 0.0).all(axis=2)
     pts[zero] = np.nan
     return Recording(pts, path, int(zero.sum()))

@@ -14,12 +14,14 @@ network (block-diagonal after the first layer).
 
 Files: `save(path)` writes `path` (safetensors: the weights and normalisation) and a JSON
 sidecar `path.with_suffix(".json")` (format, version, feature spec, classes, hidden sizes,
-training config). `load` never unpickles; a corrupt or mismatched file raises `ModelError`
-naming the file.
+training config, and `sha256`, the checksum of the weights file). `load` never unpickles,
+checks the checksum first; a corrupt, altered or mismatched file raises `ModelError` naming
+the file.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -48,6 +50,8 @@ __all__ = [
     "OnlineIntentionPredictor",
     "ReluNetwork",
     "Window",
+    "check_checksum",
+    "file_sha256",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -189,6 +193,34 @@ class _Net(nn.Module):
         s = self.obj(f)[..., 0]  # (B, n_obj)
         s = torch.where(present, s, torch.full_like(s, ABSENT_LOGIT))
         return torch.cat([self.other(g), s], dim=1)
+
+
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file's bytes, as 64 hex digits."""
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def check_checksum(weights: Path, meta: dict[str, Any], side: Path) -> None:
+    """Raise `ModelError` unless the sidecar's `sha256` is the weights file's SHA-256 (a
+    sidecar without one, or weights altered after saving, are refused)."""
+    want = meta.get("sha256")
+    if not isinstance(want, str) or len(want) != 64:
+        raise ModelError(
+            f"{side}: no 'sha256' checksum of {weights.name} (save the model again with "
+            "IntentionClassifier.save)"
+        )
+    if not weights.is_file():
+        raise ModelError(f"{weights}: weights file not found")
+    got = file_sha256(weights)
+    if got != want:
+        raise ModelError(
+            f"{weights}: checksum mismatch with {side.name} (sha256 {got[:12]}..., sidecar "
+            f"says {want[:12]}...): the weights were altered or belong to another model"
+        )
 
 
 class IntentionClassifier:
@@ -349,6 +381,7 @@ class IntentionClassifier:
         }
         save_file(tensors, str(p))
         meta = {
+            "sha256": file_sha256(p),
             "format": FORMAT,
             "version": VERSION,
             "feature_spec": json.loads(self.spec.model_dump_json()),
@@ -390,6 +423,7 @@ class IntentionClassifier:
             model = cls(spec, classes, hidden, training)
         except (KeyError, TypeError, ValueError, ValidationError, ModelError) as exc:
             raise ModelError(f"{side}: invalid model description ({exc})") from None
+        check_checksum(p, meta, side)
         try:
             tensors = load_file(str(p))
         except FileNotFoundError:

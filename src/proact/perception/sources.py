@@ -40,7 +40,7 @@ from pydantic import Field, model_validator
 from proact.config import Config
 from proact.errors import PerceptionError
 from proact.human.body import KEYPOINTS
-from proact.human.recorded import RecordedPlacement, read_recording
+from proact.human.recorded import RecordedPlacement, check_metres, read_recording
 
 __all__ = [
     "CameraIntrinsics",
@@ -457,15 +457,34 @@ def _person_array(path: Path | str, person: dict[str, object], key: str, width: 
     raw = person.get(key)
     if not isinstance(raw, list):
         raise _fail(path, f"'{key}' must be a list of numbers")
+    if any(isinstance(v, list) for v in raw):
+        raise _fail(
+            path,
+            f"'{key}' must be one flat list [x, y, ..., score, x, y, ...] as OpenPose writes it, "
+            "got a nested list (one list per keypoint?)",
+        )
     try:
         arr = np.asarray(raw, dtype=np.float64)
     except (TypeError, ValueError):
         raise _fail(path, f"'{key}' holds values that are not numbers") from None
-    if arr.ndim != 1 or arr.size % width or arr.size // width < N_KP:
+    if arr.ndim != 1 or arr.size % width:
+        raise _fail(
+            path,
+            f"'{key}' must hold keypoints x {width} values (BODY_25: 25 x {width}), "
+            f"got {arr.size} values",
+        )
+    n = arr.size // width
+    if n == 18:
+        raise _fail(
+            path,
+            f"'{key}' holds 18 keypoints: a COCO-18 file (OpenPose --model_pose COCO), whose "
+            "keypoint order differs; proact reads BODY_25 (25 keypoints)",
+        )
+    if n < N_KP:
         raise _fail(
             path,
             f"'{key}' must hold >= {N_KP} keypoints x {width} values (BODY_25: 25 x {width}), "
-            f"got {arr.size} values",
+            f"got {arr.size} values ({n} keypoints)",
         )
     return arr.reshape(-1, width)[:N_KP]
 
@@ -514,6 +533,8 @@ def read_openpose_json(
     Malformed files raise `PerceptionError` naming the file.
     """
     path = Path(path)
+    if not (np.isfinite(units_per_metre) and units_per_metre > 0):
+        raise _fail(path, f"units_per_metre must be > 0 (e.g. 1000 for mm), got {units_per_metre}")
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -569,6 +590,7 @@ def read_openpose_json(
     else:
         pts = a[:, :3] / units_per_metre
     pts[~(conf >= min_confidence) | ~np.isfinite(pts).all(axis=1)] = np.nan
+    check_metres(pts, f"{path} ({key} / units_per_metre {units_per_metre:g})")
     if T_world_cam is not None:
         T = np.asarray(T_world_cam, dtype=np.float64)
         if T.shape != (4, 4):

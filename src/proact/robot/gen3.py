@@ -38,7 +38,7 @@ from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 
-from proact.robot.model import CapsuleSpec, Robot
+from proact.robot.model import EE_LINK, CapsuleSpec, Robot
 
 __all__ = ["GEN3_A_MAX", "GEN3_CAPSULES", "GEN3_V_MAX", "gen3", "gen3_urdf_path"]
 
@@ -66,7 +66,9 @@ def gen3_urdf_path() -> Path:
 
 @lru_cache(maxsize=1)
 def _gen3_cached() -> Robot:
-    return Robot.from_urdf(gen3_urdf_path(), GEN3_CAPSULES, v_max=GEN3_V_MAX, a_max=GEN3_A_MAX)
+    return Robot.from_urdf(
+        gen3_urdf_path(), GEN3_CAPSULES, v_max=GEN3_V_MAX, a_max=GEN3_A_MAX, ee_link=EE_LINK
+    )
 
 
 def gen3() -> Robot:

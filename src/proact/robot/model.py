@@ -33,9 +33,11 @@ from numpy.typing import ArrayLike, NDArray
 from proact.errors import RobotModelError
 from proact.geometry import Capsules
 
-__all__ = ["CapsuleKinematics", "CapsuleSpec", "Robot"]
+__all__ = ["EE_LINK", "CapsuleKinematics", "CapsuleSpec", "Robot"]
 
 FloatArray = NDArray[np.float64]
+# The link the simulator mounts the container on (`proact.sim.world`, `proact.robot.ik`).
+EE_LINK = "end_effector_link"
 
 
 @dataclass(frozen=True)
@@ -182,19 +184,37 @@ class Robot:
         *,
         v_max: ArrayLike | None = None,
         a_max: ArrayLike | None = None,
+        ee_link: str | None = None,
     ) -> Robot:
-        """Load a URDF (kinematics only: meshes are ignored) with an optional capsule model."""
+        """Load a URDF (kinematics only: meshes are ignored) with an optional capsule model.
+
+        `ee_link`: the link the simulator mounts its tool on (`EE_LINK` for the co-assembly
+        container); when given, a URDF without it is refused here, naming the file, rather
+        than at first use. Faults raise `RobotModelError` naming the file.
+        """
         path = Path(path)
         if not path.is_file():
             raise RobotModelError(f"{path}: URDF file not found")
+        try:
+            path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as exc:
+            raise RobotModelError(
+                f"{path}: not a text file (byte {exc.start} is not UTF-8); expected URDF XML"
+            ) from None
         try:
             model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as exc:
             msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise RobotModelError(f"{path}: not a valid URDF ({msg})") from None
-        return cls(
+        robot = cls(
             model, capsules=capsules, v_max=v_max, a_max=a_max, name=model.name, source=str(path)
         )
+        if ee_link is not None and ee_link not in robot.link_names:
+            raise RobotModelError(
+                f"{path}: no link {ee_link!r} (the end effector the tool is mounted on); "
+                f"links are {list(robot.link_names)}"
+            )
+        return robot
 
     def _check_limit(self, v: FloatArray, what: str, *, allow_inf: bool = False) -> FloatArray:
         v = np.array(v, dtype=np.float64).reshape(-1)

@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import json
 import time
+import zipfile
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -93,8 +95,11 @@ class EpisodeLog:
             doc = json.loads(js.read_text(encoding="utf-8"))
             with np.load(npz) as data:
                 arrays = {k: data[k] for k in data.files}
-        except (OSError, ValueError) as exc:
-            raise LogError(f"{folder}: cannot read the episode log ({exc})") from None
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+            # a truncated or overwritten episode.npz (BadZipFile, EOFError), bad JSON, ...
+            raise LogError(
+                f"{folder}: cannot read the episode log ({type(exc).__name__}: {exc})"
+            ) from None
         missing = [k for k in ARRAY_FIELDS if k not in arrays]
         if missing or "meta" not in doc or "events" not in doc:
             raise LogError(f"{folder}: episode log lacks {missing or ['meta/events']}")

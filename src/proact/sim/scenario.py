@@ -63,6 +63,7 @@ __all__ = [
     "Scenario",
     "SystemName",
     "WorkerConfig",
+    "check_scenario_files",
     "load_scenario",
     "preset_names",
     "preset_path",
@@ -315,19 +316,75 @@ def preset_names() -> list[str]:
     return sorted(p.stem for p in folder.glob("*.yaml"))
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Load a scenario YAML; any fault raises one `ScenarioError` naming the file and key."""
+def load_scenario(path: str | Path, *, check_files: bool = True) -> Scenario:
+    """Load a scenario YAML; any fault raises one `ScenarioError` naming the file and key.
+
+    An empty file is an error (it would silently run every default). The file keys
+    `intention_model`, `layout.file` and `worker.file`, when relative, are resolved against
+    the scenario file's folder (all three alike). With `check_files` (default) each file they
+    name is read now (`check_scenario_files`), so that a missing or bad file is reported
+    against the scenario's key before any episode starts.
+    """
     try:
         data = read_yaml(path)
+        if data is None:
+            raise ScenarioError(
+                f"{path}: the file is empty; write at least one key (e.g. 'name: my_scenario')"
+            )
         scenario = config_from_mapping(data, Scenario, source=str(path))
     except ScenarioError:
         raise
     except ConfigError as exc:
         raise ScenarioError(str(exc)) from None
-    layout_file = scenario.layout.file
-    if layout_file is not None and not layout_file.is_absolute():
-        scenario = vary(scenario, {"layout": {"file": Path(path).parent / layout_file}})
+    folder = Path(path).parent
+    changes: dict[str, Any] = {}
+    if scenario.intention_model is not None and not scenario.intention_model.is_absolute():
+        changes["intention_model"] = folder / scenario.intention_model
+    if scenario.layout.file is not None and not scenario.layout.file.is_absolute():
+        changes["layout"] = {"file": folder / scenario.layout.file}
+    if scenario.worker.file is not None and not scenario.worker.file.is_absolute():
+        changes["worker"] = {"file": folder / scenario.worker.file}
+    if changes:
+        scenario = vary(scenario, changes)
+    if check_files:
+        check_scenario_files(scenario, source=str(path))
     return scenario
+
+
+def check_scenario_files(scenario: Scenario, *, source: str | None = None) -> None:
+    """Read every file the scenario names and raise `ScenarioError` naming `source` (default:
+    the scenario's name), the key and the file's own fault: `intention_model` (its sidecar,
+    weights and checksum), `layout.file` (its `clusters`), `worker.file` (the recording, or
+    the scripted keypoints)."""
+    from proact.errors import ProactError
+
+    where = source or f"scenario {scenario.name!r}"
+    if scenario.intention_model is not None:
+        from proact.intention.model import IntentionClassifier
+
+        try:
+            IntentionClassifier.load(scenario.intention_model)
+        except ProactError as exc:
+            raise ScenarioError(f"{where}: key 'intention_model': {exc}") from None
+    if scenario.layout.file is not None:
+        from proact.layout import cluster_centres
+
+        try:
+            cluster_centres(scenario.layout)
+        except ProactError as exc:
+            raise ScenarioError(f"{where}: key 'layout.file': {exc}") from None
+    wc = scenario.worker
+    if wc.file is not None and wc.model in ("recorded", "scripted"):
+        from proact.human.recorded import read_recording
+        from proact.human.scripted import ScriptedWorker
+
+        try:
+            if wc.model == "recorded":
+                read_recording(wc.file).to_world(wc.placement)
+            else:
+                ScriptedWorker.from_file(str(wc.file), 1.0 / wc.placement.fps)
+        except ProactError as exc:
+            raise ScenarioError(f"{where}: key 'worker.file': {exc}") from None
 
 
 def vary(scenario: Scenario, changes: Mapping[str, Any]) -> Scenario:
