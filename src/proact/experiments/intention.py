@@ -19,6 +19,7 @@ writes `results.csv`, `results.json` (with confusions, IADA logs), `accuracy_vs_
 from __future__ import annotations
 
 import json
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -41,6 +42,8 @@ from proact.intention.iada import IADALog, verified_radii
 from proact.intention.model import IntentionClassifier
 from proact.intention.task_data import WRISTS, container_dataset, container_spec
 from proact.intention.train import train
+
+logger = logging.getLogger("proact.experiments.intention")
 
 __all__ = [
     "STUDY",
@@ -316,7 +319,7 @@ def compare_methods(config: IntentionStudyConfig, out: Path) -> dict[str, Any]:
                     "iada_logs": logs if method == "iada" else [],
                 }
             )
-            print(_fmt_row(row.cells()), flush=True)
+            logger.info("%s", _fmt_row(row.cells()))
     _write(out, rows, details, curves)
     return {"rows": rows, "details": details}
 
@@ -390,7 +393,7 @@ def _write(
         fig.tight_layout()
         fig.savefig(out / "accuracy_vs_fraction.png", dpi=100)
     except Exception as exc:  # a plot must never lose the results
-        print(f"plot skipped: {exc}")
+        logger.warning("intention: plot skipped (%s)", exc)
 
 
 def quick_config() -> IntentionStudyConfig:
@@ -414,7 +417,7 @@ def analyse(
 ) -> dict[str, Any]:
     """Run the comparison (no episodes: `results` is empty), write its files, print the table."""
     doc = compare_methods(config, out)
-    print((out / "summary.md").read_text())
+    logger.info("%s", (out / "summary.md").read_text())
     return doc
 
 

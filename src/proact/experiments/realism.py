@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -44,7 +45,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from proact.experiments.common import data_dir
+from proact.experiments.common import (
+    data_dir,
+    markdown_table,
+    study_doc,
+    write_json,
+    write_summary,
+)
 from proact.experiments.runner import EpisodeResult
 from proact.experiments.study import Option, Sizes, Study
 from proact.human.body import keypoint_index
@@ -73,6 +80,7 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+log = logging.getLogger("proact.experiments.realism")
 FPS = 30.0  # [Hz]
 MAX_JUMP = 0.1  # [m] per frame
 V_MOVE = 0.15  # [m/s]
@@ -319,7 +327,7 @@ def run_realism(
     """Compare simulated and recorded wrist motion; writes realism.csv/png. None if no data
     (`folder` None or absent)."""
     if folder is None or not Path(folder).is_dir():
-        print(f"realism: skipped, no recorded data at {folder}")
+        log.warning("realism: motion comparison skipped, no recorded data at %s", folder)
         return None
     rng = np.random.default_rng(seed)
     rec = recorded_wrist_tracks(Path(folder))
@@ -401,15 +409,15 @@ def run_timing(
     return rows
 
 
-def _print(rows: list[list[str]]) -> None:
+def _text_table(rows: list[list[str]]) -> str:
+    """`rows` (header first) as aligned plain text, one line per row."""
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    for r in rows:
-        print(
-            "  ".join(
-                c.rjust(w) if i else c.ljust(w)
-                for i, (c, w) in enumerate(zip(r, widths, strict=True))
-            )
+    return "\n".join(
+        "  ".join(
+            c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True))
         )
+        for r in rows
+    )
 
 
 @dataclass(frozen=True)
@@ -426,18 +434,38 @@ SIZES = Sizes(full=RealismDesign(24, 20), quick=RealismDesign(6, 4))
 
 
 def analyse(results: list[EpisodeResult[None]], d: RealismDesign, out: Path) -> dict[str, Any]:
-    """Write the timing table, then the motion comparison (no episodes: `results` is empty)."""
+    """Write the timing table, then the motion comparison (no episodes: `results` is empty),
+    and the summary every study writes (summary.json, summary.md)."""
     timing = run_timing(out, n_workers=d.timing_workers, seed=d.seed)
-    print(
-        "Timing (standalone rollouts, robot move 2.5 +- 0.5 s; per-block = 1st block of a surface):"
+    timing_title = (
+        "Timing (standalone rollouts, robot move 2.5 +- 0.5 s; per-block = 1st block of a surface)"
     )
-    _print(timing)
+    log.info("%s:\n%s", timing_title, _text_table(timing))
     folder = d.data if d.data is not None else data_dir()
     rows = run_realism(folder, out, n_workers=d.realism_workers, seed=d.seed)
     if rows is not None:
-        print("\nWrist motion, recorded vs simulated:")
-        _print(rows)
-    return {"timing": timing, "realism": rows}
+        log.info("Wrist motion, recorded vs simulated:\n%s", _text_table(rows))
+    quick = d == SIZES.quick
+    doc = study_doc(
+        "realism",
+        quick,
+        timing_workers=d.timing_workers,
+        realism_workers=d.realism_workers,
+        seed=d.seed,
+        data=str(folder) if rows is not None else None,
+        timing=timing,
+        realism=rows,
+    )
+    write_json(out / "summary.json", doc)
+    lines = [f"# Realism ({'quick' if quick else 'full'}), {doc['when']}", "", f"## {timing_title}"]
+    lines += ["", markdown_table(timing[0], timing[1:])]
+    lines += ["", "## Wrist motion, recorded vs simulated", ""]
+    if rows is None:
+        lines.append(f"skipped: no recorded data at {folder}")
+    else:
+        lines.append(markdown_table(rows[0], rows[1:]))
+    write_summary(out, lines)
+    return doc
 
 
 def _no_jobs(d: RealismDesign) -> list[Any]:

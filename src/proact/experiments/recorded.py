@@ -22,6 +22,7 @@ study writes a note and returns.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,6 +48,8 @@ from proact.human.recorded import RecordedPlacement, read_recording
 from proact.sim import EpisodeLog, Scenario, run_episode
 from proact.sim.scenario import vary
 from proact.sim.system import part_distances
+
+log = logging.getLogger("proact.experiments.recorded")
 
 __all__ = [
     "STUDY",
@@ -264,7 +267,7 @@ def analyse(results: list[EpisodeResult[Replay]], d: RecordedDesign, out: Path) 
     if not recs:
         where = folder.resolve() if folder is not None else f"../{DATA_FOLDER} (not found)"
         msg = f"recorded-motion study skipped: no recordings under {where}"
-        print(msg, flush=True)
+        log.warning("%s", msg)
         (out / "summary.md").write_text(f"# Recorded-motion replay\n\n{msg}\n", encoding="utf-8")
         skipped: dict[str, Any] = {"study": "recorded", "skipped": msg}
         write_json(out / "summary.json", skipped)

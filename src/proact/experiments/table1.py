@@ -212,6 +212,13 @@ def _cell(
     return [r for r in results if r.tags.population == population and r.record.system == system]
 
 
+# Headings of the two populations in summary.md.
+POPULATION_TITLES = {
+    "paper": "The paper's workers (5 workers x 2 trials, fixed layout)",
+    "population": "Random-layout population (sampled workers, a random layout each)",
+}
+
+
 def analyse(results: list[EpisodeResult[Unit]], d: Table1Design, out: Path) -> dict[str, Any]:
     """Write the tables, the plot and the summary of the study; return the summary doc."""
     out.mkdir(parents=True, exist_ok=True)
@@ -270,7 +277,8 @@ def analyse(results: list[EpisodeResult[Unit]], d: Table1Design, out: Path) -> d
         contacts_avoided=contacts,
         episodes=len(results),
     )
-    targets = _targets(doc)
+    # A quick run (1 block, n = 1) checks the pipeline: it judges no target.
+    targets = {} if d.quick else _targets(doc)
     doc["targets"] = targets
     write_json(out / "summary.json", doc)
     _plot(rows, out / "table1.png")
@@ -301,7 +309,7 @@ def _markdown(doc: dict[str, Any]) -> str:
     )
     rows: list[Table1Row] = doc["rows"]
     for pop in sorted({r.population for r in rows}, reverse=True):
-        lines += ["", f"## population: {pop}", ""]
+        lines += ["", f"## {POPULATION_TITLES.get(pop, pop)}", ""]
         header = [
             "level",
             "system",
@@ -319,7 +327,7 @@ def _markdown(doc: dict[str, Any]) -> str:
                 continue
             paper = (
                 "-"
-                if np.isnan(r.paper_mean)
+                if np.isnan(r.paper_mean) or doc["quick"]
                 else f"{r.paper_mean:.2f} / {r.paper_std:.2f} / "
                 f"{r.paper_min:.0f} / {r.paper_max:.0f}"
             )
@@ -332,7 +340,7 @@ def _markdown(doc: dict[str, Any]) -> str:
                     r.std,
                     r.min,
                     r.max,
-                    f"[{fmt(r.ci95_lo)}, {fmt(r.ci95_hi)}]",
+                    f"[{fmt(r.ci95_lo)}, {fmt(r.ci95_hi)}]" if r.n >= 2 else "- (n < 2)",
                     paper,
                 ]
             )
@@ -350,12 +358,21 @@ def _markdown(doc: dict[str, Any]) -> str:
             ("oracle_reduction_vs_baseline", "whole-task reduction, oracle vs baseline"),
         ):
             v = c[k]
+            ci = (
+                f"bootstrap 95% CI [{100 * v['ci95_lo']:.1f}, {100 * v['ci95_hi']:.1f}]%"
+                if np.isfinite(v["ci95_lo"]) and np.isfinite(v["ci95_hi"])
+                else "no CI: fewer than 2 paired units"
+            )
             lines.append(
-                f"- {label}: {100 * v['value']:.1f}% "
-                f"(bootstrap 95% CI [{100 * v['ci95_lo']:.1f}, {100 * v['ci95_hi']:.1f}]%, "
-                f"{c['complete_units']} paired units)"
+                f"- {label}: {100 * v['value']:.1f}% ({ci}, {c['complete_units']} paired units)"
             )
     lines += ["", f"contacts with avoided parts (all episodes): {doc['contacts_avoided']}"]
+    if doc["quick"]:
+        lines += [
+            "",
+            "Quick run: a check of the pipeline (shorter task, one episode per cell); its "
+            "times are not comparable with the paper's and no target is judged.",
+        ]
     if doc["targets"]:
         n_pop = doc["comparison"]["population"]["units"]
         lines += [
