@@ -214,7 +214,7 @@ def _cell(
 
 # Headings of the two populations in summary.md.
 POPULATION_TITLES = {
-    "paper": "The paper's workers (5 workers x 2 trials, fixed layout)",
+    "paper": "The paper's workers (fixed layout)",
     "population": "Random-layout population (sampled workers, a random layout each)",
 }
 
@@ -370,8 +370,8 @@ def _markdown(doc: dict[str, Any]) -> str:
     if doc["quick"]:
         lines += [
             "",
-            "Quick run: a check of the pipeline (shorter task, one episode per cell); its "
-            "times are not comparable with the paper's and no target is judged.",
+            "Quick run: a check of the pipeline (a shorter task, a few episodes); its times "
+            "are not comparable with the paper's and no target is judged.",
         ]
     if doc["targets"]:
         n_pop = doc["comparison"]["population"]["units"]
