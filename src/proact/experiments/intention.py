@@ -417,7 +417,7 @@ def analyse(
 ) -> dict[str, Any]:
     """Run the comparison (no episodes: `results` is empty), write its files, print the table."""
     doc = compare_methods(config, out)
-    logger.info("%s", (out / "summary.md").read_text())
+    logger.info("intention: summary written (%s)", out / "summary.md")
     return doc
 
 

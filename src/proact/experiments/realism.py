@@ -409,17 +409,6 @@ def run_timing(
     return rows
 
 
-def _text_table(rows: list[list[str]]) -> str:
-    """`rows` (header first) as aligned plain text, one line per row."""
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    return "\n".join(
-        "  ".join(
-            c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True))
-        )
-        for r in rows
-    )
-
-
 @dataclass(frozen=True)
 class RealismDesign:
     """Sizes of the study: sampled workers for the timing table and the motion comparison."""
@@ -440,11 +429,11 @@ def analyse(results: list[EpisodeResult[None]], d: RealismDesign, out: Path) -> 
     timing_title = (
         "Timing (standalone rollouts, robot move 2.5 +- 0.5 s; per-block = 1st block of a surface)"
     )
-    log.info("%s:\n%s", timing_title, _text_table(timing))
+    log.info("realism: timing table written (%s)", out / "timing.csv")
     folder = d.data if d.data is not None else data_dir()
     rows = run_realism(folder, out, n_workers=d.realism_workers, seed=d.seed)
     if rows is not None:
-        log.info("Wrist motion, recorded vs simulated:\n%s", _text_table(rows))
+        log.info("realism: wrist motion comparison written (%s)", out / "realism.csv")
     quick = d == SIZES.quick
     doc = study_doc(
         "realism",
