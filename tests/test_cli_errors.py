@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import shutil
 import socket
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -330,3 +331,22 @@ def test_a_quick_table1_run_judges_no_target(tmp_path: Path) -> None:
     assert "MET" not in md and "MISSED" not in md and "nan" not in md
     assert "no target is judged" in md and "population: population" not in md
     assert "- (n < 2)" in md and "no CI: fewer than 2 paired units" in md
+
+
+def test_study_plots_raise_no_third_party_warning(tmp_path: Path) -> None:
+    """The controllers scatter (every controller's marker, hollow and filled) draws without a
+    matplotlib warning (an unfilled 'x' with edgecolors used to warn)."""
+    from proact.experiments import controllers
+
+    from .experiments.test_studies import _fake
+
+    res = [
+        _fake(controllers.Ctrl(c), s, 60.0, completed=done)
+        for c in controllers.CONTROLLERS
+        for s in ("baseline", "proactive")
+        for done in (True, False)
+    ]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        controllers._scatter(res, tmp_path / "scatter.png")
+    assert (tmp_path / "scatter.png").stat().st_size > 0

@@ -204,7 +204,8 @@ def _scatter(results: list[EpisodeResult[Ctrl]], path: Path) -> None:
 
     fig = Figure(figsize=(6.5, 4.2))
     ax = fig.subplots()
-    markers = dict(zip(CONTROLLERS, ("x", "s", "^", "o", "D"), strict=True))
+    # "X" (filled), not "x": an unfilled marker ignores edgecolors and matplotlib warns.
+    markers = dict(zip(CONTROLLERS, ("X", "s", "^", "o", "D"), strict=True))
     colors = {"baseline": "#888888", "proactive": "#1f77b4"}
     for ctrl, system, sel in _cells(results):
         # Incomplete episodes are drawn at their duration (the time limit), hollow.
