@@ -352,8 +352,11 @@ def _run_dask(
                 n_workers=max(engine.workers, 1),
                 threads_per_worker=1,
                 processes=True,
-                # None: no HTTP server at all (not even a busy-port warning).
+                # The dashboard only when asked for. The scheduler always serves a few HTTP
+                # routes (health, metrics): on a free loopback port, so a busy 8787 (another
+                # cluster) gives no warning.
                 dashboard_address="127.0.0.1:0" if engine.dashboard else None,
+                scheduler_kwargs=None if engine.dashboard else {"dashboard_address": "127.0.0.1:0"},
             )
             client = Client(cluster)
         else:
