@@ -1,7 +1,7 @@
 """The `proact` command.
 
     proact demo [--out DIR] [--seed N] [--scenario FILE]   one proactive episode and its report
-    proact report RUN_DIR                                 rebuild the report of a saved episode
+    proact report RUN_DIR [--video]                       rebuild the report of a saved episode
     proact study NAME [--out DIR] [--jobs N] ...          a study (proact.experiments)
     proact train [--out DIR] [--seed N]                   train the intention classifier
     proact bench [NAME]                                   run the benchmarks (benchmarks/)
@@ -23,7 +23,7 @@ from typing import Annotated
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from proact.errors import ProactError
@@ -69,10 +69,20 @@ def demo(
         Path | None,
         typer.Option(help="Scenario YAML file (default: the shipped 'demo' preset)."),
     ] = None,
+    compare: Annotated[
+        bool,
+        typer.Option(
+            help="Also run the same seed with the other systems (baseline, oracle) and show "
+            "them beside it in the report."
+        ),
+    ] = True,
+    video: Annotated[
+        bool, typer.Option(help="Also write the 3-D animation as episode.gif (for slides).")
+    ] = False,
 ) -> None:
     """Run one proactive episode with the default worker and write its HTML report."""
-    from proact.report import build_report, summary_rows
-    from proact.sim import Scenario, load_scenario, run_episode
+    from proact.report import build_report, summary_rows, write_video
+    from proact.sim import EpisodeLog, Scenario, load_scenario, run_episode
 
     try:
         sc = Scenario.preset("demo") if scenario is None else load_scenario(scenario)
@@ -81,6 +91,11 @@ def demo(
         return
     folder = out if out is not None else Path("runs") / time.strftime("demo-%Y%m%d-%H%M%S")
     n_blocks = len(sc.blocks)
+    others = [s for s in ("proactive", "baseline", "oracle") if s != sc.system]
+    if not compare or sc.system == "scripted":
+        others = []
+    runs = [sc.system, *others]
+    logs: dict[str, EpisodeLog] = {}
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),
@@ -89,16 +104,22 @@ def demo(
         TimeElapsedColumn(),
         console=console,
     ) as bar:
-        task = bar.add_task(f"episode '{sc.name}'", total=n_blocks, blocks=f"0/{n_blocks}", t=0.0)
+        for system in runs:
+            run_sc = sc if system == sc.system else sc.with_changes({"system": system})
+            task = bar.add_task(
+                f"{sc.name}: {system}", total=n_blocks, blocks=f"0/{n_blocks}", t=0.0
+            )
 
-        def report(t: float, inserted: int, total: int) -> None:
-            bar.update(task, completed=inserted, blocks=f"{inserted}/{total} blocks", t=t)
+            def report(t: float, inserted: int, total: int, task: TaskID = task) -> None:
+                bar.update(task, completed=inserted, blocks=f"{inserted}/{total} blocks", t=t)
 
-        log = run_episode(scenario=sc, seed=seed, progress=report)
-        done = int(log["n_inserted"][-1]) if len(log["t"]) else 0
-        bar.update(task, completed=done, blocks=f"{done}/{n_blocks} blocks", t=log.duration)
+            lg = run_episode(scenario=run_sc, seed=seed, progress=report)
+            done = int(lg["n_inserted"][-1]) if len(lg["t"]) else 0
+            bar.update(task, completed=done, blocks=f"{done}/{n_blocks} blocks", t=lg.duration)
+            logs[system] = lg
+    log = logs[sc.system]
     with console.status("writing the report"):
-        index = build_report(log, folder)
+        index = build_report(log, folder, compare={s: logs[s] for s in others})
     console.print(_summary_table(summary_rows(log), f"{sc.name}: {sc.system}, seed {seed}"))
     speed = log.duration / log.wall_time if log.wall_time > 0 else float("nan")
     status = "completed" if log.completed else "[bold red]incomplete[/] (time limit reached)"
@@ -106,24 +127,63 @@ def demo(
         f"episode {status}; simulated {log.duration:.1f} s in {log.wall_time:.2f} s "
         f"({speed:.0f}x real time)"
     )
+    for s in others:
+        o = logs[s]
+        console.print(
+            f"same seed, {s}: {'completed' if o.completed else 'incomplete'} "
+            f"in {o.duration:.1f} s simulated"
+        )
+    if video:
+        with console.status("writing the video"):
+            console.print(f"video: [bold]{write_video(log, folder / 'episode.gif')}[/]")
     console.print(f"report: [bold]{index}[/]")
 
 
 @app.command()
 def report(
     run_dir: Annotated[Path, typer.Argument(help="Folder holding episode.npz and episode.json.")],
+    video: Annotated[
+        bool, typer.Option(help="Also write the 3-D animation as a video (for slides).")
+    ] = False,
+    video_format: Annotated[
+        str, typer.Option(help="Video format: gif (Pillow) or mp4 (needs ffmpeg on PATH).")
+    ] = "gif",
+    video_fps: Annotated[float, typer.Option(help="Video frames per second.")] = 10.0,
+    video_speed: Annotated[
+        float, typer.Option(help="Simulated seconds per video second (4: four times faster).")
+    ] = 4.0,
 ) -> None:
-    """Rebuild the HTML report of a saved episode."""
-    from proact.report import build_report, summary_rows
+    """Rebuild the HTML report of a saved episode (and the baseline/oracle runs beside it)."""
+    from proact.report import (
+        VIDEO_FORMATS,
+        build_report,
+        load_comparisons,
+        summary_rows,
+        write_video,
+    )
     from proact.sim import EpisodeLog
 
+    if video and video_format not in VIDEO_FORMATS:
+        _fail(f"--video-format: must be one of {', '.join(VIDEO_FORMATS)}, got {video_format!r}")
+        return
     try:
         log = EpisodeLog.load(run_dir)
+        compare = load_comparisons(run_dir)
     except ProactError as exc:
         _fail(str(exc))
         return
-    index = build_report(log, run_dir)
+    index = build_report(log, run_dir, compare=compare)
     console.print(_summary_table(summary_rows(log), str(run_dir)))
+    if video:
+        try:
+            with console.status("writing the video"):
+                path = write_video(
+                    log, run_dir / f"episode.{video_format}", fps=video_fps, speed=video_speed
+                )
+        except ProactError as exc:
+            _fail(str(exc))
+            return
+        console.print(f"video: [bold]{path}[/]")
     console.print(f"report: [bold]{index}[/]")
 
 
