@@ -226,6 +226,8 @@ class ReplanStats:
     last_status: str = ""
     last_reason: str = ""
     triggers: dict[str, int] = field(default_factory=dict)
+    statuses: dict[str, int] = field(default_factory=dict)  # result status -> solves
+    iterations: list[int] = field(default_factory=list)  # CFS iterations per solve
 
 
 @dataclass(frozen=True)
@@ -467,6 +469,8 @@ class Replanner:
             return
         self._pending = None
         self.stats.solve_times.append(result.solve_time)
+        self.stats.statuses[result.status] = self.stats.statuses.get(result.status, 0) + 1
+        self.stats.iterations.append(int(result.iterations))
         self.stats.last_status, self.stats.last_reason = result.status, result.reason
         if self._goal is None or self._angle_gap(req.goal, self._goal) > self.config.goal_tolerance:
             return  # planned for an old goal

@@ -38,13 +38,22 @@ from proact.control.failsafe import FailSafeMode
 from proact.errors import ProactError
 from proact.human.body import KEYPOINTS, PARTS, BodyModel
 from proact.layout import WORKER_VIEWPOINT
+from proact.planning.replan import Replanner
 from proact.sim.build import Episode, build_episode
-from proact.sim.recorder import ARRAY_FIELDS, EpisodeRecorder
+from proact.sim.recorder import ARRAY_FIELDS, EpisodeRecorder, estimate_parts
 from proact.sim.rollout import rollout
 from proact.sim.scenario import Scenario
 from proact.sim.system import FILTER_STATUSES, N_CLASSES, System
 
-__all__ = ["ARRAY_FIELDS", "EpisodeLog", "LogError", "degraded_counts", "run", "run_episode"]
+__all__ = [
+    "ARRAY_FIELDS",
+    "EpisodeLog",
+    "LogError",
+    "degraded_counts",
+    "planner_counts",
+    "run",
+    "run_episode",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -61,6 +70,8 @@ class EpisodeLog:
     events: list[dict[str, Any]]
     meta: dict[str, Any]
     wall_time: float = field(default=float("nan"), compare=False)  # [s] not part of the result
+    # wall-clock measurements (e.g. "planner_solve_times" [s]): not part of the result either
+    timing: dict[str, list[float]] = field(default_factory=dict, compare=False)
 
     def __getitem__(self, key: str) -> NDArray[Any]:
         return self.arrays[key]
@@ -78,7 +89,12 @@ class EpisodeLog:
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(folder / "episode.npz", **self.arrays)  # type: ignore[arg-type]
-        doc = {"meta": self.meta, "events": self.events, "wall_time": self.wall_time}
+        doc = {
+            "meta": self.meta,
+            "events": self.events,
+            "wall_time": self.wall_time,
+            "timing": self.timing,
+        }
         (folder / "episode.json").write_text(json.dumps(doc, indent=1), encoding="utf-8")
         return folder
 
@@ -99,7 +115,11 @@ class EpisodeLog:
         if missing or "meta" not in doc or "events" not in doc:
             raise LogError(f"{folder}: episode log lacks {missing or ['meta/events']}")
         return cls(
-            arrays, list(doc["events"]), dict(doc["meta"]), float(doc.get("wall_time", "nan"))
+            arrays,
+            list(doc["events"]),
+            dict(doc["meta"]),
+            float(doc.get("wall_time", "nan")),
+            dict(doc.get("timing", {})),
         )
 
 
@@ -156,6 +176,7 @@ def run(
         alert = info.alert
         if step.phase not in phases:
             phases.append(step.phase)
+        est_axes, est_bound = estimate_parts(system.estimate)
         recorder.record(
             {
                 "t": t,
@@ -180,6 +201,8 @@ def run(
                 "failsafe": info.failsafe,
                 "filter_hazards": info.n_hazard,
                 "n_people": info.n_people,
+                "estimate_axes": est_axes,
+                "estimate_bound": est_bound,
             }
         )
         if progress is not None and t >= next_report:
@@ -222,8 +245,32 @@ def run(
         "presentation_backoff": float(system.backoff),  # [m] leaning-worker adaptation
         "failsafe_modes": [m.name.lower() for m in FailSafeMode],
         "degraded": degraded_counts(arrays, system),
+        "planner": planner_counts(system),
     }
-    return EpisodeLog(arrays, events, meta, time.perf_counter() - wall0)
+    timing = {}
+    if isinstance(system.planner, Replanner):
+        timing["planner_solve_times"] = [float(x) for x in system.planner.stats.solve_times]
+    return EpisodeLog(arrays, events, meta, time.perf_counter() - wall0, timing)
+
+
+def planner_counts(system: System) -> dict[str, Any]:
+    """The planner's deterministic statistics (`proact.planning.ReplanStats` without its wall
+    times): requests, adopted plans, failures, infeasible goals, solves per result status,
+    CFS iterations per solve, replanning triggers; `kind` "none" for a planner without them
+    (the interpolating planner)."""
+    if not isinstance(system.planner, Replanner):
+        return {"kind": "none"}
+    st = system.planner.stats
+    return {
+        "kind": "cfs",
+        "requests": st.requests,
+        "plans": st.plans,
+        "failures": st.failures,
+        "infeasible_goals": st.infeasible_goals,
+        "statuses": dict(sorted(st.statuses.items())),
+        "iterations": list(st.iterations),
+        "triggers": dict(sorted(st.triggers.items())),
+    }
 
 
 def degraded_counts(arrays: dict[str, NDArray[Any]], system: System) -> dict[str, int]:

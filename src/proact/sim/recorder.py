@@ -16,10 +16,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
-from proact.human.body import BodyModel
+from proact.human.body import PARTS, BodyModel
+from proact.human.estimate import HumanEstimate
 from proact.sim.distances import body_segments_batch, part_distances_batch
 
-__all__ = ["ARRAY_FIELDS", "LOG_FIELDS", "EpisodeRecorder", "LogField", "RecorderError"]
+__all__ = [
+    "ARRAY_FIELDS",
+    "LOG_FIELDS",
+    "EpisodeRecorder",
+    "LogField",
+    "RecorderError",
+    "estimate_parts",
+]
 
 
 @dataclass(frozen=True)
@@ -76,11 +84,42 @@ LOG_FIELDS: tuple[LogField, ...] = (
     LogField("failsafe", np.int8, "(N,)", "fail-safe mode, index in meta['failsafe_modes']"),
     LogField("filter_hazards", np.int16, "(N,)", "safety-filter rows reported as hazards"),
     LogField("n_people", np.int8, "(N,)", "people in the human estimate"),
+    LogField(
+        "estimate_axes",
+        np.float64,
+        "(N, 8, 2, 3) [m]",
+        "the estimate's safety-ball centres (safe_a, safe_b) per part in PARTS, for t + "
+        "control_dt (the time the command applies); NaN: no estimate of the part",
+    ),
+    LogField(
+        "estimate_bound",
+        np.float64,
+        "(N, 8) [m]",
+        "the estimate's position bound per part around estimate_axes (NaN: none)",
+    ),
 )
 
 ARRAY_FIELDS: tuple[str, ...] = tuple(f.name for f in LOG_FIELDS)
 _RECORDED: tuple[LogField, ...] = tuple(f for f in LOG_FIELDS if not f.derived)
 _RECORDED_NAMES = frozenset(f.name for f in _RECORDED)
+
+
+def estimate_parts(est: HumanEstimate) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The tracked worker's (person 0) parts of `est` in `PARTS` order: (axes (8, 2, 3) [m]
+    the safety-ball centres safe_a, safe_b; bound (8,) [m] pos_bound), NaN for a part the
+    estimate does not hold (or an invalid estimate)."""
+    axes = np.full((len(PARTS), 2, 3), np.nan)
+    bound = np.full(len(PARTS), np.nan)
+    names = est.capsules.names
+    if not est.valid or names is None or est.safe_a is None or est.safe_b is None:
+        return axes, bound
+    person = est.person if est.person is not None else np.zeros(len(names), np.intp)
+    for i, (name, who) in enumerate(zip(names, person, strict=True)):
+        if who == 0 and name in PARTS:
+            j = PARTS.index(name)
+            axes[j, 0], axes[j, 1] = est.safe_a[i], est.safe_b[i]
+            bound[j] = est.pos_bound[i]
+    return axes, bound
 
 
 class RecorderError(ValueError):
