@@ -10,7 +10,9 @@ from proact.report.html import (
     summary_rows,
 )
 from proact.report.plots import (
+    estimate_error,
     plot_distance,
+    plot_estimate,
     plot_intention,
     plot_joints,
     plot_progress,
@@ -28,9 +30,11 @@ __all__ = [
     "animation_html",
     "build_report",
     "container_poses",
+    "estimate_error",
     "git_commit",
     "load_comparisons",
     "plot_distance",
+    "plot_estimate",
     "plot_intention",
     "plot_joints",
     "plot_progress",

@@ -18,12 +18,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 import proact
 from proact.report.animation import animation_frames, animation_html
 from proact.report.plots import (
     plot_distance,
+    plot_estimate,
     plot_intention,
     plot_joints,
     plot_progress,
@@ -42,6 +44,7 @@ __all__ = [
     "build_report",
     "git_commit",
     "load_comparisons",
+    "planner_rows",
     "provenance",
     "summary_rows",
 ]
@@ -182,15 +185,61 @@ def _rows(rows: list[tuple[str, str]]) -> str:
 
 
 def _summary_table(logs: Mapping[str, EpisodeLog]) -> str:
-    cols = {name: dict(summary_rows(lg)) for name, lg in logs.items()}
-    head = "".join(f"<th>{html.escape(n)}</th>" for n in logs)
+    return _columns_table("summary", {n: summary_rows(lg) for n, lg in logs.items()})
+
+
+def planner_rows(log: EpisodeLog) -> list[tuple[str, str]]:
+    """(label, value) rows of the planner's statistics (meta "planner", timing
+    "planner_solve_times"); "-" where the log has none (a planner without statistics)."""
+    p = log.meta.get("planner", {"kind": "none"})
+    if p.get("kind") != "cfs":
+        return [(label, "-") for label in PLANNER_LABELS]
+    it = np.asarray(p["iterations"], dtype=np.float64)
+    times = 1e3 * np.asarray(log.timing.get("planner_solve_times", []), dtype=np.float64)
+
+    def stat(x: np.ndarray) -> str:
+        return f"{np.median(x):.1f} / {np.max(x):.1f}" if x.size else "-"
+
+    def counts(d: dict[str, int]) -> str:
+        return ", ".join(f"{k} {v}" for k, v in d.items()) or "-"
+
+    values = [
+        str(p["requests"]),
+        str(p["plans"]),
+        str(p["failures"]),
+        str(p["infeasible_goals"]),
+        counts(p["statuses"]),
+        stat(it),
+        stat(times),
+        counts(p["triggers"]),
+    ]
+    return list(zip(PLANNER_LABELS, values, strict=True))
+
+
+PLANNER_LABELS: tuple[str, ...] = (
+    "plan requests",
+    "plans adopted",
+    "failed plans",
+    "infeasible goals",
+    "solves by status",
+    "CFS iterations per solve (median / max)",
+    "solve time [ms] (median / max; wall clock, this machine)",
+    "replanning triggers",
+)
+
+
+def _columns_table(table_id: str, columns: Mapping[str, list[tuple[str, str]]]) -> str:
+    names = list(columns)
+    labels = [label for label, _ in columns[names[0]]]
+    cols = {n: dict(rows) for n, rows in columns.items()}
+    head = "".join(f"<th>{html.escape(n)}</th>" for n in names)
     body = "".join(
         f"<tr><th>{html.escape(label)}</th>"
-        + "".join(f'<td class="num">{html.escape(cols[n][label])}</td>' for n in logs)
+        + "".join(f'<td class="num">{html.escape(cols[n][label])}</td>' for n in names)
         + "</tr>"
-        for label in SUMMARY_LABELS.values()
+        for label in labels
     )
-    return f'<table id="summary"><tr><th>metric</th>{head}</tr>{body}</table>'
+    return f'<table id="{table_id}"><tr><th>metric</th>{head}</tr>{body}</table>'
 
 
 def build_report(
@@ -228,6 +277,12 @@ def build_report(
             plot_distance(log, folder / "distance.png").name,
             "Smallest surface-to-surface distance between the robot and the worker's avoided "
             "(blue) and contact-allowed (green) parts, from the true keypoints.",
+        ),
+        (
+            "Perception estimate against the truth",
+            plot_estimate(log, folder / "estimate.png").name,
+            "The human estimate the safety filter acted on (predicted to the time the "
+            "command applies) against the true body, with the bound it stated.",
         ),
         (
             "Joints against their limits",
@@ -287,6 +342,8 @@ again with the seed above)</summary><pre id="scenario-yaml">{html.escape(scenari
 {_summary_table(logs)}
 <p class="note">Block times [s] (from the previous insertion): {html.escape(bt)}<br>
 Surface times [s] (from the previous surface's end): {html.escape(stt)}</p>
+<h2>Planner</h2>
+{_columns_table("planner", {n: planner_rows(lg) for n, lg in logs.items()})}
 <h2>The episode in 3-D</h2>
 {_legend()}
 {animation_html(animation_frames(log))}

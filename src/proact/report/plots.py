@@ -6,6 +6,7 @@
 - `plot_safety`: the safety index phi, the nominal against the filtered command, and the
   filter's status over time.
 - `plot_joints`: joint positions and velocities against the robot's limits.
+- `plot_estimate`: the perception estimate's error against the truth, with its bound, per part.
 - `plot_intention`: the 13 intention classes' probabilities over time, with the true intention.
 - `plot_task_graph`: the task's state graph with the path taken (`proact.task.render_task_graph`).
 - `plot_time_bars`: per-surface and per-block times of one or more episodes (e.g. the same
@@ -30,6 +31,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from proact.container import N_SURFACES, robot_with_container, surface_of_block
+from proact.human.body import BodyModel
 from proact.report.style import (
     ACTIVE_COLOR,
     SURFACE_COLORS,
@@ -37,11 +39,14 @@ from proact.report.style import (
     intention_style,
 )
 from proact.sim import metrics
+from proact.sim.distances import body_segments_batch
 from proact.sim.episode import EpisodeLog
 from proact.task import container_task, render_task_graph
 
 __all__ = [
+    "estimate_error",
     "plot_distance",
+    "plot_estimate",
     "plot_intention",
     "plot_joints",
     "plot_progress",
@@ -241,6 +246,70 @@ def plot_joints(log: EpisodeLog, out: str | Path) -> Path:
     )
     # fixed margins: tight_layout over 2 * dof axes costs seconds and gains nothing here
     fig.subplots_adjust(left=0.08, right=0.98, top=0.96, bottom=0.07, hspace=0.18, wspace=0.22)
+    return _save(fig, out)
+
+
+def estimate_error(log: EpisodeLog) -> tuple[np.ndarray, np.ndarray]:
+    """(error (N, 8) [m], bound (N, 8) [m]) of the logged human estimate, per part in PARTS.
+
+    The estimate logged at tick k is for t_k + control_dt = t_{k+1}; its error is the larger
+    distance of the two safety-ball centres (`estimate_axes`) from the true capsule axis ends
+    at tick k + 1 (from the logged true keypoints). NaN on the last tick, where the estimate
+    holds no part, and where the true part is absent.
+    """
+    axes = log["estimate_axes"]  # (N, 8, 2, 3)
+    a, b, _ = body_segments_batch(BodyModel(), log["keypoints"])  # (N, 8, 3) each
+    err = np.full(axes.shape[:2], np.nan)
+    if len(axes) > 1:
+        ea = np.linalg.norm(axes[:-1, :, 0] - a[1:], axis=2)
+        eb = np.linalg.norm(axes[:-1, :, 1] - b[1:], axis=2)
+        err[:-1] = np.maximum(ea, eb)
+    return err, np.asarray(log["estimate_bound"], dtype=np.float64)
+
+
+def plot_estimate(log: EpisodeLog, out: str | Path) -> Path:
+    """Per body part: the estimate's error against the truth and its stated bound [m] over
+    time (`estimate_error`), the fraction of ticks where the bound covers the error in the
+    title; parts the safety spec avoids are marked."""
+    t = log["t"]
+    err, bound = estimate_error(log)
+    parts = list(log.meta["parts"])
+    avoided = set(log.meta["avoided_parts"])
+    fig = Figure(figsize=(10, 6.4))
+    axes = fig.subplots(4, 2, sharex=True, squeeze=False).ravel()
+    for j, (ax, part) in enumerate(zip(axes, parts, strict=True)):
+        ax.plot(t, bound[:, j], color="C3", lw=1.0, ls="--", label="stated bound")
+        ax.plot(t, err[:, j], color="C0", lw=0.9, label="|estimate - truth|")
+        ok = np.isfinite(err[:, j]) & np.isfinite(bound[:, j])
+        cover = float(np.mean(err[ok, j] <= bound[ok, j])) if ok.any() else float("nan")
+        kind = "avoided" if part in avoided else "contact allowed"
+        ax.set_title(f"{part} ({kind}): bound covers {100 * cover:.1f} % of ticks", fontsize=8)
+        ax.set_ylabel("[m]", fontsize=8)
+        ax.tick_params(labelsize=7)
+        if ok.any():
+            ax.set_ylim(0, 1.1 * float(np.nanmax(np.where(ok, bound[:, j], np.nan))))
+    axes[-1].set_xlabel("time [s]")
+    axes[-2].set_xlabel("time [s]")
+    _xlim(axes[-1], log)
+    fig.legend(
+        handles=[
+            Line2D(
+                [],
+                [],
+                color="C0",
+                lw=0.9,
+                label="error: larger end-point distance of the "
+                "safety-ball centres from the true capsule axis",
+            ),
+            Line2D([], [], color="C3", lw=1.0, ls="--", label="stated position bound"),
+        ],
+        loc="lower center",
+        ncol=2,
+        fontsize=8,
+        frameon=False,
+    )
+    fig.suptitle("Perception: the estimate (for t + control_dt) against the truth", fontsize=10)
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.91, bottom=0.12, hspace=0.45, wspace=0.18)
     return _save(fig, out)
 
 
