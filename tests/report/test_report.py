@@ -30,6 +30,7 @@ from proact.sim import EpisodeLog
 PLOTS = (
     "safety.png",
     "distance.png",
+    "estimate.png",
     "joints.png",
     "intention.png",
     "timeline.png",
@@ -233,3 +234,44 @@ def test_3d_view_pixels_show_the_arm_the_container_and_the_worker(
 
     assert near(AVOIDED_COLOR) > 300, "no avoided (red) body part drawn"
     assert max(near(c) for c in SURFACE_COLORS) > 50, "no container surface drawn"
+
+
+def test_estimate_error_is_measured_against_the_next_ticks_truth(log: EpisodeLog) -> None:
+    """`estimate_error` against a loop over ticks with `BodyModel.segments` (a second
+    implementation), and the contract's covering bound holds on this episode."""
+    from proact.human.body import BodyModel
+    from proact.report import estimate_error
+
+    err, bound = estimate_error(log)
+    n = len(log["t"])
+    assert err.shape == bound.shape == (n, len(log.meta["parts"]))
+    body = BodyModel()
+    axes = log["estimate_axes"]
+    for k in range(0, n - 1, 23):
+        a, b, _ = body.segments(log["keypoints"][k + 1])
+        ref = np.maximum(
+            np.linalg.norm(axes[k, :, 0] - a, axis=1), np.linalg.norm(axes[k, :, 1] - b, axis=1)
+        )
+        np.testing.assert_allclose(err[k], ref, rtol=0, atol=1e-12, equal_nan=True)
+    assert np.isnan(err[-1]).all()
+    ok = np.isfinite(err) & np.isfinite(bound)
+    assert ok.mean() > 0.9
+    assert np.mean(err[ok] <= bound[ok]) > 0.99
+
+
+def test_planner_statistics_are_on_the_page_and_survive_save_load(
+    log: EpisodeLog, report_dir: Path
+) -> None:
+    from proact.report.html import PLANNER_LABELS, planner_rows
+
+    p = log.meta["planner"]
+    assert p["kind"] == "cfs" and p["plans"] >= 1
+    assert sum(p["statuses"].values()) == len(p["iterations"])
+    assert len(log.timing["planner_solve_times"]) == len(p["iterations"])
+    rows = dict(planner_rows(log))
+    assert list(rows) == list(PLANNER_LABELS)
+    assert rows["plans adopted"] == str(p["plans"])
+    again = EpisodeLog.load(report_dir)
+    assert again.timing == log.timing and again.meta["planner"] == p
+    page = (report_dir / "index.html").read_text()
+    assert '<table id="planner">' in page and "CFS iterations per solve" in page

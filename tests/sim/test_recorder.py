@@ -36,6 +36,8 @@ def _row(k: int) -> dict[str, object]:
         "failsafe": 0,
         "filter_hazards": 0,
         "n_people": 1,
+        "estimate_axes": np.full((8, 2, 3), 0.5),
+        "estimate_bound": np.full(8, 0.1),
     }
 
 
@@ -80,3 +82,34 @@ def test_loading_a_log_checks_every_field(tmp_path: Path) -> None:
     EpisodeLog(arrays, [], {"completed": False, "t_end": 0.03}).save(tmp_path / "bad")
     with pytest.raises(LogError, match="probs"):
         EpisodeLog.load(tmp_path / "bad")
+
+
+def test_estimate_parts_puts_the_workers_parts_in_parts_order() -> None:
+    """Person 0's parts by name into PARTS order; another person's parts and absent parts
+    stay NaN; an invalid estimate gives all NaN."""
+    from proact.geometry import Capsules
+    from proact.human.body import PARTS
+    from proact.human.estimate import HumanEstimate
+    from proact.sim.recorder import estimate_parts
+
+    names = ("l_hand", "head", "head#1")
+    a = np.array([[1.0, 0, 0], [2.0, 0, 0], [3.0, 0, 0]])
+    caps = Capsules(a, a + 0.1, np.full(3, 0.05), names)
+    est = HumanEstimate(
+        caps,
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+        np.array([0.1, 0.2, 0.3]),
+        np.zeros(3),
+        valid=True,
+        person=np.array([0, 0, 1]),
+    )
+    axes, bound = estimate_parts(est)
+    assert axes.shape == (8, 2, 3) and bound.shape == (8,)
+    np.testing.assert_array_equal(axes[PARTS.index("head"), 0], [2.0, 0, 0])
+    np.testing.assert_array_equal(axes[PARTS.index("l_hand"), 1], [1.1, 0.1, 0.1])
+    assert bound[PARTS.index("head")] == 0.2 and bound[PARTS.index("l_hand")] == 0.1
+    others = [j for j, p in enumerate(PARTS) if p not in ("head", "l_hand")]
+    assert np.isnan(bound[others]).all() and np.isnan(axes[others]).all()
+    axes, bound = estimate_parts(HumanEstimate.none())
+    assert np.isnan(axes).all() and np.isnan(bound).all()
