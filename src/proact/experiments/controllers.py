@@ -202,7 +202,7 @@ def analyse(results: list[EpisodeResult[Ctrl]], d: ControllersDesign, out: Path)
 def _scatter(results: list[EpisodeResult[Ctrl]], path: Path) -> None:
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(6.5, 4.2))
+    fig = Figure(figsize=(8.5, 4.2))
     ax = fig.subplots()
     markers = dict(zip(CONTROLLERS, ("x", "s", "^", "o", "D"), strict=True))
     colors = {"baseline": "#888888", "proactive": "#1f77b4"}
@@ -222,11 +222,11 @@ def _scatter(results: list[EpisodeResult[Ctrl]], path: Path) -> None:
             s=36,
         )
     d_min = Scenario.preset("controllers").safety.d_min
-    ax.axhline(d_min, color="k", ls=":", lw=1.0)
-    ax.axhline(0.0, color="#d62728", lw=0.8)
+    ax.axhline(d_min, color="k", ls=":", lw=1.0, label=f"d_min = {d_min:.2f} m")
+    ax.axhline(0.0, color="#d62728", lw=0.8, label="contact (distance 0)")
     ax.set_xlabel("task time [s] (hollow: incomplete, at the time limit)")
     ax.set_ylabel("min distance to avoided parts [m]")
-    ax.legend(fontsize=6, ncol=2, loc="best")
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 

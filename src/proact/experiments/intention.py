@@ -379,14 +379,14 @@ def _write(
     try:
         from matplotlib.figure import Figure
 
-        fig = Figure(figsize=(6, 4))
+        fig = Figure(figsize=(8, 4))
         ax = fig.subplots()
         for name, c in curves.items():
             ax.plot(FRACTIONS, c, "-o", ms=3, label=name)
         ax.set_xlabel("fraction of the reach observed")
         ax.set_ylabel("decision correct")
         ax.set_ylim(0, 1.02)
-        ax.legend(fontsize=6)
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
         fig.tight_layout()
         fig.savefig(out / "accuracy_vs_fraction.png", dpi=100)
     except Exception as exc:  # a plot must never lose the results

@@ -219,7 +219,7 @@ def analyse(
 def _plot(results: list[EpisodeResult[Variant]], path: Path) -> None:
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7.5, 3.6))
+    fig = Figure(figsize=(9.0, 3.6))
     ax = fig.subplots()
     colors = {"baseline": "#888888", "proactive": "#1f77b4"}
     for gi, group in enumerate(GROUPS):
@@ -236,10 +236,17 @@ def _plot(results: list[EpisodeResult[Variant]], path: Path) -> None:
             )
             ax.scatter(xs[~done], tt[~done], facecolors="none", edgecolors=colors[system], s=18)
             if done.any():
-                ax.hlines(tt[done].mean(), x0 - 0.1, x0 + 0.1, color=colors[system], lw=2)
+                ax.hlines(
+                    tt[done].mean(),
+                    x0 - 0.1,
+                    x0 + 0.1,
+                    color=colors[system],
+                    lw=2,
+                    label=f"{system}: mean of completed" if gi == 0 else "_nolegend_",
+                )
     ax.set_xticks(range(len(GROUPS)), list(GROUPS))
     ax.set_ylabel("task time [s] (hollow: incomplete)")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 

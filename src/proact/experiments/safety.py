@@ -114,7 +114,7 @@ def plot_profile(profile: Profile, title: str, path: Path) -> None:
     """Distance to the avoided parts over time with d_min; filter activity shaded."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7.5, 3.0))
+    fig = Figure(figsize=(9.5, 3.0))
     ax = fig.subplots()
     _draw(ax, profile, title)
     fig.tight_layout()
@@ -143,7 +143,7 @@ def _draw(ax: Any, p: Profile, title: str) -> None:
     ax.set_ylabel("distance [m]")
     ax.set_ylim(-0.05, min(top, 1.5) + 0.05)
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
 
 
 def _row(r: EpisodeResult[Case]) -> SafetyRow:

@@ -393,16 +393,32 @@ def _plot(rows: list[Table1Row], path: Path) -> None:
                 err = (
                     [[r.mean - r.ci95_lo], [r.ci95_hi - r.mean]] if np.isfinite(r.ci95_lo) else None
                 )
-                ax.bar(k, r.mean, color=colors[system], yerr=err, capsize=4, label=system)
+                ax.bar(k, r.mean, color=colors[system], yerr=err, capsize=4)
                 ax.plot([k, k], [r.min, r.max], color="k", lw=0.8, alpha=0.5)
                 if np.isfinite(r.paper_mean):
-                    ax.plot(k, r.paper_mean, "r_", ms=18, mew=2, label="paper" if k == 0 else None)
+                    ax.plot(k, r.paper_mean, "r_", ms=18, mew=2)
             ax.set_xticks(range(len(SYSTEMS)), list(SYSTEMS))
             ax.set_title(f"{pop}: {level}")
             ax.set_ylabel("time [s]")
-            if i == 0 and j == 0:
-                ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [Patch(color=colors[s], label=f"{s}: mean over episodes") for s in SYSTEMS] + [
+        Line2D(
+            [],
+            [],
+            color="k",
+            marker="_",
+            ms=10,
+            ls="-",
+            lw=1.2,
+            label="error bar: 95 % t interval of the mean (none for n < 2)",
+        ),
+        Line2D([], [], color="k", alpha=0.5, lw=0.8, label="thin line: min to max"),
+        Line2D([], [], color="r", marker="_", ms=14, mew=2, ls="none", label="the paper's mean"),
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     fig.savefig(path, dpi=110)
 
 
