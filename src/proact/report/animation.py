@@ -181,7 +181,7 @@ _PLAYER = r"""
   function valid(p) { return p[0] !== null && p[1] !== null && p[2] !== null; }
 
   // A camera maps a world point [m] to [screen x, screen y, depth, pixels per metre].
-  var orbit = {az: -1.15, el: 0.42, dist: 2.5, target: [0.7, 0.0, 0.3]};
+  var orbit = {az: -1.15, el: 0.38, dist: 2.3, target: [0.75, 0.0, 0.4]};
   function perspective(o, w, h) {
     var eye = add(o.target, mul([Math.cos(o.el) * Math.cos(o.az),
       Math.cos(o.el) * Math.sin(o.az), Math.sin(o.el)], o.dist));
@@ -433,7 +433,7 @@ _PLAYER = r"""
     e.preventDefault();
     orbit.dist = Math.min(10, Math.max(0.8, orbit.dist * Math.exp(0.001 * e.deltaY))); draw(k);
   }, {passive: false});
-  function reset() { orbit.az = -1.15; orbit.el = 0.42; orbit.dist = 2.5; draw(k); }
+  function reset() { orbit.az = -1.15; orbit.el = 0.38; orbit.dist = 2.3; draw(k); }
   c3.addEventListener("dblclick", reset);
   document.getElementById("anim-reset").addEventListener("click", reset);
   draw(0);

@@ -74,7 +74,7 @@ def render_video_frames(
     fig.subplots_adjust(left=0, right=1, top=0.95, bottom=0.02)
     ax.set_xlim(-0.3, 1.7)
     ax.set_ylim(-1.0, 1.0)
-    ax.set_zlim(-0.5, 1.5)
+    ax.set_zlim(-0.4, 1.6)
     ax.set_box_aspect((1, 1, 1))
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -126,7 +126,7 @@ def render_video_frames(
     ax.add_collection3d(box)
     holes = ax.plot([], [], [], "o", color="#111", ms=2.5)[0]
     blocks = [ax.plot([], [], [], "s", color=c, mec="k", ms=5)[0] for c in data["surface_colors"]]
-    status = fig.text(0.01, 0.965, "", fontsize=9, family="monospace")
+    status = fig.text(0.01, 0.965, "", fontsize=7.5, family="monospace")
     avoided_idx = [i for i, av in enumerate(data["human_avoided"]) if av]
     robot_idx = [i for i, n in enumerate(data["robot_names"]) if n != "container"]
     hole_c = np.asarray(data["holes"], dtype=np.float64).reshape(-1, 3)
