@@ -24,10 +24,12 @@ runner = CliRunner()
 pytestmark = pytest.mark.skipif(not DOCS.is_dir(), reason="docs/ not present (installed package)")
 
 
-def _flags(command: str) -> set[str]:
-    """The long options of `proact COMMAND`."""
+def _flags(command: str, secondary: bool = False) -> set[str]:
+    """The long options of `proact COMMAND` (with `secondary`, also the `--no-X` forms of the
+    boolean flags)."""
     cmd = get_command(app).commands[command]  # type: ignore[attr-defined]
-    return {o for p in cmd.params for o in p.opts if o.startswith("--")}
+    opts = (o for p in cmd.params for o in (*p.opts, *(p.secondary_opts if secondary else ())))
+    return {o for o in opts if o.startswith("--")}
 
 
 def test_every_command_and_its_options_are_in_the_cli_reference() -> None:
@@ -60,7 +62,7 @@ def test_options_the_docs_use_exist() -> None:
     study_flags = _flags("study") | {
         o.flag for name in STUDY_NAMES for o in get_study(name).options
     }
-    known = {"train": _flags("train"), "study": study_flags, "demo": _flags("demo")}
+    known = {"train": _flags("train"), "study": study_flags, "demo": _flags("demo", True)}
     for page in DOCS.rglob("*.md"):
         for line in page.read_text().splitlines():
             m = re.search(r"proact (train|study|demo)\b(.*)", line)

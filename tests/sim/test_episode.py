@@ -73,6 +73,24 @@ def test_save_and_load_round_trip(short_log: EpisodeLog, tmp_path: Path) -> None
     assert back.meta == short_log.meta
 
 
+def test_a_log_saved_before_the_estimate_fields_loads_with_nan_there(
+    short_log: EpisodeLog, tmp_path: Path
+) -> None:
+    """Logs written before `estimate_axes` / `estimate_bound` existed still load (and report):
+    those two arrays come back as NaN of the right shape, everything else unchanged."""
+    short_log.save(tmp_path / "run")
+    npz = tmp_path / "run" / "episode.npz"
+    with np.load(npz) as data:
+        old = {k: data[k] for k in data.files if k not in ("estimate_axes", "estimate_bound")}
+    np.savez(npz, **old)
+    back = EpisodeLog.load(tmp_path / "run")
+    n = len(short_log["t"])
+    assert back["estimate_axes"].shape == (n, 8, 2, 3)
+    assert back["estimate_bound"].shape == (n, 8)
+    assert np.isnan(back["estimate_axes"]).all() and np.isnan(back["estimate_bound"]).all()
+    np.testing.assert_array_equal(back["q"], short_log["q"])
+
+
 def test_loading_a_folder_without_a_log_fails_clearly(tmp_path: Path) -> None:
     with pytest.raises(LogError, match=r"episode\.npz"):
         EpisodeLog.load(tmp_path)
