@@ -109,3 +109,234 @@ def test_detections_feed_the_progress_tracker() -> None:
     for d in out:
         res = tracker.update(d)
         assert res.accepted
+
+
+# ---------------------------------------------------------------------- camera and object map
+from proact.human.body import KEYPOINTS  # noqa: E402
+from proact.perception.held import HeldBlockTracker  # noqa: E402
+from proact.perception.objects import (  # noqa: E402
+    HAND_LENGTH,
+    Detection,
+    ObjectCamera,
+    ObjectCameraConfig,
+    ObjectFrame,
+    ObjectMap,
+    ObjectMapConfig,
+    hand_points,
+)
+
+TABLE = np.column_stack(
+    [np.full(12, 1.12), np.linspace(-0.33, 0.33, 12), np.full(12, 0.025)]
+)  # (12, 3) [m] one block every 6 cm, as in proact.layout's clusters
+
+
+def _pose(r_palm: np.ndarray | None = None) -> np.ndarray:
+    """(9, 3) keypoints with both hands far above the table, or the right palm at `r_palm`."""
+    kp = np.zeros((len(KEYPOINTS), 3))
+    kp[:, 0] = 1.6
+    kp[:, 2] = 1.2
+    kp[KEYPOINTS.index("l_elbow")] = [1.6, 0.3, 1.0]
+    kp[KEYPOINTS.index("l_wrist")] = [1.6, 0.3, 0.8]
+    if r_palm is None:
+        r_palm = np.array([1.6, -0.3, 0.8 - HAND_LENGTH])
+    kp[KEYPOINTS.index("r_elbow")] = r_palm + [0.0, 0.0, 0.2 + HAND_LENGTH]
+    kp[KEYPOINTS.index("r_wrist")] = r_palm + [0.0, 0.0, HAND_LENGTH]
+    return kp
+
+
+def test_hand_points_extend_the_forearm_and_tolerate_nan() -> None:
+    """The palm is HAND_LENGTH beyond the wrist along elbow -> wrist; an unseen wrist gives a
+    NaN row, an unseen elbow the wrist itself; a wrong shape is a PerceptionError."""
+    kp = _pose(np.array([1.0, 0.0, 0.1]))
+    np.testing.assert_allclose(hand_points(kp)[0], [1.0, 0.0, 0.1], atol=1e-12)
+    kp[KEYPOINTS.index("l_wrist")] = np.nan
+    kp[KEYPOINTS.index("r_elbow")] = np.nan
+    h = hand_points(kp)
+    assert np.isnan(h[1]).all()
+    np.testing.assert_allclose(h[0], kp[KEYPOINTS.index("r_wrist")])
+    with pytest.raises(PerceptionError, match=r"\(9, 3\)"):
+        hand_points(np.zeros((5, 3)))
+
+
+def _run_camera(cfg: ObjectCameraConfig, seed: int, n_ticks: int, table, kp, dt: float = 0.03):
+    cam = ObjectCamera(cfg, np.random.default_rng(seed), range(1, 13))
+    frames: list[tuple[float, ObjectFrame]] = []
+    for k in range(n_ticks):
+        t = k * dt
+        cam.observe(t, table, kp, ())
+        frames.extend((t, f) for f in cam.read(t)[0])
+    return cam, frames
+
+
+def test_camera_rate_latency_noise_and_misses_match_the_config() -> None:
+    """Control ticks of 0.03 s, a 15 Hz detector with 0.09 s latency: frames arrive ~every
+    1/15 s (one per tick at or after each period), each no sooner than its latency; the
+    missed fraction of visible blocks ~ p_miss and the position error std ~ noise_std."""
+    cfg = ObjectCameraConfig(
+        rate=15.0, latency=0.09, detector=DetectorConfig(p_miss=0.1, false_per_frame=0.0)
+    )
+    n_ticks = 3000  # 90 s
+    cam, frames = _run_camera(cfg, 0, n_ticks, TABLE, _pose())
+    duration = n_ticks * 0.03
+    assert cam.n_frames == pytest.approx(15.0 * duration, abs=2)
+    assert cam.n_frames - 2 <= len(frames) < cam.n_frames  # the last still in flight (0.09 s)
+    assert all(t - f.stamp >= 0.09 - 1e-9 and t - f.stamp < 0.09 + 0.03 for t, f in frames)
+    hits = [d for _, f in frames for d in f.detections]
+    n = 12 * len(frames)
+    assert abs(len(hits) / n - 0.9) < 4 * np.sqrt(0.09 / n)
+    err = np.stack([d.position - TABLE[d.block - 1] for d in hits])
+    assert np.std(err) == pytest.approx(0.01, rel=0.05)
+    assert cam.n_hidden == 0
+
+
+def test_the_hand_hides_the_block_under_it_and_mostly_the_held_one() -> None:
+    """Block 4 under the right palm is hidden in ~p_occluded of frames; block 7 is held (off
+    the table, not inserted): seen at the palm in ~p_held_visible of frames, never on the
+    table; the other blocks are unaffected."""
+    cfg = ObjectCameraConfig(
+        p_occluded=0.8,
+        p_held_visible=0.3,
+        detector=DetectorConfig(p_miss=0.0, false_per_frame=0.0),
+    )
+    table = TABLE.copy()
+    table[6] = np.nan  # block 7 held
+    palm = TABLE[3] + [0.0, 0.0, 0.03]
+    cam, frames = _run_camera(cfg, 1, 4000, table, _pose(palm))
+    n = len(frames)
+    seen = {b: 0 for b in range(1, 13)}
+    for _, f in frames:
+        for d in f.detections:
+            seen[d.block] += 1
+            if d.block == 7:
+                assert np.linalg.norm(d.position - palm) < 0.06
+    assert abs(seen[4] / n - 0.2) < 4 * np.sqrt(0.16 / n)
+    assert abs(seen[7] / n - 0.3) < 4 * np.sqrt(0.21 / n)
+    assert all(seen[b] == n for b in (1, 2, 3, 5, 6, 8, 9, 10, 11, 12))
+    assert cam.n_hidden == pytest.approx(0.8 * n, abs=4 * np.sqrt(0.16 * n))
+
+
+def _det(block: int, pos, conf: float = 0.9, t: float = 0.0) -> Detection:
+    return Detection(f"block_{block}", np.asarray(pos, dtype=float), conf, t)
+
+
+def _frames(stamps, dets_at):
+    return [ObjectFrame(s, tuple(dets_at(s))) for s in stamps]
+
+
+def test_object_map_confirms_blocks_and_ignores_false_and_weak_detections() -> None:
+    """A block is on the table after n_confirm consecutive detections; a confident detection
+    of it 0.3 m off its spot (a false one) and weak ones change nothing; labels outside 1..12,
+    NaN positions and NaN keypoints never raise."""
+    m = ObjectMap(ObjectMapConfig(n_confirm=2))
+    kp = _pose()
+    m.update(_frames([0.0], lambda s: [_det(3, TABLE[2], t=s)]), kp)
+    assert np.isnan(m.positions).all()
+    m.update(_frames([0.07], lambda s: [_det(3, TABLE[2] + 0.004, t=s)]), kp)
+    np.testing.assert_allclose(m.positions[2], TABLE[2] + 0.002)
+    junk = [
+        _det(3, TABLE[2] + [0.3, 0.0, 0.0]),
+        _det(5, TABLE[4], conf=0.2),
+        Detection("block_13", TABLE[0], 0.9, 0.1),
+        Detection("container", TABLE[0], 0.9, 0.1),
+        _det(6, [np.nan, 0.0, 0.0]),
+    ]
+    for k in range(20):
+        m.update([ObjectFrame(0.14 + 0.07 * k, (_det(3, TABLE[2]), *junk))], np.full((9, 3), np.nan))
+    on = np.isfinite(m.positions).all(axis=1)
+    assert on.tolist() == [i == 2 for i in range(12)]
+    assert m.seen_since(3, 1.0) and not m.seen_since(5, 0.0)
+
+
+def _confirmed_map(cfg: ObjectMapConfig) -> tuple[ObjectMap, float]:
+    m = ObjectMap(cfg)
+    stamps = [0.0, 0.07, 0.14]
+    m.update(_frames(stamps, lambda s: [_det(b, TABLE[b - 1], t=s) for b in range(1, 13)]), _pose())
+    assert np.isfinite(m.positions).all()
+    return m, stamps[-1]
+
+
+def test_a_block_under_the_hand_stays_and_a_block_gone_unexplained_leaves() -> None:
+    """Block 4 unseen under a perceived palm stays on the table however long; block 9 unseen
+    with no hand near leaves after vanish_time, not before; block 4 then carried off (seen
+    at the palm, 0.2 m from its spot) leaves at once."""
+    m, t0 = _confirmed_map(ObjectMapConfig(vanish_time=0.35))
+    palm = TABLE[3] + [0.0, 0.0, 0.02]
+    others = [b for b in range(1, 13) if b not in (4, 9)]
+    t = t0
+    for _ in range(4):  # 0.28 s: block 9 still on the table
+        t += 0.07
+        m.update([ObjectFrame(t, tuple(_det(b, TABLE[b - 1]) for b in others))], _pose(palm))
+    assert np.isfinite(m.positions[8]).all()
+    for _ in range(30):
+        t += 0.07
+        m.update([ObjectFrame(t, tuple(_det(b, TABLE[b - 1]) for b in others))], _pose(palm))
+    assert np.isnan(m.positions[8]).all() and np.isfinite(m.positions[3]).all()
+    lifted = palm + [0.0, 0.0, 0.2]
+    dets = (*(_det(b, TABLE[b - 1]) for b in others), _det(4, lifted))
+    m.update([ObjectFrame(t + 0.07, dets)], _pose(lifted))
+    assert np.isnan(m.positions[3]).all()
+    assert m.removals == 2
+
+
+def test_a_block_put_back_returns_to_the_table_and_clears_the_held_block() -> None:
+    """Picked up (held), then put back and seen again: on the table, and with
+    clear_on_return no longer held (without it, still held: the exact-objects behaviour)."""
+    m, t = _confirmed_map(ObjectMapConfig(vanish_time=0.2))
+    held, held_old = HeldBlockTracker(clear_on_return=True), HeldBlockTracker()
+    all_but_2 = [b for b in range(1, 13) if b != 2]
+    for k in range(6):
+        pos = m.update(
+            [ObjectFrame(t + 0.07 * (k + 1), tuple(_det(b, TABLE[b - 1]) for b in all_but_2))],
+            _pose(),
+        )
+        held.update(pos)
+        held_old.update(pos)
+    assert held.held == 2 == held_old.held
+    for k in range(3):
+        pos = m.update(
+            [ObjectFrame(t + 0.5 + 0.07 * k, tuple(_det(b, TABLE[b - 1]) for b in range(1, 13)))],
+            _pose(),
+        )
+        held.update(pos)
+        held_old.update(pos)
+    assert np.isfinite(pos[1]).all()
+    assert held.held is None and held_old.held == 2
+
+
+def test_an_unreported_insertion_is_inferred_when_the_next_block_is_picked_up() -> None:
+    """Block 5 held, its insertion never reported; block 6 leaves the table: 5 is inferred
+    inserted (once), 6 is held. A block put back on the table first is not inferred."""
+    tr = HeldBlockTracker(infer_insertions=True)
+    table = TABLE.copy()
+    tr.update(table)
+    table[4] = np.nan
+    assert tr.update(table) == 5 and tr.inferred == ()
+    table[5] = np.nan
+    assert tr.update(table) == 6 and tr.inferred == (5,)
+    assert tr.update(table) == 6 and tr.inferred == ()
+    table[5] = TABLE[5]  # 6 put back (but still held without clear_on_return) ...
+    tr.update(table)
+    table[6] = np.nan  # ... 7 picked up: 6 is on the table, so it was not inserted
+    assert tr.update(table) == 7 and tr.inferred == ()
+    plain = HeldBlockTracker()
+    plain.update(TABLE)
+    t2 = TABLE.copy()
+    t2[[4, 5]] = np.nan
+    plain.update(t2)
+    assert plain.inferred == ()
+
+
+def test_object_map_faults_never_raise() -> None:
+    """Random garbage (labels, confidences, NaN and huge positions, NaN keypoints, repeated
+    and out-of-order stamps) for 500 frames: never raises, positions keep their shape."""
+    rng = np.random.default_rng(5)
+    m = ObjectMap(ObjectMapConfig())
+    for k in range(500):
+        dets = []
+        for _ in range(int(rng.integers(0, 8))):
+            pos = rng.normal(1.0, 0.5, 3) * rng.choice([1.0, np.nan, 1e9])
+            label = f"block_{int(rng.integers(-2, 15))}" if rng.random() < 0.9 else "container"
+            dets.append(Detection(label, pos, float(rng.random()), 0.0))
+        kp = _pose() if rng.random() < 0.5 else np.full((9, 3), np.nan)
+        stamp = float(k // 2) * 0.07 if rng.random() < 0.9 else float(rng.uniform(0, 10))
+        assert m.update([ObjectFrame(stamp, tuple(dets))], kp).shape == (12, 3)

@@ -228,3 +228,44 @@ def test_prior_and_config_validation() -> None:
         config_from_mapping({"p_miss": 1.0}, TrackerConfig, source="tracker.yaml")
     with pytest.raises(ValueError, match="read-only"):
         tr.posterior[0] = 1.0
+
+
+# ---------------------------------------------------------------------- retraction
+def test_retracting_a_false_insertion_gives_the_stream_without_it() -> None:
+    """Blocks 1, 2, a false report of 3, then 4: retracting 3 leaves exactly the posterior,
+    evidence and state of a tracker that saw 1, 2, 4 only; retracting what was never observed
+    changes nothing."""
+    graph = container_task()
+    tr = ProgressTracker(graph)
+    for b in (1, 2, 3, 4):
+        tr.update(b)
+    before = tr.posterior.copy()
+    assert not tr.retract(7) and not tr.retract("no such op")
+    np.testing.assert_array_equal(tr.posterior, before)
+    assert tr.retract(3)
+    ref = ProgressTracker(graph)
+    for b in (1, 2, 4):
+        ref.update(b)
+    np.testing.assert_array_equal(tr.posterior, ref.posterior)
+    assert tr.log_evidence == ref.log_evidence and tr.state == ref.state
+    assert not tr.retract(3)  # taken back once only
+
+
+def test_retract_matches_refiltering_on_random_streams() -> None:
+    """200 random streams of block numbers (repeats, out of order, unknown ones): retracting
+    the latest observation of a block equals filtering the stream without it (same floats)."""
+    graph = container_task()
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        stream = [int(b) for b in rng.integers(0, 14, int(rng.integers(1, 9)))]
+        b = stream[int(rng.integers(len(stream)))]
+        tr = ProgressTracker(graph)
+        for o in stream:
+            tr.update(o)
+        last = max(i for i, o in enumerate(stream) if o == b)
+        ok = tr.retract(b)
+        assert ok == (graph.resolve(b) is not None)
+        ref = ProgressTracker(graph)
+        for o in stream[:last] + stream[last + 1 :] if ok else stream:
+            ref.update(o)
+        np.testing.assert_array_equal(tr.posterior, ref.posterior)

@@ -11,6 +11,30 @@ into the detected ones the progress tracker sees (`proact.task.ProgressTracker.u
 `.kind == "insert"` and `.block`): each true insertion is missed with probability `p_miss`,
 reported after `delay` [s] otherwise, and false alarms (a block that was not inserted) arrive as
 a Poisson process of rate `false_rate` [1/s], naming a block uniformly among `remaining`.
+
+In an episode (default `ObjectPerceptionConfig.kind = "perceived"`) the simulation side runs
+an `ObjectCamera` (the detector at its frame rate and latency, with the hand hiding the blocks
+it covers and, mostly, the block it holds, plus the insertion detector), and the robot side an
+`ObjectMap` that turns the detections into the blocks believed on the table (12, 3) (NaN: not
+there). `kind = "exact"` passes the true table and insertions through, as before.
+
+Default figures (assumptions for a YOLO-class detector on an RGB-D camera about 1 m from the
+table, a small model such as YOLOv5s / YOLOv8n fine-tuned on the 12 coloured blocks):
+
+- rate 15 Hz and latency 0.07 s: inference itself is ~5-10 ms on a desktop GPU (~20-40 ms on
+  a Jetson-class board) at 640 px; the camera's exposure and transfer, depth alignment and the
+  3-D lift add tens of ms, and the detector shares the camera with the 30 Hz keypoint network.
+- position noise 0.01 m per axis: a box centre good to 2-5 px at ~1.5 mm/px, and the depth of
+  a structured-light / stereo camera at 1 m good to ~1 % (RealSense D4xx class).
+- a visible block missed in 5 % of frames (per-frame recall ~0.95 at confidence 0.5, what
+  fine-tuned single-scene detectors typically reach; COCO-wide mAP50 of small models is only
+  ~0.5-0.65, but on 12 known, distinctive objects recall is much higher).
+- 0.05 spurious detections per frame anywhere on the worker's side of the table, scored low
+  (Beta(2, 5)): a confidence threshold of 0.5 keeps ~11 % of them.
+- a block within 0.06 m of the palm is hidden in 85 % of frames (recall collapses beyond
+  ~50 % occlusion); the block in the hand is seen (at the palm) in only 30 % of frames.
+- insertions (a hole-state classifier, or the block disappearing into the container): missed
+  5 %, reported 0.3 s late, false alarms 0.005 /s (one per ~3 minutes).
 """
 
 from __future__ import annotations
@@ -25,15 +49,24 @@ from pydantic import Field
 
 from proact.config import Config
 from proact.errors import PerceptionError
+from proact.human.body import KEYPOINTS
 from proact.human.scene import WorkerEvent
 
 __all__ = [
+    "HAND_LENGTH",
     "Detection",
     "DetectorConfig",
     "InsertionConfig",
     "InsertionDetection",
     "InsertionDetector",
+    "ObjectCamera",
+    "ObjectCameraConfig",
     "ObjectDetector",
+    "ObjectFrame",
+    "ObjectMap",
+    "ObjectMapConfig",
+    "ObjectPerceptionConfig",
+    "hand_points",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -56,13 +89,14 @@ class Detection:
 
 
 class DetectorConfig(Config):
-    """Noise and error rates of the object detector (per frame)."""
+    """Noise and error rates of the object detector (per frame; figures: module docstring)."""
 
     noise_std: float = Field(0.01, ge=0.0)  # [m] per axis
     container_noise_std: float = Field(0.01, ge=0.0)  # [m] per axis
     p_miss: float = Field(0.05, ge=0.0, le=1.0)  # a visible object is not reported
-    false_per_frame: float = Field(0.02, ge=0.0)  # mean spurious detections per frame
-    table_x: tuple[float, float] = (0.3, 0.7)  # [m] where spurious detections appear
+    false_per_frame: float = Field(0.05, ge=0.0)  # mean spurious detections per frame
+    # [m] where spurious detections appear: the worker's side of the table (proact.layout)
+    table_x: tuple[float, float] = (0.9, 1.3)
     table_y: tuple[float, float] = (-0.5, 0.5)  # [m]
     n_blocks: int = Field(12, ge=1)
 
@@ -131,6 +165,11 @@ class InsertionDetector:
     _pending: list[InsertionDetection] = field(default_factory=list)
     _t_last: float | None = None
 
+    @property
+    def pending(self) -> list[InsertionDetection]:
+        """Detections made but not reported yet (a copy)."""
+        return list(self._pending)
+
     def observe(
         self, t: float, events: Iterable[WorkerEvent], remaining: Sequence[int]
     ) -> list[InsertionDetection]:
@@ -155,3 +194,270 @@ class InsertionDetector:
         due = sorted((d for d in self._pending if d.t <= t + 1e-12), key=lambda d: d.t)
         self._pending = [d for d in self._pending if d.t > t + 1e-12]
         return due
+
+
+# ---------------------------------------------------------------------- episode wiring
+HAND_LENGTH = 0.08  # [m] wrist keypoint to the palm's centre, along the forearm
+_R_ELBOW, _R_WRIST = KEYPOINTS.index("r_elbow"), KEYPOINTS.index("r_wrist")
+_L_ELBOW, _L_WRIST = KEYPOINTS.index("l_elbow"), KEYPOINTS.index("l_wrist")
+
+
+def hand_points(keypoints: ArrayLike) -> FloatArray:
+    """(2, 3) [m] palm centres (right, left) from keypoints (9, 3) [m] (`KEYPOINTS` order):
+    the wrist moved `HAND_LENGTH` along elbow -> wrist. NaN rows where the wrist is unknown;
+    the wrist itself where the elbow is unknown or on the wrist."""
+    kp = np.asarray(keypoints, dtype=np.float64)
+    if kp.shape != (len(KEYPOINTS), 3):
+        raise PerceptionError(
+            f"hand_points: keypoints must be ({len(KEYPOINTS)}, 3), got {kp.shape}"
+        )
+    out = np.full((2, 3), np.nan)
+    for row, (e, w) in enumerate(((_R_ELBOW, _R_WRIST), (_L_ELBOW, _L_WRIST))):
+        wrist = kp[w]
+        if not np.isfinite(wrist).all():
+            continue
+        d = wrist - kp[e]
+        n = float(np.linalg.norm(d)) if np.isfinite(d).all() else 0.0
+        out[row] = wrist + d * (HAND_LENGTH / n) if n > 1e-6 else wrist
+    return out
+
+
+def _near_hand(points: FloatArray, hands: FloatArray, radius: float) -> NDArray[np.bool_]:
+    """(n,) each point (n, 3) within `radius` [m] of a finite hand point of `hands` (k, 3)."""
+    hands = hands[np.isfinite(hands).all(axis=1)]
+    if len(hands) == 0 or len(points) == 0:
+        return np.zeros(len(points), dtype=np.bool_)
+    d = np.linalg.norm(points[:, None, :] - hands[None, :, :], axis=2)
+    with np.errstate(invalid="ignore"):
+        return np.asarray((d <= radius).any(axis=1), dtype=np.bool_)
+
+
+class ObjectCameraConfig(Config):
+    """The simulated object camera: detector frame rate and latency, hand occlusion, the
+    detector's and the insertion detector's error models (figures: module docstring)."""
+
+    rate: float = Field(15.0, gt=0.0, le=100.0)  # [Hz] detector frames
+    latency: float = Field(0.07, ge=0.0, le=1.0)  # [s] capture -> detections available
+    detector: DetectorConfig = DetectorConfig()
+    occlusion_radius: float = Field(0.06, ge=0.0)  # [m] palm centre to block centre
+    p_occluded: float = Field(0.85, ge=0.0, le=1.0)  # a block under the palm is hidden
+    p_held_visible: float = Field(0.3, ge=0.0, le=1.0)  # the block in hand is seen at the palm
+    insertion: InsertionConfig = InsertionConfig()
+
+
+class ObjectMapConfig(Config):
+    """How the robot turns detections into the blocks on the table (`ObjectMap`)."""
+
+    min_confidence: float = Field(0.5, ge=0.0, le=1.0)  # detections below are dropped
+    gate: float = Field(0.05, gt=0.0)  # [m] a detection within this of a block's spot is it
+    n_confirm: int = Field(2, ge=1)  # consecutive frames that put a block on the table
+    # [s] unexplained absence that takes a block off the table: ~5 frames at 15 Hz, so that
+    # p_miss = 0.05 alone takes a block off ~0.05^5 * 12 blocks * 13 frames/s ~ 1 in 50 h
+    vanish_time: float = Field(0.35, ge=0.0)
+    occlusion_radius: float = Field(0.08, ge=0.0)  # [m] a perceived palm this close hides it
+    hand_gate: float = Field(0.15, gt=0.0)  # [m] an off-spot detection this close: in hand
+    table_z_max: float = Field(0.08, gt=0.0)  # [m] higher detections are not on the table
+
+
+class ObjectPerceptionConfig(Config):
+    """Blocks and insertions: `perceived` (camera + detector faults, the robot's `ObjectMap`,
+    insertions detected with misses and false alarms) or `exact` (the truth at once)."""
+
+    kind: Literal["perceived", "exact"] = "perceived"
+    camera: ObjectCameraConfig = ObjectCameraConfig()
+    map: ObjectMapConfig = ObjectMapConfig()
+
+
+@dataclass(frozen=True)
+class ObjectFrame:
+    """One detector frame: the capture `stamp` [s] and its detections."""
+
+    stamp: float
+    detections: tuple[Detection, ...]
+
+
+@dataclass
+class _Insert:
+    """A true insertion as the insertion detector reads it (duck-types `WorkerEvent`)."""
+
+    t: float
+    block: int
+    kind: str = "insert"
+
+
+class ObjectCamera:
+    """The simulated object camera (simulation side): truth in each control tick, detector
+    frames and detected insertions out.
+
+    `observe(t, table, keypoints, inserted)`: the blocks on the table (12, 3) [m] (NaN: held,
+    inserted or not in the task), the worker's true keypoints (9, 3) [m] and the blocks that
+    went in this tick. A frame is captured at the first tick at or after each detector period
+    (1 / `rate`) and delivered `latency` later; the block under either palm is hidden with
+    `p_occluded`, the held block (the task block off the table and not inserted) is seen at
+    the holding palm (`handedness`) with `p_held_visible`. `read(t)` returns the frames and the
+    insertion reports due by `t`. `reports` keeps every insertion report delivered, in order
+    (with its ground truth, for evaluation only).
+    """
+
+    def __init__(
+        self,
+        config: ObjectCameraConfig,
+        rng: np.random.Generator,
+        task_blocks: Iterable[int],
+        handedness: str = "right",
+    ) -> None:
+        det_rng, ins_rng, occ_rng = rng.spawn(3)
+        self.config = config
+        self.detector = ObjectDetector(config.detector, det_rng)
+        self.insertions = InsertionDetector(config.insertion, ins_rng)
+        self._rng = occ_rng
+        self.task_blocks = frozenset(task_blocks)
+        self._hand_row = 0 if handedness == "right" else 1
+        self._inserted: set[int] = set()
+        self._next_capture = 0.0
+        self._queue: list[ObjectFrame] = []  # captured, not yet delivered
+        self._ready: list[InsertionDetection] = []
+        self.reports: list[InsertionDetection] = []
+        self.n_frames = 0
+        self.n_hidden = 0  # visible block-frames hidden by a hand
+
+    def observe(
+        self, t: float, table: ArrayLike, keypoints: ArrayLike, inserted: Sequence[int]
+    ) -> None:
+        c = self.config
+        self._inserted.update(inserted)
+        remaining = sorted(self.task_blocks - self._inserted)
+        events = [_Insert(t, int(b)) for b in inserted]
+        self._ready.extend(self.insertions.observe(t, events, remaining))  # type: ignore[arg-type]
+        if t + 1e-9 < self._next_capture:
+            return
+        while self._next_capture <= t + 1e-9:
+            self._next_capture += 1.0 / c.rate
+        blocks = np.array(table, dtype=np.float64)
+        hands = hand_points(keypoints)
+        on_table: NDArray[np.bool_] = np.asarray(np.isfinite(blocks).all(axis=1))
+        hidden = on_table & _near_hand(np.nan_to_num(blocks), hands, c.occlusion_radius)
+        hidden &= self._rng.random(len(blocks)) < c.p_occluded
+        self.n_hidden += int(hidden.sum())
+        blocks[hidden] = np.nan
+        held = [b for b in remaining if not on_table[b - 1]]
+        palm = hands[self._hand_row]
+        if len(held) == 1 and np.isfinite(palm).all() and self._rng.random() < c.p_held_visible:
+            blocks[held[0] - 1] = palm
+        self._queue.append(ObjectFrame(t, tuple(self.detector.detect(t, blocks))))
+        self.n_frames += 1
+
+    def pending_true(self) -> tuple[int, ...]:
+        """Blocks whose true insertion report is not delivered yet (evaluation only)."""
+        pending = self.insertions.pending + self._ready
+        return tuple(d.block for d in pending if d.true_event)
+
+    def read(self, t: float) -> tuple[tuple[ObjectFrame, ...], tuple[InsertionDetection, ...]]:
+        """(frames, insertion reports) available by `t` [s], each in time order."""
+        lat = self.config.latency
+        frames = tuple(f for f in self._queue if f.stamp + lat <= t + 1e-9)
+        self._queue = self._queue[len(frames) :]
+        reports = tuple(self._ready)
+        self._ready.clear()
+        self.reports.extend(reports)
+        return frames, reports
+
+
+class ObjectMap:
+    """The blocks on the table as the robot believes them, from detector frames.
+
+    Per block: a `spot` (mean of the detections gated to it) while it is on the table. A block
+    comes onto the table after `n_confirm` consecutive frames with a confident detection
+    (>= `min_confidence`) below `table_z_max`, within `gate` of each other and not under a
+    perceived palm. It leaves the table when (a) a confident detection of it lies off its
+    spot near a perceived palm (seen in the hand) while its spot is empty, or (b) its spot has
+    been empty for `vanish_time` of frames in which no perceived palm was over it (a hand over
+    the block explains a miss). Detections off a block's spot and away from the hands are
+    ignored (false detections, or another instance). Never raises on NaN keypoints or on any
+    detections; labels outside 1..n_blocks are ignored.
+    """
+
+    def __init__(self, config: ObjectMapConfig, n_blocks: int = 12) -> None:
+        self.config = config
+        self.n_blocks = n_blocks
+        self._spot = np.full((n_blocks, 3), np.nan)
+        self._n = np.zeros(n_blocks, dtype=np.int64)
+        self._on = np.zeros(n_blocks, dtype=np.bool_)
+        self._unseen = np.zeros(n_blocks)  # [s] unexplained absence
+        self._last_seen = np.full(n_blocks, -np.inf)  # [s] stamp of the last spot detection
+        self._cand = np.full((n_blocks, 3), np.nan)
+        self._cand_n = np.zeros(n_blocks, dtype=np.int64)
+        self._stamp: float | None = None
+        self.removals = 0  # blocks taken off the table
+        self.arrivals = 0  # blocks put on the table
+
+    @property
+    def positions(self) -> FloatArray:
+        """(n_blocks, 3) [m] spots of the blocks on the table; NaN rows: not on the table."""
+        out = self._spot.copy()
+        out[~self._on] = np.nan
+        return out
+
+    def seen_since(self, block: int, t: float) -> bool:
+        """Block (1..n) is on the table and was detected at its spot in a frame after `t` [s]."""
+        i = block - 1
+        return 0 <= i < self.n_blocks and bool(self._on[i]) and bool(self._last_seen[i] > t)
+
+    def update(self, frames: Iterable[ObjectFrame], keypoints: ArrayLike) -> FloatArray:
+        """Take the frames (in time order) with the perceived keypoints (9, 3) [m] (NaN: not
+        seen); returns `positions`."""
+        kp = np.asarray(keypoints, dtype=np.float64)
+        hands = hand_points(kp) if kp.shape == (len(KEYPOINTS), 3) else np.full((2, 3), np.nan)
+        for frame in frames:
+            self._frame(frame, hands)
+        return self.positions
+
+    def _frame(self, frame: ObjectFrame, hands: FloatArray) -> None:
+        c, n = self.config, self.n_blocks
+        dt = 0.0 if self._stamp is None else max(frame.stamp - self._stamp, 0.0)
+        self._stamp = frame.stamp
+        seen = np.zeros(n, dtype=np.bool_)
+        in_hand = np.zeros(n, dtype=np.bool_)
+        cand_hit = np.zeros(n, dtype=np.bool_)
+        for d in frame.detections:
+            b = d.block
+            p = np.asarray(d.position, dtype=np.float64)
+            if b is None or not 1 <= b <= n or d.confidence < c.min_confidence:
+                continue
+            if p.shape != (3,) or not np.isfinite(p).all():
+                continue
+            i = b - 1
+            if self._on[i]:
+                if np.linalg.norm(p - self._spot[i]) <= c.gate:
+                    if not seen[i]:
+                        k = min(int(self._n[i]) + 1, 30)
+                        self._spot[i] += (p - self._spot[i]) / k
+                        self._n[i] = k
+                    seen[i] = True
+                    self._last_seen[i] = frame.stamp
+                elif _near_hand(p[None], hands, c.hand_gate)[0]:
+                    in_hand[i] = True
+                continue
+            if p[2] > c.table_z_max or _near_hand(p[None], hands, c.occlusion_radius)[0]:
+                continue
+            if self._cand_n[i] > 0 and np.linalg.norm(p - self._cand[i]) <= c.gate:
+                if not cand_hit[i]:
+                    self._cand_n[i] += 1
+                    self._cand[i] += (p - self._cand[i]) / self._cand_n[i]
+            elif not cand_hit[i]:
+                self._cand[i], self._cand_n[i] = p, 1
+            cand_hit[i] = True
+        self._cand_n[~cand_hit] = 0
+        for j in np.flatnonzero(~self._on & (self._cand_n >= c.n_confirm)):
+            self._on[j], self._spot[j], self._n[j] = True, self._cand[j], self._cand_n[j]
+            self._unseen[j], self._last_seen[j], self._cand_n[j] = 0.0, frame.stamp, 0
+            self.arrivals += 1
+        self._unseen[seen] = 0.0
+        missing = self._on & ~seen
+        covered = missing & _near_hand(np.nan_to_num(self._spot), hands, c.occlusion_radius)
+        self._unseen[missing & ~covered] += dt
+        expired = (self._unseen >= c.vanish_time - 1e-9) & ~covered
+        gone = missing & (in_hand | expired)
+        self.removals += int(gone.sum())
+        self._on[gone] = False
+        self._unseen[gone] = 0.0

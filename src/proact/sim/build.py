@@ -2,7 +2,9 @@
 
 `build_episode(scenario, rng)` returns the `Episode`'s parts, ready for tick 0 (the worker
 reset); `proact.sim.episode.run_episode` builds one and runs the loop on it. The random
-streams are split here once: the worker's and the simulated sensor's (``rng.spawn(2)``).
+streams are split here once: the worker's, the simulated keypoint sensor's and the object
+camera's (``rng.spawn(3)``; the first two are the streams ``rng.spawn(2)`` gave before the
+object camera existed).
 
 The builders, each usable alone:
 
@@ -10,7 +12,9 @@ The builders, each usable alone:
 - `safety_spec(scenario, handedness)`: the paper's specification with the scenario's d_min;
 - `build_system(scenario, world, goals, spec, truth)`: the robot side, stage by stage
   (perception, intention, decider, presenter, fail-safe, planner, tracker, safety filter);
-  only the oracle's intention stage is handed the worker's `truth` channel.
+  only the oracle's intention stage is handed the worker's `truth` channel;
+- `build_sensor(scenario, rng, handedness)`: the simulated sensors (keypoints; blocks and
+  insertions through `ObjectCamera` when `perception.objects.kind` is "perceived").
 """
 
 from __future__ import annotations
@@ -34,6 +38,8 @@ from proact.human.scripted import ScriptedWorker
 from proact.human.worker import Mode, SimulatedWorker, WorkerParams
 from proact.intention.model import IntentionClassifier, OnlineIntentionPredictor
 from proact.intention.train_default import load_default
+from proact.perception.held import HeldBlockTracker
+from proact.perception.objects import ObjectCamera, ObjectMap
 from proact.perception.sources import SimulatedSensor
 from proact.planning import CFSPlanner, GoalSolver, Presenter, Replanner
 from proact.sim.deciders import (
@@ -69,6 +75,7 @@ __all__ = [
     "build_intention",
     "build_perception",
     "build_planner",
+    "build_sensor",
     "build_system",
     "build_worker",
     "safety_spec",
@@ -203,6 +210,8 @@ def build_system(
     graph = container_task()
     rates = scenario.rates
     oracle = scenario.system == "oracle"
+    objects = scenario.perception.objects
+    perceived = objects.kind == "perceived"
     return System(
         perception=build_perception(scenario),
         intention=build_intention(scenario, truth),
@@ -218,6 +227,32 @@ def build_system(
         intention_every=1 if oracle else rates.intention_every,
         plan_with_bounds=scenario.planning.plan_with_bounds,
         failsafe=build_failsafe(scenario, world, goals),
+        held=HeldBlockTracker(clear_on_return=perceived, infer_insertions=perceived),
+        objects=ObjectMap(objects.map) if perceived else None,
+    )
+
+
+def build_sensor(
+    scenario: Scenario,
+    keypoint_rng: np.random.Generator,
+    object_rng: np.random.Generator,
+    handedness: str,
+) -> SimSensor:
+    """The simulated sensors: keypoints through `SimulatedSensor` (kind "simulated", else
+    exact) drawing from `keypoint_rng`, blocks and insertions through an `ObjectCamera`
+    (objects "perceived", else exact) drawing from `object_rng`; the camera sees the held
+    block at the `handedness` palm."""
+    perception = scenario.perception
+    camera = (
+        ObjectCamera(perception.objects.camera, object_rng, scenario.blocks, handedness)
+        if perception.objects.kind == "perceived"
+        else None
+    )
+    return SimSensor(
+        SimulatedSensor(perception.sensor, keypoint_rng)
+        if perception.kind == "simulated"
+        else None,
+        camera,
     )
 
 
@@ -232,7 +267,7 @@ def build_failsafe(scenario: Scenario, world: World, goals: GoalSolver) -> FailS
 
 def build_episode(scenario: Scenario, rng: np.random.Generator) -> Episode:
     """Every part of one episode of `scenario`, the random streams drawn from `rng`."""
-    worker_rng, perception_rng = rng.spawn(2)
+    worker_rng, perception_rng, object_rng = rng.spawn(3)
     rates = scenario.rates
     handedness = _handedness(scenario)
     spec = safety_spec(scenario, handedness)
@@ -247,10 +282,6 @@ def build_episode(scenario: Scenario, rng: np.random.Generator) -> Episode:
     truth = WorkerTruth()
     system = build_system(scenario, world, goals, spec, truth)
     robot = SimRobot(world, rates.control_dt, rates.substeps)
-    sensor = SimSensor(
-        SimulatedSensor(scenario.perception.sensor, perception_rng)
-        if scenario.perception.kind == "simulated"
-        else None
-    )
+    sensor = build_sensor(scenario, perception_rng, object_rng, handedness)
     worker.reset(worker_rng)
     return Episode(scenario, world, worker, system, robot, sensor, truth, spec)

@@ -39,12 +39,20 @@ from proact.errors import ProactError
 from proact.human.body import KEYPOINTS, PARTS, BodyModel
 from proact.layout import WORKER_VIEWPOINT
 from proact.sim.build import Episode, build_episode
-from proact.sim.recorder import ARRAY_FIELDS, EpisodeRecorder
+from proact.sim.recorder import ARRAY_FIELDS, EpisodeRecorder, insertion_counts
 from proact.sim.rollout import rollout
 from proact.sim.scenario import Scenario
 from proact.sim.system import FILTER_STATUSES, N_CLASSES, System
 
-__all__ = ["ARRAY_FIELDS", "EpisodeLog", "LogError", "degraded_counts", "run", "run_episode"]
+__all__ = [
+    "ARRAY_FIELDS",
+    "EpisodeLog",
+    "LogError",
+    "degraded_counts",
+    "object_counts",
+    "run",
+    "run_episode",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -180,6 +188,7 @@ def run(
                 "failsafe": info.failsafe,
                 "filter_hazards": info.n_hazard,
                 "n_people": info.n_people,
+                "n_tracked": info.n_tracked,
             }
         )
         if progress is not None and t >= next_report:
@@ -222,6 +231,7 @@ def run(
         "presentation_backoff": float(system.backoff),  # [m] leaning-worker adaptation
         "failsafe_modes": [m.name.lower() for m in FailSafeMode],
         "degraded": degraded_counts(arrays, system),
+        "objects": object_counts(episode),
     }
     return EpisodeLog(arrays, events, meta, time.perf_counter() - wall0)
 
@@ -246,6 +256,30 @@ def degraded_counts(arrays: dict[str, NDArray[Any]], system: System) -> dict[str
     out["filter_hazard_ticks"] = int((arrays["filter_hazards"] > 0).sum())
     out["filter_hazard_rows"] = int(arrays["filter_hazards"].sum())
     out["several_people_ticks"] = int((arrays["n_people"] > 1).sum())
+    return out
+
+
+def object_counts(episode: Episode) -> dict[str, Any]:
+    """The object pipeline's record of an episode: `kind` (perceived / exact), the insertion
+    detector's and the progress tracker's hits and faults (`insertion_counts`) and, with
+    perceived objects, the detector frames, block-frames hidden by a hand, and the object
+    map's removals / arrivals of blocks."""
+    system, camera = episode.system, episode.sensor.camera
+    graph = system.progress.graph
+    done = system.progress.state.done
+    tracked = [b for b in range(1, N_BLOCKS + 1) if graph.resolve(b) in done]
+    truth = None if camera is None else [r.true_event for r in camera.reports]
+    out: dict[str, Any] = {"kind": "exact" if camera is None else "perceived"}
+    pending = () if camera is None else camera.pending_true()
+    out |= insertion_counts(
+        episode.world.inserted, truth, system.insert_log, system.retracted, tracked, pending
+    )
+    if camera is not None:
+        out["frames"] = camera.n_frames
+        out["hidden_by_hand"] = camera.n_hidden
+    if system.objects is not None:
+        out["map_removals"] = system.objects.removals
+        out["map_arrivals"] = system.objects.arrivals
     return out
 
 

@@ -9,7 +9,7 @@ number of ticks, dof the robot's joints.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,7 +19,14 @@ from numpy.typing import DTypeLike, NDArray
 from proact.human.body import BodyModel
 from proact.sim.distances import body_segments_batch, part_distances_batch
 
-__all__ = ["ARRAY_FIELDS", "LOG_FIELDS", "EpisodeRecorder", "LogField", "RecorderError"]
+__all__ = [
+    "ARRAY_FIELDS",
+    "LOG_FIELDS",
+    "EpisodeRecorder",
+    "LogField",
+    "RecorderError",
+    "insertion_counts",
+]
 
 
 @dataclass(frozen=True)
@@ -76,6 +83,7 @@ LOG_FIELDS: tuple[LogField, ...] = (
     LogField("failsafe", np.int8, "(N,)", "fail-safe mode, index in meta['failsafe_modes']"),
     LogField("filter_hazards", np.int16, "(N,)", "safety-filter rows reported as hazards"),
     LogField("n_people", np.int8, "(N,)", "people in the human estimate"),
+    LogField("n_tracked", np.int16, "(N,)", "operations done in the tracked task state"),
 )
 
 ARRAY_FIELDS: tuple[str, ...] = tuple(f.name for f in LOG_FIELDS)
@@ -117,3 +125,53 @@ class EpisodeRecorder:
             out["robot_capsules"], robot_radii, seg_a, seg_b, seg_r
         )
         return out
+
+
+def insertion_counts(
+    true_inserted: Iterable[int],
+    reports_truth: Sequence[bool] | None,
+    insert_log: Sequence[tuple[int, str, bool]],
+    retracted: Sequence[int],
+    tracked_done: Iterable[int],
+    pending: Iterable[int] = (),
+) -> dict[str, int]:
+    """What the insertion detector and the progress tracker got right and wrong in one episode.
+
+    `true_inserted`: the blocks that went in; `reports_truth`: per insertion report delivered
+    to the system, in order, whether it was a true one (None: exact insertions, every one
+    reported); `insert_log`: the system's observations in order, (block, "reported" or
+    "inferred", accepted by the tracker), the "reported" ones in the order of
+    `reports_truth`; `retracted`: blocks whose report the system took back; `tracked_done`:
+    the blocks done in the tracked state at the end; `pending`: true insertions whose report
+    was still on its way when the episode ended (not counted as missed).
+
+    Counts: `reports_true` / `reports_false` (false alarms delivered), `reports_missed` (true
+    insertions never reported; `reports_pending` apart), `false_accepted` (false alarms the
+    tracker believed, before any retraction), `false_rejected`, `retracted`, `inferred`
+    (insertions recovered from the held block), `tracker_missing` (inserted but not done in the
+    final tracked state) and `tracker_extra` (done in the tracked state but not inserted).
+    """
+    true_set = set(true_inserted)
+    reported = [(b, acc) for b, src, acc in insert_log if src == "reported"]
+    truth = [True] * len(reported) if reports_truth is None else list(reports_truth)
+    if len(truth) != len(reported):
+        raise RecorderError(
+            f"insertion_counts: {len(truth)} report truths for {len(reported)} reports"
+        )
+    n_true = sum(truth)
+    false_acc = sum(1 for (_, acc), ok in zip(reported, truth, strict=True) if acc and not ok)
+    done = set(tracked_done)
+    on_time = {b for (b, _), ok in zip(reported, truth, strict=True) if ok}
+    late = (set(pending) & true_set) - on_time
+    return {
+        "reports_true": n_true,
+        "reports_false": len(truth) - n_true,
+        "reports_missed": len(true_set - on_time - late),
+        "reports_pending": len(late),
+        "false_accepted": false_acc,
+        "false_rejected": len(truth) - n_true - false_acc,
+        "retracted": len(retracted),
+        "inferred": sum(1 for _, src, _ in insert_log if src == "inferred"),
+        "tracker_missing": len(true_set - done),
+        "tracker_extra": len(done - true_set),
+    }

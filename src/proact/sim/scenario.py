@@ -49,6 +49,7 @@ from proact.human.adversary import AttackConfig
 from proact.human.recorded import RecordedPlacement
 from proact.human.worker import WorkerParams
 from proact.perception.filter import FilterConfig
+from proact.perception.objects import ObjectPerceptionConfig
 from proact.perception.sources import SensorConfig
 from proact.planning import CFSConfig, GoalConfig, ReplanConfig
 from proact.policy import PolicyConfig
@@ -150,12 +151,15 @@ class PerceptionConfig(Config):
 
     `simulated`: the keypoints pass `proact.perception.SimulatedSensor` (`sensor`: noise,
     latency, drops, misses, glitches) and `KeypointFilter` (`filter`). `exact`: the robot sees
-    the true keypoints at once (ground-truth capsules, no bounds).
+    the true keypoints at once (ground-truth capsules, no bounds). `objects`: how blocks on the
+    table and insertions are seen (`proact.perception.objects`: `perceived` through a
+    YOLO-like detector with its faults, or `exact`), independently of `kind`.
     """
 
     kind: Literal["exact", "simulated"] = "simulated"
     sensor: SensorConfig = SensorConfig()
     filter: FilterConfig = FilterConfig()
+    objects: ObjectPerceptionConfig = ObjectPerceptionConfig()
 
 
 # Worker settings of this scene that differ from proact.human.worker's defaults, applied to

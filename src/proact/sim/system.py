@@ -10,8 +10,12 @@
 - perceive: `Perception.step(t, frames)` (`FilteredPerception`, `ExactPerception`) takes the
   frames, and every tick `Perception.estimate(t + control_dt) -> HumanEstimate` gives the
   estimate at the time the command applies (latency and the control period compensated, the
-  bounds grown to then); `proact.perception.HeldBlockTracker.update(objects, inserted)`, and
-  the task progress (`proact.task.ProgressTracker`) from the insertions;
+  bounds grown to then); with perceived objects `proact.perception.ObjectMap.update(frames,
+  keypoints)` turns the detector's frames into the blocks on the table (else the sensor's
+  exact table is used); `proact.perception.HeldBlockTracker.update(objects, inserted)`, and
+  the task progress (`proact.task.ProgressTracker`) from the insertions reported (and, with
+  perceived objects, those the held-block tracker infers; a reported block seen back on the
+  table afterwards is retracted from the tracker);
 - intend: `Intention.update(t, keypoints, objects) -> probs (13,)` (`ModelIntention`, a trained
   classifier; `OracleIntention`, the truth, for the oracle only; None: the system predicts
   nothing);
@@ -58,6 +62,7 @@ from proact.intention.model import OnlineIntentionPredictor
 from proact.perception.filter import FilterConfig
 from proact.perception.held import HeldBlockTracker
 from proact.perception.multi import PeopleTracker, TrackerConfig
+from proact.perception.objects import ObjectCamera, ObjectFrame, ObjectMap
 from proact.perception.sources import RawFrame, SimulatedSensor
 from proact.planning.presenter import Presenter
 from proact.sim.deciders import Decider, DecisionInputs
@@ -107,9 +112,10 @@ class SensorFrame:
     """What the sensors delivered by time `t` [s] since the last read.
 
     `frames`: keypoint frames (9, 3) [m] with their capture stamps (NaN rows: not seen), in
-    arrival order; `objects` (12, 3) [m]: block positions on the table as detected (NaN: not
-    there); `inserted`: insertions detected; `commands`: surfaces the worker commanded (the
-    baseline's button).
+    arrival order; `objects` (12, 3) [m]: block positions on the table, exact (NaN: not
+    there; all NaN when `detections` are given); `detections`: object detector frames in time
+    order (None: this sensor gives the exact `objects` instead); `inserted`: insertions
+    detected; `commands`: surfaces the worker commanded (the baseline's button).
     """
 
     t: float  # [s]
@@ -117,6 +123,7 @@ class SensorFrame:
     objects: FloatArray = field(default_factory=lambda: np.full((N_BLOCKS, 3), np.nan))
     inserted: tuple[int, ...] = ()
     commands: tuple[int, ...] = ()
+    detections: tuple[ObjectFrame, ...] | None = None
 
 
 class SensorInterface(Protocol):
@@ -150,12 +157,14 @@ class SimSensor:
 
     Keypoints go through `proact.perception.SimulatedSensor` (noise, latency, drops, misses,
     glitches) unless `sensor` is None (exact: each tick's truth is one frame, no delay).
-    Block positions and insertions are passed on exactly (object detection and insertion
-    detection faults are not simulated here yet).
+    Blocks and insertions go through `camera` (`proact.perception.ObjectCamera`: detector
+    frames at its rate and latency, hand occlusion, missed and false detections and
+    insertions); without a camera they are passed on exactly.
     """
 
-    def __init__(self, sensor: SimulatedSensor | None) -> None:
+    def __init__(self, sensor: SimulatedSensor | None, camera: ObjectCamera | None = None) -> None:
         self.sensor = sensor
+        self.camera = camera
         self._frames: list[RawFrame] = []
         self._objects: FloatArray = np.full((N_BLOCKS, 3), np.nan)
         self._inserted: list[int] = []
@@ -173,14 +182,27 @@ class SimSensor:
             self._frames.append(RawFrame(t, keypoints))
         else:
             self._frames.extend(self.sensor.observe(t, keypoints))
+        self._commands.extend(commands)
+        if self.camera is not None:
+            self.camera.observe(t, objects, keypoints, inserted)
+            return
         self._objects = objects
         self._inserted.extend(inserted)
-        self._commands.extend(commands)
 
     def read(self, t: float) -> SensorFrame:
-        frame = SensorFrame(
-            t, tuple(self._frames), self._objects, tuple(self._inserted), tuple(self._commands)
-        )
+        if self.camera is not None:
+            detections, reports = self.camera.read(t)
+            frame = SensorFrame(
+                t,
+                tuple(self._frames),
+                inserted=tuple(r.block for r in reports),
+                commands=tuple(self._commands),
+                detections=detections,
+            )
+        else:
+            frame = SensorFrame(
+                t, tuple(self._frames), self._objects, tuple(self._inserted), tuple(self._commands)
+            )
         self._frames.clear()
         self._inserted.clear()
         self._commands.clear()
@@ -373,6 +395,7 @@ class TickInfo:
     failsafe: int = 0  # `FailSafeMode` value of the tick
     n_hazard: int = 0  # safety-filter rows reported as hazards
     n_people: int = 0  # people in the estimate
+    n_tracked: int = 0  # operations done in the tracked task state
 
 
 @dataclass
@@ -393,6 +416,13 @@ class System:
     held: HeldBlockTracker = field(default_factory=HeldBlockTracker)
     plan_with_bounds: bool = False  # else the planner sees the estimate without its bounds
     failsafe: FailSafe | None = None  # None: no fail-safe stage (the filter alone)
+    # perceived objects: detector frames -> blocks on the table (None: the sensor's exact table)
+    objects: ObjectMap | None = None
+    # every insertion observation given to the progress tracker, in order: (block, source
+    # "reported" / "inferred", accepted by the tracker); retracted blocks, in order
+    insert_log: list[tuple[int, str, bool]] = field(default_factory=list)
+    retracted: list[int] = field(default_factory=list)
+    _reported: dict[int, float] = field(default_factory=dict)  # block -> report time [s]
     _tick: int = 0
     _estimate: HumanEstimate = field(default_factory=HumanEstimate.none)
     _probs: FloatArray = field(default_factory=lambda: np.eye(N_CLASSES)[0])
@@ -460,6 +490,7 @@ class System:
             int(self.failsafe.mode) if self.failsafe is not None else 0,
             int(info.n_hazard),
             self._estimate.n_people,
+            len(self.progress.state.done),
         )
 
     def _fail_safe(self, t: float, state: RobotState) -> FailSafeMode | None:
@@ -494,13 +525,31 @@ class System:
             return False
         frame = sensor.read(t)
         self.perception.step(t, frame.frames)
-        self.held.update(frame.objects, frame.inserted)
-        self._objects = frame.objects
+        objects = frame.objects
+        if self.objects is not None and frame.detections is not None:
+            objects = self.objects.update(frame.detections, self.perception.keypoints_now(t))
+        self.held.update(objects, frame.inserted)
+        self._objects = objects
         for b in frame.inserted:
-            self.progress.update(b)
+            self._observe_insert(t, b, "reported")
+        for b in self.held.inferred:
+            self._observe_insert(t, b, "inferred")
+        if self.objects is not None:
+            for b in [b for b, tr in self._reported.items() if self.objects.seen_since(b, tr)]:
+                # reported inserted, yet seen on the table since: the report was false
+                del self._reported[b]
+                if self.progress.retract(b):
+                    self.retracted.append(b)
         if frame.commands:
             self._command = frame.commands[-1]
         return True
+
+    def _observe_insert(self, t: float, block: int, source: str) -> None:
+        """One insertion observation for the progress tracker, logged in `insert_log`."""
+        res = self.progress.update(block)
+        self.insert_log.append((block, source, res.accepted))
+        if res.accepted:
+            self._reported[block] = t
 
     def _intend(self, t: float) -> bool:
         """On intention ticks: new class probabilities. Returns whether they are new."""

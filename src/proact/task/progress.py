@@ -28,6 +28,11 @@ An observation the graph forbids in the most likely state (out of order, already
 flagged in the `UpdateResult`; the filter explains it as a false alarm or as missed operations,
 so the posterior stays on valid states. With `p_false = 0` an observation no state explains has
 zero likelihood: it is flagged `impossible` and the posterior is left unchanged.
+
+`retract(event)` takes back the latest observation of an operation that other evidence shows
+false (a block reported inserted is seen on the table afterwards): the filter is run again
+from the prior over the remaining observations, so the posterior is exactly the one the
+stream without that report would have given.
 """
 
 from __future__ import annotations
@@ -143,6 +148,8 @@ class ProgressTracker:
                 raise TaskGraphError("prior must have positive mass")
             alpha = alpha / alpha.sum()
         self._alpha = alpha
+        self._prior = alpha.copy()
+        self._observed: list[tuple[object, str | None]] = []  # (event, resolved op) in order
         self.log_evidence = 0.0  # log P(s_1:i)
         self.path: list[TaskState] = [self.state]  # most likely state after each update
 
@@ -190,11 +197,29 @@ class ProgressTracker:
         np.add.at(true_part, dst, beta[src] * w)
         return true_part, false_part
 
+    def retract(self, event: object) -> bool:
+        """Take back the latest observation of `event`'s operation (an operation id, block
+        number or insert event); the filter is rerun from the prior over the others. Returns
+        whether there was one to take back (else nothing changes)."""
+        kind = getattr(event, "kind", None)
+        op = self.graph.resolve(event) if kind in (None, "insert") else None
+        if op is None:
+            return False
+        hits = [i for i, (_, o) in enumerate(self._observed) if o == op]
+        if not hits:
+            return False
+        keep = [e for i, (e, _) in enumerate(self._observed) if i != hits[-1]]
+        self.reset(self._prior)
+        for e in keep:
+            self.update(e)
+        return True
+
     def update(self, event: object) -> UpdateResult:
         """Take one observed operation; never raises for bad observations (they are flagged)."""
         prev = self.state
         kind = getattr(event, "kind", None)
         op = self.graph.resolve(event) if kind in (None, "insert") else None
+        self._observed.append((event, op))
         if op is None:
             why = (
                 f"event kind {kind!r} is not an operation"

@@ -1,0 +1,53 @@
+"""Perceived objects in closed loop: episodes complete on detections, false insertions are
+taken back, and the exact option gives the old (exact) objects."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from proact.sim.build import build_episode
+from proact.sim.episode import run, run_episode
+from proact.sim.scenario import Scenario, vary
+
+SHORT = Scenario.preset("short")
+
+
+def test_an_episode_completes_on_detections() -> None:
+    """The short proactive episode with the default perceived objects: every block in, the
+    detector ran at ~15 Hz, the hand hid blocks, the tracker ended on the truth."""
+    log = run_episode(scenario=SHORT, seed=0)
+    o = log.meta["objects"]
+    assert log.completed and o["kind"] == "perceived"
+    assert o["frames"] == pytest.approx(15 * log.duration, rel=0.15)
+    assert o["hidden_by_hand"] > 0
+    assert o["tracker_extra"] == 0
+    assert o["reports_true"] + o["reports_missed"] + o["reports_pending"] == 3
+    assert log["n_tracked"].max() <= 3
+
+
+def test_false_insertions_are_taken_back_and_the_episode_completes() -> None:
+    """Insertion false alarms at 0.5 /s (100x the default): the tracker believes some, the
+    block is seen on the table afterwards and the report is retracted; the episode still
+    completes and the final tracked state holds no block that was not inserted."""
+    sc = vary(
+        SHORT,
+        {"perception": {"objects": {"camera": {"insertion": {"false_rate": 0.5}}}}},
+    )
+    log = run_episode(scenario=sc, seed=1)
+    o = log.meta["objects"]
+    assert log.completed
+    assert o["reports_false"] >= 3 and o["false_accepted"] >= 1
+    assert o["retracted"] >= o["false_accepted"] - 1  # the last may not be seen yet
+    assert o["tracker_extra"] == 0
+
+
+def test_exact_objects_pass_the_truth_through() -> None:
+    """`perception.objects.kind: exact`: no camera, no object map, the system's table is the
+    world's, every insertion reported at once."""
+    sc = vary(SHORT, {"perception": {"objects": {"kind": "exact"}}, "time_limit": 6.0})
+    ep = build_episode(sc, np.random.default_rng(0))
+    assert ep.sensor.camera is None and ep.system.objects is None
+    log = run(ep, seed=0)
+    assert log.meta["objects"]["kind"] == "exact"
+    assert log.meta["objects"]["reports_false"] == 0
