@@ -139,8 +139,8 @@ def _pose(r_palm: np.ndarray | None = None) -> np.ndarray:
     kp[KEYPOINTS.index("l_wrist")] = [1.6, 0.3, 0.8]
     if r_palm is None:
         r_palm = np.array([1.6, -0.3, 0.8 - HAND_LENGTH])
-    kp[KEYPOINTS.index("r_elbow")] = r_palm + [0.0, 0.0, 0.2 + HAND_LENGTH]
-    kp[KEYPOINTS.index("r_wrist")] = r_palm + [0.0, 0.0, HAND_LENGTH]
+    kp[KEYPOINTS.index("r_elbow")] = r_palm + np.array([0.0, 0.0, 0.2 + HAND_LENGTH])
+    kp[KEYPOINTS.index("r_wrist")] = r_palm + np.array([0.0, 0.0, HAND_LENGTH])
     return kp
 
 
@@ -241,7 +241,8 @@ def test_object_map_confirms_blocks_and_ignores_false_and_weak_detections() -> N
         _det(6, [np.nan, 0.0, 0.0]),
     ]
     for k in range(20):
-        m.update([ObjectFrame(0.14 + 0.07 * k, (_det(3, TABLE[2]), *junk))], np.full((9, 3), np.nan))
+        frame = ObjectFrame(0.14 + 0.07 * k, (_det(3, TABLE[2]), *junk))
+        m.update([frame], np.full((9, 3), np.nan))
     on = np.isfinite(m.positions).all(axis=1)
     assert on.tolist() == [i == 2 for i in range(12)]
     assert m.seen_since(3, 1.0) and not m.seen_since(5, 0.0)
@@ -271,7 +272,7 @@ def test_a_block_under_the_hand_stays_and_a_block_gone_unexplained_leaves() -> N
         t += 0.07
         m.update([ObjectFrame(t, tuple(_det(b, TABLE[b - 1]) for b in others))], _pose(palm))
     assert np.isnan(m.positions[8]).all() and np.isfinite(m.positions[3]).all()
-    lifted = palm + [0.0, 0.0, 0.2]
+    lifted = palm + np.array([0.0, 0.0, 0.2])
     dets = (*(_det(b, TABLE[b - 1]) for b in others), _det(4, lifted))
     m.update([ObjectFrame(t + 0.07, dets)], _pose(lifted))
     assert np.isnan(m.positions[3]).all()

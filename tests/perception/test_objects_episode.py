@@ -51,3 +51,34 @@ def test_exact_objects_pass_the_truth_through() -> None:
     log = run(ep, seed=0)
     assert log.meta["objects"]["kind"] == "exact"
     assert log.meta["objects"]["reports_false"] == 0
+
+
+def test_insertion_counts_by_hand() -> None:
+    """Blocks 1-3 inserted; reports: 1 (true), 7 (false, believed, then retracted), 2 (true),
+    9 (false, rejected); 3's report still in flight; 4 inferred (wrongly): every counter as
+    counted by hand, and a truth list of the wrong length is an error."""
+    from proact.sim.recorder import RecorderError, insertion_counts
+
+    log = [
+        (1, "reported", True),
+        (7, "reported", True),
+        (2, "reported", True),
+        (9, "reported", False),
+        (4, "inferred", True),
+    ]
+    c = insertion_counts([1, 2, 3], [True, False, True, False], log, [7], [1, 2, 4], pending=[3])
+    assert c == {
+        "reports_true": 2,
+        "reports_false": 2,
+        "reports_missed": 0,
+        "reports_pending": 1,
+        "false_accepted": 1,
+        "false_rejected": 1,
+        "retracted": 1,
+        "inferred": 1,
+        "tracker_missing": 1,
+        "tracker_extra": 1,
+    }
+    assert insertion_counts([1, 2], None, log[:1], [], [1])["reports_missed"] == 1
+    with pytest.raises(RecorderError, match="report truths"):
+        insertion_counts([1], [True], log, [], [])

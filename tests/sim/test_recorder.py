@@ -36,6 +36,7 @@ def _row(k: int) -> dict[str, object]:
         "failsafe": 0,
         "filter_hazards": 0,
         "n_people": 1,
+        "n_tracked": 0,
     }
 
 
