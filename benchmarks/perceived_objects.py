@@ -25,6 +25,7 @@ COUNTERS = (
     "reports_true",
     "reports_false",
     "reports_missed",
+    "reports_pending",
     "false_accepted",
     "retracted",
     "inferred",
@@ -63,8 +64,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, nargs="+", default=[20, 21, 22, 23])
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--systems", nargs="+", choices=SYSTEMS, default=list(SYSTEMS))
     args = ap.parse_args(argv)
-    jobs = [(s, k, w) for k in KINDS for s in SYSTEMS for w in args.workers]
+    systems = tuple(s for s in SYSTEMS if s in args.systems)
+    jobs = [(s, k, w) for k in KINDS for s in systems for w in args.workers]
     with ProcessPoolExecutor(args.jobs) as pool:
         results = list(pool.map(run_one, jobs))
     cell: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
@@ -75,21 +78,21 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---|---|---|---|")
     mean: dict[tuple[str, str], float] = {}
     for k in KINDS:
-        for s in SYSTEMS:
+        for s in systems:
             rs = cell[(s, k)]
             ts = [r["t"] for r in rs]
             mean[(s, k)] = float(np.mean(ts))
             done = sum(r["completed"] for r in rs)
             per = ", ".join(f"{t:.1f}" for t in ts)
             print(f"| {k} | {s} | {done}/{len(rs)} | {mean[(s, k)]:.1f} | {per} |")
-    for k in KINDS:
+    for k in KINDS if systems == SYSTEMS else ():
         b, p, o = (mean[(s, k)] for s in SYSTEMS)
         vs_b, vs_o = 100 * (p - b) / b, 100 * (p - o) / o
         print(f"{k}: proactive vs baseline {vs_b:+.1f} %, vs oracle {vs_o:+.1f} %")
     print("| objects | system | " + " | ".join(COUNTERS) + " |")
     print("|---|---|" + "---|" * len(COUNTERS))
     for k in KINDS:
-        for s in SYSTEMS:
+        for s in systems:
             tot = [sum(int(r["objects"].get(c, 0)) for r in cell[(s, k)]) for c in COUNTERS]
             print(f"| {k} | {s} | " + " | ".join(str(v) for v in tot) + " |")
     return 0
