@@ -38,6 +38,7 @@ def _row(k: int) -> dict[str, object]:
         "n_people": 1,
         "estimate_axes": np.full((8, 2, 3), 0.5),
         "estimate_bound": np.full(8, 0.1),
+        "n_tracked": 0,
     }
 
 

@@ -42,7 +42,7 @@ from proact.human.body import KEYPOINTS, PARTS, BodyModel
 from proact.layout import WORKER_VIEWPOINT
 from proact.planning.replan import Replanner
 from proact.sim.build import Episode, build_episode
-from proact.sim.recorder import ARRAY_FIELDS, EpisodeRecorder, estimate_parts
+from proact.sim.recorder import ARRAY_FIELDS, EpisodeRecorder, estimate_parts, insertion_counts
 from proact.sim.rollout import rollout
 from proact.sim.scenario import Scenario
 from proact.sim.system import FILTER_STATUSES, N_CLASSES, System
@@ -52,6 +52,7 @@ __all__ = [
     "EpisodeLog",
     "LogError",
     "degraded_counts",
+    "object_counts",
     "planner_counts",
     "run",
     "run_episode",
@@ -217,6 +218,7 @@ def run(
                 "n_people": info.n_people,
                 "estimate_axes": est_axes,
                 "estimate_bound": est_bound,
+                "n_tracked": info.n_tracked,
             }
         )
         if progress is not None and t >= next_report:
@@ -259,6 +261,7 @@ def run(
         "presentation_backoff": float(system.backoff),  # [m] leaning-worker adaptation
         "failsafe_modes": [m.name.lower() for m in FailSafeMode],
         "degraded": degraded_counts(arrays, system),
+        "objects": object_counts(episode),
         "planner": planner_counts(system),
     }
     timing = {}
@@ -307,6 +310,30 @@ def degraded_counts(arrays: dict[str, NDArray[Any]], system: System) -> dict[str
     out["filter_hazard_ticks"] = int((arrays["filter_hazards"] > 0).sum())
     out["filter_hazard_rows"] = int(arrays["filter_hazards"].sum())
     out["several_people_ticks"] = int((arrays["n_people"] > 1).sum())
+    return out
+
+
+def object_counts(episode: Episode) -> dict[str, Any]:
+    """The object pipeline's record of an episode: `kind` (perceived / exact), the insertion
+    detector's and the progress tracker's hits and faults (`insertion_counts`) and, with
+    perceived objects, the detector frames, block-frames hidden by a hand, and the object
+    map's removals / arrivals of blocks."""
+    system, camera = episode.system, episode.sensor.camera
+    graph = system.progress.graph
+    done = system.progress.state.done
+    tracked = [b for b in range(1, N_BLOCKS + 1) if graph.resolve(b) in done]
+    truth = None if camera is None else [r.true_event for r in camera.reports]
+    out: dict[str, Any] = {"kind": "exact" if camera is None else "perceived"}
+    pending = () if camera is None else camera.pending_true()
+    out |= insertion_counts(
+        episode.world.inserted, truth, system.insert_log, system.retracted, tracked, pending
+    )
+    if camera is not None:
+        out["frames"] = camera.n_frames
+        out["hidden_by_hand"] = camera.n_hidden
+    if system.objects is not None:
+        out["map_removals"] = system.objects.removals
+        out["map_arrivals"] = system.objects.arrivals
     return out
 
 
