@@ -6,6 +6,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from proact.human.body import PARTS
 from proact.sim import metrics as M
@@ -202,3 +204,55 @@ def test_summarize_reports_unknown_distances() -> None:
     assert s["unknown_distance_ticks_allowed"] == 1
     assert s["contacts_avoided"] == 1 and s["contacts_avoided_unknown"] == 3
     assert "filter_degenerate_ticks" in s
+
+
+def test_first_block_times_are_the_first_insertion_of_each_surface_after_the_last() -> None:
+    """The paper's per-block time: surface 1 starts at 0 (first insertion 2.0 s), ends at
+    6.0 s; surface 2's first insertion is at 9.0 s, 3.0 s after surface 1's end. They do
+    not add up to the task time (between-insertion times do)."""
+    ev = [ins(2.0, 1), ins(3.5, 3), ins(4.0, 2, ok=False), ins(6.0, 2), ins(9.0, 4)]
+    log = make_log(100, events=ev, task_blocks=(1, 2, 3, 4))
+    assert M.first_block_times(log) == {1: 2.0, 2: 3.0}
+    rec = M.summarize(log)
+    assert rec["first_block_time_mean"] == pytest.approx(2.5)
+    assert rec["block_time_mean"] == pytest.approx(9.0 / 4)
+
+
+def _first_blocks_by_scan(inserts: list[tuple[float, int]]) -> list[float]:
+    """Reference: walk the insertions in time order; a new surface starts a first block,
+    timed from the time the previous surface ended (the last insertion before it)."""
+    out: list[float] = []
+    current: int | None = None
+    t_prev = 0.0
+    for t, b in sorted(inserts):
+        s = (b - 1) // 3 + 1
+        if s != current:
+            out.append(t - t_prev)
+            current = s
+        t_prev = t
+    return out
+
+
+@given(
+    order=st.permutations([1, 2, 3, 4]),
+    within=st.lists(st.permutations([0, 1, 2]), min_size=4, max_size=4),
+    gaps=st.lists(st.floats(0.05, 10.0), min_size=12, max_size=12),
+)
+@settings(max_examples=60, deadline=None)
+def test_first_block_times_match_a_sequential_scan(
+    order: list[int], within: list[list[int]], gaps: list[float]
+) -> None:
+    """For any surface order, block order and gaps (one surface at a time, the whole task):
+    the first-block times equal a sequential scan's, one per surface, each no shorter than
+    the between-insertion time of that block."""
+    blocks = [3 * (s - 1) + 1 + k for i, s in enumerate(order) for k in within[i]]
+    times = np.cumsum(np.round(gaps, 3))
+    inserts = [(float(t), b) for t, b in zip(times, blocks, strict=True)]
+    log = make_log(10, events=[ins(t, b) for t, b in inserts], task_blocks=tuple(range(1, 13)))
+    first = list(M.first_block_times(log).values())
+    assert list(M.first_block_times(log)) == order
+    assert first == pytest.approx(_first_blocks_by_scan(inserts), abs=1e-12)
+    between = M.block_times(log)
+    for s, f in M.first_block_times(log).items():
+        b0 = next(b for _, b in inserts if (b - 1) // 3 + 1 == s)
+        assert f == pytest.approx(between[b0], abs=1e-12)  # one surface at a time: equal

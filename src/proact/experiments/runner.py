@@ -110,7 +110,8 @@ class EpisodeRecord:
     completed: bool
     task_time: float  # NaN: not completed
     surface_time_mean: float
-    block_time_mean: float
+    block_time_mean: float  # between insertions
+    first_block_time_mean: float  # the paper's per-block time (first block of a surface)
     robot_idle_time: float
     worker_wait_time: float
     min_distance_avoided: float
@@ -152,8 +153,10 @@ class EpisodeResult(Generic[TagsT]):
     tags: TagsT
     record: EpisodeRecord
     surface_times: list[float]  # [s] in the order finished
-    block_times: list[float]  # [s] in the order inserted
+    block_times: list[float]  # [s] in the order inserted (between insertions)
     profile: Profile | None = None
+    # [s] the paper's per-block time: first block of each surface (`metrics.first_block_times`)
+    first_block_times: list[float] = dataclasses.field(default_factory=list)
 
     def row(self) -> dict[str, Any]:
         """The flat CSV row: the tags' fields, then the record's."""
@@ -203,6 +206,7 @@ def result_from_log(
         surface_times=list(M.surface_times(log).values()),
         block_times=list(M.block_times(log).values()),
         profile=_profile(log) if keep_profile else None,
+        first_block_times=list(M.first_block_times(log).values()),
     )
 
 
@@ -358,6 +362,8 @@ def same_results(a: EpisodeResult[Any], b: EpisodeResult[Any]) -> bool:
     if not all(_same_value(ka[k], kb[k]) for k in ka):
         return False
     if a.surface_times != b.surface_times or a.block_times != b.block_times:
+        return False
+    if a.first_block_times != b.first_block_times:
         return False
     if (a.profile is None) != (b.profile is None):
         return False

@@ -7,9 +7,22 @@ Definitions (times in seconds; the episode starts at t = 0 with the worker at re
 - surface time: for each surface in the order it was finished, the time from the previous
   surface's last insertion (or the start) to this surface's last insertion. The surface times
   add up to the task time (the paper's "single surface" row).
-- block time: for each block in the order inserted, the time from the previous accepted
-  insertion (or the start) to this block's insertion; they add up to the task time (the paper's
-  "single block" row: the time to insert one piece, including the robot's motion before it).
+- block time, **between insertions** (`block_times`): for each block in the order inserted,
+  the time from the previous accepted insertion (or the start) to this block's insertion; they
+  add up to the task time (12 per task).
+- block time, **the paper's per-block operation time** as best inferred (`first_block_times`):
+  for each surface in the order started, the time from the end of the previous surface (its
+  last insertion, or the start) to this surface's first insertion: "1 block on 1 surface",
+  the block for which the robot must first turn the container (baseline: the command, the
+  robot's 2-3 s move, then reach, grasp and insert; proactive: the reach with the robot
+  turning on the predicted intention). 4 per task, they do not add up to the task time. The
+  paper's Table I row "Single Block (i.e. 1 block on 1 surface)" has 8.64 s (baseline) and
+  6.36 s (proactive), more than its task time / 12 (77.8 / 12 = 6.5 s), so it cannot be a
+  partition of the task into blocks; its text explains it by the robot's move ("the human
+  first controls the robot to move; after the robot finishes the motion, the human then grabs
+  the block and inserts it", "shorter by approximately 2 seconds"), which only the first
+  block of a surface waits for. The workers' timing was calibrated to it this way
+  (`proact.experiments.realism`, `TaskTimes.first_blocks`).
 - robot idle time: time before the task ends during which the robot is still (every joint
   slower than `STILL_SPEED`).
 - worker waiting time: time before the task ends that the worker spends in a phase whose name
@@ -66,6 +79,7 @@ __all__ = [
     "contacts",
     "distance_profile",
     "filter_activity",
+    "first_block_times",
     "insert_times",
     "lead_times",
     "min_distance",
@@ -109,6 +123,30 @@ def block_times(log: EpisodeLog) -> dict[int, float]:
     for b, t in sorted(insert_times(log).items(), key=lambda kv: kv[1]):
         out[b] = t - prev
         prev = t
+    return out
+
+
+def first_block_times(log: EpisodeLog) -> dict[int, float]:
+    """Surface -> [s] the paper's per-block operation time as best inferred (module
+    docstring): from the end of the surface finished before this surface's first insertion
+    (its last insertion; the start for the first surface) to this surface's first insertion.
+
+    Surfaces with at least one task block inserted, in the order of their first insertions.
+    """
+    task = [int(b) for b in log.meta["task_blocks"]]
+    ins = insert_times(log)
+    firsts: dict[int, float] = {}
+    ends: list[float] = []
+    for s in sorted({surface_of_block(b) for b in task}):
+        times = [ins[b] for b in task if surface_of_block(b) == s and b in ins]
+        if times:
+            firsts[s] = min(times)
+        if len(times) == sum(1 for b in task if surface_of_block(b) == s):
+            ends.append(max(times))
+    out: dict[int, float] = {}
+    for s, t in sorted(firsts.items(), key=lambda kv: kv[1]):
+        prev = max((e for e in ends if e < t), default=0.0)
+        out[s] = t - prev
     return out
 
 
@@ -353,6 +391,7 @@ def alerts(log: EpisodeLog) -> Alerts:
 def summarize(log: EpisodeLog) -> dict[str, Any]:
     """A flat record of the main metrics (for tables and CSV)."""
     bt = list(block_times(log).values())
+    fb = list(first_block_times(log).values())
     st = list(surface_times(log).values())
     c = contacts(log)
     f = filter_activity(log)
@@ -369,7 +408,9 @@ def summarize(log: EpisodeLog) -> dict[str, Any]:
         "completed": log.completed,
         "task_time": task_time(log),
         "surface_time_mean": float(np.mean(st)) if st else float("nan"),
-        "block_time_mean": float(np.mean(bt)) if bt else float("nan"),
+        "block_time_mean": float(np.mean(bt)) if bt else float("nan"),  # between insertions
+        # the paper's per-block operation time (first block of a surface)
+        "first_block_time_mean": float(np.mean(fb)) if fb else float("nan"),
         "robot_idle_time": robot_idle_time(log),
         "worker_wait_time": worker_wait_time(log),
         "min_distance_avoided": min_distance(log),
