@@ -6,25 +6,58 @@ clipped), handedness (10 % left), posture (conservative / proactive, half each),
 preferences (surface order: a fixed habit for 60 % of workers, random per episode for the
 rest; block order: habit / random / nearest) and standing position. Disturbances are off
 unless `disturbances=True`, in which case each is switched on with a per-worker rate.
+
+Two populations are named (`POPULATION_SEEDS`): the **evaluation** population (seed 0), on
+which every reported figure is measured, and the **tuning** population (seed 1000), on which
+design choices are made. Member i depends only on the seed and i, never on how many members
+are drawn (the draws of member i come after those of members 0..i-1). The studies pair each
+population's workers with their own layouts and episode seeds
+(`proact.experiments.common.POPULATIONS`).
 """
 
 from __future__ import annotations
 
+import annotated_types
 import numpy as np
 from numpy.typing import NDArray
 
 from proact.container import N_SURFACES
 from proact.human.worker import WorkerParams
 
-__all__ = ["sample_population", "sample_worker"]
+__all__ = ["POPULATION_SEEDS", "sample_population", "sample_worker"]
 
 FloatArray = NDArray[np.float64]
+
+# The named worker populations: seed of `sample_population`'s generator.
+POPULATION_SEEDS: dict[str, int] = {"evaluation": 0, "tuning": 1000}
 
 
 def _lognormal(rng: np.random.Generator, mean: float, sd_rel: float) -> float:
     """A log-normal draw with the given mean and relative sd."""
     s2 = np.log1p(sd_rel**2)
     return float(mean * np.exp(np.sqrt(s2) * rng.standard_normal() - 0.5 * s2))
+
+
+def _within_bounds(fields: dict[str, object]) -> dict[str, object]:
+    """`fields` with every float clipped into its `WorkerParams` bounds (a far tail of a
+    log-normal draw, e.g. a command delay above 5 s, is the bound, not a validation error;
+    values inside the bounds are returned unchanged)."""
+    out = dict(fields)
+    for name, value in fields.items():
+        if not isinstance(value, float):
+            continue
+        lo, hi = -np.inf, np.inf
+        for m in WorkerParams.model_fields[name].metadata:
+            if isinstance(m, annotated_types.Ge):
+                lo = float(m.ge)  # type: ignore[arg-type]  # numeric bounds only here
+            elif isinstance(m, annotated_types.Gt):
+                lo = float(np.nextafter(float(m.gt), np.inf))  # type: ignore[arg-type]
+            elif isinstance(m, annotated_types.Le):
+                hi = float(m.le)  # type: ignore[arg-type]
+            elif isinstance(m, annotated_types.Lt):
+                hi = float(np.nextafter(float(m.lt), -np.inf))  # type: ignore[arg-type]
+        out[name] = float(min(max(value, lo), hi))
+    return out
 
 
 def sample_worker(
@@ -69,7 +102,7 @@ def sample_worker(
             "p_wrong_block": float(0.1 * u[7]),
             "p_hesitate": float(0.2 * u[8]),
         }
-    data = b.model_dump() | fields
+    data = b.model_dump() | _within_bounds(fields)
     return WorkerParams.model_validate(data)
 
 
