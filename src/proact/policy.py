@@ -28,10 +28,11 @@ from __future__ import annotations
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from pydantic import Field
+from pydantic import Field, SerializerFunctionWrapHandler, model_serializer
 
 from proact.config import Config
 from proact.errors import ConfigError
@@ -94,7 +95,22 @@ def _key(goal: Goal) -> tuple[object, ...]:
 
 
 class PolicyConfig(Config):
-    """Hysteresis and anticipation settings of `CollaborationPolicy`."""
+    """Hysteresis and anticipation settings of `CollaborationPolicy`, and which inputs the
+    proactive decider feeds it (`proact.sim.deciders.ProactiveDecider`).
+
+    The paper's f0/f1 alone is ``threshold=0, k=1, anticipate=False, preposition=False``
+    (every frame's argmax acts at once). The two input switches exist for the ablation study
+    (`proact.experiments.ablation`); their defaults are the shipped system:
+
+    - `intention`: "predicted" feeds the intention stage's probabilities; "other" feeds the
+      constant class 0 ("other": the intention network switched off, the policy then acts
+      only on the block in hand and on anticipation);
+    - `held_block`: a block seen leaving the table (and not inserted yet) overrides the
+      intention as a one-hot on that block; False: the intention stage alone.
+
+    Which population each default was chosen on: `proact.experiments.ablation` (tuning
+    population) and the README.
+    """
 
     # Defaults from benchmarks/bench_policy.py (30 Hz, per-frame accuracy 0.87): 0.3 wrong
     # switches and 1.2 false alerts per minute, median decision delay 0.4 s.
@@ -106,6 +122,24 @@ class PolicyConfig(Config):
     # the expected turn to the next group's display (needs the policy's `turn_cost`).
     preposition: bool = False
     habit_prior: float = Field(0.5, ge=0.0)  # pseudo-count per candidate group (Laplace)
+    # Inputs of the proactive decider (class docstring); defaults: the shipped system.
+    intention: Literal["predicted", "other"] = "predicted"
+    held_block: bool = True
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """The dump, without the decider's input switches while they are the defaults: an
+        episode's meta holds its scenario's dump (fingerprinted bit for bit in
+        tests/data/identity), so a default scenario's meta stays what it was before the
+        switches existed; a set switch is written (and read back by `with_changes`)."""
+        out: dict[str, Any] = handler(self)
+        for key, default in _DEFAULT_INPUTS.items():
+            if key in out and out[key] == default:
+                del out[key]
+        return out
+
+
+_DEFAULT_INPUTS: dict[str, object] = {"intention": "predicted", "held_block": True}
 
 
 @dataclass(frozen=True)

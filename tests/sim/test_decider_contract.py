@@ -37,6 +37,8 @@ GRAPH = container_task()
 DECIDERS: dict[str, Callable[[], Decider]] = {
     "baseline": BaselineDecider,
     "proactive": lambda: ProactiveDecider(GRAPH, PolicyConfig()),
+    "proactive-no-network": lambda: ProactiveDecider(GRAPH, PolicyConfig(intention="other")),
+    "proactive-no-held": lambda: ProactiveDecider(GRAPH, PolicyConfig(held_block=False)),
     "oracle": lambda: OracleDecider(GRAPH, PolicyConfig(anticipate=True)),
     "scripted": lambda: ScriptedDecider([(0.0, 1), (0.3, 3), (0.9, 2)], 1.2, 0.03),
 }
@@ -143,3 +145,27 @@ def test_only_the_oracle_can_reach_the_workers_truth(system: str) -> None:
         episode.truth.intention = 7
         probs = episode.system.intention.update(0.0, np.zeros((9, 3)), np.zeros((12, 3)))
         np.testing.assert_array_equal(probs, np.eye(N_CLASSES)[7])
+
+
+def _frames(decider: Decider, n: int, probs: np.ndarray, held: int | None) -> Decision:
+    state = GRAPH.state(GRAPH.initial)
+    d = Decision()
+    for _ in range(n):
+        d = decider.decide(DecisionInputs(probs, state, None, True, held))
+    return d
+
+
+def test_proactive_input_switches_choose_what_the_policy_is_fed() -> None:
+    """At the start (f1), a confident reach for block 7 shows surface 3; with the network
+    off (constant 'other') it keeps; a block in hand (block 2) shows surface 1 unless the
+    held-block override is off, when the reach for block 7 decides."""
+    reach7 = np.eye(N_CLASSES)[7]
+    assert _frames(ProactiveDecider(GRAPH, PolicyConfig()), 3, reach7, None).goal_surface == 3
+    off = ProactiveDecider(GRAPH, PolicyConfig(intention="other"))
+    assert _frames(off, 3, reach7, None).goal_surface is None
+    off = ProactiveDecider(GRAPH, PolicyConfig(intention="other"))
+    assert _frames(off, 3, reach7, 2).goal_surface == 1  # the block in hand still acts
+    held = ProactiveDecider(GRAPH, PolicyConfig())
+    assert _frames(held, 3, reach7, 2).goal_surface == 1
+    no_held = ProactiveDecider(GRAPH, PolicyConfig(held_block=False))
+    assert _frames(no_held, 3, reach7, 2).goal_surface == 3

@@ -14,6 +14,9 @@ oracle differs from the proactive system only in what its intention stage delive
   it steps the policy once per new intention frame. Once a block is seen leaving the table
   (`proact.perception.HeldBlockTracker`) and until it is inserted, the policy is fed that
   block as the intention: the block in hand says more than the wrist's motion while carrying it.
+  Two switches of its `PolicyConfig` take parts away for the ablation study
+  (`proact.experiments.ablation`): `intention="other"` feeds the constant class 0 instead of
+  the predicted probabilities, `held_block=False` drops the held-block override.
 - `OracleDecider`: the same policy adopting a goal at the first frame (k = 1, threshold 0.5);
   fed the worker's true intention every control tick, it bounds what any intention predictor
   can give.
@@ -98,7 +101,10 @@ def _surface(target: DisplaySurface | None) -> int | None:
 class ProactiveDecider:
     """The collaboration policy on the predicted intention and the tracked task state.
 
-    Steps the policy on new frames only; between them the last decision is held.
+    Steps the policy on new frames only; between them the last decision is held. The
+    config's input switches (`PolicyConfig.intention`, `PolicyConfig.held_block`) choose what
+    the policy is fed: the predicted probabilities or the constant class 0, with or without
+    the block in hand as a one-hot override.
     """
 
     graph: TaskGraph
@@ -113,7 +119,9 @@ class ProactiveDecider:
         assert self._policy is not None
         if inputs.new_frame:
             probs = inputs.probs
-            if inputs.held is not None:
+            if self.config.intention == "other":  # ablation: no intention stage, class 0
+                probs = np.eye(len(probs))[0]
+            if self.config.held_block and inputs.held is not None:
                 # The block in the worker's hand (seen leaving the table) is what it is after.
                 probs = np.eye(len(probs))[inputs.held]
             d = self._policy.step_proba(probs, inputs.task_state)
