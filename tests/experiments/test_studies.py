@@ -73,16 +73,16 @@ def test_table1_design_is_paired_across_systems() -> None:
 
 
 def test_table1_analysis_reports_reduction_gap_and_targets(tmp_path: Path) -> None:
-    """Baseline 100 s, proactive 75 s, oracle 72 s: 25% reduction, 4.2% above the oracle,
+    """Baseline 100 s, proactive 75 s, oracle 74 s: 25% reduction, 1.4% above the oracle,
     both targets met; the tables carry the paper's numbers beside ours."""
-    doc = table1.analyse(_population(100.0, 75.0, 72.0), table1.STUDY.design.full, tmp_path)
+    doc = table1.analyse(_population(100.0, 75.0, 74.0), table1.STUDY.design.full, tmp_path)
     comp = doc["comparison"]["population"]
     assert comp["reduction_vs_baseline"]["value"] == pytest.approx(0.25, abs=1e-9)
-    assert comp["gap_to_oracle"]["value"] == pytest.approx(75 / 72 - 1, abs=1e-9)
+    assert comp["gap_to_oracle"]["value"] == pytest.approx(75 / 74 - 1, abs=1e-9)
     lo, hi = comp["reduction_vs_baseline"]["ci95_lo"], comp["reduction_vs_baseline"]["ci95_hi"]
     assert lo == pytest.approx(0.25) and hi == pytest.approx(0.25)  # exact ratio in every unit
     t = doc["targets"]
-    assert t["reduction_ge_20pct"]["met"] and t["within_5pct_of_oracle"]["met"]
+    assert t["reduction_ge_15pct"]["met"] and t["within_2pct_of_oracle"]["met"]
     assert t["every_episode_completes"]["met"]
     row = next(r for r in doc["rows"] if r.level == "surface" and r.system == "baseline")
     assert row.n == 8 * 4 and row.paper_mean == 18.62
@@ -99,8 +99,8 @@ def test_table1_targets_missed_are_reported_as_missed(tmp_path: Path) -> None:
     res[0] = replace(res[0], record=replace(res[0].record, task_time=float("nan"), completed=False))
     doc = table1.analyse(res, table1.STUDY.design.full, tmp_path)
     t = doc["targets"]
-    assert not t["reduction_ge_20pct"]["met"]
-    assert not t["within_5pct_of_oracle"]["met"]
+    assert not t["reduction_ge_15pct"]["met"]
+    assert not t["within_2pct_of_oracle"]["met"]
     assert not t["every_episode_completes"]["met"]
     assert doc["comparison"]["population"]["complete_units"] == 7
     assert "MISSED" in (tmp_path / "summary.md").read_text()

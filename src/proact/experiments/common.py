@@ -1,4 +1,14 @@
-"""Helpers shared by the studies: options, statistics, tables, files, the recorded data.
+"""Helpers shared by the studies: populations, options, statistics, tables, files, the data.
+
+Populations (`POPULATIONS`, `population(name)`): a study's workers come from one of two named
+sets of (worker, layout, episode seed) triples. The **evaluation** population (worker
+population seed 0, layout seed 1000 + i, episode seed 5000 + i; the paper-sized block: layout
+seed k for trial k, episode seed 100 w + k) is the one every reported figure comes from (the
+triples Table I has always used). The **tuning** population (worker population seed 1000,
+layout seed 9000 + i, episode seed 15000 + i; paper-sized block: layout 9500 + k, episode
+20000 + 100 w + k) is the one design choices are made on; the two share no worker, layout or
+episode seed. Studies take ``--population tuning|evaluation`` (`population_option`), default
+evaluation.
 
 Statistics: `describe(x)` gives n, mean, std (sample, ddof = 1), min, max and the two-sided
 95% confidence interval of the mean from Student's t (`t_{0.975, n-1} * std / sqrt(n)`);
@@ -22,10 +32,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats as sps
 
+from proact.errors import ConfigError
 from proact.experiments.runner import Engine, EpisodeResult, Job, run_jobs
+from proact.human.population import POPULATION_SEEDS
 
 __all__ = [
     "DATA_FOLDER",
+    "POPULATIONS",
+    "Population",
     "Stats",
     "StudyOptions",
     "bootstrap_ci",
@@ -33,6 +47,8 @@ __all__ = [
     "describe",
     "fmt",
     "markdown_table",
+    "paired_bootstrap",
+    "population",
     "run_logged",
     "study_doc",
     "write_csv",
@@ -47,6 +63,82 @@ FloatArray = NDArray[np.float64]
 T = TypeVar("T")
 # The recorded arm motion (Human_Assembly_Data, MIT licence) beside the repository: `data_dir()`.
 DATA_FOLDER = Path("shared") / "data" / "human_assembly_data"
+
+
+@dataclass(frozen=True)
+class Population:
+    """A named set of (worker, layout, episode seed) triples (module docstring).
+
+    Worker i of the random-layout set is member i of `sample_population(...,
+    default_rng(population_seed))` on layout `layout_seed + i` with episode seed
+    `episode_seed + i`; worker w's trial k of the paper-sized set (5 workers x 2 trials) is
+    on layout `paper_layout_seed + k` with episode seed `paper_episode_seed + 100 w + k`.
+    """
+
+    name: str
+    population_seed: int
+    layout_seed: int
+    episode_seed: int
+    paper_layout_seed: int
+    paper_episode_seed: int
+
+    def worker(self, i: int, size: int = 50) -> dict[str, Any]:
+        """The scenario's `worker` changes for member `i` (population size at least `size`;
+        member i does not depend on the size)."""
+        if i < 0:
+            raise ConfigError(f"population {self.name!r}: worker index must be >= 0, got {i}")
+        return {
+            "model": "population",
+            "index": i,
+            "population_seed": self.population_seed,
+            "population_size": max(size, i + 1),
+        }
+
+    def layout(self, i: int) -> int:
+        """Layout seed of worker `i` (random-layout set)."""
+        return self.layout_seed + i
+
+    def seed(self, i: int) -> int:
+        """Episode seed of worker `i` (random-layout set)."""
+        return self.episode_seed + i
+
+    def paper_layout(self, trial: int) -> int:
+        """Layout seed of trial `trial` (paper-sized set)."""
+        return self.paper_layout_seed + trial
+
+    def paper_seed(self, worker: int, trial: int) -> int:
+        """Episode seed of worker `worker`'s trial `trial` (paper-sized set)."""
+        return self.paper_episode_seed + 100 * worker + trial
+
+
+POPULATIONS: dict[str, Population] = {
+    "evaluation": Population(
+        "evaluation",
+        population_seed=POPULATION_SEEDS["evaluation"],
+        layout_seed=1000,
+        episode_seed=5000,
+        paper_layout_seed=0,
+        paper_episode_seed=0,
+    ),
+    "tuning": Population(
+        "tuning",
+        population_seed=POPULATION_SEEDS["tuning"],
+        layout_seed=9000,
+        episode_seed=15000,
+        paper_layout_seed=9500,
+        paper_episode_seed=20000,
+    ),
+}
+
+
+def population(name: str) -> Population:
+    """The named population (`POPULATIONS`); an unknown name raises `ConfigError`."""
+    try:
+        return POPULATIONS[name]
+    except KeyError:
+        raise ConfigError(
+            f"no population {name!r}; populations: {', '.join(POPULATIONS)}"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -126,6 +218,24 @@ def bootstrap_ci(
         return float("nan"), float("nan")
     a = (1.0 - level) / 2.0
     return float(np.quantile(vals, a)), float(np.quantile(vals, 1.0 - a))
+
+
+def paired_bootstrap(
+    stat: Callable[[FloatArray], float],
+    samples: ArrayLike,
+    rng: np.random.Generator,
+    *,
+    n_boot: int = 2000,
+) -> dict[str, float]:
+    """`stat` of the (n_units, n_conditions) array `samples` and its percentile bootstrap
+    95 % interval over units (rows resampled whole, so the conditions stay paired):
+    ``{"value", "ci95_lo", "ci95_hi"}`` (NaN without units)."""
+    s = np.asarray(samples, dtype=np.float64)
+    if s.ndim != 2 or s.shape[0] == 0:
+        nan = float("nan")
+        return {"value": nan, "ci95_lo": nan, "ci95_hi": nan}
+    lo, hi = bootstrap_ci(stat, s, rng, n_boot=n_boot)
+    return {"value": float(stat(s)), "ci95_lo": lo, "ci95_hi": hi}
 
 
 Row: TypeAlias = "Mapping[str, Any] | DataclassInstance"  # a typed record or a mapping

@@ -47,6 +47,7 @@ __all__ = [
     "get_study",
     "main",
     "parse_args",
+    "population_option",
     "run",
     "run_study",
     "seeds_option",
@@ -59,6 +60,7 @@ T = TypeVar("T")  # the tags of its episodes
 # Every study, in the order the README lists them (module proact.experiments.<name>).
 STUDY_NAMES: tuple[str, ...] = (
     "table1",
+    "ablation",
     "robustness",
     "safety",
     "redteam",
@@ -105,6 +107,30 @@ def seeds_option(default: int, help: str) -> Option[Any]:
     """``--seeds N``: the design's `seeds` become 0..N-1."""
     return Option(
         "--seeds", int, default, help, lambda d, n: dataclasses.replace(d, seeds=tuple(range(n)))
+    )
+
+
+def _population_name(name: str) -> str:
+    from proact.experiments.common import POPULATIONS
+
+    if name not in POPULATIONS:
+        raise argparse.ArgumentTypeError(
+            f"no population {name!r}; populations: {', '.join(POPULATIONS)}"
+        )
+    return name
+
+
+def population_option() -> Option[Any]:
+    """``--population tuning|evaluation``: the design's `population` (default evaluation, the
+    population reported figures come from; `proact.experiments.common.POPULATIONS`); applies
+    to the quick size too."""
+    return Option(
+        "--population",
+        _population_name,
+        "evaluation",
+        "tuning (design choices) or evaluation (reported figures, the default)",
+        lambda d, name: dataclasses.replace(d, population=name),
+        quick=True,
     )
 
 

@@ -1,19 +1,29 @@
-"""Table I of the paper: baseline vs proactive (and the oracle), on two populations.
+"""Table I of the paper: baseline vs proactive (and the oracle), on two sets of workers.
 
-- `paper`: 5 workers x 2 trials, as in the paper (workers 0-4 of the simulated population;
-  trial k uses environment setup (layout seed) k, so the block clusters move between trials).
-- `population`: 50 workers of the population (population seed 0), each with its own random
-  layout (layout seed 1000 + i), one trial each.
+Both sets come from one named population (``--population``, default `evaluation`, the one
+reported figures come from; `tuning` is where design choices are made:
+`proact.experiments.common.POPULATIONS`):
+
+- `paper`: 5 workers x 2 trials, as in the paper (workers 0-4 of the population; trial k
+  uses its own environment setup (layout seed `paper_layout_seed + k`: 0 and 1 for the
+  evaluation population), so the block clusters move between trials).
+- `population`: 50 workers of the population (evaluation: population seed 0), each with its
+  own random layout (evaluation: layout seed 1000 + i), one trial each.
 
 Every system sees exactly the same (worker, layout, episode seed) triples, so the comparison
 is paired. Rows, as in the paper: the whole task, a single surface and a single block (all
 surfaces / blocks of all episodes of the condition pooled; definitions in
 `proact.sim.metrics`): mean, std, min, max and the 95% t interval of the mean; beside them
-the paper's numbers. The relative reduction of the whole-task time (proactive vs baseline,
-and the gap to the oracle) gets a bootstrap interval over workers.
+the paper's numbers. The single block comes twice: `block_first`, the paper's per-block
+operation time as best inferred (the first block of a surface, from the previous surface's
+end: the block the robot turns for; the paper's numbers stand beside it), and
+`block_between`, the time between insertions (12 per task, adding up to it; the paper has
+no such row). The relative reduction of the whole-task time (proactive vs baseline, and the
+gap to the oracle) gets a bootstrap interval over workers.
 
-Nothing here is tuned to the proactive condition: the workers come from the population as it
-is (calibrated to the paper's baseline by its own module).
+The workers are calibrated to the paper's baseline only (`proact.experiments.realism`); the
+proactive system's design choices are checked on the tuning population
+(`proact.experiments.ablation`).
 """
 
 from __future__ import annotations
@@ -30,12 +40,19 @@ from proact.experiments.common import (
     describe,
     fmt,
     markdown_table,
+    population,
     study_doc,
     write_csv,
     write_json,
 )
 from proact.experiments.runner import EpisodeResult, Job
-from proact.experiments.study import Option, Sizes, Study, time_limit_option
+from proact.experiments.study import (
+    Option,
+    Sizes,
+    Study,
+    population_option,
+    time_limit_option,
+)
 from proact.sim import Scenario
 from proact.sim.scenario import vary
 
@@ -51,7 +68,9 @@ __all__ = [
 ]
 
 SYSTEMS: tuple[str, ...] = ("baseline", "proactive", "oracle")
-LEVELS: tuple[str, ...] = ("task", "surface", "block")
+# "block_first": the paper's per-block time (first block of a surface); "block_between":
+# between insertions (`proact.sim.metrics`).
+LEVELS: tuple[str, ...] = ("task", "surface", "block_first", "block_between")
 
 # Table I of the paper: (mean, std, min, max) [s].
 PAPER_TABLE1: dict[tuple[str, str], tuple[float, float, float, float]] = {
@@ -59,8 +78,8 @@ PAPER_TABLE1: dict[tuple[str, str], tuple[float, float, float, float]] = {
     ("proactive", "task"): (66.33, 13.46, 51.0, 90.0),
     ("baseline", "surface"): (18.62, 2.73, 15.0, 23.0),
     ("proactive", "surface"): (15.25, 3.34, 10.0, 22.0),
-    ("baseline", "block"): (8.64, 1.68, 6.0, 12.0),
-    ("proactive", "block"): (6.36, 2.44, 3.0, 13.0),
+    ("baseline", "block_first"): (8.64, 1.68, 6.0, 12.0),
+    ("proactive", "block_first"): (6.36, 2.44, 3.0, 13.0),
 }
 
 
@@ -74,6 +93,10 @@ class Table1Design:
     blocks: tuple[int, ...] | None = None  # None: the scenario's (all 12)
     time_limit: float | None = None  # [s] None: the scenario's
     quick: bool = False  # the quick size (named so in the summary)
+    population: str = "evaluation"  # `proact.experiments.common.POPULATIONS`
+
+    def __post_init__(self) -> None:
+        population(self.population)  # an unknown name fails here
 
 
 SIZES = Sizes(
@@ -84,9 +107,9 @@ SIZES = Sizes(
 
 @dataclass(frozen=True)
 class Unit:
-    """The tags of an episode: which population, worker and trial (paired across systems)."""
+    """The tags of an episode: which set, worker and trial (paired across systems)."""
 
-    population: str  # "paper" or "population"
+    population: str  # the set: "paper" or "population" (of the design's named population)
     worker: int
     trial: int
 
@@ -96,7 +119,7 @@ class Table1Row:
     """One row of Table I: a (population, level, system) cell, ours beside the paper's."""
 
     population: str
-    level: str  # "task", "surface" or "block"
+    level: str  # "task", "surface", "block_first" (the paper's) or "block_between"
     system: str
     n: int
     mean: float  # [s]
@@ -120,7 +143,7 @@ def _scenario(
     changes: dict[str, Any] = {
         "system": system,
         "name": f"table1-{system}",
-        "worker": {"model": "population", "index": worker},
+        "worker": population(d.population).worker(worker, base.worker.population_size),
         "layout": {"seed": layout_seed},
     }
     if d.blocks is not None:
@@ -133,22 +156,23 @@ def _scenario(
 def jobs(d: Table1Design, base: Scenario | None = None) -> list[Job[Unit]]:
     """The episodes of the study, for every system (paired across systems)."""
     base = base or Scenario.preset("table1")
+    pop = population(d.population)
     out: list[Job[Unit]] = []
     for system in SYSTEMS:
         for w in range(d.paper_workers):
             for trial in range(d.paper_trials):
                 out.append(
                     Job(
-                        _scenario(base, system, w, trial, d),
-                        seed=100 * w + trial,
+                        _scenario(base, system, w, pop.paper_layout(trial), d),
+                        seed=pop.paper_seed(w, trial),
                         tags=Unit("paper", w, trial),
                     )
                 )
         for w in range(d.population_workers):
             out.append(
                 Job(
-                    _scenario(base, system, w, 1000 + w, d),
-                    seed=5000 + w,
+                    _scenario(base, system, w, pop.layout(w), d),
+                    seed=pop.seed(w),
                     tags=Unit("population", w, 0),
                 )
             )
@@ -160,6 +184,8 @@ def _values(results: list[EpisodeResult[Unit]], level: str) -> list[float]:
         return [float(r.record.task_time) for r in results]
     if level == "surface":
         return [x for r in results for x in r.surface_times]
+    if level == "block_first":
+        return [x for r in results for x in r.first_block_times]
     return [x for r in results for x in r.block_times]
 
 
@@ -264,6 +290,7 @@ def analyse(results: list[EpisodeResult[Unit]], d: Table1Design, out: Path) -> d
     doc = study_doc(
         "table1",
         d.quick,
+        named_population=dataclasses.asdict(population(d.population)),
         rows=rows,
         comparison=comparison,
         completion=completion,
@@ -286,18 +313,26 @@ def _targets(doc: dict[str, Any]) -> dict[str, Any]:
     red = pop["reduction_vs_baseline"]["value"]
     gap = pop["gap_to_oracle"]["value"]
     all_done = all(v["completed"] == v["episodes"] for v in comp.values())
+    # issue 13's targets: >= 15 % faster than the baseline (the paper: 14.7 %), within 2 %
+    # of perfect intention, every episode complete.
     return {
-        "reduction_ge_20pct": {"value": red, "met": bool(np.isfinite(red) and red >= 0.20)},
-        "within_5pct_of_oracle": {"value": gap, "met": bool(np.isfinite(gap) and gap <= 0.05)},
+        "reduction_ge_15pct": {"value": red, "met": bool(np.isfinite(red) and red >= 0.15)},
+        "within_2pct_of_oracle": {"value": gap, "met": bool(np.isfinite(gap) and gap <= 0.02)},
         "every_episode_completes": {"met": all_done},
     }
 
 
 def _markdown(doc: dict[str, Any]) -> str:
     lines = [f"# Table I reproduction ({'quick' if doc['quick'] else 'full'}), {doc['when']}", ""]
+    named = doc["named_population"]
     lines.append(
-        "Times in seconds. 'surface' and 'block' pool every surface / block of every episode "
-        "(definitions: proact.sim.metrics). CI: 95% t interval of the mean."
+        f"Population **{named['name']}** (worker population seed {named['population_seed']}). "
+        "Times in seconds. 'surface' and the block rows pool every surface / block of every "
+        "episode (definitions: proact.sim.metrics): 'block_first' is the paper's per-block "
+        "time as best inferred (the first block of each surface, from the previous surface's "
+        "end: the block the robot turns for; beside the paper's 8.64 / 6.36 s), "
+        "'block_between' the time between insertions (adds up to the task; the paper has no "
+        "such row). CI: 95% t interval of the mean."
     )
     rows: list[Table1Row] = doc["rows"]
     for pop in sorted({r.population for r in rows}, reverse=True):
@@ -433,6 +468,7 @@ STUDY = Study(
             "workers of the random-layout population",
             lambda d, n: dataclasses.replace(d, population_workers=n),
         ),
+        population_option(),
         time_limit_option(),
     ),
 )
