@@ -17,6 +17,8 @@ population's workers with their own layouts and episode seeds
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import annotated_types
 import numpy as np
 from numpy.typing import NDArray
@@ -38,7 +40,7 @@ def _lognormal(rng: np.random.Generator, mean: float, sd_rel: float) -> float:
     return float(mean * np.exp(np.sqrt(s2) * rng.standard_normal() - 0.5 * s2))
 
 
-def _within_bounds(fields: dict[str, object]) -> dict[str, object]:
+def _within_bounds(fields: Mapping[str, object]) -> dict[str, object]:
     """`fields` with every float clipped into its `WorkerParams` bounds (a far tail of a
     log-normal draw, e.g. a command delay above 5 s, is the bound, not a validation error;
     values inside the bounds are returned unchanged)."""
