@@ -22,9 +22,10 @@ from proact.sim.scenario import vary
 from .conftest import TINY
 
 
-def test_all_eight_studies_are_registered() -> None:
+def test_all_nine_studies_are_registered() -> None:
     assert set(STUDY_NAMES) == {
         "table1",
+        "ablation",
         "robustness",
         "safety",
         "redteam",
