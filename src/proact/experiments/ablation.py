@@ -227,7 +227,10 @@ class AblationRow:
     saved_vs_baseline: float  # [s] mean(T_baseline - T_row), paired units
     saved_ci95_lo: float
     saved_ci95_hi: float
-    reach_recall: float  # reaches recognised / reaches (closed loop, pooled)
+    # reaches whose logged prediction is the reached block at the grasp / reaches (pooled;
+    # `proact.sim.metrics.lead_times`). The network runs and is logged in every
+    # proactive row, also in `no_network`, where the decider does not use it.
+    reach_recall: float
     lead_time_mean: float  # [s] mean over episodes of the mean lead of recognised reaches
     contacts_avoided: int
 
