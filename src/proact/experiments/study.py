@@ -55,6 +55,7 @@ __all__ = [
     "options_help",
     "options_parser",
     "parse_args",
+    "population_option",
     "run",
     "run_study",
     "seeds_option",
@@ -68,6 +69,7 @@ T = TypeVar("T")  # the tags of its episodes
 # Every study, in the order the README lists them (module proact.experiments.<name>).
 STUDY_NAMES: tuple[str, ...] = (
     "table1",
+    "ablation",
     "robustness",
     "safety",
     "redteam",
@@ -114,6 +116,30 @@ def seeds_option(default: int, help: str) -> Option[Any]:
     """``--seeds N``: the design's `seeds` become 0..N-1."""
     return Option(
         "--seeds", int, default, help, lambda d, n: dataclasses.replace(d, seeds=tuple(range(n)))
+    )
+
+
+def _population_name(name: str) -> str:
+    from proact.experiments.common import POPULATIONS
+
+    if name not in POPULATIONS:
+        raise argparse.ArgumentTypeError(
+            f"no population {name!r}; populations: {', '.join(POPULATIONS)}"
+        )
+    return name
+
+
+def population_option() -> Option[Any]:
+    """``--population tuning|evaluation``: the design's `population` (default evaluation, the
+    population reported figures come from; `proact.experiments.common.POPULATIONS`); applies
+    to the quick size too."""
+    return Option(
+        "--population",
+        _population_name,
+        "evaluation",
+        "tuning (design choices) or evaluation (reported figures, the default)",
+        lambda d, name: dataclasses.replace(d, population=name),
+        quick=True,
     )
 
 
