@@ -69,4 +69,8 @@ class TrainConfig(Config):
     pgd_eps: float = Field(0.015, gt=0)  # [m] "pgd": L-inf radius of the attack
     pgd_steps: int = Field(5, ge=1)
     adv_weight: float = Field(0.5, ge=0, le=1)  # "pgd": weight of the adversarial loss
+    # Early prediction: a reach window's loss weight is 1 + early_weight * (1 - phase), phase
+    # in [0, 1] how far into the reach it ends (`IntentionDataset.reach_phase`): the start of
+    # a reach, where a prediction buys the most lead, counts up to 1 + early_weight times.
+    early_weight: float = Field(0.0, ge=0)
     iada: IADAConfig = Field(default_factory=IADAConfig)

@@ -181,6 +181,35 @@ class IntentionDataset:
     def subset(self, indices: Seq[int]) -> IntentionDataset:
         return IntentionDataset(tuple(self.sequences[i] for i in indices), self.classes)
 
+    def reach_phase(self, windows: WindowSet) -> FloatArray:
+        """(m,) how far into its reach each window ends: (t - t_start) / (t_end - t_start) in
+        [0, 1] over the reach's frames (a maximal run of one label i > 0; 0 at its first
+        frame, 1 at its last, just before the grasp), NaN for windows labelled 0.
+
+        `windows` must come from this data set (`windows(spec, stride)`): `seq` indexes its
+        sequences and `t` is a frame time of that sequence.
+        """
+        out = np.full(len(windows), np.nan)
+        for k in np.unique(windows.seq).tolist():
+            s = self.sequences[k]
+            lab = s.labels
+            phase = np.full(len(s), np.nan)
+            edges = np.flatnonzero(np.diff(lab) != 0) + 1
+            for a, b in zip(
+                np.concatenate([[0], edges]), np.concatenate([edges, [len(s)]]), strict=True
+            ):
+                if lab[a] > 0:
+                    span = s.times[b - 1] - s.times[a]
+                    phase[a:b] = (s.times[a:b] - s.times[a]) / span if span > 0 else 1.0
+            rows = np.flatnonzero(windows.seq == k)
+            idx = np.searchsorted(s.times, windows.t[rows])
+            if np.any(idx >= len(s)) or np.any(
+                s.times[np.minimum(idx, len(s) - 1)] != windows.t[rows]
+            ):
+                raise ModelError(f"reach_phase: windows of sequence {k} are not at its frames")
+            out[rows] = phase[idx]
+        return out
+
     def windows(self, spec: FeatureSpec, stride: int = 1) -> WindowSet:
         """One raw window per `stride` frames of every sequence (see `WindowSet`)."""
         if spec.arch == "per_object" and spec.n_objects != self.n_objects:

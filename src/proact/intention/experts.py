@@ -9,6 +9,12 @@ Every implementation passes the same contract test (tests/intention/test_experts
   was aiming at; a deviation of at most `trust_radius` [m] in every sample does not change
   what a person aims at, so the source label stands. Larger deviations, or motion a person
   cannot make (acceleration above `max_accel` [m/s^2]), are rejected.
+- `ProcessExpert`: what a human expert has - it knows how the motion is generated (a
+  minimum-jerk reach of the wrist to a grasp pose `grasp_offset` [m] from a block's centre)
+  and *relabels*: a window whose hand heads for block k ("this is really a reach to block
+  k"), or that is at rest or heads for no block ("other"), gets that label whatever the
+  source's was; motion a person cannot make (acceleration above `max_accel`, speed above
+  `max_speed`) is rejected ("not human motion"); ambiguous motion is abstained on.
 - `InteractiveExpert`: draws the motion to a PNG and asks a person in the terminal
   (the input and output streams are arguments, so a test can script the answers).
 - `ReferenceSetExpert`: labels by the nearest windows of a larger labelled set; abstains
@@ -32,10 +38,12 @@ from proact.intention.features import FeatureSpec
 __all__ = [
     "Expert",
     "InteractiveExpert",
+    "ProcessExpert",
     "Query",
     "ReferenceSetExpert",
     "SimulatedExpert",
     "max_acceleration",
+    "max_speed",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -75,6 +83,14 @@ def max_acceleration(window: FloatArray, spacing: float) -> float:
     return float(np.max(np.linalg.norm(acc, axis=-1)))
 
 
+def max_speed(window: FloatArray, spacing: float) -> float:
+    """Largest first-difference speed [m/s] of any point in a (n, k, 3) window."""
+    w = np.asarray(window, dtype=float)
+    if w.shape[0] < 2:
+        return 0.0
+    return float(np.max(np.linalg.norm(np.diff(w, axis=0), axis=-1)) / spacing)
+
+
 @dataclass
 class SimulatedExpert:
     """Labels from the generator's knowledge of the target (see module docstring)."""
@@ -91,6 +107,89 @@ class SimulatedExpert:
             acc = max_acceleration(q.window, q.spacing)
             plausible = acc <= max(self.max_accel, src_acc)
             out.append(int(q.source_label) if dev <= self.trust_radius and plausible else None)
+        return out
+
+
+@dataclass
+class ProcessExpert:
+    """Relabels from the generating process (module docstring); the judgement, per query:
+
+    1. *Not human motion* (None): any sample's acceleration above `max_accel` [m/s^2], or a
+       speed above `max_speed` [m/s] (both from differences of the window samples, and never
+       below the source's own, which is recorded motion).
+    2. *Within trust* (`trust_radius` [m] of the source in every sample): the source label.
+    3. Else the process decides (`decide`), from the newest sample p and the velocity v over
+       the last `velocity_span` samples: the hand is *at block k* (|p - g_k| <= `near` [m],
+       g_k = block k + `grasp_offset`) -> k (arriving, closing the hand on it); it rests
+       (|v| <= `v_move` [m/s]) away from every block -> 0; it moves and heads for block k
+       (cosine between v and g_k - p >= `cos_reach`, the best present block by at least
+       `cos_margin` over the next) -> k; it moves and heads for no block (every cosine <
+       `cos_other`) -> 0; anything else: abstain (None).
+    4. A process label 0 for a reach source is an abstention: a reach often begins while the
+       hand still finishes the previous motion, so "heads for no block" cannot overrule it.
+
+    Windows are (n_samples, 1, 3) in the classifier's frame (a mirrored left hand comes with
+    mirrored objects, so the rule is the same for either hand).
+    """
+
+    n_classes: int
+    trust_radius: float = 0.01  # [m] deviation that keeps the source label as it is
+    max_accel: float = 20.0  # [m/s^2]
+    max_speed: float = 2.5  # [m/s]
+    grasp_offset: tuple[float, float, float] = (0.05, 0.0, 0.06)  # [m] wrist - block centre
+    near: float = 0.05  # [m]
+    v_move: float = 0.08  # [m/s] slower than this the hand is at rest
+    velocity_span: int = 2  # samples back for the velocity
+    cos_reach: float = 0.9
+    cos_margin: float = 0.05
+    cos_other: float = 0.5
+
+    def decide(self, window: FloatArray, objects: FloatArray, spacing: float) -> int | None:
+        """The process label of one window (steps 3 of the class docstring), None: unclear."""
+        w = np.asarray(window, dtype=float).reshape(window.shape[0], -1, 3)[:, 0]
+        span = min(self.velocity_span, w.shape[0] - 1)
+        p = w[-1]
+        v = (w[-1] - w[-1 - span]) / (span * spacing)
+        speed = float(np.linalg.norm(v))
+        obj = np.asarray(objects, dtype=float).reshape(-1, 3)
+        present = np.all(np.isfinite(obj), axis=1)
+        if not present.any():
+            return 0
+        g = obj + np.asarray(self.grasp_offset)
+        d = g - p
+        dist = np.where(present, np.linalg.norm(d, axis=1), np.inf)
+        k_near = int(np.argmin(dist))
+        if dist[k_near] <= self.near:
+            return k_near + 1
+        if speed <= self.v_move:
+            return 0
+        cos = np.where(present, (d @ v) / np.maximum(dist * speed, 1e-12), -np.inf)
+        order = np.argsort(-cos)
+        best = float(cos[order[0]])
+        second = float(cos[order[1]]) if present.sum() > 1 else -np.inf
+        if best >= self.cos_reach and best - second >= self.cos_margin:
+            return int(order[0]) + 1
+        if best < self.cos_other:
+            return 0
+        return None
+
+    def label(self, queries: Sequence[Query]) -> list[int | None]:
+        out: list[int | None] = []
+        for q in queries:
+            acc = max_acceleration(q.window, q.spacing)
+            speed = max_speed(q.window, q.spacing)
+            if acc > max(self.max_accel, max_acceleration(q.source, q.spacing)) or speed > max(
+                self.max_speed, max_speed(q.source, q.spacing)
+            ):
+                out.append(None)
+                continue
+            if float(np.max(np.abs(q.window - q.source))) <= self.trust_radius:
+                out.append(int(q.source_label))
+                continue
+            lab = self.decide(q.window, q.objects, q.spacing)
+            if lab is not None and (lab >= self.n_classes or (lab == 0 and q.source_label)):
+                lab = None
+            out.append(lab)
         return out
 
 

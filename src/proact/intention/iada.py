@@ -131,8 +131,9 @@ class TrainingSet:
     is_root: np.ndarray
 
     @classmethod
-    def initial(cls, d0: WindowSet) -> TrainingSet:
-        return cls(d0, np.ones(len(d0)), np.ones(len(d0), dtype=bool))
+    def initial(cls, d0: WindowSet, weight: np.ndarray | None = None) -> TrainingSet:
+        w = np.ones(len(d0)) if weight is None else np.asarray(weight, dtype=float)
+        return cls(d0, w, np.ones(len(d0), dtype=bool))
 
     def __len__(self) -> int:
         return len(self.windows)
@@ -267,12 +268,16 @@ def run_iada(
     gen: torch.Generator,
     validation: WindowSet | None = None,
     log: IADALog | None = None,
+    sample_weight: np.ndarray | None = None,
 ) -> IntentionClassifier:
-    """Run IADA (module docstring) on an initialised model; returns it trained."""
+    """Run IADA (module docstring) on an initialised model; returns it trained.
+
+    `sample_weight` (len(windows),): loss weights of D0 (default 1, e.g. the early-prediction
+    weights of `proact.intention.train.early_weights`)."""
     cfg = config.iada
     log = log if log is not None else IADALog()
-    fit(model, windows, cfg.base_method, config, gen)  # the model trained on D0
-    data = TrainingSet.initial(windows)
+    fit(model, windows, cfg.base_method, config, gen, sample_weight=sample_weight)  # on D0
+    data = TrainingSet.initial(windows, sample_weight)
     rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, (1,), generator=gen)))
     retrain = config.with_changes({"epochs": cfg.retrain_epochs})
     no_help = 0

@@ -6,7 +6,12 @@
 is NaN from its grasp until it is dropped back; inserted blocks stay NaN).
 
 `container_dataset(workers, n_trials, rng)` runs each worker for `n_trials` trials, each on a
-fresh random block layout (`proact.layout.sample_block_layout`).
+fresh random block layout (`proact.layout.sample_block_layout`). With `perceived=True` every
+trial's keypoints are what the closed loop's robot believes (`perceive_sequence`): the true
+keypoints pass the same simulated sensor (`proact.perception.SimulatedSensor`: 1 cm noise,
+latency, drops, occlusions, glitches) and the same people tracker / keypoint filter
+(`proact.perception.PeopleTracker`) as in every simulated episode, sampled each
+`CONTROL_DT` [s] tick, so that training and closed loop see the same kind of windows.
 """
 
 from __future__ import annotations
@@ -17,22 +22,29 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from proact.container import N_BLOCKS
-from proact.human.body import keypoint_index
+from proact.errors import ModelError
+from proact.human.body import KEYPOINTS, keypoint_index
 from proact.human.scene import WorkerStep
 from proact.intention.dataset import IntentionDataset, Sequence
 from proact.intention.features import FeatureSpec
+from proact.perception.multi import PeopleTracker, TrackerConfig
+from proact.perception.sources import SensorConfig, SimulatedSensor
 
 __all__ = [
     "CONTAINER_CLASSES",
+    "CONTROL_DT",
     "WRISTS",
     "container_dataset",
     "container_spec",
+    "perceive_sequence",
     "sequence_from_steps",
 ]
 
 FloatArray = NDArray[np.float64]
+N_KP = len(KEYPOINTS)
 CONTAINER_CLASSES: tuple[str, ...] = ("other", *(f"reach block {i}" for i in range(1, 13)))
 WRISTS: tuple[int, int] = (keypoint_index("r_wrist"), keypoint_index("l_wrist"))
+CONTROL_DT = 0.03  # [s] the simulator's control tick (`proact.sim.scenario.RatesConfig`)
 
 
 def container_spec() -> FeatureSpec:
@@ -83,14 +95,47 @@ def sequence_from_steps(
     return Sequence(times, kp, lab, ctx, group=group, layout=layout)
 
 
+def perceive_sequence(
+    seq: Sequence,
+    rng: np.random.Generator,
+    sensor: SensorConfig | None = None,
+    tracker: TrackerConfig | None = None,
+) -> Sequence:
+    """`seq` as the closed loop perceives it: same times, labels and context, keypoints
+    (T, 9, 3) [m, world frame] = the tracker's belief at each frame time (NaN: unknown).
+
+    Each frame's true keypoints go into a `SimulatedSensor(sensor)` (default: the scenario
+    default `SensorConfig()`, all draws from `rng`) at that frame's time, the frames that have
+    arrived by then into a `PeopleTracker(tracker)` (default: `TrackerConfig()`), and the
+    worker's keypoints are read at that time, as `proact.sim.system.FilteredPerception` does
+    every control tick. `seq.points` must hold all 9 keypoints.
+    """
+    pts = np.asarray(seq.points)
+    if pts.shape[1:] != (N_KP, 3):
+        raise ModelError(
+            f"perceive_sequence {seq.group!r}: needs all {N_KP} keypoints per frame, "
+            f"got points {pts.shape}"
+        )
+    cam = SimulatedSensor(sensor if sensor is not None else SensorConfig(), rng)
+    people = PeopleTracker(tracker if tracker is not None else TrackerConfig())
+    out = np.empty_like(pts)
+    for i, t in enumerate(seq.times.tolist()):
+        people.update_all(cam.observe(t, pts[i]))
+        out[i] = people.keypoints(t).position
+    return Sequence(seq.times, out, seq.labels, seq.context, group=seq.group, layout=seq.layout)
+
+
 def container_dataset(
     workers: Seq[object],
     n_trials: int,
     rng: np.random.Generator,
     names: Seq[str] | None = None,
     dt: float = 1.0 / 30.0,
+    perceived: bool = False,
 ) -> IntentionDataset:
-    """Roll out each worker (`WorkerParams`) `n_trials` times on fresh layouts."""
+    """Roll out each worker (`WorkerParams`) `n_trials` times on fresh layouts, `dt` [s] per
+    frame; `perceived`: through the simulated sensor and filter (`perceive_sequence`, its
+    draws from `rng` after each rollout's)."""
     from proact.human.worker import SimulatedWorker, WorkerParams
     from proact.layout import sample_block_layout
     from proact.sim.ideal import standalone_rollout
@@ -102,9 +147,8 @@ def container_dataset(
         for k in range(n_trials):
             layout = sample_block_layout(rng)
             steps = standalone_rollout(SimulatedWorker(params), layout, rng, dt=dt)
-            seqs.append(
-                sequence_from_steps(
-                    steps, layout, dt, group=f"{name}/trial{k}", layout=f"{name}/layout{k}"
-                )
+            seq = sequence_from_steps(
+                steps, layout, dt, group=f"{name}/trial{k}", layout=f"{name}/layout{k}"
             )
+            seqs.append(perceive_sequence(seq, rng) if perceived else seq)
     return IntentionDataset(tuple(seqs), CONTAINER_CLASSES)

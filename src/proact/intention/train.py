@@ -19,11 +19,12 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, get_args
 
+import numpy as np
 import torch
 
 from proact.errors import ConfigError
 from proact.intention.config import Method, TrainConfig
-from proact.intention.dataset import IntentionDataset
+from proact.intention.dataset import IntentionDataset, WindowSet
 from proact.intention.fit import default_spec, fit, new_model
 from proact.intention.iada import IADALog, run_iada
 from proact.intention.model import IntentionClassifier
@@ -31,7 +32,7 @@ from proact.intention.model import IntentionClassifier
 if TYPE_CHECKING:
     from proact.intention.experts import Expert
 
-__all__ = ["train"]
+__all__ = ["early_weights", "train"]
 
 
 def train(
@@ -56,6 +57,7 @@ def train(
         raise ConfigError("train: method 'iada' needs an expert (proact.intention.experts)")
     spec = cfg.features or default_spec(dataset)
     windows = dataset.windows(spec, cfg.stride)
+    weight = early_weights(dataset, windows, cfg.early_weight)
     gen = torch.Generator().manual_seed(int(seed))
     model = new_model(dataset, cfg, windows, gen)
     model.training["method"] = method
@@ -63,5 +65,19 @@ def train(
     if method == "iada":
         assert expert is not None
         val = None if validation is None else validation.windows(spec, cfg.stride)
-        return run_iada(model, windows, expert, cfg, gen, validation=val, log=log)
-    return fit(model, windows, method, cfg, gen)
+        return run_iada(
+            model, windows, expert, cfg, gen, validation=val, log=log, sample_weight=weight
+        )
+    return fit(model, windows, method, cfg, gen, sample_weight=weight)
+
+
+def early_weights(
+    dataset: IntentionDataset, windows: WindowSet, early_weight: float
+) -> np.ndarray | None:
+    """Per-window loss weights (m,) of the early-prediction objective (`TrainConfig.
+    early_weight`): 1 + early_weight * (1 - phase) for reach windows, 1 otherwise; None when
+    early_weight is 0 (every weight 1)."""
+    if early_weight == 0:
+        return None
+    phase = dataset.reach_phase(windows)
+    return np.where(np.isnan(phase), 1.0, 1.0 + early_weight * (1.0 - np.nan_to_num(phase)))
