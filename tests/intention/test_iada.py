@@ -144,3 +144,32 @@ def test_iada_never_imports_the_train_dispatcher() -> None:
 def test_base_method_is_plain_or_noise() -> None:
     with pytest.raises(ConfigError, match="base_method"):
         config_from_mapping({"iada": {"base_method": "pgd"}}, TrainConfig, source="t.yaml")
+
+
+def test_iada_takes_relabelled_points_and_early_weights(syn_train: IntentionDataset) -> None:
+    """With an expert that relabels (`ProcessExpert`), IADA adds the points under the
+    expert's label, which may differ from the root's (counted in the log); with early
+    weights it still runs, starting from those weights on D0 (same seed, other weights:
+    another model)."""
+    from proact.intention.experts import ProcessExpert
+
+    pairs: list[tuple[int, int | None]] = []
+
+    class Recorder(ProcessExpert):
+        def label(self, queries: Sequence[Query]) -> list[int | None]:
+            out = super().label(queries)
+            pairs.extend((q.source_label, a) for q, a in zip(queries, out, strict=True))
+            return out
+
+    expert = Recorder(4, grasp_offset=(0.0, 0.0, 0.03))
+    log = IADALog()
+    c = cfg(iterations=1, eps_max=0.1, attack_factor=3.0).with_changes({"early_weight": 2.0})
+    a = train(syn_train, "iada", expert=expert, seed=0, config=c, log=log)
+    accepted = [(s, x) for s, x in pairs if x is not None]
+    assert accepted and log.iterations[0].n_accepted == len(accepted)
+    assert log.iterations[0].n_relabelled == sum(s != x for s, x in accepted)
+    b = train(syn_train, "iada", expert=expert, seed=0, config=c.with_changes({"early_weight": 0}))
+    assert not np.array_equal(
+        a.predict_proba_batch(np.zeros((1, 18)), np.zeros((1, 3, 3)), np.ones((1, 3), bool)),
+        b.predict_proba_batch(np.zeros((1, 18)), np.zeros((1, 3, 3)), np.ones((1, 3), bool)),
+    )

@@ -9,6 +9,17 @@ lead time, false alarms on "other" frames, the same on a copy of the test set wi
 keypoint noise (perception noise), mean verified radius on test windows, and the
 false-alarm rate on the recorded real motion (`../shared/data/human_assembly_data`, if present).
 
+With `perceived` (default) every train and test trial passes the closed loop's simulated sensor
+and people tracker (`proact.intention.task_data.perceive_sequence`), so offline figures are
+on the windows the robot really sees. "early acc" is the mean decision accuracy after 10-50 %
+of a reach (`accuracy_vs_fraction`). IADA's expert is `expert` ("process": `ProcessExpert`,
+which relabels; "simulated": `SimulatedExpert`, which only confirms or rejects). With
+`closed_loop_workers` > 0 each trained model also drives the proactive system (`table1`
+preset) for that many workers of population `closed_loop_population_seed` (0: evaluation
+workers; 1000: tuning) on layout seed `closed_loop_layout_seed + i`: reach recall (share of
+reaches whose decision just before the grasp is right), reach-tick accuracy, mean lead [s]
+and task time [s] (`proact.sim.metrics.summarize`).
+
     python -m proact.experiments.intention --out results/intention [--quick] [--config FILE]
     proact study intention [--quick]
 
@@ -23,7 +34,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, Literal, cast
 
 import numpy as np
 from pydantic import Field
@@ -35,12 +46,13 @@ from proact.experiments.study import Option, Sizes, Study
 from proact.intention.config import IADAConfig, Method, TrainConfig
 from proact.intention.dataset import IntentionDataset, Sequence
 from proact.intention.evaluate import FRACTIONS, EvalResult, Predictor, evaluate
-from proact.intention.experts import SimulatedExpert
+from proact.intention.experts import Expert, ProcessExpert, SimulatedExpert
 from proact.intention.goal_inference import GoalInference, GoalInferenceConfig
 from proact.intention.iada import IADALog, verified_radii
 from proact.intention.model import IntentionClassifier
 from proact.intention.task_data import WRISTS, container_dataset, container_spec
 from proact.intention.train import train
+from proact.intention.train_default import default_config
 
 __all__ = [
     "STUDY",
@@ -57,19 +69,23 @@ METHODS = ("plain", "noise", "pgd", "iada", "goal_inference")
 
 
 class IntentionStudyConfig(Config):
-    seed: int = 0  # data seed (workers, layouts, rollouts)
+    seed: int = 1000  # data seed (workers, layouts, rollouts): the tuning stream
     train_seeds: tuple[int, ...] = (0,)  # training seeds; metrics are averaged over them
     regimes: tuple[tuple[int, int], ...] = ((2, 2), (1, 1))  # (train workers, trials each)
     n_test_workers: int = Field(5, ge=1)  # the first ones are the demonstrators
     n_test_trials: int = Field(2, ge=1)
     methods: tuple[str, ...] = METHODS
-    train: TrainConfig = Field(
-        default_factory=lambda: TrainConfig(features=container_spec(), epochs=40, stride=2)
-    )
+    train: TrainConfig = Field(default_factory=default_config)
     test_noise_sd: float = Field(0.01, ge=0)  # [m] keypoint noise of the "noisy" test copy
     expert_trust_radius: float = Field(0.03, gt=0)  # [m] SimulatedExpert
     radius_windows: int = Field(300, ge=0)  # test windows for the mean verified radius
     radius_eps_max: float = Field(0.06, gt=0)  # [m]
+    perceived: bool = True  # train and test windows through the simulated sensor + tracker
+    dt: float = Field(0.03, gt=0)  # [s] frame period of the rollouts (the control tick)
+    expert: Literal["process", "simulated"] = "process"  # IADA's expert
+    closed_loop_workers: int = Field(0, ge=0)  # proactive episodes per trained model
+    closed_loop_population_seed: int = 0  # 0: evaluation workers; 1000: tuning workers
+    closed_loop_layout_seed: int = 0  # layout seed of closed-loop worker i: this + i
     recorded_dir: str | None = None  # None: proact.experiments.common.data_dir(), if present
     recorded_neck: tuple[float, float, float] = (1.30, 0.0, 0.52)  # [m] worker's neck
     goal_inference: GoalInferenceConfig = Field(
@@ -92,6 +108,22 @@ class MethodRun:
     false_alarm_recorded: float  # share of recorded frames with a reach decision (NaN: no data)
     fires_per_min_recorded: float  # [1/min] reach onsets on the recorded motion
     train_s: float  # [s] wall time of the training
+    closed_loop: ClosedLoop | None = None  # None: not run
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """The proactive system driven by one predictor, over the closed-loop workers."""
+
+    recall: float  # share of reaches whose decision at the grasp is right
+    tick_accuracy: float  # mean over episodes of the share of reach ticks decided right
+    lead_mean_s: float  # [s] mean over recognised reaches of the lead before the grasp
+    task_time_s: float  # [s] mean task time
+    completed: float  # share of episodes completed
+
+
+def _nan_if_none(c: ClosedLoop | None, key: str) -> float:
+    return float("nan") if c is None else float(getattr(c, key))
 
 
 # The metrics of a table row: key -> its value in one run (averaged over the training seeds).
@@ -109,7 +141,53 @@ METRICS: tuple[tuple[str, Callable[[MethodRun], float]], ...] = (
     ("false_alarm_recorded", lambda r: r.false_alarm_recorded),
     ("fires_per_min_recorded", lambda r: r.fires_per_min_recorded),
     ("train_s", lambda r: r.train_s),
+    ("early_acc", lambda r: _early(r.all)),
+    ("early_acc_noisy", lambda r: _early(r.noisy)),
+    ("cl_recall", lambda r: _nan_if_none(r.closed_loop, "recall")),
+    ("cl_tick_acc", lambda r: _nan_if_none(r.closed_loop, "tick_accuracy")),
+    ("cl_lead_mean_s", lambda r: _nan_if_none(r.closed_loop, "lead_mean_s")),
+    ("cl_task_time_s", lambda r: _nan_if_none(r.closed_loop, "task_time_s")),
 )
+
+EARLY_FRACTIONS = (0.1, 0.2, 0.3, 0.4, 0.5)  # "early": the first half of a reach
+
+
+def _early(r: EvalResult) -> float:
+    """Mean decision accuracy after 10, 20, .. 50 % of a reach was observed."""
+    return float(np.mean([r.accuracy_vs_fraction[f] for f in EARLY_FRACTIONS]))
+
+
+def closed_loop(model: Path | None, config: IntentionStudyConfig) -> ClosedLoop:
+    """Run the proactive `table1` episode of each closed-loop worker with the classifier at
+    `model` (None: the shipped one); episode seed i for worker i."""
+    from proact.sim.episode import run_episode
+    from proact.sim.metrics import summarize
+    from proact.sim.scenario import Scenario, vary
+
+    rows = []
+    for i in range(config.closed_loop_workers):
+        ch: dict[str, Any] = {
+            "system": "proactive",
+            "worker": {
+                "model": "population",
+                "index": i,
+                "population_seed": config.closed_loop_population_seed,
+            },
+            "layout": {"seed": config.closed_loop_layout_seed + i},
+        }
+        if model is not None:
+            ch["intention_model"] = str(model)
+        rows.append(summarize(run_episode(scenario=vary(Scenario.preset("table1"), ch), seed=i)))
+    n_reach = sum(int(r["reaches"]) for r in rows)
+    leads = [r["lead_time_mean"] * r["reaches_recognised"] for r in rows if r["reaches_recognised"]]
+    n_rec = sum(int(r["reaches_recognised"]) for r in rows)
+    return ClosedLoop(
+        recall=n_rec / max(n_reach, 1),
+        tick_accuracy=float(np.mean([r["prediction_accuracy_reach"] for r in rows])),
+        lead_mean_s=float(np.sum(leads) / n_rec) if n_rec else float("nan"),
+        task_time_s=float(np.mean([r["task_time"] for r in rows])),
+        completed=float(np.mean([bool(r["completed"]) for r in rows])),
+    )
 
 
 @dataclass(frozen=True)
@@ -207,10 +285,20 @@ def compare_methods(config: IntentionStudyConfig, out: Path) -> dict[str, Any]:
     names = [f"worker{i}" for i in range(len(workers))]
     t0 = time.perf_counter()
     train_pool = container_dataset(
-        workers[:n_train_max], max(k for _, k in config.regimes), rng, names=names
+        workers[:n_train_max],
+        max(k for _, k in config.regimes),
+        rng,
+        names=names,
+        dt=config.dt,
+        perceived=config.perceived,
     )
     test = container_dataset(
-        workers[: config.n_test_workers], config.n_test_trials, rng, names=names
+        workers[: config.n_test_workers],
+        config.n_test_trials,
+        rng,
+        names=names,
+        dt=config.dt,
+        perceived=config.perceived,
     )
     t_data = time.perf_counter() - t0
     rec_dir = Path(config.recorded_dir) if config.recorded_dir else data_dir()
@@ -266,7 +354,11 @@ def compare_methods(config: IntentionStudyConfig, out: Path) -> dict[str, Any]:
                     predictor = GoalInference(12, config.goal_inference)
                 else:
                     log = IADALog()
-                    expert = SimulatedExpert(13, trust_radius=config.expert_trust_radius)
+                    expert: Expert = (
+                        ProcessExpert(13)
+                        if config.expert == "process"
+                        else SimulatedExpert(13, trust_radius=config.expert_trust_radius)
+                    )
                     clf = train(
                         tr,
                         cast(Method, method),
@@ -288,6 +380,10 @@ def compare_methods(config: IntentionStudyConfig, out: Path) -> dict[str, Any]:
                 fa_rec, per_min = (
                     _decisions_on(predictor, recorded) if recorded else (float("nan"), float("nan"))
                 )
+                loop = None
+                if isinstance(predictor, IntentionClassifier) and config.closed_loop_workers:
+                    saved = predictor.save(out / "models" / f"{regime}_{method}_seed{seed}")
+                    loop = closed_loop(saved, config)
                 results.append(
                     MethodRun(
                         all=r_all,
@@ -297,6 +393,7 @@ def compare_methods(config: IntentionStudyConfig, out: Path) -> dict[str, Any]:
                         false_alarm_recorded=fa_rec,
                         fires_per_min_recorded=per_min,
                         train_s=t_train,
+                        closed_loop=loop,
                     )
                 )
             row = IntentionRow.of(regime, method, results)
@@ -337,10 +434,16 @@ _COLS = (
     ("final_acc_noisy", "final acc (1 cm noise)", "{:.1%}"),
     ("frame_acc_noisy", "frame acc (1 cm noise)", "{:.1%}"),
     ("lead_median_noisy_s", "median lead (noise) [s]", "{:.2f}"),
+    ("early_acc", "early acc (10-50 % of reach)", "{:.1%}"),
+    ("early_acc_noisy", "early acc (1 cm noise)", "{:.1%}"),
     ("mean_radius_m", "mean verified radius [mm]", "{:.1f}"),
     ("false_alarm_recorded", "false alarms (recorded)", "{:.1%}"),
     ("fires_per_min_recorded", "fires/min (recorded)", "{:.1f}"),
     ("train_s", "train [s]", "{:.0f}"),
+    ("cl_recall", "closed-loop reach recall", "{:.1%}"),
+    ("cl_tick_acc", "closed-loop reach-tick acc", "{:.1%}"),
+    ("cl_lead_mean_s", "closed-loop mean lead [s]", "{:.2f}"),
+    ("cl_task_time_s", "closed-loop task time [s]", "{:.1f}"),
 )
 
 

@@ -81,6 +81,7 @@ class IADAIteration:
     val_accuracy: float | None  # after retraining, on the validation windows if given
     mean_radius_after: float  # [m] same roots, after retraining
     stop_reason: str = ""
+    n_relabelled: int = 0  # accepted points the expert gave another label than the root's
 
 
 @dataclass
@@ -286,6 +287,10 @@ def run_iada(
         adversaries = attack_boundary(model, probe, cfg, gen)
         labels = ask_expert(expert, adversaries, data.windows, model.spec)
         n_before = len(data)
+        roots_y = data.windows.y[adversaries.root]
+        n_relabelled = sum(
+            a is not None and a != int(y) for a, y in zip(labels, roots_y, strict=True)
+        )
         data, n_accepted = augment(data, adversaries, labels, cfg, rng)
         if n_accepted:  # 5. retrain on the augmented set
             fit(model, data.windows, cfg.base_method, retrain, gen, sample_weight=data.weight)
@@ -307,6 +312,7 @@ def run_iada(
             val_accuracy=None if validation is None else _accuracy(model, validation),
             mean_radius_after=float(radius_after.mean()),
             stop_reason=_stop_reason(it, n_accepted, no_help, cfg),
+            n_relabelled=n_relabelled,
         )
         log.iterations.append(rec)
         _log.info("IADA %s", rec)

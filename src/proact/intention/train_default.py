@@ -1,15 +1,17 @@
 """Rebuild the default container-task classifier shipped in `proact/intention/data/`.
 
-    python -m proact.intention.train_default [--out DIR] [--seed N]
+    python -m proact.intention.train_default [--out DIR] [--seed N] [--method M]
 
 The paper's data regime: 2 simulated workers x 2 trials, each trial on its own random block
-layout (`proact.human.population`, data seed `--seed`). The method is PGD adversarial
-training by default (`--method`): in the intention study (`proact.experiments.intention`) it
-matched every other method on clean unseen workers and layouts (100 % final decisions,
-~1.1 s median lead) and was the most robust to 1 cm keypoint noise (97.5 % vs 37.5 % plain,
-50.8 % IADA) and on recorded real motion (2.9 % false-alarm frames vs 33 % plain). Writes
+layout (`proact.human.population`). The workers come from the *tuning* stream (data seed
+`TUNING_DATA_SEED + seed`, the stream of population_seed 1000), never from the evaluation
+population (population_seed 0). Every trial's keypoints pass the closed loop's simulated
+sensor and people tracker (`task_data.perceive_sequence`), so the network is trained on the
+kind of windows it sees in every simulated episode. The loss weighs the start of a reach up
+(`TrainConfig.early_weight`: early prediction). IADA's expert is `ProcessExpert` (it relabels
+from the generating process). See `DEFAULT_METHOD` for the shipped method and why. Writes
 `container_default.safetensors` and its JSON sidecar. Deterministic: the same seed gives the
-same file. About 2 minutes on one core (IADA: ~5).
+same file.
 """
 
 from __future__ import annotations
@@ -20,39 +22,64 @@ from pathlib import Path
 import numpy as np
 
 from proact.intention.config import Method, TrainConfig
-from proact.intention.experts import SimulatedExpert
+from proact.intention.dataset import IntentionDataset
+from proact.intention.experts import ProcessExpert
 from proact.intention.iada import IADALog
 from proact.intention.model import IntentionClassifier
-from proact.intention.task_data import CONTAINER_CLASSES, container_dataset, container_spec
+from proact.intention.task_data import (
+    CONTAINER_CLASSES,
+    CONTROL_DT,
+    container_dataset,
+    container_spec,
+)
 from proact.intention.train import train
 
-__all__ = ["DEFAULT_MODEL", "default_config", "load_default", "train_default"]
+__all__ = [
+    "DEFAULT_METHOD",
+    "DEFAULT_MODEL",
+    "TUNING_DATA_SEED",
+    "default_config",
+    "default_data",
+    "load_default",
+    "train_default",
+]
 
 DEFAULT_MODEL = Path(__file__).parent / "data" / "container_default.safetensors"
+TUNING_DATA_SEED = 1000  # the tuning population's seed: training never sees evaluation workers
+DEFAULT_METHOD: Method = "pgd"
 
 
 def default_config() -> TrainConfig:
     """The training configuration of the shipped model."""
-    return TrainConfig(features=container_spec(), epochs=40, stride=2)
+    return TrainConfig(features=container_spec(), epochs=40, stride=2, early_weight=1.0)
 
 
-def train_default(seed: int = 0, out: Path | None = None, method: Method = "pgd") -> Path:
-    """Train the default model and save it to `out` (default: the packaged file)."""
+def default_data(seed: int = 0) -> IntentionDataset:
+    """The shipped model's training data: 2 tuning workers x 2 trials, perceived, at the
+    control tick (`task_data.CONTROL_DT`), data seed TUNING_DATA_SEED + `seed`."""
     from proact.human.population import sample_population
 
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(TUNING_DATA_SEED + seed)
     workers = sample_population(2, rng)
-    data = container_dataset(workers, 2, rng)
+    return container_dataset(workers, 2, rng, dt=CONTROL_DT, perceived=True)
+
+
+def train_default(seed: int = 0, out: Path | None = None, method: Method = DEFAULT_METHOD) -> Path:
+    """Train the default model and save it to `out` (default: the packaged file)."""
+    data = default_data(seed)
     log = IADALog()
     clf = train(
         data,
         method,
-        expert=SimulatedExpert(len(CONTAINER_CLASSES)),
+        expert=ProcessExpert(len(CONTAINER_CLASSES)),
         seed=seed,
         config=default_config(),
         log=log,
     )
-    clf.training["data"] = f"2 simulated workers x 2 trials, data seed {seed}"
+    clf.training["data"] = (
+        f"2 simulated workers x 2 trials, perceived (sensor + tracker), "
+        f"data seed {TUNING_DATA_SEED + seed}"
+    )
     path = out if out is not None else DEFAULT_MODEL
     return clf.save(path)
 
@@ -66,7 +93,7 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=None, help="weights file (default: packaged)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--method", choices=["plain", "noise", "pgd", "iada"], default="pgd")
+    ap.add_argument("--method", choices=["plain", "noise", "pgd", "iada"], default=DEFAULT_METHOD)
     args = ap.parse_args(argv)
     print(train_default(args.seed, args.out, args.method))
 
