@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -21,25 +23,33 @@ def test_early_accuracy_is_the_mean_over_the_first_half_of_a_reach() -> None:
 
 
 @pytest.mark.slow
-def test_closed_loop_runs_the_proactive_system_with_the_model() -> None:
-    """One tuning worker with the shipped model: the episode completes and every figure is a
-    share or a duration of the right size (the same numbers as `summarize` of that episode)."""
-    from proact.sim.episode import run_episode
+def test_closed_loop_runs_the_proactive_system_with_the_model(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """One tuning worker with the shipped model: the episode is the proactive `table1` one of
+    that worker and layout, it completes, and the figures are `summarize`'s of that episode."""
+    import proact.sim.episode as episode
     from proact.sim.metrics import summarize
-    from proact.sim.scenario import Scenario, vary
 
+    runs = []
+    real = episode.run_episode
+
+    def spy(**kw: Any) -> Any:
+        log = real(**kw)
+        runs.append((kw["scenario"], log))
+        return log
+
+    monkeypatch.setattr(episode, "run_episode", spy)
     cfg = IntentionStudyConfig(
         closed_loop_workers=1, closed_loop_population_seed=1000, closed_loop_layout_seed=9000
     )
     c = closed_loop(None, cfg)
-    s = vary(
-        Scenario.preset("table1"),
-        {
-            "worker": {"model": "population", "index": 0, "population_seed": 1000},
-            "layout": {"seed": 9000},
-        },
-    )
-    ref = summarize(run_episode(scenario=s, seed=0))
+    assert len(runs) == 1
+    sc, log = runs[0]
+    assert sc.system == "proactive" and sc.intention_model is None
+    assert (sc.worker.model, sc.worker.index, sc.worker.population_seed) == ("population", 0, 1000)
+    assert sc.layout.seed == 9000
+    ref = summarize(log)
     assert c.completed == 1.0
     assert c.recall == ref["reaches_recognised"] / ref["reaches"]
     assert c.tick_accuracy == ref["prediction_accuracy_reach"]

@@ -7,9 +7,13 @@ layout (`proact.human.population`). The workers come from the *tuning* stream (d
 `TUNING_DATA_SEED + seed`, the stream of population_seed 1000), never from the evaluation
 population (population_seed 0). Every trial's keypoints pass the closed loop's simulated
 sensor and people tracker (`task_data.perceive_sequence`), so the network is trained on the
-kind of windows it sees in every simulated episode. The loss weighs the start of a reach up
-(`TrainConfig.early_weight`: early prediction). IADA's expert is `ProcessExpert` (it relabels
-from the generating process). See `DEFAULT_METHOD` for the shipped method and why. Writes
+kind of windows it sees in every simulated episode. IADA's expert (`--method iada`) is
+`ProcessExpert` (it relabels from the generating process). The method is PGD adversarial
+training (`DEFAULT_METHOD`): measured on tuning workers (population_seed 1000, layouts 9000+),
+IADA with the relabelling expert did not beat it (closed-loop reach recall 0.875 vs 0.917,
+mean lead 0.72 vs 0.87 s, offline final decisions 81 % vs 92 %), so the paper's rule "ship
+IADA if it is better" keeps PGD. The early-prediction weight (`TrainConfig.early_weight`) is
+off in the recipe (it was not measured to help in time). Writes
 `container_default.safetensors` and its JSON sidecar. Deterministic: the same seed gives the
 same file.
 """
@@ -51,7 +55,7 @@ DEFAULT_METHOD: Method = "pgd"
 
 def default_config() -> TrainConfig:
     """The training configuration of the shipped model."""
-    return TrainConfig(features=container_spec(), epochs=40, stride=2, early_weight=1.0)
+    return TrainConfig(features=container_spec(), epochs=40, stride=2)
 
 
 def default_data(seed: int = 0) -> IntentionDataset:
