@@ -81,6 +81,7 @@ class IADAIteration:
     val_accuracy: float | None  # after retraining, on the validation windows if given
     mean_radius_after: float  # [m] same roots, after retraining
     stop_reason: str = ""
+    n_relabelled: int = 0  # accepted points the expert gave another label than the root's
 
 
 @dataclass
@@ -131,8 +132,9 @@ class TrainingSet:
     is_root: np.ndarray
 
     @classmethod
-    def initial(cls, d0: WindowSet) -> TrainingSet:
-        return cls(d0, np.ones(len(d0)), np.ones(len(d0), dtype=bool))
+    def initial(cls, d0: WindowSet, weight: np.ndarray | None = None) -> TrainingSet:
+        w = np.ones(len(d0)) if weight is None else np.asarray(weight, dtype=float)
+        return cls(d0, w, np.ones(len(d0), dtype=bool))
 
     def __len__(self) -> int:
         return len(self.windows)
@@ -267,12 +269,16 @@ def run_iada(
     gen: torch.Generator,
     validation: WindowSet | None = None,
     log: IADALog | None = None,
+    sample_weight: np.ndarray | None = None,
 ) -> IntentionClassifier:
-    """Run IADA (module docstring) on an initialised model; returns it trained."""
+    """Run IADA (module docstring) on an initialised model; returns it trained.
+
+    `sample_weight` (len(windows),): loss weights of D0 (default 1, e.g. the early-prediction
+    weights of `proact.intention.train.early_weights`)."""
     cfg = config.iada
     log = log if log is not None else IADALog()
-    fit(model, windows, cfg.base_method, config, gen)  # the model trained on D0
-    data = TrainingSet.initial(windows)
+    fit(model, windows, cfg.base_method, config, gen, sample_weight=sample_weight)  # on D0
+    data = TrainingSet.initial(windows, sample_weight)
     rng = np.random.default_rng(int(torch.randint(0, 2**31 - 1, (1,), generator=gen)))
     retrain = config.with_changes({"epochs": cfg.retrain_epochs})
     no_help = 0
@@ -281,6 +287,10 @@ def run_iada(
         adversaries = attack_boundary(model, probe, cfg, gen)
         labels = ask_expert(expert, adversaries, data.windows, model.spec)
         n_before = len(data)
+        roots_y = data.windows.y[adversaries.root]
+        n_relabelled = sum(
+            a is not None and a != int(y) for a, y in zip(labels, roots_y, strict=True)
+        )
         data, n_accepted = augment(data, adversaries, labels, cfg, rng)
         if n_accepted:  # 5. retrain on the augmented set
             fit(model, data.windows, cfg.base_method, retrain, gen, sample_weight=data.weight)
@@ -302,6 +312,7 @@ def run_iada(
             val_accuracy=None if validation is None else _accuracy(model, validation),
             mean_radius_after=float(radius_after.mean()),
             stop_reason=_stop_reason(it, n_accepted, no_help, cfg),
+            n_relabelled=n_relabelled,
         )
         log.iterations.append(rec)
         _log.info("IADA %s", rec)
