@@ -138,6 +138,7 @@ from proact.environment import (
     robot_environment,
 )
 from proact.errors import ConfigError
+from proact.geometry import Capsules
 from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
 from proact.robot.model import Robot
@@ -151,12 +152,13 @@ __all__ = [
     "SolveResult",
     "hazard_rows",
     "solve_projection",
+    "split_per_end",
 ]
 
 FloatArray = NDArray[np.float64]
 
 _GRAD_EPS = 1e-9  # rows with a smaller gradient norm have no control authority
-ROW_INDEX, ROW_APPROACH, ROW_ENVIRONMENT = 0, 1, 2  # `SSAProblem.kind`
+ROW_INDEX, ROW_APPROACH, ROW_ENVIRONMENT, ROW_HOLD = 0, 1, 2, 3  # `SSAProblem.kind`
 TABLE, FLOOR = -1, -2  # `SSAProblem.rows[:, 1]` of an environment row
 
 
@@ -230,6 +232,26 @@ class RobustSSAConfig(SSAConfig):
     # [m/s] no human point approaches faster than this (the speed envelope of the estimate's
     # contract); None: only the estimate's velocity bound limits it
     v_h_max: float | None = Field(None, gt=0.0)
+    # How the human's unseen speed (the velocity bound) enters ("Unseen speed" in the module
+    # docstring): "retreat" puts it in the index and its rows (the worst case must decrease,
+    # which asks the arm to outrun a person who might be moving); "hold" keeps the index and
+    # its decrease rows on the estimated velocity (with the position bound) and turns the
+    # worst case over the velocity bound into "do not close in": wherever the index with the
+    # velocity bound is >= 0, the robot witness point's approach speed toward the part must
+    # not grow and decays at `hold_deceleration` [m/s^2] per step.
+    unseen_speed: Literal["retreat", "hold"] = "retreat"
+    # With "hold": whether the bound layer also keeps its decrease rows (on the estimated
+    # velocity); False: it only gives "do not close in" rows (use with `nominal_layer`, whose
+    # rows on the centres then do the retreating, as in plain SSA)
+    hold_decrease: bool = True
+    hold_deceleration: float = Field(1.0, gt=0.0)  # [m/s^2]
+    # Per-end position bounds (`HumanEstimate.bound_a`, `bound_b`): a part whose two ends' bounds
+    # differ by more than `per_end_step` [m] is covered by up to `per_end_pieces` sub-capsules
+    # (`split_per_end`) instead of one capsule with the larger bound. No effect on an estimate
+    # without per-end bounds.
+    per_end_bounds: bool = True
+    per_end_step: float = Field(0.05, gt=0.0)  # [m]
+    per_end_pieces: int = Field(4, ge=1, le=16)
 
 
 class SSAProblem(NamedTuple):
@@ -238,8 +260,9 @@ class SSAProblem(NamedTuple):
     `rows` (k, 2) holds (robot capsule, human capsule) per row (`TABLE` / `FLOOR` in place of
     the human capsule for an environment row), `kind` (k,) `ROW_INDEX` (0) for a human
     safety-index row, `ROW_APPROACH` (1) for an approach-speed row, `ROW_ENVIRONMENT` (2) for
-    a table/floor row; `pairs` is the evaluation against every human capsule of the estimate,
-    `avoid` the indices of the avoided ones and `phi` (n, len(avoid)) their index.
+    a table/floor row, `ROW_HOLD` (3) for robust SSA's "do not close in" row; `pairs` is the
+    evaluation against every human capsule of the estimate, `avoid` the indices of the avoided
+    ones and `phi` (n, len(avoid)) their index.
     `authority` (k,) [m/s^2] is the largest acceleration the arm can give a row's witness point
     along its normal within |u| <= a_max (inf for approach rows), `hazard` (k,) marks the rows
     the solver drops and reports (`hazard_rows`), `environment` the table/floor heights (None
@@ -525,6 +548,14 @@ class SSA(SafetyFilter):
                 for terms in layers:
                     if terms is not layers[0]:
                         phi = np.maximum(phi, terms.phi)
+                    if terms.hold_phi is not None:
+                        hold = self._hold_rows(terms, everything, av, state.dq, dt)
+                        if hold is not None:
+                            G_parts.append(hold[0])
+                            h_parts.append(hold[1])
+                            rows.append(hold[2])
+                            kinds.append(np.full(hold[2].shape[0], ROW_HOLD, dtype=np.intp))
+                            auth.append(hold[3])
                     cand = terms.phi >= -cfg.activation_margin
                     if not cand.any():
                         continue
@@ -579,6 +610,35 @@ class SSA(SafetyFilter):
             G, h, r, kd, au, _ = self._no_rows
         hz = hazard_rows(G, h, au, self._a_cap, cfg.min_authority, cfg.tol)
         return SSAProblem(G, h, lo, hi, r, kd, everything, av, phi, au, hz, env)
+
+    def _hold_rows(
+        self,
+        terms: _IndexTerms,
+        pairs: PairState,
+        av: NDArray[np.intp],
+        dq: FloatArray,
+        dt: float,
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.intp], FloatArray] | None:
+        """(G, h, rows, authority) of the "do not close in" rows of the pairs with
+        `terms.hold_phi` (n, len(av)) >= 0, or None when there is none.
+
+        With v = -g . dq [m/s] the robot witness point's approach speed toward the part
+        (g = dD/dq at the centres), the row asks  -g . (dq + u dt) <= max(0, v - a_b dt),
+        a_b = `hold_deceleration`: an approaching point slows by a_b dt per step (or stops),
+        a point at rest or moving away may not start approaching. The human's own motion is not
+        in the row (nothing the arm does outruns a person; ISO/TS 15066 asks the robot to be
+        stopped when the person arrives, `proact.control.separation`).
+        """
+        assert terms.hold_phi is not None and terms.hold_deceleration is not None
+        ii, jj = np.nonzero(terms.hold_phi >= 0.0)
+        if ii.size == 0:
+            return None
+        a_b = terms.hold_deceleration
+        avj = av[jj]
+        g = pairs.grad[ii, avj]
+        gdq = g @ dq
+        h = gdq + np.maximum(0.0, -gdq - a_b * dt)
+        return -dt * g, h, _row_pairs(ii, avj), np.abs(g) @ self._a_cap
 
     def _near_environment(self, state: RobotState, env_cfg: EnvironmentConfig) -> bool:
         """False when no table/floor row can be a candidate (a cheap screen on the lowest
@@ -725,6 +785,61 @@ class SSA(SafetyFilter):
         return self.robot.capsule_names[i], names[j] if names is not None else str(j)
 
 
+def split_per_end(human: HumanEstimate, step: float = 0.05, max_pieces: int = 4) -> HumanEstimate:
+    """The estimate with each part whose per-end bounds differ cut into sub-capsules.
+
+    With end bounds e_a, e_b [m] (`HumanEstimate.bound_a`, `bound_b`; `pos_bound` where None)
+    the true axis point at parameter t lies within e(t) = (1 - t) e_a + t e_b of the estimated
+    one (convexity), so the true part lies in the tapered capsule of radius r + e(t). A part
+    with |e_a - e_b| > `step` is cut at t_i = i / k, k = min(ceil(|e_a - e_b| / step),
+    `max_pieces`), into k capsules from C(t_i) to C(t_{i+1}) with bound max(e(t_i), e(t_{i+1}))
+    each: together they contain the tapered capsule (at most |e_a - e_b| / k wider), and so the
+    truth. End velocities are interpolated the same way (exact: a capsule's velocity field is
+    linear along its axis); `vel_bound` is kept per part. Names and people repeat per piece.
+    Returns `human` itself when it has no per-end bounds or no part needs cutting; the result
+    has no per-end bounds (its `pos_bound` is per piece).
+    """
+    if (human.bound_a is None and human.bound_b is None) or not human.valid:
+        return human
+    caps = human.capsules
+    n = len(caps)
+    ea = human.pos_bound if human.bound_a is None else human.bound_a
+    eb = human.pos_bound if human.bound_b is None else human.bound_b
+    k = np.where(
+        np.abs(ea - eb) > step,
+        np.minimum(np.ceil(np.abs(ea - eb) / step), max_pieces),
+        1,
+    ).astype(np.intp)
+    if (k == 1).all():
+        return HumanEstimate(
+            caps, human.vel_a, human.vel_b, human.pos_bound, human.vel_bound, human.valid,
+            human.stamp, human.age, lost=human.lost, person=human.person,
+        )  # fmt: skip
+    src = np.repeat(np.arange(n), k)
+    first = np.repeat(np.cumsum(k) - k, k)
+    i = np.arange(src.size) - first
+    t0 = i / k[src]
+    t1 = (i + 1) / k[src]
+    A, B = caps.a[src], caps.b[src]
+    va, vb = human.vel_a[src], human.vel_b[src]
+    e0 = (1 - t0) * ea[src] + t0 * eb[src]
+    e1 = (1 - t1) * ea[src] + t1 * eb[src]
+    names = None if caps.names is None else tuple(caps.names[j] for j in src)
+    assert human.person is not None
+    return HumanEstimate(
+        Capsules(A + t0[:, None] * (B - A), A + t1[:, None] * (B - A), caps.radius[src], names),
+        va + t0[:, None] * (vb - va),
+        va + t1[:, None] * (vb - va),
+        np.maximum(e0, e1),
+        human.vel_bound[src],
+        human.valid,
+        human.stamp,
+        human.age,
+        lost=human.lost,
+        person=human.person[src],
+    )
+
+
 class RobustSSA(SSA):
     """SSA whose rows hold for the worst case over the estimate's bounds (module docstring)."""
 
@@ -739,6 +854,22 @@ class RobustSSA(SSA):
     @staticmethod
     def _default_config() -> SSAConfig:
         return RobustSSAConfig()
+
+    def _per_end(self, human: HumanEstimate) -> HumanEstimate:
+        cfg = self.config
+        if not cfg.per_end_bounds:
+            return human
+        return split_per_end(human, cfg.per_end_step, cfg.per_end_pieces)
+
+    def build(self, state: RobotState, human: HumanEstimate, dt: float) -> SSAProblem:
+        """`SSA.build` on the estimate cut per end (`split_per_end`, with `per_end_bounds`):
+        `rows`, `pairs` and `avoid` then index the pieces."""
+        return super().build(state, self._per_end(human), dt)
+
+    def _filter(
+        self, state: RobotState, human: HumanEstimate, u_nominal: FloatArray, dt: float
+    ) -> tuple[FloatArray, FilterInfo]:
+        return super()._filter(state, self._per_end(human), u_nominal, dt)
 
     def _index_layers(
         self,
@@ -796,6 +927,7 @@ class RobustSSA(SSA):
         if float(phi_ub.max()) < -cfg.activation_margin:
             return _IndexTerms(phi_ub, D_lo, D_lo, phi_ub, phi_ub, None, lam)  # no row
         sub = pairs.columns(av)
+        spin = capsule_spin(geo, dq) if cfg.exact_spin else None
         rt = robust_terms(
             sub,
             dq,
@@ -805,21 +937,44 @@ class RobustSSA(SSA):
             human.vel_bound[av],
             cfg.r_min,
             vr[:, av],
-            spin=capsule_spin(geo, dq) if cfg.exact_spin else None,
+            spin=spin,
             v_h_max=cfg.v_h_max,
         )
         D_lo = np.maximum(rt.D_lo, 0.0)
         D_hi = np.maximum(rt.D_hi, 0.0)
         phi = d2 - D_lo**2 - lam * rt.Ddot_lo
-        cut = rt.drift_margin + cfg.a_h_max
-        return _IndexTerms(phi, D_lo, D_hi, rt.Ddot_lo, rt.Ddot_hi, cut, lam)
+        if cfg.unseen_speed == "retreat":
+            cut = rt.drift_margin + cfg.a_h_max
+            return _IndexTerms(phi, D_lo, D_hi, rt.Ddot_lo, rt.Ddot_hi, cut, lam)
+        # "hold": the index and its rows on the estimated velocity (the position bound kept);
+        # the worst case over the velocity bound only says "do not close in".
+        est = robust_terms(
+            sub,
+            dq,
+            human.vel_a[av],
+            human.vel_b[av],
+            human.pos_bound[av],
+            np.zeros(av.size),
+            cfg.r_min,
+            vr[:, av],
+            spin=spin,
+            v_h_max=cfg.v_h_max,
+        )
+        phi_est = d2 - D_lo**2 - lam * est.Ddot_lo
+        if not cfg.hold_decrease:
+            phi_est = np.full_like(phi, -np.inf)  # no decrease rows from this layer
+        cut = est.drift_margin + cfg.a_h_max
+        return _IndexTerms(
+            phi_est, D_lo, D_hi, est.Ddot_lo, est.Ddot_hi, cut, lam, phi, cfg.hold_deceleration
+        )
 
 
 class _IndexTerms(NamedTuple):
     """One layer of a filter's safety index over the avoided pairs (n, m_avoided): phi, the
     bounds its rows take their worst -2 D Ddot from (the four corners of [D_lo, D_hi] x
-    [Ddot_lo, Ddot_hi]; for plain SSA both ends coincide), the drift reduction (None: zero)
-    and the layer's lambda [m s]."""
+    [Ddot_lo, Ddot_hi]; for plain SSA both ends coincide), the drift reduction (None: zero),
+    the layer's lambda [m s] and, for robust SSA's "hold" reading of the unseen speed, the
+    index with the velocity bound whose non-negative pairs get "do not close in" rows."""
 
     phi: FloatArray
     D_lo: FloatArray
@@ -828,6 +983,8 @@ class _IndexTerms(NamedTuple):
     Ddot_hi: FloatArray
     drift_cut: FloatArray | None
     lam: float
+    hold_phi: FloatArray | None = None  # (n, m_avoided) [m^2]: "do not close in" where >= 0
+    hold_deceleration: float | None = None  # [m/s^2] of those rows
 
 
 def _worst_2DDdot(terms: _IndexTerms, ii: NDArray[np.intp], jj: NDArray[np.intp]) -> FloatArray:

@@ -88,6 +88,12 @@ class HumanEstimate:
     safe_b: FloatArray | None = None  # (n, 3) [m]; None: capsules.b
     lost: bool | None = None  # no data for longer than lost_after; None: `not valid`
     person: NDArray[np.intp] | None = None  # (n,) person of each capsule; None: all 0
+    # (n,) [m] per-end position bounds around safe_a, resp. safe_b (each <= pos_bound, which
+    # stays the bound of both ends); None: pos_bound for that end. A true axis point
+    # a' + t (b' - a') then lies within (1 - t) bound_a + t bound_b of safe_a + t (safe_b -
+    # safe_a) (convexity), so the part lies in a tapered capsule (`proact.control.ssa`).
+    bound_a: FloatArray | None = None
+    bound_b: FloatArray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.capsules)
@@ -104,6 +110,13 @@ class HumanEstimate:
             object.__setattr__(self, "lost", not self.valid)
         p = np.zeros(n, np.intp) if self.person is None else np.asarray(self.person, np.intp)
         object.__setattr__(self, "person", p.reshape(n))
+        for name in ("bound_a", "bound_b"):
+            v = getattr(self, name)
+            if v is not None:
+                v = np.asarray(v, float).reshape(n)
+                if (v > self.pos_bound + 1e-12).any():
+                    raise PerceptionError(f"HumanEstimate: {name} exceeds pos_bound")
+                object.__setattr__(self, name, v)
 
     @property
     def n_people(self) -> int:
@@ -148,6 +161,8 @@ class HumanEstimate:
             self.age,
             lost=self.lost,
             person=self.person,
+            bound_a=self.bound_a,
+            bound_b=self.bound_b,
         )
 
     @classmethod
@@ -202,6 +217,8 @@ class HumanEstimate:
             None if same else self.safe_b[idx],
             self.lost,
             self.person[idx],
+            None if self.bound_a is None else self.bound_a[idx],
+            None if self.bound_b is None else self.bound_b[idx],
         )
 
 
@@ -222,6 +239,12 @@ def check_estimate(est: HumanEstimate, parts: tuple[str, ...] = PARTS) -> None:
         "pos_bound": est.pos_bound,
         "vel_bound": est.vel_bound,
     }
+    for name in ("bound_a", "bound_b"):
+        v = getattr(est, name)
+        if v is not None:
+            arrays[name] = v
+            if (v < 0).any():
+                problems.append(f"negative {name}")
     for name, arr in arrays.items():
         if arr is None or not np.isfinite(arr).all():
             problems.append(f"{name} is not finite")

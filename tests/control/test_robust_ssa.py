@@ -1,0 +1,238 @@
+"""Robust SSA's per-end bounds (`split_per_end`) and its "hold" reading of the unseen speed."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from proact.control import (
+    SSA,
+    NoFilter,
+    PDTracker,
+    RobotState,
+    RobustSSA,
+    RobustSSAConfig,
+    SSAConfig,
+)
+from proact.control.ssa import ROW_HOLD, ROW_INDEX, split_per_end
+from proact.errors import PerceptionError
+from proact.geometry import Capsules
+from proact.human.estimate import HumanEstimate
+from proact.human.safety_spec import SafetySpec
+from tests.control.scenes import (
+    Q_HOME,
+    avoided_distance,
+    container_robot,
+    estimate,
+    simulate,
+    worker_keypoints,
+)
+
+ROBOT = container_robot()
+SPEC = SafetySpec.default()
+DOF = ROBOT.dof
+
+
+def _seg_dist(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Reference: distance [m] from point p to segment a-b (projection, clamped)."""
+    d = b - a
+    L2 = float(d @ d)
+    t = 0.0 if L2 < 1e-18 else min(max(float((p - a) @ d) / L2, 0.0), 1.0)
+    return float(np.linalg.norm(p - (a + t * d)))
+
+
+def _per_end(caps: Capsules, ea: np.ndarray, eb: np.ndarray, vel: float = 0.0) -> HumanEstimate:
+    n = len(caps)
+    v = np.full((n, 3), vel)
+    return HumanEstimate(
+        caps, v, v.copy(), np.maximum(ea, eb), np.full(n, 0.1), True, 0.0, 0.0,
+        bound_a=ea, bound_b=eb,
+    )  # fmt: skip
+
+
+# ---------------------------------------------------------------------- the estimate fields
+def test_per_end_bounds_are_checked_and_kept_by_parts_and_for_safety() -> None:
+    caps = Capsules(np.zeros((2, 3)), np.ones((2, 3)), np.array([0.05, 0.05]), ("head", "torso"))
+    with pytest.raises(PerceptionError, match="bound_b exceeds pos_bound"):
+        z = np.zeros((2, 3))
+        HumanEstimate(
+            caps, z, z, np.array([0.1, 0.1]), np.zeros(2), True, bound_b=np.array([0.1, 0.2])
+        )
+    est = _per_end(caps, np.array([0.02, 0.1]), np.array([0.1, 0.03]))
+    sub = est.parts(["torso"])
+    assert sub.bound_a is not None and sub.bound_b is not None
+    np.testing.assert_array_equal(sub.bound_a, [0.1])
+    np.testing.assert_array_equal(sub.bound_b, [0.03])
+    safe = HumanEstimate(
+        caps, est.vel_a, est.vel_b, est.pos_bound, est.vel_bound, True,
+        safe_a=caps.a + 0.01, safe_b=caps.b, bound_a=est.bound_a, bound_b=est.bound_b,
+    ).for_safety()  # fmt: skip
+    assert safe.bound_a is not None and safe.bound_b is not None
+    np.testing.assert_array_equal(safe.bound_a, est.bound_a)
+    np.testing.assert_array_equal(safe.bound_b, est.bound_b)
+
+
+# ---------------------------------------------------------------------- split_per_end
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_split_pieces_contain_every_true_capsule(seed: int) -> None:
+    """Property: true end points within bound_a of a and bound_b of b, any point p: the true
+    distance from p to the true capsule is >= the smallest piece distance minus its bound, and
+    the pieces are never wider than the single capsule with the larger bound."""
+    rng = np.random.default_rng(seed)
+    A, B = rng.uniform(-0.3, 0.3, 3), rng.uniform(-0.3, 0.3, 3)
+    r = rng.uniform(0.02, 0.08)
+    ea, eb = rng.uniform(0.0, 0.5, 2)
+    caps = Capsules(A[None], B[None], np.array([r]), ("torso",))
+    est = _per_end(caps, np.array([ea]), np.array([eb]))
+    cut = split_per_end(est, step=float(rng.choice([0.02, 0.05, 0.2])), max_pieces=4)
+    assert cut.bound_a is None and cut.bound_b is None
+    assert (cut.pos_bound <= max(ea, eb) + 1e-15).all()
+    for _ in range(20):
+        da, db = rng.normal(size=3), rng.normal(size=3)
+        a_true = A + da / np.linalg.norm(da) * ea * rng.uniform() ** (1 / 3)
+        b_true = B + db / np.linalg.norm(db) * eb * rng.uniform() ** (1 / 3)
+        p = rng.uniform(-1.0, 1.0, 3)
+        true = _seg_dist(p, a_true, b_true) - r
+        c = cut.capsules
+        lower = min(
+            _seg_dist(p, c.a[i], c.b[i]) - c.radius[i] - cut.pos_bound[i] for i in range(len(c))
+        )
+        assert true >= lower - 1e-12
+        assert lower >= _seg_dist(p, A, B) - r - max(ea, eb) - 1e-12
+
+
+def test_split_pieces_interpolate_ends_velocities_and_names() -> None:
+    """k pieces at t = i / k with linearly interpolated end points and velocities, each with
+    the larger interpolated bound of its ends; parts with equal ends stay one capsule."""
+    a = np.array([[0.0, 0, 0], [1.0, 1, 1]])
+    b = np.array([[1.0, 0, 0], [1.0, 1, 2]])
+    caps = Capsules(a, b, np.array([0.05, 0.04]), ("r_upper_arm", "head"))
+    est = HumanEstimate(
+        caps, np.array([[0.0, 0, 0], [0, 0, 0]]), np.array([[1.0, 0, 0], [0, 0, 0]]),
+        np.array([0.3, 0.1]), np.array([0.2, 0.1]), True, person=np.array([0, 1]),
+        bound_a=np.array([0.1, 0.1]), bound_b=np.array([0.3, 0.1]),
+    )  # fmt: skip
+    cut = split_per_end(est, step=0.05, max_pieces=4)
+    assert cut.capsules.names == ("r_upper_arm",) * 4 + ("head",)
+    np.testing.assert_allclose(cut.capsules.a[:4, 0], [0, 0.25, 0.5, 0.75])
+    np.testing.assert_allclose(cut.capsules.b[:4, 0], [0.25, 0.5, 0.75, 1.0])
+    np.testing.assert_allclose(cut.vel_a[:4, 0], [0, 0.25, 0.5, 0.75])
+    np.testing.assert_allclose(cut.vel_b[:4, 0], [0.25, 0.5, 0.75, 1.0])
+    np.testing.assert_allclose(cut.pos_bound, [0.15, 0.2, 0.25, 0.3, 0.1])
+    np.testing.assert_array_equal(cut.vel_bound, [0.2] * 4 + [0.1])
+    assert cut.person is not None
+    np.testing.assert_array_equal(cut.person, [0, 0, 0, 0, 1])
+    plain = HumanEstimate.exact(caps)
+    assert split_per_end(plain) is plain
+
+
+def test_per_end_bounds_never_raise_the_robust_index() -> None:
+    """Robust SSA on per-end bounds: every robot capsule's largest index over a part is at most
+    the one with the part's larger bound on both ends, and lower where the ends differ. With
+    lambda = 0 the index is d^2 - D_lo^2, so this is the covering distance D_lo; the velocity
+    term of a piece's index has its own normal and may differ either way."""
+    kp = worker_keypoints(0.95)
+    base = estimate(kp, np.array([-0.2, 0, 0]), pos_bound=0.3, vel_bound=0.3)
+    n = len(base.capsules)
+    ea = np.full(n, 0.3)
+    eb = np.full(n, 0.05)
+    per_end = HumanEstimate(
+        base.capsules, base.vel_a, base.vel_b, base.pos_bound, base.vel_bound, True,
+        bound_a=ea, bound_b=eb,
+    )  # fmt: skip
+    state = RobotState(Q_HOME, np.zeros(DOF))
+    cfg = RobustSSAConfig(environment=None, activation_margin=1e9, robust_lam=0.0)
+    filt = RobustSSA(ROBOT, SPEC, cfg)
+    whole = filt.build(state, base, 0.03)
+    cut = filt.build(state, per_end, 0.03)
+    names = base.capsules.names or ()
+    cut_names = np.array([names.index(x) for x in split_per_end(per_end).capsules.names or ()])
+    for j_av, j in enumerate(whole.avoid):
+        cols = [k for k, jc in enumerate(cut.avoid) if cut_names[jc] == j]
+        assert (cut.phi[:, cols].max(axis=1) <= whole.phi[:, j_av] + 1e-12).all()
+    assert cut.phi.max() < whole.phi.max()
+    off = RobustSSA(ROBOT, SPEC, cfg.model_copy(update={"per_end_bounds": False}))
+    np.testing.assert_array_equal(off.build(state, per_end, 0.03).phi, whole.phi)
+
+
+# ---------------------------------------------------------------------- the "hold" reading
+HOLD = RobustSSAConfig(
+    environment=None, unseen_speed="hold", v_h_max=1.0, robust_d_min=0.22, exact_spin=True
+)
+
+
+def test_hold_index_drops_the_velocity_bound_and_adds_hold_rows() -> None:
+    """With "hold", the index is the robust one without the velocity bound (never above the
+    "retreat" index), and every pair whose index with the velocity bound is >= 0 gets a
+    "do not close in" row -g.(dq + u dt) <= max(0, v - a_b dt)."""
+    rng = np.random.default_rng(5)
+    state = RobotState(Q_HOME + rng.uniform(-0.1, 0.1, DOF), rng.uniform(-0.4, 0.4, DOF))
+    human = estimate(worker_keypoints(0.95), np.zeros(3), pos_bound=0.1, vel_bound=2.0)
+    retreat_cfg = HOLD.model_copy(update={"unseen_speed": "retreat"})
+    retreat = RobustSSA(ROBOT, SPEC, retreat_cfg).build(state, human, 0.03)
+    hold = RobustSSA(ROBOT, SPEC, HOLD).build(state, human, 0.03)
+    assert (hold.phi <= retreat.phi + 1e-12).all() and (hold.phi < retreat.phi).any()
+    rows = hold.kind == ROW_HOLD
+    assert rows.any()
+    # the hold rows are exactly the pairs with the retreat index >= 0
+    want = {(i, int(retreat.avoid[j])) for i, j in zip(*np.nonzero(retreat.phi >= 0), strict=True)}
+    assert {tuple(map(int, r)) for r in hold.rows[rows]} == want
+    assert hold.pairs is not None
+    g = hold.pairs.grad[hold.rows[rows, 0], hold.rows[rows, 1]]
+    v = -(g @ state.dq)
+    dt = 0.03
+    np.testing.assert_allclose(hold.G[rows], -dt * g)
+    np.testing.assert_allclose(hold.h[rows], -v + np.maximum(0.0, v - HOLD.hold_deceleration * dt))
+
+
+def test_hold_without_decrease_keeps_only_the_nominal_index_rows() -> None:
+    """`hold_decrease=False` with `nominal_layer`: the index rows are plain SSA's on the
+    centres, the bound layer adds only hold rows."""
+    state = RobotState(Q_HOME, np.zeros(DOF))
+    human = estimate(worker_keypoints(0.9), np.zeros(3), pos_bound=0.1, vel_bound=2.0)
+    cfg = HOLD.model_copy(update={"nominal_layer": True, "hold_decrease": False})
+    prob = RobustSSA(ROBOT, SPEC, cfg).build(state, human, 0.03)
+    assert (prob.kind == ROW_HOLD).any()
+    idx = prob.kind == ROW_INDEX
+    ssa = SSA(ROBOT, SPEC, SSAConfig(environment=None)).build(state, human, 0.03)
+    sdx = ssa.kind == ROW_INDEX
+    assert sdx.any()
+    np.testing.assert_array_equal(prob.rows[idx], ssa.rows[sdx])
+    np.testing.assert_allclose(prob.G[idx], ssa.G[sdx])
+    np.testing.assert_allclose(prob.h[idx], ssa.h[sdx])
+
+
+def test_hold_stops_the_arm_short_of_a_still_worker_with_a_large_velocity_bound() -> None:
+    """PD pulls the arm toward a still worker (true = estimated centres, bound 0.1 m, velocity
+    bound 2 m/s): with "hold" the arm is held off and the true distance stays above the bound
+    layer's margin; the worker never moves, so nothing asks for a retreat."""
+    kp = worker_keypoints(0.95)
+    tracker = PDTracker(ROBOT)
+    goal = Q_HOME.copy()
+    goal[1] += 0.5  # leans the arm forward, toward the worker
+    cfg = HOLD.model_copy(update={"nominal_layer": True, "hold_decrease": False})
+    trace = simulate(
+        RobustSSA(ROBOT, SPEC, cfg),
+        Q_HOME,
+        lambda t: (kp, np.zeros(3)),
+        lambda s: tracker.control(s, goal, dt=0.01),
+        dt=0.01,
+        steps=300,
+        perceive=lambda t, k, v: estimate(k, v, pos_bound=0.1, vel_bound=2.0, stamp=t),
+        true_distance=lambda q, k: avoided_distance(ROBOT, SPEC.avoided_parts, q, k),
+    )
+    free = simulate(
+        NoFilter(ROBOT, SPEC),
+        Q_HOME,
+        lambda t: (kp, np.zeros(3)),
+        lambda s: tracker.control(s, goal, dt=0.01),
+        dt=0.01,
+        steps=300,
+        true_distance=lambda q, k: avoided_distance(ROBOT, SPEC.avoided_parts, q, k),
+    )
+    assert trace.true_min_distance.min() >= 0.22
+    assert any(i.n_active for i in trace.infos)
+    assert free.true_min_distance.min() < trace.true_min_distance.min()
