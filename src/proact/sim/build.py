@@ -218,6 +218,7 @@ def build_system(
         intention_every=1 if oracle else rates.intention_every,
         plan_with_bounds=scenario.planning.plan_with_bounds,
         failsafe=build_failsafe(scenario, world, goals),
+        filter_substeps=rates.filter_substeps,
     )
 
 

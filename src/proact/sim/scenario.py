@@ -79,6 +79,11 @@ class RatesConfig(Config):
     control_dt: float = Field(0.03, gt=0, le=0.1)  # [s]
     perception_every: int = Field(1, ge=1)  # control ticks per perception frame
     intention_every: int = Field(3, ge=1)  # control ticks per intention update
+    # safety-filter steps per control tick (1: the filter runs at the control rate); each
+    # sub-step filters the arm's state with the estimate predicted to it, the PD command held
+    # (`proact.sim.system.System.filter_substeps`); must divide the physics steps per tick
+    # (15 by default: 1, 3, 5, 15 -> 33, 100, 167, 500 Hz)
+    filter_substeps: int = Field(1, ge=1)
 
     @model_validator(mode="after")
     def _integer_substeps(self) -> RatesConfig:
@@ -87,6 +92,11 @@ class RatesConfig(Config):
             raise ValueError(
                 f"control_dt ({self.control_dt}) must be a whole multiple of "
                 f"physics_dt ({self.physics_dt})"
+            )
+        if round(n) % self.filter_substeps:
+            raise ValueError(
+                f"filter_substeps ({self.filter_substeps}) must divide the {round(n)} physics "
+                f"steps per control tick (control_dt / physics_dt)"
             )
         return self
 

@@ -43,7 +43,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol, get_args
+from typing import Protocol, cast, get_args, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -102,6 +102,17 @@ class RobotInterface(Protocol):
         ...
 
 
+@runtime_checkable
+class SubSteppedRobot(RobotInterface, Protocol):
+    """An arm that also takes commands for part of a control period (`System.filter_substeps`
+    > 1 needs one; `SimRobot` is)."""
+
+    def command_for(self, u: FloatArray, fraction: int) -> None:
+        """Joint acceleration (dof,) [rad/s^2] to hold for 1 / `fraction` of the next control
+        period."""
+        ...
+
+
 @dataclass(frozen=True)
 class SensorFrame:
     """What the sensors delivered by time `t` [s] since the last read.
@@ -143,6 +154,13 @@ class SimRobot:
 
     def command(self, u: FloatArray) -> None:
         self.world.step_robot(u, self.control_dt, self.substeps)
+
+    def command_for(self, u: FloatArray, fraction: int) -> None:
+        if self.substeps % fraction:
+            raise ValueError(
+                f"SimRobot: {fraction} filter sub-steps do not divide {self.substeps} physics steps"
+            )
+        self.world.step_robot(u, self.control_dt / fraction, self.substeps // fraction)
 
 
 class SimSensor:
@@ -393,6 +411,10 @@ class System:
     held: HeldBlockTracker = field(default_factory=HeldBlockTracker)
     plan_with_bounds: bool = False  # else the planner sees the estimate without its bounds
     failsafe: FailSafe | None = None  # None: no fail-safe stage (the filter alone)
+    # safety-filter steps per control tick (`RatesConfig.filter_substeps`): with k > 1 the
+    # filter runs k times a tick on the arm's state at each sub-step and the estimate predicted
+    # to each sub-step's end, holding the tick's PD command (plan and PD unchanged)
+    filter_substeps: int = 1
     _tick: int = 0
     _estimate: HumanEstimate = field(default_factory=HumanEstimate.none)
     _probs: FloatArray = field(default_factory=lambda: np.eye(N_CLASSES)[0])
@@ -441,26 +463,70 @@ class System:
             q_ref, dq_ref, ddq_ref = self.failsafe.reference(t + self.control_dt)
         # track
         u_nom = self.tracker.control(state, q_ref, dq_ref, ddq_ref, dt=self.control_dt)
-        # filter
-        u, info = self.safety.filter(state, self._estimate, u_nom, self.control_dt)
-        self.presenter.record_filter(info.status, info.modified)
-        # command
-        robot.command(u)
+        # filter, command
+        if self.filter_substeps == 1:
+            u, info = self.safety.filter(state, self._estimate, u_nom, self.control_dt)
+            self.presenter.record_filter(info.status, info.modified)
+            robot.command(u)
+            status, modified, phi, n_hazard = (
+                info.status,
+                info.modified,
+                info.phi_max,
+                info.n_hazard,
+            )
+        else:
+            u, status, modified, phi, n_hazard = self._filter_substeps(robot, state, u_nom)
         return TickInfo(
             u_nom,
             np.asarray(u),
-            FILTER_STATUSES.index(info.status),
-            bool(info.modified),
-            float(info.phi_max) if np.isfinite(info.phi_max) else float("nan"),
+            FILTER_STATUSES.index(status),
+            bool(modified),
+            float(phi) if np.isfinite(phi) else float("nan"),
             self._probs if self.intention is not None else None,
             shown.surface,
             decision.alert,
             shown.solved,
             bool(self._estimate.lost),
             int(self.failsafe.mode) if self.failsafe is not None else 0,
-            int(info.n_hazard),
+            int(n_hazard),
             self._estimate.n_people,
         )
+
+    def _filter_substeps(
+        self, robot: RobotInterface, state: RobotState, u_nom: FloatArray
+    ) -> tuple[FloatArray, FilterStatus, bool, float, int]:
+        """The filter at `filter_substeps` k sub-steps of dt = control_dt / k [s]: sub-step i
+        reads the arm, asks perception for the estimate at t + (i + 1) dt (the same data,
+        predicted, bounds grown; the last is the tick's estimate) and commands its u for dt.
+        Returns the first sub-step's u (logged as the tick's), the most severe status (order of
+        `FILTER_STATUSES`), whether any sub-step modified the command, the largest index and
+        the most hazards."""
+        k = self.filter_substeps
+        if not isinstance(robot, SubSteppedRobot):
+            raise TypeError(
+                f"System.filter_substeps = {k} needs a robot with command_for "
+                f"({type(robot).__name__} has none)"
+            )
+        dt = self.control_dt / k
+        t = state.t
+        u_first: FloatArray | None = None
+        worst, modified, phi, n_hazard = 0, False, -np.inf, 0
+        for i in range(k):
+            s = state if i == 0 else robot.read()
+            s = RobotState(s.q, s.dq, t + i * dt)
+            est = self._estimate if i == k - 1 else self.perception.estimate(t + (i + 1) * dt)
+            u, info = self.safety.filter(s, est, u_nom, dt)
+            robot.command_for(u, k)
+            if u_first is None:
+                u_first = np.asarray(u)
+            worst = max(worst, FILTER_STATUSES.index(info.status))
+            modified = modified or bool(info.modified)
+            phi = max(phi, float(info.phi_max))
+            n_hazard = max(n_hazard, int(info.n_hazard))
+        status = cast(FilterStatus, FILTER_STATUSES[worst])
+        self.presenter.record_filter(status, modified)
+        assert u_first is not None
+        return u_first, status, modified, phi, n_hazard
 
     def _fail_safe(self, t: float, state: RobotState) -> FailSafeMode | None:
         """The fail-safe's mode while it drives the arm, else None. On its hand-back the
