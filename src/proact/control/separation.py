@@ -45,6 +45,20 @@ the command time, so the latency is in Z_d, not in T_r):
   kept (with 0.2 s the index holds the container away from every inserting arm, see
   `SafetyConfig`): it is an ISO-consistent choice only for a robot that approaches a person
   slowly near d_min, which the presentation motion (settling in front of the worker) does.
+
+The filter rate (`RatesConfig.filter_substeps`) enters only through T_r: at 167 Hz (five
+sub-steps, T_r = 0.006 s) `ssa_lambda` for a 1.8 m/s hand and a 0.5 m/s arm falls from 0.246 s
+to 0.207 s (d = 0.35 m), and the robot approach lambda = 0.05 s covers toward a 1.8 m/s hand
+rises from 0.08 to 0.14 m/s: the reaction time is a small part of S_p next to the person's
+travel while the arm brakes, v_h v_r / a_r. Keeping d_min - 2 cm against a 1.8 m/s swipe needs
+lambda ~0.2 s at any rate, which holds the container away from the inserting arm.
+
+Robust SSA's "hold" reading (`proact.control.ssa`, "Unseen speed") is this module's semantics
+applied to the bound: phi_w >= 0 with the bound layer's (d_r, lambda) and the worst closing
+speed v_h_max + v_r is D_lo <= sqrt(d_r^2 + lambda v), and there the arm stops approaching the
+part's covering region. With d_r = 0.22 m, T_r = 0.03 s and a_r = 2.5 m/s^2, a still arm
+needs lambda = 0.014 s against a 1.0 m/s body; the shipped 0.05 s covers a robot approach of
+0.165 m/s toward a 1.0 m/s body and 0.133 m/s toward a 2.0 m/s hand (`supported_robot_speed`).
 """
 
 from __future__ import annotations

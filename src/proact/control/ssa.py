@@ -97,6 +97,31 @@ the axis moves no axis point; the container turning on the last joint has ~0 spi
 `v_h_max` caps the human's worst normal approach speed at the speed envelope (a held keypoint's
 velocity bound is v_max + |v|, above what any person does).
 
+Unseen speed (`RobustSSAConfig.unseen_speed`). The estimate's velocity bound is large (2-3 m/s
+for a keypoint seen at 30 Hz with 50 ms latency, measured on Table I episodes), so with
+"retreat" (the paper's reading) the index is positive ~0.5 m from every part and its rows ask
+for tens of m/s^2 of retreat: the problem is infeasible, and robust SSA completed no episode.
+With "hold" the velocity bound says what an arm can do about a person who *might* be moving:
+not close in. The index and its decrease rows use the estimated velocity (the position bound,
+the normal's turn and the witness shift kept: eps_v = 0 in `robust_terms`); the index with the
+velocity bound (capped at `v_h_max`) phi_w only triggers `ROW_HOLD` rows where phi_w >= 0,
+
+    -g . (dq + u dt) <= max(0, v - a_b dt),   v = -g . dq,  a_b = `hold_deceleration`,
+
+(the robot witness point's approach speed toward the part does not grow, and decays). That is
+the reading of ISO/TS 15066's separation monitoring (`proact.control.separation`): phi_w >= 0 is
+D_lo <= sqrt(d^2 + lambda v), the protective distance for closing speed v, where the robot must
+stop approaching; it does not ask the robot to outrun the person. With `hold_decrease` False
+the bound layer gives only these rows, and the retreating is left to `nominal_layer` (plain
+SSA's rows on the centres): robust SSA is then plain SSA plus "never approach a part's covering
+region within the protective distance".
+
+Per-end bounds (`RobustSSAConfig.per_end_bounds`): an estimate may bound each capsule end
+separately (`HumanEstimate.bound_a`, `bound_b`); `split_per_end` cuts such a part into
+sub-capsules that together cover the tapered capsule of radius r + (1 - t) e_a + t e_b, so a
+well-seen shoulder is not inflated by an occluded elbow. The pieces are ordinary capsules:
+distances, gradients and drifts are those of `proact.control.safety_index` (tested there).
+
 Discrete time: u is held for dt, so the continuous-time decrease holds to O(dt^2) per step; the
 closed-loop tests state the tolerance they allow.
 """
