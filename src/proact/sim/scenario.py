@@ -119,7 +119,21 @@ class SafetyConfig(Config):
     # positive while the worker's arm approaches the held container (D < ~0.43 m at 0.3 m/s)
     # and the container moves away during every insertion, so no insertion ever completes.
     ssa: SSAConfig = SSAConfig(lam=0.05)
-    robust_ssa: RobustSSAConfig = RobustSSAConfig(lam=0.05)
+    # Robust SSA as plain SSA on the centres (nominal layer) plus "do not close in" on every
+    # part's covering region within the protective distance (proact.control.ssa, "Unseen
+    # speed": d_r = C + Z_r = 0.22 m from proact.control.separation, the worst approach capped
+    # at the estimate's 2 m/s keypoint envelope). The paper's reading (RobustSSAConfig's
+    # defaults, unseen_speed "retreat") completed no Table I episode; this one completes them,
+    # 4-38 % slower than SSA (measured on tuning workers, population_seed 1000).
+    robust_ssa: RobustSSAConfig = RobustSSAConfig(
+        lam=0.05,
+        nominal_layer=True,
+        robust_d_min=0.22,
+        v_h_max=2.0,
+        exact_spin=True,
+        unseen_speed="hold",
+        hold_decrease=False,
+    )
     stop_in_zone: StopInZoneConfig = StopInZoneConfig()
     iso_ssm: SSMConfig = SSMConfig()
     # the retreat when the worker is lost (proact.control.failsafe; off for controller "none")
