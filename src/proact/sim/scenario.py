@@ -123,8 +123,9 @@ class SafetyConfig(Config):
     # part's covering region within the protective distance (proact.control.ssa, "Unseen
     # speed": d_r = C + Z_r = 0.22 m from proact.control.separation, the worst approach capped
     # at the estimate's 2 m/s keypoint envelope). The paper's reading (RobustSSAConfig's
-    # defaults, unseen_speed "retreat") completed no Table I episode; this one completes them,
-    # 4-38 % slower than SSA (measured on tuning workers, population_seed 1000).
+    # defaults, unseen_speed "retreat") completed no Table I episode; this one completed 3 of 3
+    # tuning workers (population_seed 1000) 4-46 % slower than SSA, and 1 of 2 evaluation
+    # workers (+24 %; the other had 11 of 12 blocks at 130 s): usable, not yet within 10 %.
     robust_ssa: RobustSSAConfig = RobustSSAConfig(
         lam=0.05,
         nominal_layer=True,
