@@ -81,6 +81,11 @@ class RatesConfig(Config):
     control_dt: float = Field(0.03, gt=0, le=0.1)  # [s]
     perception_every: int = Field(1, ge=1)  # control ticks per perception frame
     intention_every: int = Field(3, ge=1)  # control ticks per intention update
+    # safety-filter steps per control tick (1: the filter runs at the control rate); each
+    # sub-step filters the arm's state with the estimate predicted to it, the PD command held
+    # (`proact.sim.system.System.filter_substeps`); must divide the physics steps per tick
+    # (15 by default: 1, 3, 5, 15 -> 33, 100, 167, 500 Hz)
+    filter_substeps: int = Field(1, ge=1)
 
     @model_validator(mode="after")
     def _integer_substeps(self) -> RatesConfig:
@@ -89,6 +94,11 @@ class RatesConfig(Config):
             raise ValueError(
                 f"control_dt ({self.control_dt}) must be a whole multiple of "
                 f"physics_dt ({self.physics_dt})"
+            )
+        if round(n) % self.filter_substeps:
+            raise ValueError(
+                f"filter_substeps ({self.filter_substeps}) must divide the {round(n)} physics "
+                f"steps per control tick (control_dt / physics_dt)"
             )
         return self
 
@@ -111,7 +121,22 @@ class SafetyConfig(Config):
     # positive while the worker's arm approaches the held container (D < ~0.43 m at 0.3 m/s)
     # and the container moves away during every insertion, so no insertion ever completes.
     ssa: SSAConfig = SSAConfig(lam=0.05)
-    robust_ssa: RobustSSAConfig = RobustSSAConfig(lam=0.05)
+    # Robust SSA as plain SSA on the centres (nominal layer) plus "do not close in" on every
+    # part's covering region within the protective distance (proact.control.ssa, "Unseen
+    # speed": d_r = C + Z_r = 0.22 m from proact.control.separation, the worst approach capped
+    # at the estimate's 2 m/s keypoint envelope). The paper's reading (RobustSSAConfig's
+    # defaults, unseen_speed "retreat") completed no Table I episode; this one completed 3 of 3
+    # tuning workers (population_seed 1000) 4-46 % slower than SSA, and 1 of 2 evaluation
+    # workers (+24 %; the other had 11 of 12 blocks at 130 s): usable, not yet within 10 %.
+    robust_ssa: RobustSSAConfig = RobustSSAConfig(
+        lam=0.05,
+        nominal_layer=True,
+        robust_d_min=0.22,
+        v_h_max=2.0,
+        exact_spin=True,
+        unseen_speed="hold",
+        hold_decrease=False,
+    )
     stop_in_zone: StopInZoneConfig = StopInZoneConfig()
     iso_ssm: SSMConfig = SSMConfig()
     # the retreat when the worker is lost (proact.control.failsafe; off for controller "none")
