@@ -59,6 +59,15 @@ class Coverage:
     vel_bound: FloatArray
     untracked: int
     lost: int
+    # (N, 8) each end within its own bound (`HumanEstimate.bound_a`, `bound_b`; pos_bound where
+    # None), and those bounds' mean (e_a + e_b) / 2 [m]
+    hit_ends: NDArray[np.bool_] | None = None
+    end_bound: FloatArray | None = None
+
+    @property
+    def rate_ends(self) -> float:
+        h = self.hit_ends
+        return float(h.mean()) if h is not None and h.size else 1.0
 
     @property
     def rate(self) -> float:
@@ -77,6 +86,8 @@ class Coverage:
             np.concatenate([p.vel_bound for p in parts]),
             sum(p.untracked for p in parts),
             sum(p.lost for p in parts),
+            np.concatenate([p.hit_ends for p in parts if p.hit_ends is not None]),
+            np.concatenate([p.end_bound for p in parts if p.end_bound is not None]),
         )
 
 
@@ -100,7 +111,7 @@ def run(
     va = np.gradient(a_all, DT, axis=0)
     vb = np.gradient(b_all, DT, axis=0)
     k = round(lead / DT)
-    hit, hit_v, pb, vbnd = [], [], [], []
+    hit, hit_v, pb, vbnd, hit_ends, end_bound = [], [], [], [], [], []
     untracked = lost = 0
     for i in range(len(kp) - k):
         t = i * DT
@@ -128,6 +139,13 @@ def run(
             np.linalg.norm(est.vel_a[sel] - va[j], axis=1),
             np.linalg.norm(est.vel_b[sel] - vb[j], axis=1),
         )
+        ba = est.pos_bound if est.bound_a is None else est.bound_a
+        bb = est.pos_bound if est.bound_b is None else est.bound_b
+        hit_ends.append(
+            (np.linalg.norm(est.safe_a[sel] - a_all[j], axis=1) <= ba[sel])
+            & (np.linalg.norm(est.safe_b[sel] - b_all[j], axis=1) <= bb[sel])
+        )
+        end_bound.append(0.5 * (ba[sel] + bb[sel]))
         hit.append(e <= est.pos_bound[sel])
         hit_v.append(ev <= est.vel_bound[sel])
         pb.append(est.pos_bound[sel])
@@ -140,6 +158,8 @@ def run(
         np.array(vbnd).reshape(-1, n),
         untracked,
         lost,
+        np.array(hit_ends, dtype=bool).reshape(-1, n),
+        np.array(end_bound).reshape(-1, n),
     )
 
 

@@ -17,6 +17,7 @@ from functools import cache
 import numpy as np
 import pytest
 
+from proact.human.body import PARTS
 from proact.perception.filter import KeypointFilter
 from proact.perception.multi import PeopleTracker
 from proact.perception.sources import RawFrame
@@ -56,6 +57,7 @@ def test_bounds_hold_the_truth_under_each_fault(name: str) -> None:
     assert c.untracked == 0
     assert c.rate >= 0.998, name
     assert c.rate_v >= 0.998, name
+    assert c.rate_ends >= 0.998, name  # each end within its own (tighter) bound
 
 
 @pytest.mark.slow
@@ -64,6 +66,7 @@ def test_pooled_coverage_meets_the_stated_probability() -> None:
     c = Coverage.join([coverage(n) for n in sorted(FAULTS)])
     assert c.rate >= 0.999
     assert c.rate_v >= 0.999
+    assert c.rate_ends >= 0.999
 
 
 @pytest.mark.slow
@@ -100,3 +103,15 @@ def test_a_bad_first_sighting_is_not_believed() -> None:
     assert g.stats.implausible[4] == 6 and not g.confirmed[4]
     assert np.linalg.norm(s.safe[4] - POSE[4]) <= s.pos_bound[4]  # the truth is in the prior
     assert np.linalg.norm(s.safe[4] - bad[4]) > s.pos_bound[4]  # the 3 m sighting is not
+
+
+def test_per_end_bounds_are_tighter_where_the_ends_differ_and_still_cover() -> None:
+    """The per-end bounds (`bound_a`, `bound_b`) never exceed `pos_bound`, cover each end as
+    often as the stated probability, and on the hands (wrist vs fingertip) are clearly
+    tighter on average than the one bound per part."""
+    c = coverage("default")
+    assert c.end_bound is not None
+    assert (c.end_bound <= c.pos_bound + 1e-12).all()
+    assert c.rate_ends >= 0.998
+    hands = [PARTS.index("r_hand"), PARTS.index("l_hand")]
+    assert np.median(c.end_bound[:, hands]) < 0.85 * np.median(c.pos_bound[:, hands])

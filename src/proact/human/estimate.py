@@ -132,9 +132,12 @@ class HumanEstimate:
         safe_a: FloatArray,
         safe_b: FloatArray,
         lost: bool,
+        bound_a: FloatArray | None = None,
+        bound_b: FloatArray | None = None,
     ) -> HumanEstimate:
         """One person's estimate from arrays an internal producer guarantees (float64; vel_a,
-        vel_b, safe_a, safe_b (n, 3) and the bounds (n,) for the n capsules), without the
+        vel_b, safe_a, safe_b (n, 3) and the bounds (n,) for the n capsules; bound_a, bound_b each
+        <= pos_bound), without the
         conversions and reshapes of the checked constructor: for the perception loop, which
         builds every estimate from arrays it owns. Person 0 for every capsule."""
         est = object.__new__(cls)
@@ -151,6 +154,8 @@ class HumanEstimate:
             ("safe_b", safe_b),
             ("lost", lost),
             ("person", np.zeros(len(capsules), np.intp)),
+            ("bound_a", bound_a),
+            ("bound_b", bound_b),
         ):
             object.__setattr__(est, name, value)
         return est

@@ -293,7 +293,7 @@ class KeypointFilter:
         self.stats = FilterStats()
         self.last_rejected = np.zeros(N_KP, dtype=bool)
         self._version = 0  # bumped whenever a track changes (a new data epoch)
-        self._floor: tuple[int, float, FloatArray, FloatArray] | None = None
+        self._floor: tuple[int, float, FloatArray, FloatArray, FloatArray, FloatArray] | None = None
         self._cache: tuple[tuple[float, int], HumanEstimate] | None = None
         self._kp_cache: tuple[tuple[float, int], KeypointState] | None = None
         # `_own_balls` at one time for the frame being taken (association and plausibility ask
@@ -789,6 +789,7 @@ class KeypointFilter:
         a, b, radius, pb, va, vb, vbound = part_geometry(
             kp, self.body, self.config.v_max, self._radius
         )
+        ea, eb = part_end_bounds(kp, self.body)
         pa, pbb = part_axes(kp.position, self.body)
         if not (np.isfinite(pa).all() and np.isfinite(pbb).all()):  # the one check, for all H
             raise GeometryError("KeypointFilter: non-finite part axes while tracked")
@@ -796,16 +797,19 @@ class KeypointFilter:
         out = []
         for h, te in enumerate(ts):
             pos_b, vel_b = pb[h], vbound[h]
+            # Per-end bounds (each end's own, <= pos_b, which stays the bound of both ends).
+            end_a, end_b = np.minimum(ea[h], pos_b), np.minimum(eb[h], pos_b)
             if floor is not None and te >= floor[1]:
                 pos_b, vel_b = np.maximum(pos_b, floor[2]), np.maximum(vel_b, floor[3])
-            floor = (self._version, float(te), pos_b, vel_b)
+                end_a, end_b = np.maximum(end_a, floor[4]), np.maximum(end_b, floor[5])
+            floor = (self._version, float(te), pos_b, vel_b, end_a, end_b)
             # Trusted construction: every array is this filter's own, of the right shape.
             caps = Capsules._trusted(pa[h], pbb[h], radius, PARTS)
-            arrays = (va[h], vb[h], pos_b, vel_b, a[h], b[h])
+            arrays = (va[h], vb[h], pos_b, vel_b, a[h], b[h], end_a, end_b)
             for arr in arrays:
                 arr.flags.writeable = False  # shared by the estimate cache: read-only
             out.append(HumanEstimate._trusted(caps, *arrays[:4], True, float(te), age,
-                                              *arrays[4:], lost))  # fmt: skip
+                                              *arrays[4:6], lost, *arrays[6:]))  # fmt: skip
         if store:
             self._floor = floor
         return out
@@ -839,7 +843,8 @@ def part_geometry(
     kp: KeypointState, body: BodyModel, v_max: float, radius: FloatArray | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """Safety capsule axes a, b (8, 3), radii (8,), position bounds (8,), end-point velocities
-    vel_a, vel_b (8, 3) and velocity bounds (8,) of every part in `PARTS` order, from keypoint
+    vel_a, vel_b (8, 3) and velocity bounds (8,) of every part in `PARTS` order (the position
+    bound is the larger of the two ends' bounds: `part_end_bounds` gives both), from keypoint
     safety balls (`KeypointState.safe_position`, `pos_bound`) and velocities (leading batch
     dimensions allowed). Rows of parts with an unknown keypoint are NaN.
 
@@ -895,3 +900,28 @@ def part_geometry(
     if radius is None:
         radius = np.array([body.radius(part) for part in PARTS])
     return a, b, radius, np.maximum(ra, rb), va, vb, np.maximum(rva, rvb)
+
+
+def part_end_bounds(kp: KeypointState, body: BodyModel) -> tuple[FloatArray, FloatArray]:
+    """The position bounds (8,) [m] of each part's end a and end b separately, in `PARTS` order
+    (leading batch dimensions allowed): the same bounds `part_geometry` takes the larger of
+    (the head's a end interpolated, a hand's a end its wrist and its b end the tip bound). A
+    true axis point a' + t (b' - a') lies within (1 - t) e_a + t e_b of the safety axis
+    (convexity), which robust SSA reads as a tapered capsule (`HumanEstimate.bound_a`)."""
+    r = kp.pos_bound
+    ra, rb = r[..., _A_KP].copy(), r[..., _B_KP].copy()
+    s = body.head_axis_start
+    ra[..., 0] = (1 - s) * ra[..., 0] + s * rb[..., 0]
+    p = kp.safe
+    d = p[..., _HAND_WR, :] - p[..., _HAND_EL, :]
+    dn = _norm(d)
+    good = dn > 1e-9
+    safe = np.where(good, dn, 1.0)
+    r_wr = r[..., _HAND_WR]
+    rho = np.where(good, (r_wr + r[..., _HAND_EL]) / safe, np.inf)
+    with np.errstate(invalid="ignore"):
+        tight = np.sqrt(2.0 - 2.0 * np.sqrt(np.maximum(1.0 - rho**2, 0.0)))
+    dir_err = np.where(rho < 1.0, tight, np.where(good, 2.0, 1.0))
+    ra[..., _HANDS] = r_wr
+    rb[..., _HANDS] = r_wr + (body.hand_length * body.scale) * dir_err
+    return ra, rb

@@ -227,4 +227,6 @@ def _join(ests: list[HumanEstimate]) -> HumanEstimate:
         cat([safe(e, "safe_b") for e in people]),
         first.lost,
         cat([np.full(len(e.capsules), k, dtype=np.intp) for k, e in enumerate(people)]),
+        bound_a=cat([e.pos_bound if e.bound_a is None else e.bound_a for e in people]),
+        bound_b=cat([e.pos_bound if e.bound_b is None else e.bound_b for e in people]),
     )
