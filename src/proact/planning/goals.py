@@ -86,7 +86,16 @@ class GoalConfig(Config):
     height_below_shoulder: float = Field(0.12, ge=-0.5, le=1.0)
     lateral_offset: float = Field(0.0, ge=-0.5, le=0.5)  # toward the worker's right
     axis: Literal["down", "up"] = "down"  # tool z direction (container axis), vertical
+    # When no configuration holds the container with `axis` at any backoff, the other axis is
+    # tried (module docstring: a tall worker or a low table puts the presentation higher than
+    # the Gen3 reaches tool-down).
+    axis_fallback: bool = True
     clearance_margin: float = Field(0.02, ge=0.0, le=0.5)  # beyond d_min, at the goal
+    # [m] the container's lowest point above the table top at a presentation: beyond the
+    # safety filter's table-row activation (D < 0.1 m at rest, `SSAConfig.environment_margin`),
+    # so that a held presentation never has the filter fighting the table (which the
+    # presenter would take for a leaning worker and back off).
+    table_gap: float = Field(0.12, ge=0.0, le=0.5)
     backoff_step: float = Field(0.05, gt=0.0, le=0.5)
     max_backoff: float = Field(0.3, ge=0.0, le=1.0)
     cache_bin: float = Field(0.05, gt=0.0, le=1.0)
@@ -247,7 +256,10 @@ class GoalSolver:
         self._min_center_z = (
             -np.inf
             if environment is None
-            else environment.table_top + environment.clearance + below + cap.radius
+            else environment.table_top
+            + max(environment.clearance, self.config.table_gap)
+            + below
+            + cap.radius
         )
         seed = np.asarray(self.config.ik_seed, dtype=np.float64)
         self._seed = robot.clip(seed if seed.shape == (robot.dof,) else np.zeros(robot.dof))
@@ -256,9 +268,14 @@ class GoalSolver:
 
     # ---------------------------------------------------------------- poses
     def container_pose(
-        self, surface: int, anchor: WorkerAnchor, backoff: float = 0.0
+        self,
+        surface: int,
+        anchor: WorkerAnchor,
+        backoff: float = 0.0,
+        axis: Literal["down", "up"] | None = None,
     ) -> FloatArray:
-        """T_world_container (4, 4) presenting `surface` (1..4) to the worker at `anchor`."""
+        """T_world_container (4, 4) presenting `surface` (1..4) to the worker at `anchor`,
+        moved `backoff` [m] toward the robot, the tool z along `axis` (None: the config's)."""
         cfg = self.config
         to_robot = -anchor.hip[:2]
         nrm = float(np.linalg.norm(to_robot))
@@ -267,13 +284,20 @@ class GoalSolver:
         center = np.empty(3)
         center[:2] = anchor.hip[:2] + (cfg.distance + backoff) * u + cfg.lateral_offset * right
         center[2] = max(anchor.shoulder_height - cfg.height_below_shoulder, self._min_center_z)
-        return self._pose_facing(surface, center, anchor.chest)
+        return self._pose_facing(surface, center, anchor.chest, axis)
 
-    def _pose_facing(self, surface: int, center: FloatArray, target: FloatArray) -> FloatArray:
+    def _pose_facing(
+        self,
+        surface: int,
+        center: FloatArray,
+        target: FloatArray,
+        axis: Literal["down", "up"] | None = None,
+    ) -> FloatArray:
         n_w = np.array([target[0] - center[0], target[1] - center[1], 0.0])
         nn = float(np.linalg.norm(n_w))
         n_w = np.array([1.0, 0.0, 0.0]) if nn < 1e-9 else n_w / nn
-        axis_w = np.array([0.0, 0.0, -1.0 if self.config.axis == "down" else 1.0])
+        axis = self.config.axis if axis is None else axis
+        axis_w = np.array([0.0, 0.0, -1.0 if axis == "down" else 1.0])
         n_c = self.container.surface_normal(surface)
         z_c = np.array([0.0, 0.0, 1.0])
         src = np.stack([n_c, np.cross(z_c, n_c), z_c], axis=1)
@@ -377,17 +401,28 @@ class GoalSolver:
         seeds.append(self._seed)
         n_steps = int(np.floor((cfg.max_backoff - min_backoff) / cfg.backoff_step + 1e-9)) + 1
         last: JointGoal | None = None
-        for s in range(n_steps):
-            backoff = min_backoff + s * cfg.backoff_step
-            T_wc = self.container_pose(surface, anchor, backoff)
-            q, ok, clr, why = self._solve(T_wc, seeds, q_now, human)
-            reason = why if backoff == 0 else f"{why}; moved {backoff:.2f} m back toward the robot"
-            last = JointGoal(q, "display", surface, T_wc, clr, ok, reason, backoff)
-            if ok:
-                self._cache[key] = last
-                return last
+        for axis in self._axes():
+            for s in range(n_steps):
+                backoff = min_backoff + s * cfg.backoff_step
+                T_wc = self.container_pose(surface, anchor, backoff, axis)
+                q, ok, clr, why = self._solve(T_wc, seeds, q_now, human)
+                if backoff > 0:
+                    why = f"{why}; moved {backoff:.2f} m back toward the robot"
+                if axis != cfg.axis:
+                    why = f"{why}; held tool-{axis} (tool-{cfg.axis} out of reach)"
+                goal = JointGoal(q, "display", surface, T_wc, clr, ok, why, backoff)
+                if ok:
+                    self._cache[key] = goal
+                    return goal
+                if axis == cfg.axis:
+                    last = goal  # the failure reported: the configured axis, farthest back
         assert last is not None
         return last
+
+    def _axes(self) -> tuple[Literal["down", "up"], ...]:
+        """The tool axes to try, in order: the configured one, then the other (fallback)."""
+        other: Literal["down", "up"] = "up" if self.config.axis == "down" else "down"
+        return (self.config.axis, other) if self.config.axis_fallback else (self.config.axis,)
 
     def home(self) -> JointGoal:
         """The home goal: the container tool-down at `home_center` (computed once)."""
