@@ -192,3 +192,81 @@ def test_short_worker_gets_the_container_above_the_table(robot):
         np.testing.assert_allclose(T_wc[:2, 3], g0.T_world_container[:2, 3], atol=1e-4)
         assert T_wc[2, 3] > g0.T_world_container[2, 3] + 0.05
         q = goal.q
+
+
+# ---------------------------------------------------------------- people of every size
+def _sized_worker(**params):
+    """The exact estimate of a simulated worker of the given `WorkerParams` at rest."""
+    from proact.human.worker import SimulatedWorker, WorkerParams
+
+    p = WorkerParams.model_validate(WorkerParams().model_dump() | params)
+    step = SimulatedWorker(p).reset(np.random.default_rng(0))
+    return _human(step.keypoints)
+
+
+@pytest.mark.parametrize(("stature", "table"), [(2.00, 0.95), (1.95, 0.80), (2.00, 0.75)], ids=str)
+def test_tall_worker_or_low_table_gets_every_surface_tool_up(robot, stature, table):
+    """Tool-down the Gen3 cannot hold the container higher than ~0.5 m at the presentation
+    distance; a tall worker (or a low table) wants it at 0.55-0.75 m. The solver then holds it
+    tool-up at the asked place (no backoff), facing the worker; without the fallback no
+    surface can be shown at all (what made these workers complete no block)."""
+    human = _sized_worker(stature=stature, table_height=table)
+    solver = GoalSolver(robot)
+    anchor = WorkerAnchor.from_estimate(human, solver.config)
+    q = solver.home().q
+    cont = ContainerModel()
+    for j in range(1, 5):
+        goal = solver.display_surface(j, q, human)
+        assert goal.success, goal.reason
+        assert "tool-up" in goal.reason
+        assert goal.backoff == 0.0
+        T_wc = robot.link_pose(goal.q, "end_effector_link") @ cont.T_ee_container
+        np.testing.assert_allclose(T_wc, goal.T_world_container, atol=1e-4)
+        assert T_wc[2, 3] == pytest.approx(
+            anchor.shoulder_height - solver.config.height_below_shoulder, abs=1e-6
+        )
+        assert T_wc[2, 2] == pytest.approx(1.0, abs=1e-6)  # container axis up: tool-up
+        assert environment_clearance(robot, goal.q, DEFAULT_ENVIRONMENT) >= 0.0
+        assert goal.clearance >= solver.config.clearance_margin
+        q = goal.q
+    strict = GoalSolver(robot, config=GoalConfig(axis_fallback=False))
+    assert not strict.display_surface(1, solver.home().q, human).success
+
+
+def test_average_worker_keeps_the_tool_down_presentation(robot):
+    """The fallback never replaces a tool-down solution: the nominal worker's goals are the
+    same with and without it."""
+    human = _human(upright_worker_keypoints())
+    a, b = GoalSolver(robot), GoalSolver(robot, config=GoalConfig(axis_fallback=False))
+    for j in range(1, 5):
+        ga, gb = a.display_surface(j, a.home().q, human), b.display_surface(j, b.home().q, human)
+        assert ga.success and "tool-up" not in ga.reason
+        np.testing.assert_array_equal(ga.q, gb.q)
+
+
+@pytest.mark.parametrize(("stature", "table"), [(1.55, 1.05), (1.50, 1.05), (1.60, 0.95)])
+def test_short_worker_gets_the_container_above_the_table_rows_of_the_filter(robot, stature, table):
+    """A short worker at a high table wants the container below the table-clearance floor;
+    it is then held with its lowest point exactly `table_gap` above the table top (closed
+    form: centre z = gap + half axis + radius), beyond the SSA table rows' activation
+    (D < 0.1 m), so the held presentation does not make the filter fight the table."""
+    from proact.control.ssa import SSAConfig
+
+    human = _sized_worker(stature=stature, table_height=table)
+    solver = GoalSolver(robot)
+    cfg = solver.config
+    anchor = WorkerAnchor.from_estimate(human, cfg)
+    assert anchor.shoulder_height - cfg.height_below_shoulder < solver._min_center_z  # clamped
+    env = robot_environment(
+        robot, solver.display_surface(1, solver.home().q, human).q, DEFAULT_ENVIRONMENT
+    )
+    names = [robot.capsule_names[i] for i in env.capsules]
+    d_container = float(env.dist[names.index("container")])
+    assert d_container == pytest.approx(cfg.table_gap, abs=2e-4)
+    activation = float(np.sqrt(SSAConfig().environment_margin))  # [m] D of a table row at rest
+    assert float(np.min(env.dist)) > activation
+    cap = ContainerModel().capsule_spec()
+    half = max(
+        abs(cap.a[2] - ContainerModel().mount_offset), abs(cap.b[2] - ContainerModel().mount_offset)
+    )
+    assert solver._min_center_z == pytest.approx(cfg.table_gap + half + cap.radius)

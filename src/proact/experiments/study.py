@@ -66,6 +66,7 @@ STUDY_NAMES: tuple[str, ...] = (
     "recorded",
     "realism",
     "intention",
+    "sizes",
 )
 
 
