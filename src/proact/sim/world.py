@@ -242,8 +242,12 @@ class World:
         self._capsules, T_ee = self.robot.capsules_and_link_pose(self.arm.q, "end_effector_link")
         T = T_ee @ self.container.T_ee_container
         self._T_world_container = T
-        # the facing test, on the cached container-frame normals
-        self._facing = facing_surface_of(self._normals_C @ T[:3, :3].T, WORKER_VIEWPOINT - T[:3, 3])
+        # the facing test, on the cached container-frame normals, seen horizontally (as the
+        # idealised robot's): the container is held level, so its height (0.24-0.75 m for
+        # workers of 1.50-2.00 m at 0.75-1.05 m tables) does not turn a surface away
+        to_viewer = WORKER_VIEWPOINT - T[:3, 3]
+        to_viewer[2] = 0.0
+        self._facing = facing_surface_of(self._normals_C @ T[:3, :3].T, to_viewer)
 
     def advance_to(self, t: float) -> None:
         """Set the clock to `t` [s] (the episode sets exact tick times: no accumulated rounding)."""
