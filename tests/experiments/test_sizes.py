@@ -101,8 +101,8 @@ def test_grid_option_rejects_an_unknown_grid():
 @pytest.mark.parametrize(
     "worker",
     [
-        sizes.GridWorker(2.00, 0.75, "left", 1.4, "off-centre"),  # tallest at the lowest table
-        sizes.GridWorker(1.50, 1.05, "right", 0.7, "close"),  # shortest at the highest table
+        sizes.GridWorker(2.00, 0.95, "right", 1.0, "centre"),  # issue 13: completed no block
+        sizes.GridWorker(1.50, 1.05, "right", 1.0, "centre"),  # shortest at the highest table
     ],
     ids=lambda w: w.label,
 )
