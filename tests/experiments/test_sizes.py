@@ -107,7 +107,7 @@ def test_grid_option_rejects_an_unknown_grid():
     ids=lambda w: w.label,
 )
 def test_corner_workers_complete_two_surfaces_under_both_systems(worker):
-    """Two surfaces (blocks 1 and 4, the second goal solved from the measured stance): both
+    """Two whole surfaces (blocks 1-6, the second goal solved from the measured stance): both
     systems complete, the proactive one not slower, no contact with an avoided part."""
     d = sizes.SizesDesign(
         statures=(worker.stature,),
@@ -115,8 +115,8 @@ def test_corner_workers_complete_two_surfaces_under_both_systems(worker):
         hands=(worker.hand,),
         speeds=(worker.speed,),
         offsets=(worker.offset,),
-        blocks=(1, 4),
-        time_limit=60.0,
+        blocks=(1, 2, 3, 4, 5, 6),
+        time_limit=90.0,
     )
     logs = {j.scenario.system: run_episode(scenario=j.scenario, seed=j.seed) for j in sizes.jobs(d)}
     for system, log in logs.items():

@@ -22,7 +22,7 @@ from proact.sim.scenario import vary
 from .conftest import TINY
 
 
-def test_all_eight_studies_are_registered() -> None:
+def test_every_study_is_registered() -> None:
     assert set(STUDY_NAMES) == {
         "table1",
         "robustness",
@@ -32,6 +32,7 @@ def test_all_eight_studies_are_registered() -> None:
         "recorded",
         "realism",
         "intention",
+        "sizes",
     }
     assert all(get_study(name).name == name for name in STUDY_NAMES)
 

@@ -21,7 +21,7 @@ population_seed 1000 nor the evaluation population_seed 0) is in it.
 Sizes: `full` is the whole product (3 x 3 x 2 x 2 x 3 = 108 workers, 216 episodes);
 ``--grid corners`` runs the stature x table product (right hand, speed 1, centre) and, at its
 four extreme corners, each other axis varied alone (29 workers); `quick` one corner worker
-with two blocks.
+with two surfaces (blocks 1-6).
 """
 
 from __future__ import annotations
@@ -282,8 +282,8 @@ SIZES = Sizes(
         hands=("left",),
         speeds=(1.4,),
         offsets=("off-centre",),
-        blocks=(1, 4),
-        time_limit=40.0,
+        blocks=(1, 2, 3, 4, 5, 6),  # whole surfaces: the progress model waits for a surface
+        time_limit=90.0,
         quick=True,
     ),
 )
