@@ -77,6 +77,7 @@ STUDY_NAMES: tuple[str, ...] = (
     "recorded",
     "realism",
     "intention",
+    "sizes",
 )
 
 
