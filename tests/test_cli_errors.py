@@ -123,6 +123,30 @@ def test_a_negative_seed_is_a_usage_error_before_the_run(tmp_path: Path) -> None
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["demo", "--seed", "-1"], "'--seed'"),
+        (["demo", "--bogus"], "--bogus"),
+        (["nosuchcommand"], "nosuchcommand"),
+    ],
+)
+def test_the_console_script_prints_a_usage_error_as_one_line(
+    argv: list[str], needle: str, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """`proact` (the console script, `proact.cli.run`): a usage error is one line,
+    ``error: ...`` naming the option, exit status 2, before any work."""
+    from proact.cli import run
+
+    with pytest.raises(SystemExit) as exc:
+        run([*argv, "--out", str(tmp_path / "o")] if argv[0] == "demo" else argv)
+    out = capsys.readouterr()
+    text = (out.out + out.err).strip()
+    assert exc.value.code == 2
+    assert len(text.splitlines()) == 1 and text.startswith("error:") and needle in text
+    assert not (tmp_path / "o").exists()
+
+
 def test_out_that_is_a_file_or_cannot_be_created_fails_before_the_episode(
     tmp_path: Path,
 ) -> None:

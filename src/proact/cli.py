@@ -415,5 +415,26 @@ def bench(
         _fail(f"benchmarks failed: {', '.join(failed)}")
 
 
+def run(argv: list[str] | None = None) -> None:
+    """The `proact` console script: `app`, with a usage error (a bad option value such as
+    ``--seed -1``, an unknown option) printed as one line, ``error: <option>: <fault>``, exit
+    status 2, instead of click's boxed usage message."""
+    import sys
+
+    from typer.exceptions import TyperException  # click's exceptions, as typer vendors them
+
+    try:
+        rv = app(args=argv, prog_name="proact", standalone_mode=False)
+    except typer.Abort:
+        console.print("[bold red]error:[/] aborted", soft_wrap=True)
+        sys.exit(1)
+    except TyperException as exc:  # UsageError, BadParameter, NoSuchOption, ...
+        fmt = getattr(exc, "format_message", None)
+        message = fmt() if callable(fmt) else str(exc)
+        console.print(f"[bold red]error:[/] {escape(str(message))}", soft_wrap=True)
+        sys.exit(int(getattr(exc, "exit_code", 2)))
+    sys.exit(rv if isinstance(rv, int) else 0)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    app()
+    run()

@@ -289,7 +289,8 @@ class Scenario(Config):
     # graph already says where the worker goes). Pre-positioning on: when several are left,
     # it turns to the display of least expected turn to the next one (uniform over the open
     # surfaces without habit data; e.g. surface 3 done: to the opposite surface 1, a quarter
-    # turn from 2 and 4). Measured on population workers 0-9: proactive 76.5 -> 72.2 s.
+    # turn from 2 and 4). First measured on evaluation workers 0-9 (76.5 -> 72.2 s); re-checked
+    # on the tuning population (worker seed 1000): 79.1 -> 75.6 -> 70.3 s, faster for 3 of 3.
     policy: PolicyConfig = PolicyConfig(anticipate=True, preposition=True)
     rates: RatesConfig = RatesConfig()
     blocks: list[int] = Field(default_factory=lambda: list(range(1, 13)))
