@@ -337,17 +337,6 @@ class CollaborationPolicy:
                 display = self.preposition_display(st)
             if display is not None and DisplaySurface(display) != self.target:
                 self.target, changed, self.anticipated = DisplaySurface(display), True, True
-        # The group in progress must be finished first (one at a time): if the target is not
-        # its display - the state went back, e.g. a false insertion report that had completed
-        # the group was retracted - show that group's display again. In the paper's flow the
-        # group in progress is always the one shown, so this never fires there.
-        in_progress = self.graph.group_in_progress(st)
-        if in_progress is not None and not changed:
-            spec = self.graph.group(in_progress).goal
-            if spec is not None and self.target is not None:
-                shown = DisplaySurface(spec.display)
-                if shown != self.target:
-                    self.target, changed, self.anticipated = shown, True, False
         goal: Goal
         if self.alert is not None:
             goal = self.alert

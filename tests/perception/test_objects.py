@@ -279,26 +279,6 @@ def test_a_block_under_the_hand_stays_and_a_block_gone_unexplained_leaves() -> N
     assert m.removals == 2
 
 
-def test_a_block_seen_in_the_hand_after_a_time_counts_as_seen_in_hand_since_then() -> None:
-    """`seen_in_hand_since(b, t)`: block 4 carried off the table (seen at the palm, 0.2 m
-    above its spot) in a frame after t, not before; never for a block not seen in a hand, a
-    weak detection, or a label outside 1..12 (what retracts a false insertion report of the
-    block in the worker's hand)."""
-    m, t0 = _confirmed_map(ObjectMapConfig(vanish_time=0.35))
-    lifted = TABLE[3] + np.array([0.0, 0.0, 0.22])
-    others = [b for b in range(1, 13) if b != 4]
-    m.update([ObjectFrame(t0 + 0.07, (*(_det(b, TABLE[b - 1]) for b in others),
-                                      _det(4, lifted)))], _pose(lifted))  # fmt: skip
-    assert np.isnan(m.positions[3]).all()  # off the table
-    t_report = t0 + 0.10
-    assert not m.seen_in_hand_since(4, t_report)
-    m.update([ObjectFrame(t0 + 0.14, (_det(4, lifted, conf=0.3),))], _pose(lifted))
-    assert not m.seen_in_hand_since(4, t_report)  # a weak detection does not count
-    m.update([ObjectFrame(t0 + 0.21, (_det(4, lifted),))], _pose(lifted))
-    assert m.seen_in_hand_since(4, t_report) and not m.seen_in_hand_since(4, t0 + 0.21)
-    assert not m.seen_in_hand_since(5, t_report) and not m.seen_in_hand_since(13, 0.0)
-
-
 def test_a_block_put_back_returns_to_the_table_and_clears_the_held_block() -> None:
     """Picked up (held), then put back and seen again: on the table, and with
     clear_on_return no longer held (without it, still held: the exact-objects behaviour)."""

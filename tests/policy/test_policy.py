@@ -274,22 +274,3 @@ def test_prepositions_to_the_display_of_least_expected_turn() -> None:
         assert other.step(OTHER, 0.9, s).target == DisplaySurface(3)
     # Mid-surface there is nothing to pre-position for.
     assert pol.preposition_display(g.run([7])[-1]) is None
-
-
-def test_a_group_back_in_progress_is_shown_again_whatever_the_prediction() -> None:
-    """The state goes back into surface 2 (blocks 4 and 6 in, 5 not: a false report of 5 that
-    completed the surface was retracted) while surface 3 is shown: on the next frame, with the
-    prediction 'other', the target is surface 2 again (one surface at a time must be finished).
-    In the normal flow (the group in progress is the one shown) nothing changes."""
-    g = container_task()
-    pol = CollaborationPolicy(g, PolicyConfig(threshold=0.5, k=1))
-    pol.reset(target=DisplaySurface(3))
-    back = g.state([f"b{b}" for b in (1, 2, 3, 4, 6)])
-    step = pol.step(OTHER, 0.9, back)
-    assert step.changed and step.goal == DisplaySurface(2) and pol.target == DisplaySurface(2)
-    assert not step.anticipated
-    again = pol.step(OTHER, 0.9, back)
-    assert not again.changed and again.goal is KEEP
-    normal = CollaborationPolicy(g, PolicyConfig(threshold=0.5, k=1))
-    normal.reset(target=DisplaySurface(2))
-    assert normal.step(OTHER, 0.9, back).goal is KEEP

@@ -385,7 +385,6 @@ class ObjectMap:
         self._on = np.zeros(n_blocks, dtype=np.bool_)
         self._unseen = np.zeros(n_blocks)  # [s] unexplained absence
         self._last_seen = np.full(n_blocks, -np.inf)  # [s] stamp of the last spot detection
-        self._last_in_hand = np.full(n_blocks, -np.inf)  # [s] last seen off the table in a hand
         self._cand = np.full((n_blocks, 3), np.nan)
         self._cand_n = np.zeros(n_blocks, dtype=np.int64)
         self._stamp: float | None = None
@@ -403,12 +402,6 @@ class ObjectMap:
         """Block (1..n) is on the table and was detected at its spot in a frame after `t` [s]."""
         i = block - 1
         return 0 <= i < self.n_blocks and bool(self._on[i]) and bool(self._last_seen[i] > t)
-
-    def seen_in_hand_since(self, block: int, t: float) -> bool:
-        """Block (1..n) was detected off the table at a perceived palm (held) in a frame after
-        `t` [s]: a block reported inserted at `t` and seen in the hand since is not inserted."""
-        i = block - 1
-        return 0 <= i < self.n_blocks and bool(self._last_in_hand[i] > t)
 
     def update(self, frames: Iterable[ObjectFrame], keypoints: ArrayLike) -> FloatArray:
         """Take the frames (in time order) with the perceived keypoints (9, 3) [m] (NaN: not
@@ -445,8 +438,6 @@ class ObjectMap:
                 elif _near_hand(p[None], hands, c.hand_gate)[0]:
                     in_hand[i] = True
                 continue
-            if _near_hand(p[None], hands, c.hand_gate)[0]:
-                self._last_in_hand[i] = frame.stamp  # off the table, in (or at) a hand
             if p[2] > c.table_z_max or _near_hand(p[None], hands, c.occlusion_radius)[0]:
                 continue
             if self._cand_n[i] > 0 and np.linalg.norm(p - self._cand[i]) <= c.gate:

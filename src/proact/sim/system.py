@@ -15,7 +15,7 @@
   exact table is used); `proact.perception.HeldBlockTracker.update(objects, inserted)`, and
   the task progress (`proact.task.ProgressTracker`) from the insertions reported (and, with
   perceived objects, those the held-block tracker infers; a reported block seen back on the
-  table, or in the hand, afterwards is retracted from the tracker);
+  table afterwards is retracted from the tracker);
 - intend: `Intention.update(t, keypoints, objects) -> probs (13,)` (`ModelIntention`, a trained
   classifier; `OracleIntention`, the truth, for the oracle only; None: the system predicts
   nothing);
@@ -601,13 +601,8 @@ class System:
         for b in self.held.inferred:
             self._observe_insert(t, b, "inferred")
         if self.objects is not None:
-            om = self.objects
-            for b in [
-                b
-                for b, tr in self._reported.items()
-                if om.seen_since(b, tr) or om.seen_in_hand_since(b, tr)
-            ]:
-                # reported inserted, yet seen on the table or in the hand since: a false report
+            for b in [b for b, tr in self._reported.items() if self.objects.seen_since(b, tr)]:
+                # reported inserted, yet seen on the table since: the report was false
                 del self._reported[b]
                 if self.progress.retract(b):
                     self.retracted.append(b)
