@@ -886,10 +886,7 @@ def part_geometry(
     # d, so its direction is within theta = arcsin(e / |d|) of u and |u_true - u| <=
     # 2 sin(theta / 2) = sqrt(2 - 2 sqrt(1 - rho^2)), rho = e / |d| < 1; otherwise <= 1 + |u|
     # (the true tip is L from the true wrist), which also covers a degenerate forearm (u = 0).
-    rho = np.where(good, e / safe, np.inf)
-    with np.errstate(invalid="ignore"):
-        tight = np.sqrt(2.0 - 2.0 * np.sqrt(np.maximum(1.0 - rho**2, 0.0)))
-    dir_err = np.where(rho < 1.0, tight, np.where(good, 2.0, 1.0))
+    dir_err = _direction_error(e, safe, good)
     tip_b = r_wr + hand_len * dir_err
     tip_cap = 1.5 * v_max + _norm(tip_v)
     tip_vb = rv_wr + hand_len * ((dd + e_dot) / np.maximum(dn - e, 1e-3) + dd / safe)
@@ -900,6 +897,16 @@ def part_geometry(
     if radius is None:
         radius = np.array([body.radius(part) for part in PARTS])
     return a, b, radius, np.maximum(ra, rb), va, vb, np.maximum(rva, rvb)
+
+
+def _direction_error(e: FloatArray, d_norm: FloatArray, good: NDArray[np.bool_]) -> FloatArray:
+    """Bound on |u_true - u| for a unit forearm direction u of a vector of length `d_norm`
+    whose true value lies within `e` of it: sqrt(2 - 2 sqrt(1 - rho^2)), rho = e / |d| < 1;
+    otherwise 2 (1 for a degenerate forearm, `good` False, where u = 0)."""
+    rho = np.where(good, e / d_norm, np.inf)
+    with np.errstate(invalid="ignore"):
+        tight = np.sqrt(2.0 - 2.0 * np.sqrt(np.maximum(1.0 - rho**2, 0.0)))
+    return np.where(rho < 1.0, tight, np.where(good, 2.0, 1.0))
 
 
 def part_end_bounds(kp: KeypointState, body: BodyModel) -> tuple[FloatArray, FloatArray]:
@@ -918,10 +925,7 @@ def part_end_bounds(kp: KeypointState, body: BodyModel) -> tuple[FloatArray, Flo
     good = dn > 1e-9
     safe = np.where(good, dn, 1.0)
     r_wr = r[..., _HAND_WR]
-    rho = np.where(good, (r_wr + r[..., _HAND_EL]) / safe, np.inf)
-    with np.errstate(invalid="ignore"):
-        tight = np.sqrt(2.0 - 2.0 * np.sqrt(np.maximum(1.0 - rho**2, 0.0)))
-    dir_err = np.where(rho < 1.0, tight, np.where(good, 2.0, 1.0))
+    dir_err = _direction_error(r_wr + r[..., _HAND_EL], safe, good)
     ra[..., _HANDS] = r_wr
     rb[..., _HANDS] = r_wr + (body.hand_length * body.scale) * dir_err
     return ra, rb
