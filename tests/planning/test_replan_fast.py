@@ -7,9 +7,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from proact.planning.cfs import CFSConfig, CFSPlanner
-from proact.planning.demo import crossing_scene
-from proact.planning.replan import Replanner, SplineReference
+from proact.geometry import Capsules
+from proact.human.body import BodyModel
+from proact.human.estimate import HumanEstimate
+from proact.planning.cfs import CFSConfig, CFSPlanner, avoided_obstacles
+from proact.planning.demo import crossing_scene, leaning_worker_keypoints
+from proact.planning.replan import ReplanConfig, Replanner, SplineReference
 
 
 @pytest.fixture(scope="module")
@@ -89,3 +92,95 @@ def test_avoided_obstacles_reuses_only_the_same_estimate() -> None:
     s2, d2 = avoided_obstacles(h2, spec)
     f2, g2 = _avoided_obstacles(h2, spec)
     assert np.array_equal(s2.capsules.a, f2.capsules.a) and np.array_equal(d2, g2)
+
+
+# ---------------------------------------------------------------- the clearance trigger's skip
+@pytest.fixture(scope="module")
+def planned() -> tuple[Replanner, float, float]:
+    """A deterministic replanner with a plan toward the crossing scene's goal, driven to the
+    goal by an ideal PD loop; returns it, a time while the plan moves and one while it holds."""
+    scene = crossing_scene(0.3, swing=0.6, fixtures=False)
+    cfg = ReplanConfig(mode="deterministic", latency=0.0, min_interval=0.0)
+    rp = Replanner(CFSPlanner(scene.robot, CFSConfig(horizon=15, dt=0.1)), config=cfg)
+    q, dq, dt = scene.q_start.copy(), np.zeros(7), 0.01
+    human = _human(0.0, 1.6)
+    for k in range(400):
+        rp.update(k * dt, q, dq, scene.q_goal, human)
+        qr, dqr, ddqr = rp.reference(k * dt)
+        u = ddqr + 100.0 * (qr - q) + 20.0 * (dqr - dq)
+        dq = dq + u * dt
+        q = q + dq * dt
+    assert rp.plan is not None and rp._ref is not None
+    t_hold = 400 * dt
+    assert rp._ref.holding(t_hold + rp.plan.dt)
+    t_move = float(rp._ref.end_time) - 1.0  # the plan still moves over the next second
+    return rp, t_move, t_hold
+
+
+def _human(flexion: float, hip_x: float) -> HumanEstimate:
+    return HumanEstimate.exact(BodyModel().capsules(leaning_worker_keypoints(flexion, hip_x=hip_x)))
+
+
+def _moved(human: HumanEstimate, da: np.ndarray, db: np.ndarray, dr: np.ndarray) -> HumanEstimate:
+    c = human.capsules
+    r = np.maximum(c.radius + dr, 0.0)
+    return HumanEstimate.exact(Capsules(c.a + da, c.b + db, r, c.names))
+
+
+_shift = st.floats(-0.3, 0.3, allow_nan=False)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    data=st.data(),
+    holding=st.booleans(),
+    flexion=st.floats(0.0, 0.6),
+    hip_x=st.floats(1.1, 1.8),
+    scale=st.sampled_from([1e-4, 1e-2, 0.1, 1.0]),
+    margin=st.floats(-0.2, 0.6),
+)
+def test_clearance_skip_gives_the_computed_decision(
+    planned: tuple[Replanner, float, float],
+    data: st.DataObject,
+    holding: bool,
+    flexion: float,
+    hip_x: float,
+    scale: float,
+    margin: float,
+) -> None:
+    """`_clearance_below` after an anchor at another human answers exactly as the computed
+    clearance `_remaining_clearance(t, human) < margin`, whether its Lipschitz bound decided
+    (the human moved less than the clearance's distance to the margin) or not."""
+    rp, t_move, t_hold = planned
+    t = t_hold if holding else t_move
+    base, _ = avoided_obstacles(_human(flexion, hip_x), rp.spec)
+    n = len(base.capsules)
+    arr = st.lists(_shift, min_size=3 * n, max_size=3 * n)
+    da = scale * np.asarray(data.draw(arr)).reshape(n, 3)
+    db = scale * np.asarray(data.draw(arr)).reshape(n, 3)
+    dr = scale * np.asarray(data.draw(st.lists(_shift, min_size=n, max_size=n)))
+    now = _moved(base, da, db, dr)
+    rp._clear_anchor = None
+    rp._clearance_below(t, base, margin)  # the anchor: computed at `base`
+    assert rp._clear_anchor is not None
+    assert rp._clearance_below(t, now, margin) == (rp._remaining_clearance(t, now) < margin)
+
+
+def test_clearance_skip_skips_small_moves(planned: tuple[Replanner, float, float]) -> None:
+    """A human moving 1 mm from the anchor, far from the margin, is decided by the bound:
+    the anchor (the last computed clearance) stays as it was."""
+    rp, _, t_hold = planned
+    base, _ = avoided_obstacles(_human(0.0, 1.6), rp.spec)
+    rp._clear_anchor = None
+    assert not rp._clearance_below(t_hold, base, 0.0)
+    anchor = rp._clear_anchor
+    assert anchor is not None and anchor[-1] > 0.1
+    n = len(base.capsules)
+    now = _moved(base, np.full((n, 3), 1e-3), np.zeros((n, 3)), np.zeros(n))
+    assert not rp._clearance_below(t_hold, now, 0.0)
+    assert rp._clear_anchor is anchor  # decided without computing
+    assert rp._clearance_below(t_hold, now, anchor[-1] + 1.0)  # far below the margin: bound
+    assert rp._clear_anchor is anchor
+    near = anchor[-1] + 1e-4  # within the move of the anchor's value: computed
+    assert rp._clearance_below(t_hold, now, near) == (rp._remaining_clearance(t_hold, now) < near)
+    assert rp._clear_anchor is not anchor

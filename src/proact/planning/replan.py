@@ -238,6 +238,11 @@ class FallbackReference(Reference):
         return self._quintic.evaluate(max(t - self.t_start, 0.0))
 
 
+def _max_norm(d: FloatArray) -> float:
+    """max over rows of |d_i| [m] for d (n, 3) (0 for n = 0)."""
+    return float(np.sqrt(np.max(np.vecdot(d, d), initial=0.0)))
+
+
 def _drop_repeated_tail(Q: FloatArray) -> FloatArray:
     """Q (n, dof) without the rows of its trailing run of rows equal to the last one, except
     the first row of that run (n >= 1 rows are kept)."""
@@ -301,6 +306,12 @@ class Replanner:
         self._failed = False
         self._dirty = False  # the goal changed and no plan was requested for it yet
         self._last_q_ref: tuple[Reference, float, FloatArray] | None = None
+        # (knots, part names, a, b, radius + pos_bound, clearance) of the last computed
+        # clearance (`_clearance_below`)
+        self._clear_anchor: (
+            tuple[FloatArray, tuple[str, ...] | None, FloatArray, FloatArray, FloatArray, float]
+            | None
+        ) = None
         self.stats = ReplanStats()
 
     def restart(self, t: float, q: ArrayLike, dq: ArrayLike) -> None:
@@ -437,31 +448,74 @@ class Replanner:
             if moved > cfg.human_move_threshold:
                 holding = reached and self._angle_gap(q, self._goal) < cfg.hold_tolerance
                 if holding:
-                    if self._remaining_clearance(t, avoided) < cfg.hold_relevance_margin:
+                    if self._clearance_below(t, avoided, cfg.hold_relevance_margin):
                         return "human"
                     return None
                 if self._plan.min_clearance < cfg.relevance_margin:
                     return "human"
-                if self._remaining_clearance(t, avoided) < cfg.relevance_margin:
+                if self._clearance_below(t, avoided, cfg.relevance_margin):
                     return "human"
         return None
 
+    def _clearance_below(self, t: float, human: HumanEstimate, margin: float) -> bool:
+        """Whether `_remaining_clearance(t, human)` < `margin` [m], the same answer, skipping
+        the distance query when a Lipschitz bound decides it.
+
+        The clearance is min over the plan's knots and the avoided parts of D - d_min, and D
+        moves by at most delta = max over parts of max(|a - a0|, |b - b0|) + |r' - r0'|
+        (a, b the axis end points, r' = radius + pos_bound the obstacle's radius) when the
+        robot's knots are the same (a segment's points are convex combinations of its ends).
+        So with the knots bit-equal to those of the last computed value c0 (the usual case:
+        the robot holding at its goal) and the same parts, c0 - delta >= margin proves "not
+        below" and c0 + delta < margin proves "below" (delta gets 1e-9 m against round-off);
+        otherwise the clearance is computed and becomes the new c0.
+        """
+        Q = self._remaining_knots(t)
+        caps = human.capsules
+        r = caps.radius + human.pos_bound
+        anchor = self._clear_anchor
+        if (
+            anchor is not None
+            and anchor[0].shape == Q.shape
+            and anchor[1] == caps.names
+            and anchor[2].shape == caps.a.shape
+            and bool((anchor[0] == Q).all())
+        ):
+            _, _, a0, b0, r0, c0 = anchor
+            moved = max(_max_norm(caps.a - a0), _max_norm(caps.b - b0))
+            delta = moved + float(np.max(np.abs(r - r0), initial=0.0)) + 1e-9
+            if c0 - delta >= margin:
+                return False
+            if c0 + delta < margin:
+                return True
+        c = self._clearance_of(Q, human)
+        self._clear_anchor = (Q.copy(), caps.names, caps.a.copy(), caps.b.copy(), r, c)
+        return c < margin
+
     def _remaining_clearance(self, t: float, human: HumanEstimate) -> float:
         """min d - d_min [m] of the rest of the current plan against the human now (its
-        avoided parts).
+        avoided parts)."""
+        return self._clearance_of(self._remaining_knots(t), human)
+
+    def _remaining_knots(self, t: float) -> FloatArray:
+        """The plan's configurations (k, dof) at t + dt .. t + horizon dt (`_clearance_of`).
 
         The human is held (no prediction), so every step sees the same obstacles and a run
         of equal configurations at the end (the reference holding its last knot, the usual
         case while the robot holds at its goal) has equal distances: only its first row is
-        evaluated (the minimum is the same, bit for bit, and a held pose costs 1 row, not 20).
+        kept (the minimum is the same, bit for bit, and a held pose costs 1 row, not 20).
         """
         assert self._ref is not None and self._plan is not None
         dt = self._plan.dt
         times = t + dt * np.arange(1, self.planner.config.horizon + 1)
         if self._ref.holding(float(times[0])):  # every step is the hold pose
-            Q = self._ref.evaluate(float(times[0]))[0][None, :]
-        else:
-            Q = _drop_repeated_tail(self._ref.positions(times))
+            return self._ref.evaluate(float(times[0]))[0][None, :]
+        return _drop_repeated_tail(self._ref.positions(times))
+
+    def _clearance_of(self, Q: FloatArray, human: HumanEstimate) -> float:
+        """min d - d_min [m] of the knots Q (k, dof) against the held human (avoided parts)."""
+        assert self._plan is not None
+        dt = self._plan.dt
         caps, d_min = predict_human_obstacles(human, self.spec, 1, dt, prediction_time=0.0)
         if len(caps[0]) == 0:
             return float("inf")
