@@ -31,7 +31,6 @@ from typing import TYPE_CHECKING, Any, TypeAlias, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats as sps
 
 from proact.config import writable_folder
 from proact.errors import ConfigError
@@ -197,6 +196,8 @@ def describe(x: ArrayLike) -> Stats:
     if n == 1:
         return Stats(1, mean, nan, mean, mean, nan, nan, missing)
     std = float(ok.std(ddof=1))
+    from scipy import stats as sps  # lazy: ~1 s of every worker process start-up otherwise
+
     half = float(sps.t.ppf(0.975, n - 1)) * std / math.sqrt(n)
     return Stats(n, mean, std, float(ok.min()), float(ok.max()), mean - half, mean + half, missing)
 
