@@ -137,8 +137,11 @@ class Capsules:
         idx = np.asarray(index)
         if idx.dtype == bool:
             idx = np.flatnonzero(idx)
+        elif idx.size == 0:  # np.asarray([]) is float64, which numpy refuses as an index
+            idx = np.zeros(0, dtype=np.intp)
         names = None if self.names is None else tuple(self.names[i] for i in idx)
-        return Capsules(self.a[idx], self.b[idx], self.radius[idx], names)
+        # Rows of checked capsules are checked capsules: no re-validation (a per-tick call).
+        return Capsules._trusted(self.a[idx], self.b[idx], self.radius[idx], names)
 
     def transformed(self, T: ArrayLike) -> Capsules:
         """The same capsules under the rigid transform `T` (4, 4)."""

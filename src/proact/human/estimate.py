@@ -134,12 +134,13 @@ class HumanEstimate:
         lost: bool,
         bound_a: FloatArray | None = None,
         bound_b: FloatArray | None = None,
+        person: NDArray[np.intp] | None = None,
     ) -> HumanEstimate:
-        """One person's estimate from arrays an internal producer guarantees (float64; vel_a,
-        vel_b, safe_a, safe_b (n, 3) and the bounds (n,) for the n capsules; bound_a, bound_b each
-        <= pos_bound), without the
+        """An estimate from arrays an internal producer guarantees (float64; vel_a, vel_b,
+        safe_a, safe_b (n, 3) and the bounds (n,) for the n capsules; bound_a, bound_b each
+        <= pos_bound; `person` (n,) intp, None: person 0 for every capsule), without the
         conversions and reshapes of the checked constructor: for the perception loop, which
-        builds every estimate from arrays it owns. Person 0 for every capsule."""
+        builds every estimate from arrays it owns, and `parts`."""
         est = object.__new__(cls)
         for name, value in (
             ("capsules", capsules),
@@ -153,7 +154,7 @@ class HumanEstimate:
             ("safe_a", safe_a),
             ("safe_b", safe_b),
             ("lost", lost),
-            ("person", np.zeros(len(capsules), np.intp)),
+            ("person", np.zeros(len(capsules), np.intp) if person is None else person),
             ("bound_a", bound_a),
             ("bound_b", bound_b),
         ):
@@ -245,9 +246,12 @@ class HumanEstimate:
         if self.capsules.names is not None and len(idx) == len(have):
             return self
         assert self.safe_a is not None and self.safe_b is not None and self.person is not None
+        assert self.lost is not None
         same = self.safe_a is self.capsules.a and self.safe_b is self.capsules.b
-        return HumanEstimate(
-            self.capsules.subset(idx),
+        caps = self.capsules.subset(idx)
+        # Rows of a checked estimate are a checked estimate: no re-validation (a per-tick call).
+        return HumanEstimate._trusted(
+            caps,
             self.vel_a[idx],
             self.vel_b[idx],
             self.pos_bound[idx],
@@ -255,12 +259,12 @@ class HumanEstimate:
             self.valid,
             self.stamp,
             self.age,
-            None if same else self.safe_a[idx],
-            None if same else self.safe_b[idx],
+            caps.a if same else self.safe_a[idx],
+            caps.b if same else self.safe_b[idx],
             self.lost,
-            self.person[idx],
             None if self.bound_a is None else self.bound_a[idx],
             None if self.bound_b is None else self.bound_b[idx],
+            self.person[idx],
         )
 
 

@@ -381,7 +381,9 @@ def without_bounds(e: HumanEstimate) -> HumanEstimate:
     if not e.valid:
         return e
     n = len(e.capsules)
-    return HumanEstimate(
+    assert e.lost is not None
+    # A checked estimate without its bounds is a checked estimate: no re-validation (per tick).
+    return HumanEstimate._trusted(
         e.capsules,
         e.vel_a,
         e.vel_b,
@@ -390,7 +392,9 @@ def without_bounds(e: HumanEstimate) -> HumanEstimate:
         e.valid,
         e.stamp,
         e.age,
-        lost=e.lost,
+        e.capsules.a,
+        e.capsules.b,
+        e.lost,
         person=e.person,
     )
 
