@@ -15,6 +15,8 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from proact.human.body import PARTS
 from proact.human.estimate import HumanEstimate
@@ -126,6 +128,58 @@ def test_same_frames_same_estimates(make: Callable[[], Perception]) -> None:
         np.testing.assert_array_equal(x.capsules.a, y.capsules.a)
         np.testing.assert_array_equal(x.vel_a, y.vel_a)
         np.testing.assert_array_equal(x.pos_bound, y.pos_bound)
+
+
+def _assert_same_estimate(x: HumanEstimate, y: HumanEstimate) -> None:
+    assert (x.valid, x.lost, x.stamp, x.age) == (y.valid, y.lost, y.stamp, y.age)
+    assert x.capsules.names == y.capsules.names
+    for f in ("a", "b", "radius"):
+        np.testing.assert_array_equal(getattr(x.capsules, f), getattr(y.capsules, f))
+    for f in ("vel_a", "vel_b", "pos_bound", "vel_bound", "safe_a", "safe_b", "person"):
+        np.testing.assert_array_equal(getattr(x, f), getattr(y, f))
+    for f in ("bound_a", "bound_b"):
+        u, v = getattr(x, f), getattr(y, f)
+        assert (u is None) == (v is None)
+        if u is not None:
+            np.testing.assert_array_equal(u, v)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    drop=st.floats(0.0, 0.6),
+    gap=st.floats(0.0, 0.5),
+    second=st.booleans(),
+    latency=st.sampled_from([0.0, 0.05, 0.1]),
+)
+def test_take_then_estimate_equals_step_then_estimate(
+    seed: int, drop: float, gap: float, second: bool, latency: float
+) -> None:
+    """For every stage, `take` (what the tick calls) leaves the stage as `step` does: the
+    estimates at t + control period, the predictions and the keypoints after it are the same
+    bit for bit, through dropped keypoints, frames missing from ticks, late frames, a second
+    person and jumps (the bound floor the estimate at t sets, kept without building it)."""
+    rng = np.random.default_rng(seed)
+    ticks: list[tuple[RawFrame, ...]] = []
+    for k in range(60):
+        kp = _moving(k) + rng.normal(scale=0.01, size=(9, 3))
+        if k == 30:
+            kp += 0.4  # a jump: gating, re-acquisition
+        kp[rng.random(9) < drop] = np.nan
+        frame = RawFrame(k * DT - latency, kp)
+        if second and k % 3 == 0:
+            frame = RawFrame(k * DT - latency, kp, others=(kp + np.array([0.0, 1.2, 0.0]),))
+        ticks.append(() if rng.random() < gap else (frame,))
+    for make in STAGES.values():
+        a, b = make(), make()
+        for k, fr in enumerate(ticks):
+            t = k * DT
+            a.step(t, fr)
+            b.take(t, fr)
+            if k % 5 == 0:  # sometimes the same tick asks for the estimate at t, too
+                _assert_same_estimate(a.estimate(t), b.estimate(t))
+            _assert_same_estimate(a.estimate(t + 0.03), b.estimate(t + 0.03))
+            np.testing.assert_array_equal(a.keypoints_now(t), b.keypoints_now(t))
 
 
 # ---------------------------------------------------------------------- held blocks

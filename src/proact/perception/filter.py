@@ -583,6 +583,17 @@ class KeypointFilter:
         self.update_all(frames)
         return self.estimate(t)
 
+    def take(self, t: float, frames: Iterable[RawFrame] = ()) -> None:
+        """`step` without building its estimate: the frames, then what `estimate(t)` leaves
+        behind for later calls: the keypoints at `t` (cached) and the bounds at `t` as the
+        floor of the later estimates of this data epoch (`_build_many`). Every later call
+        gives what it gives after `step`, bit for bit (tested)."""
+        self.update_all(frames)
+        t = float(t)
+        if self._cache is not None and self._cache[0] == (t, self.stats.frames):
+            return  # `estimate(t)` would hand out its cached estimate and change nothing
+        self._build_many(np.array([t]), t, store=True, floor_only=True)
+
     # ------------------------------------------------------------------ keypoint balls
 
     def _own_balls(self, t: FloatArray) -> _Balls:
@@ -776,11 +787,12 @@ class KeypointFilter:
         return self._build_many(ts, t)
 
     def _build_many(
-        self, ts: FloatArray, t_now: float, *, store: bool = False
+        self, ts: FloatArray, t_now: float, *, store: bool = False, floor_only: bool = False
     ) -> list[HumanEstimate]:
         """Estimates at the times `ts` (H,) [s]. Bounds never shrink along non-decreasing
         times of one data epoch (`_floor`); `store`: ts is one time whose keypoints may come
-        from (and go to) the keypoint cache, and whose bounds become the new floor."""
+        from (and go to) the keypoint cache, and whose bounds become the new floor;
+        `floor_only` (with `store`): only that, no estimate is built (returns [])."""
         if not self._conf.any():
             return [HumanEstimate.none(stamp=float(te)) for te in ts]
         age = self.age(t_now)
@@ -790,19 +802,19 @@ class KeypointFilter:
             kp, self.body, self.config.v_max, self._radius
         )
         ea, eb = part_end_bounds(kp, self.body)
+        floor = self._floor if self._floor is not None and self._floor[0] == self._version else None
+        if floor_only:
+            assert store and ts.shape == (1,)
+            self._floor = _next_floor(floor, self._version, float(ts[0]), pb[0], vbound[0],
+                                      ea[0], eb[0])  # fmt: skip
+            return []
         pa, pbb = part_axes(kp.position, self.body)
         if not (np.isfinite(pa).all() and np.isfinite(pbb).all()):  # the one check, for all H
             raise GeometryError("KeypointFilter: non-finite part axes while tracked")
-        floor = self._floor if self._floor is not None and self._floor[0] == self._version else None
         out = []
         for h, te in enumerate(ts):
-            pos_b, vel_b = pb[h], vbound[h]
-            # Per-end bounds (each end's own, <= pos_b, which stays the bound of both ends).
-            end_a, end_b = np.minimum(ea[h], pos_b), np.minimum(eb[h], pos_b)
-            if floor is not None and te >= floor[1]:
-                pos_b, vel_b = np.maximum(pos_b, floor[2]), np.maximum(vel_b, floor[3])
-                end_a, end_b = np.maximum(end_a, floor[4]), np.maximum(end_b, floor[5])
-            floor = (self._version, float(te), pos_b, vel_b, end_a, end_b)
+            floor = _next_floor(floor, self._version, float(te), pb[h], vbound[h], ea[h], eb[h])
+            _, _, pos_b, vel_b, end_a, end_b = floor
             # Trusted construction: every array is this filter's own, of the right shape.
             caps = Capsules._trusted(pa[h], pbb[h], radius, PARTS)
             arrays = (va[h], vb[h], pos_b, vel_b, a[h], b[h], end_a, end_b)
@@ -813,6 +825,29 @@ class KeypointFilter:
         if store:
             self._floor = floor
         return out
+
+
+_Floor = tuple[int, float, FloatArray, FloatArray, FloatArray, FloatArray]
+
+
+def _next_floor(
+    floor: _Floor | None,
+    version: int,
+    te: float,
+    pos_b: FloatArray,
+    vel_b: FloatArray,
+    ea: FloatArray,
+    eb: FloatArray,
+) -> _Floor:
+    """(version, te, pos_b, vel_b, end_a, end_b): the bounds (8,) [m, m/s] of the estimate at
+    `te` [s] from the parts' bounds pos_b, vel_b and end bounds ea, eb, raised to `floor` (the
+    last estimate's of this epoch, None: none) when te is not before it. Each end's own bound
+    is capped at pos_b, which stays the bound of both ends."""
+    end_a, end_b = np.minimum(ea, pos_b), np.minimum(eb, pos_b)
+    if floor is not None and te >= floor[1]:
+        pos_b, vel_b = np.maximum(pos_b, floor[2]), np.maximum(vel_b, floor[3])
+        end_a, end_b = np.maximum(end_a, floor[4]), np.maximum(end_b, floor[5])
+    return (version, te, pos_b, vel_b, end_a, end_b)
 
 
 def part_axes(position: FloatArray, body: BodyModel) -> tuple[FloatArray, FloatArray]:

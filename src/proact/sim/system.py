@@ -7,7 +7,7 @@
 
 - read: `RobotInterface.read() -> RobotState` (joints, time) and, on perception ticks,
   `SensorInterface.read(t) -> SensorFrame` (keypoint frames, blocks on the table, task events);
-- perceive: `Perception.step(t, frames)` (`FilteredPerception`, `ExactPerception`) takes the
+- perceive: `Perception.take(t, frames)` (`FilteredPerception`, `ExactPerception`) takes the
   frames, and every tick `Perception.estimate(t + control_dt) -> HumanEstimate` gives the
   estimate at the time the command applies (latency and the control period compensated, the
   bounds grown to then); with perceived objects `proact.perception.ObjectMap.update(frames,
@@ -239,6 +239,12 @@ class Perception(Protocol):
 
     def step(self, t: float, frames: tuple[RawFrame, ...]) -> HumanEstimate: ...
 
+    def take(self, t: float, frames: tuple[RawFrame, ...]) -> None:
+        """`step` without returning (or building) the estimate at `t`: what the tick calls,
+        which uses `estimate` at the time its command applies. Later calls give what they
+        give after `step`."""
+        ...
+
     def estimate(self, t: float) -> HumanEstimate: ...
 
     def keypoints_now(self, t: float) -> FloatArray:
@@ -256,6 +262,9 @@ class FilteredPerception:
 
     def step(self, t: float, frames: tuple[RawFrame, ...]) -> HumanEstimate:
         return self.filter.step(t, frames)
+
+    def take(self, t: float, frames: tuple[RawFrame, ...]) -> None:
+        self.filter.take(t, frames)
 
     def estimate(self, t: float) -> HumanEstimate:
         return self.filter.estimate(t)
@@ -293,6 +302,9 @@ class ExactPerception:
         self._keypoints = frame.keypoints
         self._estimate = HumanEstimate.exact(caps, va, vb, stamp=frame.stamp)
         return self._estimate
+
+    def take(self, t: float, frames: tuple[RawFrame, ...]) -> None:
+        self.step(t, frames)  # the truth's estimate is its newest frame's, built here
 
     def estimate(self, t: float) -> HumanEstimate:
         del t
@@ -594,7 +606,7 @@ class System:
         if self._tick % self.perception_every != 0:
             return False
         frame = sensor.read(t)
-        self.perception.step(t, frame.frames)
+        self.perception.take(t, frame.frames)
         objects = frame.objects
         if self.objects is not None and frame.detections is not None:
             objects = self.objects.update(frame.detections, self.perception.keypoints_now(t))
