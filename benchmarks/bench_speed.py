@@ -58,7 +58,9 @@ def timed(obj, name, label):
     setattr(obj, name, wrapper)
 
 timed(system, "tick", "tick")
-timed(system.perception, "step", "perception step")
+# the tick's frame intake: `take` where the tree has it (it replaced `step` in the tick)
+timed(system.perception, "take" if hasattr(system.perception, "take") else "step",
+      "perception step")
 timed(system.perception, "estimate", "perception estimate")
 timed(system.planner, "update", "replan update")
 timed(system.planner, "reference", "replan reference")
