@@ -21,6 +21,13 @@ workspace. Anticipation (beyond the paper, off by default): when no group is in 
 no reach has been confirmed yet in this state, the next group is predicted from the state
 (one group left) or from the worker's habit (`HabitModel`, counts of group orders over earlier
 trials); above `anticipation_threshold` the robot pre-positions for it before the reach starts.
+
+The state can also go back: a false insertion report that had completed a group is taken
+back (`proact.task.ProgressTracker.retract`). On the first frame after the state lost an
+operation, if that left a group in progress that is not the target, the target becomes that
+group's display again (one group at a time must be finished; f0 alone would keep the robot
+where the false report sent it). A state that only moved forward never triggers this: a fresh
+report starting a group that is not shown is left to f, as in the paper.
 """
 
 from __future__ import annotations
@@ -229,6 +236,7 @@ class CollaborationPolicy:
         self._last: tuple[object, ...] = _key(KEEP)
         self._streak = 0
         self._confirmed_state = -1  # state in which a reach was last confirmed
+        self._done_before: frozenset[str] = frozenset()  # operations done at the last frame
 
     # ------------------------------------------------------------------ the paper's f
     def level(self, state: StateRef) -> str:
@@ -337,6 +345,18 @@ class CollaborationPolicy:
                 display = self.preposition_display(st)
             if display is not None and DisplaySurface(display) != self.target:
                 self.target, changed, self.anticipated = DisplaySurface(display), True, True
+        # The state went back (an operation done at the last frame is not done now: a false
+        # report was retracted) into a group in progress that is not shown: show it again
+        # (module docstring). In the paper's flow the state never goes back.
+        went_back = not self._done_before <= st.done
+        self._done_before = st.done
+        in_progress = self.graph.group_in_progress(st) if went_back else None
+        if in_progress is not None and not changed:
+            spec = self.graph.group(in_progress).goal
+            if spec is not None and self.target is not None:
+                shown = DisplaySurface(spec.display)
+                if shown != self.target:
+                    self.target, changed, self.anticipated = shown, True, False
         goal: Goal
         if self.alert is not None:
             goal = self.alert

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from proact.errors import PerceptionError
 from proact.human.scene import WorkerEvent
@@ -279,6 +281,134 @@ def test_a_block_under_the_hand_stays_and_a_block_gone_unexplained_leaves() -> N
     assert m.removals == 2
 
 
+def _in_hand_frames(m: ObjectMap, t0: float, sightings, palm=None) -> list[float]:
+    """One frame per entry of `sightings` (every 1/15 s after t0, the right palm at `palm`):
+    True puts a confident detection of block 4 at the palm; returns the statistic after each."""
+    palm = TABLE[3] + np.array([0.0, 0.0, 0.25]) if palm is None else palm
+    out = []
+    for k, hit in enumerate(sightings):
+        dets = (_det(4, palm + np.array([0.01, 0.0, 0.0])),) if hit else ()
+        m.update([ObjectFrame(t0 + (k + 1) / 15, dets)], _pose(palm))
+        out.append(m.held_evidence(4))
+    return out
+
+
+def test_the_in_hand_test_needs_three_sightings_close_together() -> None:
+    """A block watched from its report: with the default rates a sighting at the palm adds
+    ln(0.25 / 1e-4), a frame without one ln(0.75 / 0.9999); two sightings in a row never
+    decide "held", a third does, and `in_hand` then stays until `watch` starts it again or
+    `unwatch` stops it. Sightings far apart (a false detection now and then) never decide."""
+    cfg = ObjectMapConfig()
+    up, down = np.log(0.25 / 1e-4), np.log(0.75 / 0.9999)
+    m, t0 = _confirmed_map(cfg)
+    m.watch(4, t0)
+    s = _in_hand_frames(m, t0, [True, True])
+    np.testing.assert_allclose(s, [up, 2 * up])
+    assert not m.in_hand(4)
+    s = _in_hand_frames(m, t0 + 2 / 15, [False, True])
+    np.testing.assert_allclose(s, [2 * up + down, 3 * up + down])
+    assert m.in_hand(4) and not m.in_hand(5)
+    _in_hand_frames(m, t0 + 4 / 15, [False] * 100)
+    assert m.in_hand(4)  # decided: stays until watched again
+    m.watch(4, t0 + 10.0)
+    assert not m.in_hand(4) and m.held_evidence(4) == 0.0
+    # a stray sighting every 2 s (30 frames), for a minute: never "held"
+    t1 = t0 + 10.0
+    stray = [k % 30 == 0 for k in range(900)]
+    assert max(_in_hand_frames(m, t1, stray)) < cfg.held_log_ratio
+    assert not m.in_hand(4)
+    m.unwatch(4)
+    assert m.held_evidence(4) == 0.0
+    _in_hand_frames(m, t1 + 60.0, [True] * 5)
+    assert not m.in_hand(4) and m.held_evidence(4) == 0.0  # not watched: no test
+
+
+def test_the_in_hand_test_ignores_frames_before_the_report_far_sightings_and_no_palm() -> None:
+    """Frames stamped at or before the watch time, frames with no perceived palm, weak
+    detections and detections farther than held_gate from the palm carry no evidence;
+    labels outside 1..12 are ignored by watch / unwatch / in_hand / held_evidence."""
+    m, t0 = _confirmed_map(ObjectMapConfig(held_gate=0.08))
+    palm = TABLE[3] + np.array([0.0, 0.0, 0.25])
+    m.watch(4, t0 + 1.0)
+    for k in range(10):  # before the report: nothing
+        m.update([ObjectFrame(t0 + 0.05 * k, (_det(4, palm),))], _pose(palm))
+    assert m.held_evidence(4) == 0.0
+    t = t0 + 1.0
+    for k in range(10):  # no palm perceived: nothing
+        m.update([ObjectFrame(t + 0.07 * (k + 1), (_det(4, palm),))], np.full((9, 3), np.nan))
+    assert m.held_evidence(4) == 0.0
+    t += 1.0
+    for k in range(10):  # weak, or 0.1 m from the palm: no sighting
+        dets = (_det(4, palm, conf=0.3), _det(4, palm + np.array([0.1, 0.0, 0.0])))
+        m.update([ObjectFrame(t + 0.07 * (k + 1), dets)], _pose(palm))
+    assert m.held_evidence(4) == 0.0 and not m.in_hand(4)
+    for b in (0, 13, -1):
+        m.watch(b, 0.0)
+        m.unwatch(b)
+        assert not m.in_hand(b) and m.held_evidence(b) == 0.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.sampled_from([0, 1, 2]), min_size=1, max_size=80))
+def test_the_in_hand_statistic_is_the_largest_suffix_sum(frames: list[int]) -> None:
+    """The CUSUM recursion S <- max(0, S + llr) equals its closed form max(0, max over j of
+    the sum of llr over frames j..k) (a second implementation), frame by frame, on random
+    streams of frames: 0 no sighting, 1 a sighting at the palm, 2 no palm perceived (no
+    evidence); `in_hand` is true from the first frame where that maximum reaches the
+    threshold."""
+    cfg = ObjectMapConfig()
+    up, down = np.log(0.25 / 1e-4), np.log(0.75 / 0.9999)
+    m, t0 = _confirmed_map(cfg)
+    palm = TABLE[3] + np.array([0.0, 0.0, 0.25])
+    m.watch(4, t0)
+    llr: list[float] = []
+    decided = False
+    for k, f in enumerate(frames):
+        dets = (_det(4, palm),) if f == 1 else ()
+        kp = np.full((9, 3), np.nan) if f == 2 else _pose(palm)
+        m.update([ObjectFrame(t0 + (k + 1) / 15, dets)], kp)
+        if f != 2:
+            llr.append(up if f == 1 else down)
+        suffix = np.cumsum(llr[::-1]) if llr else np.zeros(1)
+        ref = max(0.0, float(suffix.max()))
+        assert m.held_evidence(4) == pytest.approx(ref, abs=1e-9)
+        decided = decided or ref >= cfg.held_log_ratio
+        assert m.in_hand(4) == decided
+
+
+def test_the_in_hand_test_finds_the_held_block_and_never_a_block_in_its_hole() -> None:
+    """Through the simulated camera (default rates but false detections 200x the default,
+    10 per frame), the palm 0.035 m above the blocks: block 7, held, is decided "in hand"
+    within 3 s; block 5, inserted, draws stray false sightings at the palm (~3 a minute)
+    yet is never decided in hand in two minutes (the closed-loop case that one in-hand
+    sighting got wrong)."""
+    palm = np.array([1.1, 0.0, 0.055])
+    table = TABLE.copy()
+    table[6] = np.nan  # 7 held (off the table, not inserted)
+    table[4] = np.nan  # 5 inserted
+    cfg = ObjectCameraConfig(detector=DetectorConfig(false_per_frame=10.0))
+    stray = 0
+    for seed in range(2):
+        cam = ObjectCamera(cfg, np.random.default_rng(seed), range(1, 13))
+        cam.observe(0.0, TABLE, _pose(palm), ())
+        cam.observe(0.01, table, _pose(palm), (5,))
+        m = ObjectMap(ObjectMapConfig())
+        m.watch(5, 0.01)
+        m.watch(7, 0.01)
+        t_held, s5 = None, 0.0
+        for k in range(1, 2000):  # 0.03 s ticks, 60 s
+            t = 0.01 + 0.03 * k
+            cam.observe(t, table, _pose(palm), ())
+            m.update(cam.read(t)[0], _pose(palm))
+            if t_held is None and m.in_hand(7):
+                t_held = t
+            stray += m.held_evidence(5) > s5
+            s5 = m.held_evidence(5)
+        assert t_held is not None and t_held < 3.0
+        assert not m.in_hand(5)
+    assert stray >= 3  # the test did see false sightings of the inserted block
+
+
 def test_a_block_put_back_returns_to_the_table_and_clears_the_held_block() -> None:
     """Picked up (held), then put back and seen again: on the table, and with
     clear_on_return no longer held (without it, still held: the exact-objects behaviour)."""
@@ -341,3 +471,19 @@ def test_object_map_faults_never_raise() -> None:
         kp = _pose() if rng.random() < 0.5 else np.full((9, 3), np.nan)
         stamp = float(k // 2) * 0.07 if rng.random() < 0.9 else float(rng.uniform(0, 10))
         assert m.update([ObjectFrame(stamp, tuple(dets))], kp).shape == (12, 3)
+
+
+def test_a_block_found_in_hand_is_held_again_and_inferred_if_its_report_is_missed() -> None:
+    """`hold(5)` after a false report of 5 cleared it: 5 is held again; picked up next, 6
+    leaves the table with 5 never reported: 5 is inferred inserted (its missed report
+    recovered), 6 is held."""
+    tr = HeldBlockTracker(infer_insertions=True)
+    table = TABLE.copy()
+    tr.update(table)
+    table[4] = np.nan
+    assert tr.update(table) == 5
+    assert tr.update(table, inserted=(5,)) is None  # the false report
+    tr.hold(5)
+    assert tr.held == 5
+    table[5] = np.nan
+    assert tr.update(table) == 6 and tr.inferred == (5,)

@@ -274,3 +274,26 @@ def test_prepositions_to_the_display_of_least_expected_turn() -> None:
         assert other.step(OTHER, 0.9, s).target == DisplaySurface(3)
     # Mid-surface there is nothing to pre-position for.
     assert pol.preposition_display(g.run([7])[-1]) is None
+
+
+def test_a_group_back_in_progress_is_shown_again_whatever_the_prediction() -> None:
+    """The state goes back into surface 2 (blocks 4-6 in, shown surface 3, then 5 taken
+    back: a false report of 5 that completed the surface was retracted): on that frame, with
+    the prediction 'other', the target is surface 2 again (one surface at a time must be
+    finished), once. A state that only moved forward into a group not shown (a fresh report
+    starting surface 2 while surface 3 is shown) leaves the target alone, as f0 does."""
+    g = container_task()
+    pol = CollaborationPolicy(g, PolicyConfig(threshold=0.5, k=1))
+    pol.reset(target=DisplaySurface(3))
+    full = g.state([f"b{b}" for b in range(1, 7)])
+    back = g.state([f"b{b}" for b in (1, 2, 3, 4, 6)])
+    assert pol.step(OTHER, 0.9, full).goal is KEEP
+    step = pol.step(OTHER, 0.9, back)
+    assert step.changed and step.goal == DisplaySurface(2) and pol.target == DisplaySurface(2)
+    assert not step.anticipated
+    again = pol.step(OTHER, 0.9, back)
+    assert not again.changed and again.goal is KEEP
+    forward = CollaborationPolicy(g, PolicyConfig(threshold=0.5, k=1))
+    forward.reset(target=DisplaySurface(3))
+    assert forward.step(OTHER, 0.9, g.state(["b1", "b2", "b3"])).goal is KEEP
+    assert forward.step(OTHER, 0.9, back).goal is KEEP and forward.target == DisplaySurface(3)

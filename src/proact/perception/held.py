@@ -46,6 +46,11 @@ class HeldBlockTracker:
         """Blocks inferred inserted by the last update (`infer_insertions`; else empty)."""
         return self._inferred
 
+    def hold(self, block: int) -> None:
+        """Other evidence shows `block` (1..n) in the hand (its insertion report was false):
+        it is held again, until its insertion is detected (or inferred)."""
+        self._held = int(block)
+
     def update(self, objects: ArrayLike, inserted: Iterable[int] = ()) -> int | None:
         """One detection: `objects` (n_blocks, 3) [m] block i's position in row i - 1 (NaN: not
         seen on the table); `inserted`: blocks detected inserted since the last update.

@@ -45,7 +45,7 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from proact.config import Config
 from proact.errors import PerceptionError
@@ -257,6 +257,29 @@ class ObjectMapConfig(Config):
     occlusion_radius: float = Field(0.08, ge=0.0)  # [m] a perceived palm this close hides it
     hand_gate: float = Field(0.15, gt=0.0)  # [m] an off-spot detection this close: in hand
     table_z_max: float = Field(0.08, gt=0.0)  # [m] higher detections are not on the table
+    # The in-hand test of a block reported inserted (`ObjectMap.watch`): a CUSUM of the
+    # per-frame log-likelihood ratio "held" vs "inserted" of seeing it within `held_gate` of a
+    # perceived palm. Held, it is seen there in p_held_visible 0.3 x recall 0.95 x P(conf >=
+    # 0.5 | Beta(8, 2)) 0.98 x ~0.9 within the gate (the palm is perceived a few cm off) ~ 0.25
+    # of frames; inserted, only a false detection can be: 0.05 per frame x P(conf >= 0.5 |
+    # Beta(2, 5)) 0.11 x 1/12 labels x the share of the 0.4 m^2 table within 0.08 m of a palm
+    # on it (0.05) ~ 2.3e-5, taken 4x higher. A sighting adds ln(0.25 / 1e-4) = 7.8, a frame
+    # without one ln(0.75 / 0.9999) = -0.29; the test decides "held" at held_log_ratio
+    # ln(1e7) = 16.1: three sightings within ~25 frames (1.7 s). By Lorden's bound the mean
+    # run to a wrong decision on a truly inserted block is >= 1e7 frames (> 180 h at 15 Hz).
+    held_gate: float = Field(0.08, gt=0.0)  # [m] a detection this close to a palm: in hand
+    p_seen_held: float = Field(0.25, gt=0.0, lt=1.0)  # per frame, a held block sighted in hand
+    p_seen_false: float = Field(1e-4, gt=0.0, lt=1.0)  # per frame, a block not held "sighted"
+    held_log_ratio: float = Field(16.1, gt=0.0)  # CUSUM threshold of the in-hand test
+
+    @model_validator(mode="after")
+    def _held_rates_ordered(self) -> ObjectMapConfig:
+        if self.p_seen_false >= self.p_seen_held:
+            raise ValueError(
+                f"p_seen_false ({self.p_seen_false}) must be below p_seen_held "
+                f"({self.p_seen_held}): else a sighting in hand is no evidence of holding"
+            )
+        return self
 
 
 class ObjectPerceptionConfig(Config):
@@ -375,6 +398,15 @@ class ObjectMap:
     the block explains a miss). Detections off a block's spot and away from the hands are
     ignored (false detections, or another instance). Never raises on NaN keypoints or on any
     detections; labels outside 1..n_blocks are ignored.
+
+    The in-hand test of a block reported inserted: `watch(block, t)` starts it on the frames
+    stamped after `t` [s]; on each such frame with a perceived palm, the statistic
+    S <- max(0, S + llr) grows by ln(p_seen_held / p_seen_false) if a confident detection of
+    the block lies within `held_gate` of a palm, else by ln((1 - p_seen_held) / (1 -
+    p_seen_false)) < 0 (a CUSUM test of "in a hand" against "in its hole"; figures:
+    `ObjectMapConfig`). `in_hand(block)` turns true, and stays so until the next `watch` or
+    `unwatch`, once S reaches `held_log_ratio`: the report was false. One stray false
+    detection at the palm never decides; only repeated sightings within a short time do.
     """
 
     def __init__(self, config: ObjectMapConfig, n_blocks: int = 12) -> None:
@@ -387,6 +419,12 @@ class ObjectMap:
         self._last_seen = np.full(n_blocks, -np.inf)  # [s] stamp of the last spot detection
         self._cand = np.full((n_blocks, 3), np.nan)
         self._cand_n = np.zeros(n_blocks, dtype=np.int64)
+        self._watch_since = np.full(n_blocks, np.nan)  # [s] in-hand test start (NaN: off)
+        self._held_llr = np.zeros(n_blocks)  # the in-hand test's CUSUM statistic [-]
+        self._in_hand = np.zeros(n_blocks, dtype=np.bool_)  # the test decided "held"
+        c = config
+        self._llr_seen = float(np.log(c.p_seen_held / c.p_seen_false))
+        self._llr_unseen = float(np.log((1.0 - c.p_seen_held) / (1.0 - c.p_seen_false)))
         self._stamp: float | None = None
         self.removals = 0  # blocks taken off the table
         self.arrivals = 0  # blocks put on the table
@@ -402,6 +440,29 @@ class ObjectMap:
         """Block (1..n) is on the table and was detected at its spot in a frame after `t` [s]."""
         i = block - 1
         return 0 <= i < self.n_blocks and bool(self._on[i]) and bool(self._last_seen[i] > t)
+
+    def watch(self, block: int, t: float) -> None:
+        """Start (or start again) the in-hand test of `block` (1..n; others are ignored) on
+        the frames stamped after `t` [s]: S = 0, `in_hand` false."""
+        i = block - 1
+        if 0 <= i < self.n_blocks:
+            self._watch_since[i], self._held_llr[i], self._in_hand[i] = t, 0.0, False
+
+    def unwatch(self, block: int) -> None:
+        """Stop the in-hand test of `block` (1..n; others are ignored)."""
+        i = block - 1
+        if 0 <= i < self.n_blocks:
+            self._watch_since[i], self._held_llr[i], self._in_hand[i] = np.nan, 0.0, False
+
+    def in_hand(self, block: int) -> bool:
+        """The in-hand test of `block` (watched) decided it is in a hand: its report was false."""
+        i = block - 1
+        return 0 <= i < self.n_blocks and bool(self._in_hand[i])
+
+    def held_evidence(self, block: int) -> float:
+        """The in-hand test's statistic S [-] (log-likelihood ratio; 0 when not watched)."""
+        i = block - 1
+        return float(self._held_llr[i]) if 0 <= i < self.n_blocks else 0.0
 
     def update(self, frames: Iterable[ObjectFrame], keypoints: ArrayLike) -> FloatArray:
         """Take the frames (in time order) with the perceived keypoints (9, 3) [m] (NaN: not
@@ -419,6 +480,7 @@ class ObjectMap:
         seen = np.zeros(n, dtype=np.bool_)
         in_hand = np.zeros(n, dtype=np.bool_)
         cand_hit = np.zeros(n, dtype=np.bool_)
+        at_palm = np.zeros(n, dtype=np.bool_)  # a confident detection within held_gate of a palm
         for d in frame.detections:
             b = d.block
             p = np.asarray(d.position, dtype=np.float64)
@@ -427,6 +489,8 @@ class ObjectMap:
             if p.shape != (3,) or not np.isfinite(p).all():
                 continue
             i = b - 1
+            if not at_palm[i] and not np.isnan(self._watch_since[i]):  # watched
+                at_palm[i] = _near_hand(p[None], hands, c.held_gate)[0]
             if self._on[i]:
                 if np.linalg.norm(p - self._spot[i]) <= c.gate:
                     if not seen[i]:
@@ -461,3 +525,17 @@ class ObjectMap:
         self.removals += int(gone.sum())
         self._on[gone] = False
         self._unseen[gone] = 0.0
+        self._test_in_hand(frame.stamp, hands, at_palm)
+
+    def _test_in_hand(self, stamp: float, hands: FloatArray, at_palm: NDArray[np.bool_]) -> None:
+        """One frame of the in-hand test (class docstring): frames without a perceived palm,
+        or stamped at or before a block's `watch` time, carry no evidence."""
+        if not np.isfinite(hands).all(axis=1).any():
+            return
+        with np.errstate(invalid="ignore"):
+            active = stamp > self._watch_since  # NaN (not watched): False
+        if not active.any():
+            return
+        llr = np.where(at_palm, self._llr_seen, self._llr_unseen)
+        self._held_llr[active] = np.maximum(self._held_llr[active] + llr[active], 0.0)
+        self._in_hand |= active & (self._held_llr >= self.config.held_log_ratio)

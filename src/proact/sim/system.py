@@ -15,7 +15,9 @@
   exact table is used); `proact.perception.HeldBlockTracker.update(objects, inserted)`, and
   the task progress (`proact.task.ProgressTracker`) from the insertions reported (and, with
   perceived objects, those the held-block tracker infers; a reported block seen back on the
-  table afterwards is retracted from the tracker);
+  table afterwards, or found in a hand by the object map's in-hand test
+  (`ObjectMap.watch` / `in_hand`), is retracted from the tracker; a second report of a block
+  believed in already starts its in-hand test again);
 - intend: `Intention.update(t, keypoints, objects) -> probs (13,)` (`ModelIntention`, a trained
   classifier; `OracleIntention`, the truth, for the oracle only; None: the system predicts
   nothing);
@@ -440,6 +442,8 @@ class System:
     # "reported" / "inferred", accepted by the tracker); retracted blocks, in order
     insert_log: list[tuple[int, str, bool]] = field(default_factory=list)
     retracted: list[int] = field(default_factory=list)
+    # (t [s], block, "table" / "hand"): when and why each retraction was made (not logged)
+    retractions: list[tuple[float, int, str]] = field(default_factory=list)
     _reported: dict[int, float] = field(default_factory=dict)  # block -> report time [s]
     # safety-filter steps per control tick (`RatesConfig.filter_substeps`): with k > 1 the
     # filter runs k times a tick on the arm's state at each sub-step and the estimate predicted
@@ -601,11 +605,22 @@ class System:
         for b in self.held.inferred:
             self._observe_insert(t, b, "inferred")
         if self.objects is not None:
-            for b in [b for b, tr in self._reported.items() if self.objects.seen_since(b, tr)]:
-                # reported inserted, yet seen on the table since: the report was false
+            om = self.objects
+            for b, tr in list(self._reported.items()):
+                on_table, in_hand = om.seen_since(b, tr), om.in_hand(b)
+                if not (on_table or in_hand):
+                    continue
+                # reported inserted, yet seen on the table since, or in a hand again and
+                # again: the report was false, and so was every earlier one of it
                 del self._reported[b]
+                om.unwatch(b)
                 if self.progress.retract(b):
                     self.retracted.append(b)
+                    self.retractions.append((t, b, "table" if on_table else "hand"))
+                    while self.progress.retract(b):
+                        pass
+                if in_hand and not on_table:
+                    self.held.hold(b)
         if frame.commands:
             self._command = frame.commands[-1]
         return True
@@ -614,8 +629,12 @@ class System:
         """One insertion observation for the progress tracker, logged in `insert_log`."""
         res = self.progress.update(block)
         self.insert_log.append((block, source, res.accepted))
-        if res.accepted:
+        if res.accepted or block in self._reported:
+            # accepted, or a second report of a block believed in: the first was false (the
+            # block was still out) and this one is the news; its in-hand test starts now
             self._reported[block] = t
+            if self.objects is not None:
+                self.objects.watch(block, t)
 
     def _intend(self, t: float) -> bool:
         """On intention ticks: new class probabilities. Returns whether they are new."""
