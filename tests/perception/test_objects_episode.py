@@ -42,6 +42,23 @@ def test_false_insertions_are_taken_back_and_the_episode_completes() -> None:
     assert o["tracker_extra"] == 0
 
 
+def test_a_false_report_of_the_held_block_is_taken_back_and_the_episode_completes() -> None:
+    """False alarms at 0.5 /s again, seed 3: some name the block in the worker's hand; the
+    in-hand test takes them back (the block is never seen on the table meanwhile), the robot
+    shows its surface again and the episode completes with the tracker on the truth (before
+    the in-hand test this episode did not complete in its 60 s)."""
+    sc = vary(
+        SHORT,
+        {"perception": {"objects": {"camera": {"insertion": {"false_rate": 0.5}}}}},
+    )
+    ep = build_episode(sc, np.random.default_rng(3))
+    log = run(ep, seed=3)
+    why = [w for _, _, w in ep.system.retractions]
+    assert log.completed and "hand" in why and "table" in why
+    assert len(ep.system.retractions) == log.meta["objects"]["retracted"]
+    assert log.meta["objects"]["tracker_extra"] == 0
+
+
 def test_exact_objects_pass_the_truth_through() -> None:
     """`perception.objects.kind: exact`: no camera, no object map, the system's table is the
     world's, every insertion reported at once."""
