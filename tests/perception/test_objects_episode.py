@@ -55,7 +55,9 @@ def test_a_false_report_of_the_held_block_is_taken_back_and_the_episode_complete
     log = run(ep, seed=3)
     why = [w for _, _, w in ep.system.retractions]
     assert log.completed and "hand" in why and "table" in why
-    assert len(ep.system.retractions) == log.meta["objects"]["retracted"]
+    o = log.meta["objects"]
+    assert len(ep.system.retractions) == o["retracted"]
+    assert o["retracted_hand"] == why.count("hand") and o["retracted_table"] == why.count("table")
     assert log.meta["objects"]["tracker_extra"] == 0
 
 

@@ -317,7 +317,8 @@ def object_counts(episode: Episode) -> dict[str, Any]:
     """The object pipeline's record of an episode: `kind` (perceived / exact), the insertion
     detector's and the progress tracker's hits and faults (`insertion_counts`) and, with
     perceived objects, the detector frames, block-frames hidden by a hand, and the object
-    map's removals / arrivals of blocks."""
+    map's removals / arrivals of blocks and the reports it took back (`retracted_table`: the
+    block seen back on the table; `retracted_hand`: found in a hand by the in-hand test)."""
     system, camera = episode.system, episode.sensor.camera
     graph = system.progress.graph
     done = system.progress.state.done
@@ -334,6 +335,8 @@ def object_counts(episode: Episode) -> dict[str, Any]:
     if system.objects is not None:
         out["map_removals"] = system.objects.removals
         out["map_arrivals"] = system.objects.arrivals
+        out["retracted_table"] = sum(1 for *_, why in system.retractions if why == "table")
+        out["retracted_hand"] = sum(1 for *_, why in system.retractions if why == "hand")
     return out
 
 
