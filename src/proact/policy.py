@@ -21,12 +21,20 @@ workspace. Anticipation (beyond the paper, off by default): when no group is in 
 no reach has been confirmed yet in this state, the next group is predicted from the state
 (one group left) or from the worker's habit (`HabitModel`, counts of group orders over earlier
 trials); above `anticipation_threshold` the robot pre-positions for it before the reach starts.
+
+Across trials (`proact.memory.WorkerMemory`): the habit is counted from the orders the robot
+observed in the worker's earlier trials, and the pre-positioning is timed with the learned
+`slack` (per group, the worker's median time from the block seen leaving the table to its
+insertion): between surfaces, with no group above the threshold, the robot turns to the display
+that minimises the expected time the worker waits for it, E_g[max(0, turn(d, g) / turn_rate -
+slack_g)], ties broken by the expected turn (the rule without timing). A slow worker leaves time
+to turn after the reveal; a fast one needs the robot where the habit says. Without a memory
+(trial 1, or none given) nothing of this applies: the policy acts as it always has.
 """
 
 from __future__ import annotations
 
-from collections import defaultdict
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -36,6 +44,7 @@ from pydantic import Field, SerializerFunctionWrapHandler, model_serializer
 
 from proact.config import Config
 from proact.errors import ConfigError
+from proact.memory import HabitModel, group_order
 from proact.task.graph import StateRef, TaskGraph
 
 __all__ = [
@@ -122,13 +131,19 @@ class PolicyConfig(Config):
     # the expected turn to the next group's display (needs the policy's `turn_cost`).
     preposition: bool = False
     habit_prior: float = Field(0.5, ge=0.0)  # pseudo-count per candidate group (Laplace)
+    # [rad/s] the container's effective turn rate, converting `turn_cost` to time for the
+    # timed pre-positioning (only with a learned `slack`, i.e. a worker memory): the Gen3's
+    # last wrist joint turns at <= 1.16 rad/s; with acceleration and settling a half turn takes
+    # ~3.5 s (README, Table I), i.e. ~0.9 rad/s.
+    turn_rate: float = Field(0.9, gt=0.0)
     # Inputs of the proactive decider (class docstring); defaults: the shipped system.
     intention: Literal["predicted", "other"] = "predicted"
     held_block: bool = True
 
     @model_serializer(mode="wrap")
     def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
-        """The dump, without the decider's input switches while they are the defaults: an
+        """The dump, without the decider's input switches (and `turn_rate`) while they are
+        the defaults: an
         episode's meta holds its scenario's dump (fingerprinted bit for bit in
         tests/data/identity), so a default scenario's meta stays what it was before the
         switches existed; a set switch is written (and read back by `with_changes`)."""
@@ -139,7 +154,11 @@ class PolicyConfig(Config):
         return out
 
 
-_DEFAULT_INPUTS: dict[str, object] = {"intention": "predicted", "held_block": True}
+_DEFAULT_INPUTS: dict[str, object] = {
+    "intention": "predicted",
+    "held_block": True,
+    "turn_rate": 0.9,  # added with the worker memory: a default scenario's dump stays as it was
+}
 
 
 @dataclass(frozen=True)
@@ -160,51 +179,6 @@ class PolicyStep:
     streak: int  # consecutive agreeing frames of the current candidate
 
 
-class HabitModel:
-    """A worker's habit over the order of one-at-a-time groups, learned by counting.
-
-    P(next = g | groups done D) = (n(D, g) + prior) / (sum_g' n(D, g') + prior * |open|) over
-    the open (unstarted) groups; with one group left it is 1 whatever the data.
-    """
-
-    def __init__(self, prior: float = 0.5) -> None:
-        if prior < 0:
-            raise ConfigError(f"HabitModel: prior must be >= 0, got {prior}")
-        self.prior = prior
-        self._counts: dict[frozenset[str], dict[str, float]] = defaultdict(
-            lambda: defaultdict(float)
-        )
-        self.n_trials = 0
-
-    def observe(self, order: Sequence[str]) -> None:
-        """Learn from one trial's order of groups (first to last)."""
-        for t, g in enumerate(order):
-            self._counts[frozenset(order[:t])][g] += 1.0
-        self.n_trials += 1
-
-    def probabilities(self, done: Iterable[str], open_groups: Sequence[str]) -> dict[str, float]:
-        """P(next group) over `open_groups` given the groups `done`."""
-        if not open_groups:
-            return {}
-        counts = self._counts.get(frozenset(done), {})
-        raw = np.array([counts.get(g, 0.0) + self.prior for g in open_groups])
-        total = raw.sum()
-        if total <= 0:
-            raw, total = np.ones(len(open_groups)), float(len(open_groups))
-        return {g: float(v / total) for g, v in zip(open_groups, raw, strict=True)}
-
-
-def group_order(graph: TaskGraph, ops: Iterable[object]) -> list[str]:
-    """Order in which the one-at-a-time groups were started by the operation sequence `ops`."""
-    order: list[str] = []
-    for op in ops:
-        op_id = graph.resolve(op)
-        g = graph.group_of(op_id, exclusive_only=True) if op_id is not None else None
-        if g is not None and g not in order:
-            order.append(g)
-    return order
-
-
 class CollaborationPolicy:
     """f(H, S) of the paper with hysteresis and optional anticipation (module docstring)."""
 
@@ -214,11 +188,20 @@ class CollaborationPolicy:
         config: PolicyConfig | None = None,
         habits: HabitModel | None = None,
         turn_cost: Callable[[int | str, int | str], float] | None = None,
+        slack: Mapping[str, float] | None = None,
     ) -> None:
+        """`habits`: the worker's surface-order habit (default: no data, `habit_prior`);
+        `turn_cost(a, b)` [rad]: the turn from showing display a to showing b (pre-positioning
+        needs it); `slack`: group -> [s] the worker's learned time from grasp to insertion
+        (`proact.memory.WorkerMemory.slack`); given and not empty, pre-positioning minimises
+        the expected wait (module docstring), else the expected turn."""
         self.graph = graph
         self.config = config if config is not None else PolicyConfig()
         self.habits = habits if habits is not None else HabitModel(self.config.habit_prior)
         self.turn_cost = turn_cost  # cost of turning from one display to another
+        if slack is not None and any(not (np.isfinite(v) and v >= 0) for v in slack.values()):
+            raise ConfigError(f"CollaborationPolicy: slack must be finite and >= 0, got {slack}")
+        self.slack = dict(slack) if slack else None
         self.reset()
 
     def reset(self, target: DisplaySurface | None = None) -> None:
@@ -268,7 +251,9 @@ class CollaborationPolicy:
         None (no cost model, a group in progress, or the current target is as good).
 
         Expectation over `HabitModel.probabilities` of the open groups; candidates are every
-        group's display; ties keep the current target (no move for nothing)."""
+        group's display; ties keep the current target (no move for nothing). With a learned
+        `slack`, the display minimising the expected wait [s] first, then the expected turn
+        (module docstring; a group without timing samples takes the mean of the others)."""
         g, cost = self.graph, self.turn_cost
         st = g.state(state)
         if cost is None or st == g.goal or g.group_in_progress(st) is not None:
@@ -276,7 +261,7 @@ class CollaborationPolicy:
         open_groups = g.groups_open(st)
         probs = self.habits.probabilities(g.groups_done(st), open_groups)
         shown = {k: g.group(k).goal for k in open_groups}
-        nexts = [(probs[k], spec.display) for k, spec in shown.items() if spec is not None]
+        nexts = [(probs[k], spec.display, k) for k, spec in shown.items() if spec is not None]
         if not nexts:
             return None
         displays: list[int | str] = []
@@ -285,12 +270,37 @@ class CollaborationPolicy:
                 displays.append(grp.goal.display)
 
         def expected(d: int | str) -> float:
-            return sum(p * cost(d, nd) for p, nd in nexts)
+            return sum(p * cost(d, nd) for p, nd, _ in nexts)
 
-        best = min(displays, key=expected)
-        if self.target is not None and expected(best) >= expected(self.target.surface) - 1e-9:
-            return None
+        if self.slack is None:
+            best = min(displays, key=expected)
+            if self.target is not None and expected(best) >= expected(self.target.surface) - 1e-9:
+                return None
+            return best
+        wait = self._expected_wait(nexts, cost)
+        best = min(displays, key=lambda d: (wait(d), expected(d)))
+        if self.target is not None:
+            cur = self.target.surface
+            if wait(best) >= wait(cur) - 1e-9 and expected(best) >= expected(cur) - 1e-9:
+                return None
         return best
+
+    def _expected_wait(
+        self,
+        nexts: list[tuple[float, int | str, str]],
+        cost: Callable[[int | str, int | str], float],
+    ) -> Callable[[int | str], float]:
+        """d -> [s] E[max(0, cost(d, display_g) / turn_rate - slack_g)] over the next group g
+        ((probability, display, group) in `nexts`), rounded to 1e-9 s so that equal waits tie."""
+        slack = self.slack if self.slack is not None else {}
+        fallback = float(np.mean(list(slack.values()))) if slack else 0.0
+        rate = self.config.turn_rate
+
+        def wait(d: int | str) -> float:
+            w = sum(p * max(0.0, cost(d, nd) / rate - slack.get(k, fallback)) for p, nd, k in nexts)
+            return round(float(w), 9)
+
+        return wait
 
     def end_trial(self, ops: Iterable[object]) -> None:
         """Learn this worker's group order from the operations of a finished trial."""

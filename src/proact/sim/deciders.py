@@ -14,6 +14,9 @@ oracle differs from the proactive system only in what its intention stage delive
   it steps the policy once per new intention frame. Once a block is seen leaving the table
   (`proact.perception.HeldBlockTracker`) and until it is inserted, the policy is fed that
   block as the intention: the block in hand says more than the wrist's motion while carrying it.
+  With a `proact.memory.WorkerMemory` of the worker's earlier trials (the scenario's
+  `memory`), the policy anticipates from the learned surface-order habit and times its
+  pre-positioning with the learned slack; without one (or an empty one) it is unchanged.
   Two switches of its `PolicyConfig` take parts away for the ablation study
   (`proact.experiments.ablation`): `intention="other"` feeds the constant class 0 instead of
   the predicted probabilities, `held_block=False` drops the held-block override.
@@ -36,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from proact.container import container_turn_cost
+from proact.memory import WorkerMemory
 from proact.policy import CollaborationPolicy, DisplaySurface, PolicyConfig
 from proact.task import TaskGraph, TaskState
 
@@ -109,11 +113,26 @@ class ProactiveDecider:
 
     graph: TaskGraph
     config: PolicyConfig = field(default_factory=PolicyConfig)
+    # what the robot remembers of this worker from earlier trials (None or empty: nothing,
+    # the policy acts as without one): its surface-order habit and grasp-to-insert slack
+    memory: WorkerMemory | None = None
     _policy: CollaborationPolicy | None = None
     _last: Decision = field(default_factory=Decision)
 
     def __post_init__(self) -> None:
-        self._policy = CollaborationPolicy(self.graph, self.config, turn_cost=container_turn_cost)
+        mem = self.memory
+        if mem is None or mem.empty:
+            self._policy = CollaborationPolicy(
+                self.graph, self.config, turn_cost=container_turn_cost
+            )
+            return
+        self._policy = CollaborationPolicy(
+            self.graph,
+            self.config,
+            habits=mem.habits(self.config.habit_prior),
+            turn_cost=container_turn_cost,
+            slack=mem.slack(),
+        )
 
     def decide(self, inputs: DecisionInputs) -> Decision:
         assert self._policy is not None
@@ -155,11 +174,14 @@ class ScriptedDecider:
         return Decision(goal_surface=surface)
 
 
-def OracleDecider(graph: TaskGraph, config: PolicyConfig | None = None) -> ProactiveDecider:
+def OracleDecider(
+    graph: TaskGraph, config: PolicyConfig | None = None, memory: WorkerMemory | None = None
+) -> ProactiveDecider:
     """The policy adopting a goal at once (k = 1): the oracle's decider.
 
     `config` (e.g. the proactive system's) gives the other settings (anticipation); its
     threshold and k are replaced by 0.5 and 1. The oracle system feeds it the true intention
-    every control tick (`proact.sim.system.OracleIntention`)."""
+    every control tick (`proact.sim.system.OracleIntention`). `memory`: as the proactive
+    decider's."""
     base = config if config is not None else PolicyConfig()
-    return ProactiveDecider(graph, base.with_changes({"threshold": 0.5, "k": 1}))
+    return ProactiveDecider(graph, base.with_changes({"threshold": 0.5, "k": 1}), memory)
