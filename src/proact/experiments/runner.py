@@ -49,6 +49,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from proact.errors import ConfigError
+from proact.memory import TrialObservation
 from proact.sim import EpisodeLog, Scenario, run_episode
 from proact.sim import metrics as M
 
@@ -159,6 +160,8 @@ class EpisodeResult(Generic[TagsT]):
     profile: Profile | None = None
     # [s] the paper's per-block time: first block of each surface (`metrics.first_block_times`)
     first_block_times: list[float] = dataclasses.field(default_factory=list)
+    # what the robot observed of the worker (its memory across trials learns from it)
+    observation: TrialObservation | None = None
 
     def row(self) -> dict[str, Any]:
         """The flat CSV row: the tags' fields, then the record's."""
@@ -209,6 +212,11 @@ def result_from_log(
         block_times=list(M.block_times(log).values()),
         profile=_profile(log) if keep_profile else None,
         first_block_times=list(M.first_block_times(log).values()),
+        observation=(
+            TrialObservation.from_dict(log.observation, source="episode log")
+            if log.observation
+            else None
+        ),
     )
 
 

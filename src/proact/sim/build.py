@@ -124,12 +124,12 @@ def build_decider(scenario: Scenario, graph: TaskGraph) -> Decider:
     if scenario.system == "baseline":
         return BaselineDecider()
     if scenario.system == "oracle":
-        return OracleDecider(graph, scenario.policy)
+        return OracleDecider(graph, scenario.policy, scenario.memory)
     if scenario.system == "scripted":
         return ScriptedDecider(
             list(scenario.robot_script), scenario.robot_script_period, scenario.rates.control_dt
         )
-    return ProactiveDecider(graph, scenario.policy)
+    return ProactiveDecider(graph, scenario.policy, scenario.memory)
 
 
 def build_perception(scenario: Scenario) -> Perception:

@@ -80,6 +80,10 @@ class EpisodeLog:
     wall_time: float = field(default=float("nan"), compare=False)  # [s] not part of the result
     # wall-clock measurements (e.g. "planner_solve_times" [s]): not part of the result either
     timing: dict[str, list[float]] = field(default_factory=dict, compare=False)
+    # what the robot observed of the worker (`proact.memory.TrialObservation.to_dict`; empty
+    # for a log saved before it existed): what its memory of the worker learns from; kept out
+    # of the meta, so that the fingerprints of tests/data/identity stay as they were
+    observation: dict[str, Any] = field(default_factory=dict, compare=False)
 
     def __getitem__(self, key: str) -> NDArray[Any]:
         return self.arrays[key]
@@ -102,6 +106,7 @@ class EpisodeLog:
             "events": self.events,
             "wall_time": self.wall_time,
             "timing": self.timing,
+            "observation": self.observation,
         }
         (folder / "episode.json").write_text(json.dumps(doc, indent=1), encoding="utf-8")
         return folder
@@ -135,6 +140,7 @@ class EpisodeLog:
             dict(doc["meta"]),
             float(doc.get("wall_time", "nan")),
             dict(doc.get("timing", {})),
+            dict(doc.get("observation", {})),
         )
 
 
@@ -267,7 +273,8 @@ def run(
     timing = {}
     if isinstance(system.planner, Replanner):
         timing["planner_solve_times"] = [float(x) for x in system.planner.stats.solve_times]
-    return EpisodeLog(arrays, events, meta, time.perf_counter() - wall0, timing)
+    observation = system.observation().to_dict()
+    return EpisodeLog(arrays, events, meta, time.perf_counter() - wall0, timing, observation)
 
 
 def planner_counts(system: System) -> dict[str, Any]:

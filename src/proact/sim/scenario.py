@@ -33,7 +33,13 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field, field_validator, model_validator
+from pydantic import (
+    Field,
+    SerializerFunctionWrapHandler,
+    field_validator,
+    model_serializer,
+    model_validator,
+)
 
 from proact.config import Config, config_from_mapping, read_yaml
 from proact.control import (
@@ -48,6 +54,7 @@ from proact.errors import ConfigError, ScenarioError
 from proact.human.adversary import AttackConfig
 from proact.human.recorded import RecordedPlacement
 from proact.human.worker import WorkerParams
+from proact.memory import WorkerMemory
 from proact.perception.filter import FilterConfig
 from proact.perception.objects import ObjectPerceptionConfig
 from proact.perception.sources import SensorConfig
@@ -301,6 +308,19 @@ class Scenario(Config):
         default_factory=lambda: [(0.0, 1), (8.0, 2), (16.0, 3), (24.0, 4)]
     )  # system 'scripted': (time [s], surface) to show from that time on
     robot_script_period: float = Field(32.0, gt=0)  # [s] the script repeats after this
+    # What the robot remembers of this worker from earlier trials (`proact.memory`; the
+    # proactive and oracle systems use it; None: nothing, as every episode before it existed).
+    memory: WorkerMemory | None = None
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """The dump without `memory` while it is None: an episode's meta holds its scenario's
+        dump (fingerprinted bit for bit in tests/data/identity), so a scenario without a memory
+        dumps as it did before the key existed."""
+        out: dict[str, Any] = handler(self)
+        if out.get("memory", 0) is None:
+            del out["memory"]
+        return out
 
     @model_validator(mode="after")
     def _period(self) -> Scenario:

@@ -59,6 +59,7 @@ from proact.geometry import Capsules, capsule_distance
 from proact.human.body import BodyModel
 from proact.human.estimate import HumanEstimate
 from proact.intention.model import OnlineIntentionPredictor
+from proact.memory import InsertSource, TrialObservation
 from proact.perception.filter import FilterConfig
 from proact.perception.held import HeldBlockTracker
 from proact.perception.multi import PeopleTracker, TrackerConfig
@@ -440,6 +441,10 @@ class System:
     # "reported" / "inferred", accepted by the tracker); retracted blocks, in order
     insert_log: list[tuple[int, str, bool]] = field(default_factory=list)
     retracted: list[int] = field(default_factory=list)
+    # what the robot saw of the worker, for its memory across trials (`observation`): accepted
+    # insertions (t [s], block, source) and blocks seen leaving the table (t [s], block)
+    accepted_log: list[tuple[float, int, InsertSource]] = field(default_factory=list)
+    pickup_log: list[tuple[float, int]] = field(default_factory=list)
     _reported: dict[int, float] = field(default_factory=dict)  # block -> report time [s]
     # safety-filter steps per control tick (`RatesConfig.filter_substeps`): with k > 1 the
     # filter runs k times a tick on the arm's state at each sub-step and the estimate predicted
@@ -594,7 +599,10 @@ class System:
         objects = frame.objects
         if self.objects is not None and frame.detections is not None:
             objects = self.objects.update(frame.detections, self.perception.keypoints_now(t))
-        self.held.update(objects, frame.inserted)
+        held_before = self.held.held
+        held = self.held.update(objects, frame.inserted)
+        if held is not None and held != held_before:
+            self.pickup_log.append((t, held))
         self._objects = objects
         for b in frame.inserted:
             self._observe_insert(t, b, "reported")
@@ -610,12 +618,22 @@ class System:
             self._command = frame.commands[-1]
         return True
 
-    def _observe_insert(self, t: float, block: int, source: str) -> None:
+    def _observe_insert(self, t: float, block: int, source: InsertSource) -> None:
         """One insertion observation for the progress tracker, logged in `insert_log`."""
         res = self.progress.update(block)
         self.insert_log.append((block, source, res.accepted))
         if res.accepted:
             self._reported[block] = t
+            self.accepted_log.append((t, block, source))
+
+    def observation(self) -> TrialObservation:
+        """What the system observed of the worker so far (`proact.memory.TrialObservation`):
+        the insertions the progress tracker accepted, the retracted blocks, the pickups."""
+        return TrialObservation(
+            tuple((float(t), int(b), src) for t, b, src in self.accepted_log),
+            tuple(int(b) for b in self.retracted),
+            tuple((float(t), int(b)) for t, b in self.pickup_log),
+        )
 
     def _intend(self, t: float) -> bool:
         """On intention ticks: new class probabilities. Returns whether they are new."""
