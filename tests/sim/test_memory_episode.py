@@ -58,8 +58,9 @@ def test_a_memory_of_the_order_turns_the_robot_to_the_habitual_surface_at_once()
     it the robot shows the uniform pre-positioning choice, surface 1."""
     order = [["surface2", "surface1"]] * 2
     mem = WorkerMemory(trials=2, orders=order)
-    with_mem = run_episode(scenario=vary(SHORT, {"memory": mem.model_dump(), "time_limit": 0.3}),
-                           seed=3)
+    with_mem = run_episode(
+        scenario=vary(SHORT, {"memory": mem.model_dump(), "time_limit": 0.3}), seed=3
+    )
     without = run_episode(scenario=vary(SHORT, {"time_limit": 0.3}), seed=3)
     assert np.all(with_mem["goal_surface"][:5] == 2)
     assert np.all(without["goal_surface"][:5] == 1)
