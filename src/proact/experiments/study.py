@@ -8,7 +8,10 @@ A study (`Study(name, design, jobs, analyse)`) is
   study whose work is not simulated episodes (`realism`, `intention` compute in `analyse`);
 - `analyse(results, design, out) -> dict`: writes its tables, plots and summary into the folder
   `out` and returns its summary document (what `summary.json` holds, where it writes one);
-- `options`: its own command-line options, each resizing the full design (`Option`).
+- `options`: its own command-line options, each resizing the full design (`Option`);
+- `more(design, results) -> list[Job]` (optional): further rounds of episodes that depend on
+  the results so far (e.g. `trials`: a worker's next trial needs what the robot learned in the
+  earlier ones); called after each round until it returns none.
 
 `run(study, design, opts)` is the one runner: the jobs on `opts.engine`, then the analysis.
 `proact study NAME [options]` (`proact.cli`, `run_study`) is the one command line; every
@@ -78,6 +81,7 @@ STUDY_NAMES: tuple[str, ...] = (
     "realism",
     "intention",
     "sizes",
+    "trials",
 )
 
 
@@ -160,7 +164,7 @@ class Study(Generic[D, T]):
     """A study: its design (two sizes), its episodes, its analysis (see the module docstring).
 
     `out`: the default results folder of `python -m proact.experiments.<name>` (None:
-    ``runs/<name>``).
+    ``runs/<name>``). `more`: the next round's jobs from the results so far (None: one round).
     """
 
     name: str
@@ -169,6 +173,7 @@ class Study(Generic[D, T]):
     analyse: Callable[[list[EpisodeResult[T]], D, Path], dict[str, Any]]
     options: tuple[Option[D], ...] = ()
     out: Path | None = None
+    more: Callable[[D, list[EpisodeResult[T]]], Sequence[Job[T]]] | None = None
 
 
 def run(study: Study[D, T], design: D, opts: StudyOptions) -> Path:
@@ -178,6 +183,11 @@ def run(study: Study[D, T], design: D, opts: StudyOptions) -> Path:
     opts.engine.check()
     jobs = study.jobs(design)
     results = run_logged(jobs, opts, study.name) if jobs else []
+    while study.more is not None:
+        later = study.more(design, results)
+        if not later:
+            break
+        results = results + run_logged(later, opts, study.name)
     study.analyse(results, design, out)
     return out
 
