@@ -34,6 +34,7 @@ def test_every_study_is_registered() -> None:
         "realism",
         "intention",
         "sizes",
+        "trials",
     }
     assert all(get_study(name).name == name for name in STUDY_NAMES)
 
@@ -170,3 +171,30 @@ def test_a_study_without_episodes_goes_straight_to_its_analysis(tmp_path: Path) 
     study = Study("none", Sizes(2, 1), lambda d: [], analyse)
     run(study, 1, StudyOptions(tmp_path, verbose=False))
     assert seen == [0] and json.loads((tmp_path / "summary.json").read_text()) == {"d": 1}
+
+
+def test_a_study_with_later_rounds_gets_every_round_in_order(tmp_path: Path) -> None:
+    """`Study.more` is called after each round with the results so far until it returns no
+    jobs (here: seed 2 after seed 5, then seed 4 after seed 2, then none); the analysis sees
+    the three results in round order."""
+    calls: list[list[int]] = []
+
+    def jobs(d: _Design) -> list[Job[None]]:
+        return [Job(vary(TINY, {"time_limit": d.time_limit}), d.seeds[0])]
+
+    def more(d: _Design, results: list[EpisodeResult[None]]) -> list[Job[None]]:
+        seeds = [r.record.seed for r in results]
+        calls.append(seeds)
+        nxt = {1: 2, 2: 4}.get(len(seeds))
+        return [] if nxt is None else [Job(vary(TINY, {"time_limit": d.time_limit}), nxt)]
+
+    seen: list[list[int]] = []
+
+    def analyse(results: list[EpisodeResult[None]], d: _Design, out: Path) -> dict[str, Any]:
+        seen.append([r.record.seed for r in results])
+        return {}
+
+    study = Study("rounds", Sizes(_Design((5,), 0.2), _Design((5,), 0.1)), jobs, analyse, more=more)
+    run(study, study.design.full, StudyOptions(tmp_path, Engine(workers=0), verbose=False))
+    assert calls == [[5], [5, 2], [5, 2, 4]]
+    assert seen == [[5, 2, 4]]
