@@ -151,3 +151,15 @@ def test_bad_memory_files_name_the_file_and_the_fault(tmp_path: Path) -> None:
         )
     with pytest.raises(ConfigError, match="prior"):
         HabitModel(float(np.nan))
+
+
+def test_one_false_report_does_not_reorder_the_surfaces() -> None:
+    """Habit 1, 3, 4, 2 seen with a false report of block 10 (surface 4) just before surface
+    3's first insertion: by first insertions the order would be 1, 4, 3, 2; by the median time
+    of each surface's insertions it stays 1, 3, 4, 2."""
+    ins = [(1.0, 1), (2.0, 2), (3.0, 3), (4.0, 10), (5.0, 7), (6.0, 8), (7.0, 9)]
+    ins += [(8.0, 11), (9.0, 12), (10.0, 4), (11.0, 5), (12.0, 6)]
+    obs = TrialObservation(tuple((t, b, "reported") for t, b in ins), (), ())
+    assert group_order(G, [b for _, b in ins]) == ["surface1", "surface4", "surface3", "surface2"]
+    m = WorkerMemory().observe(obs, G)
+    assert m.orders == [["surface1", "surface3", "surface4", "surface2"]]

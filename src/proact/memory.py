@@ -12,8 +12,10 @@ the robot keeps, per worker, what it *saw* in earlier trials and uses it in the 
   (`save` / `load`, validated like every `proact.config.Config`); `observe(obs, graph)`
   returns the memory with one more trial, a deterministic, seed-free update. It holds
 
-  - `orders`: the order in which the one-at-a-time groups (the container's surfaces) were
-    started in each trial (`group_order` of the accepted, unretracted insertions);
+  - `orders`: the order of the one-at-a-time groups (the container's surfaces) in each trial:
+    by the median time of each group's accepted, unretracted insertions (a group's blocks go
+    in one after another, so one false report of a block of another group, e.g. a block
+    hidden by the hand taken for inserted, does not move that group ahead);
   - `grasp_to_insert`: per group, the times [s] from a block seen leaving the table to its
     insertion reported, for the blocks of a group after its first (the container then
     already showed the surface, so the time is the worker's own: carry, align, push);
@@ -205,11 +207,18 @@ class WorkerMemory(Config):
     def observe(self, obs: TrialObservation, graph: TaskGraph) -> WorkerMemory:
         """This memory with the trial `obs` added (deterministic; `obs` as seen by the robot).
 
-        The trial's group order is `group_order` of its kept insertions; its timing samples are,
+        The trial's group order is by the median time of each group's kept insertions (module
+        docstring; ties: the earlier first insertion); its timing samples are,
         for every kept insertion reported by the detector of a block that was not the first of
         its group in this trial, the time from the last pickup of that block before it."""
         kept = obs.kept_insertions()
-        order = group_order(graph, [b for _, b, _ in kept])
+        when: dict[str, list[float]] = {}
+        for t, b, _ in kept:
+            op = graph.resolve(b)
+            g = graph.group_of(op, exclusive_only=True) if op is not None else None
+            if g is not None:
+                when.setdefault(g, []).append(float(t))
+        order = sorted(when, key=lambda g: (float(np.median(when[g])), min(when[g])))
         times = {g: list(xs) for g, xs in self.grasp_to_insert.items()}
         started: set[str] = set()
         for t, b, src in kept:
