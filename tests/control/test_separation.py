@@ -9,6 +9,7 @@ import pytest
 
 from proact.control.separation import (
     protective_separation,
+    retreat_lambda,
     ssa_lambda,
     ssa_parameters,
     supported_robot_speed,
@@ -78,3 +79,26 @@ def test_parameters_split_the_sensing_uncertainty() -> None:
         a_r=2.5, control_dt=0.03, latency=0.2, v_h_max=1.0, v_r_max=0.2, c=0.21, z_d=0.13
     )
     assert late.lam > p.lam
+
+
+def test_retreat_lambda_closed_form() -> None:
+    """lambda = (2 d + x) x / v_h, x = v_h T_r + v_h^2 / (2 a): the index then turns positive
+    exactly where the retreating robot has room to match the part's speed."""
+    d, vh, tr, a = 0.33, 1.0, 0.08, 2.5
+    x = vh * tr + vh * vh / (2 * a)
+    lam = retreat_lambda(d, vh, tr, a)
+    assert lam == pytest.approx((2 * d + x) * x / vh)
+    assert math.sqrt(d * d + lam * vh) == pytest.approx(d + x)
+
+
+def test_retreat_lambda_limits() -> None:
+    """A still part needs no lambda; a part faster than the robot can move cannot be outrun;
+    a faster part needs a larger lambda (x / v_h grows with v_h)."""
+    assert retreat_lambda(0.35, 0.0, 0.03, 2.5) == 0.0
+    assert retreat_lambda(0.35, 2.0, 0.03, 2.5, v_r_max=1.5) == math.inf
+    lams = [retreat_lambda(0.35, v, 0.08, 2.5) for v in np.linspace(0.1, 2.0, 20)]
+    assert bool((np.diff(lams) > 0).all())
+    # it asks more than ISO's still-robot lambda: the stopping term is the person's speed
+    assert retreat_lambda(0.35, 1.0, 0.03, 2.5) > ssa_lambda(0.35, 1.0, 0.0, 0.03, 2.5)
+    with pytest.raises(ValueError):
+        retreat_lambda(0.35, 1.0, 0.03, 0.0)

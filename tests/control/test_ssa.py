@@ -634,3 +634,58 @@ def _held_min_distance(
         true_distance=lambda q, kp: avoided_distance(ROBOT, SPEC.avoided_parts, q, kp),
     )
     return float(trace.true_min_distance.min())
+
+
+# ---------------------------------------------------------------------- per-part lambda
+def _spec_with_lam(lams: dict[str, float]) -> SafetySpec:
+    return SPEC.with_changes({"rules": {p: {"lam": v} for p, v in lams.items()}})
+
+
+def _rows_of(prob, names: tuple[str, ...], parts: set[str]) -> list[tuple]:
+    """Sorted (robot capsule, human capsule, h, G row) of the index and hold rows of `parts`."""
+    sel = (prob.kind != 1) & np.isin([names[j] for j in prob.rows[:, 1]], sorted(parts))
+    rows = zip(prob.rows[sel], prob.G[sel], prob.h[sel], strict=True)
+    return sorted((int(i), int(j), float(h), tuple(g)) for (i, j), g, h in rows)
+
+
+@pytest.mark.parametrize("robust", [False, True])
+def test_part_lambda_rows_equal_a_filter_with_that_lambda(robust: bool) -> None:
+    """A part with its own lambda (`PartRule.lam`) gets exactly the rows that a filter whose
+    lambda is that value gives it; the other parts keep the filter's own (a second
+    implementation: one filter per lambda)."""
+    rng = np.random.default_rng(7)
+    state = RobotState(Q_HOME + rng.uniform(-0.1, 0.1, DOF), rng.uniform(-0.4, 0.4, DOF))
+    human = estimate(worker_keypoints(1.0), np.array([-0.6, 0, 0]), pos_bound=0.04, vel_bound=0.2)
+    far = 1.0  # [m^2] every pair near enough gets a row
+    kind, Cfg = (RobustSSA, RobustSSAConfig) if robust else (SSA, SSAConfig)
+    extra = {"nominal_layer": True, "robust_d_min": 0.22} if robust else {}
+    base = {"environment": None, "activation_margin": far, "lam": 0.05, **extra}
+    mixed = kind(ROBOT, _spec_with_lam({"head": 0.4, "l_hand": 0.3}), Cfg(**base))
+    prob = mixed.build(state, human, 0.03)
+    names = human.capsules.names or ()
+    assert prob.G.shape[0] > 0
+    for lam, parts in ((0.4, {"head"}), (0.3, {"l_hand"}), (0.05, {"torso", "l_forearm"})):
+        ref = kind(ROBOT, SPEC, Cfg(**{**base, "lam": lam})).build(state, human, 0.03)
+        got, want = _rows_of(prob, names, parts), _rows_of(ref, names, parts)
+        assert got and len(got) == len(want)
+        for x, y in zip(got, want, strict=True):
+            assert x[:2] == y[:2] and x[2] == pytest.approx(y[2], rel=1e-12, abs=1e-12)
+            np.testing.assert_allclose(x[3], y[3], rtol=1e-12, atol=1e-15)
+    if not robust:  # the index of a part with its own lambda is that filter's index
+        ref_head = SSA(ROBOT, SPEC, SSAConfig(**{**base, "lam": 0.4}))
+        j = list(SPEC.avoided_parts).index("head")
+        np.testing.assert_allclose(
+            prob.phi[:, j], ref_head.build(state, human, 0.03).phi[:, j], rtol=1e-12
+        )
+
+
+def test_uniform_part_lambda_is_the_paper_index_bit_for_bit() -> None:
+    """Parts without a lambda of their own, or all with the filter's, build the same problem
+    bit for bit as the paper's spec (the default scenarios' episodes stay identical)."""
+    state, human = _near_scene()
+    a = SSA(ROBOT, SPEC, HUMAN_ONLY).build(state, human, 0.03)
+    same = {p: HUMAN_ONLY.lam for p in SPEC.avoided_parts}
+    b = SSA(ROBOT, _spec_with_lam(same), HUMAN_ONLY).build(state, human, 0.03)
+    np.testing.assert_array_equal(a.G, b.G)
+    np.testing.assert_array_equal(a.h, b.h)
+    np.testing.assert_array_equal(a.phi, b.phi)

@@ -340,15 +340,19 @@ class HumanColumns(NamedTuple):
     allow: NDArray[np.intp]  # (n_allowed,)
     d_min: FloatArray  # (n_avoided,) [m]
     speed_cap: FloatArray  # (n_allowed,) [m/s], NaN where the spec sets none
+    lam: FloatArray  # (n_avoided,) [s] the part's own lambda, NaN where the spec sets none
 
 
 def human_columns(spec: SafetySpec, names: tuple[str, ...] | None, n: int) -> HumanColumns:
     """Indices of the avoided and allowed parts among `n` capsules called `names`.
 
     Capsules without names, or with names the spec does not know, count as avoided with the
-    largest d_min of the spec (the safe side).
+    largest d_min of the spec (the safe side) and the largest lambda any avoided part has
+    (NaN when none sets one: the filter's own).
     """
     worst_d_min = max(r.d_min for r in spec.rules.values())
+    lams = [r.lam for r in spec.rules.values() if r.lam is not None]
+    worst_lam = max(lams) if lams else np.nan
     if names is None:
         avoid = list(range(n))
         allow: list[int] = []
@@ -359,6 +363,11 @@ def human_columns(spec: SafetySpec, names: tuple[str, ...] | None, n: int) -> Hu
         spec.rules[names[i]].d_min if names is not None and names[i] in spec.rules else worst_d_min
         for i in avoid
     ]
+    lam = []
+    for i in avoid:
+        rule = spec.rules.get(names[i]) if names is not None else None
+        v = worst_lam if rule is None else rule.lam
+        lam.append(np.nan if v is None else float(v))
     caps = []
     for i in allow:
         v = spec.rules[names[i]].max_approach_speed if names is not None else None
@@ -368,6 +377,7 @@ def human_columns(spec: SafetySpec, names: tuple[str, ...] | None, n: int) -> Hu
         np.asarray(allow, dtype=np.intp),
         np.asarray(d_min, dtype=np.float64).reshape(-1),
         np.asarray(caps, dtype=np.float64).reshape(-1),
+        np.asarray(lam, dtype=np.float64).reshape(-1),
     )
 
 

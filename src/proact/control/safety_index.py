@@ -471,9 +471,19 @@ class SafetyIndex:
         ``drift="analytic"``; no further kinematics or distance evaluation)."""
         return analytic_drift(self.robot, pairs, geo, dq, vel_a, vel_b, ii, jj)
 
-    def compute_barrier(self, D: FloatArray, Ddot: FloatArray, d_min: FloatArray) -> FloatArray:
-        """phi (n, m) [m^2] from distances D, rates Ddot (n, m), d_min (m,) [m] per human part."""
-        return np.asarray(d_min)[None, :] ** 2 - D**2 - self.lam * Ddot
+    def compute_barrier(
+        self,
+        D: FloatArray,
+        Ddot: FloatArray,
+        d_min: FloatArray,
+        lam: float | FloatArray | None = None,
+    ) -> FloatArray:
+        """phi (n, m) [m^2] from distances D, rates Ddot (n, m), d_min (m,) [m] per human part;
+        `lam` [s] one lambda or one per part (m,) (None: this index's `lam`)."""
+        lam = self.lam if lam is None else lam
+        if not isinstance(lam, float):
+            lam = np.asarray(lam, dtype=np.float64)[None, :]
+        return np.asarray(d_min)[None, :] ** 2 - D**2 - lam * Ddot
 
     def compute_jacobian(self, pairs: PairState) -> FloatArray:
         """d phi_dot / d u (n, m, dof): ``-lambda * g``."""

@@ -59,15 +59,34 @@ speed v_h_max + v_r is D_lo <= sqrt(d_r^2 + lambda v), and there the arm stops a
 part's covering region. With d_r = 0.22 m, T_r = 0.03 s and a_r = 2.5 m/s^2, a still arm
 needs lambda = 0.014 s against a 1.0 m/s body; the shipped 0.05 s covers a robot approach of
 0.165 m/s toward a 1.0 m/s body and 0.133 m/s toward a 2.0 m/s hand (`supported_robot_speed`).
+
+Keeping a distance against a person who keeps coming (`retreat_lambda`). ISO's S_p asks the
+robot to be stopped when the person arrives; issue 12 asks more within the stated envelope:
+the true distance stays >= d_min - 2 cm while a part approaches at up to its envelope speed
+(`proact.sim.scenario.SafetyConfig.part_lam`, `proact.human.adversary`). A robot at rest can
+do that only by retreating as fast as the part approaches: it reacts after T_r and then
+accelerates away at a_r until it moves at the part's speed v_h, losing
+x = v_h T_r + v_h^2 / (2 a_r) of distance (it must then be able to move at v_h: `v_r_max`).
+So the index must turn positive at D_trig = sqrt(d^2 + lambda v_h) >= d + x:
+
+    lambda >= ((d + x)^2 - d^2) / v_h = (2 d + x) x / v_h,
+
+largest at the envelope speed (x / v_h grows with v_h). This asks more than `ssa_lambda` for a
+still robot: the stopping term is the *person's* speed over the robot's acceleration, so it
+scales with v_h^2 and a part's lambda has to follow its own envelope. The shipped part lambdas
+(`SafetyConfig.part_lam`) were chosen closed loop on the red-team attacks at the envelope and
+compared with this bound in the README ("Safety under uncertainty").
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 __all__ = [
     "SSAParameters",
     "protective_separation",
+    "retreat_lambda",
     "ssa_lambda",
     "ssa_parameters",
     "supported_robot_speed",
@@ -100,6 +119,24 @@ def ssa_lambda(d: float, v_h_max: float, v_r_max: float, t_react: float, a_r: fl
         return 0.0
     x = protective_separation(v_h_max, v_r_max, t_react, a_r)
     return (2.0 * d + x) * x / v
+
+
+def retreat_lambda(
+    d: float, v_h: float, t_react: float, a_r: float, v_r_max: float = math.inf
+) -> float:
+    """The smallest lambda [s] with which a robot at rest keeps distance `d` [m] from a part
+    approaching at `v_h` [m/s] by retreating (module docstring, "Keeping a distance"): it
+    reacts after `t_react` [s], accelerates away at `a_r` [m/s^2] until it matches v_h, so
+    lambda = (2 d + x) x / v_h with x = v_h t_react + v_h^2 / (2 a_r). inf when the robot's
+    speed `v_r_max` [m/s] is below v_h (no retreat outruns the part); 0 for a still part."""
+    if a_r <= 0 or t_react < 0 or v_h < 0 or d < 0:
+        raise ValueError("retreat_lambda: needs a_r > 0 and non-negative d, v_h, t_react")
+    if v_h == 0.0:
+        return 0.0
+    if v_r_max < v_h:
+        return math.inf
+    x = v_h * t_react + v_h * v_h / (2.0 * a_r)
+    return (2.0 * d + x) * x / v_h
 
 
 def supported_robot_speed(

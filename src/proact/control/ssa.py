@@ -523,9 +523,12 @@ class SSA(SafetyFilter):
             cap = np.where(
                 np.isnan(cols.speed_cap), np.inf if default is None else default, cols.speed_cap
             )
-            # Keep only allowed parts that have a finite cap; store the resolved caps.
+            # Keep only allowed parts that have a finite cap; store the resolved caps, and the
+            # avoided parts' lambdas (the filter's own where the spec sets none).
             keep = np.isfinite(cap)
-            cols = cols._replace(allow=cols.allow[keep], speed_cap=cap[keep])
+            lam = np.where(np.isnan(cols.lam), self.index.lam, cols.lam)
+            lam.flags.writeable = False
+            cols = cols._replace(allow=cols.allow[keep], speed_cap=cap[keep], lam=lam)
             self._columns[key] = cols
         return cols
 
@@ -538,13 +541,23 @@ class SSA(SafetyFilter):
         d_min: FloatArray,
         human: HumanEstimate,
         dq: FloatArray,
+        lam: float | FloatArray,
     ) -> tuple[_IndexTerms, ...]:
         """The index layers over the human capsules `av` of the evaluation `pairs`: each its
         phi (n, len(av)), its lambda and the pieces of its rows' worst -2 D Ddot and drift
-        reduction (`_IndexTerms`). Plain SSA has one layer (the centres, no bounds)."""
+        reduction (`_IndexTerms`). Plain SSA has one layer (the centres, no bounds). `lam` [s]
+        is the lambda of each avoided column (len(av),), or one for all (`_part_lam`)."""
         D, Ddot = pairs.D[:, av], pairs.Ddot[:, av]
-        phi = self.index.compute_barrier(D, Ddot, d_min)
-        return (_IndexTerms(phi, D, D, Ddot, Ddot, None, self.index.lam),)
+        phi = self.index.compute_barrier(D, Ddot, d_min, lam)
+        return (_IndexTerms(phi, D, D, Ddot, Ddot, None, lam),)
+
+    def _part_lam(self, cols: HumanColumns) -> float | FloatArray:
+        """lambda [s] per avoided column (`SafetySpec` `PartRule.lam`, else `SSAConfig.lam`),
+        or the single float when every column has the filter's own (the paper's index)."""
+        lam = cols.lam
+        if lam.size == 0 or bool((lam == self.index.lam).all()):
+            return self.index.lam
+        return lam
 
     # ------------------------------------------------------------------ problem
     def build(self, state: RobotState, human: HumanEstimate, dt: float) -> SSAProblem:
@@ -568,7 +581,10 @@ class SSA(SafetyFilter):
                 state.q, state.dq, human.capsules, human.vel_a, human.vel_b
             )
             if av.size:
-                layers = self._index_layers(everything, geo, av, cols.d_min, human, state.dq)
+                part_lam = self._part_lam(cols)
+                layers = self._index_layers(
+                    everything, geo, av, cols.d_min, human, state.dq, part_lam
+                )
                 phi = layers[0].phi
                 for terms in layers:
                     if terms is not layers[0]:
@@ -589,10 +605,11 @@ class SSA(SafetyFilter):
                     c = self._drift(state, human, everything, geo, cand, ii, jj)
                     p = terms.phi[ii, jj]
                     bound = np.where(p >= 0.0, -cfg.eta - p / cfg.recovery_time, -p / dt)
-                    lam = terms.lam
+                    # the rows' lambdas: one for all, or each row's part's (k,)
+                    lam = terms.lam if isinstance(terms.lam, float) else terms.lam[jj]
                     # phi_dot = worst(-2 D Ddot) - lam (g.u + c - cut) <= bound
                     g = everything.grad[ii, avj]
-                    G_parts.append(-lam * g)
+                    G_parts.append(-(lam if isinstance(lam, float) else lam[:, None]) * g)
                     if terms.drift_cut is not None:
                         c = c - terms.drift_cut[ii, jj]
                     h_parts.append(bound - _worst_2DDdot(terms, ii, jj) + lam * c)
@@ -904,12 +921,13 @@ class RobustSSA(SSA):
         d_min: FloatArray,
         human: HumanEstimate,
         dq: FloatArray,
+        lam: float | FloatArray,
     ) -> tuple[_IndexTerms, ...]:
         cfg = self.config
-        robust = self._bound_layer(pairs, geo, av, d_min, human, dq)
+        robust = self._bound_layer(pairs, geo, av, d_min, human, dq, lam)
         if not cfg.nominal_layer:
             return (robust,)
-        return (*super()._index_layers(pairs, geo, av, d_min, human, dq), robust)
+        return (*super()._index_layers(pairs, geo, av, d_min, human, dq, lam), robust)
 
     def _bound_layer(
         self,
@@ -919,10 +937,12 @@ class RobustSSA(SSA):
         d_min: FloatArray,
         human: HumanEstimate,
         dq: FloatArray,
+        part_lam: float | FloatArray,
     ) -> _IndexTerms:
-        """The layer over the bounds: phi_r with the bound layer's d_min and lambda."""
+        """The layer over the bounds: phi_r with the bound layer's d_min and lambda
+        (`robust_lam`, else the parts' own `part_lam` (len(av),) or one float)."""
         cfg = self.config
-        lam = self.index.lam if cfg.robust_lam is None else cfg.robust_lam
+        lam = part_lam if cfg.robust_lam is None else cfg.robust_lam
         if cfg.robust_d_min is not None:
             d_min = np.minimum(d_min, cfg.robust_d_min)
         d2 = np.asarray(d_min)[None, :] ** 2
@@ -1007,7 +1027,7 @@ class _IndexTerms(NamedTuple):
     Ddot_lo: FloatArray
     Ddot_hi: FloatArray
     drift_cut: FloatArray | None
-    lam: float
+    lam: float | FloatArray  # [s] one for the layer, or per avoided column (m_avoided,)
     hold_phi: FloatArray | None = None  # (n, m_avoided) [m^2]: "do not close in" where >= 0
     hold_deceleration: float | None = None  # [m/s^2] of those rows
 

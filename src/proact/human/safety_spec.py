@@ -32,6 +32,13 @@ tolerate. The defaults follow the transient-contact model of ISO/TS 15066:2016, 
 These are force-based figures; the pressure limits of Table A.2 can be lower for sharp
 contact geometry, which the container's rounded edges are assumed to avoid. Avoided parts have no
 speed cap (`None`): the robot must not come within d_min of them at all.
+
+Per-part safety index (`PartRule.lam` [s]): an avoided part may carry its own lambda of the
+safety index phi = d_min^2 - D^2 - lambda Ddot (None: the filter's `lam`). A part that moves
+faster needs the index to act earlier (`proact.control.separation.retreat_lambda`): the free
+hand (envelope 2 m/s) more than the head (1 m/s), while the working hand, allowed, has no index
+at all and so never holds the container away from an insertion. The scenario sets them
+(`proact.sim.scenario.SafetyConfig.part_lam`); the paper's spec has none.
 """
 
 from __future__ import annotations
@@ -63,12 +70,14 @@ class PartRule(Config):
     """Rule for one body part: `avoid` it (keep >= `d_min` [m]) or allow contact.
 
     `max_approach_speed` [m/s] caps the robot's approach speed toward an allowed part; it must be
-    None for an avoided part.
+    None for an avoided part. `lam` [s] is the safety index's lambda for this (avoided) part
+    (None: the filter's own); it must be None for an allowed part (module docstring).
     """
 
     avoid: bool
     d_min: float = Field(DEFAULT_D_MIN, gt=0.0, le=2.0)  # [m]
     max_approach_speed: float | None = Field(None, gt=0.0, le=5.0)  # [m/s]
+    lam: float | None = Field(None, ge=0.0, le=2.0)  # [s] this part's lambda (None: the filter's)
 
     @model_validator(mode="after")
     def _speed_only_for_allowed(self) -> PartRule:
@@ -76,6 +85,8 @@ class PartRule(Config):
             raise ValueError(
                 "max_approach_speed applies only to parts where contact is allowed (avoid: false)"
             )
+        if not self.avoid and self.lam is not None:
+            raise ValueError("lam applies only to avoided parts (avoid: true)")
         return self
 
 
@@ -146,6 +157,10 @@ class SafetySpec(Config):
     def d_min(self, part: str) -> float:
         """Minimum distance [m] to keep from `part`."""
         return self.rule(part).d_min
+
+    def lam(self, part: str) -> float | None:
+        """The safety index's lambda [s] for avoided `part`; None: the filter's own."""
+        return self.rule(part).lam
 
     def max_approach_speed(self, part: str) -> float | None:
         """Approach-speed cap [m/s] toward an allowed `part`; None for avoided parts."""

@@ -32,7 +32,7 @@ from proact.errors import ProactError, ScenarioError
 from proact.human.adversary import AdversaryWorker
 from proact.human.population import sample_population
 from proact.human.recorded import read_recording
-from proact.human.safety_spec import SafetySpec
+from proact.human.safety_spec import SafetySpec, mirror_part
 from proact.human.scene import Worker
 from proact.human.scripted import ScriptedWorker
 from proact.human.worker import Mode, SimulatedWorker, WorkerParams
@@ -103,11 +103,15 @@ class Episode:
 
 def safety_spec(scenario: Scenario, handedness: str) -> SafetySpec:
     """The paper's specification for the worker's hand, with the scenario's d_min on every
-    avoided part."""
+    avoided part and its `part_lam` (named as for a right-handed worker, mirrored for a
+    left-handed one)."""
     spec = SafetySpec.default(handedness)
     d = scenario.safety.d_min
-    rules = {p: {"d_min": d} for p, r in spec.rules.items() if r.avoid}
-    return spec.with_changes({"rules": rules})
+    rules: dict[str, dict[str, float]] = {p: {"d_min": d} for p, r in spec.rules.items() if r.avoid}
+    for part, lam in scenario.safety.part_lam.items():
+        p = part if handedness == "right" else mirror_part(part)
+        rules.setdefault(p, {})["lam"] = lam
+    return spec.with_changes({"rules": rules}, source="safety.part_lam")
 
 
 @lru_cache(maxsize=8)

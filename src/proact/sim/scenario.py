@@ -46,6 +46,7 @@ from proact.control import (
 from proact.control.failsafe import FailSafeConfig
 from proact.errors import ConfigError, ScenarioError
 from proact.human.adversary import AttackConfig
+from proact.human.body import PARTS
 from proact.human.recorded import RecordedPlacement
 from proact.human.worker import WorkerParams
 from proact.perception.filter import FilterConfig
@@ -117,6 +118,10 @@ class SafetyConfig(Config):
 
     controller: ControllerName = "ssa"
     d_min: float = Field(0.35, gt=0, le=2.0)  # [m] margin to every avoided body part
+    # [s] the safety index's lambda of single avoided parts (`PartRule.lam`), keyed by part
+    # name as for a right-handed worker (mirrored for a left-handed one); parts not listed use
+    # the controller's `lam`. Unknown parts and allowed parts (the working hand) are errors.
+    part_lam: dict[str, float] = Field(default_factory=dict)
     # lambda = 0.05 s (proact.control's default: 0.2 s): with 0.2 s the safety index turns
     # positive while the worker's arm approaches the held container (D < ~0.43 m at 0.3 m/s)
     # and the container moves away during every insertion, so no insertion ever completes.
@@ -141,6 +146,17 @@ class SafetyConfig(Config):
     iso_ssm: SSMConfig = SSMConfig()
     # the retreat when the worker is lost (proact.control.failsafe; off for controller "none")
     failsafe: FailSafeConfig = FailSafeConfig()
+
+    @field_validator("part_lam")
+    @classmethod
+    def _known_parts(cls, value: dict[str, float]) -> dict[str, float]:
+        unknown = sorted(k for k in value if k not in PARTS)
+        if unknown:
+            raise ValueError(f"unknown body part(s) {unknown}; parts are {list(PARTS)}")
+        bad = sorted(k for k, v in value.items() if not 0.0 <= v <= 2.0)
+        if bad:
+            raise ValueError(f"lambda of {bad} must be in [0, 2] s")
+        return value
 
 
 class PlanningConfig(Config):
