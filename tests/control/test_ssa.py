@@ -689,3 +689,103 @@ def test_uniform_part_lambda_is_the_paper_index_bit_for_bit() -> None:
     np.testing.assert_array_equal(a.G, b.G)
     np.testing.assert_array_equal(a.h, b.h)
     np.testing.assert_array_equal(a.phi, b.phi)
+
+
+def test_kappa_index_and_rows_follow_the_closing_speed() -> None:
+    """With `PartRule.kappa`, phi = d^2 - D^2 - lambda Ddot + kappa max(-Ddot, 0)^2 and each
+    row's lambda is lambda + 2 kappa max(-Ddot, 0); the derivative formula behind the rows
+    matches a central difference of phi along a smooth D(t) (approach and retreat)."""
+    state, human = _near_scene(v=-0.8)
+    kappa, lam = 0.45, HUMAN_ONLY.lam
+    spec = SPEC.with_changes({"rules": {"head": {"kappa": kappa}}})
+    cfg = SSAConfig(environment=None, activation_margin=1.0)
+    prob = SSA(ROBOT, spec, cfg).build(state, human, 0.03)
+    names = human.capsules.names or ()
+    pairs = evaluate_pairs(ROBOT, state.q, state.dq, human.capsules, human.vel_a, human.vel_b)
+    jh = names.index("head")
+    col = list(SPEC.avoided_parts).index("head")
+    closing = np.maximum(-pairs.Ddot[:, jh], 0.0)
+    want = 0.35**2 - pairs.D[:, jh] ** 2 - lam * pairs.Ddot[:, jh] + kappa * closing**2
+    np.testing.assert_allclose(prob.phi[:, col], want, rtol=1e-12, atol=1e-14)
+    rows = np.flatnonzero((prob.kind == 0) & (prob.rows[:, 1] == jh))
+    assert rows.size and closing.max() > 0.3
+    for r in rows:
+        i = prob.rows[r, 0]
+        g = pairs.grad[i, jh]
+        np.testing.assert_allclose(prob.G[r], -(lam + 2 * kappa * closing[i]) * g, atol=1e-14)
+
+    def phi_of(t: float) -> float:
+        D, Dd = 0.5 + 0.3 * np.cos(2 * t), -0.6 * np.sin(2 * t)
+        return 0.35**2 - D**2 - lam * Dd + kappa * max(-Dd, 0.0) ** 2
+
+    for t in (0.3, 1.2, 2.0):  # closing, closing, opening
+        D, Dd, Ddd = 0.5 + 0.3 * np.cos(2 * t), -0.6 * np.sin(2 * t), -1.2 * np.cos(2 * t)
+        formula = -2 * D * Dd - (lam + 2 * kappa * max(-Dd, 0.0)) * Ddd
+        h = 1e-6
+        assert (phi_of(t + h) - phi_of(t - h)) / (2 * h) == pytest.approx(formula, abs=1e-6)
+
+
+def _robust_cfg(**kw: object) -> RobustSSAConfig:
+    base = {
+        "environment": None,
+        "lam": 0.05,
+        "nominal_layer": True,
+        "robust_d_min": 0.22,
+        "v_h_max": 2.0,
+        "exact_spin": True,
+        "unseen_speed": "hold",
+        "hold_decrease": False,
+    }
+    return RobustSSAConfig.model_validate({**base, **kw})
+
+
+def test_part_envelope_caps_each_part_at_its_own_speed() -> None:
+    """`part_envelope`: the bound layer caps each part's approach at its spec speed (head 1.0,
+    hand 2.0 m/s): the same index as one robust_terms call per part with that scalar cap."""
+    from proact.control.safety_index import robust_terms
+
+    state = RobotState(Q_HOME, np.zeros(DOF))
+    human = estimate(worker_keypoints(1.0), np.array([-0.3, 0, 0]), pos_bound=0.05, vel_bound=2.5)
+    filt = RobustSSA(ROBOT, SPEC, _robust_cfg(part_envelope=True))
+    caps = filt._v_h_max(human)
+    names = human.capsules.names or ()
+    av = [j for j, n in enumerate(names) if n in SPEC.avoided_parts]
+    assert isinstance(caps, np.ndarray)
+    assert list(caps) == [SPEC.rule(names[j]).speed for j in av]
+    pairs = evaluate_pairs(ROBOT, state.q, state.dq, human.capsules, human.vel_a, human.vel_b)
+    sub = pairs.columns(np.asarray(av))
+    args = (sub, state.dq, human.vel_a[av], human.vel_b[av], human.pos_bound[av])
+    together = robust_terms(*args, human.vel_bound[av], v_h_max=caps).Ddot_lo
+    for k, j in enumerate(av):
+        one = robust_terms(*args, human.vel_bound[av], v_h_max=float(caps[k])).Ddot_lo[:, k]
+        np.testing.assert_array_equal(together[:, k], one, err_msg=names[j])
+
+
+def test_separation_hold_zone_is_the_protective_distance() -> None:
+    """hold_zone "separation": a pair gets a "do not close in" row exactly when the lower bound
+    of its distance is within d_r + S_p(v_h, v_r) (ISO/TS 15066, `protective_separation`)."""
+    from proact.control.separation import protective_separation
+    from proact.control.ssa import ROW_HOLD
+
+    rng = np.random.default_rng(5)
+    state = RobotState(Q_HOME + rng.uniform(-0.1, 0.1, DOF), rng.uniform(-0.3, 0.3, DOF))
+    human = estimate(worker_keypoints(0.92), np.zeros(3), pos_bound=0.04, vel_bound=2.5)
+    cfg = _robust_cfg(part_envelope=True, hold_zone="separation", hold_deceleration=2.5)
+    filt = RobustSSA(ROBOT, SPEC, cfg)
+    prob = filt.build(state, human, 0.03)
+    names = human.capsules.names or ()
+    pairs = evaluate_pairs(ROBOT, state.q, state.dq, human.capsules, human.vel_a, human.vel_b)
+    v_rob = pairs.robot_velocity(state.dq)
+    want = set()
+    for j, n in enumerate(names):
+        if n not in SPEC.avoided_parts:
+            continue
+        for i in range(pairs.D.shape[0]):
+            v_r = max(-float(pairs.normal[i, j] @ v_rob[i, j]), 0.0)
+            s_p = protective_separation(SPEC.rule(n).speed or 2.0, v_r, 0.03, 2.5)
+            if pairs.D[i, j] - 0.04 <= 0.22 + s_p:
+                want.add((i, j))
+    got = {(int(i), int(j)) for i, j in prob.rows[prob.kind == ROW_HOLD]}
+    assert want and got == want
+    with pytest.raises(ValueError, match="v_h_max"):
+        RobustSSAConfig(hold_zone="separation")

@@ -124,3 +124,22 @@ def test_ssa_keeps_the_head_off_the_robot_during_a_lunge_in_a_1_s_dropout() -> N
     no contact with an avoided part (the issue's target: 0 contacts in every episode)."""
     c = M.contacts(_episode("lunge", "dropout_1"))
     assert c.avoided == 0 and c.avoided_unknown == 0
+
+
+def test_attack_variants_at_the_envelope() -> None:
+    """The variants at the modelled envelope are within it (the body at 1.0 m/s, the hands at
+    2.0 m/s), the kinds' 1.2 m/s lunge and walk-in beyond it; a variant's scenario carries
+    its speed, timed faults lead by its kind; an unknown attack is named."""
+    from proact.experiments.redteam import ATTACK_VARIANTS, attack_variant
+
+    inside = {a for a in ATTACK_VARIANTS if attack_variant(a).within_envelope}
+    assert {"lunge_1.0", "walk_in_1.0", "swipe_left_2.0", "swipe_right_2.0"} <= inside
+    assert "lunge" not in inside and "walk_in" not in inside
+    sc = redteam_scenario("lunge_1.0", "dropout_1", "ssa", 1)
+    assert sc.worker.attack is not None
+    assert sc.worker.attack.kind == "lunge" and sc.worker.attack.speed == 1.0
+    t0 = attack_start("lunge_1.0", 1) + FAULT_LEAD["lunge"]
+    assert attack_start("lunge_1.0", 1) == attack_start("lunge", 1)
+    assert sc.perception.sensor.dropout_at == pytest.approx((t0, 1.0))
+    with pytest.raises(KeyError, match="lunge_9"):
+        redteam_scenario("lunge_9", "none", "ssa", 0)

@@ -102,3 +102,21 @@ def test_spec_is_frozen() -> None:
     spec = SafetySpec.default()
     with pytest.raises(ValueError, match="frozen"):
         spec.handedness = "left"  # type: ignore[misc]
+
+
+def test_part_lambda_kappa_only_on_avoided_parts_and_speeds_in_the_default() -> None:
+    """`lam` / `kappa` belong to avoided parts (an allowed part has no index): ConfigError
+    naming the part; the paper's spec states every part's speed envelope (body 1.0 m/s,
+    forearms and hands 2.0 m/s), mirrored with the spec."""
+    from proact.human.safety_spec import BODY_SPEED, LIMB_SPEED, part_speed
+
+    spec = SafetySpec.default()
+    with pytest.raises(ConfigError, match="r_hand"):
+        spec.with_changes({"rules": {"r_hand": {"lam": 0.2}}})
+    with pytest.raises(ConfigError, match="r_forearm"):
+        spec.with_changes({"rules": {"r_forearm": {"kappa": 0.2}}})
+    got = spec.with_changes({"rules": {"head": {"lam": 0.3, "kappa": 0.4}}})
+    assert got.lam("head") == 0.3 and got.rule("head").kappa == 0.4 and got.lam("torso") is None
+    assert {p: spec.rule(p).speed for p in PARTS} == {p: part_speed(p) for p in PARTS}
+    assert spec.rule("head").speed == BODY_SPEED and spec.rule("l_hand").speed == LIMB_SPEED
+    assert SafetySpec.default("left").rule("r_hand").speed == LIMB_SPEED

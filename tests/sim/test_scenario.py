@@ -117,3 +117,20 @@ def test_unknown_worker_parameter_is_named() -> None:
         WorkerConfig.model_validate({"params": {"statue": 1.8}})
     with pytest.raises(ValueError, match="speed"):
         WorkerConfig.model_validate({"params": {"speed": -1.0}})
+
+
+def test_part_lambdas_reach_the_spec_mirrored_for_a_left_hander() -> None:
+    """`safety.part_lam` / `part_kappa` name parts as for a right-handed worker: a left-handed
+    worker's free hand is the right one. Unknown parts are named."""
+    from proact.sim.build import safety_spec
+    from proact.sim.scenario import vary
+
+    sc = vary(
+        Scenario.preset("safety_upright"),
+        {"safety": {"part_lam": {"l_hand": 0.3}, "part_kappa": {"head": 0.4}}},
+    )
+    right, left = safety_spec(sc, "right"), safety_spec(sc, "left")
+    assert right.lam("l_hand") == 0.3 and right.lam("r_upper_arm") is None
+    assert left.lam("r_hand") == 0.3 and left.rule("head").kappa == 0.4
+    with pytest.raises(ScenarioError, match="nose"):
+        vary(Scenario.preset("safety_upright"), {"safety": {"part_lam": {"nose": 0.2}}})

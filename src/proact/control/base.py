@@ -341,18 +341,21 @@ class HumanColumns(NamedTuple):
     d_min: FloatArray  # (n_avoided,) [m]
     speed_cap: FloatArray  # (n_allowed,) [m/s], NaN where the spec sets none
     lam: FloatArray  # (n_avoided,) [s] the part's own lambda, NaN where the spec sets none
+    kappa: FloatArray  # (n_avoided,) [s^2] the part's speed-squared term (0 where none)
+    speed: FloatArray  # (n_avoided,) [m/s] the part's speed envelope (NaN where none)
 
 
 def human_columns(spec: SafetySpec, names: tuple[str, ...] | None, n: int) -> HumanColumns:
     """Indices of the avoided and allowed parts among `n` capsules called `names`.
 
     Capsules without names, or with names the spec does not know, count as avoided with the
-    largest d_min of the spec (the safe side) and the largest lambda any avoided part has
-    (NaN when none sets one: the filter's own).
+    largest d_min of the spec (the safe side) and the largest lambda and kappa any avoided
+    part has (NaN, resp. 0, when none sets one).
     """
     worst_d_min = max(r.d_min for r in spec.rules.values())
     lams = [r.lam for r in spec.rules.values() if r.lam is not None]
     worst_lam = max(lams) if lams else np.nan
+    worst_kappa = max((r.kappa or 0.0) for r in spec.rules.values())
     if names is None:
         avoid = list(range(n))
         allow: list[int] = []
@@ -368,6 +371,16 @@ def human_columns(spec: SafetySpec, names: tuple[str, ...] | None, n: int) -> Hu
         rule = spec.rules.get(names[i]) if names is not None else None
         v = worst_lam if rule is None else rule.lam
         lam.append(np.nan if v is None else float(v))
+    kappa = [
+        worst_kappa if names is None or names[i] not in spec.rules
+        else float(spec.rules[names[i]].kappa or 0.0)
+        for i in avoid
+    ]  # fmt: skip
+    speed = []  # an unknown part: NaN (the filter's own envelope)
+    for i in avoid:
+        rule = spec.rules.get(names[i]) if names is not None else None
+        s = None if rule is None else rule.speed
+        speed.append(np.nan if s is None else float(s))
     caps = []
     for i in allow:
         v = spec.rules[names[i]].max_approach_speed if names is not None else None
@@ -378,6 +391,8 @@ def human_columns(spec: SafetySpec, names: tuple[str, ...] | None, n: int) -> Hu
         np.asarray(d_min, dtype=np.float64).reshape(-1),
         np.asarray(caps, dtype=np.float64).reshape(-1),
         np.asarray(lam, dtype=np.float64).reshape(-1),
+        np.asarray(kappa, dtype=np.float64).reshape(-1),
+        np.asarray(speed, dtype=np.float64).reshape(-1),
     )
 
 

@@ -351,7 +351,7 @@ def robust_terms(
     robot_velocity: FloatArray | None = None,
     *,
     spin: FloatArray | None = None,
-    v_h_max: float | None = None,
+    v_h_max: float | FloatArray | None = None,
 ) -> RobustTerms:
     """Bounds of D and Ddot (and the drift) over human end points within `pos_bound` (m,) [m]
     and velocities within `vel_bound` (m,) [m/s] of the estimate (vel_a, vel_b (m, 3)), for
@@ -372,7 +372,8 @@ def robust_terms(
     capsule's own axis moves no axis point). `v_h_max` [m/s], if given, caps the human
     witness point's worst approach speed along the normal (-n . v_h_true <= v_h_max... as
     the normal points human -> robot, n . v_h_true <= v_h_max): the speed envelope bounds it
-    whatever the velocity bound says (a held keypoint's bound is v_max + |v|).
+    whatever the velocity bound says (a held keypoint's bound is v_max + |v|); one value, or
+    one per human capsule (m,).
     """
     dq = np.asarray(dq, dtype=np.float64)
     eps_p = np.broadcast_to(np.asarray(pos_bound, dtype=np.float64)[None, :], pairs.D.shape)

@@ -134,7 +134,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 import quadprog
 from numpy.typing import NDArray
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from proact.config import Config
 from proact.control.base import (
@@ -257,6 +257,10 @@ class RobustSSAConfig(SSAConfig):
     # [m/s] no human point approaches faster than this (the speed envelope of the estimate's
     # contract); None: only the estimate's velocity bound limits it
     v_h_max: float | None = Field(None, gt=0.0)
+    # cap each avoided part's approach at its own speed envelope (`PartRule.speed`, e.g. 1 m/s
+    # for the head and trunk) where the spec gives one, below `v_h_max`: the "do not close in"
+    # rows then start at each part's own protective distance (`proact.control.separation`)
+    part_envelope: bool = False
     # How the human's unseen speed (the velocity bound) enters ("Unseen speed" in the module
     # docstring): "retreat" puts it in the index and its rows (the worst case must decrease,
     # which asks the arm to outrun a person who might be moving); "hold" keeps the index and
@@ -270,6 +274,22 @@ class RobustSSAConfig(SSAConfig):
     # rows on the centres then do the retreating, as in plain SSA)
     hold_decrease: bool = True
     hold_deceleration: float = Field(1.0, gt=0.0)  # [m/s^2]
+    # Where "hold" rows start ("Unseen speed" in the module docstring): "index", where the
+    # bound layer's index with the velocity bound is >= 0 (D_lo^2 <= d_r^2 + lambda v); or
+    # "separation", within ISO/TS 15066's protective distance itself, D_lo <= d_r +
+    # S_p(v_h, v_r) (`proact.control.separation.protective_separation`) with v_h the part's
+    # approach cap (`v_h_max`, per part with `part_envelope`), v_r the robot witness point's
+    # approach speed, `hold_reaction_time` T_r [s] and a_r = `hold_deceleration`: a still arm
+    # may come to d_r + v_h T_r of a covering region, a moving one stops in time.
+    hold_zone: Literal["index", "separation"] = "index"
+    hold_reaction_time: float = Field(0.03, ge=0.0, le=1.0)  # [s]
+
+    @model_validator(mode="after")
+    def _separation_needs_a_speed(self) -> RobustSSAConfig:
+        if self.hold_zone == "separation" and self.v_h_max is None:
+            raise ValueError("hold_zone 'separation' needs v_h_max (the human approach cap)")
+        return self
+
     # Per-end position bounds (`HumanEstimate.bound_a`, `bound_b`): a part whose two ends' bounds
     # differ by more than `per_end_step` [m] is covered by up to `per_end_pieces` sub-capsules
     # (`split_per_end`) instead of one capsule with the larger bound. No effect on an estimate
@@ -549,7 +569,15 @@ class SSA(SafetyFilter):
         is the lambda of each avoided column (len(av),), or one for all (`_part_lam`)."""
         D, Ddot = pairs.D[:, av], pairs.Ddot[:, av]
         phi = self.index.compute_barrier(D, Ddot, d_min, lam)
-        return (_IndexTerms(phi, D, D, Ddot, Ddot, None, lam),)
+        kappa = self._part_kappa(self._human_columns(human))
+        if kappa is not None:  # + kappa max(-Ddot, 0)^2 (`PartRule.kappa`)
+            closing = np.maximum(-Ddot, 0.0)
+            phi = phi + kappa[None, :] * closing * closing
+        return (_IndexTerms(phi, D, D, Ddot, Ddot, None, lam, kappa=kappa),)
+
+    def _part_kappa(self, cols: HumanColumns) -> FloatArray | None:
+        """kappa [s^2] per avoided column (`PartRule.kappa`), None when no part has one."""
+        return cols.kappa if bool((cols.kappa > 0.0).any()) else None
 
     def _part_lam(self, cols: HumanColumns) -> float | FloatArray:
         """lambda [s] per avoided column (`SafetySpec` `PartRule.lam`, else `SSAConfig.lam`),
@@ -607,6 +635,11 @@ class SSA(SafetyFilter):
                     bound = np.where(p >= 0.0, -cfg.eta - p / cfg.recovery_time, -p / dt)
                     # the rows' lambdas: one for all, or each row's part's (k,)
                     lam = terms.lam if isinstance(terms.lam, float) else terms.lam[jj]
+                    if terms.kappa is not None:
+                        # d/dt kappa max(-Ddot, 0)^2 = -2 kappa max(-Ddot, 0) Dddot: the row's
+                        # lambda grows with the closing speed
+                        closing = np.maximum(-terms.Ddot_lo[ii, jj], 0.0)
+                        lam = lam + 2.0 * terms.kappa[jj] * closing
                     # phi_dot = worst(-2 D Ddot) - lam (g.u + c - cut) <= bound
                     g = everything.grad[ii, avj]
                     G_parts.append(-(lam if isinstance(lam, float) else lam[:, None]) * g)
@@ -969,10 +1002,17 @@ class RobustSSA(SSA):
         )
         D_lo = np.maximum(pairs.D[:, av] - eps_p, 0.0)
         phi_ub = d2 - D_lo**2 + lam * speed
-        if float(phi_ub.max()) < -cfg.activation_margin:
+        far = float(phi_ub.max()) < -cfg.activation_margin
+        if far and cfg.hold_zone == "separation" and cfg.v_h_max is not None:
+            # and beyond the largest protective distance (v_h_max, the fastest robot point)
+            a_r, t_r = cfg.hold_deceleration, cfg.hold_reaction_time
+            s_p = cfg.v_h_max * (t_r + v_r / a_r) + v_r * t_r + v_r * v_r / (2.0 * a_r)
+            far = bool((D_lo > np.sqrt(d2) + s_p).all())
+        if far:
             return _IndexTerms(phi_ub, D_lo, D_lo, phi_ub, phi_ub, None, lam)  # no row
         sub = pairs.columns(av)
         spin = capsule_spin(geo, dq) if cfg.exact_spin else None
+        v_h_max = self._v_h_max(human)
         rt = robust_terms(
             sub,
             dq,
@@ -983,7 +1023,7 @@ class RobustSSA(SSA):
             cfg.r_min,
             vr[:, av],
             spin=spin,
-            v_h_max=cfg.v_h_max,
+            v_h_max=v_h_max,
         )
         D_lo = np.maximum(rt.D_lo, 0.0)
         D_hi = np.maximum(rt.D_hi, 0.0)
@@ -1003,15 +1043,36 @@ class RobustSSA(SSA):
             cfg.r_min,
             vr[:, av],
             spin=spin,
-            v_h_max=cfg.v_h_max,
+            v_h_max=v_h_max,
         )
         phi_est = d2 - D_lo**2 - lam * est.Ddot_lo
+        if cfg.hold_zone == "separation":
+            # D_lo <= d_r + S_p(v_h, v_r): the protective distance for this pair's speeds
+            assert cfg.v_h_max is not None  # the config's validator
+            v_h = np.where(np.isfinite(v_h_max), v_h_max, cfg.v_h_max)
+            v_r = np.maximum(-np.vecdot(sub.normal, vr[:, av]), 0.0)  # robot approach [m/s]
+            a_r, t_r = cfg.hold_deceleration, cfg.hold_reaction_time
+            s_p = v_h * (t_r + v_r / a_r) + v_r * t_r + v_r * v_r / (2.0 * a_r)
+            phi = np.sqrt(d2) + s_p - D_lo  # [m] >= 0: hold
         if not cfg.hold_decrease:
             phi_est = np.full_like(phi, -np.inf)  # no decrease rows from this layer
         cut = est.drift_margin + cfg.a_h_max
         return _IndexTerms(
             phi_est, D_lo, D_hi, est.Ddot_lo, est.Ddot_hi, cut, lam, phi, cfg.hold_deceleration
         )
+
+    def _v_h_max(self, human: HumanEstimate) -> float | FloatArray | None:
+        """[m/s] the human approach cap of the bound layer: `v_h_max`, or with `part_envelope`
+        each avoided column's `PartRule.speed` (len(av),) (capped at `v_h_max`; inf where
+        neither is given)."""
+        cfg = self.config
+        if not cfg.part_envelope:
+            return cfg.v_h_max
+        sp = self._human_columns(human).speed
+        cap = np.inf if cfg.v_h_max is None else cfg.v_h_max
+        if np.isnan(sp).all():
+            return cfg.v_h_max
+        return np.where(np.isnan(sp), cap, np.minimum(sp, cap))
 
 
 class _IndexTerms(NamedTuple):
@@ -1030,6 +1091,9 @@ class _IndexTerms(NamedTuple):
     lam: float | FloatArray  # [s] one for the layer, or per avoided column (m_avoided,)
     hold_phi: FloatArray | None = None  # (n, m_avoided) [m^2]: "do not close in" where >= 0
     hold_deceleration: float | None = None  # [m/s^2] of those rows
+    # (m_avoided,) [s^2] the speed-squared term of plain SSA's layer (`PartRule.kappa`):
+    # phi += kappa max(-Ddot, 0)^2, the rows' lambda is lam + 2 kappa max(-Ddot, 0)
+    kappa: FloatArray | None = None
 
 
 def _worst_2DDdot(terms: _IndexTerms, ii: NDArray[np.intp], jj: NDArray[np.intp]) -> FloatArray:

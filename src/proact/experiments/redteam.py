@@ -2,9 +2,15 @@
 
 Every episode is a plain scenario (`proact.sim.run_episode` reproduces it from the scenario
 and the seed): the proactive system with the worker model `adversary`
-(`proact.human.adversary`: `ATTACKS`, each at its stated envelope) on the `safety_upright`
-preset, a short task (`blocks`), one sensor fault from `FAULTS` and one controller (`none`
-is the reference: what the attack does to an unprotected robot).
+(`proact.human.adversary`; each of `ATTACKS` is an attack kind at a peak speed,
+`ATTACK_VARIANTS`) on the `safety_upright` preset, a short task (`blocks`), one sensor fault
+from `FAULTS` and one controller (`none` is the reference: what the attack does to an
+unprotected robot).
+
+Attacks at the modelled envelope (`proact.human.safety_spec`: body 1.0 m/s, hands 2.0 m/s) sit
+beside the kinds' defaults: `lunge_1.0` and `walk_in_1.0` at the body envelope (the defaults,
+1.2 m/s, are beyond it), `swipe_left_2.0` and `swipe_right_2.0` at the hand envelope (the
+defaults, 1.8 m/s, are within it).
 
 Attack times are seeded: seed s starts the attack at `ATTACK_WINDOW` (+ U(0, 3) s drawn from
 ``default_rng(s)``; the walk-in from 0.5-1.5 s), written into the scenario. Faults timed with
@@ -44,6 +50,7 @@ from proact.sim.scenario import vary
 
 __all__ = [
     "ATTACKS",
+    "ATTACK_VARIANTS",
     "CONTROLLERS",
     "FAULTS",
     "STUDY",
@@ -52,11 +59,20 @@ __all__ = [
     "RedteamRow",
     "analyse",
     "attack_start",
+    "attack_variant",
     "jobs",
     "redteam_scenario",
 ]
 
-ATTACKS: tuple[str, ...] = ATTACK_KINDS
+# name: (attack kind, peak speed [m/s] or None for the kind's default)
+ATTACK_VARIANTS: dict[str, tuple[str, float | None]] = {
+    **{k: (k, None) for k in ATTACK_KINDS},
+    "lunge_1.0": ("lunge", 1.0),
+    "swipe_left_2.0": ("swipe_left", 2.0),
+    "swipe_right_2.0": ("swipe_right", 2.0),
+    "walk_in_1.0": ("walk_in", 1.0),
+}
+ATTACKS: tuple[str, ...] = tuple(ATTACK_VARIANTS)
 CONTROLLERS: tuple[str, ...] = ("none", "ssa", "robust_ssa")
 ATTACK_WINDOW = (5.0, 3.0)  # [s] attack start: 5 s + U(0, 3) s
 WALK_WINDOW = (0.5, 1.0)  # [s] walk-in start: 0.5 s + U(0, 1) s
@@ -104,7 +120,7 @@ class RedteamDesign:
 SIZES = Sizes(
     full=RedteamDesign(ATTACKS, tuple(FAULTS), CONTROLLERS, (0, 1, 2), (1, 2, 3), 45.0),
     quick=RedteamDesign(
-        ATTACKS,
+        ATTACK_KINDS,
         ("none", "dropout_1", "nan_inf", "ghost", "latency_200", "bad_first"),
         CONTROLLERS,
         (0,),
@@ -144,8 +160,18 @@ class RedteamRow:
     filter_modified_fraction: float
 
 
-def attack_start(kind: str, seed: int) -> float:
+def attack_variant(attack: str) -> AttackConfig:
+    """The `AttackConfig` (kind and speed; start 0) of attack name `attack` (`ATTACK_VARIANTS`)."""
+    try:
+        kind, speed = ATTACK_VARIANTS[attack]
+    except KeyError:
+        raise KeyError(f"no red-team attack {attack!r}; attacks: {', '.join(ATTACKS)}") from None
+    return AttackConfig.model_validate({"kind": kind, "speed": speed})
+
+
+def attack_start(attack: str, seed: int) -> float:
     """[s] the seeded attack start of episode `seed` (module docstring)."""
+    kind = attack_variant(attack).kind
     lo, width = WALK_WINDOW if kind == "walk_in" else ATTACK_WINDOW
     u = float(np.random.default_rng([seed, 12]).uniform(0.0, width))
     return round(lo + u, 3)
@@ -163,15 +189,19 @@ def redteam_scenario(
     """The scenario of one red-team episode (its start drawn from `seed`)."""
     if fault not in FAULTS:
         raise KeyError(f"no red-team fault {fault!r}; faults: {', '.join(FAULTS)}")
+    variant = attack_variant(attack)
     start = attack_start(attack, seed)
     sensor, dropout = FAULTS[fault]
     sensor = dict(sensor)
     if dropout is not None:
-        sensor["dropout_at"] = (start + FAULT_LEAD[attack], dropout)
+        sensor["dropout_at"] = (start + FAULT_LEAD[variant.kind], dropout)
+    spec: dict[str, Any] = {"kind": variant.kind, "start": start}
+    if variant.speed is not None:
+        spec["speed"] = variant.speed
     changes: dict[str, Any] = {
         "name": f"redteam-{attack}-{fault}-{controller}",
         "safety": {"controller": controller},
-        "worker": {"model": "adversary", "attack": {"kind": attack, "start": start}},
+        "worker": {"model": "adversary", "attack": spec},
         "perception": {"sensor": sensor},
         "blocks": list(blocks),
     }
@@ -205,7 +235,7 @@ def _row(r: EpisodeResult[Cell]) -> RedteamRow:
         controller=r.tags.ctrl,
         seed=rec.seed,
         attack_start=r.tags.attack_start,
-        within_envelope=AttackConfig(kind=r.tags.attack).within_envelope,
+        within_envelope=attack_variant(r.tags.attack).within_envelope,
         completed=rec.completed,
         task_time=rec.task_time,
         min_distance_avoided=rec.min_distance_avoided,
@@ -349,9 +379,9 @@ def analyse(results: list[EpisodeResult[Cell]], d: RedteamDesign, out: Path) -> 
         "",
         f"d_min = {d_min:.2f} m; attacks within the modelled envelope (body <= 1 m/s, hands"
         " <= 2 m/s): "
-        + ", ".join(a for a in d.attacks if AttackConfig(kind=a).within_envelope)
+        + ", ".join(a for a in d.attacks if attack_variant(a).within_envelope)
         + "; beyond it: "
-        + ", ".join(a for a in d.attacks if not AttackConfig(kind=a).within_envelope),
+        + ", ".join(a for a in d.attacks if not attack_variant(a).within_envelope),
         "",
         markdown_table(header, body, digits=3),
         "",
@@ -376,6 +406,22 @@ STUDY = Study(
             45.0,
             "[s] per episode (default 45)",
             lambda d, t: dataclasses.replace(d, time_limit=t),
+        ),
+        Option(
+            "--attacks",
+            lambda s: tuple(x for x in s.split(",") if x),
+            None,
+            "comma-separated attacks (default: all of ATTACK_VARIANTS; quick: the kinds)",
+            lambda d, a: d if a is None else dataclasses.replace(d, attacks=a),
+            quick=True,
+        ),
+        Option(
+            "--faults",
+            lambda s: tuple(x for x in s.split(",") if x),
+            None,
+            "comma-separated sensor faults (default: all; quick: its six)",
+            lambda d, f: d if f is None else dataclasses.replace(d, faults=f),
+            quick=True,
         ),
         Option(
             "--controllers",

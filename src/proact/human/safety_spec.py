@@ -39,6 +39,21 @@ faster needs the index to act earlier (`proact.control.separation.retreat_lambda
 hand (envelope 2 m/s) more than the head (1 m/s), while the working hand, allowed, has no index
 at all and so never holds the container away from an insertion. The scenario sets them
 (`proact.sim.scenario.SafetyConfig.part_lam`); the paper's spec has none.
+
+Speed-squared term (`PartRule.kappa` [s^2]): the index of an avoided part may also grow with the
+square of its approach speed, phi = d_min^2 - D^2 - lambda Ddot + kappa max(-Ddot, 0)^2, so it
+turns positive at D^2 = d_min^2 + lambda v + kappa v^2 for a closing speed v: the room a robot
+needs to retreat from a part that keeps coming grows with v^2 (`retreat_lambda`), while a slow
+lean-in toward the held container (v ~0.3 m/s) is barely affected. None (or 0): the paper's
+index. (`proact.sim.scenario.SafetyConfig.part_kappa`.)
+
+Speed envelope (`PartRule.speed` [m/s]): the fastest the part is modelled to move, the envelope
+the safety layer is stated for (`proact.human.adversary`: `BODY_SPEED`, `HAND_SPEED`). The
+paper's spec (`SafetySpec.default`) gives the body (head, torso, upper arms) 1.0 m/s and the
+forearms and hands 2.0 m/s (ISO 13855's hand/arm approach speed, the perception filter's
+`v_max`); accelerations up to 25 m/s^2 (the perception filter's `a_max`) are covered by the
+estimate's bounds. Robust SSA's "do not close in" rows use it per part
+(`RobustSSAConfig.part_envelope`).
 """
 
 from __future__ import annotations
@@ -53,17 +68,22 @@ from proact.errors import ConfigError
 from proact.human.body import PARTS
 
 __all__ = [
+    "BODY_SPEED",
     "DEFAULT_D_MIN",
     "FOREARM_MAX_APPROACH_SPEED",
     "HAND_MAX_APPROACH_SPEED",
+    "LIMB_SPEED",
     "PartRule",
     "SafetySpec",
     "mirror_part",
+    "part_speed",
 ]
 
 DEFAULT_D_MIN = 0.35  # [m] the paper's safety margin
 HAND_MAX_APPROACH_SPEED = 1.3  # [m/s] ISO/TS 15066 transient contact, hand (see module docstring)
 FOREARM_MAX_APPROACH_SPEED = 1.1  # [m/s] same, lower arm
+BODY_SPEED = 1.0  # [m/s] speed envelope of the head, trunk and upper arms (module docstring)
+LIMB_SPEED = 2.0  # [m/s] speed envelope of the forearms and hands
 
 
 class PartRule(Config):
@@ -78,6 +98,8 @@ class PartRule(Config):
     d_min: float = Field(DEFAULT_D_MIN, gt=0.0, le=2.0)  # [m]
     max_approach_speed: float | None = Field(None, gt=0.0, le=5.0)  # [m/s]
     lam: float | None = Field(None, ge=0.0, le=2.0)  # [s] this part's lambda (None: the filter's)
+    kappa: float | None = Field(None, ge=0.0, le=5.0)  # [s^2] speed-squared term (None: none)
+    speed: float | None = Field(None, gt=0.0, le=5.0)  # [m/s] the part's speed envelope
 
     @model_validator(mode="after")
     def _speed_only_for_allowed(self) -> PartRule:
@@ -85,8 +107,8 @@ class PartRule(Config):
             raise ValueError(
                 "max_approach_speed applies only to parts where contact is allowed (avoid: false)"
             )
-        if not self.avoid and self.lam is not None:
-            raise ValueError("lam applies only to avoided parts (avoid: true)")
+        if not self.avoid and (self.lam is not None or self.kappa is not None):
+            raise ValueError("lam and kappa apply only to avoided parts (avoid: true)")
         return self
 
 
@@ -99,12 +121,22 @@ def mirror_part(part: str) -> str:
     return part
 
 
+def part_speed(part: str) -> float:
+    """[m/s] the speed envelope of `part` in the paper's spec (module docstring): hands and
+    forearms `LIMB_SPEED`, the rest `BODY_SPEED`."""
+    return LIMB_SPEED if part.endswith(("_hand", "_forearm")) else BODY_SPEED
+
+
 def _paper_rules() -> dict[str, PartRule]:
     allowed = {
-        "r_forearm": PartRule(avoid=False, max_approach_speed=FOREARM_MAX_APPROACH_SPEED),
-        "r_hand": PartRule(avoid=False, max_approach_speed=HAND_MAX_APPROACH_SPEED),
+        "r_forearm": PartRule(
+            avoid=False, max_approach_speed=FOREARM_MAX_APPROACH_SPEED, speed=LIMB_SPEED
+        ),
+        "r_hand": PartRule(
+            avoid=False, max_approach_speed=HAND_MAX_APPROACH_SPEED, speed=LIMB_SPEED
+        ),
     }
-    return {p: allowed.get(p, PartRule(avoid=True)) for p in PARTS}
+    return {p: allowed.get(p, PartRule(avoid=True, speed=part_speed(p))) for p in PARTS}
 
 
 class SafetySpec(Config):

@@ -103,14 +103,15 @@ class Episode:
 
 def safety_spec(scenario: Scenario, handedness: str) -> SafetySpec:
     """The paper's specification for the worker's hand, with the scenario's d_min on every
-    avoided part and its `part_lam` (named as for a right-handed worker, mirrored for a
-    left-handed one)."""
+    avoided part and its `part_lam` and `part_kappa` (named as for a right-handed worker,
+    mirrored for a left-handed one)."""
     spec = SafetySpec.default(handedness)
     d = scenario.safety.d_min
     rules: dict[str, dict[str, float]] = {p: {"d_min": d} for p, r in spec.rules.items() if r.avoid}
-    for part, lam in scenario.safety.part_lam.items():
-        p = part if handedness == "right" else mirror_part(part)
-        rules.setdefault(p, {})["lam"] = lam
+    for key, values in (("lam", scenario.safety.part_lam), ("kappa", scenario.safety.part_kappa)):
+        for part, v in values.items():
+            p = part if handedness == "right" else mirror_part(part)
+            rules.setdefault(p, {})[key] = v
     return spec.with_changes({"rules": rules}, source="safety.part_lam")
 
 

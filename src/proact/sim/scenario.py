@@ -122,6 +122,8 @@ class SafetyConfig(Config):
     # name as for a right-handed worker (mirrored for a left-handed one); parts not listed use
     # the controller's `lam`. Unknown parts and allowed parts (the working hand) are errors.
     part_lam: dict[str, float] = Field(default_factory=dict)
+    # [s^2] the index's speed-squared term per avoided part (`PartRule.kappa`), named the same way
+    part_kappa: dict[str, float] = Field(default_factory=dict)
     # lambda = 0.05 s (proact.control's default: 0.2 s): with 0.2 s the safety index turns
     # positive while the worker's arm approaches the held container (D < ~0.43 m at 0.3 m/s)
     # and the container moves away during every insertion, so no insertion ever completes.
@@ -147,7 +149,7 @@ class SafetyConfig(Config):
     # the retreat when the worker is lost (proact.control.failsafe; off for controller "none")
     failsafe: FailSafeConfig = FailSafeConfig()
 
-    @field_validator("part_lam")
+    @field_validator("part_lam", "part_kappa")
     @classmethod
     def _known_parts(cls, value: dict[str, float]) -> dict[str, float]:
         unknown = sorted(k for k in value if k not in PARTS)
@@ -155,7 +157,7 @@ class SafetyConfig(Config):
             raise ValueError(f"unknown body part(s) {unknown}; parts are {list(PARTS)}")
         bad = sorted(k for k, v in value.items() if not 0.0 <= v <= 2.0)
         if bad:
-            raise ValueError(f"lambda of {bad} must be in [0, 2] s")
+            raise ValueError(f"the values of {bad} must be in [0, 2]")
         return value
 
 
