@@ -116,6 +116,16 @@ the bound layer gives only these rows, and the retreating is left to `nominal_la
 SSA's rows on the centres): robust SSA is then plain SSA plus "never approach a part's covering
 region within the protective distance".
 
+Where the "hold" rows start (`RobustSSAConfig.hold_zone`): "index" is phi_w >= 0 above;
+"separation" is ISO's protective distance itself, D_lo <= d_r + S_p(v_h, v_r) with
+S_p = v_h (T_r + v_r / a_r) + v_r T_r + v_r^2 / (2 a_r) (`proact.control.separation`), v_h the
+part's approach cap (`v_h_max`, or each part's `PartRule.speed` with `part_envelope`: 1 m/s for
+the head and trunk instead of one 2 m/s for all), v_r >= 0 the robot witness point's approach
+speed, T_r = `hold_reaction_time` and a_r = `hold_deceleration` (the rows' own braking, so the
+zone and the braking agree). A still arm may then come to d_r + v_h T_r of a covering region
+(0.25 m for the body, 0.28 m for a hand) where the index reading kept it at
+sqrt(d_r^2 + lambda v_h) (0.39 m at 2 m/s).
+
 Per-end bounds (`RobustSSAConfig.per_end_bounds`): an estimate may bound each capsule end
 separately (`HumanEstimate.bound_a`, `bound_b`); `split_per_end` cuts such a part into
 sub-capsules that together cover the tapered capsule of radius r + (1 - t) e_a + t e_b, so a

@@ -124,6 +124,12 @@ class SafetyConfig(Config):
     part_lam: dict[str, float] = Field(default_factory=dict)
     # [s^2] the index's speed-squared term per avoided part (`PartRule.kappa`), named the same way
     part_kappa: dict[str, float] = Field(default_factory=dict)
+    # Measured (red-team attacks at the envelope, seed 0, no sensor fault): SSA keeps
+    # d_min - 2 cm against a 1.0 m/s head-first lunge and 2.0 m/s swipes of either hand only
+    # with part_lam {head: 0.5, l_hand: 0.4, l_forearm: 0.4, l_upper_arm: 0.4,
+    # r_upper_arm: 0.15} and ssa {recovery_time: 0.01, eta: 0.5} (a faster, earlier retreat);
+    # that costs +22 to +35 % task time on three tuning workers (Table I preset, proactive), so
+    # it is an option, not the default (README, "Safety under uncertainty").
     # lambda = 0.05 s (proact.control's default: 0.2 s): with 0.2 s the safety index turns
     # positive while the worker's arm approaches the held container (D < ~0.43 m at 0.3 m/s)
     # and the container moves away during every insertion, so no insertion ever completes.
