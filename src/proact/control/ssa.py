@@ -1059,10 +1059,11 @@ class RobustSSA(SSA):
         if cfg.hold_zone == "separation":
             # D_lo <= d_r + S_p(v_h, v_r): the protective distance for this pair's speeds
             assert cfg.v_h_max is not None  # the config's validator
-            v_h = np.where(np.isfinite(v_h_max), v_h_max, cfg.v_h_max)
-            v_r = np.maximum(-np.vecdot(sub.normal, vr[:, av]), 0.0)  # robot approach [m/s]
+            cap_h = np.asarray(cfg.v_h_max if v_h_max is None else v_h_max, dtype=np.float64)
+            v_part = np.where(np.isfinite(cap_h), cap_h, cfg.v_h_max)  # (len(av),) or ()
+            v_rob = np.maximum(-np.vecdot(sub.normal, vr[:, av]), 0.0)  # robot approach [m/s]
             a_r, t_r = cfg.hold_deceleration, cfg.hold_reaction_time
-            s_p = v_h * (t_r + v_r / a_r) + v_r * t_r + v_r * v_r / (2.0 * a_r)
+            s_p = v_part * (t_r + v_rob / a_r) + v_rob * t_r + v_rob * v_rob / (2.0 * a_r)
             phi = np.sqrt(d2) + s_p - D_lo  # [m] >= 0: hold
         if not cfg.hold_decrease:
             phi_est = np.full_like(phi, -np.inf)  # no decrease rows from this layer
