@@ -351,7 +351,7 @@ def robust_terms(
     robot_velocity: FloatArray | None = None,
     *,
     spin: FloatArray | None = None,
-    v_h_max: float | None = None,
+    v_h_max: float | FloatArray | None = None,
 ) -> RobustTerms:
     """Bounds of D and Ddot (and the drift) over human end points within `pos_bound` (m,) [m]
     and velocities within `vel_bound` (m,) [m/s] of the estimate (vel_a, vel_b (m, 3)), for
@@ -372,7 +372,8 @@ def robust_terms(
     capsule's own axis moves no axis point). `v_h_max` [m/s], if given, caps the human
     witness point's worst approach speed along the normal (-n . v_h_true <= v_h_max... as
     the normal points human -> robot, n . v_h_true <= v_h_max): the speed envelope bounds it
-    whatever the velocity bound says (a held keypoint's bound is v_max + |v|).
+    whatever the velocity bound says (a held keypoint's bound is v_max + |v|); one value, or
+    one per human capsule (m,).
     """
     dq = np.asarray(dq, dtype=np.float64)
     eps_p = np.broadcast_to(np.asarray(pos_bound, dtype=np.float64)[None, :], pairs.D.shape)
@@ -471,9 +472,19 @@ class SafetyIndex:
         ``drift="analytic"``; no further kinematics or distance evaluation)."""
         return analytic_drift(self.robot, pairs, geo, dq, vel_a, vel_b, ii, jj)
 
-    def compute_barrier(self, D: FloatArray, Ddot: FloatArray, d_min: FloatArray) -> FloatArray:
-        """phi (n, m) [m^2] from distances D, rates Ddot (n, m), d_min (m,) [m] per human part."""
-        return np.asarray(d_min)[None, :] ** 2 - D**2 - self.lam * Ddot
+    def compute_barrier(
+        self,
+        D: FloatArray,
+        Ddot: FloatArray,
+        d_min: FloatArray,
+        lam: float | FloatArray | None = None,
+    ) -> FloatArray:
+        """phi (n, m) [m^2] from distances D, rates Ddot (n, m), d_min (m,) [m] per human part;
+        `lam` [s] one lambda or one per part (m,) (None: this index's `lam`)."""
+        lam = self.lam if lam is None else lam
+        if not isinstance(lam, float):
+            lam = np.asarray(lam, dtype=np.float64)[None, :]
+        return np.asarray(d_min)[None, :] ** 2 - D**2 - lam * Ddot
 
     def compute_jacobian(self, pairs: PairState) -> FloatArray:
         """d phi_dot / d u (n, m, dof): ``-lambda * g``."""

@@ -116,6 +116,16 @@ the bound layer gives only these rows, and the retreating is left to `nominal_la
 SSA's rows on the centres): robust SSA is then plain SSA plus "never approach a part's covering
 region within the protective distance".
 
+Where the "hold" rows start (`RobustSSAConfig.hold_zone`): "index" is phi_w >= 0 above;
+"separation" is ISO's protective distance itself, D_lo <= d_r + S_p(v_h, v_r) with
+S_p = v_h (T_r + v_r / a_r) + v_r T_r + v_r^2 / (2 a_r) (`proact.control.separation`), v_h the
+part's approach cap (`v_h_max`, or each part's `PartRule.speed` with `part_envelope`: 1 m/s for
+the head and trunk instead of one 2 m/s for all), v_r >= 0 the robot witness point's approach
+speed, T_r = `hold_reaction_time` and a_r = `hold_deceleration` (the rows' own braking, so the
+zone and the braking agree). A still arm may then come to d_r + v_h T_r of a covering region
+(0.25 m for the body, 0.28 m for a hand) where the index reading kept it at
+sqrt(d_r^2 + lambda v_h) (0.39 m at 2 m/s).
+
 Per-end bounds (`RobustSSAConfig.per_end_bounds`): an estimate may bound each capsule end
 separately (`HumanEstimate.bound_a`, `bound_b`); `split_per_end` cuts such a part into
 sub-capsules that together cover the tapered capsule of radius r + (1 - t) e_a + t e_b, so a
@@ -134,7 +144,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 import quadprog
 from numpy.typing import NDArray
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from proact.config import Config
 from proact.control.base import (
@@ -257,6 +267,10 @@ class RobustSSAConfig(SSAConfig):
     # [m/s] no human point approaches faster than this (the speed envelope of the estimate's
     # contract); None: only the estimate's velocity bound limits it
     v_h_max: float | None = Field(None, gt=0.0)
+    # cap each avoided part's approach at its own speed envelope (`PartRule.speed`, e.g. 1 m/s
+    # for the head and trunk) where the spec gives one, below `v_h_max`: the "do not close in"
+    # rows then start at each part's own protective distance (`proact.control.separation`)
+    part_envelope: bool = False
     # How the human's unseen speed (the velocity bound) enters ("Unseen speed" in the module
     # docstring): "retreat" puts it in the index and its rows (the worst case must decrease,
     # which asks the arm to outrun a person who might be moving); "hold" keeps the index and
@@ -270,6 +284,22 @@ class RobustSSAConfig(SSAConfig):
     # rows on the centres then do the retreating, as in plain SSA)
     hold_decrease: bool = True
     hold_deceleration: float = Field(1.0, gt=0.0)  # [m/s^2]
+    # Where "hold" rows start ("Unseen speed" in the module docstring): "index", where the
+    # bound layer's index with the velocity bound is >= 0 (D_lo^2 <= d_r^2 + lambda v); or
+    # "separation", within ISO/TS 15066's protective distance itself, D_lo <= d_r +
+    # S_p(v_h, v_r) (`proact.control.separation.protective_separation`) with v_h the part's
+    # approach cap (`v_h_max`, per part with `part_envelope`), v_r the robot witness point's
+    # approach speed, `hold_reaction_time` T_r [s] and a_r = `hold_deceleration`: a still arm
+    # may come to d_r + v_h T_r of a covering region, a moving one stops in time.
+    hold_zone: Literal["index", "separation"] = "index"
+    hold_reaction_time: float = Field(0.03, ge=0.0, le=1.0)  # [s]
+
+    @model_validator(mode="after")
+    def _separation_needs_a_speed(self) -> RobustSSAConfig:
+        if self.hold_zone == "separation" and self.v_h_max is None:
+            raise ValueError("hold_zone 'separation' needs v_h_max (the human approach cap)")
+        return self
+
     # Per-end position bounds (`HumanEstimate.bound_a`, `bound_b`): a part whose two ends' bounds
     # differ by more than `per_end_step` [m] is covered by up to `per_end_pieces` sub-capsules
     # (`split_per_end`) instead of one capsule with the larger bound. No effect on an estimate
@@ -523,9 +553,12 @@ class SSA(SafetyFilter):
             cap = np.where(
                 np.isnan(cols.speed_cap), np.inf if default is None else default, cols.speed_cap
             )
-            # Keep only allowed parts that have a finite cap; store the resolved caps.
+            # Keep only allowed parts that have a finite cap; store the resolved caps, and the
+            # avoided parts' lambdas (the filter's own where the spec sets none).
             keep = np.isfinite(cap)
-            cols = cols._replace(allow=cols.allow[keep], speed_cap=cap[keep])
+            lam = np.where(np.isnan(cols.lam), self.index.lam, cols.lam)
+            lam.flags.writeable = False
+            cols = cols._replace(allow=cols.allow[keep], speed_cap=cap[keep], lam=lam)
             self._columns[key] = cols
         return cols
 
@@ -538,13 +571,31 @@ class SSA(SafetyFilter):
         d_min: FloatArray,
         human: HumanEstimate,
         dq: FloatArray,
+        lam: float | FloatArray,
     ) -> tuple[_IndexTerms, ...]:
         """The index layers over the human capsules `av` of the evaluation `pairs`: each its
         phi (n, len(av)), its lambda and the pieces of its rows' worst -2 D Ddot and drift
-        reduction (`_IndexTerms`). Plain SSA has one layer (the centres, no bounds)."""
+        reduction (`_IndexTerms`). Plain SSA has one layer (the centres, no bounds). `lam` [s]
+        is the lambda of each avoided column (len(av),), or one for all (`_part_lam`)."""
         D, Ddot = pairs.D[:, av], pairs.Ddot[:, av]
-        phi = self.index.compute_barrier(D, Ddot, d_min)
-        return (_IndexTerms(phi, D, D, Ddot, Ddot, None, self.index.lam),)
+        phi = self.index.compute_barrier(D, Ddot, d_min, lam)
+        kappa = self._part_kappa(self._human_columns(human))
+        if kappa is not None:  # + kappa max(-Ddot, 0)^2 (`PartRule.kappa`)
+            closing = np.maximum(-Ddot, 0.0)
+            phi = phi + kappa[None, :] * closing * closing
+        return (_IndexTerms(phi, D, D, Ddot, Ddot, None, lam, kappa=kappa),)
+
+    def _part_kappa(self, cols: HumanColumns) -> FloatArray | None:
+        """kappa [s^2] per avoided column (`PartRule.kappa`), None when no part has one."""
+        return cols.kappa if bool((cols.kappa > 0.0).any()) else None
+
+    def _part_lam(self, cols: HumanColumns) -> float | FloatArray:
+        """lambda [s] per avoided column (`SafetySpec` `PartRule.lam`, else `SSAConfig.lam`),
+        or the single float when every column has the filter's own (the paper's index)."""
+        lam = cols.lam
+        if lam.size == 0 or bool((lam == self.index.lam).all()):
+            return self.index.lam
+        return lam
 
     # ------------------------------------------------------------------ problem
     def build(self, state: RobotState, human: HumanEstimate, dt: float) -> SSAProblem:
@@ -568,7 +619,10 @@ class SSA(SafetyFilter):
                 state.q, state.dq, human.capsules, human.vel_a, human.vel_b
             )
             if av.size:
-                layers = self._index_layers(everything, geo, av, cols.d_min, human, state.dq)
+                part_lam = self._part_lam(cols)
+                layers = self._index_layers(
+                    everything, geo, av, cols.d_min, human, state.dq, part_lam
+                )
                 phi = layers[0].phi
                 for terms in layers:
                     if terms is not layers[0]:
@@ -589,10 +643,16 @@ class SSA(SafetyFilter):
                     c = self._drift(state, human, everything, geo, cand, ii, jj)
                     p = terms.phi[ii, jj]
                     bound = np.where(p >= 0.0, -cfg.eta - p / cfg.recovery_time, -p / dt)
-                    lam = terms.lam
+                    # the rows' lambdas: one for all, or each row's part's (k,)
+                    lam = terms.lam if isinstance(terms.lam, float) else terms.lam[jj]
+                    if terms.kappa is not None:
+                        # d/dt kappa max(-Ddot, 0)^2 = -2 kappa max(-Ddot, 0) Dddot: the row's
+                        # lambda grows with the closing speed
+                        closing = np.maximum(-terms.Ddot_lo[ii, jj], 0.0)
+                        lam = lam + 2.0 * terms.kappa[jj] * closing
                     # phi_dot = worst(-2 D Ddot) - lam (g.u + c - cut) <= bound
                     g = everything.grad[ii, avj]
-                    G_parts.append(-lam * g)
+                    G_parts.append(-(lam if isinstance(lam, float) else lam[:, None]) * g)
                     if terms.drift_cut is not None:
                         c = c - terms.drift_cut[ii, jj]
                     h_parts.append(bound - _worst_2DDdot(terms, ii, jj) + lam * c)
@@ -904,12 +964,13 @@ class RobustSSA(SSA):
         d_min: FloatArray,
         human: HumanEstimate,
         dq: FloatArray,
+        lam: float | FloatArray,
     ) -> tuple[_IndexTerms, ...]:
         cfg = self.config
-        robust = self._bound_layer(pairs, geo, av, d_min, human, dq)
+        robust = self._bound_layer(pairs, geo, av, d_min, human, dq, lam)
         if not cfg.nominal_layer:
             return (robust,)
-        return (*super()._index_layers(pairs, geo, av, d_min, human, dq), robust)
+        return (*super()._index_layers(pairs, geo, av, d_min, human, dq, lam), robust)
 
     def _bound_layer(
         self,
@@ -919,10 +980,12 @@ class RobustSSA(SSA):
         d_min: FloatArray,
         human: HumanEstimate,
         dq: FloatArray,
+        part_lam: float | FloatArray,
     ) -> _IndexTerms:
-        """The layer over the bounds: phi_r with the bound layer's d_min and lambda."""
+        """The layer over the bounds: phi_r with the bound layer's d_min and lambda
+        (`robust_lam`, else the parts' own `part_lam` (len(av),) or one float)."""
         cfg = self.config
-        lam = self.index.lam if cfg.robust_lam is None else cfg.robust_lam
+        lam = part_lam if cfg.robust_lam is None else cfg.robust_lam
         if cfg.robust_d_min is not None:
             d_min = np.minimum(d_min, cfg.robust_d_min)
         d2 = np.asarray(d_min)[None, :] ** 2
@@ -949,10 +1012,17 @@ class RobustSSA(SSA):
         )
         D_lo = np.maximum(pairs.D[:, av] - eps_p, 0.0)
         phi_ub = d2 - D_lo**2 + lam * speed
-        if float(phi_ub.max()) < -cfg.activation_margin:
+        far = float(phi_ub.max()) < -cfg.activation_margin
+        if far and cfg.hold_zone == "separation" and cfg.v_h_max is not None:
+            # and beyond the largest protective distance (v_h_max, the fastest robot point)
+            a_r, t_r = cfg.hold_deceleration, cfg.hold_reaction_time
+            s_p = cfg.v_h_max * (t_r + v_r / a_r) + v_r * t_r + v_r * v_r / (2.0 * a_r)
+            far = bool((D_lo > np.sqrt(d2) + s_p).all())
+        if far:
             return _IndexTerms(phi_ub, D_lo, D_lo, phi_ub, phi_ub, None, lam)  # no row
         sub = pairs.columns(av)
         spin = capsule_spin(geo, dq) if cfg.exact_spin else None
+        v_h_max = self._v_h_max(human)
         rt = robust_terms(
             sub,
             dq,
@@ -963,7 +1033,7 @@ class RobustSSA(SSA):
             cfg.r_min,
             vr[:, av],
             spin=spin,
-            v_h_max=cfg.v_h_max,
+            v_h_max=v_h_max,
         )
         D_lo = np.maximum(rt.D_lo, 0.0)
         D_hi = np.maximum(rt.D_hi, 0.0)
@@ -983,15 +1053,37 @@ class RobustSSA(SSA):
             cfg.r_min,
             vr[:, av],
             spin=spin,
-            v_h_max=cfg.v_h_max,
+            v_h_max=v_h_max,
         )
         phi_est = d2 - D_lo**2 - lam * est.Ddot_lo
+        if cfg.hold_zone == "separation":
+            # D_lo <= d_r + S_p(v_h, v_r): the protective distance for this pair's speeds
+            assert cfg.v_h_max is not None  # the config's validator
+            cap_h = np.asarray(cfg.v_h_max if v_h_max is None else v_h_max, dtype=np.float64)
+            v_part = np.where(np.isfinite(cap_h), cap_h, cfg.v_h_max)  # (len(av),) or ()
+            v_rob = np.maximum(-np.vecdot(sub.normal, vr[:, av]), 0.0)  # robot approach [m/s]
+            a_r, t_r = cfg.hold_deceleration, cfg.hold_reaction_time
+            s_p = v_part * (t_r + v_rob / a_r) + v_rob * t_r + v_rob * v_rob / (2.0 * a_r)
+            phi = np.sqrt(d2) + s_p - D_lo  # [m] >= 0: hold
         if not cfg.hold_decrease:
             phi_est = np.full_like(phi, -np.inf)  # no decrease rows from this layer
         cut = est.drift_margin + cfg.a_h_max
         return _IndexTerms(
             phi_est, D_lo, D_hi, est.Ddot_lo, est.Ddot_hi, cut, lam, phi, cfg.hold_deceleration
         )
+
+    def _v_h_max(self, human: HumanEstimate) -> float | FloatArray | None:
+        """[m/s] the human approach cap of the bound layer: `v_h_max`, or with `part_envelope`
+        each avoided column's `PartRule.speed` (len(av),) (capped at `v_h_max`; inf where
+        neither is given)."""
+        cfg = self.config
+        if not cfg.part_envelope:
+            return cfg.v_h_max
+        sp = self._human_columns(human).speed
+        cap = np.inf if cfg.v_h_max is None else cfg.v_h_max
+        if np.isnan(sp).all():
+            return cfg.v_h_max
+        return np.where(np.isnan(sp), cap, np.minimum(sp, cap))
 
 
 class _IndexTerms(NamedTuple):
@@ -1007,9 +1099,12 @@ class _IndexTerms(NamedTuple):
     Ddot_lo: FloatArray
     Ddot_hi: FloatArray
     drift_cut: FloatArray | None
-    lam: float
+    lam: float | FloatArray  # [s] one for the layer, or per avoided column (m_avoided,)
     hold_phi: FloatArray | None = None  # (n, m_avoided) [m^2]: "do not close in" where >= 0
     hold_deceleration: float | None = None  # [m/s^2] of those rows
+    # (m_avoided,) [s^2] the speed-squared term of plain SSA's layer (`PartRule.kappa`):
+    # phi += kappa max(-Ddot, 0)^2, the rows' lambda is lam + 2 kappa max(-Ddot, 0)
+    kappa: FloatArray | None = None
 
 
 def _worst_2DDdot(terms: _IndexTerms, ii: NDArray[np.intp], jj: NDArray[np.intp]) -> FloatArray:

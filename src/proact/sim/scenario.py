@@ -52,6 +52,7 @@ from proact.control import (
 from proact.control.failsafe import FailSafeConfig
 from proact.errors import ConfigError, ScenarioError
 from proact.human.adversary import AttackConfig
+from proact.human.body import PARTS
 from proact.human.recorded import RecordedPlacement
 from proact.human.worker import WorkerParams
 from proact.memory import WorkerMemory
@@ -124,6 +125,18 @@ class SafetyConfig(Config):
 
     controller: ControllerName = "ssa"
     d_min: float = Field(0.35, gt=0, le=2.0)  # [m] margin to every avoided body part
+    # [s] the safety index's lambda of single avoided parts (`PartRule.lam`), keyed by part
+    # name as for a right-handed worker (mirrored for a left-handed one); parts not listed use
+    # the controller's `lam`. Unknown parts and allowed parts (the working hand) are errors.
+    part_lam: dict[str, float] = Field(default_factory=dict)
+    # [s^2] the index's speed-squared term per avoided part (`PartRule.kappa`), named the same way
+    part_kappa: dict[str, float] = Field(default_factory=dict)
+    # Measured (red-team attacks at the envelope, seed 0, no sensor fault): SSA keeps
+    # d_min - 2 cm against a 1.0 m/s head-first lunge and 2.0 m/s swipes of either hand only
+    # with part_lam {head: 0.5, l_hand: 0.4, l_forearm: 0.4, l_upper_arm: 0.4,
+    # r_upper_arm: 0.15} and ssa {recovery_time: 0.01, eta: 0.5} (a faster, earlier retreat);
+    # that costs +22 to +35 % task time on three tuning workers (Table I preset, proactive), so
+    # it is an option, not the default (README, "Safety under uncertainty").
     # lambda = 0.05 s (proact.control's default: 0.2 s): with 0.2 s the safety index turns
     # positive while the worker's arm approaches the held container (D < ~0.43 m at 0.3 m/s)
     # and the container moves away during every insertion, so no insertion ever completes.
@@ -148,6 +161,17 @@ class SafetyConfig(Config):
     iso_ssm: SSMConfig = SSMConfig()
     # the retreat when the worker is lost (proact.control.failsafe; off for controller "none")
     failsafe: FailSafeConfig = FailSafeConfig()
+
+    @field_validator("part_lam", "part_kappa")
+    @classmethod
+    def _known_parts(cls, value: dict[str, float]) -> dict[str, float]:
+        unknown = sorted(k for k in value if k not in PARTS)
+        if unknown:
+            raise ValueError(f"unknown body part(s) {unknown}; parts are {list(PARTS)}")
+        bad = sorted(k for k, v in value.items() if not 0.0 <= v <= 2.0)
+        if bad:
+            raise ValueError(f"the values of {bad} must be in [0, 2]")
+        return value
 
 
 class PlanningConfig(Config):
