@@ -6,10 +6,13 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from proact.control.separation import (
     protective_separation,
     retreat_lambda,
+    separation_speed,
     ssa_lambda,
     ssa_parameters,
     supported_robot_speed,
@@ -102,3 +105,34 @@ def test_retreat_lambda_limits() -> None:
     assert retreat_lambda(0.35, 1.0, 0.03, 2.5) > ssa_lambda(0.35, 1.0, 0.0, 0.03, 2.5)
     with pytest.raises(ValueError):
         retreat_lambda(0.35, 1.0, 0.03, 0.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    D=st.floats(0.0, 2.0),
+    d_r=st.floats(0.0, 0.5),
+    v_h=st.floats(0.0, 3.0),
+    t_r=st.floats(0.0, 0.3),
+    a_r=st.floats(0.1, 10.0),
+)
+def test_separation_speed_inverts_the_protective_distance(
+    D: float, d_r: float, v_h: float, t_r: float, a_r: float
+) -> None:
+    """v_s = separation_speed(D) solves d_r + S_p(v_h, v_s) = D where D > d_r + v_h T_r
+    (a still robot is outside), is 0 inside, and any faster approach is inside the distance."""
+    v = float(separation_speed(D, d_r, v_h, t_r, a_r))
+    assert v >= 0.0
+    inside_still = d_r + protective_separation(v_h, 0.0, t_r, a_r)
+    if D <= inside_still:
+        assert v == 0.0
+        return
+    assert d_r + protective_separation(v_h, v, t_r, a_r) == pytest.approx(D, abs=1e-9)
+    assert d_r + protective_separation(v_h, v + 1e-3, t_r, a_r) > D
+
+
+def test_separation_speed_broadcasts_and_checks() -> None:
+    """Arrays of distances and per-part speeds broadcast; a_r <= 0 is refused."""
+    v = separation_speed(np.array([[0.2, 0.6], [1.0, 0.3]]), 0.22, np.array([1.0, 2.0]), 0.03, 2.5)
+    assert v.shape == (2, 2) and v[0, 0] == 0.0 and (v[1] > 0).all()
+    with pytest.raises(ValueError):
+        separation_speed(1.0, 0.2, 1.0, 0.03, 0.0)

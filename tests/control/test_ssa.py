@@ -789,3 +789,35 @@ def test_separation_hold_zone_is_the_protective_distance() -> None:
     assert want and got == want
     with pytest.raises(ValueError, match="v_h_max"):
         RobustSSAConfig(hold_zone="separation")
+
+
+def test_hold_allowance_lets_a_point_approach_at_the_separation_speed() -> None:
+    """hold_allowance "separation": the same hold rows, each allowing the robot witness
+    point's approach speed up to v_s(D_lo) (`separation_speed`) instead of 0; the rows differ
+    only in h, by max(v_s, v - a dt) - max(0, v - a dt) >= 0 (never tighter)."""
+    from proact.control.separation import separation_speed
+    from proact.control.ssa import ROW_HOLD
+
+    rng = np.random.default_rng(7)
+    state = RobotState(Q_HOME + rng.uniform(-0.1, 0.1, DOF), rng.uniform(-0.3, 0.3, DOF))
+    human = estimate(worker_keypoints(0.92), np.zeros(3), pos_bound=0.04, vel_bound=2.5)
+    cfg = _robust_cfg(part_envelope=True, hold_zone="separation", hold_deceleration=2.5)
+    dt = 0.03
+    plain = RobustSSA(ROBOT, SPEC, cfg).build(state, human, dt)
+    allow_cfg = cfg.model_copy(update={"hold_allowance": "separation"})
+    allow = RobustSSA(ROBOT, SPEC, allow_cfg).build(state, human, dt)
+    hp, ha = plain.kind == ROW_HOLD, allow.kind == ROW_HOLD
+    assert hp.any()
+    np.testing.assert_array_equal(plain.rows[hp], allow.rows[ha])
+    np.testing.assert_array_equal(plain.G[hp], allow.G[ha])
+    names = human.capsules.names or ()
+    assert allow.pairs is not None
+    i, j = allow.rows[ha, 0], allow.rows[ha, 1]
+    g = allow.pairs.grad[i, j]
+    v = -(g @ state.dq)
+    speeds = np.array([SPEC.rule(names[k]).speed or 2.0 for k in j])
+    v_s = separation_speed(allow.pairs.D[i, j] - 0.04, 0.22, speeds, 0.03, 2.5)
+    np.testing.assert_allclose(allow.h[ha], -v + np.maximum(v_s, v - 2.5 * dt), atol=1e-12)
+    assert (allow.h[ha] >= plain.h[hp] - 1e-15).all()
+    with pytest.raises(ValueError, match="v_h_max"):
+        RobustSSAConfig(hold_allowance="separation")

@@ -83,10 +83,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
 __all__ = [
     "SSAParameters",
     "protective_separation",
     "retreat_lambda",
+    "separation_speed",
     "ssa_lambda",
     "ssa_parameters",
     "supported_robot_speed",
@@ -109,6 +115,25 @@ def protective_separation(
         raise ValueError("protective_separation: needs a_r > 0 and non-negative speeds, t_react")
     t_stop = v_r / a_r
     return v_h * (t_react + t_stop) + v_r * t_react + v_r * v_r / (2.0 * a_r) + c + z_d + z_r
+
+
+def separation_speed(
+    D: ArrayLike, d_r: ArrayLike, v_h: ArrayLike, t_react: float, a_r: float
+) -> FloatArray:
+    """The largest robot approach speed v_s [m/s] at separation `D` [m] with which the robot
+    still stops outside the protective distance: d_r + S_p(v_h, v_s) = D (`protective_separation`
+    with c = z = 0, solved for v_r: v_s^2 / (2 a_r) + v_s (T_r + v_h / a_r) + v_h T_r + d_r - D
+    = 0), 0 where D <= d_r + v_h T_r (even a still robot is inside). Broadcasts D, `d_r` [m] and
+    `v_h` [m/s]; `t_react` T_r [s], `a_r` [m/s^2] > 0."""
+    if a_r <= 0 or t_react < 0:
+        raise ValueError("separation_speed: needs a_r > 0 and t_react >= 0")
+    D_, dr, vh = (np.asarray(x, dtype=np.float64) for x in (D, d_r, v_h))
+    b = t_react + vh / a_r
+    c = vh * t_react + dr - D_
+    # positive root of v^2 / (2 a) + b v + c = 0; c >= 0 -> no positive root -> 0
+    disc = b * b - 2.0 * c / a_r
+    v = a_r * (np.sqrt(np.maximum(disc, 0.0)) - b)
+    return np.where(c < 0.0, np.maximum(v, 0.0), 0.0)
 
 
 def ssa_lambda(d: float, v_h_max: float, v_r_max: float, t_react: float, a_r: float) -> float:

@@ -165,6 +165,7 @@ from proact.control.safety_index import (
     coasting_point_acceleration,
     robust_terms,
 )
+from proact.control.separation import separation_speed
 from proact.environment import (
     DEFAULT_ENVIRONMENT,
     EnvironmentConfig,
@@ -293,11 +294,21 @@ class RobustSSAConfig(SSAConfig):
     # may come to d_r + v_h T_r of a covering region, a moving one stops in time.
     hold_zone: Literal["index", "separation"] = "index"
     hold_reaction_time: float = Field(0.03, ge=0.0, le=1.0)  # [s]
+    # What approach speed a "hold" row still allows ("Unseen speed" in the module docstring):
+    # "none", no approach at all; "separation", ISO/TS 15066's speed and separation monitoring
+    # read the other way round: the robot witness point may approach a covering region at up to
+    # the speed v_s(D_lo) from which it still stops outside the protective distance while the
+    # part comes at its cap v_h, d_r + S_p(v_h, v_s) = D_lo (`separation_speed`); 0 within
+    # d_r + v_h T_r. Without it a still arm whose PD settles toward a part (mm/s) is held and
+    # projected sideways, and the container never comes to rest for the worker to insert.
+    hold_allowance: Literal["none", "separation"] = "none"
 
     @model_validator(mode="after")
     def _separation_needs_a_speed(self) -> RobustSSAConfig:
         if self.hold_zone == "separation" and self.v_h_max is None:
             raise ValueError("hold_zone 'separation' needs v_h_max (the human approach cap)")
+        if self.hold_allowance == "separation" and self.v_h_max is None:
+            raise ValueError("hold_allowance 'separation' needs v_h_max (the human approach cap)")
         return self
 
     # Per-end position bounds (`HumanEstimate.bound_a`, `bound_b`): a part whose two ends' bounds
@@ -710,9 +721,11 @@ class SSA(SafetyFilter):
         With v = -g . dq [m/s] the robot witness point's approach speed toward the part
         (g = dD/dq at the centres), the row asks  -g . (dq + u dt) <= max(0, v - a_b dt),
         a_b = `hold_deceleration`: an approaching point slows by a_b dt per step (or stops),
-        a point at rest or moving away may not start approaching. The human's own motion is not
-        in the row (nothing the arm does outruns a person; ISO/TS 15066 asks the robot to be
-        stopped when the person arrives, `proact.control.separation`).
+        a point at rest or moving away may not start approaching. With `hold_allowance`
+        "separation" the 0 is v_s(D_lo) (`terms.hold_allow`): approaching at up to the speed
+        from which the point still stops outside the protective distance is allowed. The
+        human's own motion is not in the row (nothing the arm does outruns a person; ISO/TS
+        15066 asks the robot to be stopped when the person arrives, `proact.control.separation`).
         """
         assert terms.hold_phi is not None and terms.hold_deceleration is not None
         ii, jj = np.nonzero(terms.hold_phi >= 0.0)
@@ -722,7 +735,8 @@ class SSA(SafetyFilter):
         avj = av[jj]
         g = pairs.grad[ii, avj]
         gdq = g @ dq
-        h = gdq + np.maximum(0.0, -gdq - a_b * dt)
+        floor = 0.0 if terms.hold_allow is None else terms.hold_allow[ii, jj]
+        h = gdq + np.maximum(floor, -gdq - a_b * dt)
         return -dt * g, h, _row_pairs(ii, avj), np.abs(g) @ self._a_cap
 
     def _near_environment(self, state: RobotState, env_cfg: EnvironmentConfig) -> bool:
@@ -1056,11 +1070,17 @@ class RobustSSA(SSA):
             v_h_max=v_h_max,
         )
         phi_est = d2 - D_lo**2 - lam * est.Ddot_lo
-        if cfg.hold_zone == "separation":
-            # D_lo <= d_r + S_p(v_h, v_r): the protective distance for this pair's speeds
+        allow = None
+        if cfg.hold_zone == "separation" or cfg.hold_allowance == "separation":
             assert cfg.v_h_max is not None  # the config's validator
             cap_h = np.asarray(cfg.v_h_max if v_h_max is None else v_h_max, dtype=np.float64)
             v_part = np.where(np.isfinite(cap_h), cap_h, cfg.v_h_max)  # (len(av),) or ()
+        if cfg.hold_allowance == "separation":
+            allow = separation_speed(
+                D_lo, np.sqrt(d2), v_part, cfg.hold_reaction_time, cfg.hold_deceleration
+            )
+        if cfg.hold_zone == "separation":
+            # D_lo <= d_r + S_p(v_h, v_r): the protective distance for this pair's speeds
             v_rob = np.maximum(-np.vecdot(sub.normal, vr[:, av]), 0.0)  # robot approach [m/s]
             a_r, t_r = cfg.hold_deceleration, cfg.hold_reaction_time
             s_p = v_part * (t_r + v_rob / a_r) + v_rob * t_r + v_rob * v_rob / (2.0 * a_r)
@@ -1069,7 +1089,16 @@ class RobustSSA(SSA):
             phi_est = np.full_like(phi, -np.inf)  # no decrease rows from this layer
         cut = est.drift_margin + cfg.a_h_max
         return _IndexTerms(
-            phi_est, D_lo, D_hi, est.Ddot_lo, est.Ddot_hi, cut, lam, phi, cfg.hold_deceleration
+            phi_est,
+            D_lo,
+            D_hi,
+            est.Ddot_lo,
+            est.Ddot_hi,
+            cut,
+            lam,
+            phi,
+            cfg.hold_deceleration,
+            hold_allow=allow,
         )
 
     def _v_h_max(self, human: HumanEstimate) -> float | FloatArray | None:
@@ -1105,6 +1134,8 @@ class _IndexTerms(NamedTuple):
     # (m_avoided,) [s^2] the speed-squared term of plain SSA's layer (`PartRule.kappa`):
     # phi += kappa max(-Ddot, 0)^2, the rows' lambda is lam + 2 kappa max(-Ddot, 0)
     kappa: FloatArray | None = None
+    # (n, m_avoided) [m/s] the approach speed a "hold" row still allows (None: 0 everywhere)
+    hold_allow: FloatArray | None = None
 
 
 def _worst_2DDdot(terms: _IndexTerms, ii: NDArray[np.intp], jj: NDArray[np.intp]) -> FloatArray:
