@@ -301,3 +301,26 @@ def test_a_brief_jiggle_does_not_interrupt_the_insertion() -> None:
         inserts += [e.t for e in st.events if e.kind == "insert"]
     assert t_jiggle is not None and inserts
     assert "wait" not in phases_after
+
+
+@pytest.mark.parametrize(("stature", "table"), [(2.00, 0.75), (1.95, 0.80), (1.50, 1.05)])
+def test_baseline_worker_stays_upright_while_commanding_the_robot(
+    stature: float, table: float
+) -> None:
+    """Hands to rest while commanding and waiting for the robot: the trunk does not bend over.
+
+    A 2.00 m worker at a 0.75 m table cannot rest the hands on the table top upright; bending
+    for it put the head ~0.35 m lower and ~0.45 m forward, into the presentation region, and the
+    robot found no goal with clearance (sizes study, baseline). Between surfaces the head stays
+    as high as at the start (upright, hands hanging), for every body size."""
+    w = SimulatedWorker(WorkerParams(stature=stature, table_height=table), "baseline")
+    steps = standalone_rollout(
+        w, LAYOUT, np.random.default_rng(3), blocks=(1, 2, 3, 4, 5, 6), robot_move_spread=0.0
+    )
+    assert len(inserted_blocks(steps)) == 6
+    nose = keypoint_index("nose")
+    start = steps[0].keypoints[nose]
+    between = [s for s in steps if s.phase in ("command", "wait") and s.held_block is None]
+    assert len(between) > 30  # the second surface is commanded and waited for
+    low = min(float(s.keypoints[nose][2]) for s in between)
+    assert low > start[2] - 0.05  # [m] not bent over the table

@@ -365,8 +365,11 @@ class SimulatedWorker:
         cv = p.duration_cv
         return float(max(0.15, base * math.exp(cv * self._rng.standard_normal() - 0.5 * cv * cv)))
 
-    def _move(self, target: FloatArray, *, scatter: bool = True, curved: bool = True) -> None:
-        """Start a new working-hand movement from the current state to `target` (canonical)."""
+    def _move(
+        self, target: FloatArray, *, scatter: bool = True, curved: bool = True, rest: bool = False
+    ) -> None:
+        """Start a new working-hand movement from the current state to `target` (canonical);
+        `rest`: the hands go to rest (the trunk does not bend for it, `_lean_for`)."""
         t = self._t
         p0 = self._dom.pos(t)
         v0, a0 = self._dom.vel(t), self._dom.acc(t)
@@ -381,15 +384,20 @@ class SimulatedWorker:
             off[2] = abs(off[2]) + 0.3 * self.params.curvature * dist / 0.4
             bump = off - u * float(off @ u)
         self._dom = Segment(t, T, p0, p1, v0, a0, bump)
-        self._lean_for(p1, T)
+        self._lean_for(p1, T, rest=rest)
 
-    def _lean_for(self, target: FloatArray, T: float, insert: bool = False) -> None:
+    def _lean_for(
+        self, target: FloatArray, T: float, insert: bool = False, rest: bool = False
+    ) -> None:
         """Start a trunk movement toward a posture suited to reaching `target` (canonical).
 
         Posture vector: (flexion, bend, twist [rad], head pitch [rad], hip shift in y [m],
         elbow-out blend in [0, 1]: the working elbow is held out to the side when inserting).
         The hip shifts and the trunk turns toward far lateral targets; the trunk then leans
-        forward as far as needed (<= 0.8 rad) for the shoulder to be within reach.
+        forward as far as needed (<= 0.8 rad) for the shoulder to be within reach, except for
+        a `rest` target: nobody bends over to rest the hands, so a tall worker at a low table
+        (the table top below the upright reach) lets them hang at full reach, as at the start
+        of an episode; a worker who reaches the rest target upright is not affected.
         """
         p, d, g = self.params, self._dims, self.geometry
         hip = self._hip0.copy()
@@ -405,7 +413,7 @@ class SimulatedWorker:
                 base, p.lean_rest + self._lean_scale * (p.lean_insert_proactive - p.lean_rest)
             )
         flex = base
-        while flex < g.lean_max:
+        while flex < g.lean_max and not rest:
             _, _, sh, _ = trunk_keypoints(d, hip, flex, 0.0, twist, 0.0)
             if float(np.linalg.norm(target - sh)) <= g.reach_fraction * d.reach:
                 break
@@ -730,7 +738,7 @@ class SimulatedWorker:
         if not self._dom.done(t):
             return False
         if self._rng.random() < self.params.p_return_rest:
-            self._move(self._rest_work)
+            self._move(self._rest_work, rest=True)
             self._phase = "return"
         self._stage = _StageState("think", t + self._dwell(self.params.think_time))
         return True
@@ -804,7 +812,7 @@ class SimulatedWorker:
         avail = self._available(view)
         if not avail:
             self._surface = None
-            self._move(self._rest_work)
+            self._move(self._rest_work, rest=True)
             self._post = Segment(t, self._dom.T, self._post.pos(t), self._rest_posture())
             self._stage = _StageState("return")
             self._phase = "return"
@@ -816,7 +824,7 @@ class SimulatedWorker:
             if self._commanded != s:
                 # Hands go to rest while the worker operates the robot.
                 if float(np.linalg.norm(self._dom.p1 - self._rest_work)) > 0.05:
-                    self._move(self._rest_work)
+                    self._move(self._rest_work, rest=True)
                 until = t + self._dwell(self.params.command_delay)
                 self._stage = _StageState("command", until, surface=s)
                 self._phase = "command"
