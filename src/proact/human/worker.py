@@ -217,7 +217,8 @@ class WorkerGeometry:
 
     nominal_stature: float = 1.75  # [m] the stature that the scaled lengths are for
     target_width: float = 0.05  # [m] Fitts target width of a block / the hole approach region
-    # Hands at rest on the table edge: in front of the mid-hip, either side, above the table.
+    # Hands at rest on the table edge: in front of the mid-hip, either side, above the table
+    # (a worker who cannot reach it upright lets the hands hang: `_lean_for`, rest).
     rest_forward: float = 0.16  # [m]
     rest_half_width: float = 0.17  # [m] scaled
     rest_height: float = 0.03  # [m]
