@@ -393,6 +393,11 @@ def analyse(results: list[EpisodeResult[Cell]], d: RedteamDesign, out: Path) -> 
     return doc
 
 
+def _names(text: str) -> tuple[str, ...]:
+    """A comma-separated option value as names (empty items dropped)."""
+    return tuple(x for x in text.split(",") if x)
+
+
 STUDY = Study(
     "redteam",
     SIZES,
@@ -409,7 +414,7 @@ STUDY = Study(
         ),
         Option(
             "--attacks",
-            lambda s: tuple(x for x in s.split(",") if x),
+            _names,
             None,
             "comma-separated attacks (default: all of ATTACK_VARIANTS; quick: the kinds)",
             lambda d, a: d if a is None else dataclasses.replace(d, attacks=a),
@@ -417,7 +422,7 @@ STUDY = Study(
         ),
         Option(
             "--faults",
-            lambda s: tuple(x for x in s.split(",") if x),
+            _names,
             None,
             "comma-separated sensor faults (default: all; quick: its six)",
             lambda d, f: d if f is None else dataclasses.replace(d, faults=f),
@@ -425,7 +430,7 @@ STUDY = Study(
         ),
         Option(
             "--controllers",
-            lambda s: tuple(x for x in s.split(",") if x),
+            _names,
             CONTROLLERS,
             "comma-separated controllers (default none,ssa,robust_ssa)",
             lambda d, c: dataclasses.replace(d, controllers=c),
