@@ -103,3 +103,29 @@ def test_plain_ssa_inflates_only_stale_data_robust_ssa_never() -> None:
     view = robust.safety_view(_est(1.0, 0.0, lost=True, bound=0.3, age=1.0))
     np.testing.assert_allclose(view.capsules.radius, [0.15])
     np.testing.assert_allclose(view.pos_bound, [0.3])
+
+
+def test_robust_ssa_that_only_holds_inflates_stale_data_like_plain_ssa() -> None:
+    """Robust SSA with the "hold" reading and no decrease rows of its bound layer (the
+    scenario default) only stops the arm approaching a grown region; stale or lost data are
+    then inflated as for plain SSA, so its nominal layer backs away (a lunge through a 1 s
+    dropout came to 0.002 m before). Fresh data: the safety balls, untouched."""
+    from proact.control import RobustSSAConfig
+
+    spec = SafetySpec.default()
+    cfg = RobustSSAConfig(
+        unseen_speed="hold", hold_decrease=False, nominal_layer=True, v_h_max=2.0,
+        fresh_age=0.15, fresh_bound=0.1,
+    )  # fmt: skip
+    robust = RobustSSA(ROBOT, spec, cfg)
+    fresh = robust.safety_view(_est(1.0, 0.0, lost=False, bound=0.3, age=0.05))
+    np.testing.assert_allclose(fresh.capsules.radius, [0.15])
+    np.testing.assert_allclose(fresh.pos_bound, [0.3])
+    stale = robust.safety_view(_est(1.0, 0.0, lost=False, bound=0.3, age=0.3))
+    np.testing.assert_allclose(stale.capsules.radius, [0.35])  # grown by the excess 0.2
+    np.testing.assert_allclose(stale.pos_bound, [0.1])  # radius + bound still cover
+    lost = robust.safety_view(_est(1.0, 0.0, lost=True, bound=0.3, age=1.0))
+    np.testing.assert_allclose(lost.capsules.radius, [0.45])
+    decreasing = RobustSSA(ROBOT, spec, cfg.model_copy(update={"hold_decrease": True}))
+    kept = decreasing.safety_view(_est(1.0, 0.0, lost=True, bound=0.3, age=1.0))
+    np.testing.assert_allclose(kept.capsules.radius, [0.15])

@@ -156,6 +156,7 @@ from proact.control.base import (
     acceleration_bounds,
     braking_control,
     human_columns,
+    stale_inflated,
 )
 from proact.control.safety_index import (
     PairGeometry,
@@ -953,6 +954,20 @@ class RobustSSA(SSA):
     @staticmethod
     def _default_config() -> SSAConfig:
         return RobustSSAConfig()
+
+    def safety_view(self, human: HumanEstimate) -> HumanEstimate:
+        """The safety balls (`HumanEstimate.for_safety`); with the "hold" reading and no decrease
+        rows of the bound layer (`hold_decrease` False: its rows only stop the arm approaching),
+        stale or lost data also inflate each part as for plain SSA (`stale_inflated`), so that
+        the nominal layer backs the arm away from the grown region: a person who keeps coming
+        through a dropout is otherwise met by an arm that only holds still."""
+        view = human.for_safety()
+        cfg = self.config
+        if cfg.unseen_speed != "hold" or cfg.hold_decrease or not cfg.nominal_layer:
+            return view
+        if not human.valid or not (human.lost or human.age > self.fresh_age()):
+            return view
+        return stale_inflated(view, self.fresh_bound(view), self.inflation_cap())
 
     def _per_end(self, human: HumanEstimate) -> HumanEstimate:
         cfg = self.config
