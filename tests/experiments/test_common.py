@@ -10,7 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats as sps
 
-from proact.experiments.common import bootstrap_ci, describe, fmt, markdown_table
+from proact.experiments.common import (
+    bootstrap_ci,
+    describe,
+    fmt,
+    markdown_table,
+    paired_reduction,
+    paired_saved,
+    pct,
+)
 
 
 @settings(max_examples=60, deadline=None)
@@ -62,3 +70,12 @@ def test_table_cells() -> None:
     assert fmt(float("nan")) == "-" and fmt(1.23456, 3) == "1.235" and fmt(True) == "yes"
     md = markdown_table(["a", "b"], [[1, 2.5]])
     assert md.splitlines() == ["| a | b |", "|---|---|", "| 1 | 2.50 |"]
+
+
+def test_paired_statistics_closed_form() -> None:
+    """Baseline 80 and 100 s, the other condition 60 and 90 s: it saves 1 - 75/90 of the
+    mean time and 15 s per unit; percentages print with one decimal, '-' when not finite."""
+    x = np.array([[80.0, 60.0], [100.0, 90.0]])
+    assert paired_reduction(x) == pytest.approx(1.0 - 75.0 / 90.0)
+    assert paired_saved(x) == pytest.approx(15.0)
+    assert pct(0.1234) == "12.3" and pct(float("nan")) == "-"

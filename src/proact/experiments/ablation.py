@@ -38,7 +38,6 @@ intention model the scenario has, the rows use them.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -52,6 +51,9 @@ from proact.experiments.common import (
     fmt,
     markdown_table,
     paired_bootstrap,
+    paired_reduction,
+    paired_saved,
+    pct,
     population,
     study_doc,
     write_csv,
@@ -63,6 +65,7 @@ from proact.experiments.study import (
     Sizes,
     Study,
     population_option,
+    replace_field,
     time_limit_option,
 )
 from proact.sim import Scenario
@@ -254,14 +257,6 @@ def _paired(
     return ok, arr
 
 
-def _reduction(x: np.ndarray) -> float:  # column 0 baseline, column 1 the row
-    return float(1.0 - x[:, 1].mean() / x[:, 0].mean())
-
-
-def _saved(x: np.ndarray) -> float:
-    return float((x[:, 0] - x[:, 1]).mean())
-
-
 def network_share(x: np.ndarray) -> float:
     """(T_other - T_network) / (T_other - T_perfect) of means over the rows of `x`, columns
     (other, network, perfect) [s]; NaN when perfect intention is not faster than "other"."""
@@ -291,8 +286,8 @@ def analyse(results: list[EpisodeResult[Unit]], d: AblationDesign, out: Path) ->
         tt = describe([r.record.task_time for r in sel])
         if "baseline" in table and name != "baseline":
             _, pair = _paired(table, ["baseline", name])
-            red = paired_bootstrap(_reduction, pair, rng)
-            saved = paired_bootstrap(_saved, pair, rng)
+            red = paired_bootstrap(paired_reduction, pair, rng)
+            saved = paired_bootstrap(paired_saved, pair, rng)
         else:
             red = saved = {"value": nan, "ci95_lo": nan, "ci95_hi": nan}
         reaches = sum(r.record.reaches for r in eps)
@@ -353,10 +348,6 @@ def analyse(results: list[EpisodeResult[Unit]], d: AblationDesign, out: Path) ->
     return doc
 
 
-def _pct(v: float) -> str:
-    return "-" if not np.isfinite(v) else f"{100 * v:.1f}"
-
-
 def _markdown(doc: dict[str, Any]) -> str:
     pop = doc["population"]
     lines = [
@@ -395,8 +386,8 @@ def _markdown(doc: dict[str, Any]) -> str:
                 r.surface_time_mean,
                 r.block_time_first_mean,
                 r.block_time_between_mean,
-                f"{_pct(r.reduction_vs_baseline)} "
-                f"[{_pct(r.reduction_ci95_lo)}, {_pct(r.reduction_ci95_hi)}]",
+                f"{pct(r.reduction_vs_baseline)} "
+                f"[{pct(r.reduction_ci95_lo)}, {pct(r.reduction_ci95_hi)}]",
                 f"{fmt(r.saved_vs_baseline)} [{fmt(r.saved_ci95_lo)}, {fmt(r.saved_ci95_hi)}]",
                 r.reach_recall,
                 r.lead_time_mean,
@@ -451,10 +442,6 @@ def _rows_arg(text: str) -> tuple[str, ...]:
     return names
 
 
-def _replace(field: str) -> Callable[[AblationDesign, Any], AblationDesign]:
-    return lambda d, v: dataclasses.replace(d, **{field: v})
-
-
 STUDY = Study(
     "ablation",
     SIZES,
@@ -462,7 +449,11 @@ STUDY = Study(
     analyse,
     options=(
         Option(
-            "--workers", int, 20, "workers of the population (random layouts)", _replace("workers")
+            "--workers",
+            int,
+            20,
+            "workers of the population (random layouts)",
+            replace_field("workers"),
         ),
         population_option(),
         Option(
@@ -474,7 +465,7 @@ STUDY = Study(
             + "; tuning checks: "
             + ",".join(r.name for r in TUNING_ROWS)
             + ")",
-            _replace("rows"),
+            replace_field("rows"),
             quick=True,
         ),
         time_limit_option(),

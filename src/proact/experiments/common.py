@@ -242,6 +242,22 @@ def paired_bootstrap(
     return {"value": float(stat(s)), "ci95_lo": lo, "ci95_hi": hi}
 
 
+def paired_reduction(x: FloatArray) -> float:
+    """1 - mean(x[:, 1]) / mean(x[:, 0]) [-]: the fraction of column 0's mean time that
+    column 1 saves, for (n_units, >= 2) paired task times (a `paired_bootstrap` statistic)."""
+    return float(1.0 - x[:, 1].mean() / x[:, 0].mean())
+
+
+def paired_saved(x: FloatArray) -> float:
+    """mean(x[:, 0] - x[:, 1]) [s]: the time column 1 saves per unit (`paired_bootstrap`)."""
+    return float((x[:, 0] - x[:, 1]).mean())
+
+
+def pct(v: float) -> str:
+    """A fraction as a percentage with one decimal, "-" when not finite."""
+    return "-" if not np.isfinite(v) else f"{100 * v:.1f}"
+
+
 Row: TypeAlias = "Mapping[str, Any] | DataclassInstance"  # a typed record or a mapping
 
 

@@ -117,6 +117,11 @@ class Option(Generic[D]):
         return self.flag.lstrip("-").replace("-", "_")
 
 
+def replace_field(field: str) -> Callable[[Any, Any], Any]:
+    """An `Option`'s apply: the design (a dataclass) with `field` set to the parsed value."""
+    return lambda d, v: dataclasses.replace(d, **{field: v})
+
+
 def seeds_option(default: int, help: str) -> Option[Any]:
     """``--seeds N``: the design's `seeds` become 0..N-1."""
     return Option(

@@ -40,6 +40,7 @@ from proact.experiments.common import (
     describe,
     fmt,
     markdown_table,
+    paired_reduction,
     population,
     study_doc,
     write_csv,
@@ -209,9 +210,6 @@ def _comparison(results: list[EpisodeResult[Unit]], population: str) -> dict[str
     a = arr[ok]
     rng = np.random.default_rng(12345)
 
-    def reduction(x: np.ndarray) -> float:  # proactive vs baseline, mean over units [-]
-        return float(1.0 - x[:, 1].mean() / x[:, 0].mean())
-
     def gap(x: np.ndarray) -> float:  # proactive vs oracle [-]
         return float(x[:, 1].mean() / x[:, 2].mean() - 1.0)
 
@@ -220,7 +218,7 @@ def _comparison(results: list[EpisodeResult[Unit]], population: str) -> dict[str
 
     res: dict[str, Any] = {"units": len(keys), "complete_units": int(ok.sum())}
     for name, f in (
-        ("reduction_vs_baseline", reduction),
+        ("reduction_vs_baseline", paired_reduction),
         ("gap_to_oracle", gap),
         ("oracle_reduction_vs_baseline", ratio),
     ):

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,6 +46,9 @@ from proact.experiments.common import (
     fmt,
     markdown_table,
     paired_bootstrap,
+    paired_reduction,
+    paired_saved,
+    pct,
     population,
     study_doc,
     write_csv,
@@ -54,7 +56,14 @@ from proact.experiments.common import (
     write_summary,
 )
 from proact.experiments.runner import EpisodeResult, Job
-from proact.experiments.study import Option, Sizes, Study, population_option, time_limit_option
+from proact.experiments.study import (
+    Option,
+    Sizes,
+    Study,
+    population_option,
+    replace_field,
+    time_limit_option,
+)
 from proact.human.population import sample_population
 from proact.memory import TrialObservation, WorkerMemory
 from proact.sim import Scenario
@@ -283,14 +292,6 @@ class TrialRow:
     saved_ci95_hi: float
 
 
-def _reduction(x: np.ndarray) -> float:  # column 0 none, column 1 memory
-    return float(1.0 - x[:, 1].mean() / x[:, 0].mean())
-
-
-def _saved(x: np.ndarray) -> float:
-    return float((x[:, 0] - x[:, 1]).mean())
-
-
 def _mean(values: list[float]) -> float:
     return describe(values).mean
 
@@ -305,8 +306,8 @@ def _row(
     rng: np.random.Generator,
 ) -> TrialRow:
     arr = np.array(pairs, dtype=np.float64).reshape(len(pairs), 2)
-    red = paired_bootstrap(_reduction, arr, rng)
-    saved = paired_bootstrap(_saved, arr, rng)
+    red = paired_bootstrap(paired_reduction, arr, rng)
+    saved = paired_bootstrap(paired_saved, arr, rng)
     tn, tm = describe(arr[:, 0]), describe(arr[:, 1])
     return TrialRow(
         trial=trial,
@@ -465,10 +466,6 @@ def analyse(results: list[EpisodeResult[Unit]], d: TrialsDesign, out: Path) -> d
     return doc
 
 
-def _pct(v: float) -> str:
-    return "-" if not np.isfinite(v) else f"{100 * v:.1f}"
-
-
 def _markdown(doc: dict[str, Any]) -> list[str]:
     pop = doc["population"]
     lines = [
@@ -505,7 +502,7 @@ def _markdown(doc: dict[str, Any]) -> list[str]:
                 f"{fmt(r.task_none_mean)} ± {fmt(r.task_none_std)}",
                 f"{fmt(r.task_memory_mean)} ± {fmt(r.task_memory_std)}",
                 f"{fmt(r.block_first_none)} / {fmt(r.block_first_memory)}",
-                f"{_pct(r.reduction)} [{_pct(r.reduction_ci95_lo)}, {_pct(r.reduction_ci95_hi)}]",
+                f"{pct(r.reduction)} [{pct(r.reduction_ci95_lo)}, {pct(r.reduction_ci95_hi)}]",
                 f"{fmt(r.saved)} [{fmt(r.saved_ci95_lo)}, {fmt(r.saved_ci95_hi)}]",
             ]
         )
@@ -557,10 +554,6 @@ def _plot(
     fig.savefig(path, dpi=110)
 
 
-def _replace(field: str) -> Callable[[TrialsDesign, Any], TrialsDesign]:
-    return lambda d, v: dataclasses.replace(d, **{field: v})
-
-
 def _number(text: str) -> float:
     try:
         return float(text)
@@ -574,15 +567,15 @@ STUDY = Study(
     jobs,
     analyse,
     options=(
-        Option("--workers", int, 20, "workers of the population", _replace("workers")),
-        Option("--trials", int, 3, f"trials per worker (2..{MAX_TRIALS})", _replace("trials")),
+        Option("--workers", int, 20, "workers of the population", replace_field("workers")),
+        Option("--trials", int, 3, f"trials per worker (2..{MAX_TRIALS})", replace_field("trials")),
         population_option(),
         Option(
             "--habit-prior",
             _number,
             None,
             "the habit's Dirichlet pseudo-count (default: the scenario's policy)",
-            _replace("habit_prior"),
+            replace_field("habit_prior"),
             quick=True,
         ),
         Option(
@@ -591,7 +584,7 @@ STUDY = Study(
             None,
             "[rad/s] the container's turn rate for the timed pre-positioning (default: the "
             "scenario's policy)",
-            _replace("turn_rate"),
+            replace_field("turn_rate"),
             quick=True,
         ),
         time_limit_option(),
