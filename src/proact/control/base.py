@@ -425,10 +425,14 @@ class SafetyFilter(abc.ABC):
         `fresh_bound`)."""
         if self.covers_bounds:
             return human.for_safety()
-        if not human.valid or not (human.lost or human.age > self.fresh_age()):
+        if not self.is_stale(human):
             return human
         view = human.for_safety()
         return stale_inflated(view, self.fresh_bound(view), self.inflation_cap())
+
+    def is_stale(self, human: HumanEstimate) -> bool:
+        """A valid estimate whose person is lost or whose data are older than `fresh_age`."""
+        return human.valid and (human.lost or human.age > self.fresh_age())
 
     def fresh_age(self) -> float:
         """[s] data of the person up to this age count as fresh (`safety_view`)."""

@@ -965,7 +965,7 @@ class RobustSSA(SSA):
         cfg = self.config
         if cfg.unseen_speed != "hold" or cfg.hold_decrease or not cfg.nominal_layer:
             return view
-        if not human.valid or not (human.lost or human.age > self.fresh_age()):
+        if not self.is_stale(human):
             return view
         return stale_inflated(view, self.fresh_bound(view), self.inflation_cap())
 
