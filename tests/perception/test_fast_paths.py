@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from proact.perception.bodyprior import (
     ANTHRO_PATH,
@@ -87,3 +89,108 @@ def test_small_median_equals_numpy() -> None:
         got = _median(x)
         assert got == want or (np.isnan(got) and np.isnan(want)), (x, got, want)
     assert np.isnan(_median(np.array([1.0, np.nan, 2.0])))
+
+
+# ---------------------------------------------------------------------- part geometry
+# The reference: `part_geometry` and `part_end_bounds` as they were before the fused pass
+# (one gather per input, einsum without Python dispatch), kept verbatim here.
+def _part_geometry_reference(kp, body, v_max, radius=None):  # type: ignore[no-untyped-def]
+    from proact.human.body import PARTS
+    from proact.perception.filter import (
+        _A_KP,
+        _B_KP,
+        _HAND_EL,
+        _HAND_WR,
+        _HANDS,
+        _direction_error,
+    )
+
+    def norm(x):  # type: ignore[no-untyped-def]
+        return np.asarray(np.sqrt(np.einsum("...i,...i->...", x, x)))
+
+    p, r, v, rv = kp.safe, kp.pos_bound, kp.velocity, kp.vel_bound
+    a, b = p[..., _A_KP, :], p[..., _B_KP, :]
+    ra, rb = r[..., _A_KP], r[..., _B_KP]
+    va, vb = v[..., _A_KP, :], v[..., _B_KP, :]
+    rva, rvb = rv[..., _A_KP], rv[..., _B_KP]
+    s = body.head_axis_start
+    a[..., 0, :] = (1 - s) * a[..., 0, :] + s * b[..., 0, :]
+    ra[..., 0] = (1 - s) * ra[..., 0] + s * rb[..., 0]
+    va[..., 0, :] = (1 - s) * va[..., 0, :] + s * vb[..., 0, :]
+    rva[..., 0] = (1 - s) * rva[..., 0] + s * rvb[..., 0]
+    hand_len = body.hand_length * body.scale
+    el, wr = _HAND_EL, _HAND_WR
+    p_wr, v_wr, r_wr, rv_wr = p[..., wr, :], v[..., wr, :], r[..., wr], rv[..., wr]
+    d = p_wr - p[..., el, :]
+    dn = norm(d)
+    good = dn > 1e-9
+    safe = np.where(good, dn, 1.0)
+    u = np.where(good[..., None], d / safe[..., None], 0.0)
+    e = r_wr + r[..., el]
+    d_dot = v_wr - v[..., el, :]
+    e_dot = rv_wr + rv[..., el]
+    dd = norm(d_dot)
+    along = np.einsum("...i,...i->...", u, d_dot)[..., None]
+    tip_v = v_wr + hand_len * (d_dot - u * along) / safe[..., None]
+    dir_err = _direction_error(e, safe, good)
+    tip_b = r_wr + hand_len * dir_err
+    tip_cap = 1.5 * v_max + norm(tip_v)
+    tip_vb = rv_wr + hand_len * ((dd + e_dot) / np.maximum(dn - e, 1e-3) + dd / safe)
+    tip_vb = np.where(good, np.minimum(tip_vb, tip_cap), tip_cap)
+    h = _HANDS
+    a[..., h, :], ra[..., h], va[..., h, :], rva[..., h] = p_wr, r_wr, v_wr, rv_wr
+    b[..., h, :], rb[..., h], vb[..., h, :], rvb[..., h] = p_wr + hand_len * u, tip_b, tip_v, tip_vb
+    if radius is None:
+        radius = np.array([body.radius(part) for part in PARTS])
+    return a, b, radius, np.maximum(ra, rb), va, vb, np.maximum(rva, rvb)
+
+
+def _same(x: np.ndarray, y: np.ndarray) -> bool:
+    """Equal bit for bit, NaN where the other is NaN, and of the same shape."""
+    return x.shape == y.shape and bool(np.array_equal(x, y, equal_nan=True))
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    lead=st.sampled_from([(1,), (2,), (5,), ()]),
+    degenerate=st.booleans(),
+    bound_scale=st.sampled_from([1e-3, 0.05, 0.5, 3.0]),
+)
+def test_fused_part_geometry_equals_part_geometry_and_end_bounds(
+    seed: int, lead: tuple[int, ...], degenerate: bool, bound_scale: float
+) -> None:
+    """The one-pass `_part_geometry_and_end_bounds` the filter calls gives the reference
+    `part_geometry`'s seven arrays and `part_end_bounds`' two, bit for bit, for batches of
+    keypoint states with unknown (NaN) keypoints, degenerate forearms (the wrist on the
+    elbow) and bounds from tight to larger than the forearm."""
+    from proact.human.body import PARTS, BodyModel
+    from proact.perception.filter import (
+        KeypointState,
+        _part_geometry_and_end_bounds,
+        part_end_bounds,
+        part_geometry,
+    )
+
+    rng = np.random.default_rng(seed)
+    body = BodyModel(scale=float(rng.uniform(0.8, 1.2)))
+    pos = TEMPLATE + rng.normal(0.0, 0.05, size=(*lead, 9, 3))
+    safe = pos + rng.normal(0.0, 0.01, size=pos.shape)
+    if degenerate:
+        safe[..., 4, :] = safe[..., 3, :]  # r_wrist on r_elbow (KEYPOINTS order)
+    bound = bound_scale * rng.uniform(0.0, 1.0, size=(*lead, 9))
+    vel = rng.normal(0.0, 1.0, size=(*lead, 9, 3))
+    vbound = rng.uniform(0.0, 3.0, size=(*lead, 9))
+    if rng.random() < 0.3:
+        k = int(rng.integers(0, 9))
+        safe[..., k, :], bound[..., k] = np.nan, np.nan
+    kp = KeypointState(pos, bound, vel, vbound, np.ones(9, dtype=bool), safe)
+    radius = np.array([body.radius(p) for p in PARTS])
+    got = _part_geometry_and_end_bounds(kp, body, 2.0, radius)
+    want = _part_geometry_reference(kp, body, 2.0, radius)
+    want_ends = part_end_bounds(kp, body)
+    for g, w in zip(got, (*want, *want_ends), strict=True):
+        assert _same(g, w)
+    for g, w in zip(part_geometry(kp, body, 2.0), want, strict=True):  # the public wrapper
+        assert _same(g, w)
+    assert np.array_equal(kp.safe, safe, equal_nan=True)  # the inputs are left as they were

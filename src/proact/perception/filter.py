@@ -81,10 +81,11 @@ for the planner; validity, age and lost are those at t.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy._core.multiarray as _multiarray
 from numpy.typing import NDArray
 from pydantic import Field
 
@@ -112,9 +113,14 @@ _K = {n: keypoint_index(n) for n in KEYPOINTS}
 _EDGES = SKELETON_EDGES  # rigid segments of the keypoint skeleton, as row pairs (8, 2)
 
 
+# `np.einsum` without `optimize` hands its operands to this C function after Python-level
+# dispatch (~1 us a call, the same result): the filter calls it ~25 times a tick.
+_einsum: Callable[..., FloatArray] = getattr(_multiarray, "c_einsum", np.einsum)
+
+
 def _norm(x: FloatArray) -> FloatArray:
     """Norms over the last axis: (..., 3) -> (...)."""
-    return np.asarray(np.sqrt(np.einsum("...i,...i->...", x, x)))
+    return np.asarray(np.sqrt(_einsum("...i,...i->...", x, x)))
 
 
 def _median(x: FloatArray) -> float:
@@ -360,9 +366,10 @@ class KeypointFilter:
         tau = np.maximum(np.asarray(t, dtype=np.float64)[..., None] - t0, 0.0)
         tau2 = tau * tau
         q = c.process_psd
-        p11 = P[:, 1, 1] + q * tau
-        p01 = P[:, 0, 1] + tau * P[:, 1, 1] + (0.5 * q) * tau2
-        p00 = P[:, 0, 0] + 2 * tau * P[:, 0, 1] + tau2 * P[:, 1, 1] + (q / 3) * tau2 * tau
+        P00, P01, P11 = P[:, 0, 0], P[:, 0, 1], P[:, 1, 1]
+        p11 = P11 + q * tau
+        p01 = P01 + tau * P11 + (0.5 * q) * tau2
+        p00 = P00 + 2 * tau * P01 + tau2 * P11 + (q / 3) * tau2 * tau
         x = x0 + v * tau[..., None]
         r_a = c.n_sigma * np.sqrt(p00) + c.pos_margin
         r_b = b + bv * tau + (0.5 * c.a_max) * tau2
@@ -798,10 +805,9 @@ class KeypointFilter:
         age = self.age(t_now)
         lost = bool(age > self.config.lost_after)
         kp = self._keypoints_at(float(ts[0])) if store else self._keypoints_many(ts)
-        a, b, radius, pb, va, vb, vbound = part_geometry(
+        a, b, radius, pb, va, vb, vbound, ea, eb = _part_geometry_and_end_bounds(
             kp, self.body, self.config.v_max, self._radius
         )
-        ea, eb = part_end_bounds(kp, self.body)
         floor = self._floor if self._floor is not None and self._floor[0] == self._version else None
         if floor_only:
             assert store and ts.shape == (1,)
@@ -872,6 +878,9 @@ _B_KP = np.array([_K[n] for n in ("nose", "mid_hip", "r_elbow", "r_wrist", "r_wr
 _HANDS = np.array([PARTS.index("r_hand"), PARTS.index("l_hand")])
 _HAND_EL = np.array([_K["r_elbow"], _K["l_elbow"]])
 _HAND_WR = np.array([_K["r_wrist"], _K["l_wrist"]])
+# `_part_geometry_and_end_bounds` gathers these rows at once: the blocks a, b, wrist, elbow.
+_GATHER = np.concatenate([_A_KP, _B_KP, _HAND_WR, _HAND_EL])
+_BLOCKS = (slice(0, 8), slice(8, 16), slice(16, 18), slice(18, 20))
 
 
 def part_geometry(
@@ -891,11 +900,31 @@ def part_geometry(
     L ((|d'| + e') / (|d| - e) + |d'| / |d|), capped at 1.5 v_max + |v| (a hand 0.1 m beyond a
     >= 0.2 m forearm moves at most 1.5 x the faster arm keypoint).
     """
-    p, r, v, rv = kp.safe, kp.pos_bound, kp.velocity, kp.vel_bound
-    a, b = p[..., _A_KP, :], p[..., _B_KP, :]
-    ra, rb = r[..., _A_KP], r[..., _B_KP]
-    va, vb = v[..., _A_KP, :], v[..., _B_KP, :]
-    rva, rvb = rv[..., _A_KP], rv[..., _B_KP]
+    return _part_geometry_and_end_bounds(kp, body, v_max, radius)[:7]
+
+
+_Geometry = tuple[
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+    FloatArray,
+]  # fmt: skip
+
+
+def _part_geometry_and_end_bounds(
+    kp: KeypointState, body: BodyModel, v_max: float, radius: FloatArray | None = None
+) -> _Geometry:
+    """`part_geometry`'s seven arrays, then `part_end_bounds`' two (the a and b ends' own
+    position bounds (..., 8) [m]), from one pass: the end bounds are the arrays whose larger
+    `part_geometry` returns as the parts' bound, computed by the same operations in the same
+    order (bit-identical to calling both; tested against them)."""
+    # One gather per input of every row used (`_GATHER`), then views of its blocks: a, b
+    # (8 rows each), the wrists and the elbows (2 each); the blocks never overlap, so writing
+    # into a or b leaves the wrist rows as read.
+    p_all, r_all = kp.safe[..., _GATHER, :], kp.pos_bound[..., _GATHER]
+    v_all, rv_all = kp.velocity[..., _GATHER, :], kp.vel_bound[..., _GATHER]
+    a, b, p_wr, p_el = (p_all[..., k, :] for k in _BLOCKS)
+    ra, rb, r_wr, r_el = (r_all[..., k] for k in _BLOCKS)
+    va, vb, v_wr, v_el = (v_all[..., k, :] for k in _BLOCKS)
+    rva, rvb, rv_wr, rv_el = (rv_all[..., k] for k in _BLOCKS)
     # Head axis starts part of the way from the neck to the nose.
     s = body.head_axis_start
     a[..., 0, :] = (1 - s) * a[..., 0, :] + s * b[..., 0, :]
@@ -904,18 +933,16 @@ def part_geometry(
     rva[..., 0] = (1 - s) * rva[..., 0] + s * rvb[..., 0]
     # Hands: a = wrist, b = wrist + L u along the forearm.
     hand_len = body.hand_length * body.scale
-    el, wr = _HAND_EL, _HAND_WR
-    p_wr, v_wr, r_wr, rv_wr = p[..., wr, :], v[..., wr, :], r[..., wr], rv[..., wr]
-    d = p_wr - p[..., el, :]
+    d = p_wr - p_el
     dn = _norm(d)
     good = dn > 1e-9
     safe = np.where(good, dn, 1.0)
     u = np.where(good[..., None], d / safe[..., None], 0.0)
-    e = r_wr + r[..., el]
-    d_dot = v_wr - v[..., el, :]
-    e_dot = rv_wr + rv[..., el]
+    e = r_wr + r_el
+    d_dot = v_wr - v_el
+    e_dot = rv_wr + rv_el
     dd = _norm(d_dot)
-    along = np.einsum("...i,...i->...", u, d_dot)[..., None]
+    along = _einsum("...i,...i->...", u, d_dot)[..., None]
     tip_v = v_wr + hand_len * (d_dot - u * along) / safe[..., None]
     # |tip error| <= r_wr + L |u_true - u|. The true forearm lies in the ball of radius e around
     # d, so its direction is within theta = arcsin(e / |d|) of u and |u_true - u| <=
@@ -931,7 +958,7 @@ def part_geometry(
     b[..., h, :], rb[..., h], vb[..., h, :], rvb[..., h] = p_wr + hand_len * u, tip_b, tip_v, tip_vb
     if radius is None:
         radius = np.array([body.radius(part) for part in PARTS])
-    return a, b, radius, np.maximum(ra, rb), va, vb, np.maximum(rva, rvb)
+    return a, b, radius, np.maximum(ra, rb), va, vb, np.maximum(rva, rvb), ra, rb
 
 
 def _direction_error(e: FloatArray, d_norm: FloatArray, good: NDArray[np.bool_]) -> FloatArray:
