@@ -194,3 +194,79 @@ def test_fused_part_geometry_equals_part_geometry_and_end_bounds(
     for g, w in zip(part_geometry(kp, body, 2.0), want, strict=True):  # the public wrapper
         assert _same(g, w)
     assert np.array_equal(kp.safe, safe, equal_nan=True)  # the inputs are left as they were
+
+
+def test_update_reuses_the_frame_prediction_only_where_it_is_fresh() -> None:
+    """The believed rows' prediction to a frame's stamp, made for association and plausibility,
+    is what `_update_confirmed` would compute again: at every update where it is handed on
+    (its rows are the updated believed rows) it equals a fresh `_predict` field by field, bit
+    for bit, through first sightings, confirmations, a glitch (contested re-acquisition,
+    tentative rows, where it is not kept), NaN rows and gaps; and it is used on most frames."""
+    from proact.perception.filter import _PRED_FIELDS, KeypointFilter
+    from proact.perception.sources import RawFrame
+
+    checked = []
+
+    class Checked(KeypointFilter):
+        def _update_confirmed(self, t_m, z, idx, pred=None):  # type: ignore[no-untyped-def]
+            if pred is not None and np.array_equal(pred[0], idx):
+                fresh = self._predict(self._trk, idx, t_m)
+                for f in _PRED_FIELDS:
+                    kept = getattr(pred[1], f)
+                    kept = kept if f == "centre_c" else kept[0]
+                    assert np.array_equal(kept, getattr(fresh, f)), f
+                checked.append(t_m)
+            return super()._update_confirmed(t_m, z, idx, pred)
+
+    class Fresh(KeypointFilter):  # the reference: predicts again in every update
+        def _update_confirmed(self, t_m, z, idx, pred=None):  # type: ignore[no-untyped-def]
+            return super()._update_confirmed(t_m, z, idx, None)
+
+    rng = np.random.default_rng(5)
+    pose = TEMPLATE + np.array([0.7, 0.0, 1.0])
+    f, plain = Checked(), Fresh()
+    t = 0.0
+    for k in range(80):
+        t += 1 / 30 if k % 9 else 0.25
+        z = pose + 0.003 * rng.normal(size=(9, 3)) + np.array([0.003 * k, 0.0, 0.0])
+        if k in (30, 31, 50):
+            z[4] += 0.4  # glitches: rejected, then contested re-acquisitions
+        if k % 13 == 6:
+            z[2] = np.nan
+        for g in (f, plain):
+            g.match_balls(t)  # association first, as the people tracker does
+            g.update(RawFrame(t, z))
+        e, e0 = f.estimate(t + 0.03), plain.estimate(t + 0.03)
+        if f.tracked:
+            assert np.array_equal(e.pos_bound, e0.pos_bound)
+            assert np.array_equal(e.vel_bound, e0.vel_bound)
+            assert np.array_equal(e.capsules.a, e0.capsules.a)
+            assert np.array_equal(e.capsules.b, e0.capsules.b)
+    assert f.stats.rejected.sum() > 0
+    assert len(checked) > 40
+
+
+def test_object_map_distances_equal_numpy_norm_at_the_boundary() -> None:
+    """The object map's distance tests give `np.linalg.norm`'s values bit for bit: `_norm3`
+    equals it, and `_near_finite_hand` (the hands filtered once a frame) decides like
+    `np.linalg.norm(..., axis=2) <= radius` with the radius exactly at a distance and one ulp
+    below it."""
+    from proact.perception.objects import _near_finite_hand, _near_hand, _norm3
+
+    rng = np.random.default_rng(11)
+    for _ in range(2000):
+        d = rng.normal(size=3) * 10.0 ** rng.integers(-3, 2)
+        assert _norm3(d) == float(np.linalg.norm(d))
+        points = rng.normal(size=(int(rng.integers(1, 5)), 3))
+        hands = rng.normal(size=(2, 3))
+        if rng.random() < 0.3:
+            hands[int(rng.integers(0, 2))] = np.nan
+        finite = hands[np.isfinite(hands).all(axis=1)]
+        if not len(finite):
+            continue
+        ref = np.linalg.norm(points[:, None, :] - finite[None, :, :], axis=2)
+        r = float(ref.min())
+        for radius in (r, float(np.nextafter(r, -np.inf))):
+            want = (ref <= radius).any(axis=1)
+            assert np.array_equal(_near_finite_hand(points, finite, radius), want)
+            assert np.array_equal(_near_hand(points, hands, radius), want)

@@ -123,6 +123,17 @@ def _norm(x: FloatArray) -> FloatArray:
     return np.asarray(np.sqrt(_einsum("...i,...i->...", x, x)))
 
 
+def _any(mask: NDArray[np.bool_]) -> bool:
+    """`mask.any()` of a bool array, by `np.count_nonzero` (the same answer, ~3x cheaper on
+    9 elements than the reduction; a tick asks ~30 of these)."""
+    return bool(np.count_nonzero(mask))
+
+
+def _true_rows(mask: NDArray[np.bool_]) -> NDArray[np.intp]:
+    """`np.flatnonzero(mask)` of a 1-D bool mask, without its ravel wrapper."""
+    return mask.nonzero()[0]
+
+
 def _median(x: FloatArray) -> float:
     """`np.median` of a few values (n,) n >= 1, in plain floats: the middle value, or the
     mean (a + b) / 2 of the two middle ones, as numpy computes it; NaN if any is NaN."""
@@ -295,7 +306,8 @@ class KeypointFilter:
         self._streak = np.zeros(N_KP, dtype=np.int64)  # consecutive rejections
         self._seg_len = np.zeros(len(_EDGES))  # [m] longest segment length seen
         self._seg_n = np.zeros(len(_EDGES), dtype=np.int64)  # fresh samples of it
-        self._paths_cache: tuple[bytes, FloatArray] | None = None
+        self._seg_version = 0  # bumped whenever _seg_len or _seg_n changes
+        self._paths_cache: tuple[int, bytes, FloatArray] | None = None
         self.stats = FilterStats()
         self.last_rejected = np.zeros(N_KP, dtype=bool)
         self._version = 0  # bumped whenever a track changes (a new data epoch)
@@ -305,13 +317,17 @@ class KeypointFilter:
         # `_own_balls` at one time for the frame being taken (association and plausibility ask
         # for the same one); dropped before the tracks change.
         self._frame_balls: tuple[float, _Balls] | None = None
+        # The track prediction behind `_frame_balls` (rows, (1, n) prediction), when reusable
+        # by the update at that time (`_own_balls_at`); None with the balls.
+        self._frame_pred: tuple[NDArray[np.intp], _Prediction] | None = None
+        self._own_pred: tuple[NDArray[np.intp], _Prediction] | None = None
 
     # ------------------------------------------------------------------ state
 
     @property
     def tracked(self) -> bool:
         """A person is tracked: some keypoint's track is confirmed."""
-        return bool(self._conf.any())
+        return bool(_any(self._conf))
 
     @property
     def confirmed(self) -> NDArray[np.bool_]:
@@ -321,7 +337,7 @@ class KeypointFilter:
     @property
     def newest_stamp(self) -> float:
         """[s] stamp of the newest accepted measurement of a confirmed keypoint (-inf if none)."""
-        return float(self._trk.t[self._conf].max()) if self._conf.any() else -np.inf
+        return float(self._trk.t[self._conf].max()) if _any(self._conf) else -np.inf
 
     @property
     def tentative(self) -> NDArray[np.bool_]:
@@ -335,7 +351,11 @@ class KeypointFilter:
 
     def _paths(self) -> FloatArray:
         """(9, 9) [m] longest keypoint distances of this body: learnt segment lengths (+ margin,
-        at most the anthropometric maxima) where known, else the maxima."""
+        at most the anthropometric maxima) where known, else the maxima (cached until the
+        segments next change, and recomputed only when the edge lengths changed)."""
+        cache = self._paths_cache
+        if cache is not None and cache[0] == self._seg_version:
+            return cache[2]
         usable = self._seg_n >= self.config.segment_min_samples
         if not self.config.use_segment_caps:
             usable = np.zeros_like(usable)
@@ -343,11 +363,13 @@ class KeypointFilter:
             usable, np.minimum(self._seg_len + self.config.pos_margin, ANTHRO_MAX), ANTHRO_MAX
         )
         key = edge.tobytes()
-        if self._paths_cache is None or self._paths_cache[0] != key:
+        if cache is not None and cache[1] == key:
+            P = cache[2]
+        else:
             P = path_lengths(edge)
             P.flags.writeable = False
-            self._paths_cache = (key, P)
-        return self._paths_cache[1]
+        self._paths_cache = (self._seg_version, key, P)
+        return P
 
     # ------------------------------------------------------------------ prediction
 
@@ -415,7 +437,7 @@ class KeypointFilter:
             st.bad_stamps += 1
             return
         z = frame.keypoints
-        if frame.others and self._known.any():
+        if frame.others and _any(self._known):
             # Several skeletons (the order of people means nothing): follow the one that fits.
             costs = [self.match_cost(s, t_m) for s in frame.skeletons]
             z = frame.skeletons[int(np.argmin(costs))]
@@ -424,27 +446,28 @@ class KeypointFilter:
         late = finite & self._known & (t_m <= trk.t)
         st.late += late
         rows = finite & ~late
-        if not rows.any():
+        if not _any(rows):
             return
         # Body plausibility: against the believed keypoints' own balls at t_m, and in-frame.
         ref = self._own_balls_at(t_m)
+        pred = self._frame_pred  # the believed rows' prediction to t_m behind `ref`
         plaus = plausible_rows(
             z, rows, ref.safe[0], ref.radius[0], self._paths(), c.plausibility_tol,
             max_range=c.max_range,
         )  # fmt: skip
         bad = rows & ~plaus
-        if bad.any():
+        if _any(bad):
             st.implausible += bad
             st.rejected += bad & self._conf
             self._streak[bad & self._conf] += 1
             self.last_rejected |= bad & self._conf
             self._init_n[bad & ~self._conf] = 0  # an unbelieved track must start over
         rows &= plaus
-        self._frame_balls = None  # the tracks change from here
+        self._frame_balls = self._frame_pred = None  # the tracks change from here
         changed = self._update_unconfirmed(t_m, z, rows & ~self._conf)
-        idx = np.flatnonzero(rows & self._conf)
+        idx = _true_rows(rows & self._conf)
         if idx.size:
-            changed |= self._update_confirmed(t_m, z, idx)
+            changed |= self._update_confirmed(t_m, z, idx, pred)
         if changed:
             self._version += 1
 
@@ -460,11 +483,11 @@ class KeypointFilter:
     def _update_unconfirmed(self, t_m: float, z: FloatArray, rows: NDArray[np.bool_]) -> bool:
         """First sightings and tracks not yet believed: start, follow within the gate, restart
         outside it; believed after `init_frames` consecutive consistent frames."""
-        if not rows.any():
+        if not _any(rows):
             return False
         st = self.stats
         new = rows & ~self._known
-        old = np.flatnonzero(rows & self._known)
+        old = _true_rows(rows & self._known)
         follow = np.zeros(N_KP, dtype=bool)
         if old.size:
             ok = self._gate(self._predict(self._trk, old, t_m), z[old])
@@ -473,35 +496,50 @@ class KeypointFilter:
             st.restarted[restart] += 1
             self._init_n[restart] = 0
             new[restart] = True
-        start = np.flatnonzero(new | (follow & (self._init_n == 0)))
+        start = _true_rows(new | (follow & (self._init_n == 0)))
         if start.size:
             self._known[start] = True
             self._init_rows(t_m, z, start)
             self._init_n[start] = 1
-        cont = np.flatnonzero(follow & (self._init_n > 0))
+        cont = _true_rows(follow & (self._init_n > 0))
         cont = cont[~np.isin(cont, start)]
         if cont.size:
             self._kalman(t_m, z, cont, self._predict(self._trk, cont, t_m))
             self._init_n[cont] += 1
         st.accepted[rows] += 1
         done = rows & (self._init_n >= self.config.init_frames)
-        if done.any():
+        if _any(done):
             self._conf[done] = True
             self._streak[done] = 0
             self._tentative[done] = 0
         return True
 
-    def _update_confirmed(self, t_m: float, z: FloatArray, idx: NDArray[np.intp]) -> bool:
-        """Gate, anchors and the Kalman update of believed keypoints `idx`."""
+    def _update_confirmed(
+        self,
+        t_m: float,
+        z: FloatArray,
+        idx: NDArray[np.intp],
+        pred: tuple[NDArray[np.intp], _Prediction] | None = None,
+    ) -> bool:
+        """Gate, anchors and the Kalman update of believed keypoints `idx`. `pred`: the rows
+        and the (1, n) prediction to `t_m` that the frame's own balls were built from (before
+        any track changed); used when its rows are `idx` (the rows `_update_unconfirmed`
+        changed are not believed ones, so a prediction of the believed rows still holds)."""
         c = self.config
         st = self.stats
         trk = self._trk
-        pr = self._predict(trk, idx, t_m)
+        if pred is not None and np.array_equal(pred[0], idx):
+            # the rows at the one time; ball C's centre is not broadcast over times
+            p1 = pred[1]
+            pr = _Prediction(p1.tau[0], p1.x[0], p1.p00[0], p1.p01[0], p1.p11[0], p1.r_a[0],
+                             p1.r_b[0], p1.centre_c, p1.r_c[0], p1.r_vel[0])  # fmt: skip
+        else:
+            pr = self._predict(trk, idx, t_m)
         ok = self._gate(pr, z[idx])
         # A keypoint still confirming a contested re-acquisition may jump back to its anchor.
         tent = self._tentative[idx] > 0
         back = np.zeros(idx.size, dtype=bool)
-        if tent.any():
+        if _any(tent):
             ti = idx[tent]
             in_anchor = self._gate(self._predict(self._anc, ti, t_m), z[ti])
             in_anchor &= t_m > self._anc.t[ti]
@@ -513,13 +551,13 @@ class KeypointFilter:
         # holds both meanwhile).
         jump = _norm(z[idx] - pr.x) > c.contest_distance
         contested = ok & ((self._streak[idx] > 0) | jump) & ~tent
-        if contested.any():
+        if _any(contested):
             trk.copy_rows_to(self._anc, idx[contested])
             self._tentative[idx[contested]] = c.confirm_frames
             # Planned on the anchor after rejections (a jump the gate first refused is more
             # often a glitch); on the new track after a large but gated innovation.
             self._centre_anchor[idx[contested]] = self._streak[idx[contested]] > 0
-        if back.any():
+        if _any(back):
             trk.swap_rows(self._anc, idx[back])
             self._tentative[idx[back]] = c.confirm_frames
             self._centre_anchor[idx[back]] = False
@@ -535,7 +573,7 @@ class KeypointFilter:
         confirming = acc[(self._tentative[acc] > 0) & ~fresh[accepted]]
         self._tentative[confirming] -= 1
         self._streak[acc] = 0
-        if back.any():  # swapped rows: predict again from the restored track
+        if _any(back):  # swapped rows: predict again from the restored track
             pr = self._predict(trk, idx, t_m)
         self._kalman(t_m, z, acc, self._take(pr, accepted))
         st.accepted[acc] += 1
@@ -568,11 +606,12 @@ class KeypointFilter:
         fresh[acc] = True
         fresh &= (self._tentative == 0) & self._conf
         both = fresh[_EDGES[:, 0]] & fresh[_EDGES[:, 1]]
-        if both.any():
+        if _any(both):
             e = _EDGES[both]
             d = _norm(self._trk.x[e[:, 0]] - self._trk.x[e[:, 1]])
             self._seg_len[both] = np.maximum(self._seg_len[both], d)
             self._seg_n[both] += 1
+            self._seg_version += 1
 
     def _set_bounds(self, trk: _Track, idx: NDArray[np.intp]) -> None:
         c = self.config
@@ -606,11 +645,12 @@ class KeypointFilter:
     def _own_balls(self, t: FloatArray) -> _Balls:
         """The believed keypoints' own balls at the times `t` (H,) (no body model; inf radius
         for the other rows), with the tentative re-acquisitions merged with their anchors."""
-        idx = np.flatnonzero(self._conf)
+        idx = _true_rows(self._conf)
         if not idx.size:
             return self._scatter_balls(np.shape(t), idx)
         h = self.config.model_horizon
         pr = self._predict(self._trk, idx, t)
+        self._own_pred = (idx, pr)  # `_own_balls_at` keeps it for the update at its time
         centre, radius = self._ball(pr)
         full = idx.size == N_KP  # every keypoint believed (the usual case): no gather, no scatter
         x_t = self._trk.x if full else self._trk.x[idx]
@@ -621,7 +661,8 @@ class KeypointFilter:
         v[...] = v_t  # the velocities at every time (a broadcast copy)
         r_vel = pr.r_vel
         tent = self._tentative[idx] > 0
-        if tent.any():
+        if _any(tent):
+            self._own_pred = None  # pr.r_vel is written into below
             # Unconfirmed re-acquisition: planned on the anchor (the established track; a jump
             # the gate first rejected is more often a glitch than a real motion faster than
             # the gate); the safety ball is the smallest ball holding both tracks' balls.
@@ -675,7 +716,9 @@ class KeypointFilter:
         """`_own_balls` at the one time `t` [s], (1, 9, ...) arrays (read them, never write:
         they are cached until the tracks next change)."""
         if self._frame_balls is None or self._frame_balls[0] != t:
+            self._own_pred = None
             self._frame_balls = (t, self._own_balls(np.array([t])))
+            self._frame_pred, self._own_pred = self._own_pred, None
         return self._frame_balls[1]
 
     def match_balls(self, t: float) -> tuple[FloatArray, FloatArray]:
@@ -684,7 +727,7 @@ class KeypointFilter:
         keypoints' own balls, and of the not yet believed tracks' gates."""
         own = self._own_balls_at(float(t))
         centre, radius = own.safe[0].copy(), own.radius[0].copy()
-        new = np.flatnonzero(self._known & ~self._conf)
+        new = _true_rows(self._known & ~self._conf)
         if new.size:
             pr = self._predict(self._trk, new, float(t))
             centre[new] = pr.x
@@ -699,7 +742,7 @@ class KeypointFilter:
         that knows little, its balls grown large, explains a skeleton poorly)."""
         centre, radius = self.match_balls(t)
         rows = np.isfinite(z).all(axis=1) & np.isfinite(radius)
-        if not rows.any():
+        if not _any(rows):
             return float("inf")
         c = self.config
         g = c.gate_sigmas * c.meas_std + c.plausibility_tol
@@ -743,7 +786,7 @@ class KeypointFilter:
     def _keypoints_many(self, t: FloatArray) -> KeypointState:
         """`keypoints` at the times `t` (H,) [s]: own balls, then the body model."""
         own = self._own_balls(t)
-        if not self._conf.any():
+        if not _any(self._conf):
             nan3 = np.full(own.plan.shape, np.nan)
             nan = np.full(own.radius.shape, np.nan)
             return KeypointState(nan3, nan, nan3.copy(), nan.copy(), self._conf.copy(), nan3)
@@ -756,7 +799,7 @@ class KeypointFilter:
             radius = np.where(mine, own.radius, radius)
         plan = own.plan
         moved = ref != np.arange(N_KP)  # the ball is a neighbour's, grown by the reach
-        if moved.any():
+        if _any(moved):
             seen = np.broadcast_to(self._conf, moved.shape)
             ref_plan = gather_rows(own.plan, ref)
             # A hidden keypoint's planning centre: pulled onto the reach of the neighbour, in
@@ -800,7 +843,7 @@ class KeypointFilter:
         times of one data epoch (`_floor`); `store`: ts is one time whose keypoints may come
         from (and go to) the keypoint cache, and whose bounds become the new floor;
         `floor_only` (with `store`): only that, no estimate is built (returns [])."""
-        if not self._conf.any():
+        if not _any(self._conf):
             return [HumanEstimate.none(stamp=float(te)) for te in ts]
         age = self.age(t_now)
         lost = bool(age > self.config.lost_after)

@@ -217,17 +217,29 @@ def hand_points(keypoints: ArrayLike) -> FloatArray:
         if not np.isfinite(wrist).all():
             continue
         d = wrist - kp[e]
-        n = float(np.linalg.norm(d)) if np.isfinite(d).all() else 0.0
+        n = _norm3(d) if np.isfinite(d).all() else 0.0
         out[row] = wrist + d * (HAND_LENGTH / n) if n > 1e-6 else wrist
     return out
 
 
+def _norm3(d: FloatArray) -> float:
+    """|d| [m] of one vector (3,): `np.linalg.norm`'s own arithmetic for a vector (sqrt of
+    d . d), without its Python-level dispatch."""
+    return float(np.sqrt(d.dot(d)))
+
+
 def _near_hand(points: FloatArray, hands: FloatArray, radius: float) -> NDArray[np.bool_]:
     """(n,) each point (n, 3) within `radius` [m] of a finite hand point of `hands` (k, 3)."""
-    hands = hands[np.isfinite(hands).all(axis=1)]
+    return _near_finite_hand(points, hands[np.isfinite(hands).all(axis=1)], radius)
+
+
+def _near_finite_hand(points: FloatArray, hands: FloatArray, radius: float) -> NDArray[np.bool_]:
+    """`_near_hand` for hand points (k, 3) already all finite (a frame's tests share them).
+    The distances are `np.linalg.norm(..., axis=2)`'s arithmetic: sqrt of the sum of squares."""
     if len(hands) == 0 or len(points) == 0:
         return np.zeros(len(points), dtype=np.bool_)
-    d = np.linalg.norm(points[:, None, :] - hands[None, :, :], axis=2)
+    x = points[:, None, :] - hands[None, :, :]
+    d = np.sqrt(np.add.reduce(x * x, axis=2))
     with np.errstate(invalid="ignore"):
         return np.asarray((d <= radius).any(axis=1), dtype=np.bool_)
 
@@ -467,14 +479,18 @@ class ObjectMap:
     def update(self, frames: Iterable[ObjectFrame], keypoints: ArrayLike) -> FloatArray:
         """Take the frames (in time order) with the perceived keypoints (9, 3) [m] (NaN: not
         seen); returns `positions`."""
-        kp = np.asarray(keypoints, dtype=np.float64)
-        hands = hand_points(kp) if kp.shape == (len(KEYPOINTS), 3) else np.full((2, 3), np.nan)
-        for frame in frames:
-            self._frame(frame, hands)
+        frames = tuple(frames)
+        if frames:  # the hands matter only to frames (most ticks bring none)
+            kp = np.asarray(keypoints, dtype=np.float64)
+            ok = kp.shape == (len(KEYPOINTS), 3)
+            hands = hand_points(kp) if ok else np.full((2, 3), np.nan)
+            for frame in frames:
+                self._frame(frame, hands)
         return self.positions
 
     def _frame(self, frame: ObjectFrame, hands: FloatArray) -> None:
         c, n = self.config, self.n_blocks
+        palms = hands[np.isfinite(hands).all(axis=1)]  # the finite hand points, once a frame
         dt = 0.0 if self._stamp is None else max(frame.stamp - self._stamp, 0.0)
         self._stamp = frame.stamp
         seen = np.zeros(n, dtype=np.bool_)
@@ -490,21 +506,21 @@ class ObjectMap:
                 continue
             i = b - 1
             if not at_palm[i] and not np.isnan(self._watch_since[i]):  # watched
-                at_palm[i] = _near_hand(p[None], hands, c.held_gate)[0]
+                at_palm[i] = _near_finite_hand(p[None], palms, c.held_gate)[0]
             if self._on[i]:
-                if np.linalg.norm(p - self._spot[i]) <= c.gate:
+                if _norm3(p - self._spot[i]) <= c.gate:
                     if not seen[i]:
                         k = min(int(self._n[i]) + 1, 30)
                         self._spot[i] += (p - self._spot[i]) / k
                         self._n[i] = k
                     seen[i] = True
                     self._last_seen[i] = frame.stamp
-                elif _near_hand(p[None], hands, c.hand_gate)[0]:
+                elif _near_finite_hand(p[None], palms, c.hand_gate)[0]:
                     in_hand[i] = True
                 continue
-            if p[2] > c.table_z_max or _near_hand(p[None], hands, c.occlusion_radius)[0]:
+            if p[2] > c.table_z_max or _near_finite_hand(p[None], palms, c.occlusion_radius)[0]:
                 continue
-            if self._cand_n[i] > 0 and np.linalg.norm(p - self._cand[i]) <= c.gate:
+            if self._cand_n[i] > 0 and _norm3(p - self._cand[i]) <= c.gate:
                 if not cand_hit[i]:
                     self._cand_n[i] += 1
                     self._cand[i] += (p - self._cand[i]) / self._cand_n[i]
@@ -518,7 +534,7 @@ class ObjectMap:
             self.arrivals += 1
         self._unseen[seen] = 0.0
         missing = self._on & ~seen
-        covered = missing & _near_hand(np.nan_to_num(self._spot), hands, c.occlusion_radius)
+        covered = missing & _near_finite_hand(np.nan_to_num(self._spot), palms, c.occlusion_radius)
         self._unseen[missing & ~covered] += dt
         expired = (self._unseen >= c.vanish_time - 1e-9) & ~covered
         gone = missing & (in_hand | expired)
