@@ -610,6 +610,50 @@ class _Run:
     qp_solves: int = 0
 
 
+_Constants = tuple[
+    FloatArray, FloatArray, FloatArray, IntArray, FloatArray, SparseMatrix, SparseMatrix
+]
+_CONSTANTS: dict[tuple[object, ...], _Constants] = {}
+_CONSTANTS_KEPT = 8  # distinct horizons / weights / robots kept a process
+
+
+def _planner_constants(robot: Robot, config: CFSConfig) -> _Constants:
+    """(M, R_inv, G_lim, lim_kind, G_lim R_inv, sparse G_lim, sparse M) of a horizon, weights
+    and robot limits: the cost operator M, the inverse Cholesky factor R_inv of H = 2 M^T M +
+    regularization I, and the limit rows. Computed once a process for each distinct M, limit
+    rows and regularization (the dictionary key is their bytes, so a planner gets the arrays it
+    would compute, bit for bit) and shared read-only: the Cholesky factor and the inverse of a
+    (7 n)-square matrix are most of a planner's construction (0.4 s with threaded BLAS on a
+    loaded machine; each episode builds a planner)."""
+    n, dof = config.horizon, robot.dof
+    M = cost_operator(n, dof, config)
+    G_lim, lim_kind = limit_rows(robot, n, config.dt)
+    key = (M.shape, G_lim.shape, M.tobytes(), G_lim.tobytes(), lim_kind.tobytes(),
+           float(config.regularization))  # fmt: skip
+    hit = _CONSTANTS.get(key)
+    if hit is not None:
+        return hit
+    H = 2.0 * M.T @ M
+    H[np.diag_indices_from(H)] += config.regularization
+    try:
+        L = np.linalg.cholesky(H)  # H = L L^T = R^T R with R = L^T
+    except np.linalg.LinAlgError:
+        raise PlanningError(
+            "CFSConfig: the cost Hessian is not positive definite (are all weights 0?)"
+        ) from None
+    R_inv = np.linalg.inv(L.T)
+    GR_lim = G_lim @ R_inv  # limit rows in the active-set metric
+    out: _Constants = (M, R_inv, G_lim, lim_kind, GR_lim, SparseMatrix(G_lim), SparseMatrix(M))
+    # Shared by every planner of the process: read-only, but for R_inv, which quadprog takes
+    # as a writable buffer (it reads it: it copies its matrix argument).
+    for arr in (M, G_lim, lim_kind, GR_lim, out[5].cols, out[5].w, out[6].cols, out[6].w):
+        arr.flags.writeable = False
+    while len(_CONSTANTS) >= _CONSTANTS_KEPT:
+        del _CONSTANTS[next(iter(_CONSTANTS))]  # the oldest
+    _CONSTANTS[key] = out
+    return out
+
+
 class CFSPlanner:
     """Plans joint trajectories for `robot` by CFS (see the module docstring).
 
@@ -620,22 +664,11 @@ class CFSPlanner:
         self.robot = robot
         self.config = CFSConfig() if config is None else config
         self.kinematics = TrajectoryKinematics(robot)
-        n, dof = self.config.horizon, robot.dof
-        # Everything that depends only on the horizon, the weights and the robot: built once.
-        self._M = cost_operator(n, dof, self.config)
-        H = 2.0 * self._M.T @ self._M
-        H[np.diag_indices_from(H)] += self.config.regularization
-        try:
-            L = np.linalg.cholesky(H)  # H = L L^T = R^T R with R = L^T
-        except np.linalg.LinAlgError:
-            raise PlanningError(
-                "CFSConfig: the cost Hessian is not positive definite (are all weights 0?)"
-            ) from None
-        self._R_inv = np.linalg.inv(L.T)
-        self._G_lim, self._lim_kind = limit_rows(robot, n, self.config.dt)
-        self._GR_lim = self._G_lim @ self._R_inv  # limit rows in the active-set metric
-        self._G_lim_sp = SparseMatrix(self._G_lim)
-        self._M_sp = SparseMatrix(self._M)
+        # Everything that depends only on the horizon, the weights and the robot: built once
+        # a process (`_planner_constants`).
+        k = _planner_constants(robot, self.config)
+        self._M, self._R_inv, self._G_lim, self._lim_kind, self._GR_lim = k[:5]
+        self._G_lim_sp, self._M_sp = k[5], k[6]
 
     def problem(
         self,
