@@ -7,8 +7,10 @@ Every measurement runs in a fresh process with PYTHONPATH set to one of the two 
 the trees alternating (A B, B A, ...), so both see the same machine load; medians and the
 ratio this/baseline are printed (the machine is shared: compare ratios, not absolute times).
 
-1. start-up: wall time of `python -c "import proact.sim, proact.experiments.runner"` (what a
-   study's worker process pays before its first episode) and whether torch got imported;
+1. start-up: wall time of `python -c "import proact.sim, proact.experiments.runner"` and
+   whether torch got imported; and the whole of what a study's worker process does before its
+   first tick: those imports, then building the first episode (`build_episode`, the `short`
+   preset), with the worker's single-threaded BLAS (`SINGLE_THREAD_ENV`);
 2. the demo episode (seed 0), one per round and tree: simulated seconds per CPU second and per
    wall second, the median CPU time of a control tick (`System.tick`) and of the stages'
    calls (thread CPU time, so that other processes' load does not count), and the stages'
@@ -34,6 +36,20 @@ from typing import Any
 HERE = Path(__file__).resolve().parents[1] / "src"
 
 STARTUP = "import sys; import proact.sim, proact.experiments.runner; print('torch' in sys.modules)"
+
+FIRST_EPISODE = r"""
+import sys
+import numpy as np
+import proact.sim, proact.experiments.runner
+from proact.sim import Scenario
+from proact.sim.build import build_episode
+build_episode(Scenario.preset("short"), np.random.default_rng(0))
+print('torch' in sys.modules)
+"""
+
+# A study worker's threading (`proact.experiments.runner.SINGLE_THREAD_ENV`), spelt out here so
+# that the baseline tree need not have the constant.
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 EPISODE = r"""
 import json, sys, time
@@ -91,10 +107,12 @@ print(len(results))
 """
 
 
-def _run(src: Path, code: str, *args: str) -> tuple[float, float, str]:
-    """Run `code` in a fresh interpreter on the tree `src`: wall [s], CPU of the process and
-    its children [s], and the last line printed."""
-    env = dict(os.environ, PYTHONPATH=str(src))
+def _run(
+    src: Path, code: str, *args: str, env_extra: dict[str, str] | None = None
+) -> tuple[float, float, str]:
+    """Run `code` in a fresh interpreter on the tree `src` (with `env_extra` set): wall [s],
+    CPU of the process and its children [s], and the last line printed."""
+    env = dict(os.environ, PYTHONPATH=str(src), **(env_extra or {}))
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     res = subprocess.run(
@@ -131,6 +149,8 @@ def main() -> None:
     # 1. start-up
     start: dict[str, list[float]] = {k: [] for k in trees}
     start_cpu: dict[str, list[float]] = {k: [] for k in trees}
+    first: dict[str, list[float]] = {k: [] for k in trees}
+    first_cpu: dict[str, list[float]] = {k: [] for k in trees}
     torch_seen: dict[str, str] = {}
     for k in range(a.startup_rounds):
         for name in order(k):
@@ -138,6 +158,9 @@ def main() -> None:
             start[name].append(wall)
             start_cpu[name].append(cpu)
             torch_seen[name] = out
+            wall, cpu, _ = _run(trees[name], FIRST_EPISODE, env_extra=WORKER_ENV)
+            first[name].append(wall)
+            first_cpu[name].append(cpu)
     print("\nstart-up (import proact.sim + runner, whole process, median):")
     for name in trees:
         print(
@@ -149,6 +172,16 @@ def main() -> None:
         f"cpu {_med(start_cpu['this']) / _med(start_cpu['baseline']):.2f}",
         flush=True,
     )
+    print("worker start-up (imports + the first episode built, single-threaded, median):")
+    for name in trees:
+        print(f"  {name:>8}: wall {_med(first[name]):.2f} s, cpu {_med(first_cpu[name]):.2f} s")
+    print(
+        f"  ratio this/baseline: wall {_med(first['this']) / _med(first['baseline']):.2f}, "
+        f"cpu {_med(first_cpu['this']) / _med(first_cpu['baseline']):.2f}",
+        flush=True,
+    )
+    if a.rounds == 0:
+        return
 
     # 2. the demo episode
     eps: dict[str, list[dict[str, Any]]] = {k: [] for k in trees}
