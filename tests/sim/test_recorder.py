@@ -114,3 +114,29 @@ def test_estimate_parts_puts_the_workers_parts_in_parts_order() -> None:
     assert np.isnan(bound[others]).all() and np.isnan(axes[others]).all()
     axes, bound = estimate_parts(HumanEstimate.none())
     assert np.isnan(axes).all() and np.isnan(bound).all()
+
+
+def test_estimate_parts_of_the_worker_alone_equals_the_general_loop() -> None:
+    """An estimate of exactly `PARTS` (the worker alone, the usual tick) gives what the
+    by-name loop gives for the same parts listed in another order, bit for bit."""
+    from proact.geometry import Capsules
+    from proact.human.body import PARTS
+    from proact.human.estimate import HumanEstimate
+    from proact.sim.recorder import estimate_parts
+
+    rng = np.random.default_rng(2)
+
+    def est(order: list[int], person: np.ndarray | None) -> HumanEstimate:
+        a, b = rng.normal(size=(8, 3)), rng.normal(size=(8, 3))
+        bound = rng.uniform(0.0, 0.2, 8)
+        caps = Capsules(a[order], b[order], np.full(8, 0.05), tuple(PARTS[i] for i in order))
+        z = np.zeros((8, 3))
+        return HumanEstimate(caps, z, z, bound[order], np.zeros(8), valid=True, person=person)
+
+    for person in (None, np.zeros(8, dtype=np.intp)):
+        state = rng.bit_generator.state
+        plain = estimate_parts(est(list(range(8)), person))
+        rng.bit_generator.state = state  # the same arrays, listed backwards
+        turned = estimate_parts(est(list(range(8))[::-1], person))
+        for x, y in zip(plain, turned, strict=True):
+            assert np.array_equal(x, y)

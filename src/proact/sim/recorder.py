@@ -115,6 +115,12 @@ def estimate_parts(est: HumanEstimate) -> tuple[NDArray[np.float64], NDArray[np.
     names = est.capsules.names
     if not est.valid or names is None or est.safe_a is None or est.safe_b is None:
         return axes, bound
+    if names == PARTS and (est.person is None or not np.count_nonzero(est.person)):
+        # the worker alone, in `PARTS` order (every tick of a one-person episode): the rows as
+        # they are, the values the loop below would copy one by one
+        axes[:, 0], axes[:, 1] = est.safe_a, est.safe_b
+        bound[:] = est.pos_bound
+        return axes, bound
     person = est.person if est.person is not None else np.zeros(len(names), np.intp)
     for i, (name, who) in enumerate(zip(names, person, strict=True)):
         if who == 0 and name in PARTS:
