@@ -10,7 +10,11 @@ ratio this/baseline are printed (the machine is shared: compare ratios, not abso
 1. start-up: wall time of `python -c "import proact.sim, proact.experiments.runner"` and
    whether torch got imported; and the whole of what a study's worker process does before its
    first tick: those imports, then building the first episode (`build_episode`, the `short`
-   preset), with the worker's single-threaded BLAS (`SINGLE_THREAD_ENV`);
+   preset), with the worker's single-threaded BLAS (`SINGLE_THREAD_ENV`); `--bytecode-cache`
+   measures both with compiled bytecode kept between runs (`PYTHONPYCACHEPREFIX` under the
+   system's temporary directory, a warm-up run first; neither tree is written to), as an
+   installed or repeatedly run checkout has it (this environment sets
+   PYTHONDONTWRITEBYTECODE, so every process compiles proact's ~80 modules again);
 2. the demo episode (seed 0), one per round and tree: simulated seconds per CPU second and per
    wall second, the median CPU time of a control tick (`System.tick`) and of the stages'
    calls (thread CPU time, so that other processes' load does not count), and the stages'
@@ -29,6 +33,7 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -113,6 +118,8 @@ def _run(
     """Run `code` in a fresh interpreter on the tree `src` (with `env_extra` set): wall [s],
     CPU of the process and its children [s], and the last line printed."""
     env = dict(os.environ, PYTHONPATH=str(src), **(env_extra or {}))
+    if env.get("PYTHONDONTWRITEBYTECODE") == "":
+        del env["PYTHONDONTWRITEBYTECODE"]  # an empty value asks for bytecode to be written
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     res = subprocess.run(
@@ -138,6 +145,7 @@ def main() -> None:
     ap.add_argument("--study-episodes", type=int, default=20)
     ap.add_argument("--study-time", type=float, default=4.0)
     ap.add_argument("--skip-study", action="store_true")
+    ap.add_argument("--bytecode-cache", action="store_true", help="start-up with cached bytecode")
     a = ap.parse_args()
     trees = {"baseline": a.baseline.resolve(), "this": HERE}
     print(f"baseline {trees['baseline']}, this {trees['this']}")
@@ -147,6 +155,13 @@ def main() -> None:
         return ["baseline", "this"] if k % 2 == 0 else ["this", "baseline"]
 
     # 1. start-up
+    cache: dict[str, dict[str, str]] = {k: {} for k in trees}
+    if a.bytecode_cache:
+        root = Path(tempfile.gettempdir()) / "bench_speed_pycache"
+        for name in trees:
+            cache[name] = {"PYTHONPYCACHEPREFIX": str(root / name), "PYTHONDONTWRITEBYTECODE": ""}
+            _run(trees[name], FIRST_EPISODE, env_extra=cache[name])  # warm-up: writes the cache
+        print(f"start-up with bytecode cached under {root}")
     start: dict[str, list[float]] = {k: [] for k in trees}
     start_cpu: dict[str, list[float]] = {k: [] for k in trees}
     first: dict[str, list[float]] = {k: [] for k in trees}
@@ -154,11 +169,11 @@ def main() -> None:
     torch_seen: dict[str, str] = {}
     for k in range(a.startup_rounds):
         for name in order(k):
-            wall, cpu, out = _run(trees[name], STARTUP)
+            wall, cpu, out = _run(trees[name], STARTUP, env_extra=cache[name])
             start[name].append(wall)
             start_cpu[name].append(cpu)
             torch_seen[name] = out
-            wall, cpu, _ = _run(trees[name], FIRST_EPISODE, env_extra=WORKER_ENV)
+            wall, cpu, _ = _run(trees[name], FIRST_EPISODE, env_extra={**WORKER_ENV, **cache[name]})
             first[name].append(wall)
             first_cpu[name].append(cpu)
     print("\nstart-up (import proact.sim + runner, whole process, median):")
