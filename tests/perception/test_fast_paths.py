@@ -270,3 +270,15 @@ def test_object_map_distances_equal_numpy_norm_at_the_boundary() -> None:
             want = (ref <= radius).any(axis=1)
             assert np.array_equal(_near_finite_hand(points, finite, radius), want)
             assert np.array_equal(_near_hand(points, hands, radius), want)
+
+
+def test_draws_of_size_zero_take_nothing_from_the_generator() -> None:
+    """The simulated sensor skips its draws of zero occlusion / glitch durations: a draw of
+    size 0 leaves a `np.random.Generator`'s stream where it was, so skipping it changes no
+    later draw (the premise of the skip)."""
+    rng = np.random.default_rng(7)
+    state = rng.bit_generator.state
+    assert rng.geometric(0.2, size=0).size == 0
+    rng.normal(size=(0, 3))
+    rng.uniform(0.0, 1.0, (0, 1))
+    assert rng.bit_generator.state == state

@@ -154,11 +154,11 @@ def plausible_rows(
         np.sqrt(np.einsum("ij,ij->i", np.where(finite[:, None], z, 0.0), z)) <= max_range
     )
     ok &= np.isfinite(z).all(axis=1)
-    if not ok.any():
+    if not np.count_nonzero(ok):  # `.any()` of a bool array, without the reduction's wrapper
         return ok
     zz = np.where(ok[:, None], z, 0.0)
     has_ref = np.isfinite(ref_radius)
-    if has_ref.any():
+    if np.count_nonzero(has_ref):
         rc = np.where(has_ref[:, None], ref_centre, 0.0)
         d = np.sqrt(((zz[:, None, :] - rc[None, :, :]) ** 2).sum(-1))  # (row i, ref j)
         far = d > ref_radius[None, :] + P.T + tol  # P.T[i, j] = P[j, i]
@@ -168,7 +168,7 @@ def plausible_rows(
     d = np.sqrt(((zz[:, None, :] - zz[None, :, :]) ** 2).sum(-1))
     clash = (d > P + tol) | (d < _EDGE_MIN - tol)
     clash &= ok[:, None] & ok[None, :]
-    while clash.any():  # at most 9 rounds, only when a frame disagrees with itself
+    while np.count_nonzero(clash):  # at most 9 rounds, only when a frame disagrees with itself
         n = clash.sum(axis=1)
         worst = n == n.max()  # a tie (two rows in conflict) drops both: neither is believed
         ok &= ~worst

@@ -284,10 +284,13 @@ class SimulatedSensor:
     def _capture(self, stamp: float, truth: FloatArray) -> None:
         c, rng = self.config, self.rng
         # Occlusions (missed keypoints) and glitches evolve even when the frame is dropped.
+        # (a draw of size 0 takes nothing from the generator: skipping it changes no stream)
         start_miss = (self._miss_left == 0) & (rng.random(N_KP) < c.miss_prob)
-        self._miss_left[start_miss] = self._durations(int(start_miss.sum()), c.miss_mean_frames)
+        n_miss = int(np.count_nonzero(start_miss))
+        if n_miss:
+            self._miss_left[start_miss] = self._durations(n_miss, c.miss_mean_frames)
         start_jump = (self._jump_left == 0) & (rng.random(N_KP) < c.jump_prob)
-        n_jump = int(start_jump.sum())
+        n_jump = int(np.count_nonzero(start_jump))
         if n_jump:
             d = rng.normal(size=(n_jump, 3))
             d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
@@ -301,8 +304,10 @@ class SimulatedSensor:
         self._miss_left = np.maximum(self._miss_left - 1, 0)
         self._jump_left = np.maximum(self._jump_left - 1, 0)
         meas = np.asarray(truth, dtype=np.float64) + noise
-        meas[jumped] += self._jump_offset[jumped]
-        meas[missed] = np.nan
+        if np.count_nonzero(jumped):
+            meas[jumped] += self._jump_offset[jumped]
+        if np.count_nonzero(missed):
+            meas[missed] = np.nan
         meas, others, faulty, ghost = self._red_team(stamp, np.asarray(truth, float), meas)
         if self.keep_history:
             self.history.append(
