@@ -236,3 +236,134 @@ def test_hold_stops_the_arm_short_of_a_still_worker_with_a_large_velocity_bound(
     assert trace.true_min_distance.min() >= 0.22
     assert any(i.n_active for i in trace.infos)
     assert free.true_min_distance.min() < trace.true_min_distance.min()
+
+
+# ---------------------------------------------------------------------- the two views
+def _two_centres(age: float = 0.0, shift: float = 0.08) -> HumanEstimate:
+    """A worker 0.95 m in front of the arm whose safety balls sit `shift` [m] closer to the
+    robot than the planning centres (as for an occluded part placed on its neighbour), with
+    per-end bounds (the b ends worse) and data `age` [s] old."""
+    base = estimate(worker_keypoints(0.95), np.zeros(3), pos_bound=0.15, vel_bound=2.0)
+    n = len(base.capsules)
+    toward = np.array([-shift, 0.0, 0.0])
+    return HumanEstimate(
+        base.capsules, base.vel_a, base.vel_b, base.pos_bound, base.vel_bound, True, 0.0, age,
+        safe_a=base.capsules.a + toward, safe_b=base.capsules.b + toward,
+        bound_a=np.full(n, 0.05), bound_b=np.full(n, 0.15),
+    )  # fmt: skip
+
+
+TWO_VIEWS = HOLD.model_copy(
+    update={"nominal_layer": True, "hold_decrease": False, "nominal_centres": True}
+)
+
+
+def test_nominal_centres_needs_the_nominal_layer() -> None:
+    with pytest.raises(ValueError, match="nominal_centres needs nominal_layer"):
+        RobustSSAConfig(nominal_centres=True)
+
+
+@pytest.mark.parametrize("age", [0.0, 1.0])
+def test_nominal_centres_gives_plain_ssas_rows_on_its_view_and_hold_rows_on_the_balls(
+    age: float,
+) -> None:
+    """With `nominal_centres` the problem is two independent ones stacked: plain SSA's rows
+    (index and approach rows), exactly as plain SSA builds them on what it acts on (the
+    planning centres; the inflated safety balls once the data are stale), and the hold rows
+    of the bound layer alone on the safety balls cut per end, each naming its part."""
+    state = RobotState(Q_HOME + 0.05, np.full(DOF, 0.1))
+    human = _two_centres(age)
+    robust = RobustSSA(ROBOT, SPEC, TWO_VIEWS)
+    assert robust.safety_view(human) is human
+    prob = robust.build(state, robust.safety_view(human), 0.03)
+    plain = SSA(ROBOT, SPEC, SSAConfig(environment=None))
+    ssa = plain.build(state, plain.safety_view(human), 0.03)
+    mine = prob.kind != ROW_HOLD
+    assert (ssa.kind == ROW_INDEX).any() and (prob.kind == ROW_HOLD).any()
+    np.testing.assert_array_equal(prob.rows[mine], ssa.rows)
+    np.testing.assert_array_equal(prob.kind[mine], ssa.kind)
+    np.testing.assert_array_equal(prob.G[mine], ssa.G)
+    np.testing.assert_array_equal(prob.h[mine], ssa.h)
+    # the bound layer alone (no nominal layer) on the safety balls: the same hold rows
+    alone_cfg = HOLD.model_copy(update={"hold_decrease": False})
+    balls = human.for_safety()
+    alone = RobustSSA(ROBOT, SPEC, alone_cfg).build(state, balls, 0.03)
+    hold = alone.kind == ROW_HOLD
+    pieces = split_per_end(balls, alone_cfg.per_end_step, alone_cfg.per_end_pieces)
+    assert len(pieces.capsules) > len(balls.capsules)  # the per-end cut is in play
+    names = list(human.capsules.names or ())
+    assert pieces.capsules.names is not None
+    part = [names.index(pieces.capsules.names[j]) for j in alone.rows[hold, 1]]
+    np.testing.assert_array_equal(prob.rows[~mine, 0], alone.rows[hold, 0])
+    np.testing.assert_array_equal(prob.rows[~mine, 1], part)
+    np.testing.assert_array_equal(prob.G[~mine], alone.G[hold])
+    np.testing.assert_array_equal(prob.h[~mine], alone.h[hold])
+    # phi per (robot capsule, part): plain SSA's, or a piece's if larger
+    assert prob.phi.shape == ssa.phi.shape
+    assert (prob.phi >= ssa.phi).all()
+
+
+def test_nominal_centres_changes_nothing_where_the_two_views_coincide() -> None:
+    """Safety balls on the planning centres, no per-end bounds, fresh data: the two views are
+    the same estimate, and the closed loop (PD toward the worker) is the one without the
+    option, up to the order the QP sees the rows in."""
+    kp = worker_keypoints(0.95)
+    tracker = PDTracker(ROBOT)
+    goal = Q_HOME.copy()
+    goal[1] += 0.5
+    runs = []
+    for on in (False, True):
+        cfg = TWO_VIEWS.model_copy(update={"nominal_centres": on})
+        runs.append(
+            simulate(
+                RobustSSA(ROBOT, SPEC, cfg),
+                Q_HOME,
+                lambda t: (kp, np.zeros(3)),
+                lambda s: tracker.control(s, goal, dt=0.01),
+                dt=0.01,
+                steps=200,
+                perceive=lambda t, k, v: estimate(k, v, pos_bound=0.1, vel_bound=2.0, stamp=t),
+            )
+        )
+    assert any(i.n_active for i in runs[1].infos)
+    np.testing.assert_allclose(runs[1].q, runs[0].q, atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    x0=st.floats(0.7, 1.2),
+    shift=st.floats(0.0, 0.25),
+    age=st.sampled_from([0.0, 0.1, 0.5, 2.0]),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_nominal_centres_is_never_less_careful_than_plain_ssa(
+    x0: float, shift: float, age: float, seed: int
+) -> None:
+    """Whatever the nominal: when the filter solves its problem (status idle or active), the
+    command meets every row plain SSA would have imposed on its own view and every hold row
+    of the bound layer on the safety balls (rows normalised to unit gradient, 1e-7)."""
+    rng = np.random.default_rng(seed)
+    state = RobotState(Q_HOME + rng.uniform(-0.2, 0.2, DOF), rng.uniform(-0.5, 0.5, DOF))
+    base = estimate(worker_keypoints(x0), rng.uniform(-0.5, 0.5, 3), pos_bound=0.12,
+                    vel_bound=1.5)  # fmt: skip
+    n = len(base.capsules)
+    off = np.array([-shift, 0.0, 0.0])
+    human = HumanEstimate(
+        base.capsules, base.vel_a, base.vel_b, base.pos_bound, base.vel_bound, True, 0.0, age,
+        safe_a=base.capsules.a + off, safe_b=base.capsules.b + off,
+        bound_a=np.full(n, 0.12), bound_b=np.full(n, 0.03),
+    )  # fmt: skip
+    robust = RobustSSA(ROBOT, SPEC, TWO_VIEWS)
+    u_nom = rng.uniform(-5.0, 5.0, DOF)
+    u, info = robust.filter(state, human, u_nom, 0.03)
+    if info.status not in ("idle", "active"):
+        return
+    plain = SSA(ROBOT, SPEC, SSAConfig(environment=None))
+    ssa = plain.build(state, plain.safety_view(human), 0.03)
+    alone = RobustSSA(ROBOT, SPEC, HOLD.model_copy(update={"hold_decrease": False}))
+    bounds = alone.build(state, human.for_safety(), 0.03)
+    hold = bounds.kind == ROW_HOLD
+    G = np.concatenate([ssa.G, bounds.G[hold]])
+    h = np.concatenate([ssa.h, bounds.h[hold]])
+    norm = np.maximum(np.linalg.norm(G, axis=1), 1e-12)
+    assert ((G @ u - h) / norm <= 1e-7).all()

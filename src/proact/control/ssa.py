@@ -126,6 +126,22 @@ zone and the braking agree). A still arm may then come to d_r + v_h T_r of a cov
 (0.25 m for the body, 0.28 m for a hand) where the index reading kept it at
 sqrt(d_r^2 + lambda v_h) (0.39 m at 2 m/s).
 
+Two views (`RobustSSAConfig.nominal_centres`, with `nominal_layer`). The estimate carries two
+centres per part (`proact.human.estimate`, "Two centres"): the planning centres, smooth and
+best, and the safety-ball centres, the tightest balls known to hold the truth, which may lie
+elsewhere (an occluded elbow is placed near its wrist with a 0.4 m bound). Without the option
+both layers read the safety balls, so plain SSA's layer, whose d_min = C + Z_d + Z_r already
+holds a design value of the sensing error Z_d, pushed the arm away from a ball centre 0.2 m
+from the container while the worker's (occluded) upper arm was 0.42 m away by its planning
+centre: the container left every insertion it was held for (measured on the Table I preset,
+tuning worker 0: 23 % of the episode spent with the worker waiting). With it each layer reads
+what its margin is made for: plain SSA's layer the view plain SSA acts on (the planning
+centres; once the data are stale the safety balls inflated by their excess bound,
+`stale_inflated`, as for plain SSA), the bound layer the safety balls cut per end. The two
+problems are built apart and stacked (`_merge`): robust SSA is then exactly plain SSA's rows
+plus "do not close in" on every covering region, never less careful than SSA on its own
+input, and the bound layer still covers the truth wherever the safety balls say it may be.
+
 Per-end bounds (`RobustSSAConfig.per_end_bounds`): an estimate may bound each capsule end
 separately (`HumanEstimate.bound_a`, `bound_b`); `split_per_end` cuts such a part into
 sub-capsules that together cover the tapered capsule of radius r + (1 - t) e_a + t e_b, so a
@@ -193,6 +209,7 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+_Layers = Literal["all", "centres", "bounds"]  # which index layers `SSA._build` uses
 
 _GRAD_EPS = 1e-9  # rows with a smaller gradient norm have no control authority
 ROW_INDEX, ROW_APPROACH, ROW_ENVIRONMENT, ROW_HOLD = 0, 1, 2, 3  # `SSAProblem.kind`
@@ -303,6 +320,10 @@ class RobustSSAConfig(SSAConfig):
     # d_r + v_h T_r. Without it a still arm whose PD settles toward a part (mm/s) is held and
     # projected sideways, and the container never comes to rest for the worker to insert.
     hold_allowance: Literal["none", "separation"] = "none"
+    # With `nominal_layer`: plain SSA's layer acts on what plain SSA acts on (the planning
+    # centres `capsules`; stale parts inflated, `stale_inflated`) and the bound layer on the
+    # safety balls ("Two views" in the module docstring). False: both on the safety balls.
+    nominal_centres: bool = False
 
     @model_validator(mode="after")
     def _separation_needs_a_speed(self) -> RobustSSAConfig:
@@ -310,6 +331,8 @@ class RobustSSAConfig(SSAConfig):
             raise ValueError("hold_zone 'separation' needs v_h_max (the human approach cap)")
         if self.hold_allowance == "separation" and self.v_h_max is None:
             raise ValueError("hold_allowance 'separation' needs v_h_max (the human approach cap)")
+        if self.nominal_centres and not self.nominal_layer:
+            raise ValueError("nominal_centres needs nominal_layer (plain SSA's layer)")
         return self
 
     # Per-end position bounds (`HumanEstimate.bound_a`, `bound_b`): a part whose two ends' bounds
@@ -584,11 +607,13 @@ class SSA(SafetyFilter):
         human: HumanEstimate,
         dq: FloatArray,
         lam: float | FloatArray,
+        layers: _Layers = "all",
     ) -> tuple[_IndexTerms, ...]:
         """The index layers over the human capsules `av` of the evaluation `pairs`: each its
         phi (n, len(av)), its lambda and the pieces of its rows' worst -2 D Ddot and drift
-        reduction (`_IndexTerms`). Plain SSA has one layer (the centres, no bounds). `lam` [s]
-        is the lambda of each avoided column (len(av),), or one for all (`_part_lam`)."""
+        reduction (`_IndexTerms`). Plain SSA has one layer (the centres, no bounds) whatever
+        `layers` asks. `lam` [s] is the lambda of each avoided column (len(av),), or one for
+        all (`_part_lam`)."""
         D, Ddot = pairs.D[:, av], pairs.Ddot[:, av]
         phi = self.index.compute_barrier(D, Ddot, d_min, lam)
         kappa = self._part_kappa(self._human_columns(human))
@@ -612,6 +637,18 @@ class SSA(SafetyFilter):
     # ------------------------------------------------------------------ problem
     def build(self, state: RobotState, human: HumanEstimate, dt: float) -> SSAProblem:
         """The tick's QP pieces (G, h) and box; no solving."""
+        return self._build(state, human, dt)
+
+    def _build(
+        self,
+        state: RobotState,
+        human: HumanEstimate,
+        dt: float,
+        layers: _Layers = "all",
+        extras: bool = True,
+    ) -> SSAProblem:
+        """`build` with the index layers `layers` (`_index_layers`) and, with `extras`, the
+        approach-speed and table/floor rows."""
         cfg = self.config
         lo, hi = acceleration_bounds(
             self.robot, state.q, state.dq, dt, position_margin=cfg.position_margin
@@ -624,7 +661,7 @@ class SSA(SafetyFilter):
         auth: list[FloatArray] = []
         everything: PairState | None = None
         phi = self._no_phi
-        want_cap = cfg.approach_cap and cols.allow.size > 0
+        want_cap = extras and cfg.approach_cap and cols.allow.size > 0
         av = cols.avoid
         if av.size or want_cap:
             everything, geo = self.index.evaluate(
@@ -632,12 +669,12 @@ class SSA(SafetyFilter):
             )
             if av.size:
                 part_lam = self._part_lam(cols)
-                layers = self._index_layers(
-                    everything, geo, av, cols.d_min, human, state.dq, part_lam
+                terms_all = self._index_layers(
+                    everything, geo, av, cols.d_min, human, state.dq, part_lam, layers
                 )
-                phi = layers[0].phi
-                for terms in layers:
-                    if terms is not layers[0]:
+                phi = terms_all[0].phi
+                for terms in terms_all:
+                    if terms is not terms_all[0]:
                         phi = np.maximum(phi, terms.phi)
                     if terms.hold_phi is not None:
                         hold = self._hold_rows(terms, everything, av, state.dq, dt)
@@ -686,7 +723,11 @@ class SSA(SafetyFilter):
                     kinds.append(np.full(ii.size, ROW_APPROACH, dtype=np.intp))
                     auth.append(np.full(ii.size, np.inf))
         env: RobotEnvironment | None = None
-        if cfg.environment is not None and self._near_environment(state, cfg.environment):
+        if (
+            extras
+            and cfg.environment is not None
+            and self._near_environment(state, cfg.environment)
+        ):
             env = robot_environment(self.robot, state.q, cfg.environment)
             env_rows = self._environment_rows(state, env, cfg.environment, dt)
             if env_rows is not None:
@@ -899,10 +940,17 @@ def split_per_end(human: HumanEstimate, step: float = 0.05, max_pieces: int = 4)
     Returns `human` itself when it has no per-end bounds or no part needs cutting; the result
     has no per-end bounds (its `pos_bound` is per piece).
     """
-    if (human.bound_a is None and human.bound_b is None) or not human.valid:
-        return human
+    return _split_per_end(human, step, max_pieces)[0]
+
+
+def _split_per_end(
+    human: HumanEstimate, step: float, max_pieces: int
+) -> tuple[HumanEstimate, NDArray[np.intp]]:
+    """`split_per_end`, and (pieces,) the index of the part each piece comes from."""
     caps = human.capsules
     n = len(caps)
+    if (human.bound_a is None and human.bound_b is None) or not human.valid:
+        return human, np.arange(n)
     ea = human.pos_bound if human.bound_a is None else human.bound_a
     eb = human.pos_bound if human.bound_b is None else human.bound_b
     k = np.where(
@@ -914,7 +962,7 @@ def split_per_end(human: HumanEstimate, step: float = 0.05, max_pieces: int = 4)
         return HumanEstimate(
             caps, human.vel_a, human.vel_b, human.pos_bound, human.vel_bound, human.valid,
             human.stamp, human.age, lost=human.lost, person=human.person,
-        )  # fmt: skip
+        ), np.arange(n)  # fmt: skip
     src = np.repeat(np.arange(n), k)
     first = np.repeat(np.cumsum(k) - k, k)
     i = np.arange(src.size) - first
@@ -937,7 +985,7 @@ def split_per_end(human: HumanEstimate, step: float = 0.05, max_pieces: int = 4)
         human.age,
         lost=human.lost,
         person=human.person[src],
-    )
+    ), src
 
 
 class RobustSSA(SSA):
@@ -961,8 +1009,10 @@ class RobustSSA(SSA):
         stale or lost data also inflate each part as for plain SSA (`stale_inflated`), so that
         the nominal layer backs the arm away from the grown region: a person who keeps coming
         through a dropout is otherwise met by an arm that only holds still."""
-        view = human.for_safety()
         cfg = self.config
+        if cfg.nominal_centres:
+            return human  # `build` makes each layer's view (`_views`)
+        view = human.for_safety()
         if cfg.unseen_speed != "hold" or cfg.hold_decrease or not cfg.nominal_layer:
             return view
         if not self.is_stale(human):
@@ -977,12 +1027,33 @@ class RobustSSA(SSA):
 
     def build(self, state: RobotState, human: HumanEstimate, dt: float) -> SSAProblem:
         """`SSA.build` on the estimate cut per end (`split_per_end`, with `per_end_bounds`):
-        `rows`, `pairs` and `avoid` then index the pieces."""
-        return super().build(state, self._per_end(human), dt)
+        `rows`, `pairs` and `avoid` then index the pieces. With `nominal_centres` (`human` the
+        raw estimate): plain SSA's rows on its view and the bound layer's on the safety balls
+        cut per end, merged (`_merge`); `rows`, `pairs`, `avoid` and `phi` then index the
+        parts of `human` (a piece's rows name its part)."""
+        if not self.config.nominal_centres:
+            return super().build(state, self._per_end(human), dt)
+        nominal, balls, src = self._views(human)
+        p_n = self._build(state, nominal, dt, "centres")
+        p_b = self._build(state, balls, dt, "bounds", extras=False)
+        return _merge(p_n, p_b, src)
+
+    def _views(self, human: HumanEstimate) -> tuple[HumanEstimate, HumanEstimate, NDArray[np.intp]]:
+        """(plain SSA's view, the safety balls cut per end, each piece's part index)."""
+        balls = human.for_safety()
+        nominal = human
+        if self.is_stale(human):
+            nominal = stale_inflated(balls, self.fresh_bound(balls), self.inflation_cap())
+        if self.config.per_end_bounds:
+            cut, src = _split_per_end(balls, self.config.per_end_step, self.config.per_end_pieces)
+            return nominal, cut, src
+        return nominal, balls, np.arange(len(balls.capsules))
 
     def _filter(
         self, state: RobotState, human: HumanEstimate, u_nominal: FloatArray, dt: float
     ) -> tuple[FloatArray, FilterInfo]:
+        if self.config.nominal_centres:
+            return super()._filter(state, human, u_nominal, dt)
         return super()._filter(state, self._per_end(human), u_nominal, dt)
 
     def _index_layers(
@@ -994,10 +1065,15 @@ class RobustSSA(SSA):
         human: HumanEstimate,
         dq: FloatArray,
         lam: float | FloatArray,
+        layers: _Layers = "all",
     ) -> tuple[_IndexTerms, ...]:
+        """`layers` "centres": plain SSA's layer only; "bounds": the bound layer only;
+        "all": the bound layer, after plain SSA's with `nominal_layer`."""
         cfg = self.config
+        if layers == "centres":
+            return super()._index_layers(pairs, geo, av, d_min, human, dq, lam)
         robust = self._bound_layer(pairs, geo, av, d_min, human, dq, lam)
-        if not cfg.nominal_layer:
+        if not cfg.nominal_layer or layers == "bounds":
             return (robust,)
         return (*super()._index_layers(pairs, geo, av, d_min, human, dq, lam), robust)
 
@@ -1162,6 +1238,50 @@ def _worst_2DDdot(terms: _IndexTerms, ii: NDArray[np.intp], jj: NDArray[np.intp]
     return np.maximum(
         np.maximum(-2.0 * d_lo * dd_lo, -2.0 * d_lo * dd_hi),
         np.maximum(-2.0 * d_hi * dd_lo, -2.0 * d_hi * dd_hi),
+    )
+
+
+def _merge(nominal: SSAProblem, bounds: SSAProblem, src: NDArray[np.intp]) -> SSAProblem:
+    """One problem from plain SSA's (`nominal`, on the parts) and the bound layer's (`bounds`,
+    on pieces; `src` (pieces,) the part of each piece): rows stacked, the bound rows' human
+    column mapped to its part, phi the larger of the two per (robot capsule, part); `pairs`,
+    `avoid`, the box and the environment are the nominal problem's (the same box: same state).
+    """
+    if bounds.G.shape[0] == 0:
+        G, h, kind, auth, hz = nominal.G, nominal.h, nominal.kind, nominal.authority, nominal.hazard
+        rows = nominal.rows
+    else:
+        G = np.concatenate([nominal.G, bounds.G], axis=0)
+        h = np.concatenate([nominal.h, bounds.h])
+        kind = np.concatenate([nominal.kind, bounds.kind])
+        auth = np.concatenate([nominal.authority, bounds.authority])
+        hz = np.concatenate([nominal.hazard, bounds.hazard])
+        b_rows = bounds.rows.copy()
+        human_col = b_rows[:, 1] >= 0  # TABLE / FLOOR stay (none: extras off)
+        b_rows[human_col, 1] = src[b_rows[human_col, 1]]
+        rows = np.concatenate([nominal.rows, b_rows], axis=0)
+    phi = nominal.phi
+    if bounds.avoid.size and nominal.avoid.size:
+        where = np.full(max(int(nominal.avoid.max()), int(src.max())) + 1, -1, dtype=np.intp)
+        where[nominal.avoid] = np.arange(nominal.avoid.size)
+        col = where[src[bounds.avoid]]  # (pieces avoided,) columns of nominal.phi
+        ok = col >= 0
+        phi_t = nominal.phi.T.copy()
+        np.maximum.at(phi_t, col[ok], bounds.phi.T[ok])
+        phi = phi_t.T
+    return SSAProblem(
+        G,
+        h,
+        nominal.lo,
+        nominal.hi,
+        rows,
+        kind,
+        nominal.pairs,
+        nominal.avoid,
+        phi,
+        auth,
+        hz,
+        nominal.environment,
     )
 
 
