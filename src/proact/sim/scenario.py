@@ -145,9 +145,11 @@ class SafetyConfig(Config):
     # part's covering region within the protective distance (proact.control.ssa, "Unseen
     # speed": d_r = C + Z_r = 0.22 m from proact.control.separation, the worst approach capped
     # at the estimate's 2 m/s keypoint envelope). The paper's reading (RobustSSAConfig's
-    # defaults, unseen_speed "retreat") completed no Table I episode; this one completed 3 of 3
-    # tuning workers (population_seed 1000) 4-46 % slower than SSA, and 1 of 2 evaluation
-    # workers (+24 %; the other had 11 of 12 blocks at 130 s): usable, not yet within 10 %.
+    # defaults, unseen_speed "retreat") completed no Table I episode. nominal_centres: plain
+    # SSA's layer reads the planning centres as SSA does, the bound layer the safety balls;
+    # with both on the balls the centre layer pushed the container away from occluded-part
+    # balls during insertions (+35/+35/+72 % task time on tuning workers 0/1/2). Now 74.9 /
+    # 77.6 / 82.5 s against SSA's 79.1 / 80.0 / 82.9 s (Table I preset, proactive).
     robust_ssa: RobustSSAConfig = RobustSSAConfig(
         lam=0.05,
         nominal_layer=True,
@@ -156,6 +158,7 @@ class SafetyConfig(Config):
         exact_spin=True,
         unseen_speed="hold",
         hold_decrease=False,
+        nominal_centres=True,
     )
     stop_in_zone: StopInZoneConfig = StopInZoneConfig()
     iso_ssm: SSMConfig = SSMConfig()
