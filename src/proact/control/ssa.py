@@ -129,12 +129,13 @@ sqrt(d_r^2 + lambda v_h) (0.39 m at 2 m/s).
 Two views (`RobustSSAConfig.nominal_centres`, with `nominal_layer`). The estimate carries two
 centres per part (`proact.human.estimate`, "Two centres"): the planning centres, smooth and
 best, and the safety-ball centres, the tightest balls known to hold the truth, which may lie
-elsewhere (an occluded elbow is placed near its wrist with a 0.4 m bound). Without the option
-both layers read the safety balls, so plain SSA's layer, whose d_min = C + Z_d + Z_r already
-holds a design value of the sensing error Z_d, pushed the arm away from a ball centre 0.2 m
-from the container while the worker's (occluded) upper arm was 0.42 m away by its planning
-centre: the container left every insertion it was held for (measured on the Table I preset,
-tuning worker 0: 23 % of the episode spent with the worker waiting). With it each layer reads
+elsewhere, with a bound to match (0.4 m for a piece of the inserting worker's upper arm next
+to the container, measured). Without the option both layers read the safety balls, so plain
+SSA's layer, whose d_min = C + Z_d + Z_r already holds a design value of the sensing error Z_d,
+pushed the arm away from such a ball centre 0.2 m from the container while the planning centre
+was 0.42 m away: the container left insertions and the worker waited for it (Table I preset,
+tuning worker 0: the worker's "wait" phase 35 % of the episode, 16 % under SSA; task time
++35 %, tuning workers 0-2 +35/+35/+72 %; with the option -5/-3/-1 %). With it each layer reads
 what its margin is made for: plain SSA's layer the view plain SSA acts on (the planning
 centres; once the data are stale the safety balls inflated by their excess bound,
 `stale_inflated`, as for plain SSA), the bound layer the safety balls cut per end. The two
