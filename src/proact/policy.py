@@ -17,10 +17,22 @@ in the current state (wrong surface mid-surface, precedence not met, already don
 On top of f (the raw goal of one frame), `CollaborationPolicy.step` adds hysteresis: a frame
 counts only when the predicted class has probability >= `threshold`, and a goal is adopted only
 after `k` consecutive frames agree, so one noisy frame does not send the robot across the
-workspace. Anticipation (beyond the paper, off by default): when no group is in progress and
-no reach has been confirmed yet in this state, the next group is predicted from the state
-(one group left) or from the worker's habit (`HabitModel`, counts of group orders over earlier
-trials); above `anticipation_threshold` the robot pre-positions for it before the reach starts.
+workspace. Which probability is compared with `threshold` (`PolicyConfig.aggregate`,
+`CollaborationPolicy.step_proba`): "class", the paper's H = argmax over the intention classes
+and its probability; or "goal", the probability of each *goal*, the sum over the classes that f
+maps to it in this state (the three blocks of a surface all say DS_j in f1; "keep" gathers class
+0 and the blocks of the surface in progress), and the goal of the largest sum. The robot acts
+on the goal, so the goal's probability is the one that says how likely a turn is right: a reach
+the network still splits between two blocks of one surface already shows that surface. An
+alert is not pooled: it names one wrong reach ("reaching for b7"), so each alerting class keeps
+its own probability (pooled, the small probabilities spread over the other surfaces' blocks
+raised 16 alerts in 8 tuning episodes, against 2 unpooled and 4 under "class"). On a one-hot
+input (the oracle, the block in hand) the two rules are the same.
+
+Anticipation (beyond the paper, off by default): when no group is in progress and no reach has
+been confirmed yet in this state, the next group is predicted from the state (one group left)
+or from the worker's habit (`HabitModel`, counts of group orders over earlier trials); above
+`anticipation_threshold` the robot pre-positions for it before the reach starts.
 
 The state can also go back: a false insertion report that had completed a group is taken
 back (`proact.task.ProgressTracker.retract`). On the first frame after the state lost an
@@ -52,7 +64,7 @@ from pydantic import Field, SerializerFunctionWrapHandler, model_serializer
 from proact.config import Config
 from proact.errors import ConfigError
 from proact.memory import HabitModel, group_order
-from proact.task.graph import StateRef, TaskGraph
+from proact.task.graph import StateRef, TaskGraph, TaskState
 
 __all__ = [
     "KEEP",
@@ -143,6 +155,9 @@ class PolicyConfig(Config):
     # last wrist joint turns at <= 1.16 rad/s; with acceleration and settling a half turn takes
     # ~3.5 s (README, Table I), i.e. ~0.9 rad/s.
     turn_rate: float = Field(0.9, gt=0.0)
+    # Which probability the threshold sees (module docstring): "class", the argmax class's
+    # (the paper's H); "goal", the summed probability of the classes giving the same goal.
+    aggregate: Literal["class", "goal"] = "class"
     # Inputs of the proactive decider (class docstring); defaults: the shipped system.
     intention: Literal["predicted", "other"] = "predicted"
     held_block: bool = True
@@ -162,6 +177,7 @@ class PolicyConfig(Config):
 
 
 _DEFAULT_INPUTS: dict[str, object] = {
+    "aggregate": "class",  # added with the goal-marginal rule: a default dump stays as it was
     "intention": "predicted",
     "held_block": True,
     "turn_rate": 0.9,  # added with the worker memory: a default scenario's dump stays as it was
@@ -317,17 +333,50 @@ class CollaborationPolicy:
             self.habits.observe(order)
 
     # ------------------------------------------------------------------ filtered decisions
-    def step_proba(self, proba: ArrayLike, state: StateRef) -> PolicyStep:
-        """`step` from a class probability vector (n_classes,): H = argmax, p = max."""
+    def goal_probabilities(self, proba: ArrayLike, state: StateRef) -> list[tuple[Goal, float]]:
+        """The probability of each goal in `state`: [(goal, summed probability)], one entry per
+        display surface, one for "keep" and one per alerting class (module docstring: alerts
+        are not pooled), in order of the first class (index) giving it.
+
+        `proba` (n_classes,): class probabilities (0 other, i reaching block i); each class's
+        probability goes to f(class, state). A non-finite probability makes its goal's sum
+        NaN (`step_proba` counts no such frame, as the "class" rule never counts a NaN
+        maximum)."""
         p = np.asarray(proba, dtype=np.float64).reshape(-1)
+        st = self.graph.state(state)
+        mass: dict[tuple[object, ...], tuple[Goal, float]] = {}
+        for c, pc in enumerate(p):
+            goal = self.f(c, st)
+            key = ("alert", c) if isinstance(goal, Alert) else _key(goal)
+            held = mass.get(key)
+            mass[key] = (goal, float(pc) + (held[1] if held is not None else 0.0))
+        return list(mass.values())
+
+    def step_proba(self, proba: ArrayLike, state: StateRef) -> PolicyStep:
+        """`step` from a class probability vector (n_classes,).
+
+        `PolicyConfig.aggregate` "class": H = argmax, p = max (the paper's); "goal": the goal
+        of the largest summed probability (`goal_probabilities`; ties: the first class's)
+        with that sum."""
+        p = np.asarray(proba, dtype=np.float64).reshape(-1)
+        if self.config.aggregate == "goal":
+            if not np.all(np.isfinite(p)):  # a broken frame: nothing counts (as "class")
+                return self._step_goal(KEEP, float("nan"), self.graph.state(state))
+            goals = self.goal_probabilities(p, state)
+            best = max(range(len(goals)), key=lambda i: (goals[i][1], -i))
+            goal, mass = goals[best]
+            return self._step_goal(goal, mass, self.graph.state(state))
         h = int(np.argmax(p))
         return self.step(h, float(p[h]), state)
 
     def step(self, intention: int, probability: float, state: StateRef) -> PolicyStep:
         """One frame: predicted class `intention` with `probability`, task state `state`."""
-        cfg = self.config
         st = self.graph.state(state)
-        raw = self.f(intention, st)
+        return self._step_goal(self.f(intention, st), probability, st)
+
+    def _step_goal(self, raw: Goal, probability: float, st: TaskState) -> PolicyStep:
+        """One frame on the raw goal `raw` of this frame, believed with `probability`."""
+        cfg = self.config
         ok = bool(np.isfinite(probability)) and probability >= cfg.threshold
         cand = raw if ok else KEEP
         key = _key(cand)

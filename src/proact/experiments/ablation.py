@@ -132,6 +132,19 @@ TUNING_ROWS: tuple[RowSpec, ...] = (
     RowSpec("threshold_0.9", "shipped, threshold 0.9", "proactive", (("threshold", 0.9),)),
     RowSpec("k_1", "shipped, k = 1", "proactive", (("k", 1),)),
     RowSpec("k_4", "shipped, k = 4", "proactive", (("k", 4),)),
+    RowSpec("goal", "shipped, goal-marginal", "proactive", (("aggregate", "goal"),)),
+    *(
+        RowSpec(
+            f"goal_t{t}",
+            f"shipped, goal-marginal, threshold {t}",
+            "proactive",
+            (("aggregate", "goal"), ("threshold", t)),
+        )
+        for t in (0.5, 0.6, 0.8, 0.9)
+    ),
+    RowSpec(
+        "goal_k1", "shipped, goal-marginal, k = 1", "proactive", (("aggregate", "goal"), ("k", 1))
+    ),
     RowSpec(
         "paper_no_held",
         "paper f0/f1 only, no held-block override",
