@@ -21,12 +21,13 @@ from proact.human.population import POPULATION_SEEDS, sample_population
 from proact.sim import Scenario
 
 
-def _record(system: str, task: float) -> EpisodeRecord:
+def _record(system: str, task: float, wait: float = 0.0) -> EpisodeRecord:
     values: dict[str, Any] = {f.name: 0 for f in fields(EpisodeRecord)}
     values.update(
         system=system,
         controller="ssa",
         task_time=task,
+        worker_wait_time=wait,
         completed=bool(np.isfinite(task)),
         reaches=12,
         reaches_recognised=9,
@@ -35,7 +36,9 @@ def _record(system: str, task: float) -> EpisodeRecord:
     return EpisodeRecord(**values)
 
 
-def _results(times: dict[str, list[float]]) -> list[EpisodeResult[ablation.Unit]]:
+def _results(
+    times: dict[str, list[float]], waits: dict[str, float] | None = None
+) -> list[EpisodeResult[ablation.Unit]]:
     out = []
     for row, ts in times.items():
         system = ablation.row_spec(row).system
@@ -43,7 +46,7 @@ def _results(times: dict[str, list[float]]) -> list[EpisodeResult[ablation.Unit]
             out.append(
                 EpisodeResult(
                     ablation.Unit("evaluation", w, row),
-                    _record(system, t),
+                    _record(system, t, (waits or {}).get(row, 0.0)),
                     [t / 4] * 4,
                     [t / 12] * 12,
                     first_block_times=[t / 8] * 4,
@@ -58,8 +61,9 @@ def _key(job: Any) -> tuple[Any, ...]:
 
 
 def test_every_row_runs_the_same_worker_layout_seed_triples() -> None:
-    """Full design: 8 rows x 20 workers, the same triples in every row; each row's system and
-    policy switches as documented (the shipped policy is the scenario's, untouched)."""
+    """Full design: 9 rows x 20 workers, the same triples in every row; each row's system and
+    policy switches as documented (the shipped policy is the scenario's, untouched; the rows
+    before it decide on the argmax class, the shipped one on the goal's summed probability)."""
     jobs = ablation.jobs(ablation.STUDY.design.full)
     assert len(jobs) == len(ablation.ROWS) * 20
     by_row: dict[str, list[tuple[Any, ...]]] = {}
@@ -78,6 +82,10 @@ def test_every_row_runs_the_same_worker_layout_seed_triples() -> None:
     assert (hyst.threshold, hyst.k) == (shipped.threshold, shipped.k)
     assert not hyst.anticipate and not hyst.preposition
     assert pol["anticipation"].anticipate and not pol["anticipation"].preposition
+    assert pol["preposition"] == shipped.with_changes({"aggregate": "class"})
+    assert shipped.aggregate == "goal"
+    for r in ("paper", "hysteresis", "anticipation", "preposition"):
+        assert pol[r].aggregate == "class", r
     assert pol["no_network"] == shipped.with_changes({"intention": "other"})
     assert pol["no_held"] == shipped.with_changes({"held_block": False})
 
@@ -149,7 +157,8 @@ def test_population_option_and_rows_option_parse_and_refuse_bad_names() -> None:
 
 def test_analysis_gives_paired_reductions_and_the_network_share(tmp_path: Path) -> None:
     """Baseline 100 s, the shipped row 80 s, constant 'other' 90 s, oracle 75 s in every
-    unit: 20 % reduction (CI collapses on it), 20 s saved, network share (90-80)/(90-75)."""
+    unit: 20 % reduction (CI collapses on it), 20 s saved, network share (90-80)/(90-75);
+    waits 6 / 3 / 2 s (other / network / oracle): wait share (6-3)/(6-2)."""
     n = 6
     times = {r: [0.0] * n for r in ablation.DEFAULT_ROWS}
     for w in range(n):
@@ -159,15 +168,22 @@ def test_analysis_gives_paired_reductions_and_the_network_share(tmp_path: Path) 
             ("paper", 95.0),
             ("hysteresis", 92.0),
             ("anticipation", 85.0),
+            ("preposition", 83.0),
             ("proactive", 80.0),
             ("no_network", 90.0),
             ("no_held", 88.0),
             ("oracle", 75.0),
         ):
             times[r][w] = t * f
-    doc = ablation.analyse(_results(times), ablation.STUDY.design.full, tmp_path)
+    waits = {"no_network": 6.0, "proactive": 3.0, "oracle": 2.0}
+    doc = ablation.analyse(_results(times, waits), ablation.STUDY.design.full, tmp_path)
     rows = {r.row: r for r in doc["rows"]}
     pro = rows["proactive"]
+    assert pro.worker_wait_mean == pytest.approx(3.0) and rows["baseline"].worker_wait_mean == 0
+    wait_share = doc["network_share_wait"]
+    assert wait_share["value"] == pytest.approx(0.75) and wait_share["ci95_hi"] == pytest.approx(
+        0.75
+    )
     assert pro.reduction_vs_baseline == pytest.approx(0.2, abs=1e-12)
     assert pro.reduction_ci95_lo == pytest.approx(0.2) and pro.reduction_ci95_hi == pytest.approx(
         0.2
@@ -187,7 +203,7 @@ def test_analysis_gives_paired_reductions_and_the_network_share(tmp_path: Path) 
         assert (tmp_path / f).is_file()
     json.loads((tmp_path / "summary.json").read_text())
     md = (tmp_path / "summary.md").read_text()
-    assert "evaluation" in md and "network's share" in md and "0.67" in md
+    assert "evaluation" in md and "network's share" in md and "0.67" in md and "0.75" in md
 
 
 def test_incomplete_units_leave_the_paired_set_and_share_is_nan_without_oracle_gain(

@@ -4,12 +4,15 @@ Rows (`ROWS`; every row runs the same (worker, layout, episode seed) triples of 
 population, `proact.experiments.common.POPULATIONS`, so every comparison is paired):
 
 - `baseline`: the paper's baseline, the robot moves on the worker's commands;
-- `paper`: the paper's f0/f1 alone on the predicted intention (every frame's argmax acts at
-  once: threshold 0, k 1; no anticipation, no pre-positioning);
-- `hysteresis`: + the scenario's hysteresis (probability >= `threshold` for `k` frames);
+- `paper`: the paper's f0/f1 alone on the predicted intention (every frame's argmax class acts
+  at once: threshold 0, k 1; no anticipation, no pre-positioning);
+- `hysteresis`: + the scenario's hysteresis (the argmax class's probability >= `threshold`
+  for `k` frames);
 - `anticipation`: + anticipation of the last surface;
-- `proactive`: + pre-positioning between surfaces: the shipped proactive system (the
-  scenario's policy as it is);
+- `preposition`: + pre-positioning between surfaces (still on the argmax class);
+- `proactive`: + the goal-marginal decision (`PolicyConfig.aggregate = "goal"`: the threshold
+  sees the summed probability of the classes giving one goal): the shipped proactive system
+  (the scenario's policy as it is);
 - `no_network`: the shipped system with the intention network off: the policy is fed the
   constant class 0 ("other"); the block seen leaving the table and anticipation still act;
 - `no_held`: the shipped system without the held-block override (the network alone says
@@ -22,14 +25,17 @@ Extra rows for tuning checks (`TUNING_ROWS`, chosen with ``--rows``): the shippe
 another hysteresis threshold or k, anticipation without the held-block override, the paper's
 f0/f1 without the held-block override.
 
-Per row: episodes completed, mean task time (over the units every row completed), mean
+Per row: episodes completed, mean task time (over the units every row completed), the
+worker's mean waiting time (`worker_wait_time`: holding a block while the robot is not ready,
+the time an intention predictor can win back, much less noisy than the task time), mean
 surface time, both block times (`proact.sim.metrics`: between insertions, and the paper's
 per-block operation time = the first block of a surface), the paired whole-task reduction vs
 the baseline, 1 - mean(T_row) / mean(T_baseline), with a percentile bootstrap 95 % interval
-over units, the closed-loop reach recall and lead time, contacts. Then the network's share of
-what perfect intention buys over the constant "other",
+over units, the closed-loop reach recall and lead time, false alerts per episode, contacts. Then the
+network's share of what perfect intention buys over the constant "other",
 (T_other - T_network) / (T_other - T_perfect), with its bootstrap interval (undefined when
-the oracle is not faster than the constant "other": reported as NaN).
+the oracle is not faster than the constant "other": reported as NaN), and the same share of
+the worker's waiting time (W in place of T).
 
 The study reads the scenario (`Scenario.preset("table1")`): whatever object perception and
 intention model the scenario has, the rows use them.
@@ -103,20 +109,30 @@ class RowSpec:
 
 
 _NO_ANTICIPATION = (("anticipate", False), ("preposition", False))
+_CLASS = ("aggregate", "class")  # the paper's H = argmax class (the rows before the shipped one)
 
 ROWS: tuple[RowSpec, ...] = (
     RowSpec("baseline", "baseline (robot moves on command)", "baseline"),
     RowSpec(
-        "paper", "paper f0/f1 only", "proactive", (("threshold", 0.0), ("k", 1), *_NO_ANTICIPATION)
+        "paper",
+        "paper f0/f1 only",
+        "proactive",
+        (("threshold", 0.0), ("k", 1), *_NO_ANTICIPATION, _CLASS),
     ),
-    RowSpec("hysteresis", "+ hysteresis", "proactive", _NO_ANTICIPATION),
+    RowSpec("hysteresis", "+ hysteresis", "proactive", (*_NO_ANTICIPATION, _CLASS)),
     RowSpec(
         "anticipation",
         "+ anticipation (last surface)",
         "proactive",
-        (("anticipate", True), ("preposition", False)),
+        (("anticipate", True), ("preposition", False), _CLASS),
     ),
-    RowSpec("proactive", "+ pre-positioning (= shipped proactive)", "proactive"),
+    RowSpec(
+        "preposition",
+        "+ pre-positioning",
+        "proactive",
+        (("anticipate", True), ("preposition", True), _CLASS),
+    ),
+    RowSpec("proactive", "+ goal-marginal decision (= shipped proactive)", "proactive"),
     RowSpec(
         "no_network",
         "intention network off (constant 'other')",
@@ -234,6 +250,7 @@ class AblationRow:
     units: int  # units every row of the study completed (the paired set)
     task_time_mean: float  # over the paired units
     task_time_std: float
+    worker_wait_mean: float  # [s] the worker waiting for the robot, over the paired units
     surface_time_mean: float  # pooled over the paired units' surfaces
     block_time_first_mean: float  # the paper's per-block time: first block of a surface
     block_time_between_mean: float  # between insertions
@@ -248,6 +265,7 @@ class AblationRow:
     # proactive row, also in `no_network`, where the decider does not use it.
     reach_recall: float
     lead_time_mean: float  # [s] mean over episodes of the mean lead of recognised reaches
+    false_alerts_mean: float  # alerts raised with no wrong reach, per episode
     contacts_avoided: int
 
 
@@ -315,6 +333,7 @@ def analyse(results: list[EpisodeResult[Unit]], d: AblationDesign, out: Path) ->
                 units=len(units),
                 task_time_mean=tt.mean,
                 task_time_std=tt.std,
+                worker_wait_mean=_mean([r.record.worker_wait_time for r in sel]),
                 surface_time_mean=_mean([x for r in sel for x in r.surface_times]),
                 block_time_first_mean=_mean([x for r in sel for x in r.first_block_times]),
                 block_time_between_mean=_mean([x for r in sel for x in r.block_times]),
@@ -330,18 +349,27 @@ def analyse(results: list[EpisodeResult[Unit]], d: AblationDesign, out: Path) ->
                     if spec.system != "baseline"
                     else nan
                 ),
+                false_alerts_mean=_mean([float(r.record.alerts_false) for r in eps]),
                 contacts_avoided=sum(int(r.record.contacts_avoided) for r in eps),
             )
         )
     write_csv(out / "ablation.csv", rows)
     share: dict[str, Any] = {"value": nan, "ci95_lo": nan, "ci95_hi": nan, "units": 0}
+    wait_share: dict[str, Any] = dict(share)
     trio = ["no_network", "proactive", "oracle"]
     if all(r in table for r in trio):
         keys, arr = _paired(table, trio)
         share = {**paired_bootstrap(network_share, arr, rng), "units": len(keys)}
+        waits = np.array(
+            [[table[r][k].record.worker_wait_time for r in trio] for k in keys], dtype=np.float64
+        ).reshape(len(keys), 3)
+        wait_share = {**paired_bootstrap(network_share, waits, rng), "units": len(keys)}
         if len(keys):
             share["t_other"], share["t_network"], share["t_perfect"] = (
                 float(arr[:, j].mean()) for j in range(3)
+            )
+            wait_share["w_other"], wait_share["w_network"], wait_share["w_perfect"] = (
+                float(waits[:, j].mean()) for j in range(3)
             )
     pop = POPULATIONS[d.population]
     doc = study_doc(
@@ -351,6 +379,7 @@ def analyse(results: list[EpisodeResult[Unit]], d: AblationDesign, out: Path) ->
         workers=d.workers,
         rows=rows,
         network_share=share,
+        network_share_wait=wait_share,
         paired_units=units,
         episodes=len(results),
         contacts_avoided=sum(int(r.record.contacts_avoided) for r in results),
@@ -380,6 +409,7 @@ def _markdown(doc: dict[str, Any]) -> str:
         "row",
         "done",
         "task [s]",
+        "wait [s]",
         "surface [s]",
         "block first [s]",
         "block between [s]",
@@ -387,6 +417,7 @@ def _markdown(doc: dict[str, Any]) -> str:
         "saved [s]",
         "reach recall",
         "lead [s]",
+        "false alerts",
     ]
     body = []
     r: AblationRow
@@ -396,6 +427,7 @@ def _markdown(doc: dict[str, Any]) -> str:
                 r.label,
                 f"{r.completed}/{r.episodes}",
                 f"{fmt(r.task_time_mean)} ± {fmt(r.task_time_std)}",
+                r.worker_wait_mean,
                 r.surface_time_mean,
                 r.block_time_first_mean,
                 r.block_time_between_mean,
@@ -404,6 +436,7 @@ def _markdown(doc: dict[str, Any]) -> str:
                 f"{fmt(r.saved_vs_baseline)} [{fmt(r.saved_ci95_lo)}, {fmt(r.saved_ci95_hi)}]",
                 r.reach_recall,
                 r.lead_time_mean,
+                r.false_alerts_mean,
             ]
         )
     lines.append(markdown_table(header, body))
@@ -414,6 +447,11 @@ def _markdown(doc: dict[str, Any]) -> str:
         "(T_other - T_network) / (T_other - T_perfect): "
         f"{fmt(s['value'])} (bootstrap 95 % CI [{fmt(s['ci95_lo'])}, {fmt(s['ci95_hi'])}], "
         f"{s['units']} workers)",
+        "",
+        "the same share of the worker's waiting time, (W_other - W_network) / (W_other - "
+        f"W_perfect): {fmt(doc['network_share_wait']['value'])} (bootstrap 95 % CI "
+        f"[{fmt(doc['network_share_wait']['ci95_lo'])}, "
+        f"{fmt(doc['network_share_wait']['ci95_hi'])}])",
         "",
         f"contacts with avoided parts (all episodes): {doc['contacts_avoided']}",
     ]
