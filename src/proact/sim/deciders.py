@@ -10,7 +10,8 @@ oracle differs from the proactive system only in what its intention stage delive
 - `BaselineDecider` (the paper's baseline): the robot only moves when the worker commands a
   surface (a `command` event); it never predicts.
 - `ProactiveDecider` (ours): the collaboration policy (`proact.policy.CollaborationPolicy`,
-  the paper's f0/f1 with hysteresis) on the predicted intention and the tracked task state;
+  the paper's f0/f1 with hysteresis; the shipped scenario thresholds each goal's summed
+  probability, `PolicyConfig.aggregate`) on the predicted intention and the tracked task state;
   it steps the policy once per new intention frame. Once a block is seen leaving the table
   (`proact.perception.HeldBlockTracker`) and until it is inserted, the policy is fed that
   block as the intention: the block in hand says more than the wrist's motion while carrying it.
