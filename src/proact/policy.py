@@ -19,15 +19,15 @@ counts only when the predicted class has probability >= `threshold`, and a goal 
 after `k` consecutive frames agree, so one noisy frame does not send the robot across the
 workspace. Which probability is compared with `threshold` (`PolicyConfig.aggregate`,
 `CollaborationPolicy.step_proba`): "class", the paper's H = argmax over the intention classes
-and its probability; or "goal", the probability of each *goal*, the sum over the classes that f
-maps to it in this state (the three blocks of a surface all say DS_j in f1; "keep" gathers class
-0 and the blocks of the surface in progress), and the goal of the largest sum. The robot acts
-on the goal, so the goal's probability is the one that says how likely a turn is right: a reach
-the network still splits between two blocks of one surface already shows that surface. An
-alert is not pooled: it names one wrong reach ("reaching for b7"), so each alerting class keeps
-its own probability (pooled, the small probabilities spread over the other surfaces' blocks
-raised 16 alerts in 8 tuning episodes, against 2 unpooled and 4 under "class"). On a one-hot
-input (the oracle, the block in hand) the two rules are the same.
+and its probability; or "goal" (the default), the probability of each *goal*, the sum over the
+classes that f maps to it in this state (the three blocks of a surface all say DS_j in f1;
+"keep" gathers class 0 and the blocks of the surface in progress), and the goal of the largest
+sum. The robot acts on the goal, so the goal's probability is the one that says how likely a
+turn is right: a reach the network still splits between two blocks of one surface already shows
+that surface. An alert is not pooled: it names one wrong reach ("reaching for b7"), so each
+alerting class keeps its own probability (pooled, the small probabilities spread over the other
+surfaces' blocks raised 16 alerts in 8 tuning episodes, against 2 unpooled and 4 under
+"class"). On a one-hot input (the oracle, the block in hand) the two rules are the same.
 
 Anticipation (beyond the paper, off by default): when no group is in progress and no reach has
 been confirmed yet in this state, the next group is predicted from the state (one group left)
@@ -126,9 +126,10 @@ class PolicyConfig(Config):
     """Hysteresis and anticipation settings of `CollaborationPolicy`, and which inputs the
     proactive decider feeds it (`proact.sim.deciders.ProactiveDecider`).
 
-    The paper's f0/f1 alone is ``threshold=0, k=1, anticipate=False, preposition=False``
-    (every frame's argmax acts at once). The two input switches exist for the ablation study
-    (`proact.experiments.ablation`); their defaults are the shipped system:
+    The paper's f0/f1 alone is ``threshold=0, k=1, anticipate=False, preposition=False,
+    aggregate="class"`` (every frame's argmax class acts at once). The two input switches
+    exist for the ablation study (`proact.experiments.ablation`); their defaults are the
+    shipped system:
 
     - `intention`: "predicted" feeds the intention stage's probabilities; "other" feeds the
       constant class 0 ("other": the intention network switched off, the policy then acts
@@ -157,7 +158,10 @@ class PolicyConfig(Config):
     turn_rate: float = Field(0.9, gt=0.0)
     # Which probability the threshold sees (module docstring): "class", the argmax class's
     # (the paper's H); "goal", the summed probability of the classes giving the same goal.
-    aggregate: Literal["class", "goal"] = "class"
+    # "goal" chosen on tuning workers 0-7 (`proact study ablation --population tuning --rows
+    # no_network,proactive,goal,oracle`): the worker's wait for the robot 8.46 -> 6.74 s per
+    # episode (constant "other" 8.97, oracle 5.62); thresholds 0.5 / 0.6 were no better.
+    aggregate: Literal["class", "goal"] = "goal"
     # Inputs of the proactive decider (class docstring); defaults: the shipped system.
     intention: Literal["predicted", "other"] = "predicted"
     held_block: bool = True
@@ -177,7 +181,9 @@ class PolicyConfig(Config):
 
 
 _DEFAULT_INPUTS: dict[str, object] = {
-    "aggregate": "class",  # added with the goal-marginal rule: a default dump stays as it was
+    # added with the goal-marginal rule: a default scenario's dump stays as it was (its
+    # episodes' behaviour does change: tests/data/identity's proactive cases)
+    "aggregate": "goal",
     "intention": "predicted",
     "held_block": True,
     "turn_rate": 0.9,  # added with the worker memory: a default scenario's dump stays as it was

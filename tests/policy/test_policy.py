@@ -135,7 +135,7 @@ def test_alert_needs_k_frames_and_clears_after_k_ok_frames() -> None:
 def test_step_proba_takes_the_argmax() -> None:
     """A probability vector gives H = argmax, p = max."""
     g = container_task()
-    pol = CollaborationPolicy(g, PolicyConfig(threshold=0.5, k=1))
+    pol = CollaborationPolicy(g, PolicyConfig(threshold=0.5, k=1, aggregate="class"))
     proba = np.full(13, 0.02)
     proba[10] = 0.76
     assert pol.step_proba(proba, g.initial).target == DisplaySurface(4)

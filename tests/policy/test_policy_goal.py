@@ -28,7 +28,7 @@ def test_a_reach_split_over_one_surface_shows_that_surface() -> None:
     shows DS_2 (0.75 >= 0.7) on the k-th frame."""
     g = container_task()
     p = _proba(b4=0.4, b5=0.35)
-    cls = CollaborationPolicy(g, PolicyConfig(threshold=0.7, k=2))
+    cls = CollaborationPolicy(g, PolicyConfig(threshold=0.7, k=2, aggregate="class"))
     goal = CollaborationPolicy(g, PolicyConfig(threshold=0.7, k=2, aggregate="goal"))
     assert [cls.step_proba(p, g.initial).changed for _ in range(3)] == [False] * 3
     out = [goal.step_proba(p, g.initial) for _ in range(3)]
@@ -124,10 +124,22 @@ def test_goal_rule_matches_the_written_out_table(
 def test_one_hot_inputs_act_the_same_under_both_rules(classes: list[int], k: int) -> None:
     """On one-hot frames (the oracle, the block in hand) "goal" and "class" give the same steps."""
     g = container_task()
-    a = CollaborationPolicy(g, PolicyConfig(threshold=0.7, k=k))
+    a = CollaborationPolicy(g, PolicyConfig(threshold=0.7, k=k, aggregate="class"))
     b = CollaborationPolicy(g, PolicyConfig(threshold=0.7, k=k, aggregate="goal"))
     for c in classes:
         p = np.eye(13)[c]
         da, db = a.step_proba(p, g.initial), b.step_proba(p, g.initial)
         assert (da.target, da.changed) == (db.target, db.changed)
         assert (da.alert is None) == (db.alert is None)
+
+
+def test_goal_is_the_default_and_class_is_dumped_and_read_back() -> None:
+    """The default config decides on the goal and keeps "aggregate" out of its dump (so a
+    default scenario's meta stays as before the option); "class" is written and read back."""
+    assert PolicyConfig().aggregate == "goal"
+    assert "aggregate" not in PolicyConfig().model_dump()
+    cls = PolicyConfig(aggregate="class")
+    assert cls.model_dump()["aggregate"] == "class"
+    assert PolicyConfig.model_validate(cls.model_dump()) == cls
+    with pytest.raises(ValueError, match="aggregate"):
+        PolicyConfig.model_validate({"aggregate": "sum"})

@@ -322,9 +322,9 @@ class Scenario(Config):
     # surfaces without habit data; e.g. surface 3 done: to the opposite surface 1, a quarter
     # turn from 2 and 4). First measured on evaluation workers 0-9 (76.5 -> 72.2 s); re-checked
     # on the tuning population (worker seed 1000): 79.1 -> 75.6 -> 70.3 s, faster for 3 of 3.
-    # The goal-marginal decision (aggregate "goal", `proact.policy`), chosen on tuning workers
-    # 0-7: the worker's wait for the robot 8.46 -> 6.74 s (constant "other" 8.97, oracle 5.62).
-    policy: PolicyConfig = PolicyConfig(anticipate=True, preposition=True, aggregate="goal")
+    # The decision on the goal's summed probability (`PolicyConfig.aggregate`) is the policy's
+    # default.
+    policy: PolicyConfig = PolicyConfig(anticipate=True, preposition=True)
     rates: RatesConfig = RatesConfig()
     blocks: list[int] = Field(default_factory=lambda: list(range(1, 13)))
     time_limit: float = Field(300.0, gt=0)  # [s] simulated; the episode stops 'incomplete'
