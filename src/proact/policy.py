@@ -158,9 +158,11 @@ class PolicyConfig(Config):
     turn_rate: float = Field(0.9, gt=0.0)
     # Which probability the threshold sees (module docstring): "class", the argmax class's
     # (the paper's H); "goal", the summed probability of the classes giving the same goal.
-    # "goal" chosen on tuning workers 0-7 (`proact study ablation --population tuning --rows
-    # no_network,proactive,goal,oracle`): the worker's wait for the robot 8.46 -> 6.74 s per
-    # episode (constant "other" 8.97, oracle 5.62); thresholds 0.5 / 0.6 were no better.
+    # "goal" chosen on tuning workers 0-7 (the triples of `proact study ablation --population
+    # tuning --workers 8 --rows no_network,preposition,proactive,oracle`): the worker's wait
+    # for the robot 8.46 -> 6.74 s per episode (constant "other" 8.97, oracle 5.62); the turn
+    # for a new surface came 1.01 -> 0.75 s after the reach start; thresholds 0.5 / 0.6 on the
+    # goal's probability were no better (more goal changes).
     aggregate: Literal["class", "goal"] = "goal"
     # Inputs of the proactive decider (class docstring); defaults: the shipped system.
     intention: Literal["predicted", "other"] = "predicted"

@@ -22,8 +22,8 @@ population, `proact.experiments.common.POPULATIONS`, so every comparison is pair
 
 Every proactive row keeps the rest of the scenario (the block in hand, unless `no_held`).
 Extra rows for tuning checks (`TUNING_ROWS`, chosen with ``--rows``): the shipped system with
-another hysteresis threshold or k, anticipation without the held-block override, the paper's
-f0/f1 without the held-block override.
+another hysteresis threshold (on the goal's summed probability) or k, and the paper's f0/f1
+without the held-block override.
 
 Per row: episodes completed, mean task time (over the units every row completed), the
 worker's mean waiting time (`worker_wait_time`: holding a block while the robot is not ready,
@@ -144,28 +144,17 @@ ROWS: tuple[RowSpec, ...] = (
 )
 
 TUNING_ROWS: tuple[RowSpec, ...] = (
-    RowSpec("threshold_0.5", "shipped, threshold 0.5", "proactive", (("threshold", 0.5),)),
-    RowSpec("threshold_0.9", "shipped, threshold 0.9", "proactive", (("threshold", 0.9),)),
-    RowSpec("k_1", "shipped, k = 1", "proactive", (("k", 1),)),
-    RowSpec("k_4", "shipped, k = 4", "proactive", (("k", 4),)),
-    RowSpec("goal", "shipped, goal-marginal", "proactive", (("aggregate", "goal"),)),
     *(
-        RowSpec(
-            f"goal_t{t}",
-            f"shipped, goal-marginal, threshold {t}",
-            "proactive",
-            (("aggregate", "goal"), ("threshold", t)),
-        )
+        RowSpec(f"threshold_{t}", f"shipped, threshold {t}", "proactive", (("threshold", t),))
         for t in (0.5, 0.6, 0.8, 0.9)
     ),
-    RowSpec(
-        "goal_k1", "shipped, goal-marginal, k = 1", "proactive", (("aggregate", "goal"), ("k", 1))
-    ),
+    RowSpec("k_1", "shipped, k = 1", "proactive", (("k", 1),)),
+    RowSpec("k_4", "shipped, k = 4", "proactive", (("k", 4),)),
     RowSpec(
         "paper_no_held",
         "paper f0/f1 only, no held-block override",
         "proactive",
-        (("threshold", 0.0), ("k", 1), *_NO_ANTICIPATION, ("held_block", False)),
+        (("threshold", 0.0), ("k", 1), *_NO_ANTICIPATION, ("held_block", False), _CLASS),
     ),
 )
 
