@@ -325,6 +325,8 @@ class Scenario(Config):
     # surfaces without habit data; e.g. surface 3 done: to the opposite surface 1, a quarter
     # turn from 2 and 4). First measured on evaluation workers 0-9 (76.5 -> 72.2 s); re-checked
     # on the tuning population (worker seed 1000): 79.1 -> 75.6 -> 70.3 s, faster for 3 of 3.
+    # The decision on the goal's summed probability (`PolicyConfig.aggregate`) is the policy's
+    # default.
     policy: PolicyConfig = PolicyConfig(anticipate=True, preposition=True)
     rates: RatesConfig = RatesConfig()
     blocks: list[int] = Field(default_factory=lambda: list(range(1, 13)))
