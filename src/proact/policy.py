@@ -171,7 +171,8 @@ class PolicyConfig(Config):
     @model_serializer(mode="wrap")
     def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
         """The dump, without the decider's input switches (and `turn_rate`) while they are
-        the defaults: an
+        the defaults (`aggregate` is always written: its default changed the shipped
+        behaviour, so a run's meta must say which rule it ran): an
         episode's meta holds its scenario's dump (fingerprinted bit for bit in
         tests/data/identity), so a default scenario's meta stays what it was before the
         switches existed; a set switch is written (and read back by `with_changes`)."""
@@ -183,9 +184,6 @@ class PolicyConfig(Config):
 
 
 _DEFAULT_INPUTS: dict[str, object] = {
-    # added with the goal-marginal rule: a default scenario's dump stays as it was (its
-    # episodes' behaviour does change: tests/data/identity's proactive cases)
-    "aggregate": "goal",
     "intention": "predicted",
     "held_block": True,
     "turn_rate": 0.9,  # added with the worker memory: a default scenario's dump stays as it was

@@ -133,11 +133,11 @@ def test_one_hot_inputs_act_the_same_under_both_rules(classes: list[int], k: int
         assert (da.alert is None) == (db.alert is None)
 
 
-def test_goal_is_the_default_and_class_is_dumped_and_read_back() -> None:
-    """The default config decides on the goal and keeps "aggregate" out of its dump (so a
-    default scenario's meta stays as before the option); "class" is written and read back."""
+def test_goal_is_the_default_and_both_are_dumped_and_read_back() -> None:
+    """The default config decides on the goal and writes "aggregate" into its dump (the
+    default changed behaviour: a run's meta says which rule it ran); "class" is read back."""
     assert PolicyConfig().aggregate == "goal"
-    assert "aggregate" not in PolicyConfig().model_dump()
+    assert PolicyConfig().model_dump()["aggregate"] == "goal"
     cls = PolicyConfig(aggregate="class")
     assert cls.model_dump()["aggregate"] == "class"
     assert PolicyConfig.model_validate(cls.model_dump()) == cls
