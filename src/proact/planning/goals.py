@@ -45,6 +45,7 @@ the worker.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Literal
 
@@ -56,15 +57,34 @@ from proact.config import Config
 from proact.container import N_SURFACES, ContainerModel
 from proact.environment import DEFAULT_ENVIRONMENT, EnvironmentConfig, environment_clearance
 from proact.geometry import Capsules
+from proact.human.body import BodyModel
 from proact.human.estimate import HumanEstimate
+from proact.human.motion import BodyDims
 from proact.human.safety_spec import SafetySpec
-from proact.layout import NOMINAL_HIP_HEIGHT, NOMINAL_SHOULDER_HEIGHT, STAND_X, STAND_Y
+from proact.layout import (
+    BLOCK_HEIGHT,
+    BLOCK_OFFSETS,
+    NOMINAL_HIP_HEIGHT,
+    NOMINAL_SHOULDER_HEIGHT,
+    SLOT_X,
+    SLOT_Y,
+    STAND_X,
+    STAND_Y,
+)
 from proact.planning.cfs import avoided_obstacles
 from proact.robot.distance import pair_distances
 from proact.robot.ik import solve_ik
 from proact.robot.model import Robot
 
-__all__ = ["GoalConfig", "GoalSolver", "JointGoal", "StanceTracker", "WorkerAnchor"]
+__all__ = [
+    "GoalConfig",
+    "GoalSolver",
+    "JointGoal",
+    "StanceTracker",
+    "WorkerAnchor",
+    "flexion_to_reach",
+    "head_sweep",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -77,6 +97,12 @@ _KINOVA_HOME = (
     0.9599,
     1.5708,
 )  # [rad] 0,15,180,-130,0,55,90 deg
+
+_NOMINAL_TRUNK = BodyDims.from_stature(1.75, 0.95).trunk  # [m] the nominal worker's
+
+# [m] world (3,) each: the farthest block of each cluster slot from the worker (the layout's
+# slots, `proact.layout`): where a worker bends deepest to grasp.
+_SLOT_TARGETS = tuple((SLOT_X + float(BLOCK_OFFSETS[:, 0].min()), y, BLOCK_HEIGHT) for y in SLOT_Y)
 
 
 class GoalConfig(Config):
@@ -115,22 +141,44 @@ class GoalConfig(Config):
     # farther away by one more `backoff_step` (kept for the episode).
     conflict_window: float = Field(2.0, gt=0.0, le=30.0)
     conflict_fraction: float = Field(0.15, gt=0.0, le=1.0)
+    # Where the head WILL be (`head_sweep`): a worker bends over the table to grasp blocks at
+    # `sweep_targets` [m] (world), faster than a still robot can back away. Goals keep the
+    # robot d_min(head) + `clearance_margin` from the whole sweep (the trunk flexing from
+    # upright to as far as the reach needs, at most `sweep_max_flexion` [rad], the head
+    # turned `sweep_nose_angle` [rad] forward of the trunk axis: looking down, the head
+    # radius grown by `sweep_margin` [m] for twist, hip shift and sway). When no presentation
+    # within `max_backoff` clears the sweep, the goal is chosen as without it (a worker who
+    # can only reach the table with the head where the container must be).
+    head_sweep: bool = True
+    sweep_targets: tuple[tuple[float, float, float], ...] = _SLOT_TARGETS
+    sweep_max_flexion: float = Field(0.9, ge=0.0, le=1.5)
+    sweep_nose_angle: float = Field(0.8, ge=0.0, le=1.6)
+    sweep_margin: float = Field(0.03, ge=0.0, le=0.5)
+    sweep_samples: int = Field(6, ge=2, le=50)
 
 
 @dataclass(frozen=True)
 class WorkerAnchor:
-    """Where the worker stands: mid-hip (3,), shoulder height [m], chest (3,) [m]."""
+    """Where the worker stands: mid-hip (3,), shoulder height [m], chest (3,) [m], and the
+    trunk length [m] (mid-hip to neck: the body's scale, `head_sweep`)."""
 
     hip: FloatArray
     shoulder_height: float
     chest: FloatArray
     nominal: bool  # True when no estimate was usable
+    trunk: float = _NOMINAL_TRUNK
 
     @classmethod
     def from_estimate(cls, human: HumanEstimate | None, config: GoalConfig) -> WorkerAnchor:
         """From the torso and upper-arm capsules of `human`; nominal when they are missing."""
         hip = np.asarray(config.nominal_hip, dtype=np.float64)
-        nominal = cls(hip, config.nominal_shoulder_height, hip + np.array([0.0, 0.0, 0.3]), True)
+        nominal = cls(
+            hip,
+            config.nominal_shoulder_height,
+            hip + np.array([0.0, 0.0, 0.3]),
+            True,
+            _NOMINAL_TRUNK,
+        )
         if human is None or not human.valid or human.capsules.names is None:
             return nominal
         names = human.capsules.names
@@ -142,7 +190,8 @@ class WorkerAnchor:
             human.capsules.a[names.index(p)] for p in ("r_upper_arm", "l_upper_arm") if p in names
         ]
         sh = float(np.mean([s[2] for s in shoulders])) if shoulders else float(neck[2] - 0.02)
-        return cls(mid_hip.copy(), sh, neck + 0.3 * (mid_hip - neck), False)
+        trunk = float(np.linalg.norm(neck - mid_hip))
+        return cls(mid_hip.copy(), sh, neck + 0.3 * (mid_hip - neck), False, trunk)
 
     def key(self, bin_size: float) -> tuple[int, int, int]:
         """The cache bin of this stance."""
@@ -179,7 +228,7 @@ class StanceTracker:
         self.track_lateral = track_lateral
         self.period = period
         self._n = max(1, round(window / period))
-        self._samples: list[tuple[FloatArray, float, FloatArray]] = []
+        self._samples: list[tuple[FloatArray, float, FloatArray, float]] = []
         self._last_t = -np.inf
 
     def update(self, t: float, human: HumanEstimate | None) -> None:
@@ -190,7 +239,7 @@ class StanceTracker:
         if a.nominal:
             return
         self._last_t = t
-        self._samples.append((a.hip, a.shoulder_height, a.chest))
+        self._samples.append((a.hip, a.shoulder_height, a.chest, a.trunk))
         if len(self._samples) > self._n:
             del self._samples[0]
 
@@ -201,10 +250,11 @@ class StanceTracker:
         hip = np.median(np.stack([s[0] for s in self._samples]), axis=0)
         chest = np.median(np.stack([s[2] for s in self._samples]), axis=0)
         height = float(np.median([s[1] for s in self._samples]))
+        trunk = float(np.median([s[3] for s in self._samples]))
         if not self.track_lateral:
             y = float(self.config.nominal_hip[1])
             hip[1], chest[1] = y, y
-        return WorkerAnchor(hip, height, chest, False)
+        return WorkerAnchor(hip, height, chest, False, trunk)
 
 
 @dataclass(frozen=True)
@@ -225,6 +275,94 @@ class JointGoal:
     success: bool
     reason: str = ""
     backoff: float = 0.0  # [m] how far the pose was moved back toward the robot
+
+
+def flexion_to_reach(
+    forward: float, lateral: float, height: float, shoulder: float, reach: float
+) -> float:
+    """The least trunk flexion [rad] >= 0 that brings a target within `reach` [m] of the shoulder.
+
+    The trunk pivots about the mid-hip in the sagittal plane; the shoulder lies `shoulder` [m]
+    from the pivot along the trunk axis, which makes the angle f with the vertical. The target
+    is `forward` [m] ahead (>= 0), `lateral` [m] to the side and `height` [m] above the pivot.
+    With D, y, h those three, |target - shoulder(f)|^2 = (D - s sin f)^2 + y^2 + (h - s cos f)^2,
+    so the reach condition is D sin f + h cos f >= c = (D^2 + y^2 + h^2 + s^2 - R^2) / (2 s),
+    i.e. rho sin(f + phi) >= c with rho = hypot(D, h), phi = atan2(h, D): f = asin(c / rho) - phi
+    (0 when upright already reaches). When no flexion reaches (c > rho, or the target farther
+    to the side than the reach), the flexion of closest approach, pi/2 - phi, is returned.
+    """
+    if shoulder <= 0.0 or reach <= 0.0 or forward < 0.0:
+        raise ValueError(
+            f"flexion_to_reach: need shoulder > 0, reach > 0, forward >= 0; got "
+            f"{shoulder}, {reach}, {forward}"
+        )
+    rho = float(np.hypot(forward, height))
+    phi = float(np.arctan2(height, forward))
+    closest = max(0.5 * np.pi - phi, 0.0)
+    if rho < 1e-12:
+        return 0.0
+    c = (forward**2 + lateral**2 + height**2 + shoulder**2 - reach**2) / (2.0 * shoulder)
+    if c > rho:
+        return float(closest)
+    return float(min(max(np.arcsin(c / rho) - phi, 0.0), closest))
+
+
+def head_sweep(
+    hip: ArrayLike,
+    trunk: float,
+    targets: ArrayLike,
+    *,
+    forward: ArrayLike | None = None,
+    max_flexion: float = 0.9,
+    nose_angle: float = 0.8,
+    samples: int = 6,
+    radius: float = BodyModel().head_radius,
+    axis_start: float = BodyModel().head_axis_start,
+) -> Capsules:
+    """Where the head passes while the worker bends to grasp at each of `targets` (world frame).
+
+    `hip` (3,) [m] the mid-hip (the pivot), `trunk` [m] mid-hip to neck, `targets` (k, 3) [m],
+    `forward` (2,) the worker's horizontal forward direction (default: toward the robot base,
+    the world origin). The body's other lengths follow from `trunk` by the anthropometric
+    ratios of `proact.human.motion.BodyDims` (stature = trunk / 0.290): shoulder 0.96 trunk up
+    the trunk axis, arm reach 0.332 stature, neck to nose 0.115 stature. For each target the
+    trunk flexes forward from upright to `flexion_to_reach` (at most `max_flexion` [rad]), the
+    head turned `nose_angle` [rad] forward of the trunk axis (looking down at the table).
+    Returns (k * samples,) head capsules, as `proact.human.body.BodyModel` builds the head
+    (axis from `axis_start` of the way neck -> nose to the nose, `radius` [m]), at `samples`
+    flexions evenly spaced over each sweep.
+    """
+    hip3 = np.asarray(hip, dtype=np.float64).reshape(3)
+    tg = np.asarray(targets, dtype=np.float64).reshape(-1, 3)
+    if not (np.isfinite(hip3).all() and np.isfinite(tg).all() and np.isfinite(trunk)):
+        raise ValueError("head_sweep: hip, trunk and targets must be finite")
+    if trunk <= 0.0 or samples < 2:
+        raise ValueError(f"head_sweep: need trunk > 0 and samples >= 2; got {trunk}, {samples}")
+    fw = -hip3[:2] if forward is None else np.asarray(forward, dtype=np.float64).reshape(2)
+    nrm = float(np.linalg.norm(fw))
+    fw = np.array([-1.0, 0.0]) if nrm < 1e-9 else fw / nrm
+    fwd = np.array([fw[0], fw[1], 0.0])
+    side = np.array([fw[1], -fw[0], 0.0])
+    up = np.array([0.0, 0.0, 1.0])
+    dims = BodyDims.from_stature(trunk / 0.290, 0.0)
+    shoulder = 0.96 * trunk
+    a_list, b_list = [], []
+    for t in tg:
+        rel = t - hip3
+        flex = flexion_to_reach(
+            max(float(rel @ fwd), 0.0), float(rel @ side), float(rel[2]), shoulder, dims.reach
+        )
+        for f in np.linspace(0.0, min(flex, max_flexion), samples):
+            axis = np.cos(f) * up + np.sin(f) * fwd  # hip -> neck
+            ahead = np.cos(f) * fwd - np.sin(f) * up  # the trunk's forward
+            neck = hip3 + trunk * axis
+            nose = neck + dims.neck_nose * (np.cos(nose_angle) * axis + np.sin(nose_angle) * ahead)
+            a_list.append(neck + axis_start * (nose - neck))
+            b_list.append(nose)
+    n = len(a_list)
+    if n == 0:
+        return Capsules.empty()
+    return Capsules(np.stack(a_list), np.stack(b_list), np.full(n, radius), ("head",) * n)
 
 
 def _wrapped_distance(robot: Robot, q: FloatArray, q_ref: FloatArray) -> float:
@@ -329,12 +467,37 @@ class GoalSolver:
         return float(np.min(pd.dist - d_min[None, :]))
 
     # ---------------------------------------------------------------- goals
+    def head_sweep(self, anchor: WorkerAnchor) -> Capsules:
+        """The predicted head sweep (`head_sweep`) of the worker standing at `anchor`, the head
+        radius grown by `GoalConfig.sweep_margin`; empty when `GoalConfig.head_sweep` is off."""
+        cfg = self.config
+        if not cfg.head_sweep or not cfg.sweep_targets:
+            return Capsules.empty()
+        return head_sweep(
+            anchor.hip,
+            anchor.trunk,
+            np.asarray(cfg.sweep_targets, dtype=np.float64),
+            max_flexion=cfg.sweep_max_flexion,
+            nose_angle=cfg.sweep_nose_angle,
+            samples=cfg.sweep_samples,
+            radius=BodyModel().head_radius + cfg.sweep_margin,
+        )
+
+    def sweep_clearance(self, q: ArrayLike, sweep: Capsules) -> float:
+        """min of d - d_min(head) [m] over robot capsules x the `sweep` capsules at q; +inf
+        for an empty sweep."""
+        if len(sweep) == 0:
+            return float("inf")
+        pd = pair_distances(self.robot, q, sweep)
+        return float(np.min(pd.dist)) - self.spec.d_min("head")
+
     def _solve(
         self,
         T_world_container: FloatArray,
         seeds: list[FloatArray],
         q_current: FloatArray,
         human: HumanEstimate | None,
+        sweep: Capsules | None = None,
     ) -> tuple[FloatArray, bool, float, str]:
         T_ee = self.ee_pose(T_world_container)
         best: tuple[float, FloatArray, float] | None = None
@@ -347,6 +510,11 @@ class GoalSolver:
             clr = self.clearance(ik.q, human)
             if clr < self.config.clearance_margin:
                 continue
+            if (
+                sweep is not None
+                and self.sweep_clearance(ik.q, sweep) < self.config.clearance_margin
+            ):
+                continue  # where the head will be when the worker bends to the table
             env = self.environment
             if env is not None and environment_clearance(self.robot, ik.q, env) < 0.0:
                 continue  # a link or the container below the table top + clearance
@@ -401,21 +569,37 @@ class GoalSolver:
         seeds.append(self._seed)
         n_steps = int(np.floor((cfg.max_backoff - min_backoff) / cfg.backoff_step + 1e-9)) + 1
         last: JointGoal | None = None
-        for axis in self._axes():
-            for s in range(n_steps):
-                backoff = min_backoff + s * cfg.backoff_step
-                T_wc = self.container_pose(surface, anchor, backoff, axis)
-                q, ok, clr, why = self._solve(T_wc, seeds, q_now, human)
-                if backoff > 0:
-                    why = f"{why}; moved {backoff:.2f} m back toward the robot"
-                if axis != cfg.axis:
-                    why = f"{why}; held tool-{axis} (tool-{cfg.axis} out of reach)"
-                goal = JointGoal(q, "display", surface, T_wc, clr, ok, why, backoff)
-                if ok:
-                    self._cache[key] = goal
-                    return goal
-                if axis == cfg.axis:
-                    last = goal  # the failure reported: the configured axis, farthest back
+        sweep = self.head_sweep(anchor)
+        # First a presentation clear of the predicted head sweep (the first in the order
+        # configured axis, backoff); when none is, the one farthest from the sweep.
+        widest: tuple[float, JointGoal] | None = None
+        for swept in (sweep, None) if len(sweep) else (None,):
+            for axis in self._axes():
+                for s in range(n_steps):
+                    backoff = min_backoff + s * cfg.backoff_step
+                    T_wc = self.container_pose(surface, anchor, backoff, axis)
+                    q, ok, clr, why = self._solve(T_wc, seeds, q_now, human, swept)
+                    if backoff > 0:
+                        why = f"{why}; moved {backoff:.2f} m back toward the robot"
+                    if axis != cfg.axis:
+                        why = f"{why}; held tool-{axis} (tool-{cfg.axis} out of reach)"
+                    goal = JointGoal(q, "display", surface, T_wc, clr, ok, why, backoff)
+                    if ok and (swept is not None or not len(sweep)):
+                        self._cache[key] = goal
+                        return goal
+                    if ok:
+                        sc = self.sweep_clearance(q, sweep)
+                        if widest is None or sc > widest[0] + 1e-9:
+                            widest = (sc, goal)
+                    if axis == cfg.axis and swept is None:
+                        last = goal  # the failure reported: the configured axis, farthest back
+        if widest is not None:
+            sc, g = widest
+            goal = dataclasses.replace(
+                g, reason=f"{g.reason}; {sc:+.3f} m from the predicted head sweep (none clears it)"
+            )
+            self._cache[key] = goal
+            return goal
         assert last is not None
         return last
 

@@ -15,7 +15,11 @@
   `GoalConfig.conflict_window` [s] at one goal, and in each quarter of that window (a
   sustained fight, not a reach passing by). The presentation then moves one more
   `GoalConfig.backoff_step` [m] toward the robot, up to `GoalConfig.max_backoff`; the backoff
-  is kept for the rest of the episode.
+  is kept for the rest of the episode;
+- the current goal lies inside the head sweep predicted for where the worker stands now
+  (`GoalSolver.head_sweep`: the worker bends over the table to grasp) and the stance has moved
+  to another bin since the goal was solved (e.g. the first goal, solved for the nominal worker
+  before anyone was seen).
 
 The presentation is placed in front of where the worker *stands* (`StanceTracker`, fed the
 human estimate whenever perception delivered a new one) and checked for clearance against the
@@ -32,6 +36,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from proact.geometry import Capsules
 from proact.human.estimate import HumanEstimate
 from proact.planning.goals import GoalConfig, StanceTracker, WorkerAnchor
 
@@ -71,6 +76,14 @@ class GoalsLike(Protocol):
         min_backoff: float = 0.0,
     ) -> GoalLike: ...
 
+    def head_sweep(self, anchor: WorkerAnchor) -> Capsules:
+        """The predicted head sweep of the worker at `anchor` (empty: none predicted)."""
+        ...
+
+    def sweep_clearance(self, q: FloatArray, sweep: Capsules) -> float:
+        """[m] d - d_min(head) between the robot at q (dof,) and `sweep`."""
+        ...
+
 
 @dataclass(frozen=True)
 class Presentation:
@@ -105,6 +118,8 @@ class Presenter:
         self._backoff = 0.0  # [m] reached so far (kept for the episode)
         self._goal_t = -np.inf  # [s] when the current goal was set
         self._retry_t = np.inf  # [s] when to solve the current goal again (it failed)
+        self._goal_q: FloatArray | None = None  # (dof,) [rad] the current goal
+        self._goal_key: tuple[int, int, int] | None = None  # the stance bin it was solved for
 
     @property
     def surface(self) -> int:
@@ -137,15 +152,20 @@ class Presenter:
         elif self._conflict(t):
             target = self._surface
             self._backoff = min(self._backoff + self.config.backoff_step, self.config.max_backoff)
+        elif new_estimate and self._in_sweep():
+            target = self._surface
         if target is None:
             return Presentation(None, self._surface, False)
-        goal = self.goals.display_surface(target, q, human, self._stance.anchor(), self._backoff)
+        anchor = self._stance.anchor()
+        goal = self.goals.display_surface(target, q, human, anchor, self._backoff)
         goal_q: FloatArray | None = None
         if goal.success:
             goal_q = np.asarray(goal.q)
             self._retry_t = np.inf
         else:
             self._retry_t = t + self.goal_retry
+        self._goal_q = goal_q
+        self._goal_key = None if anchor is None else anchor.key(self.config.cache_bin)
         self._surface = target
         self._goal_t = t
         self._modified.clear()
@@ -154,6 +174,20 @@ class Presenter:
     def record_filter(self, status: str, modified: bool) -> None:
         """The safety filter's outcome this tick: its status and whether it changed the command."""
         self._modified.append(bool(modified) and status in FIGHT_STATUSES)
+
+    def _in_sweep(self) -> bool:
+        """The current goal lies inside the head sweep predicted for where the worker now
+        stands (`GoalSolver.head_sweep`), and the stance moved to another bin since it was
+        solved (the first goal is solved before the worker is seen, for the nominal one)."""
+        anchor = self._stance.anchor()
+        if self._goal_q is None or anchor is None:
+            return False
+        if anchor.key(self.config.cache_bin) == self._goal_key:
+            return False
+        sweep = self.goals.head_sweep(anchor)
+        if not len(sweep):
+            return False
+        return self.goals.sweep_clearance(self._goal_q, sweep) < self.config.clearance_margin
 
     def _conflict(self, t: float) -> bool:
         """The robot and the worker fight over the current display goal (module docstring)."""
