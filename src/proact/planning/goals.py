@@ -304,7 +304,7 @@ def flexion_to_reach(
     c = (forward**2 + lateral**2 + height**2 + shoulder**2 - reach**2) / (2.0 * shoulder)
     if c > rho:
         return float(closest)
-    return float(min(max(np.arcsin(c / rho) - phi, 0.0), closest))
+    return float(min(max(np.arcsin(max(c / rho, -1.0)) - phi, 0.0), closest))
 
 
 def head_sweep(
