@@ -20,6 +20,12 @@ def robot():
     return container_robot()
 
 
+# The placement geometry alone: these tests check where the presentation goes in front of the
+# worker as it stands; the head's predicted sweep, which moves it back for workers who bend
+# into it, is tested in tests/planning/test_head_sweep.py.
+_PLACE = GoalConfig(head_sweep=False)
+
+
 def _human(kp):
     return HumanEstimate.exact(BodyModel().capsules(kp))
 
@@ -27,7 +33,7 @@ def _human(kp):
 def test_each_surface_faces_the_worker_outside_d_min(robot):
     """For surfaces 1..4 the IK goal puts the container where asked, with surface j facing
     the worker's chest, and keeps every avoided part of an upright worker beyond d_min."""
-    solver = GoalSolver(robot)
+    solver = GoalSolver(robot, config=_PLACE)
     human = _human(upright_worker_keypoints())
     cont = ContainerModel()
     chest = human.capsules.a[human.capsules.index("torso")]
@@ -80,7 +86,7 @@ def test_leaning_worker_moves_the_container_back(robot):
 
 
 def test_no_estimate_uses_the_nominal_worker(robot):
-    solver = GoalSolver(robot)
+    solver = GoalSolver(robot, config=_PLACE)
     anchor = WorkerAnchor.from_estimate(None, solver.config)
     assert anchor.nominal
     goal = solver.display_surface(3, solver.home().q, None)
@@ -105,7 +111,7 @@ def test_presentation_keeps_the_simulated_upright_worker_outside_d_min(robot):
 
     kp = SimulatedWorker().reset(np.random.default_rng(0)).keypoints
     human = _human(kp)
-    solver = GoalSolver(robot)
+    solver = GoalSolver(robot, config=_PLACE)
     q = solver.home().q
     for j in range(1, 5):
         goal = solver.display_surface(j, q, human)
@@ -144,7 +150,7 @@ def test_stance_tracker_ignores_reaches_and_keeps_the_station_laterally() -> Non
 def test_min_backoff_presents_farther_and_is_not_served_from_a_nearer_cache(robot):
     """min_backoff moves the presentation back toward the robot by at least that much; a
     cached nearer pose of the same stance is not returned for it, a farther one is."""
-    solver = GoalSolver(robot)
+    solver = GoalSolver(robot, config=_PLACE)
     human = _human(upright_worker_keypoints())
     q0 = solver.home().q
     near = solver.display_surface(1, q0, human)
@@ -211,7 +217,7 @@ def test_tall_worker_or_low_table_gets_every_surface_tool_up(robot, stature, tab
     tool-up at the asked place (no backoff), facing the worker; without the fallback no
     surface can be shown at all (what made these workers complete no block)."""
     human = _sized_worker(stature=stature, table_height=table)
-    solver = GoalSolver(robot)
+    solver = GoalSolver(robot, config=_PLACE)
     anchor = WorkerAnchor.from_estimate(human, solver.config)
     q = solver.home().q
     cont = ContainerModel()
@@ -229,7 +235,7 @@ def test_tall_worker_or_low_table_gets_every_surface_tool_up(robot, stature, tab
         assert environment_clearance(robot, goal.q, DEFAULT_ENVIRONMENT) >= 0.0
         assert goal.clearance >= solver.config.clearance_margin
         q = goal.q
-    strict = GoalSolver(robot, config=GoalConfig(axis_fallback=False))
+    strict = GoalSolver(robot, config=GoalConfig(axis_fallback=False, head_sweep=False))
     assert not strict.display_surface(1, solver.home().q, human).success
 
 
