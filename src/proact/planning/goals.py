@@ -27,6 +27,15 @@ that surface j faces the worker:
   (continuous joints compared modulo 2 pi) wins. If none, the pose is moved back toward
   the robot in steps of `backoff_step` up to `max_backoff` (also covers a worker standing out
   of reach).
+- where the head WILL be: a worker bends over the table to grasp a block faster than a still
+  robot can back away (SSA with lambda 0.05 s, reacting 0.03 s late and braking at 2.5 m/s^2,
+  ends ~0.19 m from a head that keeps coming at 1 m/s: `proact.control.separation`). So every
+  candidate must also keep d_min(head) + `clearance_margin` from the head's predicted sweep
+  (`head_sweep`: from upright to the trunk flexion that brings the shoulder within reach of
+  the farthest block of each slot, `flexion_to_reach`, the body's lengths from the estimated
+  trunk). The first candidate in the order above that does wins; when none does (a 2.00 m
+  worker at a 0.75 m table puts the head where any reachable presentation is), the one
+  farthest from the sweep.
 - cache: the result is cached per (surface, worker position bin of `cache_bin` [m] in mid-hip
   x, y and shoulder height), so the same worker stance always gives the same configuration.
 
