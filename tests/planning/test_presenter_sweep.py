@@ -29,9 +29,7 @@ class SweepGoals:
     config: GoalConfig = field(default_factory=GoalConfig)
     anchors: list[WorkerAnchor | None] = field(default_factory=list)
 
-    def display_surface(
-        self, surface, q_current, human, anchor=None, min_backoff=0.0, sweep_anchor=None
-    ):
+    def display_surface(self, surface, q_current, human, anchor=None, min_backoff=0.0):
         self.anchors.append(anchor)
         return G(np.full(7, float(len(self.anchors))), True)
 
@@ -69,24 +67,3 @@ def test_goal_clear_of_the_sweep_is_kept():
     p.update(0.0, 1, np.zeros(7), human, new_estimate=False)
     solved = [p.update(k * DT, None, np.zeros(7), human, True).solved for k in range(1, 40)]
     assert not any(solved)
-
-
-def test_sweep_is_predicted_where_an_off_centre_worker_stands():
-    """The presentation is placed from the station's lateral place, the sweep from the
-    worker's own (0.25 m to the side): an off-centre worker bends where it stands."""
-    goals = SweepGoals()
-    seen: list[tuple[WorkerAnchor | None, WorkerAnchor | None]] = []
-
-    def display(surface, q_current, human, anchor=None, min_backoff=0.0, sweep_anchor=None):
-        seen.append((anchor, sweep_anchor))
-        return G(np.full(7, 2.0), True)
-
-    goals.display_surface = display  # type: ignore[method-assign]
-    p = Presenter(goals, DT)  # type: ignore[arg-type]
-    kp = upright_worker_keypoints(hip_x=1.5, hip_y=0.25)
-    human = HumanEstimate.exact(BodyModel().capsules(kp))
-    p.update(0.0, None, np.zeros(7), human, new_estimate=True)
-    p.update(DT, 2, np.zeros(7), human, new_estimate=True)
-    anchor, where = seen[-1]
-    assert anchor is not None and where is not None
-    assert anchor.hip[1] == 0.0 and where.hip[1] == np.float64(0.25)

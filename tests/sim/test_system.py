@@ -48,9 +48,7 @@ class RecordingGoals:
     calls: list[tuple[int, float]] = field(default_factory=list)
     fail_first: int = 0  # the first calls find no configuration with clearance
 
-    def display_surface(
-        self, surface, q_current, human, anchor=None, min_backoff=0.0, sweep_anchor=None
-    ):
+    def display_surface(self, surface, q_current, human, anchor=None, min_backoff=0.0):
         self.calls.append((surface, min_backoff))
 
         @dataclass

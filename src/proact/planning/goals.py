@@ -252,16 +252,15 @@ class StanceTracker:
         if len(self._samples) > self._n:
             del self._samples[0]
 
-    def anchor(self, lateral: bool | None = None) -> WorkerAnchor | None:
-        """The median stance, or None before any estimate; `lateral` (default
-        `track_lateral`): the median hip's y, else the station's."""
+    def anchor(self) -> WorkerAnchor | None:
+        """The median stance, or None before any estimate."""
         if not self._samples:
             return None
         hip = np.median(np.stack([s[0] for s in self._samples]), axis=0)
         chest = np.median(np.stack([s[2] for s in self._samples]), axis=0)
         height = float(np.median([s[1] for s in self._samples]))
         trunk = float(np.median([s[3] for s in self._samples]))
-        if not (self.track_lateral if lateral is None else lateral):
+        if not self.track_lateral:
             y = float(self.config.nominal_hip[1])
             hip[1], chest[1] = y, y
         return WorkerAnchor(hip, height, chest, False, trunk)
@@ -411,7 +410,7 @@ class GoalSolver:
         )
         seed = np.asarray(self.config.ik_seed, dtype=np.float64)
         self._seed = robot.clip(seed if seed.shape == (robot.dof,) else np.zeros(robot.dof))
-        self._cache: dict[tuple[int, int, int, int, int], JointGoal] = {}
+        self._cache: dict[tuple[int, int, int, int], JointGoal] = {}
         self._home: JointGoal | None = None
 
     # ---------------------------------------------------------------- poses
@@ -543,26 +542,20 @@ class GoalSolver:
         human: HumanEstimate | None = None,
         anchor: WorkerAnchor | None = None,
         min_backoff: float = 0.0,
-        sweep_anchor: WorkerAnchor | None = None,
     ) -> JointGoal:
         """The joint goal presenting `surface` (1..4) to the worker (see the module docstring).
 
         The presentation is placed from `anchor` (e.g. a `StanceTracker`'s) when given, else
-        from `human`'s current pose; clearance is always checked against `human`, and the
-        head's predicted sweep against `sweep_anchor` (where the worker stands, its lateral
-        place included; default `anchor`). The pose is moved back toward the robot by at
-        least `min_backoff` [m] (a worker who leans into the presentation needs it farther
-        away; see `proact.planning.presenter.Presenter`).
+        from `human`'s current pose; clearance is always checked against `human`. The pose is
+        moved back toward the robot by at least `min_backoff` [m] (a worker who leans into the
+        presentation needs it farther away; see `proact.planning.presenter.Presenter`).
         """
         if not 1 <= surface <= N_SURFACES:
             raise ValueError(f"surface must be in 1..{N_SURFACES}, got {surface}")
         q_now = np.asarray(q_current, dtype=np.float64).reshape(self.robot.dof)
         if anchor is None:
             anchor = WorkerAnchor.from_estimate(human, self.config)
-        if sweep_anchor is None:
-            sweep_anchor = anchor
-        sweep_y = round(float(sweep_anchor.hip[1]) / self.config.cache_bin)
-        key = (surface, *anchor.key(self.config.cache_bin), sweep_y)
+        key = (surface, *anchor.key(self.config.cache_bin))
         cfg = self.config
         min_backoff = min(max(float(min_backoff), 0.0), cfg.max_backoff)
         hit = self._cache.get(key)
@@ -585,7 +578,7 @@ class GoalSolver:
         seeds.append(self._seed)
         n_steps = int(np.floor((cfg.max_backoff - min_backoff) / cfg.backoff_step + 1e-9)) + 1
         last: JointGoal | None = None
-        sweep = self.head_sweep(sweep_anchor)
+        sweep = self.head_sweep(anchor)
         # First a presentation clear of the predicted head sweep (the first in the order
         # configured axis, backoff); when none is, the one farthest from the sweep.
         widest: tuple[float, JointGoal] | None = None

@@ -22,10 +22,9 @@
   before anyone was seen).
 
 The presentation is placed in front of where the worker *stands* (`StanceTracker`, fed the
-human estimate whenever perception delivered a new one; laterally the station's), checked for
-clearance against the current estimate and against the head sweep predicted from the stance
-(its lateral place included: an off-centre worker bends where it stands). The safety
-filter's outcome of each tick is reported back with `record_filter`.
+human estimate whenever perception delivered a new one) and checked for clearance against the
+current estimate. The safety filter's outcome of each tick is reported back with
+`record_filter`.
 """
 
 from __future__ import annotations
@@ -75,7 +74,6 @@ class GoalsLike(Protocol):
         human: HumanEstimate | None,
         anchor: WorkerAnchor | None = None,
         min_backoff: float = 0.0,
-        sweep_anchor: WorkerAnchor | None = None,
     ) -> GoalLike: ...
 
     def head_sweep(self, anchor: WorkerAnchor) -> Capsules:
@@ -158,8 +156,8 @@ class Presenter:
             target = self._surface
         if target is None:
             return Presentation(None, self._surface, False)
-        anchor, where = self._stance.anchor(), self._stance.anchor(lateral=True)
-        goal = self.goals.display_surface(target, q, human, anchor, self._backoff, where)
+        anchor = self._stance.anchor()
+        goal = self.goals.display_surface(target, q, human, anchor, self._backoff)
         goal_q: FloatArray | None = None
         if goal.success:
             goal_q = np.asarray(goal.q)
@@ -167,7 +165,7 @@ class Presenter:
         else:
             self._retry_t = t + self.goal_retry
         self._goal_q = goal_q
-        self._goal_key = None if where is None else where.key(self.config.cache_bin)
+        self._goal_key = None if anchor is None else anchor.key(self.config.cache_bin)
         self._surface = target
         self._goal_t = t
         self._modified.clear()
@@ -181,7 +179,7 @@ class Presenter:
         """The current goal lies inside the head sweep predicted for where the worker now
         stands (`GoalSolver.head_sweep`), and the stance moved to another bin since it was
         solved (the first goal is solved before the worker is seen, for the nominal one)."""
-        anchor = self._stance.anchor(lateral=True)
+        anchor = self._stance.anchor()
         if self._goal_q is None or anchor is None:
             return False
         if anchor.key(self.config.cache_bin) == self._goal_key:
