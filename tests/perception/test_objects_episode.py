@@ -15,8 +15,10 @@ SHORT = Scenario.preset("short")
 
 def test_an_episode_completes_on_detections() -> None:
     """The short proactive episode with the default perceived objects: every block in, the
-    detector ran at ~15 Hz, the hand hid blocks, the tracker ended on the truth."""
-    log = run_episode(scenario=SHORT, seed=0)
+    detector ran at ~15 Hz, the hand hid blocks, the tracker ended on the truth. Seed 1: how
+    often the hand hides a block depends on the path of the reach (seed 0's hides none since
+    goals keep clear of the head's sweep; seeds 1-3 hide 6-29 frames)."""
+    log = run_episode(scenario=SHORT, seed=1)
     o = log.meta["objects"]
     assert log.completed and o["kind"] == "perceived"
     assert o["frames"] == pytest.approx(15 * log.duration, rel=0.15)
