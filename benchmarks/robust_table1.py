@@ -22,21 +22,24 @@ from typing import Any
 import numpy as np
 
 from proact.experiments import table1 as t1
-from proact.experiments.common import paired_bootstrap, paired_reduction, population
+from proact.experiments.common import paired_bootstrap, paired_reduction
 from proact.experiments.runner import Engine, Job, run_jobs
-from proact.sim.scenario import Scenario, vary
+from proact.sim.scenario import vary
 
 
 def _jobs(n: int, pop_name: str, controller: str) -> list[Job[Any]]:
-    design = t1.Table1Design(paper_workers=0, paper_trials=0, population_workers=n)
-    pop = population(pop_name)
-    base = Scenario.preset("table1")
+    """Table I's own proactive population jobs (`table1.jobs`), with `controller`."""
+    design = t1.Table1Design(
+        paper_workers=0, paper_trials=0, population_workers=n, population=pop_name
+    )
     out: list[Job[Any]] = []
-    for w in range(n):
-        sc = t1._scenario(base, "proactive", w, pop.layout(w), design)
+    for job in t1.jobs(design):
+        if job.scenario.system != "proactive":
+            continue
+        sc = job.scenario
         if controller != "ssa":
             sc = vary(sc, {"safety": {"controller": controller}})
-        out.append(Job(sc, seed=pop.seed(w)))
+        out.append(Job(sc, seed=job.seed, tags=job.tags))
     return out
 
 
