@@ -18,8 +18,14 @@
   is kept for the rest of the episode;
 - the current goal lies inside the head sweep predicted for where the worker stands now
   (`GoalSolver.head_sweep`: the worker bends over the table to grasp) and the stance has moved
-  to another bin since the goal was solved (e.g. the first goal, solved for the nominal worker
-  before anyone was seen).
+  to another bin since the goal was solved;
+- the current goal was solved before the worker was seen (for the nominal worker: the first
+  goal of a robot that moves at once) and the worker, once seen, stands in another bin (another
+  stature or distance). Without this a short worker at a high table kept a presentation made for
+  the nominal 1.75 m worker for the whole first surface, fought it, and every fight moved the
+  presentation back (five backoffs, kept for the episode: grid worker 1.50 m at 1.05 m, slow,
+  off-centre, proactive 101.3 s against the baseline's 92.4 s, whose first goal waits for the
+  worker's command and so is solved for the seen worker).
 
 The presentation is placed in front of where the worker *stands* (`StanceTracker`, fed the
 human estimate whenever perception delivered a new one) and checked for clearance against the
@@ -120,6 +126,8 @@ class Presenter:
         self._retry_t = np.inf  # [s] when to solve the current goal again (it failed)
         self._goal_q: FloatArray | None = None  # (dof,) [rad] the current goal
         self._goal_key: tuple[int, int, int] | None = None  # the stance bin it was solved for
+        # the stance bin of the nominal worker (a goal solved before anyone was seen is for it)
+        self._nominal_key = WorkerAnchor.from_estimate(None, self.config).key(self.config.cache_bin)
 
     @property
     def surface(self) -> int:
@@ -152,7 +160,7 @@ class Presenter:
         elif self._conflict(t):
             target = self._surface
             self._backoff = min(self._backoff + self.config.backoff_step, self.config.max_backoff)
-        elif new_estimate and self._in_sweep():
+        elif new_estimate and (self._solved_unseen() or self._in_sweep()):
             target = self._surface
         if target is None:
             return Presentation(None, self._surface, False)
@@ -174,6 +182,14 @@ class Presenter:
     def record_filter(self, status: str, modified: bool) -> None:
         """The safety filter's outcome this tick: its status and whether it changed the command."""
         self._modified.append(bool(modified) and status in FIGHT_STATUSES)
+
+    def _solved_unseen(self) -> bool:
+        """The current goal was solved for the nominal worker (nobody seen yet) and the worker
+        now seen stands in another bin."""
+        if self._goal_q is None or self._goal_key is not None:
+            return False
+        anchor = self._stance.anchor()
+        return anchor is not None and anchor.key(self.config.cache_bin) != self._nominal_key
 
     def _in_sweep(self) -> bool:
         """The current goal lies inside the head sweep predicted for where the worker now
