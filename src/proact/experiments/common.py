@@ -36,6 +36,7 @@ from proact.config import writable_folder
 from proact.errors import ConfigError
 from proact.experiments.runner import Engine, EpisodeResult, Job, run_jobs
 from proact.human.population import POPULATION_SEEDS
+from proact.provenance import build_info, build_line
 
 __all__ = [
     "DATA_FOLDER",
@@ -366,13 +367,15 @@ def run_logged(jobs: Sequence[Job[T]], opts: StudyOptions, label: str) -> list[E
 
 
 def study_doc(study: str, quick: bool, **fields: Any) -> dict[str, Any]:
-    """A study's summary.json document: its name, size, time, then `fields` in the order given."""
-    return {"study": study, "quick": quick, "when": stamp(), **fields}
+    """A study's summary.json document: its name, size, time, the build that ran it
+    (`proact.provenance.build_info`), then `fields` in the order given."""
+    return {"study": study, "quick": quick, "when": stamp(), "build": build_info(), **fields}
 
 
 def write_summary(out: Path, lines: Sequence[str]) -> None:
-    """Write `out/summary.md` from markdown `lines`."""
-    (out / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    """Write `out/summary.md` from markdown `lines`, with the build line at its foot."""
+    text = "\n".join([*lines, "", build_line()])
+    (out / "summary.md").write_text(text + "\n", encoding="utf-8")
 
 
 def data_dir() -> Path | None:

@@ -54,6 +54,7 @@ from proact.experiments.study import (
     population_option,
     time_limit_option,
 )
+from proact.provenance import build_line
 from proact.sim import Scenario
 from proact.sim.scenario import vary
 
@@ -307,7 +308,9 @@ def analyse(results: list[EpisodeResult[Unit]], d: Table1Design, out: Path) -> d
     doc["targets"] = targets
     write_json(out / "summary.json", doc)
     _plot(rows, out / "table1.png")
-    (out / "summary.md").write_text(_markdown(doc), encoding="utf-8")
+    (out / "summary.md").write_text(
+        _markdown(doc) + "\n" + build_line(doc["build"]) + "\n", encoding="utf-8"
+    )
     return doc
 
 

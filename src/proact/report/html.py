@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import html
 import math
-import subprocess
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -22,6 +21,7 @@ import numpy as np
 import yaml
 
 import proact
+from proact.provenance import git_commit
 from proact.report.animation import animation_frames, animation_html
 from proact.report.plots import (
     plot_distance,
@@ -90,34 +90,6 @@ def summary_rows(log: EpisodeLog) -> list[tuple[str, str]]:
     """(label, formatted value) rows of the episode's main metrics."""
     s = metrics.summarize(log)
     return [(label, _fmt(s[key])) for key, label in SUMMARY_LABELS.items()]
-
-
-def git_commit(where: str | Path | None = None) -> str:
-    """The git commit of the checkout holding `where` (default: the proact package), with
-    " (+ local changes)" when tracked files differ from it; "unknown (...)" outside a git
-    checkout or without git."""
-    folder = Path(where) if where is not None else Path(proact.__file__).resolve().parent
-    try:
-        head = subprocess.run(
-            ["git", "-C", str(folder), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=False,
-        )
-        if head.returncode != 0:
-            return "unknown (not a git checkout)"
-        dirty = subprocess.run(
-            ["git", "-C", str(folder), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True,
-            text=True,
-            timeout=10,
-            check=False,
-        )
-    except (OSError, subprocess.TimeoutExpired):
-        return "unknown (git not available)"
-    commit = head.stdout.strip()
-    return commit + (" (+ local changes)" if dirty.stdout.strip() else "")
 
 
 def provenance(log: EpisodeLog) -> list[tuple[str, str]]:
