@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
 
-.PHONY: demo test lint docs bench clean
+.PHONY: demo test lint docs bench bytecode clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -14,7 +14,14 @@ $(STAMP): pyproject.toml
 	rm -f $(VENV)/.installed-*
 	touch $@
 
-demo: $(STAMP)
+# proact's compiled bytecode, next to the sources (the editable install writes none). Python
+# reads it even where PYTHONDONTWRITEBYTECODE is set (that only stops writing), so every process,
+# a study's worker processes too, skips compiling proact's modules (~1 s of CPU each); the
+# up-to-date check makes this quick when nothing changed, and an edited module is compiled again.
+bytecode: $(STAMP)
+	$(BIN)/python -m compileall -q src/proact
+
+demo: bytecode
 	$(BIN)/proact demo
 
 lint: $(STAMP)
@@ -26,10 +33,10 @@ lint: $(STAMP)
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict -q
 
-test: lint docs
+test: bytecode lint docs
 	$(BIN)/pytest -q -n 2
 
-bench: $(STAMP)
+bench: bytecode
 	$(BIN)/proact bench
 
 clean:

@@ -14,7 +14,11 @@ ratio this/baseline are printed (the machine is shared: compare ratios, not abso
    measures both with compiled bytecode kept between runs (`PYTHONPYCACHEPREFIX` under the
    system's temporary directory, a warm-up run first; neither tree is written to), as an
    installed or repeatedly run checkout has it (this environment sets
-   PYTHONDONTWRITEBYTECODE, so every process compiles proact's ~80 modules again);
+   PYTHONDONTWRITEBYTECODE, so every process compiles proact's ~80 modules again); without
+   it, each tree is measured as it is: with the bytecode next to its sources where it has
+   some (`make bytecode`, which `make demo` / `make test` run; Python reads it whatever
+   PYTHONDONTWRITEBYTECODE says); the run prints how many of each tree's modules have
+   up-to-date bytecode there;
 2. the demo episode (seed 0), one per round and tree: simulated seconds per CPU second and per
    wall second, the median CPU time of a control tick (`System.tick`) and of the stages'
    calls (thread CPU time, so that other processes' load does not count), and the stages'
@@ -133,6 +137,29 @@ def _run(
     return wall, cpu, res.stdout.strip().splitlines()[-1]
 
 
+def bytecode_state(src: Path) -> tuple[int, int]:
+    """(modules of `src`/proact with up-to-date bytecode next to them, modules): a `.pyc` in
+    `__pycache__` for this interpreter whose header records the source's mtime and size (the
+    check the import system makes; `sys.pycache_prefix` is not consulted)."""
+    import importlib.util
+
+    fresh = total = 0
+    for py in sorted((src / "proact").rglob("*.py")):
+        total += 1
+        pyc = Path(importlib.util.cache_from_source(str(py), optimization=""))
+        pyc = py.parent / "__pycache__" / pyc.name
+        try:
+            head = pyc.read_bytes()[:16]
+        except OSError:
+            continue
+        st = py.stat()
+        flags = int.from_bytes(head[4:8], "little")
+        ok = head[:4] == importlib.util.MAGIC_NUMBER and flags == 0
+        ok = ok and int.from_bytes(head[8:12], "little") == int(st.st_mtime) & 0xFFFFFFFF
+        fresh += ok and int.from_bytes(head[12:16], "little") == st.st_size & 0xFFFFFFFF
+    return fresh, total
+
+
 def _med(xs: list[float]) -> float:
     return statistics.median(xs)
 
@@ -150,6 +177,9 @@ def main() -> None:
     trees = {"baseline": a.baseline.resolve(), "this": HERE}
     print(f"baseline {trees['baseline']}, this {trees['this']}")
     print(f"load average {os.getloadavg()}, cpus {os.cpu_count()}", flush=True)
+    for name, src in trees.items():
+        fresh, total = bytecode_state(src)
+        print(f"  {name}: {fresh} of {total} modules with up-to-date bytecode beside the sources")
 
     def order(k: int) -> list[str]:
         return ["baseline", "this"] if k % 2 == 0 else ["this", "baseline"]
