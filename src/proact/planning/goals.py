@@ -239,6 +239,7 @@ class StanceTracker:
         self._n = max(1, round(window / period))
         self._samples: list[tuple[FloatArray, float, FloatArray, float]] = []
         self._last_t = -np.inf
+        self._anchor: WorkerAnchor | None = None  # `anchor()` of the current samples
 
     def update(self, t: float, human: HumanEstimate | None) -> None:
         """Add the estimate at time t [s] (sampled every `period`; nominal ones ignored)."""
@@ -251,11 +252,21 @@ class StanceTracker:
         self._samples.append((a.hip, a.shoulder_height, a.chest, a.trunk))
         if len(self._samples) > self._n:
             del self._samples[0]
+        self._anchor = None
 
     def anchor(self) -> WorkerAnchor | None:
-        """The median stance, or None before any estimate."""
-        if not self._samples:
-            return None
+        """The median stance, or None before any estimate.
+
+        Computed once per sample (every `period`), then handed out again: the presenter asks
+        every tick. Its arrays are read-only (shared)."""
+        if self._anchor is None and self._samples:
+            self._anchor = self._median_anchor()
+            self._anchor.hip.flags.writeable = False
+            self._anchor.chest.flags.writeable = False
+        return self._anchor
+
+    def _median_anchor(self) -> WorkerAnchor:
+        """The median of the samples (at least one), computed."""
         hip = np.median(np.stack([s[0] for s in self._samples]), axis=0)
         chest = np.median(np.stack([s[2] for s in self._samples]), axis=0)
         height = float(np.median([s[1] for s in self._samples]))
