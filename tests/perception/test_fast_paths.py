@@ -282,3 +282,58 @@ def test_draws_of_size_zero_take_nothing_from_the_generator() -> None:
     rng.normal(size=(0, 3))
     rng.uniform(0.0, 1.0, (0, 1))
     assert rng.bit_generator.state == state
+
+
+def _bits(a: np.ndarray) -> tuple[tuple[int, ...], bytes]:
+    return a.shape, np.ascontiguousarray(a).tobytes()
+
+
+_FLOAT = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    t=_FLOAT,
+    rows=st.lists(st.booleans(), min_size=9, max_size=9),
+    odd=st.sampled_from(["none", "nan_t0", "inf_t0", "nan_v", "zero_P", "late"]),
+    when=st.sampled_from(["scalar", "one", "many"]),
+)
+def test_one_time_prediction_equals_the_array_prediction(seed, t, rows, odd, when) -> None:
+    """`KeypointFilter._predict` at one time (plain floats, `_predict_one`) gives every field
+    of `_predict_arrays` (the array form) bit for bit and in the same shape, for any rows, a
+    time before or after the rows' stamps (tau clipped at 0), beyond the model horizon, and
+    with NaN / -inf stamps, NaN velocities or zero covariances among the rows."""
+    from proact.perception.filter import _PRED_FIELDS, FilterConfig, KeypointFilter, _Track
+
+    rng = np.random.default_rng(seed)
+    kf = KeypointFilter(FilterConfig())
+    A = rng.normal(size=(9, 2, 2))
+    P = A @ A.transpose(0, 2, 1) * rng.uniform(1e-6, 1e-1)
+    trk = _Track(
+        rng.uniform(-1.0, 1.0, 9),
+        rng.normal(size=(9, 3)),
+        rng.normal(0.0, 2.0, size=(9, 3)),
+        P,
+        rng.uniform(0.0, 0.2, 9),
+        rng.uniform(0.0, 3.0, 9),
+    )
+    k = int(rng.integers(9))
+    if odd == "nan_t0":
+        trk.t[k] = np.nan
+    elif odd == "inf_t0":
+        trk.t[k] = -np.inf
+    elif odd == "nan_v":
+        trk.v[k, 1] = np.nan
+    elif odd == "zero_P":
+        trk.P[k] = 0.0
+    elif odd == "late":
+        trk.t[k] = t - 5.0  # far beyond the model horizon
+    idx = np.flatnonzero(rows) if any(rows) else np.arange(9)
+    tq: float | np.ndarray = {"scalar": t, "one": np.array([t]), "many": t + np.arange(3)}[when]
+    sel = (trk.t, trk.P, trk.v, trk.x, trk.b, trk.bv)
+    with np.errstate(invalid="ignore"):  # inf - inf, inf * 0 in the odd rows
+        ref = kf._predict_arrays(*(a[idx] for a in sel), tq)
+        got = kf._predict(trk, idx, tq)
+    for f in _PRED_FIELDS:
+        assert _bits(getattr(got, f)) == _bits(getattr(ref, f)), f

@@ -81,6 +81,7 @@ for the planner; validity, age and lost are those at t.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -121,6 +122,17 @@ _einsum: Callable[..., FloatArray] = getattr(_multiarray, "c_einsum", np.einsum)
 def _norm(x: FloatArray) -> FloatArray:
     """Norms over the last axis: (..., 3) -> (...)."""
     return np.asarray(np.sqrt(_einsum("...i,...i->...", x, x)))
+
+
+def _sqrt(x: float) -> float:
+    """`np.sqrt` of one float: math.sqrt (both correctly rounded) where it is defined, numpy's
+    own result (NaN) for a negative or NaN input."""
+    return math.sqrt(x) if x >= 0.0 else float(np.sqrt(x))
+
+
+def _minimum(a: float, b: float) -> float:
+    """`np.minimum` of two floats: the smaller, NaN if either is NaN."""
+    return a if a <= b or a != a else b
 
 
 def _any(mask: NDArray[np.bool_]) -> bool:
@@ -378,13 +390,34 @@ class KeypointFilter:
 
         A scalar `t` gives arrays over the n rows; `t` of shape (H,) gives (H, n, ...) arrays.
         `idx` holds distinct rows in increasing order (as `np.flatnonzero` gives them).
+        One time (a scalar, or shape (1,): the tick's case) is predicted in plain floats
+        (`_predict_one`), more times with arrays (`_predict_arrays`); the two give the same
+        bits (tested).
         """
-        c = self.config
         if idx.size == N_KP:  # every row, in order: the track's own arrays (read, never written)
-            t0, P, v, x0, b, bv = trk.t, trk.P, trk.v, trk.x, trk.b, trk.bv
+            rows = (trk.t, trk.P, trk.v, trk.x, trk.b, trk.bv)
         else:
-            t0, P, v, x0 = trk.t[idx], trk.P[idx], trk.v[idx], trk.x[idx]
-            b, bv = trk.b[idx], trk.bv[idx]
+            rows = (trk.t[idx], trk.P[idx], trk.v[idx], trk.x[idx], trk.b[idx], trk.bv[idx])
+        if np.ndim(t) == 0:
+            return self._predict_one(*rows, float(t), ())
+        tt = np.asarray(t, dtype=np.float64)
+        if tt.shape == (1,):
+            return self._predict_one(*rows, float(tt[0]), (1,))
+        return self._predict_arrays(*rows, tt)
+
+    def _predict_arrays(
+        self,
+        t0: FloatArray,
+        P: FloatArray,
+        v: FloatArray,
+        x0: FloatArray,
+        b: FloatArray,
+        bv: FloatArray,
+        t: float | FloatArray,
+    ) -> _Prediction:
+        """`_predict` of rows t0 (n,), P (n, 2, 2), v, x0 (n, 3), b, bv (n,) at `t` (scalar or
+        (H,)) [s], with array operations: the reference for `_predict_one`."""
+        c = self.config
         tau = np.maximum(np.asarray(t, dtype=np.float64)[..., None] - t0, 0.0)
         tau2 = tau * tau
         q = c.process_psd
@@ -399,6 +432,60 @@ class KeypointFilter:
         r_va = np.where(tau <= c.model_horizon, c.n_sigma_vel * np.sqrt(p11) + c.vel_margin, np.inf)
         r_vel = np.minimum(np.minimum(r_va, bv + c.a_max * tau), c.v_max + _norm(v))
         return _Prediction(tau, x, p00, p01, p11, r_a, r_b, x0, r_c, r_vel)
+
+    def _predict_one(
+        self,
+        t0: FloatArray,
+        P: FloatArray,
+        v: FloatArray,
+        x0: FloatArray,
+        b: FloatArray,
+        bv: FloatArray,
+        t: float,
+        lead: tuple[int, ...],
+    ) -> _Prediction:
+        """`_predict_arrays` at the one time `t` [s], its arrays of shape (*lead, n, ...)
+        (`lead` () or (1,)): the same operations in the same order on each row's floats
+        (+, -, *, correctly rounded sqrt, and numpy's max / min / where rules: a NaN is
+        kept), the speed norm |v| still by `_norm` (a sum whose order is numpy's). ~30 numpy
+        calls on 9 rows cost more than the floats (a tick predicts ~4 times)."""
+        c = self.config
+        q, q_half, q_third = c.process_psd, 0.5 * c.process_psd, c.process_psd / 3
+        n_sig, margin, n_sig_v, v_margin = c.n_sigma, c.pos_margin, c.n_sigma_vel, c.vel_margin
+        a_half, a_max, v_max, horizon = 0.5 * c.a_max, c.a_max, c.v_max, c.model_horizon
+        inf = float("inf")
+        cap_v = (v_max + _norm(v)).tolist()
+        n = len(t0)
+        taus, p00s, p01s, p11s = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n
+        ras, rbs, rcs, rvs = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n
+        xs: list[list[float]] = [[]] * n
+        rows = zip(t0.tolist(), P.reshape(n, 4).tolist(), v.tolist(), x0.tolist(),
+                   b.tolist(), bv.tolist(), strict=True)  # fmt: skip
+        for i, (t0_i, (P00, P01, _, P11), v_i, x_i, b_i, bv_i) in enumerate(rows):
+            tau = t - t0_i
+            if tau < 0.0:  # np.maximum(tau, 0.0): NaN stays NaN
+                tau = 0.0
+            tau2 = tau * tau
+            p11 = P11 + q * tau
+            p00 = P00 + 2.0 * tau * P01 + tau2 * P11 + q_third * tau2 * tau
+            taus[i], p11s[i] = tau, p11
+            p01s[i] = P01 + tau * P11 + q_half * tau2
+            p00s[i] = p00
+            xs[i] = [x_i[0] + v_i[0] * tau, x_i[1] + v_i[1] * tau, x_i[2] + v_i[2] * tau]
+            ras[i] = n_sig * _sqrt(p00) + margin
+            rbs[i] = b_i + bv_i * tau + a_half * tau2
+            rcs[i] = b_i + v_max * tau
+            r_va = n_sig_v * _sqrt(p11) + v_margin if tau <= horizon else inf
+            r_vel = _minimum(_minimum(r_va, bv_i + a_max * tau), cap_v[i])
+            rvs[i] = r_vel
+        shape = (*lead, n)
+        # one array for the eight (n,) results, each field a (contiguous, writable) row of it
+        tau_a, p00_a, p01_a, p11_a, r_a, r_b, r_c, r_vel_a = (
+            np.array([taus, p00s, p01s, p11s, ras, rbs, rcs, rvs], dtype=np.float64)
+            .reshape(8, *shape)
+        )  # fmt: skip
+        x = np.array(xs, dtype=np.float64).reshape(*shape, 3)
+        return _Prediction(tau_a, x, p00_a, p01_a, p11_a, r_a, r_b, x0, r_c, r_vel_a)
 
     def _take(self, pr: _Prediction, sel: NDArray[np.bool_]) -> _Prediction:
         return _Prediction(*(getattr(pr, f)[sel] for f in _PRED_FIELDS))

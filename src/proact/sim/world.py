@@ -199,6 +199,8 @@ class World:
     _capsules: Capsules | None = None
     _holes_C: FloatArray = field(default_factory=lambda: np.zeros((N_BLOCKS, 3)))
     _normals_C: FloatArray = field(default_factory=lambda: np.zeros((4, 3)))
+    _normals_W: FloatArray = field(default_factory=lambda: np.zeros((4, 3)))  # at the last refresh
+    _T_ee_C: FloatArray | None = None  # the container's constant pose on the end effector
     _facing: int | None = None
 
     @classmethod
@@ -240,14 +242,19 @@ class World:
 
     def _refresh(self) -> None:
         self._capsules, T_ee = self.robot.capsules_and_link_pose(self.arm.q, "end_effector_link")
-        T = T_ee @ self.container.T_ee_container
+        if self._T_ee_C is None:
+            self._T_ee_C = self.container.T_ee_container  # a frozen container's: built once
+        T = T_ee @ self._T_ee_C
         self._T_world_container = T
         # the facing test, on the cached container-frame normals, seen horizontally (as the
         # idealised robot's): the container is held level, so its height (0.24-0.75 m for
         # workers of 1.50-2.00 m at 0.75-1.05 m tables) does not turn a surface away
         to_viewer = WORKER_VIEWPOINT - T[:3, 3]
         to_viewer[2] = 0.0
-        self._facing = facing_surface_of(self._normals_C @ T[:3, :3].T, to_viewer)
+        normals = self._normals_C @ T[:3, :3].T
+        normals.flags.writeable = False  # shared by the scene views until the next refresh
+        self._normals_W = normals
+        self._facing = facing_surface_of(normals, to_viewer)
 
     def advance_to(self, t: float) -> None:
         """Set the clock to `t` [s] (the episode sets exact tick times: no accumulated rounding)."""
@@ -292,7 +299,7 @@ class World:
             t=self.t,
             block_positions=self.block_positions_now(),
             hole_positions=self._holes_C @ T[:3, :3].T + T[:3, 3],
-            surface_normals=self._normals_C @ T[:3, :3].T,
+            surface_normals=self._normals_W,  # the refresh's (the same product of T)
             facing_surface=self.facing_surface(),
             container_settled=self.settled,
             robot_capsules=self.robot_capsules,
