@@ -182,6 +182,78 @@ def test_take_then_estimate_equals_step_then_estimate(
             np.testing.assert_array_equal(a.keypoints_now(t), b.keypoints_now(t))
 
 
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    drop=st.floats(0.0, 0.6),
+    gap=st.floats(0.0, 0.5),
+    second=st.booleans(),
+    latency=st.sampled_from([0.0, 0.05, 0.1]),
+    asks=st.lists(
+        st.sampled_from(["ahead", "now", "other", "predict", "keypoints", "skip"]),
+        min_size=60,
+        max_size=60,
+    ),
+)
+def test_take_ahead_equals_take_whatever_is_asked_next(
+    seed: int, drop: float, gap: float, second: bool, latency: float, asks: list[str]
+) -> None:
+    """`take(t, frames, ahead=t + dt)` (the tick's call: the estimate at t + dt built in one
+    batch with the keypoints at t) leaves the stage as `take(t, frames)` does, bit for bit,
+    whatever is asked next: the estimate at `ahead` (the tick's case), at t or another time
+    first, predictions, keypoints, or nothing before the next frames; through dropped
+    keypoints, missing and late frames, a second person and a jump."""
+    rng = np.random.default_rng(seed)
+    ticks: list[tuple[RawFrame, ...]] = []
+    for k in range(60):
+        kp = _moving(k) + rng.normal(scale=0.01, size=(9, 3))
+        if k == 30:
+            kp += 0.4  # a jump: gating, re-acquisition
+        kp[rng.random(9) < drop] = np.nan
+        frame = RawFrame(k * DT - latency, kp)
+        if second and k % 3 == 0:
+            frame = RawFrame(k * DT - latency, kp, others=(kp + np.array([0.0, 1.2, 0.0]),))
+        ticks.append(() if rng.random() < gap else (frame,))
+    for make in STAGES.values():
+        a, b = make(), make()
+        for k, fr in enumerate(ticks):
+            t, ask = k * DT, asks[k]
+            ahead = t + 0.03
+            a.take(t, fr)
+            b.take(t, fr, ahead=ahead)
+            if ask == "now":
+                _assert_same_estimate(a.estimate(t), b.estimate(t))
+            elif ask == "other":
+                _assert_same_estimate(a.estimate(t + 0.01), b.estimate(t + 0.01))
+            elif ask == "predict" and isinstance(a, FilteredPerception):
+                assert isinstance(b, FilteredPerception)
+                for x, y in zip(a.filter.predict(t, [0.0, 0.05, 0.2]),
+                                b.filter.predict(t, [0.0, 0.05, 0.2]), strict=True):  # fmt: skip
+                    _assert_same_estimate(x, y)
+            elif ask == "keypoints":
+                np.testing.assert_array_equal(a.keypoints_now(t), b.keypoints_now(t))
+            if ask != "skip":
+                _assert_same_estimate(a.estimate(ahead), b.estimate(ahead))
+            np.testing.assert_array_equal(a.keypoints_now(t), b.keypoints_now(t))
+
+
+def test_take_ahead_hands_out_the_batched_estimate() -> None:
+    """The tick's sequence (take with `ahead`, then the estimate at `ahead`) is served by the
+    estimate built in the batch: the same object, no second build."""
+    stage = FilteredPerception(FilterConfig())
+    served = 0
+    for k in range(20):
+        t = k * DT
+        stage.take(t, (RawFrame(t, _moving(k)),), ahead=t + 0.03)
+        kf = stage.filter.worker
+        pending = kf._ahead
+        est = stage.estimate(t + 0.03)
+        if pending is not None:
+            served += 1
+            assert est is pending[1] and kf._ahead is None
+    assert served >= 15
+
+
 # ---------------------------------------------------------------------- held blocks
 def _table(gone: tuple[int, ...] = ()) -> np.ndarray:
     """(12, 3) [m] blocks 1..12 on the table, the blocks in `gone` not seen (NaN)."""

@@ -326,6 +326,10 @@ class KeypointFilter:
         self._floor: tuple[int, float, FloatArray, FloatArray, FloatArray, FloatArray] | None = None
         self._cache: tuple[tuple[float, int], HumanEstimate] | None = None
         self._kp_cache: tuple[tuple[float, int], KeypointState] | None = None
+        # The estimate `take(t, ahead=...)` built ahead: (its cache key, the estimate, the floor
+        # it leaves, the floor it was built on); `estimate` hands it out, and commits its
+        # floor, only while that floor is still the current one (`_from_ahead`).
+        self._ahead: tuple[tuple[float, int], HumanEstimate, _Floor, _Floor] | None = None
         # `_own_balls` at one time for the frame being taken (association and plausibility ask
         # for the same one); dropped before the tracks change.
         self._frame_balls: tuple[float, _Balls] | None = None
@@ -716,16 +720,51 @@ class KeypointFilter:
         self.update_all(frames)
         return self.estimate(t)
 
-    def take(self, t: float, frames: Iterable[RawFrame] = ()) -> None:
+    def take(
+        self, t: float, frames: Iterable[RawFrame] = (), *, ahead: float | None = None
+    ) -> None:
         """`step` without building its estimate: the frames, then what `estimate(t)` leaves
         behind for later calls: the keypoints at `t` (cached) and the bounds at `t` as the
         floor of the later estimates of this data epoch (`_build_many`). Every later call
-        gives what it gives after `step`, bit for bit (tested)."""
+        gives what it gives after `step`, bit for bit (tested).
+
+        `ahead` [s] (> t): the time of the estimate the caller will likely ask for next (the
+        control tick's, t + dt). Its keypoints are computed in one batch with those at `t`
+        (every operation is per time: the same bits as alone) and the estimate is kept aside;
+        `estimate(ahead)` hands it out while nothing changed the state in between. Any other
+        call sees exactly what `take(t)` alone leaves (tested)."""
         self.update_all(frames)
         t = float(t)
+        self._ahead = None
         if self._cache is not None and self._cache[0] == (t, self.stats.frames):
             return  # `estimate(t)` would hand out its cached estimate and change nothing
-        self._build_many(np.array([t]), t, store=True, floor_only=True)
+        if ahead is None or not float(ahead) > t or not _any(self._conf):
+            self._build_many(np.array([t]), t, store=True, floor_only=True)
+            return
+        self._take_ahead(t, float(ahead))
+
+    def _take_ahead(self, t: float, ahead: float) -> None:
+        """`take`'s work at `t` (the floor, the cached keypoints) and the estimate at `ahead`
+        that `estimate(ahead)` would then build, from one batch of the two times."""
+        kp = self._keypoints_many(np.array([t, ahead]))
+        now = KeypointState(kp.position[:1], kp.pos_bound[:1], kp.velocity[:1],
+                            kp.vel_bound[:1], kp.known, kp.safe[:1])  # fmt: skip
+        for arr in (now.position, now.pos_bound, now.velocity, now.vel_bound, now.known, now.safe):
+            arr.flags.writeable = False  # shared: read-only (as `_keypoints_at` leaves them)
+        self._kp_cache = ((t, self.stats.frames), now)
+        geo = _part_geometry_and_end_bounds(kp, self.body, self.config.v_max, self._radius)
+        pb, vbound, ea, eb = geo[3], geo[6], geo[7], geo[8]
+        floor = self._floor if self._floor is not None and self._floor[0] == self._version else None
+        floor_t = _next_floor(floor, self._version, t, pb[0], vbound[0], ea[0], eb[0])
+        self._floor = floor_t  # what `take(t)` alone leaves
+        pa, pbb = part_axes(kp.position, self.body)
+        if not (np.isfinite(pa[1]).all() and np.isfinite(pbb[1]).all()):
+            return  # `estimate(ahead)` will build it, and raise, itself
+        age = self.age(ahead)
+        lost = bool(age > self.config.lost_after)
+        out, floor_ahead = self._assemble(geo, pa, pbb, np.array([t, ahead]), (1,), age, lost,
+                                          floor_t)  # fmt: skip
+        self._ahead = ((ahead, self.stats.frames), out[0], floor_ahead, floor_t)
 
     # ------------------------------------------------------------------ keypoint balls
 
@@ -912,8 +951,21 @@ class KeypointFilter:
         """
         key = (float(t), self.stats.frames)
         if self._cache is None or self._cache[0] != key:
-            self._cache = (key, self._build_many(np.array([float(t)]), float(t), store=True)[0])
+            est = self._from_ahead(key)
+            if est is None:
+                est = self._build_many(np.array([float(t)]), float(t), store=True)[0]
+            self._cache = (key, est)
         return self._cache[1]
+
+    def _from_ahead(self, key: tuple[float, int]) -> HumanEstimate | None:
+        """The estimate `take` built ahead, if it is the one asked for (`key`) and was built on
+        the current floor (no frame, no other stored estimate since), its floor committed as
+        `_build_many` would leave it; else None. Either way it is used up."""
+        ahead, self._ahead = self._ahead, None
+        if ahead is None or ahead[0] != key or self._floor is not ahead[3]:
+            return None
+        self._floor = ahead[2]
+        return ahead[1]
 
     def predict(self, t: float, taus: Sequence[float]) -> list[HumanEstimate]:
         """Estimates at t + tau for each tau [s] >= 0, with validity, age and lost of time `t`.
@@ -935,9 +987,8 @@ class KeypointFilter:
         age = self.age(t_now)
         lost = bool(age > self.config.lost_after)
         kp = self._keypoints_at(float(ts[0])) if store else self._keypoints_many(ts)
-        a, b, radius, pb, va, vb, vbound, ea, eb = _part_geometry_and_end_bounds(
-            kp, self.body, self.config.v_max, self._radius
-        )
+        geo = _part_geometry_and_end_bounds(kp, self.body, self.config.v_max, self._radius)
+        pb, vbound, ea, eb = geo[3], geo[6], geo[7], geo[8]
         floor = self._floor if self._floor is not None and self._floor[0] == self._version else None
         if floor_only:
             assert store and ts.shape == (1,)
@@ -947,8 +998,29 @@ class KeypointFilter:
         pa, pbb = part_axes(kp.position, self.body)
         if not (np.isfinite(pa).all() and np.isfinite(pbb).all()):  # the one check, for all H
             raise GeometryError("KeypointFilter: non-finite part axes while tracked")
+        out, last = self._assemble(geo, pa, pbb, ts, range(len(ts)), age, lost, floor)
+        if store:
+            self._floor = last
+        return out
+
+    def _assemble(
+        self,
+        geo: _Geometry,
+        pa: FloatArray,
+        pbb: FloatArray,
+        ts: FloatArray,
+        rows: Iterable[int],
+        age: float,
+        lost: bool,
+        floor: _Floor | None,
+    ) -> tuple[list[HumanEstimate], _Floor | None]:
+        """The estimates at the times ts[h] for h in `rows` (increasing) from the batch's part
+        geometry `geo` and axes pa, pbb (H, 8, 3), the floor raised along them from `floor`:
+        (the estimates, the last floor)."""
+        a, b, radius, pb, va, vb, vbound, ea, eb = geo
         out = []
-        for h, te in enumerate(ts):
+        for h in rows:
+            te = ts[h]
             floor = _next_floor(floor, self._version, float(te), pb[h], vbound[h], ea[h], eb[h])
             _, _, pos_b, vel_b, end_a, end_b = floor
             # Trusted construction: every array is this filter's own, of the right shape.
@@ -958,9 +1030,7 @@ class KeypointFilter:
                 arr.flags.writeable = False  # shared by the estimate cache: read-only
             out.append(HumanEstimate._trusted(caps, *arrays[:4], True, float(te), age,
                                               *arrays[4:6], lost, *arrays[6:]))  # fmt: skip
-        if store:
-            self._floor = floor
-        return out
+        return out, floor
 
 
 _Floor = tuple[int, float, FloatArray, FloatArray, FloatArray, FloatArray]

@@ -172,14 +172,17 @@ class PeopleTracker:
         self.update_all(frames)
         return self.estimate(t)
 
-    def take(self, t: float, frames: Iterable[RawFrame] = ()) -> None:
-        """`step` without building its estimate (`KeypointFilter.take` per person): every
-        later call gives what it gives after `step`, bit for bit."""
+    def take(
+        self, t: float, frames: Iterable[RawFrame] = (), *, ahead: float | None = None
+    ) -> None:
+        """`step` without building its estimate (`KeypointFilter.take` per person, with
+        `ahead`, the time of the estimate likely asked for next): every later call gives what
+        it gives after `step`, bit for bit."""
         self.update_all(frames)
         if self._cache is not None and self._cache[0] == (float(t), self._frames):
             return  # `estimate(t)` would hand out its cached estimate and change nothing
         for p in self._people:
-            p.filter.take(t)
+            p.filter.take(t, ahead=ahead)
 
     # ------------------------------------------------------------------ output
 

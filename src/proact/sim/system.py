@@ -242,10 +242,11 @@ class Perception(Protocol):
 
     def step(self, t: float, frames: tuple[RawFrame, ...]) -> HumanEstimate: ...
 
-    def take(self, t: float, frames: tuple[RawFrame, ...]) -> None:
+    def take(self, t: float, frames: tuple[RawFrame, ...], *, ahead: float | None = None) -> None:
         """`step` without returning (or building) the estimate at `t`: what the tick calls,
-        which uses `estimate` at the time its command applies. Later calls give what they
-        give after `step`."""
+        which uses `estimate` at the time its command applies (`ahead` [s], a hint: the
+        implementation may prepare that estimate now). Later calls give what they give
+        after `step`."""
         ...
 
     def estimate(self, t: float) -> HumanEstimate: ...
@@ -266,8 +267,8 @@ class FilteredPerception:
     def step(self, t: float, frames: tuple[RawFrame, ...]) -> HumanEstimate:
         return self.filter.step(t, frames)
 
-    def take(self, t: float, frames: tuple[RawFrame, ...]) -> None:
-        self.filter.take(t, frames)
+    def take(self, t: float, frames: tuple[RawFrame, ...], *, ahead: float | None = None) -> None:
+        self.filter.take(t, frames, ahead=ahead)
 
     def estimate(self, t: float) -> HumanEstimate:
         return self.filter.estimate(t)
@@ -306,7 +307,8 @@ class ExactPerception:
         self._estimate = HumanEstimate.exact(caps, va, vb, stamp=frame.stamp)
         return self._estimate
 
-    def take(self, t: float, frames: tuple[RawFrame, ...]) -> None:
+    def take(self, t: float, frames: tuple[RawFrame, ...], *, ahead: float | None = None) -> None:
+        del ahead  # nothing to prepare: the estimate is the newest frame's at any time
         self.step(t, frames)  # the truth's estimate is its newest frame's, built here
 
     def estimate(self, t: float) -> HumanEstimate:
@@ -616,7 +618,8 @@ class System:
         if self._tick % self.perception_every != 0:
             return False
         frame = sensor.read(t)
-        self.perception.take(t, frame.frames)
+        # the tick then asks for the estimate at t + control_dt (the same float): prepared here
+        self.perception.take(t, frame.frames, ahead=t + self.control_dt)
         objects = frame.objects
         if self.objects is not None and frame.detections is not None:
             objects = self.objects.update(frame.detections, self.perception.keypoints_now(t))
