@@ -764,6 +764,7 @@ class KeypointFilter:
         lost = bool(age > self.config.lost_after)
         out, floor_ahead = self._assemble(geo, pa, pbb, np.array([t, ahead]), (1,), age, lost,
                                           floor_t)  # fmt: skip
+        assert floor_ahead is not None  # one row assembled: its floor
         self._ahead = ((ahead, self.stats.frames), out[0], floor_ahead, floor_t)
 
     # ------------------------------------------------------------------ keypoint balls
