@@ -253,6 +253,14 @@ def main() -> None:
             s[f"median {key} us"] = _med([r["median_us"][key] for r in rows])
         for key in rows[0]["total_s"]:
             s[f"share {key}"] = _med([r["total_s"][key] / r["total_s"]["tick"] for r in rows])
+        # per tick on average: the take may do the estimate's work ahead (`take(ahead=...)`),
+        # so the two stages are also summed
+        for key in rows[0]["total_s"]:
+            s[f"mean {key} us/tick"] = _med([1e6 * r["total_s"][key] / r["ticks"] for r in rows])
+        s["mean perception take+estimate us/tick"] = _med(
+            [1e6 * (r["total_s"]["perception step"] + r["total_s"]["perception estimate"])
+             / r["ticks"] for r in rows]
+        )  # fmt: skip
         summary[name] = s
         print(f"  {name}: {rows[0]['ticks']} ticks, completed {rows[0]['completed']}")
     print(f"  {'':<34}{'baseline':>12}{'this':>12}{'this/base':>11}")
