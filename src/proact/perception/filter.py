@@ -81,6 +81,7 @@ for the planner; validity, age and lost are those at t.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -121,6 +122,17 @@ _einsum: Callable[..., FloatArray] = getattr(_multiarray, "c_einsum", np.einsum)
 def _norm(x: FloatArray) -> FloatArray:
     """Norms over the last axis: (..., 3) -> (...)."""
     return np.asarray(np.sqrt(_einsum("...i,...i->...", x, x)))
+
+
+def _sqrt(x: float) -> float:
+    """`np.sqrt` of one float: math.sqrt (both correctly rounded) where it is defined, numpy's
+    own result (NaN) for a negative or NaN input."""
+    return math.sqrt(x) if x >= 0.0 else float(np.sqrt(x))
+
+
+def _minimum(a: float, b: float) -> float:
+    """`np.minimum` of two floats: the smaller, NaN if either is NaN."""
+    return a if a <= b or a != a else b
 
 
 def _any(mask: NDArray[np.bool_]) -> bool:
@@ -314,6 +326,10 @@ class KeypointFilter:
         self._floor: tuple[int, float, FloatArray, FloatArray, FloatArray, FloatArray] | None = None
         self._cache: tuple[tuple[float, int], HumanEstimate] | None = None
         self._kp_cache: tuple[tuple[float, int], KeypointState] | None = None
+        # The estimate `take(t, ahead=...)` built ahead: (its cache key, the estimate, the floor
+        # it leaves, the floor it was built on); `estimate` hands it out, and commits its
+        # floor, only while that floor is still the current one (`_from_ahead`).
+        self._ahead: tuple[tuple[float, int], HumanEstimate, _Floor, _Floor] | None = None
         # `_own_balls` at one time for the frame being taken (association and plausibility ask
         # for the same one); dropped before the tracks change.
         self._frame_balls: tuple[float, _Balls] | None = None
@@ -378,13 +394,34 @@ class KeypointFilter:
 
         A scalar `t` gives arrays over the n rows; `t` of shape (H,) gives (H, n, ...) arrays.
         `idx` holds distinct rows in increasing order (as `np.flatnonzero` gives them).
+        One time (a scalar, or shape (1,): the tick's case) is predicted in plain floats
+        (`_predict_one`), more times with arrays (`_predict_arrays`); the two give the same
+        bits (tested).
         """
-        c = self.config
         if idx.size == N_KP:  # every row, in order: the track's own arrays (read, never written)
-            t0, P, v, x0, b, bv = trk.t, trk.P, trk.v, trk.x, trk.b, trk.bv
+            rows = (trk.t, trk.P, trk.v, trk.x, trk.b, trk.bv)
         else:
-            t0, P, v, x0 = trk.t[idx], trk.P[idx], trk.v[idx], trk.x[idx]
-            b, bv = trk.b[idx], trk.bv[idx]
+            rows = (trk.t[idx], trk.P[idx], trk.v[idx], trk.x[idx], trk.b[idx], trk.bv[idx])
+        if np.ndim(t) == 0:
+            return self._predict_one(*rows, float(t), ())
+        tt = np.asarray(t, dtype=np.float64)
+        if tt.shape == (1,):
+            return self._predict_one(*rows, float(tt[0]), (1,))
+        return self._predict_arrays(*rows, tt)
+
+    def _predict_arrays(
+        self,
+        t0: FloatArray,
+        P: FloatArray,
+        v: FloatArray,
+        x0: FloatArray,
+        b: FloatArray,
+        bv: FloatArray,
+        t: float | FloatArray,
+    ) -> _Prediction:
+        """`_predict` of rows t0 (n,), P (n, 2, 2), v, x0 (n, 3), b, bv (n,) at `t` (scalar or
+        (H,)) [s], with array operations: the reference for `_predict_one`."""
+        c = self.config
         tau = np.maximum(np.asarray(t, dtype=np.float64)[..., None] - t0, 0.0)
         tau2 = tau * tau
         q = c.process_psd
@@ -399,6 +436,60 @@ class KeypointFilter:
         r_va = np.where(tau <= c.model_horizon, c.n_sigma_vel * np.sqrt(p11) + c.vel_margin, np.inf)
         r_vel = np.minimum(np.minimum(r_va, bv + c.a_max * tau), c.v_max + _norm(v))
         return _Prediction(tau, x, p00, p01, p11, r_a, r_b, x0, r_c, r_vel)
+
+    def _predict_one(
+        self,
+        t0: FloatArray,
+        P: FloatArray,
+        v: FloatArray,
+        x0: FloatArray,
+        b: FloatArray,
+        bv: FloatArray,
+        t: float,
+        lead: tuple[int, ...],
+    ) -> _Prediction:
+        """`_predict_arrays` at the one time `t` [s], its arrays of shape (*lead, n, ...)
+        (`lead` () or (1,)): the same operations in the same order on each row's floats
+        (+, -, *, correctly rounded sqrt, and numpy's max / min / where rules: a NaN is
+        kept), the speed norm |v| still by `_norm` (a sum whose order is numpy's). ~30 numpy
+        calls on 9 rows cost more than the floats (a tick predicts ~4 times)."""
+        c = self.config
+        q, q_half, q_third = c.process_psd, 0.5 * c.process_psd, c.process_psd / 3
+        n_sig, margin, n_sig_v, v_margin = c.n_sigma, c.pos_margin, c.n_sigma_vel, c.vel_margin
+        a_half, a_max, v_max, horizon = 0.5 * c.a_max, c.a_max, c.v_max, c.model_horizon
+        inf = float("inf")
+        cap_v = (v_max + _norm(v)).tolist()
+        n = len(t0)
+        taus, p00s, p01s, p11s = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n
+        ras, rbs, rcs, rvs = [0.0] * n, [0.0] * n, [0.0] * n, [0.0] * n
+        xs: list[list[float]] = [[]] * n
+        rows = zip(t0.tolist(), P.reshape(n, 4).tolist(), v.tolist(), x0.tolist(),
+                   b.tolist(), bv.tolist(), strict=True)  # fmt: skip
+        for i, (t0_i, (P00, P01, _, P11), v_i, x_i, b_i, bv_i) in enumerate(rows):
+            tau = t - t0_i
+            if tau < 0.0:  # np.maximum(tau, 0.0): NaN stays NaN
+                tau = 0.0
+            tau2 = tau * tau
+            p11 = P11 + q * tau
+            p00 = P00 + 2.0 * tau * P01 + tau2 * P11 + q_third * tau2 * tau
+            taus[i], p11s[i] = tau, p11
+            p01s[i] = P01 + tau * P11 + q_half * tau2
+            p00s[i] = p00
+            xs[i] = [x_i[0] + v_i[0] * tau, x_i[1] + v_i[1] * tau, x_i[2] + v_i[2] * tau]
+            ras[i] = n_sig * _sqrt(p00) + margin
+            rbs[i] = b_i + bv_i * tau + a_half * tau2
+            rcs[i] = b_i + v_max * tau
+            r_va = n_sig_v * _sqrt(p11) + v_margin if tau <= horizon else inf
+            r_vel = _minimum(_minimum(r_va, bv_i + a_max * tau), cap_v[i])
+            rvs[i] = r_vel
+        shape = (*lead, n)
+        # one array for the eight (n,) results, each field a (contiguous, writable) row of it
+        tau_a, p00_a, p01_a, p11_a, r_a, r_b, r_c, r_vel_a = (
+            np.array([taus, p00s, p01s, p11s, ras, rbs, rcs, rvs], dtype=np.float64)
+            .reshape(8, *shape)
+        )  # fmt: skip
+        x = np.array(xs, dtype=np.float64).reshape(*shape, 3)
+        return _Prediction(tau_a, x, p00_a, p01_a, p11_a, r_a, r_b, x0, r_c, r_vel_a)
 
     def _take(self, pr: _Prediction, sel: NDArray[np.bool_]) -> _Prediction:
         return _Prediction(*(getattr(pr, f)[sel] for f in _PRED_FIELDS))
@@ -629,16 +720,52 @@ class KeypointFilter:
         self.update_all(frames)
         return self.estimate(t)
 
-    def take(self, t: float, frames: Iterable[RawFrame] = ()) -> None:
+    def take(
+        self, t: float, frames: Iterable[RawFrame] = (), *, ahead: float | None = None
+    ) -> None:
         """`step` without building its estimate: the frames, then what `estimate(t)` leaves
         behind for later calls: the keypoints at `t` (cached) and the bounds at `t` as the
         floor of the later estimates of this data epoch (`_build_many`). Every later call
-        gives what it gives after `step`, bit for bit (tested)."""
+        gives what it gives after `step`, bit for bit (tested).
+
+        `ahead` [s] (> t): the time of the estimate the caller will likely ask for next (the
+        control tick's, t + dt). Its keypoints are computed in one batch with those at `t`
+        (every operation is per time: the same bits as alone) and the estimate is kept aside;
+        `estimate(ahead)` hands it out while nothing changed the state in between. Any other
+        call sees exactly what `take(t)` alone leaves (tested)."""
         self.update_all(frames)
         t = float(t)
+        self._ahead = None
         if self._cache is not None and self._cache[0] == (t, self.stats.frames):
             return  # `estimate(t)` would hand out its cached estimate and change nothing
-        self._build_many(np.array([t]), t, store=True, floor_only=True)
+        if ahead is None or not float(ahead) > t or not _any(self._conf):
+            self._build_many(np.array([t]), t, store=True, floor_only=True)
+            return
+        self._take_ahead(t, float(ahead))
+
+    def _take_ahead(self, t: float, ahead: float) -> None:
+        """`take`'s work at `t` (the floor, the cached keypoints) and the estimate at `ahead`
+        that `estimate(ahead)` would then build, from one batch of the two times."""
+        kp = self._keypoints_many(np.array([t, ahead]))
+        now = KeypointState(kp.position[:1], kp.pos_bound[:1], kp.velocity[:1],
+                            kp.vel_bound[:1], kp.known, kp.safe[:1])  # fmt: skip
+        for arr in (now.position, now.pos_bound, now.velocity, now.vel_bound, now.known, now.safe):
+            arr.flags.writeable = False  # shared: read-only (as `_keypoints_at` leaves them)
+        self._kp_cache = ((t, self.stats.frames), now)
+        geo = _part_geometry_and_end_bounds(kp, self.body, self.config.v_max, self._radius)
+        pb, vbound, ea, eb = geo[3], geo[6], geo[7], geo[8]
+        floor = self._floor if self._floor is not None and self._floor[0] == self._version else None
+        floor_t = _next_floor(floor, self._version, t, pb[0], vbound[0], ea[0], eb[0])
+        self._floor = floor_t  # what `take(t)` alone leaves
+        pa, pbb = part_axes(kp.position, self.body)
+        if not (np.isfinite(pa[1]).all() and np.isfinite(pbb[1]).all()):
+            return  # `estimate(ahead)` will build it, and raise, itself
+        age = self.age(ahead)
+        lost = bool(age > self.config.lost_after)
+        out, floor_ahead = self._assemble(geo, pa, pbb, np.array([t, ahead]), (1,), age, lost,
+                                          floor_t)  # fmt: skip
+        assert floor_ahead is not None  # one row assembled: its floor
+        self._ahead = ((ahead, self.stats.frames), out[0], floor_ahead, floor_t)
 
     # ------------------------------------------------------------------ keypoint balls
 
@@ -825,8 +952,21 @@ class KeypointFilter:
         """
         key = (float(t), self.stats.frames)
         if self._cache is None or self._cache[0] != key:
-            self._cache = (key, self._build_many(np.array([float(t)]), float(t), store=True)[0])
+            est = self._from_ahead(key)
+            if est is None:
+                est = self._build_many(np.array([float(t)]), float(t), store=True)[0]
+            self._cache = (key, est)
         return self._cache[1]
+
+    def _from_ahead(self, key: tuple[float, int]) -> HumanEstimate | None:
+        """The estimate `take` built ahead, if it is the one asked for (`key`) and was built on
+        the current floor (no frame, no other stored estimate since), its floor committed as
+        `_build_many` would leave it; else None. Either way it is used up."""
+        ahead, self._ahead = self._ahead, None
+        if ahead is None or ahead[0] != key or self._floor is not ahead[3]:
+            return None
+        self._floor = ahead[2]
+        return ahead[1]
 
     def predict(self, t: float, taus: Sequence[float]) -> list[HumanEstimate]:
         """Estimates at t + tau for each tau [s] >= 0, with validity, age and lost of time `t`.
@@ -848,9 +988,8 @@ class KeypointFilter:
         age = self.age(t_now)
         lost = bool(age > self.config.lost_after)
         kp = self._keypoints_at(float(ts[0])) if store else self._keypoints_many(ts)
-        a, b, radius, pb, va, vb, vbound, ea, eb = _part_geometry_and_end_bounds(
-            kp, self.body, self.config.v_max, self._radius
-        )
+        geo = _part_geometry_and_end_bounds(kp, self.body, self.config.v_max, self._radius)
+        pb, vbound, ea, eb = geo[3], geo[6], geo[7], geo[8]
         floor = self._floor if self._floor is not None and self._floor[0] == self._version else None
         if floor_only:
             assert store and ts.shape == (1,)
@@ -860,8 +999,29 @@ class KeypointFilter:
         pa, pbb = part_axes(kp.position, self.body)
         if not (np.isfinite(pa).all() and np.isfinite(pbb).all()):  # the one check, for all H
             raise GeometryError("KeypointFilter: non-finite part axes while tracked")
+        out, last = self._assemble(geo, pa, pbb, ts, range(len(ts)), age, lost, floor)
+        if store:
+            self._floor = last
+        return out
+
+    def _assemble(
+        self,
+        geo: _Geometry,
+        pa: FloatArray,
+        pbb: FloatArray,
+        ts: FloatArray,
+        rows: Iterable[int],
+        age: float,
+        lost: bool,
+        floor: _Floor | None,
+    ) -> tuple[list[HumanEstimate], _Floor | None]:
+        """The estimates at the times ts[h] for h in `rows` (increasing) from the batch's part
+        geometry `geo` and axes pa, pbb (H, 8, 3), the floor raised along them from `floor`:
+        (the estimates, the last floor)."""
+        a, b, radius, pb, va, vb, vbound, ea, eb = geo
         out = []
-        for h, te in enumerate(ts):
+        for h in rows:
+            te = ts[h]
             floor = _next_floor(floor, self._version, float(te), pb[h], vbound[h], ea[h], eb[h])
             _, _, pos_b, vel_b, end_a, end_b = floor
             # Trusted construction: every array is this filter's own, of the right shape.
@@ -871,9 +1031,7 @@ class KeypointFilter:
                 arr.flags.writeable = False  # shared by the estimate cache: read-only
             out.append(HumanEstimate._trusted(caps, *arrays[:4], True, float(te), age,
                                               *arrays[4:6], lost, *arrays[6:]))  # fmt: skip
-        if store:
-            self._floor = floor
-        return out
+        return out, floor
 
 
 _Floor = tuple[int, float, FloatArray, FloatArray, FloatArray, FloatArray]
