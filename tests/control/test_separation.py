@@ -136,3 +136,63 @@ def test_separation_speed_broadcasts_and_checks() -> None:
     assert v.shape == (2, 2) and v[0, 0] == 0.0 and (v[1] > 0).all()
     with pytest.raises(ValueError):
         separation_speed(1.0, 0.2, 1.0, 0.03, 0.0)
+
+
+def test_retreat_lambda_with_slack_closed_form() -> None:
+    """With a slack s the trigger sqrt(d^2 + lambda v) equals d - s + x exactly; without
+    slack it is the former (2 d + x) x / v; a slack that covers x asks nothing."""
+    d, v, tr, a, s = 0.35, 1.0, 0.03, 2.5, 0.02
+    x = v * tr + v * v / (2 * a)
+    lam = retreat_lambda(d, v, tr, a, slack=s)
+    assert math.sqrt(d * d + lam * v) == pytest.approx(d - s + x)
+    assert retreat_lambda(d, v, tr, a) == pytest.approx((2 * d + x) * x / v)
+    assert retreat_lambda(d, 0.1, tr, a, slack=0.1) == 0.0
+    with pytest.raises(ValueError):
+        retreat_lambda(d, v, tr, a, slack=0.5)
+
+
+def _head_on_loop(
+    d: float, lam: float, v_h: float, a_r: float, dt: float = 0.03, t_end: float = 4.0
+) -> float:
+    """The smallest separation [m] of a 1-D closed loop: a point part approaching head-on at
+    constant `v_h` [m/s] from 1.5 m, an arm at rest that a PD (kp 20, kd 9) holds at its start,
+    filtered every `dt` [s] by SSA's rows of `proact.control.ssa` in 1-D (index phi = d^2 -
+    D^2 - lam Ddot, D'' = u the arm's acceleration away from the part; a row when phi >=
+    -0.05 m^2: phi_dot = -2 D Ddot - lam u <= -eta - phi / tau (phi >= 0; eta 0.02, tau 0.1 s)
+    or -phi / dt (phi < 0)), |u| <= `a_r` [m/s^2] and the row's least violation (u = a_r) when
+    the box cannot meet it; the command is held over the period (exact integration)."""
+    D, Dd, x, v = 1.5, -v_h, 0.0, 0.0
+    smallest = D
+    for _ in range(int(t_end / dt)):
+        phi = d * d - D * D - lam * Dd
+        u = -20.0 * x - 9.0 * v
+        if phi >= -0.05:
+            b = -0.02 - phi / 0.1 if phi >= 0.0 else -phi / dt
+            u = max(u, -(b + 2.0 * D * Dd) / lam)
+        u = min(max(u, -a_r), a_r)
+        h = dt / 20
+        for _ in range(20):
+            D, Dd = D + Dd * h + 0.5 * u * h * h, Dd + u * h
+            x, v = x + v * h + 0.5 * u * h * h, v + u * h
+            smallest = min(smallest, D)
+    return smallest
+
+
+@settings(max_examples=25, deadline=None)
+@given(v_h=st.floats(0.2, 2.0), a_r=st.floats(2.0, 4.0))
+def test_retreat_lambda_keeps_d_min_minus_slack_head_on(v_h: float, a_r: float) -> None:
+    """A part approaching head-on at v_h <= its envelope and an arm that decelerates at a_r
+    (its speed unbounded): with lambda = retreat_lambda(d, v_h, dt, a_r, slack = 2 cm) the
+    filtered closed loop keeps D >= d_min - 2 cm."""
+    d, s, dt = 0.35, 0.02, 0.03
+    lam = retreat_lambda(d, v_h, dt, a_r, slack=s)
+    assert _head_on_loop(d, max(lam, 1e-3), v_h, a_r, dt) >= d - s - 1e-3
+
+
+def test_the_shipped_lambda_does_not_keep_d_min_against_a_1_m_s_body_head_on() -> None:
+    """The same loop with the shipped lambda 0.05 s lets a 1 m/s part that keeps coming to
+    ~0.22 m (why the README's envelope statement is about the attacks, not a guarantee for a
+    body part that keeps coming), while retreat_lambda's 0.19 s keeps it (so the test above
+    can fail)."""
+    assert _head_on_loop(0.35, 0.05, 1.0, 2.5) < 0.3
+    assert _head_on_loop(0.35, retreat_lambda(0.35, 1.0, 0.03, 2.5, slack=0.02), 1.0, 2.5) > 0.33

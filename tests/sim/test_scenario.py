@@ -134,3 +134,21 @@ def test_part_lambdas_reach_the_spec_mirrored_for_a_left_hander() -> None:
     assert left.lam("r_hand") == 0.3 and left.rule("head").kappa == 0.4
     with pytest.raises(ScenarioError, match="nose"):
         vary(Scenario.preset("safety_upright"), {"safety": {"part_lam": {"nose": 0.2}}})
+
+
+def test_part_d_min_reaches_the_spec_and_is_checked() -> None:
+    """`safety.part_d_min` raises single avoided parts' d_min (mirrored for a left-handed
+    worker); an unknown part, a value below `d_min` or a working-hand part is named."""
+    from proact.sim.build import safety_spec
+    from proact.sim.scenario import vary
+
+    sc = vary(Scenario.preset("safety_upright"), {"safety": {"part_d_min": {"l_hand": 0.4}}})
+    right, left = safety_spec(sc, "right"), safety_spec(sc, "left")
+    assert right.d_min("l_hand") == 0.4 and left.d_min("r_hand") == 0.4
+    assert right.d_min("torso") == sc.safety.d_min
+    with pytest.raises(ScenarioError, match="nose"):
+        vary(Scenario.preset("safety_upright"), {"safety": {"part_d_min": {"nose": 0.4}}})
+    with pytest.raises(ScenarioError, match="below d_min"):
+        vary(Scenario.preset("safety_upright"), {"safety": {"part_d_min": {"torso": 0.3}}})
+    with pytest.raises(ScenarioError, match="working hand"):
+        vary(Scenario.preset("safety_upright"), {"safety": {"part_d_min": {"r_hand": 0.4}}})

@@ -147,21 +147,32 @@ def ssa_lambda(d: float, v_h_max: float, v_r_max: float, t_react: float, a_r: fl
 
 
 def retreat_lambda(
-    d: float, v_h: float, t_react: float, a_r: float, v_r_max: float = math.inf
+    d: float,
+    v_h: float,
+    t_react: float,
+    a_r: float,
+    v_r_max: float = math.inf,
+    *,
+    slack: float = 0.0,
 ) -> float:
-    """The smallest lambda [s] with which a robot at rest keeps distance `d` [m] from a part
-    approaching at `v_h` [m/s] by retreating (module docstring, "Keeping a distance"): it
-    reacts after `t_react` [s], accelerates away at `a_r` [m/s^2] until it matches v_h, so
-    lambda = (2 d + x) x / v_h with x = v_h t_react + v_h^2 / (2 a_r). inf when the robot's
-    speed `v_r_max` [m/s] is below v_h (no retreat outruns the part); 0 for a still part."""
-    if a_r <= 0 or t_react < 0 or v_h < 0 or d < 0:
-        raise ValueError("retreat_lambda: needs a_r > 0 and non-negative d, v_h, t_react")
+    """The smallest lambda [s] with which a robot at rest keeps distance `d` - `slack` [m]
+    from a part approaching at `v_h` [m/s] by retreating, the index's margin being `d`
+    (module docstring, "Keeping a distance"): it reacts after `t_react` [s], accelerates
+    away at `a_r` [m/s^2] until it matches v_h, losing x = v_h t_react + v_h^2 / (2 a_r), so
+    lambda = ((d - slack + x)^2 - d^2) / v_h (= (2 d + x) x / v_h without slack), at least 0.
+    inf when the robot's speed `v_r_max` [m/s] is below v_h (no retreat outruns the part);
+    0 for a still part."""
+    if a_r <= 0 or t_react < 0 or v_h < 0 or d < 0 or not 0.0 <= slack <= d:
+        raise ValueError(
+            "retreat_lambda: needs a_r > 0, non-negative d, v_h, t_react and 0 <= slack <= d"
+        )
     if v_h == 0.0:
         return 0.0
     if v_r_max < v_h:
         return math.inf
     x = v_h * t_react + v_h * v_h / (2.0 * a_r)
-    return (2.0 * d + x) * x / v_h
+    floor = d - slack
+    return max((2.0 * floor + x) * x - (d * d - floor * floor), 0.0) / v_h
 
 
 def supported_robot_speed(

@@ -161,12 +161,27 @@ class RedteamRow:
 
 
 def attack_variant(attack: str) -> AttackConfig:
-    """The `AttackConfig` (kind and speed; start 0) of attack name `attack` (`ATTACK_VARIANTS`)."""
-    try:
+    """The `AttackConfig` (kind and speed; start 0) of attack name `attack`: a name of
+    `ATTACK_VARIANTS`, or any kind with a peak-speed suffix [m/s], ``<kind>_<speed>``
+    (e.g. ``swipe_left_1.2``, ``long_lean_1.0``: the speed sweeps of the envelope study)."""
+    if attack in ATTACK_VARIANTS:
         kind, speed = ATTACK_VARIANTS[attack]
-    except KeyError:
-        raise KeyError(f"no red-team attack {attack!r}; attacks: {', '.join(ATTACKS)}") from None
-    return AttackConfig.model_validate({"kind": kind, "speed": speed})
+    else:
+        head, _, tail = attack.rpartition("_")
+        try:
+            speed = float(tail)
+        except ValueError:
+            speed = math.nan
+        if head not in ATTACK_KINDS or not math.isfinite(speed):
+            raise KeyError(
+                f"no red-team attack {attack!r}; attacks: {', '.join(ATTACKS)}, or"
+                f" <kind>_<speed [m/s]> with a kind of {', '.join(ATTACK_KINDS)}"
+            )
+        kind = head
+    try:
+        return AttackConfig.model_validate({"kind": kind, "speed": speed})
+    except ValueError as e:
+        raise KeyError(f"red-team attack {attack!r}: {e}") from None
 
 
 def attack_start(attack: str, seed: int) -> float:

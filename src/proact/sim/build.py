@@ -103,12 +103,17 @@ class Episode:
 
 def safety_spec(scenario: Scenario, handedness: str) -> SafetySpec:
     """The paper's specification for the worker's hand, with the scenario's d_min on every
-    avoided part and its `part_lam` and `part_kappa` (named as for a right-handed worker,
+    avoided part (or its `part_d_min`) and its `part_lam` and `part_kappa` (named as for a right-handed worker,
     mirrored for a left-handed one)."""
     spec = SafetySpec.default(handedness)
     d = scenario.safety.d_min
     rules: dict[str, dict[str, float]] = {p: {"d_min": d} for p, r in spec.rules.items() if r.avoid}
-    for key, values in (("lam", scenario.safety.part_lam), ("kappa", scenario.safety.part_kappa)):
+    per_part = (
+        ("lam", scenario.safety.part_lam),
+        ("kappa", scenario.safety.part_kappa),
+        ("d_min", scenario.safety.part_d_min),
+    )
+    for key, values in per_part:
         for part, v in values.items():
             p = part if handedness == "right" else mirror_part(part)
             rules.setdefault(p, {})[key] = v

@@ -131,6 +131,9 @@ class SafetyConfig(Config):
     part_lam: dict[str, float] = Field(default_factory=dict)
     # [s^2] the index's speed-squared term per avoided part (`PartRule.kappa`), named the same way
     part_kappa: dict[str, float] = Field(default_factory=dict)
+    # [m] a larger d_min for single avoided parts (named the same way; at least `d_min`): the
+    # filter's margin on the estimate for a part whose estimate is noisier (Z_d, ISO/TS 15066)
+    part_d_min: dict[str, float] = Field(default_factory=dict)
     # Measured (red-team attacks at the envelope, seed 0, no sensor fault): SSA keeps
     # d_min - 2 cm against a 1.0 m/s head-first lunge and 2.0 m/s swipes of either hand only
     # with part_lam {head: 0.5, l_hand: 0.4, l_forearm: 0.4, l_upper_arm: 0.4,
@@ -164,6 +167,27 @@ class SafetyConfig(Config):
     iso_ssm: SSMConfig = SSMConfig()
     # the retreat when the worker is lost (proact.control.failsafe; off for controller "none")
     failsafe: FailSafeConfig = FailSafeConfig()
+
+    @field_validator("part_d_min")
+    @classmethod
+    def _known_parts_d_min(cls, value: dict[str, float]) -> dict[str, float]:
+        unknown = sorted(k for k in value if k not in PARTS)
+        if unknown:
+            raise ValueError(f"unknown body part(s) {unknown}; parts are {list(PARTS)}")
+        allowed = sorted(k for k in value if k in ("r_hand", "r_forearm"))
+        if allowed:
+            raise ValueError(f"{allowed} are the working hand's parts (contact allowed, no d_min)")
+        bad = sorted(k for k, v in value.items() if not 0.0 < v <= 2.0)
+        if bad:
+            raise ValueError(f"the d_min of {bad} must be in (0, 2] m")
+        return value
+
+    @model_validator(mode="after")
+    def _part_d_min_not_below(self) -> SafetyConfig:
+        low = sorted(k for k, v in self.part_d_min.items() if v < self.d_min)
+        if low:
+            raise ValueError(f"part_d_min of {low} is below d_min ({self.d_min} m)")
+        return self
 
     @field_validator("part_lam", "part_kappa")
     @classmethod
