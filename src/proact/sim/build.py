@@ -103,8 +103,8 @@ class Episode:
 
 def safety_spec(scenario: Scenario, handedness: str) -> SafetySpec:
     """The paper's specification for the worker's hand, with the scenario's d_min on every
-    avoided part (or its `part_d_min`) and its `part_lam` and `part_kappa` (named as for a right-handed worker,
-    mirrored for a left-handed one)."""
+    avoided part (or its `part_d_min`) and its `part_lam` and `part_kappa` (named as for a
+    right-handed worker, mirrored for a left-handed one)."""
     spec = SafetySpec.default(handedness)
     d = scenario.safety.d_min
     rules: dict[str, dict[str, float]] = {p: {"d_min": d} for p, r in spec.rules.items() if r.avoid}
