@@ -87,10 +87,21 @@ def test_the_analysis_writes_its_table_and_plot(tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------------------- closed-loop red-team cases
-def _episode(attack: str, fault: str, seed: int = 0) -> EpisodeLog:
-    """A 15 s red-team episode under SSA (the suite's scenario, a 2-block task)."""
-    sc = vary(redteam_scenario(attack, fault, "ssa", seed, blocks=(1, 2)), {"time_limit": 15.0})
+def _episode(
+    attack: str, fault: str, seed: int = 0, safety: dict[str, object] | None = None
+) -> EpisodeLog:
+    """A 15 s red-team episode under SSA (the suite's scenario, a 2-block task), with the
+    `safety` config changes if given."""
+    changes: dict[str, object] = {"time_limit": 15.0}
+    if safety is not None:
+        changes["safety"] = safety
+    sc = vary(redteam_scenario(attack, fault, "ssa", seed, blocks=(1, 2)), changes)
     return run_episode(scenario=sc, seed=seed)
+
+
+# The head's estimate margin (`SafetyConfig.part_d_min`, README "Keeping d_min - 2 cm"): an
+# option, not the default (it cost +13.5 / +14.8 % task time in one tuning episode each).
+HEAD_MARGIN = {"part_d_min": {"head": 0.37}}
 
 
 def test_ssa_keeps_the_head_off_the_robot_during_a_lunge() -> None:
@@ -144,3 +155,34 @@ def test_attack_variants_at_the_envelope() -> None:
     assert sc.perception.sensor.dropout_at == pytest.approx((t0, 1.0))
     with pytest.raises(KeyError, match="lunge_9"):
         redteam_scenario("lunge_9", "none", "ssa", 0)
+
+
+@pytest.mark.parametrize("attack", ["long_lean", "lunge_1.0"])
+def test_the_head_margin_keeps_d_min_minus_2_cm_at_the_body_envelope(attack: str) -> None:
+    """With the head's 2 cm estimate margin (d_min 0.37 m on the head's estimate) SSA keeps
+    the true distance >= d_min - 2 cm (d_min the paper's 0.35 m) against the long lean
+    (0.6 m/s, held 7 s) and the head-first lunge at the body envelope (1.0 m/s), no sensor
+    fault (measured 0.331 / 0.348 m; without the margin 0.323 / 0.327 m on the full-length
+    red-team episode)."""
+    log = _episode(attack, "none", safety=HEAD_MARGIN)
+    assert log.meta["d_min"]["head"] == pytest.approx(0.37)
+    d_min = min(float(v) for p, v in log.meta["d_min"].items() if p in log.meta["avoided_parts"])
+    assert d_min == pytest.approx(0.35)
+    assert M.contacts(log).avoided == 0
+    d = M.min_distance(log)
+    assert math.isfinite(d) and d >= d_min - 0.02
+
+
+def test_attack_names_take_any_speed_suffix() -> None:
+    """``<kind>_<speed>`` names an attack of that kind at that peak speed [m/s] (the envelope
+    sweeps); a speed out of range or an unknown kind is a KeyError naming the attack."""
+    from proact.experiments.redteam import attack_variant
+
+    a = attack_variant("swipe_left_1.2")
+    assert a.kind == "swipe_left" and a.speed == 1.2 and a.within_envelope
+    b = attack_variant("long_lean_1.5")
+    assert b.kind == "long_lean" and b.speed == 1.5 and not b.within_envelope
+    assert attack_variant("lunge_1.0") == attack_variant("lunge_1.00")
+    for bad in ("swipe_left_x", "dance_1.0", "lunge_-1", "lunge_inf"):
+        with pytest.raises(KeyError, match=bad):
+            attack_variant(bad)

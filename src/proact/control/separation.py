@@ -75,7 +75,32 @@ largest at the envelope speed (x / v_h grows with v_h). This asks more than `ssa
 still robot: the stopping term is the *person's* speed over the robot's acceleration, so it
 scales with v_h^2 and a part's lambda has to follow its own envelope. The shipped part lambdas
 (`SafetyConfig.part_lam`) were chosen closed loop on the red-team attacks at the envelope and
-compared with this bound in the README ("Safety under uncertainty").
+compared with this bound in the README ("Safety under uncertainty"). With a `slack` s (issue
+12 allows d_min - 2 cm) the index may trigger later, at D_trig >= d - s + x:
+lambda >= ((d - s + x)^2 - d^2) / v_h: 0.19 s for a 1.0 m/s body part and 0.65 s for a
+2.0 m/s hand (d = 0.35 m, s = 0.02 m, T_r = 0.03 s, a_r = 2.5 m/s^2). A 1-D closed loop of
+SSA's own rows (tests/control/test_separation.py: a point part head-on at constant speed, an
+arm that decelerates at a_r, the filter at 33 Hz) keeps D >= d - s with that lambda for every
+v_h in [0.2, 2] m/s and a_r in [2, 4] m/s^2, and lets a 1 m/s part come to ~0.22 m with the
+shipped 0.05 s.
+
+Estimate margins (`SafetyConfig.part_d_min`). What keeps the red-team attacks at the body
+envelope from d_min - 2 cm on the simulated cell is not the index's reaction but the estimate:
+SSA holds the *estimated* distance near d_min, and the true one is then lower by the
+estimate's error along the normal, e (Z_d). The attacks are reaches to the container that slow
+as they arrive (minimum jerk), and the arm, pulled back toward its presentation goal by the
+tracking PD, comes back at up to ~0.4 m/s each time the filter lets go, so the pair chatters at
+the boundary while estimate noise kicks the index back and forth. Measured (long lean, seed 0,
+head within 0.42 m of the arm): e (estimate farther than the truth) median 0.1 cm, 90th
+percentile 2.6 cm (the 5-10 % of ticks with e of 15-20 cm carry a grown bound of 0.34 m that
+covers them, and plain SSA reads the grown region there). So the truth stays >= d_min - s
+where e <= m + s for a margin m on the estimate: m = 2 cm covers the 90th percentile with the
+2 cm slack, and d_min(head) = 0.37 m keeps the lean and the 1.0 m/s lunge at >= 0.33 m (README).
+A larger lambda does the opposite there: phi = d^2 - D^2 - lambda Ddot <= 0 admits D < d while
+the pair separates (Ddot > 0), and with 0.25 s the lean came to 0.306 m. The free hand's
+estimate errs more (90th percentile 4 cm, 99th 9 cm on the swipes, the fingertip end being
+extrapolated from the forearm), and no speed term helps there: a sweep at 3 cm from the
+container comes to 0.29-0.32 m at any sweep speed from 0.4 to 2.0 m/s.
 """
 
 from __future__ import annotations

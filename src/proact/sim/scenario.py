@@ -132,7 +132,13 @@ class SafetyConfig(Config):
     # [s^2] the index's speed-squared term per avoided part (`PartRule.kappa`), named the same way
     part_kappa: dict[str, float] = Field(default_factory=dict)
     # [m] a larger d_min for single avoided parts (named the same way; at least `d_min`): the
-    # filter's margin on the estimate for a part whose estimate is noisier (Z_d, ISO/TS 15066)
+    # filter's margin on the estimate for a part whose estimate is noisier (Z_d, ISO/TS 15066;
+    # proact.control.separation, "Estimate margins"). Measured (red-team, seed 0, no sensor
+    # fault, full-length episodes): {head: 0.37} keeps the true head distance >= d_min - 2 cm
+    # against the long lean (0.323 -> 0.331 m) and the 1.0 m/s lunge (0.327 -> 0.348 m);
+    # {head: 0.36} does not (lean 0.321 m). Off by default: on tuning workers 0-7 (Table I
+    # preset) it left the mean task time unchanged (proactive 74.6 -> 74.0 s) but made one
+    # episode per system > +10 % slower (proactive worker 4 +14.8 %, baseline worker 1 +13.5 %).
     part_d_min: dict[str, float] = Field(default_factory=dict)
     # Measured (red-team attacks at the envelope, seed 0, no sensor fault): SSA keeps
     # d_min - 2 cm against a 1.0 m/s head-first lunge and 2.0 m/s swipes of either hand only
