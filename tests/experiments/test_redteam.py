@@ -100,7 +100,7 @@ def _episode(
 
 
 # The head's estimate margin (`SafetyConfig.part_d_min`, README "Keeping d_min - 2 cm"): an
-# option, not the default (it cost +13.5 / +14.8 % task time in one tuning episode each).
+# option, not the default (three tuning episodes of 16 took +13.5 to +14.9 % longer).
 HEAD_MARGIN = {"part_d_min": {"head": 0.37}}
 
 

@@ -99,8 +99,12 @@ where e <= m + s for a margin m on the estimate: m = 2 cm covers the 90th percen
 A larger lambda does the opposite there: phi = d^2 - D^2 - lambda Ddot <= 0 admits D < d while
 the pair separates (Ddot > 0), and with 0.25 s the lean came to 0.306 m. The free hand's
 estimate errs more (90th percentile 4 cm, 99th 9 cm on the swipes, the fingertip end being
-extrapolated from the forearm), and no speed term helps there: a sweep at 3 cm from the
-container comes to 0.29-0.32 m at any sweep speed from 0.4 to 2.0 m/s.
+extrapolated from the forearm): with the shipped index a sweep at 3 cm from the container
+comes to 0.29-0.32 m at every sweep speed from 0.4 to 2.0 m/s, so the shipped SSA keeps
+d_min - 2 cm of the free hand at no sweep speed tried; a speed-squared term (kappa 0.3 s^2 on
+the free hand and forearm) did not help (0.26-0.28 m at 1.0-2.0 m/s), the faster recovery
+(`SSAConfig` recovery_time 0.01 s, eta 0.5) holds it up to 1.0 m/s (0.345 m; 0.323 m at 1.2),
+and only the per-part lambda option with it holds it at 2.0 m/s, at +22-35 % task time.
 """
 
 from __future__ import annotations

@@ -137,8 +137,9 @@ class SafetyConfig(Config):
     # fault, full-length episodes): {head: 0.37} keeps the true head distance >= d_min - 2 cm
     # against the long lean (0.323 -> 0.331 m) and the 1.0 m/s lunge (0.327 -> 0.348 m);
     # {head: 0.36} does not (lean 0.321 m). Off by default: on tuning workers 0-7 (Table I
-    # preset) it left the mean task time unchanged (proactive 74.6 -> 74.0 s) but made one
-    # episode per system > +10 % slower (proactive worker 4 +14.8 %, baseline worker 1 +13.5 %).
+    # preset, 200 s) mean task time proactive 74.6 -> 74.0 s (-0.8 %), baseline 83.2 -> 85.6 s
+    # (+2.8 %), but three episodes > +10 % (proactive worker 4 +14.8 %, baseline workers 1 and
+    # 4 +13.5 / +14.9 %); the closest ordinary approach rose from 0.322 to 0.356 m.
     part_d_min: dict[str, float] = Field(default_factory=dict)
     # Measured (red-team attacks at the envelope, seed 0, no sensor fault): SSA keeps
     # d_min - 2 cm against a 1.0 m/s head-first lunge and 2.0 m/s swipes of either hand only
