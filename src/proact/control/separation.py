@@ -103,7 +103,8 @@ extrapolated from the forearm): with the shipped index a sweep at 3 cm from the 
 comes to 0.29-0.32 m at every sweep speed from 0.4 to 2.0 m/s, so the shipped SSA keeps
 d_min - 2 cm of the free hand at no sweep speed tried; a speed-squared term (kappa 0.3 s^2 on
 the free hand and forearm) did not help (0.26-0.28 m at 1.0-2.0 m/s), the faster recovery
-(`SSAConfig` recovery_time 0.01 s, eta 0.5) holds it up to 1.0 m/s (0.345 m; 0.323 m at 1.2),
+(`SSAConfig` recovery_time 0.01 s, eta 0.5; with the head at lambda 0.5 s) holds it up to
+1.0 m/s (0.345 m; 0.323 m at 1.2),
 and only the per-part lambda option with it holds it at 2.0 m/s, at +22-35 % task time.
 """
 
