@@ -152,3 +152,16 @@ def test_part_d_min_reaches_the_spec_and_is_checked() -> None:
         vary(Scenario.preset("safety_upright"), {"safety": {"part_d_min": {"torso": 0.3}}})
     with pytest.raises(ScenarioError, match="working hand"):
         vary(Scenario.preset("safety_upright"), {"safety": {"part_d_min": {"r_hand": 0.4}}})
+
+
+def test_an_empty_part_d_min_is_left_out_of_the_dump() -> None:
+    """Without the option the scenario dumps as before the key existed (the identity
+    fingerprints hold the dump); with it the dump carries it and loads back equal."""
+    from proact.sim.scenario import vary
+
+    sc = Scenario.preset("safety_upright")
+    assert "part_d_min" not in sc.model_dump(mode="json")["safety"]
+    opt = vary(sc, {"safety": {"part_d_min": {"head": 0.37}}})
+    dump = opt.model_dump(mode="json")
+    assert dump["safety"]["part_d_min"] == {"head": 0.37}
+    assert Scenario.model_validate(dump) == opt

@@ -175,6 +175,16 @@ class SafetyConfig(Config):
     # the retreat when the worker is lost (proact.control.failsafe; off for controller "none")
     failsafe: FailSafeConfig = FailSafeConfig()
 
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """The dump without `part_d_min` while it is empty: an episode's meta holds its
+        scenario's dump (fingerprinted in tests/data/identity), so a scenario without the
+        option dumps as it did before the key existed (as `Scenario.memory`)."""
+        out: dict[str, Any] = handler(self)
+        if out.get("part_d_min", 0) == {}:
+            del out["part_d_min"]
+        return out
+
     @field_validator("part_d_min")
     @classmethod
     def _known_parts_d_min(cls, value: dict[str, float]) -> dict[str, float]:
