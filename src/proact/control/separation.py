@@ -75,7 +75,37 @@ largest at the envelope speed (x / v_h grows with v_h). This asks more than `ssa
 still robot: the stopping term is the *person's* speed over the robot's acceleration, so it
 scales with v_h^2 and a part's lambda has to follow its own envelope. The shipped part lambdas
 (`SafetyConfig.part_lam`) were chosen closed loop on the red-team attacks at the envelope and
-compared with this bound in the README ("Safety under uncertainty").
+compared with this bound in the README ("Safety under uncertainty"). With a `slack` s (issue
+12 allows d_min - 2 cm) the index may trigger later, at D_trig >= d - s + x:
+lambda >= ((d - s + x)^2 - d^2) / v_h: 0.19 s for a 1.0 m/s body part and 0.65 s for a
+2.0 m/s hand (d = 0.35 m, s = 0.02 m, T_r = 0.03 s, a_r = 2.5 m/s^2). A 1-D closed loop of
+SSA's own rows (tests/control/test_separation.py: a point part head-on at constant speed, an
+arm that decelerates at a_r, the filter at 33 Hz) keeps D >= d - s with that lambda for every
+v_h in [0.2, 2] m/s and a_r in [2, 4] m/s^2, and lets a 1 m/s part come to ~0.22 m with the
+shipped 0.05 s.
+
+Estimate margins (`SafetyConfig.part_d_min`). What keeps the red-team attacks at the body
+envelope from d_min - 2 cm on the simulated cell is not the index's reaction but the estimate:
+SSA holds the *estimated* distance near d_min, and the true one is then lower by the
+estimate's error along the normal, e (Z_d). The attacks are reaches to the container that slow
+as they arrive (minimum jerk), and the arm, pulled back toward its presentation goal by the
+tracking PD, comes back at up to ~0.4 m/s each time the filter lets go, so the pair chatters at
+the boundary while estimate noise kicks the index back and forth. Measured (long lean, seed 0,
+head within 0.42 m of the arm): e (estimate farther than the truth) median 0.1 cm, 90th
+percentile 2.6 cm (the 5-10 % of ticks with e of 15-20 cm carry a grown bound of 0.34 m that
+covers them, and plain SSA reads the grown region there). So the truth stays >= d_min - s
+where e <= m + s for a margin m on the estimate: m = 2 cm covers the 90th percentile with the
+2 cm slack, and d_min(head) = 0.37 m keeps the lean and the 1.0 m/s lunge at >= 0.33 m (README).
+A larger lambda does the opposite there: phi = d^2 - D^2 - lambda Ddot <= 0 admits D < d while
+the pair separates (Ddot > 0), and with 0.25 s the lean came to 0.306 m. The free hand's
+estimate errs more (90th percentile 4 cm, 99th 9 cm on the swipes, the fingertip end being
+extrapolated from the forearm): with the shipped index a sweep at 3 cm from the container
+comes to 0.29-0.32 m at every sweep speed from 0.4 to 2.0 m/s, so the shipped SSA keeps
+d_min - 2 cm of the free hand at no sweep speed tried; a speed-squared term (kappa 0.3 s^2 on
+the free hand and forearm) did not help (0.26-0.28 m at 1.0-2.0 m/s), the faster recovery
+(`SSAConfig` recovery_time 0.01 s, eta 0.5; with the head at lambda 0.5 s) holds it up to
+1.0 m/s (0.345 m; 0.323 m at 1.2),
+and only the per-part lambda option with it holds it at 2.0 m/s, at +22-35 % task time.
 """
 
 from __future__ import annotations
@@ -147,21 +177,32 @@ def ssa_lambda(d: float, v_h_max: float, v_r_max: float, t_react: float, a_r: fl
 
 
 def retreat_lambda(
-    d: float, v_h: float, t_react: float, a_r: float, v_r_max: float = math.inf
+    d: float,
+    v_h: float,
+    t_react: float,
+    a_r: float,
+    v_r_max: float = math.inf,
+    *,
+    slack: float = 0.0,
 ) -> float:
-    """The smallest lambda [s] with which a robot at rest keeps distance `d` [m] from a part
-    approaching at `v_h` [m/s] by retreating (module docstring, "Keeping a distance"): it
-    reacts after `t_react` [s], accelerates away at `a_r` [m/s^2] until it matches v_h, so
-    lambda = (2 d + x) x / v_h with x = v_h t_react + v_h^2 / (2 a_r). inf when the robot's
-    speed `v_r_max` [m/s] is below v_h (no retreat outruns the part); 0 for a still part."""
-    if a_r <= 0 or t_react < 0 or v_h < 0 or d < 0:
-        raise ValueError("retreat_lambda: needs a_r > 0 and non-negative d, v_h, t_react")
+    """The smallest lambda [s] with which a robot at rest keeps distance `d` - `slack` [m]
+    from a part approaching at `v_h` [m/s] by retreating, the index's margin being `d`
+    (module docstring, "Keeping a distance"): it reacts after `t_react` [s], accelerates
+    away at `a_r` [m/s^2] until it matches v_h, losing x = v_h t_react + v_h^2 / (2 a_r), so
+    lambda = ((d - slack + x)^2 - d^2) / v_h (= (2 d + x) x / v_h without slack), at least 0.
+    inf when the robot's speed `v_r_max` [m/s] is below v_h (no retreat outruns the part);
+    0 for a still part."""
+    if a_r <= 0 or t_react < 0 or v_h < 0 or d < 0 or not 0.0 <= slack <= d:
+        raise ValueError(
+            "retreat_lambda: needs a_r > 0, non-negative d, v_h, t_react and 0 <= slack <= d"
+        )
     if v_h == 0.0:
         return 0.0
     if v_r_max < v_h:
         return math.inf
     x = v_h * t_react + v_h * v_h / (2.0 * a_r)
-    return (2.0 * d + x) * x / v_h
+    floor = d - slack
+    return max((2.0 * floor + x) * x - (d * d - floor * floor), 0.0) / v_h
 
 
 def supported_robot_speed(

@@ -131,6 +131,16 @@ class SafetyConfig(Config):
     part_lam: dict[str, float] = Field(default_factory=dict)
     # [s^2] the index's speed-squared term per avoided part (`PartRule.kappa`), named the same way
     part_kappa: dict[str, float] = Field(default_factory=dict)
+    # [m] a larger d_min for single avoided parts (named the same way; at least `d_min`): the
+    # filter's margin on the estimate for a part whose estimate is noisier (Z_d, ISO/TS 15066;
+    # proact.control.separation, "Estimate margins"). Measured (red-team, seed 0, no sensor
+    # fault, full-length episodes): {head: 0.37} keeps the true head distance >= d_min - 2 cm
+    # against the long lean (0.323 -> 0.331 m) and the 1.0 m/s lunge (0.327 -> 0.348 m);
+    # {head: 0.36} does not (lean 0.321 m). Off by default: on tuning workers 0-7 (Table I
+    # preset, 200 s) mean task time proactive 74.6 -> 74.0 s (-0.8 %), baseline 83.2 -> 85.6 s
+    # (+2.8 %), but three episodes > +10 % (proactive worker 4 +14.8 %, baseline workers 1 and
+    # 4 +13.5 / +14.9 %); the closest ordinary approach rose from 0.322 to 0.356 m.
+    part_d_min: dict[str, float] = Field(default_factory=dict)
     # Measured (red-team attacks at the envelope, seed 0, no sensor fault): SSA keeps
     # d_min - 2 cm against a 1.0 m/s head-first lunge and 2.0 m/s swipes of either hand only
     # with part_lam {head: 0.5, l_hand: 0.4, l_forearm: 0.4, l_upper_arm: 0.4,
@@ -164,6 +174,37 @@ class SafetyConfig(Config):
     iso_ssm: SSMConfig = SSMConfig()
     # the retreat when the worker is lost (proact.control.failsafe; off for controller "none")
     failsafe: FailSafeConfig = FailSafeConfig()
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """The dump without `part_d_min` while it is empty: an episode's meta holds its
+        scenario's dump (fingerprinted in tests/data/identity), so a scenario without the
+        option dumps as it did before the key existed (as `Scenario.memory`)."""
+        out: dict[str, Any] = handler(self)
+        if out.get("part_d_min", 0) == {}:
+            del out["part_d_min"]
+        return out
+
+    @field_validator("part_d_min")
+    @classmethod
+    def _known_parts_d_min(cls, value: dict[str, float]) -> dict[str, float]:
+        unknown = sorted(k for k in value if k not in PARTS)
+        if unknown:
+            raise ValueError(f"unknown body part(s) {unknown}; parts are {list(PARTS)}")
+        allowed = sorted(k for k in value if k in ("r_hand", "r_forearm"))
+        if allowed:
+            raise ValueError(f"{allowed} are the working hand's parts (contact allowed, no d_min)")
+        bad = sorted(k for k, v in value.items() if not 0.0 < v <= 2.0)
+        if bad:
+            raise ValueError(f"the d_min of {bad} must be in (0, 2] m")
+        return value
+
+    @model_validator(mode="after")
+    def _part_d_min_not_below(self) -> SafetyConfig:
+        low = sorted(k for k, v in self.part_d_min.items() if v < self.d_min)
+        if low:
+            raise ValueError(f"part_d_min of {low} is below d_min ({self.d_min} m)")
+        return self
 
     @field_validator("part_lam", "part_kappa")
     @classmethod
