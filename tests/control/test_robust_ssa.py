@@ -367,3 +367,120 @@ def test_nominal_centres_is_never_less_careful_than_plain_ssa(
     h = np.concatenate([ssa.h, bounds.h[hold]])
     norm = np.maximum(np.linalg.norm(G, axis=1), 1e-12)
     assert ((G @ u - h) / norm <= 1e-7).all()
+
+
+# ---------------------------------------------------------------------- rest, not creep
+SETTLE = TWO_VIEWS.model_copy(update={"hold_rest_speed": 0.02, "hold_no_fight": True})
+_TOWARD = Q_HOME + np.array([0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0])  # leans toward the worker
+
+
+def _settle_scene(x0: float, dq: float = 0.0) -> tuple[RobotState, HumanEstimate, np.ndarray]:
+    """The arm at Q_HOME moving at `dq` [rad/s] on every joint, a still worker `x0` [m] in
+    front (bound 0.1 m, velocity bound 2 m/s), and the PD command toward `_TOWARD`."""
+    state = RobotState(Q_HOME.copy(), np.full(DOF, dq))
+    human = estimate(worker_keypoints(x0), np.zeros(3), pos_bound=0.1, vel_bound=2.0)
+    return state, human, PDTracker(ROBOT).control(state, _TOWARD, dt=0.03)
+
+
+def test_rest_replaces_a_creep_along_the_hold_rows_by_an_exact_zero() -> None:
+    """Arm at rest, only hold rows bind (plain SSA's rows are met, x0 = 1.05 m): with
+    `hold_rest_speed` the command is exactly 0 (solver "rest"), it meets every row, and
+    without the option it is the projection, which moves the arm."""
+    state, human, u_nom = _settle_scene(1.05)
+    u, info = RobustSSA(ROBOT, SPEC, SETTLE).filter(state, human, u_nom, 0.03)
+    assert info.solver == "rest" and info.status == "active" and info.modified
+    assert (u == 0.0).all()
+    prob = RobustSSA(ROBOT, SPEC, SETTLE).build(state, human, 0.03)
+    assert (prob.kind == ROW_HOLD).any() and info.fight is False  # the hold rows bind
+    assert (prob.G @ u <= prob.h + 1e-12).all()
+    off = SETTLE.model_copy(update={"hold_rest_speed": None})
+    u_p, info_p = RobustSSA(ROBOT, SPEC, off).filter(state, human, u_nom, 0.03)
+    assert info_p.solver != "rest" and np.abs(u_p).max() > 0.1
+
+
+def test_rest_is_not_used_for_a_moving_arm_or_a_real_sideways_motion() -> None:
+    """A moving arm (0.1 rad/s per joint), or a projection that would move the arm faster
+    than `hold_rest_speed` (x0 = 1.15 m: a large sideways part left), keeps the projection."""
+    for x0, dq in ((1.05, 0.1), (1.15, 0.0)):
+        state, human, u_nom = _settle_scene(x0, dq)
+        u, info = RobustSSA(ROBOT, SPEC, SETTLE).filter(state, human, u_nom, 0.03)
+        off = SETTLE.model_copy(update={"hold_rest_speed": None})
+        u_p, _ = RobustSSA(ROBOT, SPEC, off).filter(state, human, u_nom, 0.03)
+        assert info.solver != "rest" and info.modified
+        np.testing.assert_array_equal(u, u_p)
+
+
+def test_rest_keeps_a_settling_arm_still_in_closed_loop() -> None:
+    """PD toward a goal 0.02 rad inside the hold zone of a still worker, from rest: with
+    the option the arm never moves (it is the container the worker inserts into: it must
+    count as still), without it the projection lets it creep; either way no plain-SSA row
+    is broken and the true distance never falls below the bound layer's margin."""
+    kp = worker_keypoints(1.05)
+    tracker = PDTracker(ROBOT)
+    goal = Q_HOME.copy()
+    goal[1] += 0.02
+    speeds = []
+    for rest in (0.02, None):
+        cfg = SETTLE.model_copy(update={"hold_rest_speed": rest})
+        trace = simulate(
+            RobustSSA(ROBOT, SPEC, cfg),
+            Q_HOME,
+            lambda t: (kp, np.zeros(3)),
+            lambda s: tracker.control(s, goal, dt=0.03),
+            dt=0.03,
+            steps=60,
+            perceive=lambda t, k, v: estimate(k, v, pos_bound=0.1, vel_bound=2.0, stamp=t),
+            true_distance=lambda q, k: avoided_distance(ROBOT, SPEC.avoided_parts, q, k),
+        )
+        assert trace.true_min_distance.min() >= 0.22
+        speeds.append(float(np.abs(np.diff(trace.q, axis=0)).max()) / 0.03)
+    assert speeds[0] == 0.0
+    assert speeds[1] > 0.0
+
+
+def test_hold_rows_alone_are_not_a_fight_over_the_goal() -> None:
+    """`hold_no_fight`: a change made by the hold rows alone (x0 = 1.15 m) is modified but
+    not a fight; one that plain SSA's rows also make (x0 = 0.95 m) is both. Without the
+    option and for plain SSA every change is a fight (`FilterInfo.fights` is `modified`)."""
+    state, human, u_nom = _settle_scene(1.15)
+    _, info = RobustSSA(ROBOT, SPEC, SETTLE).filter(state, human, u_nom, 0.03)
+    assert info.modified and info.fight is False and not info.fights
+    off = SETTLE.model_copy(update={"hold_no_fight": False})
+    _, info = RobustSSA(ROBOT, SPEC, off).filter(state, human, u_nom, 0.03)
+    assert info.modified and info.fight is None and info.fights
+    state, human, u_nom = _settle_scene(0.95)
+    _, info = RobustSSA(ROBOT, SPEC, SETTLE).filter(state, human, u_nom, 0.03)
+    plain = SSA(ROBOT, SPEC, SSAConfig(environment=None))
+    _, p_info = plain.filter(state, plain.safety_view(human), u_nom, 0.03)
+    assert p_info.modified and info.fight is True
+    assert p_info.fight is None and p_info.fights
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    x0=st.floats(0.8, 1.3),
+    dq=st.sampled_from([0.0, 0.003, 0.01, 0.3]),
+    scale=st.floats(0.0, 3.0),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_fight_is_exactly_a_change_plain_ssas_rows_or_the_box_would_make(
+    x0: float, dq: float, scale: float, seed: int
+) -> None:
+    """Reference: the nominal breaks a row of plain SSA's own problem on its view (normalised,
+    the solver's tolerance) or leaves the box iff robust SSA (views coincide here: fresh data,
+    no per-end bounds) reports a fight, whenever it modified the command."""
+    rng = np.random.default_rng(seed)
+    state = RobotState(Q_HOME + rng.uniform(-0.1, 0.1, DOF), rng.uniform(-dq, dq, DOF))
+    human = estimate(worker_keypoints(x0), np.zeros(3), pos_bound=0.1, vel_bound=2.0)
+    u_nom = scale * rng.uniform(-1.0, 1.0, DOF)
+    _, info = RobustSSA(ROBOT, SPEC, SETTLE).filter(state, human, u_nom, 0.03)
+    if not info.modified:
+        assert info.fight is False
+        return
+    plain = SSA(ROBOT, SPEC, SSAConfig(environment=None))
+    ssa = plain.build(state, plain.safety_view(human), 0.03)
+    norm = np.linalg.norm(ssa.G, axis=1)
+    live = (norm > 1e-9) & ~ssa.hazard
+    broken = bool(((ssa.G[live] @ u_nom - ssa.h[live]) / norm[live] > 1e-9).any())
+    boxed = bool((u_nom < ssa.lo).any() or (u_nom > ssa.hi).any())
+    assert info.fight is (broken or boxed)

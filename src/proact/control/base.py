@@ -108,12 +108,16 @@ class FilterInfo:
     n_active: constraints handed to the solver (SSA) or pairs in violation (baselines).
     nearest_pair: (robot capsule, human part) names of `min_distance`, or None.
     modified: True when `u` differs from the nominal control.
-    solver: "none", "closed_form", "quadprog", "least_violation", "brake", "scale".
+    solver: "none", "closed_form", "quadprog", "least_violation", "brake", "scale", "rest"
+    (robust SSA's rest instead of a creep).
     violation: largest remaining constraint violation of the returned `u` (0 when met).
     approach_capped: True when the approach-speed cap near an allowed part was binding.
     n_hazard: rows reported as hazards (violated, and the arm cannot act on them: e.g. a
         shoulder-link row with a gradient of ~1e-6 m/rad); they are not solved.
     hazards: (robot capsule, human part or "table" / "floor") of each hazard row.
+    fight: whether the change is a fight over the goal, what the presenter's conflict test
+        counts (`proact.planning.presenter`); None: `modified`. Robust SSA's "do not close in"
+        rows alone holding the arm are not one (`RobustSSA._fight`).
     """
 
     status: FilterStatus
@@ -127,6 +131,12 @@ class FilterInfo:
     approach_capped: bool = False
     n_hazard: int = 0
     hazards: tuple[tuple[str, str], ...] = ()
+    fight: bool | None = None
+
+    @property
+    def fights(self) -> bool:
+        """`fight`, or `modified` when the filter gives none."""
+        return self.modified if self.fight is None else self.fight
 
 
 @dataclass

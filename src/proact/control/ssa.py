@@ -143,6 +143,16 @@ problems are built apart and stacked (`_merge`): robust SSA is then exactly plai
 plus "do not close in" on every covering region, never less careful than SSA on its own
 input, and the bound layer still covers the truth wherever the safety balls say it may be.
 
+Rest, not creep (`RobustSSAConfig.hold_rest_speed`). A hold row only forbids approaching;
+the projection of a nominal that asks to approach keeps its sideways part. An arm settling on
+a goal 1-2 cm inside a hold zone (the PD closing the last error toward the inserting worker's
+upper arm) then creeps sideways at ~0.03 rad/s, the hold rows come and go with the estimate's
+noise, and the container never counts as still (0.02 rad/s for 0.3 s) for the worker to
+insert (Table I preset, tuning worker 0: unsettled in 30 % of insert ticks, against 7 % under
+SSA). With the option, when a hold row binds, the arm is nearly still and the projection would
+keep it so, the command is rest (`braking_control`) wherever rest meets every row: the same
+rows hold, so robust SSA stays never less careful than SSA's rows.
+
 Per-end bounds (`RobustSSAConfig.per_end_bounds`): an estimate may bound each capsule end
 separately (`HumanEstimate.bound_a`, `bound_b`); `split_per_end` cuts such a part into
 sub-capsules that together cover the tapered capsule of radius r + (1 - t) e_a + t e_b, so a
@@ -321,6 +331,15 @@ class RobustSSAConfig(SSAConfig):
     # d_r + v_h T_r. Without it a still arm whose PD settles toward a part (mm/s) is held and
     # projected sideways, and the container never comes to rest for the worker to insert.
     hold_allowance: Literal["none", "separation"] = "none"
+    # [rad/s] "Rest, not creep" (module docstring): when a hold row binds the nominal, the arm
+    # is slower than this on every joint and the projected command would leave it so, the
+    # filter commands rest (`braking_control`, an exact 0 for an arm at rest) wherever rest
+    # meets every row. None: the projection always (the arm creeps sideways along the row).
+    hold_rest_speed: float | None = Field(None, gt=0.0, le=1.0)
+    # "Hold, not fight" (module docstring): the hold rows alone changing the command is not a
+    # fight over the goal for the presenter's conflict test (`FilterInfo.fight`); False: every
+    # change is one (the presentation backs off whenever a hold row binds for long enough).
+    hold_no_fight: bool = False
     # With `nominal_layer`: plain SSA's layer acts on what plain SSA acts on (the planning
     # centres `capsules`; stale parts inflated, `stale_inflated`) and the bound layer on the
     # safety balls ("Two views" in the module docstring). False: both on the safety balls.
@@ -887,6 +906,7 @@ class SSA(SafetyFilter):
             tol=cfg.tol,
             hazard=prob.hazard,
         )
+        res = self._settle(state, prob, u_nominal, res, brake, dt)
         min_d, phi_max, nearest = float("inf"), float("-inf"), None
         if prob.pairs is not None and prob.avoid.size:
             D = prob.pairs.D[:, prob.avoid]
@@ -916,8 +936,26 @@ class SSA(SafetyFilter):
             approach_capped=capped,
             n_hazard=len(hazards),
             hazards=hazards,
+            fight=self._fight(prob, u_nominal, modified),
         )
         return res.u, info
+
+    def _settle(
+        self,
+        state: RobotState,
+        prob: SSAProblem,
+        u_nominal: FloatArray,
+        res: SolveResult,
+        brake: FloatArray | None,
+        dt: float,
+    ) -> SolveResult:
+        """The solved command, or another one that also meets every row (robust SSA's
+        `RobustSSA._settle`); plain SSA keeps the projection."""
+        return res
+
+    def _fight(self, prob: SSAProblem, u_nominal: FloatArray, modified: bool) -> bool | None:
+        """`FilterInfo.fight`: None (every change is one) for plain SSA."""
+        return None
 
     def _row_name(self, human: HumanEstimate, i: int, j: int) -> tuple[str, str]:
         """(robot capsule, human part / "table" / "floor") of row pair (i, j)."""
@@ -1192,6 +1230,58 @@ class RobustSSA(SSA):
             cfg.hold_deceleration,
             hold_allow=allow,
         )
+
+    def _settle(
+        self,
+        state: RobotState,
+        prob: SSAProblem,
+        u_nominal: FloatArray,
+        res: SolveResult,
+        brake: FloatArray | None,
+        dt: float,
+    ) -> SolveResult:
+        """Rest instead of a creep ("Rest, not creep" in the module docstring): with
+        `hold_rest_speed` v_s [rad/s], when the projection `res` is "active", some hold row
+        binds the nominal (u_nominal violates it), max |dq| <= v_s and max |dq + u dt| <= v_s
+        for the projected u, the command is the braking control u_b = -dq / dt (within the
+        box; an exact 0 at rest) if u_b meets every row the projection met (normalised rows,
+        the solver's tolerance; hazard rows are dropped as by the solver). Otherwise `res`."""
+        v_s = self.config.hold_rest_speed
+        if v_s is None or brake is None or res.status != "active":
+            return res
+        hold = prob.kind == ROW_HOLD
+        if not hold.any():
+            return res
+        dq = state.dq
+        if float(np.max(np.abs(dq))) > v_s or float(np.max(np.abs(dq + res.u * dt))) > v_s:
+            return res
+        Gn, hn, norm = _normalise(prob.G, prob.h)
+        tol = self.config.tol
+        if not bool((Gn[hold] @ u_nominal - hn[hold] > tol).any()):
+            return res  # the hold rows are not what modified the command
+        u_b = np.minimum(np.maximum(brake, prob.lo), prob.hi)
+        keep = (norm > _GRAD_EPS) & ~prob.hazard
+        if not bool((Gn[keep] @ u_b - hn[keep] <= tol).all()):
+            return res
+        return SolveResult(u_b, "active", "rest", 0.0)
+
+    def _fight(self, prob: SSAProblem, u_nominal: FloatArray, modified: bool) -> bool | None:
+        """`FilterInfo.fight` ("Hold, not fight" in the module docstring): with `hold_no_fight`,
+        a change counts as a fight over the goal only if the nominal leaves the box or breaks
+        a row other than the hold rows (plain SSA's rows, the approach caps, the table): what
+        plain SSA's own filter would have changed. None (every change counts) without it."""
+        if not self.config.hold_no_fight:
+            return None
+        if not modified:
+            return False
+        hold = prob.kind == ROW_HOLD
+        if not hold.any():
+            return True
+        if bool((u_nominal < prob.lo).any() or (u_nominal > prob.hi).any()):
+            return True
+        Gn, hn, norm = _normalise(prob.G[~hold], prob.h[~hold])
+        live = (norm > _GRAD_EPS) & ~prob.hazard[~hold]
+        return bool((Gn[live] @ u_nominal - hn[live] > self.config.tol).any())
 
     def _v_h_max(self, human: HumanEstimate) -> float | FloatArray | None:
         """[m/s] the human approach cap of the bound layer: `v_h_max`, or with `part_envelope`

@@ -522,7 +522,7 @@ class System:
         # filter, command
         if self.filter_substeps == 1:
             u, info = self.safety.filter(state, self._estimate, u_nom, self.control_dt)
-            self.presenter.record_filter(info.status, info.modified)
+            self.presenter.record_filter(info.status, info.fights)
             robot.command(u)
             status, modified, phi, n_hazard = (
                 info.status,
@@ -567,7 +567,7 @@ class System:
         dt = self.control_dt / k
         t = state.t
         u_first: FloatArray | None = None
-        worst, modified, phi, n_hazard = 0, False, -np.inf, 0
+        worst, modified, fight, phi, n_hazard = 0, False, False, -np.inf, 0
         for i in range(k):
             s = state if i == 0 else robot.read()
             s = RobotState(s.q, s.dq, t + i * dt)
@@ -578,10 +578,11 @@ class System:
                 u_first = np.asarray(u)
             worst = max(worst, FILTER_STATUSES.index(info.status))
             modified = modified or bool(info.modified)
+            fight = fight or info.fights
             phi = max(phi, float(info.phi_max))
             n_hazard = max(n_hazard, int(info.n_hazard))
         status = cast(FilterStatus, FILTER_STATUSES[worst])
-        self.presenter.record_filter(status, modified)
+        self.presenter.record_filter(status, fight)
         assert u_first is not None
         return u_first, status, modified, phi, n_hazard
 
