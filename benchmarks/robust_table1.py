@@ -9,7 +9,8 @@ shipped safety controller (SSA) and once with `safety.controller: robust_ssa`. W
 the SSA episodes are read from that Table I run's `episodes.csv` instead of being run again (the
 same episodes: Table I's proactive rows). Prints completion, contacts, the paired change of the
 mean task time (bootstrap 95 % CI over workers), how many episodes are within 10 % of SSA's
-time, and the minimum distances to the avoided parts.
+time (and which are not), and the minimum distances to the avoided parts; `--csv` writes the
+per-episode rows. `--population tuning` gives the same episodes for Table I's tuning workers.
 """
 
 from __future__ import annotations
@@ -82,6 +83,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--population", default="evaluation")
     ap.add_argument("--table1", type=Path, default=None, help="reuse SSA rows of this run")
+    ap.add_argument("--csv", type=Path, default=None, help="write the per-episode rows here")
     a = ap.parse_args()
     if a.table1 is not None and a.population != "evaluation":
         raise SystemExit("--table1 rows are Table I's evaluation population")
@@ -103,6 +105,19 @@ def main() -> None:
     x = np.array([p for p in both if np.isfinite(p[0]) and np.isfinite(p[1])])
     ratio = x[:, 1] / x[:, 0] - 1.0
     ci = paired_bootstrap(paired_reduction, x, np.random.default_rng(0))
+    over = [
+        f"{w} ({100 * (r['task_time'] / s['task_time'] - 1):+.1f} %)"
+        for w, (s, r) in enumerate(zip(ssa, rob, strict=True))
+        if not r["task_time"] <= 1.10 * s["task_time"]
+    ]
+    print(f"over +10 % of SSA (worker, change): {', '.join(over) if over else 'none'}")
+    if a.csv is not None:
+        with a.csv.open("w", newline="") as f:
+            out = csv.writer(f)
+            out.writerow(["worker", "controller", *rob[0].keys()])
+            for w, (s, r) in enumerate(zip(ssa, rob, strict=True)):
+                out.writerow([w, "ssa", *s.values()])
+                out.writerow([w, "robust_ssa", *r.values()])
     print(
         f"robust vs SSA, mean task time: {-100 * ci['value']:+.1f} % (95 % CI "
         f"[{-100 * ci['ci95_hi']:+.1f}, {-100 * ci['ci95_lo']:+.1f}] %, {len(x)} paired workers); "

@@ -335,15 +335,20 @@ def test_nominal_centres_changes_nothing_where_the_two_views_coincide() -> None:
     shift=st.floats(0.0, 0.25),
     age=st.sampled_from([0.0, 0.1, 0.5, 2.0]),
     seed=st.integers(0, 2**31 - 1),
+    settle=st.booleans(),
+    dq=st.sampled_from([0.5, 0.01, 0.0]),
+    u_scale=st.sampled_from([5.0, 0.5]),
 )
 def test_nominal_centres_is_never_less_careful_than_plain_ssa(
-    x0: float, shift: float, age: float, seed: int
+    x0: float, shift: float, age: float, seed: int, settle: bool, dq: float, u_scale: float
 ) -> None:
     """Whatever the nominal: when the filter solves its problem (status idle or active), the
     command meets every row plain SSA would have imposed on its own view and every hold row
-    of the bound layer on the safety balls (rows normalised to unit gradient, 1e-7)."""
+    of the bound layer on the safety balls (rows normalised to unit gradient, 1e-7); also
+    with the shipped "rest, not creep" and "hold, not fight" options (`settle`), for nearly
+    still arms (`dq` [rad/s]) and small nominals, where rest replaces the projection."""
     rng = np.random.default_rng(seed)
-    state = RobotState(Q_HOME + rng.uniform(-0.2, 0.2, DOF), rng.uniform(-0.5, 0.5, DOF))
+    state = RobotState(Q_HOME + rng.uniform(-0.2, 0.2, DOF), rng.uniform(-dq, dq, DOF))
     base = estimate(worker_keypoints(x0), rng.uniform(-0.5, 0.5, 3), pos_bound=0.12,
                     vel_bound=1.5)  # fmt: skip
     n = len(base.capsules)
@@ -353,8 +358,8 @@ def test_nominal_centres_is_never_less_careful_than_plain_ssa(
         safe_a=base.capsules.a + off, safe_b=base.capsules.b + off,
         bound_a=np.full(n, 0.12), bound_b=np.full(n, 0.03),
     )  # fmt: skip
-    robust = RobustSSA(ROBOT, SPEC, TWO_VIEWS)
-    u_nom = rng.uniform(-5.0, 5.0, DOF)
+    robust = RobustSSA(ROBOT, SPEC, SETTLE if settle else TWO_VIEWS)
+    u_nom = rng.uniform(-u_scale, u_scale, DOF)
     u, info = robust.filter(state, human, u_nom, 0.03)
     if info.status not in ("idle", "active"):
         return
@@ -484,3 +489,70 @@ def test_fight_is_exactly_a_change_plain_ssas_rows_or_the_box_would_make(
     broken = bool(((ssa.G[live] @ u_nom - ssa.h[live]) / norm[live] > 1e-9).any())
     boxed = bool((u_nom < ssa.lo).any() or (u_nom > ssa.hi).any())
     assert info.fight is (broken or boxed)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    x0=st.floats(0.8, 1.5),
+    margin=st.floats(0.005, 0.1),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_hold_margin_only_adds_hold_rows_at_the_grown_distance(
+    x0: float, margin: float, seed: int
+) -> None:
+    """`hold_margin` m: the hold rows are a superset of those without it, the other rows are
+    the same, and a pair has a hold row iff its lower distance D_lo is within the zone's
+    radius Z + m (reference: Z = sqrt(d_r^2 - lambda Ddot_lo) from the retreat index, whose
+    hold rows are the pairs with D_lo <= Z)."""
+    rng = np.random.default_rng(seed)
+    state = RobotState(Q_HOME + rng.uniform(-0.2, 0.2, DOF), rng.uniform(-0.3, 0.3, DOF))
+    human = estimate(worker_keypoints(x0), rng.uniform(-0.3, 0.3, 3), pos_bound=0.1,
+                     vel_bound=2.0)  # fmt: skip
+    base = RobustSSA(ROBOT, SPEC, HOLD).build(state, human, 0.03)
+    grown_cfg = HOLD.model_copy(update={"hold_margin": margin})
+    grown = RobustSSA(ROBOT, SPEC, grown_cfg).build(state, human, 0.03)
+    rows = lambda p: {tuple(map(int, r)) for r in p.rows[p.kind == ROW_HOLD]}  # noqa: E731
+    assert rows(base) <= rows(grown)
+    np.testing.assert_array_equal(grown.G[grown.kind != ROW_HOLD], base.G[base.kind != ROW_HOLD])
+    np.testing.assert_array_equal(grown.h[grown.kind != ROW_HOLD], base.h[base.kind != ROW_HOLD])
+    retreat = RobustSSA(ROBOT, SPEC, HOLD.model_copy(update={"unseen_speed": "retreat"}))
+    ref = retreat.build(state, human, 0.03)
+    # the retreat index phi = d^2 - D_lo^2 - lambda Ddot_lo: Z^2 = phi + D_lo^2, D_lo from the
+    # pair distances less the bound (the estimate has one bound per part, no per-end cut)
+    assert ref.pairs is not None
+    D_lo = np.maximum(ref.pairs.D[:, ref.avoid] - human.pos_bound[ref.avoid][None, :], 0.0)
+    Z = np.sqrt(np.maximum(ref.phi + D_lo**2, 0.0))
+    gap = D_lo - (Z + margin)
+    # (round-off: pairs within 1e-9 m of the grown edge may go either way)
+    want = {(i, int(ref.avoid[j])) for i, j in zip(*np.nonzero(gap <= 1e-9), strict=True)}
+    sure = {(i, int(ref.avoid[j])) for i, j in zip(*np.nonzero(gap <= -1e-9), strict=True)}
+    assert sure <= rows(grown) <= want
+
+
+def test_hold_margin_lets_an_arm_stopped_at_the_zone_edge_rest() -> None:
+    """PD toward a goal inside the hold zone of a still worker, from rest outside it: without
+    a margin the arm is stopped at the zone's edge and let go again (it keeps moving in and
+    out of 0.02 rad/s, the container's settle speed); with `hold_margin` 0.02 m and rest it
+    ends at rest, for the rest of the run."""
+    kp = worker_keypoints(1.2)
+    tracker = PDTracker(ROBOT)
+    goal = Q_HOME.copy()
+    goal[1] += 0.6
+    moving = []
+    for m in (0.0, 0.02):
+        cfg = SETTLE.model_copy(update={"hold_margin": m})
+        trace = simulate(
+            RobustSSA(ROBOT, SPEC, cfg),
+            Q_HOME,
+            lambda t: (kp, np.zeros(3)),
+            lambda s: tracker.control(s, goal, dt=0.03),
+            dt=0.03,
+            steps=150,
+            perceive=lambda t, k, v: estimate(k, v, pos_bound=0.1, vel_bound=2.0, stamp=t),
+            true_distance=lambda q, k: avoided_distance(ROBOT, SPEC.avoided_parts, q, k),
+        )
+        assert trace.true_min_distance.min() >= 0.22
+        speed = np.abs(np.diff(trace.q, axis=0)).max(axis=1) / 0.03
+        moving.append(speed[-60:] > 0.02)  # the last 1.8 s
+    assert moving[0].any()
+    assert not moving[1].any()

@@ -151,7 +151,19 @@ noise, and the container never counts as still (0.02 rad/s for 0.3 s) for the wo
 insert (Table I preset, tuning worker 0: unsettled in 30 % of insert ticks, against 7 % under
 SSA). With the option, when a hold row binds, the arm is nearly still and the projection would
 keep it so, the command is rest (`braking_control`) wherever rest meets every row: the same
-rows hold, so robust SSA stays never less careful than SSA's rows.
+rows hold, so robust SSA stays never less careful than SSA's rows. At the zone's edge the arm
+still cycled (tuning worker 0): at rest just outside the zone it gets no row, the PD moves it
+(0.02 rad/s in one tick), its own approach speed puts it inside the index's zone, the row
+stops it, and so on. `hold_margin` [m] grows the zone in which the rows apply (more rows, never
+fewer), so an arm stopped at the edge stays within the rows and rests.
+
+Hold, not fight (`RobustSSAConfig.hold_no_fight`). The presenter backs the presentation off
+when the filter keeps changing the command at one goal (a leaning worker,
+`proact.planning.presenter`). The hold rows bind at every insertion (the worker's upper arm at
+the hole), so robust SSA's changes made it back off during insertions (tuning worker 2: four
+same-surface goal changes, each moving the container under the worker's block; +14 % task
+time). With the option (`FilterInfo.fight`) only a change plain SSA's own rows or the box
+would make counts as a fight.
 
 Per-end bounds (`RobustSSAConfig.per_end_bounds`): an estimate may bound each capsule end
 separately (`HumanEstimate.bound_a`, `bound_b`); `split_per_end` cuts such a part into
@@ -336,6 +348,11 @@ class RobustSSAConfig(SSAConfig):
     # filter commands rest (`braking_control`, an exact 0 for an arm at rest) wherever rest
     # meets every row. None: the projection always (the arm creeps sideways along the row).
     hold_rest_speed: float | None = Field(None, gt=0.0, le=1.0)
+    # [m] the hold rows start this much farther out than the zone ("Rest, not creep"): an arm
+    # the rows stopped at the zone's edge stays inside the rows' band and rests there, where
+    # without it the zone's edge (it moves with the arm's own approach speed in the index)
+    # lets it go and stops it again every other tick (0: none)
+    hold_margin: float = Field(0.0, ge=0.0, le=0.2)
     # "Hold, not fight" (module docstring): the hold rows alone changing the command is not a
     # fight over the goal for the presenter's conflict test (`FilterInfo.fight`); False: every
     # change is one (the presentation backs off whenever a hold row binds for long enough).
@@ -1156,12 +1173,16 @@ class RobustSSA(SSA):
         )
         D_lo = np.maximum(pairs.D[:, av] - eps_p, 0.0)
         phi_ub = d2 - D_lo**2 + lam * speed
-        far = float(phi_ub.max()) < -cfg.activation_margin
+        screen = phi_ub
+        if cfg.hold_margin > 0.0 and cfg.unseen_speed == "hold" and cfg.hold_zone == "index":
+            m = cfg.hold_margin  # the hold rows' grown zone (`hold_margin`), bounded alike
+            screen = phi_ub + m * (2.0 * np.sqrt(np.maximum(phi_ub + D_lo**2, 0.0)) + m)
+        far = float(screen.max()) < -cfg.activation_margin
         if far and cfg.hold_zone == "separation" and cfg.v_h_max is not None:
             # and beyond the largest protective distance (v_h_max, the fastest robot point)
             a_r, t_r = cfg.hold_deceleration, cfg.hold_reaction_time
             s_p = cfg.v_h_max * (t_r + v_r / a_r) + v_r * t_r + v_r * v_r / (2.0 * a_r)
-            far = bool((D_lo > np.sqrt(d2) + s_p).all())
+            far = bool((D_lo > np.sqrt(d2) + s_p + cfg.hold_margin).all())
         if far:
             return _IndexTerms(phi_ub, D_lo, D_lo, phi_ub, phi_ub, None, lam)  # no row
         sub = pairs.columns(av)
@@ -1215,6 +1236,15 @@ class RobustSSA(SSA):
             a_r, t_r = cfg.hold_deceleration, cfg.hold_reaction_time
             s_p = v_part * (t_r + v_rob / a_r) + v_rob * t_r + v_rob * v_rob / (2.0 * a_r)
             phi = np.sqrt(d2) + s_p - D_lo  # [m] >= 0: hold
+        if cfg.hold_margin > 0.0:
+            # "Rest, not creep": the zone grown by hold_margin m [m], D_lo <= Z + m with Z the
+            # zone's radius (index: Z^2 = phi + D_lo^2, so D_lo^2 <= (Z + m)^2 is
+            # phi + 2 m Z + m^2 >= 0; separation: phi [m] + m >= 0)
+            m = cfg.hold_margin
+            if cfg.hold_zone == "separation":
+                phi = phi + m
+            else:
+                phi = phi + m * (2.0 * np.sqrt(np.maximum(phi + D_lo**2, 0.0)) + m)
         if not cfg.hold_decrease:
             phi_est = np.full_like(phi, -np.inf)  # no decrease rows from this layer
         cut = est.drift_margin + cfg.a_h_max
