@@ -178,12 +178,12 @@ closed-loop tests state the tolerance they allow.
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Literal, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 import quadprog
 from numpy.typing import NDArray
-from pydantic import Field, model_validator
+from pydantic import Field, SerializerFunctionWrapHandler, model_serializer, model_validator
 
 from proact.config import Config
 from proact.control.base import (
@@ -347,7 +347,9 @@ class RobustSSAConfig(SSAConfig):
     # is slower than this on every joint and the projected command would leave it so, the
     # filter commands rest (`braking_control`, an exact 0 for an arm at rest) wherever rest
     # meets every row. None: the projection always (the arm creeps sideways along the row).
-    hold_rest_speed: float | None = Field(None, gt=0.0, le=1.0)
+    # 0.02: the container's settle speed (`proact.sim.world`). Like `hold_no_fight` and
+    # `hold_margin` it acts only where there are hold rows (unseen_speed "hold").
+    hold_rest_speed: float | None = Field(0.02, gt=0.0, le=1.0)
     # [m] the hold rows start this much farther out than the zone ("Rest, not creep"): an arm
     # the rows stopped at the zone's edge stays inside the rows' band and rests there, where
     # without it the zone's edge (it moves with the arm's own approach speed in the index)
@@ -356,11 +358,23 @@ class RobustSSAConfig(SSAConfig):
     # "Hold, not fight" (module docstring): the hold rows alone changing the command is not a
     # fight over the goal for the presenter's conflict test (`FilterInfo.fight`); False: every
     # change is one (the presentation backs off whenever a hold row binds for long enough).
-    hold_no_fight: bool = False
+    hold_no_fight: bool = True
     # With `nominal_layer`: plain SSA's layer acts on what plain SSA acts on (the planning
     # centres `capsules`; stale parts inflated, `stale_inflated`) and the bound layer on the
     # safety balls ("Two views" in the module docstring). False: both on the safety balls.
     nominal_centres: bool = False
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """The dump, without the "rest, not creep" / "hold, not fight" keys while they are the
+        defaults: an episode's meta holds its scenario's dump (fingerprinted bit for bit in
+        tests/data/identity, whose presets run plain SSA), so a default scenario's meta stays
+        what it was before the keys existed; a changed value is written (and read back)."""
+        out: dict[str, Any] = handler(self)
+        for key, default in _DEFAULT_SETTLE.items():
+            if key in out and out[key] == default:
+                del out[key]
+        return out
 
     @model_validator(mode="after")
     def _separation_needs_a_speed(self) -> RobustSSAConfig:
@@ -379,6 +393,13 @@ class RobustSSAConfig(SSAConfig):
     per_end_bounds: bool = True
     per_end_step: float = Field(0.05, gt=0.0)  # [m]
     per_end_pieces: int = Field(4, ge=1, le=16)
+
+
+_DEFAULT_SETTLE: dict[str, object] = {
+    "hold_rest_speed": 0.02,
+    "hold_no_fight": True,
+    "hold_margin": 0.0,
+}
 
 
 class SSAProblem(NamedTuple):

@@ -150,10 +150,11 @@ class SafetyConfig(Config):
     # with both on the balls the centre layer pushed the container away from occluded-part
     # balls during insertions (+35/+35/+72 % task time on tuning workers 0/1/2). Now 74.9 /
     # 77.6 / 82.5 s against SSA's 79.1 / 80.0 / 82.9 s (Table I preset, proactive).
-    # hold_no_fight: the hold rows alone are no fight for the presenter's backoff (it moved
-    # the container away during insertions: tuning worker 2 +14.0 % -> 0.0 %); hold_rest_speed:
-    # rest instead of a sideways creep at the hold rows (tuning worker 0 +13.2 % -> +6.1 %
-    # with both; proact.control.ssa, "Rest, not creep" and "Hold, not fight").
+    # RobustSSAConfig's defaults hold_no_fight (the hold rows alone are no fight for the
+    # presenter's backoff, which moved the container away during insertions: tuning worker 2
+    # +14.0 % -> 0.0 %) and hold_rest_speed 0.02 (rest instead of a sideways creep at the hold
+    # rows: tuning worker 0 +13.2 % -> +6.1 % with both), proact.control.ssa "Rest, not creep"
+    # and "Hold, not fight"; no effect without hold rows.
     robust_ssa: RobustSSAConfig = RobustSSAConfig(
         lam=0.05,
         nominal_layer=True,
@@ -163,8 +164,6 @@ class SafetyConfig(Config):
         unseen_speed="hold",
         hold_decrease=False,
         nominal_centres=True,
-        hold_no_fight=True,
-        hold_rest_speed=0.02,
     )
     stop_in_zone: StopInZoneConfig = StopInZoneConfig()
     iso_ssm: SSMConfig = SSMConfig()
