@@ -556,3 +556,20 @@ def test_hold_margin_lets_an_arm_stopped_at_the_zone_edge_rest() -> None:
         moving.append(speed[-60:] > 0.02)  # the last 1.8 s
     assert moving[0].any()
     assert not moving[1].any()
+
+
+def test_settle_keys_are_defaults_kept_out_of_the_dump_and_read_back_when_set() -> None:
+    """The "rest, not creep" / "hold, not fight" keys: on by default (no effect without hold
+    rows), absent from a default dump (episode metas stay as before), written and read back
+    when changed."""
+    cfg = RobustSSAConfig()
+    assert cfg.hold_no_fight and cfg.hold_rest_speed == 0.02 and cfg.hold_margin == 0.0
+    keys = ("hold_no_fight", "hold_rest_speed", "hold_margin")
+    assert not set(keys) & set(cfg.model_dump())
+    changed = RobustSSAConfig(hold_no_fight=False, hold_rest_speed=None, hold_margin=0.01)
+    dump = changed.model_dump()
+    assert {k: dump[k] for k in keys} == {
+        "hold_no_fight": False, "hold_rest_speed": None, "hold_margin": 0.01
+    }  # fmt: skip
+    assert RobustSSAConfig.model_validate(dump) == changed
+    assert RobustSSAConfig.model_validate(cfg.model_dump()) == cfg
