@@ -163,7 +163,10 @@ when the filter keeps changing the command at one goal (a leaning worker,
 the hole), so robust SSA's changes made it back off during insertions (tuning worker 2: four
 same-surface goal changes, each moving the container under the worker's block; +14 % task
 time). With the option (`FilterInfo.fight`) only a change plain SSA's own rows or the box
-would make counts as a fight.
+would make counts as a fight. Its cost: the backoff no longer comes from the hold rows alone,
+so the presentation stays where plain SSA's would; the red team's 1.8 m/s left swipe without a
+sensor fault then comes to 0.251 m of the arm under robust SSA (0.357 m without the option;
+SSA 0.239 m). Counting only the rest ticks as no fight gave the same 0.251 m.
 
 Per-end bounds (`RobustSSAConfig.per_end_bounds`): an estimate may bound each capsule end
 separately (`HumanEstimate.bound_a`, `bound_b`); `split_per_end` cuts such a part into
