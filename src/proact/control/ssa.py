@@ -143,6 +143,31 @@ problems are built apart and stacked (`_merge`): robust SSA is then exactly plai
 plus "do not close in" on every covering region, never less careful than SSA on its own
 input, and the bound layer still covers the truth wherever the safety balls say it may be.
 
+Rest, not creep (`RobustSSAConfig.hold_rest_speed`). A hold row only forbids approaching;
+the projection of a nominal that asks to approach keeps its sideways part. An arm settling on
+a goal 1-2 cm inside a hold zone (the PD closing the last error toward the inserting worker's
+upper arm) then creeps sideways at ~0.03 rad/s, the hold rows come and go with the estimate's
+noise, and the container never counts as still (0.02 rad/s for 0.3 s) for the worker to
+insert (Table I preset, tuning worker 0: unsettled in 30 % of insert ticks, against 7 % under
+SSA). With the option, when a hold row binds, the arm is nearly still and the projection would
+keep it so, the command is rest (`braking_control`) wherever rest meets every row: the same
+rows hold, so robust SSA stays never less careful than SSA's rows. At the zone's edge the arm
+still cycled (tuning worker 0): at rest just outside the zone it gets no row, the PD moves it
+(0.02 rad/s in one tick), its own approach speed puts it inside the index's zone, the row
+stops it, and so on. `hold_margin` [m] grows the zone in which the rows apply (more rows, never
+fewer), so an arm stopped at the edge stays within the rows and rests.
+
+Hold, not fight (`RobustSSAConfig.hold_no_fight`). The presenter backs the presentation off
+when the filter keeps changing the command at one goal (a leaning worker,
+`proact.planning.presenter`). The hold rows bind at every insertion (the worker's upper arm at
+the hole), so robust SSA's changes made it back off during insertions (tuning worker 2: four
+same-surface goal changes, each moving the container under the worker's block; +14 % task
+time). With the option (`FilterInfo.fight`) only a change plain SSA's own rows or the box
+would make counts as a fight. Its cost: the backoff no longer comes from the hold rows alone,
+so the presentation stays where plain SSA's would; the red team's 1.8 m/s left swipe without a
+sensor fault then comes to 0.251 m of the arm under robust SSA (0.357 m without the option;
+SSA 0.239 m). Counting only the rest ticks as no fight gave the same 0.251 m.
+
 Per-end bounds (`RobustSSAConfig.per_end_bounds`): an estimate may bound each capsule end
 separately (`HumanEstimate.bound_a`, `bound_b`); `split_per_end` cuts such a part into
 sub-capsules that together cover the tapered capsule of radius r + (1 - t) e_a + t e_b, so a
@@ -156,12 +181,12 @@ closed-loop tests state the tolerance they allow.
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Literal, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 import quadprog
 from numpy.typing import NDArray
-from pydantic import Field, model_validator
+from pydantic import Field, SerializerFunctionWrapHandler, model_serializer, model_validator
 
 from proact.config import Config
 from proact.control.base import (
@@ -321,10 +346,38 @@ class RobustSSAConfig(SSAConfig):
     # d_r + v_h T_r. Without it a still arm whose PD settles toward a part (mm/s) is held and
     # projected sideways, and the container never comes to rest for the worker to insert.
     hold_allowance: Literal["none", "separation"] = "none"
+    # [rad/s] "Rest, not creep" (module docstring): when a hold row binds the nominal, the arm
+    # is slower than this on every joint and the projected command would leave it so, the
+    # filter commands rest (`braking_control`, an exact 0 for an arm at rest) wherever rest
+    # meets every row. None: the projection always (the arm creeps sideways along the row).
+    # 0.02: the container's settle speed (`proact.sim.world`). Like `hold_no_fight` and
+    # `hold_margin` it acts only where there are hold rows (unseen_speed "hold").
+    hold_rest_speed: float | None = Field(0.02, gt=0.0, le=1.0)
+    # [m] the hold rows start this much farther out than the zone ("Rest, not creep"): an arm
+    # the rows stopped at the zone's edge stays inside the rows' band and rests there, where
+    # without it the zone's edge (it moves with the arm's own approach speed in the index)
+    # lets it go and stops it again every other tick (0: none)
+    hold_margin: float = Field(0.0, ge=0.0, le=0.2)
+    # "Hold, not fight" (module docstring): the hold rows alone changing the command is not a
+    # fight over the goal for the presenter's conflict test (`FilterInfo.fight`); False: every
+    # change is one (the presentation backs off whenever a hold row binds for long enough).
+    hold_no_fight: bool = True
     # With `nominal_layer`: plain SSA's layer acts on what plain SSA acts on (the planning
     # centres `capsules`; stale parts inflated, `stale_inflated`) and the bound layer on the
     # safety balls ("Two views" in the module docstring). False: both on the safety balls.
     nominal_centres: bool = False
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """The dump, without the "rest, not creep" / "hold, not fight" keys while they are the
+        defaults: an episode's meta holds its scenario's dump (fingerprinted bit for bit in
+        tests/data/identity, whose presets run plain SSA), so a default scenario's meta stays
+        what it was before the keys existed; a changed value is written (and read back)."""
+        out: dict[str, Any] = handler(self)
+        for key, default in _DEFAULT_SETTLE.items():
+            if key in out and out[key] == default:
+                del out[key]
+        return out
 
     @model_validator(mode="after")
     def _separation_needs_a_speed(self) -> RobustSSAConfig:
@@ -343,6 +396,13 @@ class RobustSSAConfig(SSAConfig):
     per_end_bounds: bool = True
     per_end_step: float = Field(0.05, gt=0.0)  # [m]
     per_end_pieces: int = Field(4, ge=1, le=16)
+
+
+_DEFAULT_SETTLE: dict[str, object] = {
+    "hold_rest_speed": 0.02,
+    "hold_no_fight": True,
+    "hold_margin": 0.0,
+}
 
 
 class SSAProblem(NamedTuple):
@@ -887,6 +947,7 @@ class SSA(SafetyFilter):
             tol=cfg.tol,
             hazard=prob.hazard,
         )
+        res = self._settle(state, prob, u_nominal, res, brake, dt)
         min_d, phi_max, nearest = float("inf"), float("-inf"), None
         if prob.pairs is not None and prob.avoid.size:
             D = prob.pairs.D[:, prob.avoid]
@@ -916,8 +977,26 @@ class SSA(SafetyFilter):
             approach_capped=capped,
             n_hazard=len(hazards),
             hazards=hazards,
+            fight=self._fight(prob, u_nominal, modified),
         )
         return res.u, info
+
+    def _settle(
+        self,
+        state: RobotState,
+        prob: SSAProblem,
+        u_nominal: FloatArray,
+        res: SolveResult,
+        brake: FloatArray | None,
+        dt: float,
+    ) -> SolveResult:
+        """The solved command, or another one that also meets every row (robust SSA's
+        `RobustSSA._settle`); plain SSA keeps the projection."""
+        return res
+
+    def _fight(self, prob: SSAProblem, u_nominal: FloatArray, modified: bool) -> bool | None:
+        """`FilterInfo.fight`: None (every change is one) for plain SSA."""
+        return None
 
     def _row_name(self, human: HumanEstimate, i: int, j: int) -> tuple[str, str]:
         """(robot capsule, human part / "table" / "floor") of row pair (i, j)."""
@@ -1118,12 +1197,16 @@ class RobustSSA(SSA):
         )
         D_lo = np.maximum(pairs.D[:, av] - eps_p, 0.0)
         phi_ub = d2 - D_lo**2 + lam * speed
-        far = float(phi_ub.max()) < -cfg.activation_margin
+        screen = phi_ub
+        if cfg.hold_margin > 0.0 and cfg.unseen_speed == "hold" and cfg.hold_zone == "index":
+            m = cfg.hold_margin  # the hold rows' grown zone (`hold_margin`), bounded alike
+            screen = phi_ub + m * (2.0 * np.sqrt(np.maximum(phi_ub + D_lo**2, 0.0)) + m)
+        far = float(screen.max()) < -cfg.activation_margin
         if far and cfg.hold_zone == "separation" and cfg.v_h_max is not None:
             # and beyond the largest protective distance (v_h_max, the fastest robot point)
             a_r, t_r = cfg.hold_deceleration, cfg.hold_reaction_time
             s_p = cfg.v_h_max * (t_r + v_r / a_r) + v_r * t_r + v_r * v_r / (2.0 * a_r)
-            far = bool((D_lo > np.sqrt(d2) + s_p).all())
+            far = bool((D_lo > np.sqrt(d2) + s_p + cfg.hold_margin).all())
         if far:
             return _IndexTerms(phi_ub, D_lo, D_lo, phi_ub, phi_ub, None, lam)  # no row
         sub = pairs.columns(av)
@@ -1177,6 +1260,15 @@ class RobustSSA(SSA):
             a_r, t_r = cfg.hold_deceleration, cfg.hold_reaction_time
             s_p = v_part * (t_r + v_rob / a_r) + v_rob * t_r + v_rob * v_rob / (2.0 * a_r)
             phi = np.sqrt(d2) + s_p - D_lo  # [m] >= 0: hold
+        if cfg.hold_margin > 0.0:
+            # "Rest, not creep": the zone grown by hold_margin m [m], D_lo <= Z + m with Z the
+            # zone's radius (index: Z^2 = phi + D_lo^2, so D_lo^2 <= (Z + m)^2 is
+            # phi + 2 m Z + m^2 >= 0; separation: phi [m] + m >= 0)
+            m = cfg.hold_margin
+            if cfg.hold_zone == "separation":
+                phi = phi + m
+            else:
+                phi = phi + m * (2.0 * np.sqrt(np.maximum(phi + D_lo**2, 0.0)) + m)
         if not cfg.hold_decrease:
             phi_est = np.full_like(phi, -np.inf)  # no decrease rows from this layer
         cut = est.drift_margin + cfg.a_h_max
@@ -1192,6 +1284,58 @@ class RobustSSA(SSA):
             cfg.hold_deceleration,
             hold_allow=allow,
         )
+
+    def _settle(
+        self,
+        state: RobotState,
+        prob: SSAProblem,
+        u_nominal: FloatArray,
+        res: SolveResult,
+        brake: FloatArray | None,
+        dt: float,
+    ) -> SolveResult:
+        """Rest instead of a creep ("Rest, not creep" in the module docstring): with
+        `hold_rest_speed` v_s [rad/s], when the projection `res` is "active", some hold row
+        binds the nominal (u_nominal violates it), max |dq| <= v_s and max |dq + u dt| <= v_s
+        for the projected u, the command is the braking control u_b = -dq / dt (within the
+        box; an exact 0 at rest) if u_b meets every row the projection met (normalised rows,
+        the solver's tolerance; hazard rows are dropped as by the solver). Otherwise `res`."""
+        v_s = self.config.hold_rest_speed
+        if v_s is None or brake is None or res.status != "active":
+            return res
+        hold = prob.kind == ROW_HOLD
+        if not hold.any():
+            return res
+        dq = state.dq
+        if float(np.max(np.abs(dq))) > v_s or float(np.max(np.abs(dq + res.u * dt))) > v_s:
+            return res
+        Gn, hn, norm = _normalise(prob.G, prob.h)
+        tol = self.config.tol
+        if not bool((Gn[hold] @ u_nominal - hn[hold] > tol).any()):
+            return res  # the hold rows are not what modified the command
+        u_b = np.minimum(np.maximum(brake, prob.lo), prob.hi)
+        keep = (norm > _GRAD_EPS) & ~prob.hazard
+        if not bool((Gn[keep] @ u_b - hn[keep] <= tol).all()):
+            return res
+        return SolveResult(u_b, "active", "rest", 0.0)
+
+    def _fight(self, prob: SSAProblem, u_nominal: FloatArray, modified: bool) -> bool | None:
+        """`FilterInfo.fight` ("Hold, not fight" in the module docstring): with `hold_no_fight`,
+        a change counts as a fight over the goal only if the nominal leaves the box or breaks
+        a row other than the hold rows (plain SSA's rows, the approach caps, the table): what
+        plain SSA's own filter would have changed. None (every change counts) without it."""
+        if not self.config.hold_no_fight:
+            return None
+        if not modified:
+            return False
+        hold = prob.kind == ROW_HOLD
+        if not hold.any():
+            return True
+        if bool((u_nominal < prob.lo).any() or (u_nominal > prob.hi).any()):
+            return True
+        Gn, hn, norm = _normalise(prob.G[~hold], prob.h[~hold])
+        live = (norm > _GRAD_EPS) & ~prob.hazard[~hold]
+        return bool((Gn[live] @ u_nominal - hn[live] > self.config.tol).any())
 
     def _v_h_max(self, human: HumanEstimate) -> float | FloatArray | None:
         """[m/s] the human approach cap of the bound layer: `v_h_max`, or with `part_envelope`
