@@ -29,6 +29,15 @@ alerting class keeps its own probability (pooled, the small probabilities spread
 surfaces' blocks raised 16 alerts in 8 tuning episodes, against 2 unpooled and 4 under
 "class"). On a one-hot input (the oracle, the block in hand) the two rules are the same.
 
+A turn has its own bar (`PolicyConfig.display_threshold`, `display_k`; unset: `threshold`,
+`k`): a display goal, which only arises between surfaces, is adopted once its probability
+reaches `display_threshold` on `display_k` consecutive frames, while alerts and "keep" keep
+`threshold` and `k`. A wrong turn is undone by the next frames (the robot turns on and the
+reach settles which surface it is), a false alert stops the robot; and the first part of a
+reach is where the network is slowest (the hand still near the last hole), so the turn is the
+decision that gains from acting one frame earlier. The scenario ships 0.6 on one frame (alerts
+0.7, k = 2), chosen on tuning workers (README "What each part buys").
+
 Anticipation (beyond the paper, off by default): when no group is in progress and no reach has
 been confirmed yet in this state, the next group is predicted from the state (one group left)
 or from the worker's habit (`HabitModel`, counts of group orders over earlier trials); above
@@ -127,7 +136,8 @@ class PolicyConfig(Config):
     proactive decider feeds it (`proact.sim.deciders.ProactiveDecider`).
 
     The paper's f0/f1 alone is ``threshold=0, k=1, anticipate=False, preposition=False,
-    aggregate="class"`` (every frame's argmax class acts at once). The two input switches
+    aggregate="class"`` (every frame's argmax class acts at once; the turn's own
+    `display_threshold` and `display_k` unset). The two input switches
     exist for the ablation study (`proact.experiments.ablation`); their defaults are the
     shipped system:
 
@@ -164,6 +174,10 @@ class PolicyConfig(Config):
     # for a new surface came 1.01 -> 0.75 s after the reach start; thresholds 0.5 / 0.6 on the
     # goal's probability were no better (more goal changes).
     aggregate: Literal["class", "goal"] = "goal"
+    # The threshold and k for a *turn* (a display goal; None: `threshold`, `k`); alerts and
+    # "keep" keep `threshold` and `k` (module docstring).
+    display_threshold: float | None = Field(None, ge=0.0, le=1.0)
+    display_k: int | None = Field(None, ge=1)
     # Inputs of the proactive decider (class docstring); defaults: the shipped system.
     intention: Literal["predicted", "other"] = "predicted"
     held_block: bool = True
@@ -187,6 +201,8 @@ _DEFAULT_INPUTS: dict[str, object] = {
     "intention": "predicted",
     "held_block": True,
     "turn_rate": 0.9,  # added with the worker memory: a default scenario's dump stays as it was
+    "display_threshold": None,  # added with the turn's own threshold: likewise
+    "display_k": None,
 }
 
 
@@ -383,13 +399,16 @@ class CollaborationPolicy:
     def _step_goal(self, raw: Goal, probability: float, st: TaskState) -> PolicyStep:
         """One frame on the raw goal `raw` of this frame, believed with `probability`."""
         cfg = self.config
-        ok = bool(np.isfinite(probability)) and probability >= cfg.threshold
+        turn = isinstance(raw, DisplaySurface)
+        bar = cfg.display_threshold if turn and cfg.display_threshold is not None else cfg.threshold
+        ok = bool(np.isfinite(probability)) and probability >= bar
         cand = raw if ok else KEEP
         key = _key(cand)
         self._streak = self._streak + 1 if key == self._last else 1
         self._last = key
         changed = False
-        if self._streak >= cfg.k:
+        need = cfg.display_k if isinstance(cand, DisplaySurface) and cfg.display_k else cfg.k
+        if self._streak >= need:
             if isinstance(cand, DisplaySurface):
                 self._confirmed_state = st.index
                 if cand != self.target:
