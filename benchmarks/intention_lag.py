@@ -1,0 +1,264 @@
+"""Where the intention network loses against perfect intention, per surface change.
+
+Runs rows of the ablation (`proact.experiments.ablation`, default no_network, proactive,
+oracle) on the same (worker, layout, seed) triples of one population
+(`proact.experiments.ablation.jobs`), keeps every episode's log under ``--out``
+(``ROW_WWW/``; an existing log is not run again), and reports per row:
+
+- task time and the worker's wait [s] (means over the workers every row completed), reach
+  recall, mean lead [s], false alerts per episode;
+- per *surface change* (the reach for the first block of a surface, other than the task's
+  first: the block the robot must turn for), from the logs: `already`, the fraction where
+  the robot's goal was that surface at the reach start (pre-positioning, anticipation);
+  `turn` [s], reach start -> the goal becomes the surface (the others); `ready` [s], reach
+  start -> the surface faces the worker, settled; `grasp` [s]; `wait` [s], the worker's time
+  in a 'wait*' phase from the reach start to the block's insertion; `wrong`, goal changes to
+  another surface before the right one;
+- the network's share of what perfect intention buys over the constant "other",
+  (T_other - T_network) / (T_other - T_perfect), of task time and of the worker's wait, with
+  a paired percentile bootstrap 95 % interval over workers (`network_share`), and the paired
+  reduction vs the baseline when a baseline row is there.
+
+Rows the logs do not hold (e.g. baseline and oracle, which a policy change does not touch) can
+be read from a Table I run of the same population (``--table1 runs/<out>/table1/episodes.csv``:
+its random-layout workers are the ablation's triples, layout 1000 + i, seed 5000 + i on the
+evaluation population); such rows have no per-surface-change figures.
+
+    python benchmarks/intention_lag.py --workers 24 --jobs 2 --population tuning --out DIR
+    python benchmarks/intention_lag.py --workers 24 --population evaluation --out DIR \\
+        --rows proactive,no_network --table1 runs/x/table1/episodes.csv --analyse
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from proact.container import surface_of_block
+from proact.experiments.ablation import AblationDesign, jobs, network_share
+from proact.experiments.common import paired_bootstrap, paired_reduction
+from proact.sim import Scenario
+from proact.sim.episode import EpisodeLog, run_episode
+from proact.sim.metrics import summarize
+
+_RECORD_KEYS = (
+    "completed",
+    "task_time",
+    "worker_wait_time",
+    "reaches",
+    "reaches_recognised",
+    "lead_time_mean",
+    "alerts_false",
+    "contacts_avoided",
+)
+
+
+@dataclass(frozen=True)
+class SurfaceChange:
+    """One reach for the first block of a surface (module docstring); times [s] from the
+    reach start, NaN when it never happened in the episode."""
+
+    block: int
+    surface: int
+    reach_start: float  # [s] episode time
+    first: bool  # the task's first surface (the robot's first move, not a turn)
+    already: bool
+    turn: float
+    ready: float
+    grasp: float
+    wait: float
+    wrong: int
+
+
+def surface_changes(log: EpisodeLog) -> list[SurfaceChange]:
+    """Every reach for the first block of a surface in `log`, in order (module docstring)."""
+    t = log["t"]
+    n = len(t)
+    dt = float(t[1] - t[0]) if n > 1 else 0.0
+    ti = log["true_intention"].astype(int)
+    goal = log["goal_surface"].astype(int)
+    face = log["facing_surface"].astype(int)
+    settled = log["settled"].astype(bool)
+    phases = [str(p) for p in log.meta["phases"]]
+    waiting = np.isin(log["phase"], [i for i, p in enumerate(phases) if p.startswith("wait")])
+    inserted = log["n_inserted"].astype(int)
+    grasps = [(e["t"], e["block"]) for e in log.events if e["kind"] == "grasp"]
+
+    def first_at(start: int, ok: np.ndarray) -> int:
+        hit = np.flatnonzero(ok[start:])
+        return start + int(hit[0]) if hit.size else n
+
+    out: list[SurfaceChange] = []
+    seen: set[int] = set()
+    k = 1
+    while k < n:
+        b = int(ti[k])
+        if b <= 0 or ti[k - 1] == b:
+            k += 1
+            continue
+        start = k
+        while k < n and ti[k] == b:
+            k += 1
+        surf = surface_of_block(b)
+        if surf in seen:
+            continue
+        seen.add(surf)
+        turn = first_at(start, goal == surf)
+        ready = first_at(start, (face == surf) & settled)
+        done = first_at(start, inserted > inserted[start])
+        g = next((tg for tg, gb in grasps if gb == b and tg >= t[start] - 1e-9), np.nan)
+        wrong = int(np.count_nonzero(np.diff(goal[start : min(turn, n)]) != 0))
+
+        def rel(j: int, start: int = start) -> float:
+            return (j - start) * dt if j < n else float("nan")
+
+        out.append(
+            SurfaceChange(
+                block=b,
+                surface=surf,
+                reach_start=float(t[start]),
+                first=len(seen) == 1,
+                already=bool(goal[start] == surf),
+                turn=rel(turn),
+                ready=rel(ready),
+                grasp=float(g - t[start]),
+                wait=float(np.count_nonzero(waiting[start:done])) * dt,
+                wrong=wrong,
+            )
+        )
+    return out
+
+
+def _run(args: tuple[Scenario, int, str]) -> str:
+    scenario, seed, folder = args
+    path = Path(folder)
+    if not (path / "episode.json").exists():
+        run_episode(scenario=scenario, seed=seed).save(path)
+    return folder
+
+
+def _table1_rows(path: Path, workers: list[int]) -> dict[str, dict[int, dict[str, float]]]:
+    """system -> worker -> record of the random-layout ("population") episodes of a Table I
+    episodes.csv."""
+    out: dict[str, dict[int, dict[str, float]]] = {}
+    with path.open(encoding="utf-8") as fh:
+        for row in csv.DictReader(fh):
+            if row["population"] != "population" or int(row["worker"]) not in workers:
+                continue
+            rec = {
+                k: float(row[k] == "True") if k == "completed" else float(row[k])
+                for k in _RECORD_KEYS
+            }
+            out.setdefault(row["system"], {})[int(row["worker"])] = rec
+    return out
+
+
+def _mean(x: list[float]) -> float:
+    a = np.asarray(x, dtype=np.float64)
+    a = a[np.isfinite(a)]
+    return float(a.mean()) if a.size else float("nan")
+
+
+def analyse(
+    records: dict[str, dict[int, dict[str, float]]],
+    changes: dict[str, list[SurfaceChange]],
+) -> dict[str, Any]:
+    """The summary (module docstring) of per-row, per-worker records and surface changes."""
+    rows = list(records)
+    workers = sorted(
+        w
+        for w in set.intersection(*(set(records[r]) for r in rows))
+        if all(records[r][w]["completed"] and np.isfinite(records[r][w]["task_time"]) for r in rows)
+    )
+    rng = np.random.default_rng(12345)
+    out: dict[str, Any] = {"paired_workers": workers, "rows": {}}
+    for r in rows:
+        recs = [records[r][w] for w in workers]
+        eps = list(records[r].values())
+        reaches = sum(e["reaches"] for e in eps)
+        row: dict[str, Any] = {
+            "episodes": len(eps),
+            "completed": int(sum(e["completed"] for e in eps)),
+            "task": _mean([e["task_time"] for e in recs]),
+            "wait": _mean([e["worker_wait_time"] for e in recs]),
+            "recall": sum(e["reaches_recognised"] for e in eps) / reaches if reaches else None,
+            "lead": _mean([e["lead_time_mean"] for e in eps]),
+            "false_alerts": _mean([e["alerts_false"] for e in eps]),
+            "contacts": int(sum(e["contacts_avoided"] for e in eps)),
+        }
+        if "baseline" in records and r != "baseline":
+            pair = np.array(
+                [[records["baseline"][w]["task_time"], records[r][w]["task_time"]] for w in workers]
+            )
+            row["reduction_vs_baseline"] = paired_bootstrap(paired_reduction, pair, rng)
+        ch = [c for c in changes.get(r, []) if not c.first]
+        if ch:
+            turns = [c for c in ch if not c.already]
+            row["changes"] = {
+                "n": len(ch),
+                "already": _mean([float(c.already) for c in ch]),
+                "turn": _mean([c.turn for c in turns]),
+                "ready": _mean([c.ready for c in ch]),
+                "grasp": _mean([c.grasp for c in ch]),
+                "wait": _mean([c.wait for c in ch]),
+                "wait_when_turning": _mean([c.wait for c in turns]),
+                "wrong": int(sum(c.wrong for c in ch)),
+            }
+        out["rows"][r] = row
+    trio = ["no_network", "proactive", "oracle"]
+    if all(r in records for r in trio):
+        for key, name in (("task_time", "share_task"), ("worker_wait_time", "share_wait")):
+            arr = np.array([[records[r][w][key] for r in trio] for w in workers])
+            out[name] = {
+                **paired_bootstrap(network_share, arr.reshape(len(workers), 3), rng),
+                "means": [float(arr[:, j].mean()) for j in range(3)] if workers else [],
+            }
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--workers", type=int, default=8)
+    ap.add_argument("--population", default="tuning")
+    ap.add_argument("--rows", default="no_network,proactive,oracle")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--table1", type=Path, help="Table I episodes.csv for rows not in --out")
+    ap.add_argument("--analyse", action="store_true", help="only read the logs in --out")
+    a = ap.parse_args()
+    rows = tuple(a.rows.split(","))
+    design = AblationDesign(workers=a.workers, population=a.population, rows=rows)
+    todo = [
+        (j.scenario, j.seed, str(a.out / f"{j.tags.row}_{j.tags.worker:03d}"))
+        for j in jobs(design, Scenario.preset("table1"))
+    ]
+    if not a.analyse:
+        with ProcessPoolExecutor(a.jobs) as ex:
+            for folder in ex.map(_run, todo):
+                print("done", folder, flush=True)
+    records: dict[str, dict[int, dict[str, float]]] = {}
+    changes: dict[str, list[SurfaceChange]] = {}
+    for _, _, folder in todo:
+        path = Path(folder)
+        if not (path / "episode.json").exists():
+            continue
+        row, worker = path.name.rsplit("_", 1)
+        log = EpisodeLog.load(path)
+        s = summarize(log)
+        records.setdefault(row, {})[int(worker)] = {k: float(s[k]) for k in _RECORD_KEYS}
+        changes.setdefault(row, []).extend(surface_changes(log))
+    if a.table1 is not None:
+        for system, recs in _table1_rows(a.table1, list(range(a.workers))).items():
+            records.setdefault(system, recs)
+    print(json.dumps(analyse(records, changes), indent=1, default=float))
+
+
+if __name__ == "__main__":
+    main()
