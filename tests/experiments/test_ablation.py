@@ -61,9 +61,10 @@ def _key(job: Any) -> tuple[Any, ...]:
 
 
 def test_every_row_runs_the_same_worker_layout_seed_triples() -> None:
-    """Full design: 9 rows x 20 workers, the same triples in every row; each row's system and
+    """Full design: 10 rows x 20 workers, the same triples in every row; each row's system and
     policy switches as documented (the shipped policy is the scenario's, untouched; the rows
-    before it decide on the argmax class, the shipped one on the goal's summed probability)."""
+    before "goal" decide on the argmax class, "goal" and the shipped one on the goal's summed
+    probability, the rows before the shipped one turn on `threshold` and `k` like any goal)."""
     jobs = ablation.jobs(ablation.STUDY.design.full)
     assert len(jobs) == len(ablation.ROWS) * 20
     by_row: dict[str, list[tuple[Any, ...]]] = {}
@@ -82,10 +83,14 @@ def test_every_row_runs_the_same_worker_layout_seed_triples() -> None:
     assert (hyst.threshold, hyst.k) == (shipped.threshold, shipped.k)
     assert not hyst.anticipate and not hyst.preposition
     assert pol["anticipation"].anticipate and not pol["anticipation"].preposition
-    assert pol["preposition"] == shipped.with_changes({"aggregate": "class"})
+    same_turn = {"display_threshold": None, "display_k": None}
+    assert pol["preposition"] == shipped.with_changes({"aggregate": "class", **same_turn})
+    assert pol["goal"] == shipped.with_changes(same_turn)
     assert shipped.aggregate == "goal"
+    assert (shipped.display_threshold, shipped.display_k) == (0.6, 1)
     for r in ("paper", "hysteresis", "anticipation", "preposition"):
         assert pol[r].aggregate == "class", r
+        assert (pol[r].display_threshold, pol[r].display_k) == (None, None), r
     assert pol["no_network"] == shipped.with_changes({"intention": "other"})
     assert pol["no_held"] == shipped.with_changes({"held_block": False})
 

@@ -10,9 +10,11 @@ population, `proact.experiments.common.POPULATIONS`, so every comparison is pair
   for `k` frames);
 - `anticipation`: + anticipation of the last surface;
 - `preposition`: + pre-positioning between surfaces (still on the argmax class);
-- `proactive`: + the goal-marginal decision (`PolicyConfig.aggregate = "goal"`: the threshold
-  sees the summed probability of the classes giving one goal): the shipped proactive system
-  (the scenario's policy as it is);
+- `goal`: + the goal-marginal decision (`PolicyConfig.aggregate = "goal"`: the threshold
+  sees the summed probability of the classes giving one goal);
+- `proactive`: + the quicker turn between surfaces (`PolicyConfig.display_threshold`,
+  `display_k`: a display goal is adopted on one frame at 0.6, alerts keep 0.7 and k = 2):
+  the shipped proactive system (the scenario's policy as it is);
 - `no_network`: the shipped system with the intention network off: the policy is fed the
   constant class 0 ("other"); the block seen leaving the table and anticipation still act;
 - `no_held`: the shipped system without the held-block override (the network alone says
@@ -110,6 +112,8 @@ class RowSpec:
 
 _NO_ANTICIPATION = (("anticipate", False), ("preposition", False))
 _CLASS = ("aggregate", "class")  # the paper's H = argmax class (the rows before the shipped one)
+# the turn decided on `threshold` and `k` like any goal (the rows before the shipped one)
+_SAME_TURN = (("display_threshold", None), ("display_k", None))
 
 ROWS: tuple[RowSpec, ...] = (
     RowSpec("baseline", "baseline (robot moves on command)", "baseline"),
@@ -117,22 +121,23 @@ ROWS: tuple[RowSpec, ...] = (
         "paper",
         "paper f0/f1 only",
         "proactive",
-        (("threshold", 0.0), ("k", 1), *_NO_ANTICIPATION, _CLASS),
+        (("threshold", 0.0), ("k", 1), *_NO_ANTICIPATION, _CLASS, *_SAME_TURN),
     ),
-    RowSpec("hysteresis", "+ hysteresis", "proactive", (*_NO_ANTICIPATION, _CLASS)),
+    RowSpec("hysteresis", "+ hysteresis", "proactive", (*_NO_ANTICIPATION, _CLASS, *_SAME_TURN)),
     RowSpec(
         "anticipation",
         "+ anticipation (last surface)",
         "proactive",
-        (("anticipate", True), ("preposition", False), _CLASS),
+        (("anticipate", True), ("preposition", False), _CLASS, *_SAME_TURN),
     ),
     RowSpec(
         "preposition",
         "+ pre-positioning",
         "proactive",
-        (("anticipate", True), ("preposition", True), _CLASS),
+        (("anticipate", True), ("preposition", True), _CLASS, *_SAME_TURN),
     ),
-    RowSpec("proactive", "+ goal-marginal decision (= shipped proactive)", "proactive"),
+    RowSpec("goal", "+ goal-marginal decision", "proactive", _SAME_TURN),
+    RowSpec("proactive", "+ quicker turn between surfaces (= shipped proactive)", "proactive"),
     RowSpec(
         "no_network",
         "intention network off (constant 'other')",
@@ -154,7 +159,14 @@ TUNING_ROWS: tuple[RowSpec, ...] = (
         "paper_no_held",
         "paper f0/f1 only, no held-block override",
         "proactive",
-        (("threshold", 0.0), ("k", 1), *_NO_ANTICIPATION, ("held_block", False), _CLASS),
+        (
+            ("threshold", 0.0),
+            ("k", 1),
+            *_NO_ANTICIPATION,
+            ("held_block", False),
+            _CLASS,
+            *_SAME_TURN,
+        ),
     ),
 )
 

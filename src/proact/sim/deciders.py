@@ -181,8 +181,9 @@ def OracleDecider(
     """The policy adopting a goal at once (k = 1): the oracle's decider.
 
     `config` (e.g. the proactive system's) gives the other settings (anticipation); its
-    threshold and k are replaced by 0.5 and 1. The oracle system feeds it the true intention
-    every control tick (`proact.sim.system.OracleIntention`). `memory`: as the proactive
-    decider's."""
+    threshold and k are replaced by 0.5 and 1 (for turns too). The oracle system feeds it the
+    true intention every control tick (`proact.sim.system.OracleIntention`). `memory`: as the
+    proactive decider's."""
     base = config if config is not None else PolicyConfig()
-    return ProactiveDecider(graph, base.with_changes({"threshold": 0.5, "k": 1}), memory)
+    changes = {"threshold": 0.5, "k": 1, "display_threshold": None, "display_k": None}
+    return ProactiveDecider(graph, base.with_changes(changes), memory)

@@ -326,8 +326,11 @@ class Scenario(Config):
     # turn from 2 and 4). First measured on evaluation workers 0-9 (76.5 -> 72.2 s); re-checked
     # on the tuning population (worker seed 1000): 79.1 -> 75.6 -> 70.3 s, faster for 3 of 3.
     # The decision on the goal's summed probability (`PolicyConfig.aggregate`) is the policy's
-    # default.
-    policy: PolicyConfig = PolicyConfig(anticipate=True, preposition=True)
+    # default. A turn between surfaces on one frame at 0.6 (alerts keep 0.7, k = 2): chosen on
+    # tuning workers 0-23 (benchmarks/intention_lag.py; README "What each part buys").
+    policy: PolicyConfig = PolicyConfig(
+        anticipate=True, preposition=True, display_threshold=0.6, display_k=1
+    )
     rates: RatesConfig = RatesConfig()
     blocks: list[int] = Field(default_factory=lambda: list(range(1, 13)))
     time_limit: float = Field(300.0, gt=0)  # [s] simulated; the episode stops 'incomplete'
