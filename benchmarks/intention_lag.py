@@ -188,8 +188,13 @@ def analyse(
             "completed": int(sum(e["completed"] for e in eps)),
             "task": _mean([e["task_time"] for e in recs]),
             "wait": _mean([e["worker_wait_time"] for e in recs]),
-            "recall": sum(e["reaches_recognised"] for e in eps) / reaches if reaches else None,
-            "lead": _mean([e["lead_time_mean"] for e in eps]),
+            # the baseline runs no intention stage of its own: no recall, no lead
+            "recall": (
+                sum(e["reaches_recognised"] for e in eps) / reaches
+                if reaches and r != "baseline"
+                else None
+            ),
+            "lead": _mean([e["lead_time_mean"] for e in eps]) if r != "baseline" else None,
             "false_alerts": _mean([e["alerts_false"] for e in eps]),
             "contacts": int(sum(e["contacts_avoided"] for e in eps)),
         }
@@ -256,7 +261,9 @@ def main() -> None:
         changes.setdefault(row, []).extend(surface_changes(log))
     if a.table1 is not None:
         for system, recs in _table1_rows(a.table1, list(range(a.workers))).items():
-            records.setdefault(system, recs)
+            if system in rows:  # fills the workers the logs do not hold
+                for w, rec in recs.items():
+                    records.setdefault(system, {}).setdefault(w, rec)
     print(json.dumps(analyse(records, changes), indent=1, default=float))
 
 
