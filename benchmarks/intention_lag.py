@@ -27,6 +27,10 @@ evaluation population); such rows have no per-surface-change figures.
     python benchmarks/intention_lag.py --workers 24 --jobs 2 --population tuning --out DIR
     python benchmarks/intention_lag.py --workers 24 --population evaluation --out DIR \\
         --rows proactive,no_network --table1 runs/x/table1/episodes.csv --analyse
+
+``--replay`` (with the proactive logs of an earlier build in ``--out``) replays turn bars
+(`PolicyConfig.display_threshold`, `display_k`) on their logged intention frames
+(`replay_turn`): how the shipped bar was chosen.
 """
 
 from __future__ import annotations
@@ -44,9 +48,11 @@ import numpy as np
 from proact.container import surface_of_block
 from proact.experiments.ablation import AblationDesign, jobs, network_share
 from proact.experiments.common import paired_bootstrap, paired_reduction
+from proact.policy import CollaborationPolicy, DisplaySurface, PolicyConfig
 from proact.sim import Scenario
 from proact.sim.episode import EpisodeLog, run_episode
 from proact.sim.metrics import summarize
+from proact.task import container_task
 
 _RECORD_KEYS = (
     "completed",
@@ -134,6 +140,58 @@ def surface_changes(log: EpisodeLog) -> list[SurfaceChange]:
             )
         )
     return out
+
+
+def replay_turn(log: EpisodeLog, config: PolicyConfig) -> list[tuple[float, int]]:
+    """Replay `config`'s policy on the logged intention frames of a proactive episode, per
+    surface change the robot had to turn for (`surface_changes`, not the first surface, not
+    already shown): (seconds from the reach start until the policy's target is the right
+    surface, capped at the grasp + 0.3 s; wrong targets adopted before it). Open loop: the
+    worker and the tracked task state are the log's (no held-block override, no
+    anticipation), so it compares decision rules on the same probabilities."""
+    graph = container_task()
+    t, probs = log["t"], log["probs"]
+    tracked = log["n_tracked"].astype(int)
+    inserted = [e["block"] for e in log.events if e["kind"] == "insert" and e.get("accepted", True)]
+    goal = log["goal_surface"].astype(int)
+    new = np.flatnonzero(np.any(probs[1:] != probs[:-1], axis=1)) + 1  # intention frames
+    out: list[tuple[float, int]] = []
+    for c in surface_changes(log):
+        if c.first or c.already or not np.isfinite(c.grasp):
+            continue
+        k0 = int(np.searchsorted(t, c.reach_start - 1e-9))
+        cap = c.grasp + 0.3
+        pol = CollaborationPolicy(graph, config.with_changes({"anticipate": False}))
+        pol.reset(DisplaySurface(int(goal[k0])) if goal[k0] > 0 else None)
+        cur, wrong, when = int(goal[k0]), 0, cap
+        for k in new[(new >= k0 - 3) & (t[new] <= c.reach_start + cap)]:
+            state = graph.state(inserted[: tracked[k]])
+            d = pol.step_proba(probs[k], state)
+            target = int(d.target.surface) if d.target is not None else 0
+            if target != cur:
+                wrong += int(target != c.surface)
+                cur = target
+            if cur == c.surface:
+                when = max(float(t[k] - c.reach_start), 0.0)
+                break
+        out.append((when, wrong))
+    return out
+
+
+def _replay(folders: list[Path]) -> None:
+    """The sweep the shipped turn bar was chosen on (module docstring, ``--replay``)."""
+    logs = [EpisodeLog.load(f) for f in folders if (f / "episode.json").exists()]
+    base = Scenario.preset("table1").policy
+    variants: list[dict[str, Any]] = [{"display_threshold": None, "display_k": None}]
+    variants += [
+        {"display_threshold": th, "display_k": k}
+        for th in (0.5, 0.55, 0.6, 0.65, 0.7)
+        for k in (1, 2)
+    ]
+    for v in variants:
+        res = np.array([r for log in logs for r in replay_turn(log, base.with_changes(v))])
+        if res.size:
+            print(f"{v}: n={len(res)} turn {res[:, 0].mean():.3f} s, wrong {int(res[:, 1].sum())}")
 
 
 def _run(args: tuple[Scenario, int, str]) -> str:
@@ -237,6 +295,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--table1", type=Path, help="Table I episodes.csv for rows not in --out")
     ap.add_argument("--analyse", action="store_true", help="only read the logs in --out")
+    ap.add_argument("--replay", action="store_true", help="replay turn bars on proactive logs")
     a = ap.parse_args()
     rows = tuple(a.rows.split(","))
     design = AblationDesign(workers=a.workers, population=a.population, rows=rows)
@@ -244,6 +303,9 @@ def main() -> None:
         (j.scenario, j.seed, str(a.out / f"{j.tags.row}_{j.tags.worker:03d}"))
         for j in jobs(design, Scenario.preset("table1"))
     ]
+    if a.replay:
+        _replay([Path(f) for _, _, f in todo if Path(f).name.startswith("proactive_")])
+        return
     if not a.analyse:
         with ProcessPoolExecutor(a.jobs) as ex:
             for folder in ex.map(_run, todo):

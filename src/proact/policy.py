@@ -176,12 +176,12 @@ class PolicyConfig(Config):
     aggregate: Literal["class", "goal"] = "goal"
     # The threshold and k for a *turn* (a display goal; None: `threshold`, `k`); alerts and
     # "keep" keep `threshold` and `k` (module docstring). The scenario's 0.6 on one frame was
-    # chosen on tuning workers 0-23 (benchmarks/intention_lag.py; replaying their logged
-    # probabilities, the turn for a new surface 0.80 -> 0.60 s after the reach start with no
-    # wrong turn in 16 reaches; 0.5: one wrong turn; 0.6 on two frames: 0.72 s). In closed
-    # loop on the same 17 tuning workers 0.73 -> 0.56 s (the worker's wait 6.41 -> 6.33 s per
-    # episode: within the noise). For the whole threshold (alerts too), 0.5 / 0.6 on two
-    # frames raised more goal changes (above).
+    # chosen on tuning workers (`benchmarks/intention_lag.py --replay` on the previous build's
+    # logs of tuning workers 0-16: the turn for a new surface 0.75 -> 0.55 s after the reach
+    # start, no wrong turn in 24 reaches; 0.5 on one frame: one wrong turn; 0.6 on two frames:
+    # 0.68 s). In closed loop on the same 17 workers 0.73 -> 0.56 s (the worker's wait 6.41 ->
+    # 6.33 s per episode: within the noise). For the whole threshold (alerts too), 0.5 / 0.6
+    # on two frames raised more goal changes (above).
     display_threshold: float | None = Field(None, ge=0.0, le=1.0)
     display_k: int | None = Field(None, ge=1)
     # Inputs of the proactive decider (class docstring); defaults: the shipped system.
