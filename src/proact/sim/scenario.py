@@ -327,7 +327,7 @@ class Scenario(Config):
     # on the tuning population (worker seed 1000): 79.1 -> 75.6 -> 70.3 s, faster for 3 of 3.
     # The decision on the goal's summed probability (`PolicyConfig.aggregate`) is the policy's
     # default. A turn between surfaces on one frame at 0.6 (alerts keep 0.7, k = 2): chosen on
-    # tuning workers 0-23 (benchmarks/intention_lag.py; README "What each part buys").
+    # tuning workers (benchmarks/intention_lag.py --replay; README "What each part buys").
     policy: PolicyConfig = PolicyConfig(
         anticipate=True, preposition=True, display_threshold=0.6, display_k=1
     )
