@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from proact.control import (
@@ -330,6 +330,8 @@ def test_nominal_centres_changes_nothing_where_the_two_views_coincide() -> None:
 
 
 @settings(max_examples=40, deadline=None)
+# a case with zero-gradient rows (h ~ -1e-19) that the normalised check once failed
+@example(x0=0.75, shift=0.25, age=0.0, seed=9, settle=False, dq=0.5, u_scale=5.0)
 @given(
     x0=st.floats(0.7, 1.2),
     shift=st.floats(0.0, 0.25),
@@ -370,8 +372,13 @@ def test_nominal_centres_is_never_less_careful_than_plain_ssa(
     hold = bounds.kind == ROW_HOLD
     G = np.concatenate([ssa.G, bounds.G[hold]])
     h = np.concatenate([ssa.h, bounds.h[hold]])
-    norm = np.maximum(np.linalg.norm(G, axis=1), 1e-12)
-    assert ((G @ u - h) / norm <= 1e-7).all()
+    # A row without gradient (|G_i| <= 1e-9: the arm cannot act on it) is met when its
+    # absolute violation is within the solver's 1e-9 (it drops such rows, h_i ~ -1e-19 here);
+    # normalising it would turn 1e-19 into a "violation" of 1e-7.
+    norm = np.linalg.norm(G, axis=1)
+    live = norm > 1e-9
+    assert ((G[live] @ u - h[live]) / norm[live] <= 1e-7).all()
+    assert (G[~live] @ u - h[~live] <= 1e-9).all()
 
 
 # ---------------------------------------------------------------------- rest, not creep
