@@ -76,6 +76,7 @@ from proact.experiments.study import (
     replace_field,
     time_limit_option,
 )
+from proact.provenance import build_line
 from proact.sim import Scenario
 from proact.sim.scenario import vary
 
@@ -386,7 +387,9 @@ def analyse(results: list[EpisodeResult[Unit]], d: AblationDesign, out: Path) ->
         contacts_avoided=sum(int(r.record.contacts_avoided) for r in results),
     )
     write_json(out / "summary.json", doc)
-    (out / "summary.md").write_text(_markdown(doc), encoding="utf-8")
+    (out / "summary.md").write_text(
+        _markdown(doc) + "\n" + build_line(doc["build"]) + "\n", encoding="utf-8"
+    )
     _plot(rows, out / "ablation.png", pop.name)
     return doc
 

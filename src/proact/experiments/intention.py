@@ -54,6 +54,7 @@ from proact.intention.model import IntentionClassifier
 from proact.intention.task_data import WRISTS, container_dataset, container_spec
 from proact.intention.train import train
 from proact.intention.train_default import default_config
+from proact.provenance import build_line
 
 logger = logging.getLogger("proact.experiments.intention")
 
@@ -481,7 +482,7 @@ def _write(
         md.append(
             "| " + " | ".join(_cell(k, f, r.get(k, float("nan"))) for k, _, f in _COLS) + " |"
         )
-    (out / "summary.md").write_text("\n".join(md) + "\n")
+    (out / "summary.md").write_text("\n".join([*md, "", build_line()]) + "\n")
     try:
         from matplotlib.figure import Figure
 
