@@ -12,22 +12,14 @@ from proact.container import surface_of_block
 from proact.human.scene import OTHER
 from proact.policy import KEEP, Alert, CollaborationPolicy, DisplaySurface, PolicyConfig
 from proact.task import container_task
-
-
-def _proba(**blocks: float) -> np.ndarray:
-    """(13,) probabilities: the given blocks ("b4": 0.3), the rest on class 0 (other)."""
-    p = np.zeros(13)
-    for name, v in blocks.items():
-        p[int(name[1:])] = v
-    p[OTHER] = 1.0 - p.sum()
-    return p
+from tests.policy.probabilities import proba
 
 
 def test_a_reach_split_over_one_surface_shows_that_surface() -> None:
     """f1, blocks 4 and 5 (both surface 2) at 0.4 and 0.35: "class" keeps (0.4 < 0.7), "goal"
     shows DS_2 (0.75 >= 0.7) on the k-th frame."""
     g = container_task()
-    p = _proba(b4=0.4, b5=0.35)
+    p = proba(b4=0.4, b5=0.35)
     cls = CollaborationPolicy(g, PolicyConfig(threshold=0.7, k=2, aggregate="class"))
     goal = CollaborationPolicy(g, PolicyConfig(threshold=0.7, k=2, aggregate="goal"))
     assert [cls.step_proba(p, g.initial).changed for _ in range(3)] == [False] * 3
@@ -60,7 +52,7 @@ def test_nan_probabilities_never_count() -> None:
     """A frame with a NaN probability is 'keep' (breaks the streak), as under "class"."""
     g = container_task()
     pol = CollaborationPolicy(g, PolicyConfig(threshold=0.5, k=2, aggregate="goal"))
-    good, bad = _proba(b7=0.9), _proba(b7=0.9)
+    good, bad = proba(b7=0.9), proba(b7=0.9)
     bad[3] = np.nan
     out = [pol.step_proba(x, g.initial) for x in (good, bad, good)]
     assert not any(d.changed for d in out) and pol.target is None

@@ -11,17 +11,9 @@ from hypothesis import strategies as st
 from proact.human.scene import OTHER
 from proact.policy import Alert, CollaborationPolicy, DisplaySurface, PolicyConfig
 from proact.task import container_task
+from tests.policy.probabilities import proba
 
 SHIPPED_TURN = {"threshold": 0.7, "k": 2, "display_threshold": 0.6, "display_k": 1}
-
-
-def _proba(**blocks: float) -> np.ndarray:
-    """(13,) probabilities: the given blocks ("b4": 0.3), the rest on class 0 (other)."""
-    p = np.zeros(13)
-    for name, v in blocks.items():
-        p[int(name[1:])] = v
-    p[OTHER] = 1.0 - p.sum()
-    return p
 
 
 def test_a_turn_at_0_6_is_adopted_on_its_first_frame() -> None:
@@ -29,7 +21,7 @@ def test_a_turn_at_0_6_is_adopted_on_its_first_frame() -> None:
     adopted on the first frame; without the turn's own bar (0.7, k 2) never."""
     g = container_task()
     state = g.run([1, 2, 3])[-1]
-    p = _proba(b4=0.4, b5=0.25)
+    p = proba(b4=0.4, b5=0.25)
     quick = CollaborationPolicy(g, PolicyConfig(**SHIPPED_TURN))
     quick.reset(DisplaySurface(1))
     first = quick.step_proba(p, state)
@@ -45,7 +37,7 @@ def test_below_the_turn_bar_nothing_turns() -> None:
     state = g.run([1, 2, 3])[-1]
     pol = CollaborationPolicy(g, PolicyConfig(**SHIPPED_TURN))
     pol.reset(DisplaySurface(1))
-    assert not any(pol.step_proba(_proba(b4=0.55), state).changed for _ in range(5))
+    assert not any(pol.step_proba(proba(b4=0.55), state).changed for _ in range(5))
     assert pol.target == DisplaySurface(1)
 
 
@@ -55,8 +47,8 @@ def test_alerts_keep_their_own_threshold_and_k() -> None:
     g = container_task()
     state = g.run([1])[-1]
     pol = CollaborationPolicy(g, PolicyConfig(**SHIPPED_TURN))
-    assert all(pol.step_proba(_proba(b10=0.65), state).alert is None for _ in range(4))
-    out = [pol.step_proba(_proba(b10=0.8), state) for _ in range(2)]
+    assert all(pol.step_proba(proba(b10=0.65), state).alert is None for _ in range(4))
+    out = [pol.step_proba(proba(b10=0.8), state) for _ in range(2)]
     assert out[0].alert is None and isinstance(out[1].alert, Alert)
 
 
@@ -69,7 +61,7 @@ def test_a_frame_below_the_bar_breaks_the_turn_streak() -> None:
         g, PolicyConfig(threshold=0.7, k=2, display_threshold=0.6, display_k=2)
     )
     pol.reset(DisplaySurface(1))
-    seq = [pol.step_proba(_proba(b4=x), state).changed for x in (0.65, 0.5, 0.65, 0.65)]
+    seq = [pol.step_proba(proba(b4=x), state).changed for x in (0.65, 0.5, 0.65, 0.65)]
     assert seq == [False, False, False, True]
 
 
