@@ -16,6 +16,7 @@ from proact.control import (
     RobustSSAConfig,
     SSAConfig,
 )
+from proact.control.base import SafetyFilter
 from proact.control.ssa import ROW_HOLD, ROW_INDEX, split_per_end
 from proact.errors import PerceptionError
 from proact.geometry import Capsules
@@ -23,6 +24,7 @@ from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
 from tests.control.scenes import (
     Q_HOME,
+    Trace,
     avoided_distance,
     container_robot,
     estimate,
@@ -50,6 +52,32 @@ def _per_end(caps: Capsules, ea: np.ndarray, eb: np.ndarray, vel: float = 0.0) -
         caps, v, v.copy(), np.maximum(ea, eb), np.full(n, 0.1), True, 0.0, 0.0,
         bound_a=ea, bound_b=eb,
     )  # fmt: skip
+
+
+def _toward_still_worker(
+    filt: SafetyFilter, x0: float, lift: float, *, dt: float, steps: int, perceived: bool = True
+) -> Trace:
+    """PD from Q_HOME toward Q_HOME with joint 2 raised by `lift` [rad] (toward the worker),
+    a still worker `x0` [m] in front, seen with bound 0.1 m and velocity bound 2 m/s (exactly
+    when not `perceived`), under `filt`; the true distance to the avoided parts monitored."""
+    kp = worker_keypoints(x0)
+    tracker = PDTracker(ROBOT)
+    goal = Q_HOME.copy()
+    goal[1] += lift
+    return simulate(
+        filt,
+        Q_HOME,
+        lambda t: (kp, np.zeros(3)),
+        lambda s: tracker.control(s, goal, dt=dt),
+        dt=dt,
+        steps=steps,
+        perceive=(
+            (lambda t, k, v: estimate(k, v, pos_bound=0.1, vel_bound=2.0, stamp=t))
+            if perceived
+            else None
+        ),
+        true_distance=lambda q, k: avoided_distance(ROBOT, SPEC.avoided_parts, q, k),
+    )
 
 
 # ---------------------------------------------------------------------- the estimate fields
@@ -209,29 +237,11 @@ def test_hold_stops_the_arm_short_of_a_still_worker_with_a_large_velocity_bound(
     """PD pulls the arm toward a still worker (true = estimated centres, bound 0.1 m, velocity
     bound 2 m/s): with "hold" the arm is held off and the true distance stays above the bound
     layer's margin; the worker never moves, so nothing asks for a retreat."""
-    kp = worker_keypoints(0.95)
-    tracker = PDTracker(ROBOT)
-    goal = Q_HOME.copy()
-    goal[1] += 0.5  # leans the arm forward, toward the worker
     cfg = HOLD.model_copy(update={"nominal_layer": True, "hold_decrease": False})
-    trace = simulate(
-        RobustSSA(ROBOT, SPEC, cfg),
-        Q_HOME,
-        lambda t: (kp, np.zeros(3)),
-        lambda s: tracker.control(s, goal, dt=0.01),
-        dt=0.01,
-        steps=300,
-        perceive=lambda t, k, v: estimate(k, v, pos_bound=0.1, vel_bound=2.0, stamp=t),
-        true_distance=lambda q, k: avoided_distance(ROBOT, SPEC.avoided_parts, q, k),
-    )
-    free = simulate(
-        NoFilter(ROBOT, SPEC),
-        Q_HOME,
-        lambda t: (kp, np.zeros(3)),
-        lambda s: tracker.control(s, goal, dt=0.01),
-        dt=0.01,
-        steps=300,
-        true_distance=lambda q, k: avoided_distance(ROBOT, SPEC.avoided_parts, q, k),
+    # the PD leans the arm forward by 0.5 rad on joint 2, toward the worker
+    trace = _toward_still_worker(RobustSSA(ROBOT, SPEC, cfg), 0.95, 0.5, dt=0.01, steps=300)
+    free = _toward_still_worker(
+        NoFilter(ROBOT, SPEC), 0.95, 0.5, dt=0.01, steps=300, perceived=False
     )
     assert trace.true_min_distance.min() >= 0.22
     assert any(i.n_active for i in trace.infos)
@@ -427,23 +437,10 @@ def test_rest_keeps_a_settling_arm_still_in_closed_loop() -> None:
     the option the arm never moves (it is the container the worker inserts into: it must
     count as still), without it the projection lets it creep; either way no plain-SSA row
     is broken and the true distance never falls below the bound layer's margin."""
-    kp = worker_keypoints(1.05)
-    tracker = PDTracker(ROBOT)
-    goal = Q_HOME.copy()
-    goal[1] += 0.02
     speeds = []
     for rest in (0.02, None):
         cfg = SETTLE.model_copy(update={"hold_rest_speed": rest})
-        trace = simulate(
-            RobustSSA(ROBOT, SPEC, cfg),
-            Q_HOME,
-            lambda t: (kp, np.zeros(3)),
-            lambda s: tracker.control(s, goal, dt=0.03),
-            dt=0.03,
-            steps=60,
-            perceive=lambda t, k, v: estimate(k, v, pos_bound=0.1, vel_bound=2.0, stamp=t),
-            true_distance=lambda q, k: avoided_distance(ROBOT, SPEC.avoided_parts, q, k),
-        )
+        trace = _toward_still_worker(RobustSSA(ROBOT, SPEC, cfg), 1.05, 0.02, dt=0.03, steps=60)
         assert trace.true_min_distance.min() >= 0.22
         speeds.append(float(np.abs(np.diff(trace.q, axis=0)).max()) / 0.03)
     assert speeds[0] == 0.0
@@ -541,23 +538,10 @@ def test_hold_margin_lets_an_arm_stopped_at_the_zone_edge_rest() -> None:
     a margin the arm is stopped at the zone's edge and let go again (it keeps moving in and
     out of 0.02 rad/s, the container's settle speed); with `hold_margin` 0.02 m and rest it
     ends at rest, for the rest of the run."""
-    kp = worker_keypoints(1.2)
-    tracker = PDTracker(ROBOT)
-    goal = Q_HOME.copy()
-    goal[1] += 0.6
     moving = []
     for m in (0.0, 0.02):
         cfg = SETTLE.model_copy(update={"hold_margin": m})
-        trace = simulate(
-            RobustSSA(ROBOT, SPEC, cfg),
-            Q_HOME,
-            lambda t: (kp, np.zeros(3)),
-            lambda s: tracker.control(s, goal, dt=0.03),
-            dt=0.03,
-            steps=150,
-            perceive=lambda t, k, v: estimate(k, v, pos_bound=0.1, vel_bound=2.0, stamp=t),
-            true_distance=lambda q, k: avoided_distance(ROBOT, SPEC.avoided_parts, q, k),
-        )
+        trace = _toward_still_worker(RobustSSA(ROBOT, SPEC, cfg), 1.2, 0.6, dt=0.03, steps=150)
         assert trace.true_min_distance.min() >= 0.22
         speed = np.abs(np.diff(trace.q, axis=0)).max(axis=1) / 0.03
         moving.append(speed[-60:] > 0.02)  # the last 1.8 s
