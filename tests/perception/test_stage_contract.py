@@ -144,6 +144,27 @@ def _assert_same_estimate(x: HumanEstimate, y: HumanEstimate) -> None:
             np.testing.assert_array_equal(u, v)
 
 
+def _faulty_ticks(
+    seed: int, drop: float, gap: float, second: bool, latency: float
+) -> list[tuple[RawFrame, ...]]:
+    """60 ticks of sensor frames of the moving worker: keypoint noise 1 cm, a 0.4 m jump at
+    tick 30, each keypoint dropped (NaN) with probability `drop`, a tick without frames with
+    probability `gap`, frames `latency` [s] late, and every third frame a second person 1.2 m
+    to the side when `second`."""
+    rng = np.random.default_rng(seed)
+    ticks: list[tuple[RawFrame, ...]] = []
+    for k in range(60):
+        kp = _moving(k) + rng.normal(scale=0.01, size=(9, 3))
+        if k == 30:
+            kp += 0.4  # a jump: gating, re-acquisition
+        kp[rng.random(9) < drop] = np.nan
+        frame = RawFrame(k * DT - latency, kp)
+        if second and k % 3 == 0:
+            frame = RawFrame(k * DT - latency, kp, others=(kp + np.array([0.0, 1.2, 0.0]),))
+        ticks.append(() if rng.random() < gap else (frame,))
+    return ticks
+
+
 @settings(max_examples=25, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
@@ -159,17 +180,7 @@ def test_take_then_estimate_equals_step_then_estimate(
     estimates at t + control period, the predictions and the keypoints after it are the same
     bit for bit, through dropped keypoints, frames missing from ticks, late frames, a second
     person and jumps (the bound floor the estimate at t sets, kept without building it)."""
-    rng = np.random.default_rng(seed)
-    ticks: list[tuple[RawFrame, ...]] = []
-    for k in range(60):
-        kp = _moving(k) + rng.normal(scale=0.01, size=(9, 3))
-        if k == 30:
-            kp += 0.4  # a jump: gating, re-acquisition
-        kp[rng.random(9) < drop] = np.nan
-        frame = RawFrame(k * DT - latency, kp)
-        if second and k % 3 == 0:
-            frame = RawFrame(k * DT - latency, kp, others=(kp + np.array([0.0, 1.2, 0.0]),))
-        ticks.append(() if rng.random() < gap else (frame,))
+    ticks = _faulty_ticks(seed, drop, gap, second, latency)
     for make in STAGES.values():
         a, b = make(), make()
         for k, fr in enumerate(ticks):
@@ -203,17 +214,7 @@ def test_take_ahead_equals_take_whatever_is_asked_next(
     whatever is asked next: the estimate at `ahead` (the tick's case), at t or another time
     first, predictions, keypoints, or nothing before the next frames; through dropped
     keypoints, missing and late frames, a second person and a jump."""
-    rng = np.random.default_rng(seed)
-    ticks: list[tuple[RawFrame, ...]] = []
-    for k in range(60):
-        kp = _moving(k) + rng.normal(scale=0.01, size=(9, 3))
-        if k == 30:
-            kp += 0.4  # a jump: gating, re-acquisition
-        kp[rng.random(9) < drop] = np.nan
-        frame = RawFrame(k * DT - latency, kp)
-        if second and k % 3 == 0:
-            frame = RawFrame(k * DT - latency, kp, others=(kp + np.array([0.0, 1.2, 0.0]),))
-        ticks.append(() if rng.random() < gap else (frame,))
+    ticks = _faulty_ticks(seed, drop, gap, second, latency)
     for make in STAGES.values():
         a, b = make(), make()
         for k, fr in enumerate(ticks):
