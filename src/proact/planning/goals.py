@@ -134,6 +134,12 @@ class GoalConfig(Config):
     backoff_step: float = Field(0.05, gt=0.0, le=0.5)
     max_backoff: float = Field(0.3, ge=0.0, le=1.0)
     cache_bin: float = Field(0.05, gt=0.0, le=1.0)
+    # [m] how far the stance (mid-hip x/y or shoulder height, `WorkerAnchor.shift`) must move
+    # from where the current goal was solved before the presenter re-solves it for the head
+    # sweep: a stance that sits on a `cache_bin` edge flips between two bins while the worker
+    # bends and straightens, and re-solving at every flip moved the container in the middle
+    # of insertions (a 2.00 m worker at a 0.75 m table: 20 re-solves in one episode)
+    resolve_shift: float = Field(0.05, ge=0.0, le=1.0)
     # [m] mid-hip without estimate: the nominal worker of `proact.layout`
     nominal_hip: tuple[float, float, float] = (STAND_X, STAND_Y, NOMINAL_HIP_HEIGHT)
     nominal_shoulder_height: float = Field(
@@ -201,6 +207,15 @@ class WorkerAnchor:
         sh = float(np.mean([s[2] for s in shoulders])) if shoulders else float(neck[2] - 0.02)
         trunk = float(np.linalg.norm(neck - mid_hip))
         return cls(mid_hip.copy(), sh, neck + 0.3 * (mid_hip - neck), False, trunk)
+
+    def shift(self, other: WorkerAnchor) -> float:
+        """[m] how far this stance is from `other`: the largest change of mid-hip x, mid-hip y
+        and shoulder height (the quantities `key` bins)."""
+        return max(
+            abs(float(self.hip[0]) - float(other.hip[0])),
+            abs(float(self.hip[1]) - float(other.hip[1])),
+            abs(self.shoulder_height - other.shoulder_height),
+        )
 
     def key(self, bin_size: float) -> tuple[int, int, int]:
         """The cache bin of this stance."""

@@ -18,7 +18,11 @@
   is kept for the rest of the episode;
 - the current goal lies inside the head sweep predicted for where the worker stands now
   (`GoalSolver.head_sweep`: the worker bends over the table to grasp) and the stance has moved
-  to another bin since the goal was solved;
+  to another bin, and by at least `GoalConfig.resolve_shift` [m], since the goal was solved
+  (without the shift, a stance on a bin edge flipped between two bins as the worker bent and
+  straightened, and every flip re-solved and moved the container, in the middle of
+  insertions too: a 2.00 m worker at a 0.75 m table, 20 re-solves, proactive slower than the
+  baseline);
 - the current goal was solved before the worker was seen (for the nominal worker: the first
   goal of a robot that moves at once) and the worker, once seen, stands in another bin (another
   stature or distance). Without this a short worker at a high table kept a presentation made for
@@ -26,6 +30,10 @@
   presentation back (five backoffs, kept for the episode: grid worker 1.50 m at 1.05 m, slow,
   off-centre, proactive 101.3 s against the baseline's 92.4 s, whose first goal waits for the
   worker's command and so is solved for the seen worker).
+
+These last two re-solves are improvements of a goal that works, not needs: when the new
+stance's goal cannot be solved, the current goal is kept (and not retried until the stance
+moves again), where the other cases drop it and retry.
 
 The presentation is placed in front of where the worker *stands* (`StanceTracker`, fed the
 human estimate whenever perception delivered a new one) and checked for clearance against the
@@ -126,6 +134,7 @@ class Presenter:
         self._retry_t = np.inf  # [s] when to solve the current goal again (it failed)
         self._goal_q: FloatArray | None = None  # (dof,) [rad] the current goal
         self._goal_key: tuple[int, int, int] | None = None  # the stance bin it was solved for
+        self._goal_anchor: WorkerAnchor | None = None  # the stance it was solved for
         # the stance bin of the nominal worker (a goal solved before anyone was seen is for it)
         self._nominal_key = WorkerAnchor.from_estimate(None, self.config).key(self.config.cache_bin)
 
@@ -153,6 +162,7 @@ class Presenter:
         if new_estimate:
             self._stance.update(t, human)
         target: int | None = None
+        improve = False  # a re-solve of a goal that works (the stance moved)
         if surface is not None and surface != self._surface:
             target = surface
         elif t >= self._retry_t:
@@ -161,11 +171,16 @@ class Presenter:
             target = self._surface
             self._backoff = min(self._backoff + self.config.backoff_step, self.config.max_backoff)
         elif new_estimate and (self._solved_unseen() or self._in_sweep()):
-            target = self._surface
+            target, improve = self._surface, True
         if target is None:
             return Presentation(None, self._surface, False)
         anchor = self._stance.anchor()
         goal = self.goals.display_surface(target, q, human, anchor, self._backoff)
+        key = None if anchor is None else anchor.key(self.config.cache_bin)
+        if improve and not goal.success:
+            # keep the goal that works; try again only once the stance moves on
+            self._goal_key, self._goal_anchor = key, anchor
+            return Presentation(None, self._surface, True)
         goal_q: FloatArray | None = None
         if goal.success:
             goal_q = np.asarray(goal.q)
@@ -173,7 +188,7 @@ class Presenter:
         else:
             self._retry_t = t + self.goal_retry
         self._goal_q = goal_q
-        self._goal_key = None if anchor is None else anchor.key(self.config.cache_bin)
+        self._goal_key, self._goal_anchor = key, anchor
         self._surface = target
         self._goal_t = t
         self._modified.clear()
@@ -194,11 +209,15 @@ class Presenter:
     def _in_sweep(self) -> bool:
         """The current goal lies inside the head sweep predicted for where the worker now
         stands (`GoalSolver.head_sweep`), and the stance moved to another bin since it was
-        solved (the first goal is solved before the worker is seen, for the nominal one)."""
+        solved (the first goal is solved before the worker is seen, for the nominal one), by at
+        least `GoalConfig.resolve_shift`."""
         anchor = self._stance.anchor()
         if self._goal_q is None or anchor is None:
             return False
         if anchor.key(self.config.cache_bin) == self._goal_key:
+            return False
+        solved_for = self._goal_anchor
+        if solved_for is not None and anchor.shift(solved_for) < self.config.resolve_shift:
             return False
         sweep = self.goals.head_sweep(anchor)
         if not len(sweep):
