@@ -18,8 +18,11 @@ $(STAMP): pyproject.toml
 # reads it even where PYTHONDONTWRITEBYTECODE is set (that only stops writing), so every process,
 # a study's worker processes too, skips compiling proact's modules (~1 s of CPU each); the
 # up-to-date check makes this quick when nothing changed, and an edited module is compiled again.
+# The safety filter's numba kernel is compiled into numba's on-disk cache the same way (once,
+# ~6 s; then each process only loads it).
 bytecode: $(STAMP)
 	$(BIN)/python -m compileall -q src/proact
+	$(BIN)/python -c "from proact.control._pair_kernel import warm; warm()"
 
 demo: bytecode
 	$(BIN)/proact demo

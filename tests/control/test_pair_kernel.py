@@ -1,0 +1,114 @@
+"""The compiled pair kernel equals the NumPy evaluation bit for bit (`proact.control._pair_kernel`).
+
+The reference is `safety_index._evaluate_numpy` (NumPy's calls, as before the kernel); the
+kernel must give the same bytes for every output (distances, normals, parameters, witness
+Jacobians, gradients, the rate Ddot and the drift geometry), over random arm states and humans
+including degenerate capsules: zero-length segments (spheres), parallel and crossing axes,
+exact zeros in the coordinates (signed zeros), and capsules in contact.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from proact.control import _pair_kernel
+from proact.control import safety_index as si
+
+from .scenes import Q_HOME, container_robot, estimate, worker_keypoints
+
+pytestmark = pytest.mark.skipif(not _pair_kernel.available(), reason="numba not installed")
+
+ROBOT = container_robot()
+
+
+def _both(
+    q: np.ndarray, dq: np.ndarray, a2: np.ndarray, b2: np.ndarray, r2: np.ndarray,
+    va: np.ndarray, vb: np.ndarray,
+) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]] | None:  # fmt: skip
+    kin = ROBOT.capsule_kinematics(q)
+    Q = (si._CROSS_SIGN * kin.J[3:][si._CROSS_COMP]).reshape(3, -1)
+    got = _pair_kernel.evaluate_arrays(
+        kin.a, kin.b, kin.radius, a2, b2, r2, Q, kin.J[:3], kin.support, va, vb
+    )
+    if got is None:
+        return None
+    pairs, geo = si._evaluate_full(ROBOT, q, dq, a2, b2, r2, va, vb)
+    ref_pairs, ref_geo = si._evaluate_numpy(kin, Q, dq, a2, b2, r2, va, vb)
+    return (*pairs, *geo), (*ref_pairs, *ref_geo)
+
+
+def _assert_identical(out: tuple[np.ndarray, ...], ref: tuple[np.ndarray, ...]) -> None:
+    names = [*si.PairState._fields, *si.PairGeometry._fields]
+    for name, x, y in zip(names, out, ref, strict=True):
+        assert x.shape == y.shape, name
+        assert x.dtype == y.dtype, name
+        assert x.tobytes() == y.tobytes(), f"{name} differs: max |diff| {np.max(np.abs(x - y))}"
+
+
+coord = st.one_of(
+    st.floats(-1.2, 1.2, allow_nan=False, allow_infinity=False),
+    st.sampled_from([0.0, -0.0, 0.5, -0.5]),
+)
+
+
+@st.composite
+def humans(draw: st.DrawFn) -> tuple[np.ndarray, ...]:
+    m = draw(st.integers(1, 14))
+    pts = np.array(draw(st.lists(coord, min_size=6 * m, max_size=6 * m))).reshape(m, 2, 3)
+    a2 = np.ascontiguousarray(pts[:, 0])
+    b2 = np.ascontiguousarray(pts[:, 1])
+    kind = draw(st.lists(st.sampled_from(["free", "sphere", "parallel"]), min_size=m, max_size=m))
+    for j, k in enumerate(kind):
+        if k == "sphere":
+            b2[j] = a2[j]
+        elif k == "parallel" and j > 0:
+            b2[j] = a2[j] + (b2[0] - a2[0])
+    r2 = np.array(draw(st.lists(st.floats(0.0, 0.2), min_size=m, max_size=m)))
+    v = np.array(draw(st.lists(st.floats(-2.0, 2.0), min_size=6 * m, max_size=6 * m)))
+    return a2, b2, r2, v[: 3 * m].reshape(m, 3), v[3 * m :].reshape(m, 3)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    h=humans(),
+    q=st.lists(st.floats(-3.0, 3.0), min_size=7, max_size=7),
+    dq=st.lists(st.one_of(st.floats(-1.5, 1.5), st.just(0.0)), min_size=7, max_size=7),
+)
+def test_kernel_equals_numpy_bit_for_bit(h: tuple[np.ndarray, ...], q: list, dq: list) -> None:
+    """Every output of the kernel has the reference's bytes (random arms and humans)."""
+    both = _both(np.array(q), np.array(dq), *h)
+    if both is not None:  # None: axes touch, the caller takes the NumPy path
+        _assert_identical(*both)
+
+
+def test_kernel_equals_numpy_on_the_worker_scene() -> None:
+    """The co-assembly scene of the control tests, with the worker close to the container, and
+    the robot's own capsules as the human (coincident capsules: the axes touch -> None)."""
+    rng = np.random.default_rng(3)
+    for x0 in (0.35, 0.5, 0.8):
+        h = estimate(worker_keypoints(x0), np.array([-0.8, 0.1, 0.0]))
+        c = h.capsules
+        for _ in range(20):
+            q = Q_HOME + rng.normal(scale=0.3, size=7)
+            dq = rng.normal(scale=0.5, size=7)
+            both = _both(q, dq, c.a, c.b, c.radius, h.vel_a, h.vel_b)
+            assert both is not None
+            _assert_identical(*both)
+    kin = ROBOT.capsule_kinematics(Q_HOME)
+    z = np.zeros_like(kin.a)
+    assert _both(Q_HOME, np.zeros(7), kin.a, kin.b, kin.radius, z, z) is None
+
+
+def test_switch_names_the_variable(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A bad PROACT_PAIR_KERNEL value is an error naming the variable; "numpy" selects the
+    reference."""
+    monkeypatch.setenv("PROACT_PAIR_KERNEL", "fortran")
+    with pytest.raises(ValueError, match="PROACT_PAIR_KERNEL"):
+        _pair_kernel._wanted()
+    monkeypatch.setenv("PROACT_PAIR_KERNEL", "numpy")
+    assert _pair_kernel._wanted() is False
+    monkeypatch.setenv("PROACT_PAIR_KERNEL", "numba")
+    assert _pair_kernel._wanted() is True
