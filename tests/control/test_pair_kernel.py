@@ -29,14 +29,13 @@ def _both(
     va: np.ndarray, vb: np.ndarray,
 ) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]] | None:  # fmt: skip
     kin = ROBOT.capsule_kinematics(q)
-    Q = (si._CROSS_SIGN * kin.J[3:][si._CROSS_COMP]).reshape(3, -1)
     got = _pair_kernel.evaluate_arrays(
-        kin.a, kin.b, kin.radius, a2, b2, r2, Q, kin.J[:3], kin.support, va, vb
+        kin.a, kin.b, kin.radius, a2, b2, r2, kin.J, kin.support, va, vb
     )
     if got is None:
         return None
     pairs, geo = si._evaluate_full(ROBOT, q, dq, a2, b2, r2, va, vb)
-    ref_pairs, ref_geo = si._evaluate_numpy(kin, Q, dq, a2, b2, r2, va, vb)
+    ref_pairs, ref_geo = si._evaluate_numpy(kin, dq, a2, b2, r2, va, vb)
     return (*pairs, *geo), (*ref_pairs, *ref_geo)
 
 

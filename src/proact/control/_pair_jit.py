@@ -20,6 +20,9 @@ FloatArray = NDArray[np.float64]
 
 _TOUCH = 1e-12  # [m] as `proact.geometry._TOUCH`
 _TINY = 1e-300  # as `proact.geometry._TINY`
+# `safety_index._CROSS_COMP` / `_CROSS_SIGN`: (w x p)_a = sum_b sign[b, a] w[comp[b, a]] p_b
+_COMP = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
+_SIGN = np.array([[0.0, 1.0, -1.0], [-1.0, 0.0, 1.0], [1.0, -1.0, 0.0]])
 
 
 @intrinsic
@@ -46,11 +49,9 @@ _OUT = [numba.types.Array(numba.types.float64, d, "C") for d in (1, 2, 3, 4)]
 # One signature for every caller (read-only or not, any strides: a writable or contiguous array
 # converts), compiled when this module is imported, or loaded from the on-disk cache.
 _M2, _M3, _M4 = _OUT[1], _OUT[2], _OUT[3]
-# dist, normal, s, t, p, J_points, vn_h, r_sum, d2, touching
-_RESULT = (_M2, _M3, _M2, _M2, _M3, _M4, _M2, _M2, _M2, numba.types.boolean)
-_SIGNATURE = numba.types.Tuple(_RESULT)(
-    _RO2, _RO2, _RO1, _RO2, _RO2, _RO1, _RO2, _RO2, _RO2, _RO2, _RO2
-)
+# dist, normal, s, t, p, J_points, vn_h, r_sum, d1, d2, touching
+_RESULT = (_M2, _M3, _M2, _M2, _M3, _M4, _M2, _M2, _M2, _M2, numba.types.boolean)
+_SIGNATURE = numba.types.Tuple(_RESULT)(_RO2, _RO2, _RO1, _RO2, _RO2, _RO1, _RO2, _RO2, _RO2, _RO2)
 
 
 @numba.njit(_SIGNATURE, cache=True, nogil=True)
@@ -61,15 +62,21 @@ def kernel(
     a2: FloatArray,
     b2: FloatArray,
     r2: FloatArray,
-    Q: FloatArray,
-    Jv: FloatArray,
+    J: FloatArray,
     support: FloatArray,
     vel_a: FloatArray,
     vel_b: FloatArray,
 ) -> tuple[Any, ...]:  # pragma: no cover (compiled; tested through `evaluate_arrays`)
     n = a1.shape[0]
     m = a2.shape[0]
-    dof = Jv.shape[1]
+    dof = J.shape[1]
+    # Q (3, 3 dof): p @ Q = (w_k x p)_k, as `safety_index` builds it (sign * w: exact)
+    Q = np.empty((3, 3 * dof))
+    for b_ in range(3):
+        for a_ in range(3):
+            for k in range(dof):
+                Q[b_, a_ * dof + k] = _SIGN[b_, a_] * J[3 + _COMP[b_, a_], k]
+    d1_out = np.empty((n, 3))
     dist = np.empty((n, m))
     normal = np.empty((n, m, 3))
     s_out = np.empty((n, m))
@@ -93,6 +100,7 @@ def kernel(
     for i in range(n):
         for k in range(3):
             d1[k] = b1[i, k] - a1[i, k]
+            d1_out[i, k] = d1[k]
         a = ((0.0 + d1[0] * d1[0]) + d1[1] * d1[1]) + d1[2] * d1[2]
         ca = ((0.0 + d1[0] * a1[i, 0]) + d1[1] * a1[i, 1]) + d1[2] * a1[i, 2]
         ra = r1[i]
@@ -154,8 +162,92 @@ def kernel(
                 for c3 in range(3):
                     col = c3 * dof + k
                     w = fma(q2, Q[2, col], fma(q1, Q[1, col], fma(q0, Q[0, col], 0.0))) + 0.0
-                    J_points[i, j, c3, k] = (w + Jv[c3, k]) * sk
+                    J_points[i, j, c3, k] = (w + J[c3, k]) * sk
             vb = ((0.0 + n0 * dv[j, 0]) + n1 * dv[j, 1]) + n2 * dv[j, 2]
             va = ((0.0 + n0 * vel_a[j, 0]) + n1 * vel_a[j, 1]) + n2 * vel_a[j, 2]
             vn_h[i, j] = t * vb + va
-    return dist, normal, s_out, t_out, p_out, J_points, vn_h, r_sum, d2, touching
+    return dist, normal, s_out, t_out, p_out, J_points, vn_h, r_sum, d1_out, d2, touching
+
+
+_B2 = numba.types.Array(numba.types.boolean, 2, "C")
+_I1 = numba.types.Array(numba.types.intp, 1, "A", readonly=True)
+# phi, near, any candidate, min distance, its (i, column), phi_max
+_F, _N = numba.types.float64, numba.types.intp
+_INDEX_RESULT = (_M2, _B2, numba.types.boolean, _F, _N, _N, _F)
+_INDEX_SIGNATURE = numba.types.Tuple(_INDEX_RESULT)(
+    _RO2, _RO2, _I1, _I1, _RO1, _RO1, _RO1, _RO1, _F, _F
+)
+
+
+@numba.njit(_INDEX_SIGNATURE, cache=True, nogil=True)
+def index_screen(
+    D: FloatArray,
+    Ddot: FloatArray,
+    av: NDArray[np.intp],
+    al: NDArray[np.intp],
+    d_min: FloatArray,
+    lam: FloatArray,
+    kappa: FloatArray,
+    pos_bound: FloatArray,
+    margin: float,
+    approach: float,
+) -> tuple[Any, ...]:  # pragma: no cover (compiled; tested through `_pair_kernel.index_screen`)
+    """See `_pair_kernel.index_screen`."""
+    n = D.shape[0]
+    ma = av.shape[0]
+    ml = al.shape[0]
+    phi = np.empty((n, ma))
+    near = np.empty((n, ml), dtype=np.bool_)
+    cand = False
+    best = np.inf
+    bi = 0
+    bj = 0
+    pmax = -np.inf
+    for i in range(n):
+        for j in range(ma):
+            c = av[j]
+            d = D[i, c]
+            dd = Ddot[i, c]
+            dm = d_min[j]
+            # (d_min^2 - D^2) - lam Ddot, then + (kappa closing) closing, as NumPy's calls
+            ph = (dm * dm - d * d) - lam[j] * dd
+            if kappa.shape[0]:
+                x = -dd
+                closing = x if x > 0.0 else 0.0
+                ph = ph + (kappa[j] * closing) * closing
+            phi[i, j] = ph
+            if ph >= -margin:
+                cand = True
+            if d < best:
+                best = d
+                bi = i
+                bj = j
+            if ph > pmax or (i == 0 and j == 0):
+                pmax = ph
+        for j in range(ml):
+            c = al[j]
+            near[i, j] = D[i, c] - pos_bound[c] < approach
+    return phi, near, cand, best, bi, bj, pmax
+
+
+@numba.njit(numba.types.boolean(_RO2, _RO1, _RO1, _F), cache=True, nogil=True)
+def box_meets_rows(
+    G: FloatArray, h: FloatArray, u: FloatArray, tol: float
+) -> bool:  # pragma: no cover (compiled; tested through `_pair_kernel.box_meets_rows`)
+    """See `_pair_kernel.box_meets_rows`."""
+    k, dof = G.shape
+    for i in range(k):
+        gu = 0.0
+        gg = 0.0
+        scale = abs(h[i])
+        for j in range(dof):
+            x = G[i, j] * u[j]
+            gu += x
+            gg += G[i, j] * G[i, j]
+            scale += abs(x)
+        norm = np.sqrt(gg)
+        if not norm > 2e-9:  # at the dead-row threshold (1e-9) the reference decides
+            return False
+        if (gu - h[i]) / norm + 1e-12 * (scale / norm) >= tol:
+            return False
+    return True

@@ -38,12 +38,19 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["available", "evaluate_arrays", "warm"]
+__all__ = [
+    "IndexScreen",
+    "available",
+    "box_meets_rows",
+    "evaluate_arrays",
+    "index_screen",
+    "warm",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -93,23 +100,22 @@ def evaluate_arrays(
     a2: FloatArray,
     b2: FloatArray,
     r2: FloatArray,
-    Q: FloatArray,
-    Jv: FloatArray,
+    J: FloatArray,
     support: FloatArray,
     vel_a: FloatArray,
     vel_b: FloatArray,
 ) -> tuple[FloatArray, ...] | None:
-    """(dist, normal, s, t, p, J_points, vn_h, r_sum, d2) of robot capsules a1, b1 (n, 3),
-    r1 (n,) [m] x human capsules a2, b2 (m, 3), r2 (m,) [m], with `Q` (3, 3 dof) the cross-product
-    matrix of the joints' angular Jacobian (``p @ Q`` = (w_k x p)_k), `Jv` (3, dof) their linear
-    Jacobian at the world origin, `support` (n, dof) and the human end-point velocities vel_a,
-    vel_b (m, 3) [m/s]; shapes and meaning as in `_evaluate_full`. None when the kernel is off
-    two axes touch, or a side has fewer than 2 capsules (the caller then takes the NumPy path).
-    Inputs float64 (any strides, read-only or not)."""
+    """(dist, normal, s, t, p, J_points, vn_h, r_sum, d1, d2) of robot capsules a1, b1 (n, 3),
+    r1 (n,) [m] x human capsules a2, b2 (m, 3), r2 (m,) [m], with `J` (6, dof) the joints' world
+    twists (`Robot.capsule_kinematics`), `support` (n, dof) and the human end-point velocities
+    vel_a, vel_b (m, 3) [m/s]; shapes and meaning as in `safety_index._evaluate_numpy` (d1 = b1
+    - a1, d2 = b2 - a2). None when the kernel is off, two axes touch, or a side has fewer than 2
+    capsules (the caller then takes the NumPy path). Inputs float64 (any strides, read-only or
+    not)."""
     k = _get()
     if k is None or a1.shape[0] < 2 or a2.shape[0] < 2:
         return None  # one capsule on a side: NumPy's product is then a dgemv (another rounding)
-    out = k(a1, b1, r1, a2, b2, r2, Q, Jv, support, vel_a, vel_b)
+    out = k(a1, b1, r1, a2, b2, r2, J, support, vel_a, vel_b)
     if out[-1]:
         return None
     return tuple(out[:-1])
@@ -120,3 +126,63 @@ def warm() -> bool:
     when `proact.control._pair_jit` is imported); True when it is available. `make bytecode`
     (the install step) calls it, so that worker processes only load the cache."""
     return _get() is not None
+
+
+class IndexScreen(NamedTuple):
+    """The index of every avoided pair and what the filter reads of it, from one compiled pass
+    (`index_screen`)."""
+
+    phi: FloatArray  # (n, len(av)) [m^2], bit for bit `SSA._index_layers`' plain-SSA phi
+    near: NDArray[np.bool_]  # (n, len(al)) allowed pairs within the approach distance
+    candidate: bool  # some pair has phi >= -margin (a row)
+    min_distance: float  # [m] smallest D over the avoided pairs
+    nearest: tuple[int, int]  # (robot capsule, avoided column) of it (the first, row-major)
+    phi_max: float  # [m^2]
+
+
+_NO_KAPPA = np.zeros(0)
+_NO_KAPPA.flags.writeable = False
+
+
+def index_screen(
+    D: FloatArray,
+    Ddot: FloatArray,
+    av: NDArray[np.intp],
+    al: NDArray[np.intp],
+    d_min: FloatArray,
+    lam: FloatArray,
+    kappa: FloatArray | None,
+    pos_bound: FloatArray,
+    margin: float,
+    approach: float,
+) -> IndexScreen | None:
+    """Plain SSA's index phi = d_min^2 - D^2 - lam Ddot (+ kappa max(-Ddot, 0)^2) over the
+    avoided columns `av` of D, Ddot (n, m) [m], [m/s] (d_min [m], lam [s], kappa [s^2] per
+    avoided column, (len(av),); kappa None: none), whether any pair is a candidate
+    (phi >= -`margin` [m^2]), the allowed columns `al` within `approach` [m] of the robot
+    (D - pos_bound < approach; `pos_bound` (m,) [m]), the smallest avoided distance and the
+    largest index: the NumPy expressions of `SSA._build` / `SSA._filter`, in their order of
+    operations (bit for bit; tested). None when the kernel is off or `av` is empty."""
+    if _get() is None or av.size == 0:
+        return None
+    from proact.control import _pair_jit
+
+    k = _NO_KAPPA if kappa is None else kappa
+    out = _pair_jit.index_screen(D, Ddot, av, al, d_min, lam, k, pos_bound, margin, approach)
+    phi, near, cand, best, bi, bj, pmax = out
+    return IndexScreen(phi, near, bool(cand), float(best), (int(bi), int(bj)), float(pmax))
+
+
+def box_meets_rows(G: FloatArray, h: FloatArray, u: FloatArray, tol: float) -> bool:
+    """True when `u` (dof,) provably meets every row of G u <= h (k, dof) as `solve_projection`
+    tests it: each normalised violation (G_i u - h_i) / |G_i| is below `tol` by more than
+    1e-12 (sum_j |G_ij u_j| + |h_i|) / |G_i|, a bound on the rounding of that expression in
+    any order of summation (~(dof + 3) 2^-53 of the same sum; 1e-12 covers dof up to ~10^3),
+    and no row is near the zero-gradient threshold (|G_i| > 2e-9; the reference drops rows at
+    <= 1e-9). False means "not proven": the caller runs the reference. False when the kernel is
+    off."""
+    if _get() is None:
+        return False
+    from proact.control import _pair_jit
+
+    return bool(_pair_jit.box_meets_rows(G, h, u, tol))

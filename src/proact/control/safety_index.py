@@ -128,27 +128,22 @@ def _evaluate_full(
     """`evaluate_pairs` on raw human arrays a2, b2 (m, 3), r2 (m,) (not validated), with the
     geometry the analytic drift uses."""
     kin = robot.capsule_kinematics(q)
-    dof = kin.J.shape[1]
-    # Witness-point Jacobians from the joints' world Jacobian columns (v_k; w_k):
-    # J_p[:, k] = support_ik (v_k + w_k x p)  (the formula of `pair_distances`).
-    Q = (_CROSS_SIGN * kin.J[3:][_CROSS_COMP]).reshape(3, 3 * dof)  # p @ Q -> (w_k x p)_k
     got = _pair_kernel.evaluate_arrays(
-        kin.a, kin.b, kin.radius, a2, b2, r2, Q, kin.J[:3], kin.support, vel_a, vel_b
+        kin.a, kin.b, kin.radius, a2, b2, r2, kin.J, kin.support, vel_a, vel_b
     )
     if got is not None:  # the compiled kernel, equal bit for bit (`proact.control._pair_kernel`)
-        dist, normal, s, t, p, J_points, vn_h, r_sum, d2 = got
+        dist, normal, s, t, p, J_points, vn_h, r_sum, d1, d2 = got
         n, m = dist.shape
         # The two products whose rounding depends on the shapes stay NumPy's (module docstring
         # of `_pair_kernel`).
-        grad = np.matmul(normal[:, :, None, :], J_points).reshape(n, m, dof)
+        grad = np.matmul(normal[:, :, None, :], J_points).reshape(n, m, kin.J.shape[1])
         pairs = PairState(dist, grad @ dq - vn_h, grad, normal, t, J_points, r_sum)
-        return pairs, PairGeometry(kin.J, kin.support, p, s, kin.b - kin.a, a2, d2)
-    return _evaluate_numpy(kin, Q, dq, a2, b2, r2, vel_a, vel_b)
+        return pairs, PairGeometry(kin.J, kin.support, p, s, d1, a2, d2)
+    return _evaluate_numpy(kin, dq, a2, b2, r2, vel_a, vel_b)
 
 
 def _evaluate_numpy(
     kin: CapsuleKinematics,
-    Q: FloatArray,
     dq: FloatArray,
     a2: FloatArray,
     b2: FloatArray,
@@ -160,6 +155,9 @@ def _evaluate_numpy(
     dist, pa, _, normal, s, t, p = capsule_distance_arrays(kin.a, kin.b, kin.radius, a2, b2, r2)
     n, m = dist.shape
     dof = kin.J.shape[1]
+    # Witness-point Jacobians from the joints' world Jacobian columns (v_k; w_k):
+    # J_p[:, k] = support_ik (v_k + w_k x p)  (the formula of `pair_distances`).
+    Q = (_CROSS_SIGN * kin.J[3:][_CROSS_COMP]).reshape(3, 3 * dof)  # p @ Q -> (w_k x p)_k
     J_points = (pa.reshape(n * m, 3) @ Q).reshape(n, m, 3, dof)
     J_points += kin.J[:3]
     J_points *= kin.support[:, None, None, :]

@@ -189,6 +189,7 @@ from numpy.typing import NDArray
 from pydantic import Field, SerializerFunctionWrapHandler, model_serializer, model_validator
 
 from proact.config import Config
+from proact.control import _pair_kernel
 from proact.control.base import (
     FilterInfo,
     FilterStatus,
@@ -504,6 +505,12 @@ def solve_projection(
     dof = u_nom.shape[0]
     if G.shape[0] == 0:
         return SolveResult(np.minimum(np.maximum(u_nom, lo), hi), "idle", "none", 0.0)
+    if hazard is None or not hazard.any():
+        # The box projection meets every row by more than rounding: what the test below on the
+        # normalised rows would find (`_pair_kernel.box_meets_rows`; False: not proven).
+        u_box = np.minimum(np.maximum(u_nom, lo), hi)
+        if _pair_kernel.box_meets_rows(G, h, u_box, tol):
+            return SolveResult(u_box, "idle", "none", 0.0)
     w = _ones(dof) if weights is None else weights
     brake_u = np.minimum(np.maximum(np.zeros(dof) if brake is None else brake, lo), hi)
     Gn, hn, norm = _normalise(G, h)
@@ -607,6 +614,11 @@ class SSA(SafetyFilter):
             if cfg.environment is None
             else environment_capsules(robot, cfg.environment)
         )
+        # The compiled index screen (`_pair_kernel.index_screen`) stands in for plain SSA's
+        # index layer only: a subclass with its own layers (robust SSA) keeps the NumPy path.
+        self._plain_index = type(self)._index_layers is SSA._index_layers
+        self._screen_cols: dict[int, tuple[HumanColumns, FloatArray, FloatArray | None]] = {}
+        self._screen: tuple[FloatArray, _pair_kernel.IndexScreen] | None = None
         radii = np.asarray([c.radius for c in robot.capsule_specs], dtype=np.float64)
         self._env_lift = np.full(robot.n_capsules, -np.inf)  # exempt: never the lowest
         self._env_lift[self._env_capsules] = radii[self._env_capsules]
@@ -724,11 +736,20 @@ class SSA(SafetyFilter):
         phi = self._no_phi
         want_cap = extras and cfg.approach_cap and cols.allow.size > 0
         av = cols.avoid
+        self._screen = None
+        only_approach = True  # every row so far an approach row (never a hazard: authority inf)
         if av.size or want_cap:
             everything, geo = self.index.evaluate(
                 state.q, state.dq, human.capsules, human.vel_a, human.vel_b
             )
-            if av.size:
+            screen = self._index_screen(everything, cols, human, want_cap)
+            if screen is not None and not screen.candidate:
+                # No pair has a row: the layer's phi is all `_index_layers` would give (equal
+                # bit for bit), and the loop below would only skip it.
+                phi = screen.phi
+                self._screen = (phi, screen)
+            elif av.size:
+                only_approach = False
                 part_lam = self._part_lam(cols)
                 terms_all = self._index_layers(
                     everything, geo, av, cols.d_min, human, state.dq, part_lam, layers
@@ -772,7 +793,12 @@ class SSA(SafetyFilter):
             if want_cap:
                 al = cols.allow
                 cap = cols.speed_cap  # resolved: finite caps of the allowed parts in `al`
-                near = everything.D[:, al] - human.pos_bound[al][None, :] < cfg.approach_distance
+                if screen is not None:
+                    near = screen.near
+                else:
+                    near = (
+                        everything.D[:, al] - human.pos_bound[al][None, :] < cfg.approach_distance
+                    )
                 if near.any():
                     ii, jj = np.nonzero(near)
                     alj = al[jj]
@@ -792,6 +818,7 @@ class SSA(SafetyFilter):
             env = robot_environment(self.robot, state.q, cfg.environment)
             env_rows = self._environment_rows(state, env, cfg.environment, dt)
             if env_rows is not None:
+                only_approach = False
                 G_parts.append(env_rows[0])
                 h_parts.append(env_rows[1])
                 rows.append(env_rows[2])
@@ -807,8 +834,40 @@ class SSA(SafetyFilter):
             au = np.concatenate(auth)
         else:
             G, h, r, kd, au, _ = self._no_rows
-        hz = hazard_rows(G, h, au, self._a_cap, cfg.min_authority, cfg.tol)
+        if only_approach:  # authority inf: `hazard_rows` marks none
+            hz = np.zeros(G.shape[0], dtype=bool)
+        else:
+            hz = hazard_rows(G, h, au, self._a_cap, cfg.min_authority, cfg.tol)
         return SSAProblem(G, h, lo, hi, r, kd, everything, av, phi, au, hz, env)
+
+    def _index_screen(
+        self, pairs: PairState, cols: HumanColumns, human: HumanEstimate, want_cap: bool
+    ) -> _pair_kernel.IndexScreen | None:
+        """Plain SSA's index, its candidates and the approach-distance test of the allowed
+        parts in one compiled pass (`_pair_kernel.index_screen`), or None (kernel off, no
+        avoided part, or a subclass's own index layers)."""
+        if not self._plain_index or cols.avoid.size == 0:
+            return None
+        got = self._screen_cols.get(id(cols))
+        if got is None or got[0] is not cols:
+            part_lam = self._part_lam(cols)
+            lam = np.full(cols.avoid.size, part_lam) if isinstance(part_lam, float) else part_lam
+            got = (cols, lam, self._part_kappa(cols))
+            self._screen_cols[id(cols)] = got
+        cfg = self.config
+        al = cols.allow if want_cap else cols.allow[:0]
+        return _pair_kernel.index_screen(
+            pairs.D,
+            pairs.Ddot,
+            cols.avoid,
+            al,
+            cols.d_min,
+            got[1],
+            got[2],
+            human.pos_bound,
+            cfg.activation_margin,
+            cfg.approach_distance,
+        )
 
     def _hold_rows(
         self,
@@ -933,23 +992,39 @@ class SSA(SafetyFilter):
     ) -> tuple[FloatArray, FilterInfo]:
         cfg = self.config
         prob = self.build(state, human, dt)
-        brake = braking_control(self.robot, state.dq, dt) if prob.G.shape[0] else None
-        res = solve_projection(
-            u_nominal,
-            prob.G,
-            prob.h,
-            prob.lo,
-            prob.hi,
-            weights=self._w,
-            fallback=cfg.fallback,
-            brake=brake,
-            slack_weight=cfg.slack_weight,
-            tol=cfg.tol,
-            hazard=prob.hazard,
-        )
+        res: SolveResult | None = None
+        brake: FloatArray | None = None
+        if prob.G.shape[0] and not prob.hazard.any():
+            # rows the box projection provably meets: `solve_projection`'s first answer,
+            # without building the braking control it would not use
+            u_box = np.minimum(np.maximum(u_nominal, prob.lo), prob.hi)
+            if _pair_kernel.box_meets_rows(prob.G, prob.h, u_box, cfg.tol):
+                res = SolveResult(u_box, "idle", "none", 0.0)
+        if res is None:
+            brake = braking_control(self.robot, state.dq, dt) if prob.G.shape[0] else None
+            res = solve_projection(
+                u_nominal,
+                prob.G,
+                prob.h,
+                prob.lo,
+                prob.hi,
+                weights=self._w,
+                fallback=cfg.fallback,
+                brake=brake,
+                slack_weight=cfg.slack_weight,
+                tol=cfg.tol,
+                hazard=prob.hazard,
+            )
         res = self._settle(state, prob, u_nominal, res, brake, dt)
         min_d, phi_max, nearest = float("inf"), float("-inf"), None
-        if prob.pairs is not None and prob.avoid.size:
+        screened = self._screen
+        if screened is not None and screened[0] is prob.phi:  # this problem's compiled screen
+            i, j = screened[1].nearest
+            min_d, phi_max = screened[1].min_distance, screened[1].phi_max
+            names = human.capsules.names
+            jh = int(prob.avoid[j])
+            nearest = (self.robot.capsule_names[i], names[jh] if names is not None else str(jh))
+        elif prob.pairs is not None and prob.avoid.size:
             D = prob.pairs.D[:, prob.avoid]
             i, j = divmod(int(np.argmin(D)), D.shape[1])
             min_d = float(D[i, j])
