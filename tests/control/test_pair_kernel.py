@@ -9,13 +9,17 @@ exact zeros in the coordinates (signed zeros), and capsules in contact.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from proact.control import _pair_kernel
+from proact.control import SSA, RobotState, _pair_kernel
 from proact.control import safety_index as si
+from proact.control.base import FilterInfo
+from proact.human.safety_spec import SafetySpec
 
 from .scenes import Q_HOME, container_robot, estimate, worker_keypoints
 
@@ -111,3 +115,96 @@ def test_switch_names_the_variable(monkeypatch: pytest.MonkeyPatch) -> None:
     assert _pair_kernel._wanted() is False
     monkeypatch.setenv("PROACT_PAIR_KERNEL", "numba")
     assert _pair_kernel._wanted() is True
+
+
+def _reference(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Switch every compiled path off (as PROACT_PAIR_KERNEL=numpy does at start-up)."""
+    monkeypatch.setattr(_pair_kernel, "_get", lambda: None)
+
+
+def _bits(info: FilterInfo) -> tuple[object, ...]:
+    """The info's fields, floats by their bytes (so -0.0 != 0.0 and NaN == NaN)."""
+    return tuple(
+        np.float64(v).tobytes() if isinstance(v, float) else v for v in dataclasses.astuple(info)
+    )
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    x0=st.floats(0.25, 1.3),
+    y0=st.floats(-0.4, 0.4),
+    v=st.lists(st.floats(-1.5, 1.5), min_size=3, max_size=3),
+    dq=st.lists(st.floats(-1.0, 1.0), min_size=7, max_size=7),
+    dqz=st.lists(st.booleans(), min_size=7, max_size=7),
+    u=st.lists(st.floats(-8.0, 8.0), min_size=7, max_size=7),
+    jitter=st.lists(st.floats(-0.4, 0.4), min_size=7, max_size=7),
+    bound=st.sampled_from([0.0, 0.05, 0.3]),
+)
+def test_screened_filter_equals_reference(
+    x0: float, y0: float, v: list, dq: list, dqz: list, u: list, jitter: list, bound: float
+) -> None:
+    """SSA's tick with the compiled screens gives the reference's command and info bit for bit
+    (idle ticks, approach rows, candidate rows near activation, the table rows)."""
+    mp = pytest.MonkeyPatch()
+    spec = SafetySpec.default()
+    state = RobotState(Q_HOME + np.array(jitter), np.where(dqz, 0.0, dq))
+    human = estimate(worker_keypoints(x0, y0), np.array(v), pos_bound=bound, vel_bound=bound)
+    fast = SSA(ROBOT, spec)
+    out = fast.filter(state, human, np.array(u), 0.03)
+    try:
+        _reference(mp)
+        ref = SSA(ROBOT, spec).filter(state, human, np.array(u), 0.03)
+    finally:
+        mp.undo()
+    assert out[0].tobytes() == ref[0].tobytes()
+    assert _bits(out[1]) == _bits(ref[1])
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    k=st.integers(1, 12),
+    data=st.data(),
+    tol=st.sampled_from([0.0, 1e-9, 1e-6]),
+)
+def test_box_check_only_claims_what_the_reference_finds(
+    k: int, data: st.DataObject, tol: float
+) -> None:
+    """`box_meets_rows` True implies that every normalised row violation, computed as
+    `solve_projection` computes it, is <= tol, and that no row is a zero-gradient row;
+    rows built to sit at the threshold (violation ~ tol) are not claimed."""
+    G = np.array(data.draw(st.lists(st.floats(-2.0, 2.0), min_size=7 * k, max_size=7 * k)))
+    G = G.reshape(k, 7)
+    u = np.array(data.draw(st.lists(st.floats(-5.0, 5.0), min_size=7, max_size=7)))
+    slack = np.array(
+        data.draw(
+            st.lists(st.sampled_from([-1.0, -1e-9, 0.0, 1e-13, 1e-6]), min_size=k, max_size=k)
+        )
+    )
+    h = G @ u - slack  # violation ~ slack (+/- rounding)
+    if _pair_kernel.box_meets_rows(G, h, u, tol):
+        norm = np.sqrt(np.vecdot(G, G))
+        assert (norm > 1e-9).all()
+        assert ((G / norm[:, None]) @ u - h / norm <= tol).all()
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    pts=st.lists(coord, min_size=12, max_size=60).filter(lambda x: len(x) % 6 == 0),
+    lift=st.data(),
+)
+def test_lowest_and_reach_equals_numpy(pts: list, lift: st.DataObject) -> None:
+    """The two numbers of the table screen equal NumPy's expressions bit for bit."""
+    p = np.array(pts).reshape(-1, 2, 3)
+    a, b = p[:, 0].copy(), p[:, 1].copy()
+    n = a.shape[0]
+    lf = np.array(
+        lift.draw(
+            st.lists(st.one_of(st.floats(0.0, 0.2), st.just(-np.inf)), min_size=n, max_size=n)
+        )
+    )
+    got = _pair_kernel.lowest_and_reach(a, b, lf)
+    assert got is not None
+    low = np.minimum(a[:, 2], b[:, 2])
+    low -= lf
+    assert np.float64(got[0]).tobytes() == np.float64(low.min()).tobytes()
+    assert got[1] == max(float(np.abs(a).max()), float(np.abs(b).max()))

@@ -251,3 +251,23 @@ def box_meets_rows(
         if (gu - h[i]) / norm + 1e-12 * (scale / norm) >= tol:
             return False
     return True
+
+
+@numba.njit(numba.types.UniTuple(_F, 2)(_RO2, _RO2, _RO1), cache=True, nogil=True)
+def lowest_and_reach(
+    a: FloatArray, b: FloatArray, lift: FloatArray
+) -> tuple[float, float]:  # pragma: no cover (compiled; tested through `_pair_kernel`)
+    """See `_pair_kernel.lowest_and_reach`."""
+    low = np.inf
+    far = 0.0
+    for i in range(a.shape[0]):
+        z = a[i, 2] if a[i, 2] < b[i, 2] else b[i, 2]
+        z = z - lift[i]
+        if z < low:
+            low = z
+        for k in range(3):
+            x = abs(a[i, k])
+            far = x if x > far else far
+            x = abs(b[i, k])
+            far = x if x > far else far
+    return low, far

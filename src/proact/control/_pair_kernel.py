@@ -49,6 +49,7 @@ __all__ = [
     "box_meets_rows",
     "evaluate_arrays",
     "index_screen",
+    "lowest_and_reach",
     "warm",
 ]
 
@@ -186,3 +187,16 @@ def box_meets_rows(G: FloatArray, h: FloatArray, u: FloatArray, tol: float) -> b
     from proact.control import _pair_jit
 
     return bool(_pair_jit.box_meets_rows(G, h, u, tol))
+
+
+def lowest_and_reach(a: FloatArray, b: FloatArray, lift: FloatArray) -> tuple[float, float] | None:
+    """(min_i (min(a_iz, b_iz) - lift_i), max |coordinate| of a and b) for capsule end points
+    a, b (n, 3) [m] and `lift` (n,) [m] (n >= 1): the two numbers of `SSA._near_environment`,
+    exact (minima, maxima and one subtraction: no rounding order). None when the kernel is off.
+    """
+    if _get() is None:
+        return None
+    from proact.control import _pair_jit
+
+    low, far = _pair_jit.lowest_and_reach(a, b, lift)
+    return float(low), float(far)

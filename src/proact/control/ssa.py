@@ -910,13 +910,16 @@ class SSA(SafetyFilter):
         kin = self.robot.capsule_kinematics(state.q)
         if self._env_capsules.size == 0:
             return False
-        low = np.minimum(kin.a[:, 2], kin.b[:, 2])
-        low -= self._env_lift  # the radius
-        d_lb = float(low.min()) - env_cfg.table_top
+        got = _pair_kernel.lowest_and_reach(kin.a, kin.b, self._env_lift)
+        if got is None:
+            low = np.minimum(kin.a[:, 2], kin.b[:, 2])
+            low -= self._env_lift  # the radius
+            got = (float(low.min()), max(float(np.abs(kin.a).max()), float(np.abs(kin.b).max())))
+        d_lb = got[0] - env_cfg.table_top
         if d_lb <= 0.0:
             return True
         # |p| <= sqrt(3) max |coordinate| + r for every capsule point p.
-        far = 1.7320508075688772 * max(float(np.abs(kin.a).max()), float(np.abs(kin.b).max()))
+        far = 1.7320508075688772 * got[1]
         speed = 2.0 * (far + self._r_max) * float(np.abs(state.dq).sum())
         c2 = env_cfg.clearance * env_cfg.clearance
         return d_lb * d_lb <= c2 + self.config.environment_margin + self.index.lam * speed
