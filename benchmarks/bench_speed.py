@@ -10,7 +10,8 @@ ratio this/baseline are printed (the machine is shared: compare ratios, not abso
 1. start-up: wall time of `python -c "import proact.sim, proact.experiments.runner"` and
    whether torch got imported; and the whole of what a study's worker process does before its
    first tick: those imports, then building the first episode (`build_episode`, the `short`
-   preset), with the worker's single-threaded BLAS (`SINGLE_THREAD_ENV`); `--bytecode-cache`
+   preset) and loading the safety filter's compiled kernel where the tree has one (numba's
+   import and its on-disk cache, which the first tick would load), with the worker's single-threaded BLAS (`SINGLE_THREAD_ENV`); `--bytecode-cache`
    measures both with compiled bytecode kept between runs (`PYTHONPYCACHEPREFIX` under the
    system's temporary directory, a warm-up run first; neither tree is written to), as an
    installed or repeatedly run checkout has it (this environment sets
@@ -53,6 +54,11 @@ import proact.sim, proact.experiments.runner
 from proact.sim import Scenario
 from proact.sim.build import build_episode
 build_episode(Scenario.preset("short"), np.random.default_rng(0))
+try:  # a tree with the compiled pair kernel loads it at its first tick: count it here
+    from proact.control._pair_kernel import warm
+    warm()
+except ImportError:
+    pass
 print('torch' in sys.modules)
 """
 

@@ -55,7 +55,8 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-_kernel: Callable[..., Any] | None = None
+_kernel: Callable[..., Any] | None = None  # `_pair_jit.kernel`; None: the NumPy path
+_jit: Any = None  # the `_pair_jit` module once imported
 _tried = False
 
 
@@ -74,10 +75,12 @@ def _wanted() -> bool:
 def _build() -> Callable[..., Any] | None:
     """The compiled kernel (`proact.control._pair_jit`, imported only here: numba costs
     ~0.4 s of import), or None without numba."""
+    global _jit
     try:
         from proact.control import _pair_jit
     except ImportError:  # pragma: no cover (numba is a dependency; optional for the reference)
         return None
+    _jit = _pair_jit
     return _pair_jit.kernel
 
 
@@ -166,10 +169,8 @@ def index_screen(
     operations (bit for bit; tested). None when the kernel is off or `av` is empty."""
     if _get() is None or av.size == 0:
         return None
-    from proact.control import _pair_jit
-
     k = _NO_KAPPA if kappa is None else kappa
-    out = _pair_jit.index_screen(D, Ddot, av, al, d_min, lam, k, pos_bound, margin, approach)
+    out = _jit.index_screen(D, Ddot, av, al, d_min, lam, k, pos_bound, margin, approach)
     phi, near, cand, best, bi, bj, pmax = out
     return IndexScreen(phi, near, bool(cand), float(best), (int(bi), int(bj)), float(pmax))
 
@@ -184,9 +185,7 @@ def box_meets_rows(G: FloatArray, h: FloatArray, u: FloatArray, tol: float) -> b
     off."""
     if _get() is None:
         return False
-    from proact.control import _pair_jit
-
-    return bool(_pair_jit.box_meets_rows(G, h, u, tol))
+    return bool(_jit.box_meets_rows(G, h, u, tol))
 
 
 def lowest_and_reach(a: FloatArray, b: FloatArray, lift: FloatArray) -> tuple[float, float] | None:
@@ -196,7 +195,5 @@ def lowest_and_reach(a: FloatArray, b: FloatArray, lift: FloatArray) -> tuple[fl
     """
     if _get() is None:
         return None
-    from proact.control import _pair_jit
-
-    low, far = _pair_jit.lowest_and_reach(a, b, lift)
+    low, far = _jit.lowest_and_reach(a, b, lift)
     return float(low), float(far)
