@@ -193,7 +193,8 @@ def test_box_check_only_claims_what_the_reference_finds(
     lift=st.data(),
 )
 def test_lowest_and_reach_equals_numpy(pts: list, lift: st.DataObject) -> None:
-    """The two numbers of the table screen equal NumPy's expressions bit for bit."""
+    """The two numbers of the table screen equal NumPy's expressions (as numbers: the sign of a
+    zero minimum may differ, which the screen's comparisons cannot see)."""
     p = np.array(pts).reshape(-1, 2, 3)
     a, b = p[:, 0].copy(), p[:, 1].copy()
     n = a.shape[0]
@@ -206,5 +207,5 @@ def test_lowest_and_reach_equals_numpy(pts: list, lift: st.DataObject) -> None:
     assert got is not None
     low = np.minimum(a[:, 2], b[:, 2])
     low -= lf
-    assert np.float64(got[0]).tobytes() == np.float64(low.min()).tobytes()
+    assert got[0] == float(low.min())
     assert got[1] == max(float(np.abs(a).max()), float(np.abs(b).max()))

@@ -191,7 +191,9 @@ def box_meets_rows(G: FloatArray, h: FloatArray, u: FloatArray, tol: float) -> b
 def lowest_and_reach(a: FloatArray, b: FloatArray, lift: FloatArray) -> tuple[float, float] | None:
     """(min_i (min(a_iz, b_iz) - lift_i), max |coordinate| of a and b) for capsule end points
     a, b (n, 3) [m] and `lift` (n,) [m] (n >= 1): the two numbers of `SSA._near_environment`,
-    exact (minima, maxima and one subtraction: no rounding order). None when the kernel is off.
+    equal to NumPy's (minima, maxima and one subtraction: no rounding order; only the sign of a
+    zero minimum may differ, which the screen's subtraction and comparisons cannot see). None
+    when the kernel is off.
     """
     if _get() is None:
         return None
