@@ -807,8 +807,8 @@ class SSA(SafetyFilter):
                     G_parts.append(-dt * g)
                     h_parts.append(cap[jj] + g @ state.dq)
                     rows.append(_row_pairs(ii, alj))
-                    kinds.append(np.full(ii.size, ROW_APPROACH, dtype=np.intp))
-                    auth.append(np.full(ii.size, np.inf))
+                    kinds.append(_filled(ROW_APPROACH, ii.size))
+                    auth.append(_filled(np.inf, ii.size))
         env: RobotEnvironment | None = None
         if (
             extras
@@ -1506,6 +1506,15 @@ def _merge(nominal: SSAProblem, bounds: SSAProblem, src: NDArray[np.intp]) -> SS
         hz,
         nominal.environment,
     )
+
+
+@lru_cache(maxsize=256, typed=True)
+def _filled(value: float, k: int) -> NDArray[Any]:
+    """A read-only (k,) array of `value` (an int: intp, else float64), built once per (value, k):
+    the constant `kind` / `authority` pieces of a tick's rows."""
+    out = np.full(k, value, dtype=np.intp if isinstance(value, int) else np.float64)
+    out.flags.writeable = False
+    return out
 
 
 def _row_pairs(ii: NDArray[np.intp], jj: NDArray[np.intp]) -> NDArray[np.intp]:
