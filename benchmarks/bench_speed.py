@@ -11,7 +11,8 @@ ratio this/baseline are printed (the machine is shared: compare ratios, not abso
    whether torch got imported; and the whole of what a study's worker process does before its
    first tick: those imports, then building the first episode (`build_episode`, the `short`
    preset) and loading the safety filter's compiled kernel where the tree has one (numba's
-   import and its on-disk cache, which the first tick would load), with the worker's single-threaded BLAS (`SINGLE_THREAD_ENV`); `--bytecode-cache`
+   import and its on-disk cache, which the first tick would load), with the worker's
+   single-threaded BLAS (`SINGLE_THREAD_ENV`); `--bytecode-cache`
    measures both with compiled bytecode kept between runs (`PYTHONPYCACHEPREFIX` under the
    system's temporary directory, a warm-up run first; neither tree is written to), as an
    installed or repeatedly run checkout has it (this environment sets
