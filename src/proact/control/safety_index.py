@@ -58,8 +58,9 @@ from typing import Literal, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from proact.control import _pair_kernel
 from proact.geometry import Capsules, capsule_distance_arrays
-from proact.robot.model import Robot
+from proact.robot.model import CapsuleKinematics, Robot
 
 __all__ = [
     "PairGeometry",
@@ -127,6 +128,30 @@ def _evaluate_full(
     """`evaluate_pairs` on raw human arrays a2, b2 (m, 3), r2 (m,) (not validated), with the
     geometry the analytic drift uses."""
     kin = robot.capsule_kinematics(q)
+    got = _pair_kernel.evaluate_arrays(
+        kin.a, kin.b, kin.radius, a2, b2, r2, kin.J, kin.support, vel_a, vel_b
+    )
+    if got is not None:  # the compiled kernel, equal bit for bit (`proact.control._pair_kernel`)
+        dist, normal, s, t, p, J_points, vn_h, r_sum, d1, d2 = got
+        n, m = dist.shape
+        # The two products whose rounding depends on the shapes stay NumPy's (module docstring
+        # of `_pair_kernel`).
+        grad = np.matmul(normal[:, :, None, :], J_points).reshape(n, m, kin.J.shape[1])
+        pairs = PairState(dist, grad @ dq - vn_h, grad, normal, t, J_points, r_sum)
+        return pairs, PairGeometry(kin.J, kin.support, p, s, d1, a2, d2)
+    return _evaluate_numpy(kin, dq, a2, b2, r2, vel_a, vel_b)
+
+
+def _evaluate_numpy(
+    kin: CapsuleKinematics,
+    dq: FloatArray,
+    a2: FloatArray,
+    b2: FloatArray,
+    r2: FloatArray,
+    vel_a: FloatArray,
+    vel_b: FloatArray,
+) -> tuple[PairState, PairGeometry]:
+    """`_evaluate_full` in NumPy calls: the reference of the compiled kernel."""
     dist, pa, _, normal, s, t, p = capsule_distance_arrays(kin.a, kin.b, kin.radius, a2, b2, r2)
     n, m = dist.shape
     dof = kin.J.shape[1]
