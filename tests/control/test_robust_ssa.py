@@ -421,15 +421,36 @@ def test_rest_replaces_a_creep_along_the_hold_rows_by_an_exact_zero() -> None:
 
 
 def test_rest_is_not_used_for_a_moving_arm_or_a_real_sideways_motion() -> None:
-    """A moving arm (0.1 rad/s per joint), or a projection that would move the arm faster
-    than `hold_rest_speed` (x0 = 1.15 m: a large sideways part left), keeps the projection."""
-    for x0, dq in ((1.05, 0.1), (1.15, 0.0)):
+    """A moving arm (0.1 rad/s per joint), or, without `hold_rest_slide`, a projection that
+    would move the arm faster than `hold_rest_speed` (x0 = 1.15 m: a large sideways part
+    left), keeps the projection."""
+    no_slide = SETTLE.model_copy(update={"hold_rest_slide": False})
+    for x0, dq, cfg in ((1.05, 0.1, SETTLE), (1.05, 0.1, no_slide), (1.15, 0.0, no_slide)):
         state, human, u_nom = _settle_scene(x0, dq)
-        u, info = RobustSSA(ROBOT, SPEC, SETTLE).filter(state, human, u_nom, 0.03)
-        off = SETTLE.model_copy(update={"hold_rest_speed": None})
+        u, info = RobustSSA(ROBOT, SPEC, cfg).filter(state, human, u_nom, 0.03)
+        off = cfg.model_copy(update={"hold_rest_speed": None})
         u_p, _ = RobustSSA(ROBOT, SPEC, off).filter(state, human, u_nom, 0.03)
         assert info.solver != "rest" and info.modified
         np.testing.assert_array_equal(u, u_p)
+
+
+def test_rest_replaces_a_slide_along_the_hold_rows_of_a_still_arm() -> None:
+    """Rest, not slide: a still arm whose nominal the hold rows cut and whose projection
+    would slide it sideways faster than `hold_rest_speed` (x0 = 1.15 m) rests (an exact 0,
+    solver "rest") with `hold_rest_slide` (the default), and the rest meets every row of the
+    problem; without the option it slides (the projection moves a joint faster than
+    `hold_rest_speed` within one tick)."""
+    assert RobustSSAConfig().hold_rest_slide
+    state, human, u_nom = _settle_scene(1.15)
+    u, info = RobustSSA(ROBOT, SPEC, SETTLE).filter(state, human, u_nom, 0.03)
+    assert info.solver == "rest" and info.status == "active" and (u == 0.0).all()
+    prob = RobustSSA(ROBOT, SPEC, SETTLE).build(state, human, 0.03)
+    assert (prob.kind == ROW_HOLD).any()
+    assert (prob.G @ u <= prob.h + 1e-12).all()
+    no_slide = SETTLE.model_copy(update={"hold_rest_slide": False})
+    u_s, info_s = RobustSSA(ROBOT, SPEC, no_slide).filter(state, human, u_nom, 0.03)
+    assert info_s.solver != "rest"
+    assert float(np.abs(u_s * 0.03).max()) > 0.02  # [rad/s] after one tick
 
 
 def test_rest_keeps_a_settling_arm_still_in_closed_loop() -> None:
@@ -536,17 +557,18 @@ def test_hold_margin_only_adds_hold_rows_at_the_grown_distance(
 def test_hold_margin_lets_an_arm_stopped_at_the_zone_edge_rest() -> None:
     """PD toward a goal inside the hold zone of a still worker, from rest outside it: without
     a margin the arm is stopped at the zone's edge and let go again (it keeps moving in and
-    out of 0.02 rad/s, the container's settle speed); with `hold_margin` 0.02 m and rest it
-    ends at rest, for the rest of the run."""
+    out of 0.02 rad/s, the container's settle speed) unless it rests instead of sliding
+    (`hold_rest_slide`, the default); with `hold_margin` 0.02 m and rest it ends at rest, for
+    the rest of the run, with or without the slide rule."""
     moving = []
-    for m in (0.0, 0.02):
-        cfg = SETTLE.model_copy(update={"hold_margin": m})
+    for m, slide in ((0.0, False), (0.02, False), (0.0, True), (0.02, True)):
+        cfg = SETTLE.model_copy(update={"hold_margin": m, "hold_rest_slide": slide})
         trace = _toward_still_worker(RobustSSA(ROBOT, SPEC, cfg), 1.2, 0.6, dt=0.03, steps=150)
         assert trace.true_min_distance.min() >= 0.22
         speed = np.abs(np.diff(trace.q, axis=0)).max(axis=1) / 0.03
         moving.append(speed[-60:] > 0.02)  # the last 1.8 s
     assert moving[0].any()
-    assert not moving[1].any()
+    assert not any(m.any() for m in moving[1:])
 
 
 def test_settle_keys_are_defaults_kept_out_of_the_dump_and_read_back_when_set() -> None:
@@ -555,12 +577,16 @@ def test_settle_keys_are_defaults_kept_out_of_the_dump_and_read_back_when_set() 
     when changed."""
     cfg = RobustSSAConfig()
     assert cfg.hold_no_fight and cfg.hold_rest_speed == 0.02 and cfg.hold_margin == 0.0
-    keys = ("hold_no_fight", "hold_rest_speed", "hold_margin")
+    assert cfg.hold_rest_slide
+    keys = ("hold_no_fight", "hold_rest_speed", "hold_margin", "hold_rest_slide")
     assert not set(keys) & set(cfg.model_dump())
-    changed = RobustSSAConfig(hold_no_fight=False, hold_rest_speed=None, hold_margin=0.01)
+    changed = RobustSSAConfig(
+        hold_no_fight=False, hold_rest_speed=None, hold_margin=0.01, hold_rest_slide=False
+    )
     dump = changed.model_dump()
     assert {k: dump[k] for k in keys} == {
-        "hold_no_fight": False, "hold_rest_speed": None, "hold_margin": 0.01
+        "hold_no_fight": False, "hold_rest_speed": None, "hold_margin": 0.01,
+        "hold_rest_slide": False,
     }  # fmt: skip
     assert RobustSSAConfig.model_validate(dump) == changed
     assert RobustSSAConfig.model_validate(cfg.model_dump()) == cfg

@@ -155,7 +155,15 @@ rows hold, so robust SSA stays never less careful than SSA's rows. At the zone's
 still cycled (tuning worker 0): at rest just outside the zone it gets no row, the PD moves it
 (0.02 rad/s in one tick), its own approach speed puts it inside the index's zone, the row
 stops it, and so on. `hold_margin` [m] grows the zone in which the rows apply (more rows, never
-fewer), so an arm stopped at the edge stays within the rows and rests.
+fewer), so an arm stopped at the edge stays within the rows and rests. Rest, not slide
+(`hold_rest_slide`, with `hold_rest_speed`): the rest is taken whenever the nearly still arm's
+nominal is cut by a hold row, also where the projection would slide the arm along the rows
+faster than `hold_rest_speed` (it used to keep the projection there). A goal inside the zone
+(the presentation 0.40-0.43 m from the inserting worker's upper arm, whose covering region
+reaches the zone) had the PD pull at 2 rad/s^2 for seconds; the projection slid the container
+0.02-0.05 rad/s sideways every few ticks during the insertion, and the worker waited for it to be
+still (Table I preset, tuning worker 5: insert phase 36.7 s against SSA's 26.2 s, task time
++12.5 %).
 
 Hold, not fight (`RobustSSAConfig.hold_no_fight`). The presenter backs the presentation off
 when the filter keeps changing the command at one goal (a leaning worker,
@@ -353,6 +361,11 @@ class RobustSSAConfig(SSAConfig):
     # 0.02: the container's settle speed (`proact.sim.world`). Like `hold_no_fight` and
     # `hold_margin` it acts only where there are hold rows (unseen_speed "hold").
     hold_rest_speed: float | None = Field(0.02, gt=0.0, le=1.0)
+    # "Rest, not slide" (module docstring, "Rest, not creep"): with `hold_rest_speed`, rest
+    # also where the projection would slide the nearly still arm sideways along the hold rows
+    # faster than `hold_rest_speed` (the PD pulling toward a goal inside the zone); False:
+    # rest only where the projection itself would leave the arm that slow.
+    hold_rest_slide: bool = True
     # [m] the hold rows start this much farther out than the zone ("Rest, not creep"): an arm
     # the rows stopped at the zone's edge stays inside the rows' band and rests there, where
     # without it the zone's edge (it moves with the arm's own approach speed in the index)
@@ -402,6 +415,7 @@ _DEFAULT_SETTLE: dict[str, object] = {
     "hold_rest_speed": 0.02,
     "hold_no_fight": True,
     "hold_margin": 0.0,
+    "hold_rest_slide": True,
 }
 
 
@@ -1296,8 +1310,9 @@ class RobustSSA(SSA):
     ) -> SolveResult:
         """Rest instead of a creep ("Rest, not creep" in the module docstring): with
         `hold_rest_speed` v_s [rad/s], when the projection `res` is "active", some hold row
-        binds the nominal (u_nominal violates it), max |dq| <= v_s and max |dq + u dt| <= v_s
-        for the projected u, the command is the braking control u_b = -dq / dt (within the
+        binds the nominal (u_nominal violates it), max |dq| <= v_s and (unless
+        `hold_rest_slide`) max |dq + u dt| <= v_s for the projected u, the command is the
+        braking control u_b = -dq / dt (within the
         box; an exact 0 at rest) if u_b meets every row the projection met (normalised rows,
         the solver's tolerance; hazard rows are dropped as by the solver). Otherwise `res`."""
         v_s = self.config.hold_rest_speed
@@ -1307,7 +1322,9 @@ class RobustSSA(SSA):
         if not hold.any():
             return res
         dq = state.dq
-        if float(np.max(np.abs(dq))) > v_s or float(np.max(np.abs(dq + res.u * dt))) > v_s:
+        if float(np.max(np.abs(dq))) > v_s:
+            return res
+        if not self.config.hold_rest_slide and float(np.max(np.abs(dq + res.u * dt))) > v_s:
             return res
         Gn, hn, norm = _normalise(prob.G, prob.h)
         tol = self.config.tol
