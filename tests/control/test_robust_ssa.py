@@ -188,7 +188,12 @@ def test_per_end_bounds_never_raise_the_robust_index() -> None:
 
 # ---------------------------------------------------------------------- the "hold" reading
 HOLD = RobustSSAConfig(
-    environment=None, unseen_speed="hold", v_h_max=1.0, robust_d_min=0.22, exact_spin=True
+    environment=None,
+    unseen_speed="hold",
+    v_h_max=1.0,
+    robust_d_min=0.22,
+    exact_spin=True,
+    hold_margin=0.0,  # the zone itself (the shipped margin: SETTLE)
 )
 
 
@@ -392,7 +397,10 @@ def test_nominal_centres_is_never_less_careful_than_plain_ssa(
 
 
 # ---------------------------------------------------------------------- rest, not creep
-SETTLE = TWO_VIEWS.model_copy(update={"hold_rest_speed": 0.02, "hold_no_fight": True})
+# the shipped "rest, not creep" / "hold, not fight" settings (RobustSSAConfig's defaults)
+SETTLE = TWO_VIEWS.model_copy(
+    update={"hold_rest_speed": 0.02, "hold_no_fight": True, "hold_margin": 0.02}
+)
 _TOWARD = Q_HOME + np.array([0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0])  # leans toward the worker
 
 
@@ -576,7 +584,7 @@ def test_settle_keys_are_defaults_kept_out_of_the_dump_and_read_back_when_set() 
     rows), absent from a default dump (episode metas stay as before), written and read back
     when changed."""
     cfg = RobustSSAConfig()
-    assert cfg.hold_no_fight and cfg.hold_rest_speed == 0.02 and cfg.hold_margin == 0.0
+    assert cfg.hold_no_fight and cfg.hold_rest_speed == 0.02 and cfg.hold_margin == 0.02
     assert cfg.hold_rest_slide
     keys = ("hold_no_fight", "hold_rest_speed", "hold_margin", "hold_rest_slide")
     assert not set(keys) & set(cfg.model_dump())

@@ -163,7 +163,11 @@ faster than `hold_rest_speed` (it used to keep the projection there). A goal ins
 reaches the zone) had the PD pull at 2 rad/s^2 for seconds; the projection slid the container
 0.02-0.05 rad/s sideways every few ticks during the insertion, and the worker waited for it to be
 still (Table I preset, tuning worker 5: insert phase 36.7 s against SSA's 26.2 s, task time
-+12.5 %).
++12.5 %). Rest, not slide, with `hold_margin` 0.02 m (the shipped pair; the margin, worse
+on its own on tuning worker 0 before, now keeps a resting arm inside the rows' band, so the
+zone's edge no longer lets it go every few ticks): tuning worker 5 -1.1 %, and none of
+tuning workers 0-18 above +10 % of SSA's task time (the largest +8.8 %; with neither 5 at
++12.5 %, with the slide rule alone 15 at +12.5 %).
 
 Hold, not fight (`RobustSSAConfig.hold_no_fight`). The presenter backs the presentation off
 when the filter keeps changing the command at one goal (a leaning worker,
@@ -369,8 +373,11 @@ class RobustSSAConfig(SSAConfig):
     # [m] the hold rows start this much farther out than the zone ("Rest, not creep"): an arm
     # the rows stopped at the zone's edge stays inside the rows' band and rests there, where
     # without it the zone's edge (it moves with the arm's own approach speed in the index)
-    # lets it go and stops it again every other tick (0: none)
-    hold_margin: float = Field(0.0, ge=0.0, le=0.2)
+    # lets it go and stops it again every other tick (0: none). Like `hold_rest_speed` it acts
+    # only with hold rows (unseen_speed "hold", hold_zone "index")
+    # (0.02: Table I preset, tuning workers 0-18 with `hold_rest_slide`, none above +10 % of
+    # SSA's task time; without it workers 0 and 15 +9.4 / +12.5 %, "Rest, not creep")
+    hold_margin: float = Field(0.02, ge=0.0, le=0.2)
     # "Hold, not fight" (module docstring): the hold rows alone changing the command is not a
     # fight over the goal for the presenter's conflict test (`FilterInfo.fight`); False: every
     # change is one (the presentation backs off whenever a hold row binds for long enough).
@@ -414,7 +421,7 @@ class RobustSSAConfig(SSAConfig):
 _DEFAULT_SETTLE: dict[str, object] = {
     "hold_rest_speed": 0.02,
     "hold_no_fight": True,
-    "hold_margin": 0.0,
+    "hold_margin": 0.02,
     "hold_rest_slide": True,
 }
 

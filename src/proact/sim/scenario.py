@@ -164,7 +164,9 @@ class SafetyConfig(Config):
     # presenter's backoff, which moved the container away during insertions: tuning worker 2
     # +14.0 % -> 0.0 %) and hold_rest_speed 0.02 (rest instead of a sideways creep at the hold
     # rows: tuning worker 0 +13.2 % -> +6.1 % with both), proact.control.ssa "Rest, not creep"
-    # and "Hold, not fight"; no effect without hold rows.
+    # and "Hold, not fight"; no effect without hold rows. Also hold_rest_slide and
+    # hold_margin 0.02 ("rest, not slide" and the zone's hysteresis: tuning worker 5 +12.5 % ->
+    # -1.1 %, none of tuning workers 0-18 above +10 %).
     robust_ssa: RobustSSAConfig = RobustSSAConfig(
         lam=0.05,
         nominal_layer=True,
