@@ -763,7 +763,8 @@ def test_part_envelope_caps_each_part_at_its_own_speed() -> None:
 
 def test_separation_hold_zone_is_the_protective_distance() -> None:
     """hold_zone "separation": a pair gets a "do not close in" row exactly when the lower bound
-    of its distance is within d_r + S_p(v_h, v_r) (ISO/TS 15066, `protective_separation`)."""
+    of its distance is within d_r + S_p(v_h, v_r) (ISO/TS 15066, `protective_separation`),
+    grown by `hold_margin` m (0.02 m by default)."""
     from proact.control.separation import protective_separation
     from proact.control.ssa import ROW_HOLD
 
@@ -783,7 +784,7 @@ def test_separation_hold_zone_is_the_protective_distance() -> None:
         for i in range(pairs.D.shape[0]):
             v_r = max(-float(pairs.normal[i, j] @ v_rob[i, j]), 0.0)
             s_p = protective_separation(SPEC.rule(n).speed or 2.0, v_r, 0.03, 2.5)
-            if pairs.D[i, j] - 0.04 <= 0.22 + s_p:
+            if pairs.D[i, j] - 0.04 <= 0.22 + s_p + cfg.hold_margin:
                 want.add((i, j))
     got = {(int(i), int(j)) for i, j in prob.rows[prob.kind == ROW_HOLD]}
     assert want and got == want
