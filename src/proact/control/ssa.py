@@ -167,7 +167,9 @@ still (Table I preset, tuning worker 5: insert phase 36.7 s against SSA's 26.2 s
 on its own on tuning worker 0 before, now keeps a resting arm inside the rows' band, so the
 zone's edge no longer lets it go every few ticks): tuning worker 5 -1.1 %, and none of
 tuning workers 0-18 above +10 % of SSA's task time (the largest +8.8 %; with neither 5 at
-+12.5 %, with the slide rule alone 15 at +12.5 %).
++12.5 %, with the slide rule alone 15 at +12.5 %). Measured once on Table I's evaluation
+workers 0-29 it did not carry over: 27 of 30 within 10 % (workers 8, 22, 27: +15.7, +11.3,
++24.6 %), mean +1.6 % [-0.6, +4.1] (before: 28 of 30, +0.8 % [-1.0, +2.9]).
 
 Hold, not fight (`RobustSSAConfig.hold_no_fight`). The presenter backs the presentation off
 when the filter keeps changing the command at one goal (a leaning worker,
