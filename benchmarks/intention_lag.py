@@ -31,6 +31,14 @@ evaluation population); such rows have no per-surface-change figures.
 ``--replay`` (with the proactive logs of an earlier build in ``--out``) replays turn bars
 (`PolicyConfig.display_threshold`, `display_k`) on their logged intention frames
 (`replay_turn`): how the shipped bar was chosen.
+
+``--record`` runs the proactive row with the reach cue off and keeps, per intention frame,
+what the intention stage saw (perceived keypoints, perceived blocks, the network's
+probabilities, the believed task state) in ``cue_WWW.npz`` beside the logs; ``--cue-replay``
+replays reach-cue settings (`proact.intention.cue.ReachCueConfig`) on those frames
+(`replay_cue`): per surface change, the turn time and wrong turns of the shipped turn bar on
+the fused probabilities, and the false turns over the whole episode. How the cue's
+parameters were chosen (tuning workers only).
 """
 
 from __future__ import annotations
@@ -48,6 +56,7 @@ import numpy as np
 from proact.container import surface_of_block
 from proact.experiments.ablation import AblationDesign, jobs, network_share
 from proact.experiments.common import paired_bootstrap, paired_reduction
+from proact.intention.cue import ReachCue, ReachCueConfig, fuse
 from proact.policy import CollaborationPolicy, DisplaySurface, PolicyConfig
 from proact.sim import Scenario
 from proact.sim.episode import EpisodeLog, run_episode
@@ -194,6 +203,137 @@ def _replay(folders: list[Path]) -> None:
             print(f"{v}: n={len(res)} turn {res[:, 0].mean():.3f} s, wrong {int(res[:, 1].sum())}")
 
 
+def _record(args: tuple[Scenario, int, str]) -> str:
+    """Run one proactive episode with the cue off, keeping the intention stage's inputs."""
+    from proact.sim import system as system_module
+
+    scenario, seed, folder = args
+    path = Path(folder)
+    out = path.parent / f"cue_{path.name.rsplit('_', 1)[1]}.npz"
+    if out.exists() and (path / "episode.json").exists():
+        return folder
+    frames: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, int]] = []
+    original = system_module.System._intend
+
+    def intend(self: system_module.System, t: float) -> bool:
+        new = original(self, t)
+        if new and self.intention is not None:
+            kp = self.perception.keypoints_now(t)
+            frames.append(
+                (t, kp.copy(), self._objects.copy(), self._probs.copy(), self.progress.state.index)
+            )
+        return new
+
+    system_module.System._intend = intend  # type: ignore[method-assign]
+    try:
+        sc = scenario.with_changes({"reach_cue": {"enabled": False}})
+        run_episode(scenario=sc, seed=seed).save(path)
+    finally:
+        system_module.System._intend = original  # type: ignore[method-assign]
+    np.savez_compressed(
+        out,
+        t=np.array([f[0] for f in frames]),
+        keypoints=np.stack([f[1] for f in frames]),
+        objects=np.stack([f[2] for f in frames]),
+        probs=np.stack([f[3] for f in frames]),
+        state=np.array([f[4] for f in frames]),
+    )
+    return folder
+
+
+def fused_probs(frames: dict[str, np.ndarray], config: ReachCueConfig) -> np.ndarray:
+    """(n_frames, 13) the recorded network probabilities fused with `config`'s cue."""
+    graph = container_task()
+    cue = ReachCue(config)
+    cand: dict[int, np.ndarray] = {}
+    out = np.empty_like(frames["probs"])
+    for i in range(len(frames["t"])):
+        s = int(frames["state"][i])
+        if s not in cand:
+            st = graph.state(s)
+            ops = [graph.operation_of_intention(b) for b in range(1, 13)]
+            cand[s] = np.array([o is not None and graph.violation(st, o) is None for o in ops])
+        kp, obj = frames["keypoints"][i], frames["objects"][i]
+        ll = cue.update(float(frames["t"][i]), kp, obj, cand[s])
+        out[i] = fuse(frames["probs"][i], ll) if config.enabled else frames["probs"][i]
+    return out
+
+
+def replay_cue(
+    log: EpisodeLog, frames: dict[str, np.ndarray], cue: ReachCueConfig, policy: PolicyConfig
+) -> tuple[list[tuple[float, int]], int, int]:
+    """(per surface change `replay_turn` on the fused probabilities, false turns, reaches
+    recognised before the grasp) of one recorded episode. A false turn: over the whole
+    episode, open loop (the log's task state, no anticipation, no held-block override), the
+    policy's target changes to a surface other than that of the next reach the worker starts.
+    """
+    fused = fused_probs(frames, cue)
+    t = log["t"]
+    idx = np.searchsorted(t, frames["t"] - 1e-9)
+    probs = np.array(log["probs"], copy=True)
+    for j, k in enumerate(idx):
+        end = idx[j + 1] if j + 1 < len(idx) else len(t)
+        probs[k:end] = fused[j]
+    log.arrays["probs"] = probs
+    turns = replay_turn(log, policy)
+    graph = container_task()
+    ti = log["true_intention"].astype(int)
+    pol = CollaborationPolicy(graph, policy.with_changes({"anticipate": False}))
+    false = 0
+    for j, k in enumerate(idx):
+        d = pol.step_proba(fused[j], graph.state(int(frames["state"][j])))
+        if d.changed and d.target is not None:
+            nxt = ti[k:][ti[k:] > 0]
+            if nxt.size and surface_of_block(int(nxt[0])) != d.target.surface:
+                false += 1
+    recognised = 0
+    for c in surface_changes(log):
+        if not np.isfinite(c.grasp):
+            continue
+        sel = (frames["t"] >= c.reach_start) & (frames["t"] <= c.reach_start + c.grasp)
+        if np.any(np.argmax(fused[sel], axis=1) == c.block):
+            recognised += 1
+    return turns, false, recognised
+
+
+def _cue_replay(folders: list[Path], extra: list[str]) -> None:
+    """The sweep the cue's settings were chosen on (module docstring, ``--cue-replay``)."""
+    data = []
+    for f in folders:
+        rec = f.parent / f"cue_{f.name.rsplit('_', 1)[1]}.npz"
+        if (f / "episode.json").exists() and rec.exists():
+            with np.load(rec) as z:
+                data.append((EpisodeLog.load(f), {k: z[k] for k in z.files}))
+    policy = Scenario.preset("table1").policy
+    base = ReachCueConfig()
+    variants: list[dict[str, Any]] = [{"enabled": False}, {}]
+    variants += [{"gain": g} for g in (4.0, 12.0, 16.0)]
+    variants += [{"cos0": c} for c in (0.7, 0.9)]
+    variants += [{"speed_min": v, "speed_full": f} for v, f in ((0.2, 0.5), (0.3, 0.8))]
+    variants += [{"window": w} for w in (0.1, 0.3)]
+    variants += [{"decay": d} for d in (0.0, 0.7)]
+    if extra:
+        variants = [json.loads(x) for x in extra]
+    for v in variants:
+        v = dict(v)
+        pol = policy.with_changes(v.pop("policy", {}))
+        cfg = base.with_changes(v)
+        turns, false, rec, n = [], 0, 0, 0
+        for log, frames in data:
+            tr, fa, rc = replay_cue(log, frames, cfg, pol)
+            turns += tr
+            false += fa
+            rec += rc
+            n += sum(1 for c in surface_changes(log) if np.isfinite(c.grasp))
+        res = np.array(turns)
+        print(
+            f"{v} {pol.display_threshold}: changes={len(res)} turn {res[:, 0].mean():.3f} s, "
+            f"wrong in reach "
+            f"{int(res[:, 1].sum())}, false turns {false}, first-of-surface recognised {rec}/{n}",
+            flush=True,
+        )
+
+
 def _run(args: tuple[Scenario, int, str]) -> str:
     scenario, seed, folder = args
     path = Path(folder)
@@ -296,6 +436,9 @@ def main() -> None:
     ap.add_argument("--table1", type=Path, help="Table I episodes.csv for rows not in --out")
     ap.add_argument("--analyse", action="store_true", help="only read the logs in --out")
     ap.add_argument("--replay", action="store_true", help="replay turn bars on proactive logs")
+    ap.add_argument("--record", action="store_true", help="record the intention stage's inputs")
+    ap.add_argument("--cue-replay", action="store_true", help="replay reach-cue settings")
+    ap.add_argument("--variant", action="append", default=[], help="cue settings (JSON)")
     a = ap.parse_args()
     rows = tuple(a.rows.split(","))
     design = AblationDesign(workers=a.workers, population=a.population, rows=rows)
@@ -305,6 +448,15 @@ def main() -> None:
     ]
     if a.replay:
         _replay([Path(f) for _, _, f in todo if Path(f).name.startswith("proactive_")])
+        return
+    proactive = [j for j in todo if Path(j[2]).name.startswith("proactive_")]
+    if a.record:
+        with ProcessPoolExecutor(a.jobs) as ex:
+            for folder in ex.map(_record, proactive):
+                print("recorded", folder, flush=True)
+        return
+    if a.cue_replay:
+        _cue_replay([Path(f) for _, _, f in proactive], a.variant)
         return
     if not a.analyse:
         with ProcessPoolExecutor(a.jobs) as ex:

@@ -36,6 +36,7 @@ from proact.human.safety_spec import SafetySpec, mirror_part
 from proact.human.scene import Worker
 from proact.human.scripted import ScriptedWorker
 from proact.human.worker import Mode, SimulatedWorker, WorkerParams
+from proact.intention.cue import ReachCue
 from proact.intention.model import IntentionClassifier, OnlineIntentionPredictor
 from proact.intention.train_default import load_default
 from proact.perception.held import HeldBlockTracker
@@ -54,6 +55,7 @@ from proact.sim.scenario import SCENE_WORKER_DEFAULTS, Scenario, WorkerConfig
 from proact.sim.system import (
     ExactPerception,
     FilteredPerception,
+    FusedIntention,
     Intention,
     ModelIntention,
     OracleIntention,
@@ -149,11 +151,18 @@ def build_perception(scenario: Scenario) -> Perception:
     return ExactPerception()
 
 
-def build_intention(scenario: Scenario, truth: WorkerTruth) -> Intention | None:
-    """The proactive system's trained classifier; the oracle's view of `truth`; else None
-    (the baseline and the scripted robot predict nothing)."""
+def build_intention(
+    scenario: Scenario, truth: WorkerTruth, progress: ProgressTracker | None = None
+) -> Intention | None:
+    """The proactive system's trained classifier (fused with the reach cue when
+    `scenario.reach_cue.enabled` and the believed task state `progress` is given); the
+    oracle's view of `truth`; else None (the baseline and the scripted robot predict
+    nothing)."""
     if scenario.system == "proactive":
-        return ModelIntention(OnlineIntentionPredictor(_classifier(scenario.intention_model)))
+        net = ModelIntention(OnlineIntentionPredictor(_classifier(scenario.intention_model)))
+        if scenario.reach_cue.enabled and progress is not None:
+            return FusedIntention(net, ReachCue(scenario.reach_cue), progress.graph, progress)
+        return net
     if scenario.system == "oracle":
         return OracleIntention(truth)
     return None
@@ -222,15 +231,16 @@ def build_system(
     oracle = scenario.system == "oracle"
     objects = scenario.perception.objects
     perceived = objects.kind == "perceived"
+    progress = ProgressTracker(graph)
     return System(
         perception=build_perception(scenario),
-        intention=build_intention(scenario, truth),
+        intention=build_intention(scenario, truth, progress),
         decider=build_decider(scenario, graph),
         presenter=Presenter(goals, rates.control_dt),
         planner=build_planner(scenario, world, spec),
         tracker=PDTracker(world.robot, TrackingConfig(rate=1.0 / rates.control_dt)),
         safety=build_filter(scenario.safety, world.robot, spec),
-        progress=ProgressTracker(graph),
+        progress=progress,
         control_dt=rates.control_dt,
         perception_every=rates.perception_every,
         # the oracle's truth arrives every control tick, not at the intention model's rate

@@ -55,6 +55,7 @@ from proact.human.adversary import AttackConfig
 from proact.human.body import PARTS
 from proact.human.recorded import RecordedPlacement
 from proact.human.worker import WorkerParams
+from proact.intention.cue import ReachCueConfig
 from proact.memory import WorkerMemory
 from proact.perception.filter import FilterConfig
 from proact.perception.objects import ObjectPerceptionConfig
@@ -353,6 +354,9 @@ class LayoutConfig(Config):
         return self
 
 
+_DEFAULT_CUE = ReachCueConfig().model_dump()
+
+
 class Scenario(Config):
     """Everything an episode needs apart from its seed."""
 
@@ -381,6 +385,9 @@ class Scenario(Config):
     blocks: list[int] = Field(default_factory=lambda: list(range(1, 13)))
     time_limit: float = Field(300.0, gt=0)  # [s] simulated; the episode stops 'incomplete'
     intention_model: Path | None = None  # proactive system's classifier; None: the shipped one
+    # The proactive system's early reach-direction cue fused with the classifier
+    # (`proact.intention.cue`; README "What each part buys").
+    reach_cue: ReachCueConfig = ReachCueConfig()
     settle_time: float = Field(0.2, ge=0)  # [s] still this long -> the container has settled
     robot_script: list[tuple[float, int]] = Field(
         default_factory=lambda: [(0.0, 1), (8.0, 2), (16.0, 3), (24.0, 4)]
@@ -398,6 +405,8 @@ class Scenario(Config):
         out: dict[str, Any] = handler(self)
         if out.get("memory", 0) is None:
             del out["memory"]
+        if out.get("reach_cue") == _DEFAULT_CUE:  # likewise (added with the reach cue)
+            del out["reach_cue"]
         return out
 
     @model_validator(mode="after")

@@ -19,8 +19,8 @@
   (`ObjectMap.watch` / `in_hand`), is retracted from the tracker; a second report of a block
   believed in already starts its in-hand test again);
 - intend: `Intention.update(t, keypoints, objects) -> probs (13,)` (`ModelIntention`, a trained
-  classifier; `OracleIntention`, the truth, for the oracle only; None: the system predicts
-  nothing);
+  classifier; `FusedIntention`, it fused with the early reach-direction cue; `OracleIntention`,
+  the truth, for the oracle only; None: the system predicts nothing);
 - decide: `proact.sim.deciders.Decider.decide(DecisionInputs) -> Decision`;
 - present: `proact.planning.Presenter.update(...) -> Presentation` (the joint goal, if new);
 - fail-safe: `proact.control.failsafe.FailSafe.update(t, human, state) -> retreat goal | None`:
@@ -60,6 +60,7 @@ from proact.control.failsafe import FailSafe, FailSafeMode
 from proact.geometry import Capsules, capsule_distance
 from proact.human.body import BodyModel
 from proact.human.estimate import HumanEstimate
+from proact.intention.cue import ReachCue, fuse
 from proact.intention.model import OnlineIntentionPredictor
 from proact.memory import InsertSource, TrialObservation
 from proact.perception.filter import FilterConfig
@@ -71,12 +72,14 @@ from proact.planning.presenter import Presenter
 from proact.sim.deciders import Decider, DecisionInputs
 from proact.sim.world import World
 from proact.task import ProgressTracker
+from proact.task.graph import TaskGraph, TaskState
 
 __all__ = [
     "FILTER_STATUSES",
     "N_CLASSES",
     "ExactPerception",
     "FilteredPerception",
+    "FusedIntention",
     "Intention",
     "ModelIntention",
     "OracleIntention",
@@ -95,6 +98,7 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 N_CLASSES = N_BLOCKS + 1  # 0 other, 1..12 reach block i
 FILTER_STATUSES: tuple[str, ...] = get_args(FilterStatus)  # log code = index in this tuple
 
@@ -361,6 +365,36 @@ class OracleIntention:
     def update(self, t: float, keypoints: FloatArray, objects: FloatArray) -> FloatArray:
         del t, keypoints, objects
         return np.eye(N_CLASSES)[self.truth.intention]
+
+
+@dataclass
+class FusedIntention:
+    """The network (`ModelIntention`) fused with the early reach-direction cue
+    (`proact.intention.cue`): only perceived inputs, the keypoints and blocks the network sees
+    and the task state the `progress` tracker believes (its allowed blocks are the cue's
+    candidates: surfaces not done, one surface at a time)."""
+
+    network: ModelIntention
+    cue: ReachCue
+    graph: TaskGraph
+    progress: ProgressTracker
+    _candidates: dict[int, BoolArray] = field(default_factory=dict)  # state index -> (12,)
+
+    def candidates(self, state: TaskState) -> BoolArray:
+        """(12,) the blocks whose operation the task graph allows in `state`."""
+        got = self._candidates.get(state.index)
+        if got is None:
+            ops = [self.graph.operation_of_intention(b) for b in range(1, N_BLOCKS + 1)]
+            got = np.array(
+                [op is not None and self.graph.violation(state, op) is None for op in ops]
+            )
+            self._candidates[state.index] = got
+        return got
+
+    def update(self, t: float, keypoints: FloatArray, objects: FloatArray) -> FloatArray:
+        p = self.network.update(t, keypoints, objects)
+        ll = self.cue.update(t, keypoints, objects, self.candidates(self.progress.state))
+        return fuse(p, ll)
 
 
 # ---------------------------------------------------------------------- plan, track
