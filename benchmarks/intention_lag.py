@@ -300,9 +300,9 @@ def _cue_replay(folders: list[Path], extra: list[str]) -> None:
     """The sweep the cue's settings were chosen on (module docstring, ``--cue-replay``)."""
     data = []
     for f in folders:
-        rec = f.parent / f"cue_{f.name.rsplit('_', 1)[1]}.npz"
-        if (f / "episode.json").exists() and rec.exists():
-            with np.load(rec) as z:
+        npz = f.parent / f"cue_{f.name.rsplit('_', 1)[1]}.npz"
+        if (f / "episode.json").exists() and npz.exists():
+            with np.load(npz) as z:
                 data.append((EpisodeLog.load(f), {k: z[k] for k in z.files}))
     policy = Scenario.preset("table1").policy
     base = ReachCueConfig()

@@ -61,10 +61,11 @@ def _key(job: Any) -> tuple[Any, ...]:
 
 
 def test_every_row_runs_the_same_worker_layout_seed_triples() -> None:
-    """Full design: 10 rows x 20 workers, the same triples in every row; each row's system and
+    """Full design: 11 rows x 20 workers, the same triples in every row; each row's system and
     policy switches as documented (the shipped policy is the scenario's, untouched; the rows
     before "goal" decide on the argmax class, "goal" and the shipped one on the goal's summed
-    probability, the rows before the shipped one turn on `threshold` and `k` like any goal)."""
+    probability, the rows before "no_cue" turn on `threshold` and `k` like any goal; the rows
+    from "paper" to "no_cue" run the network alone, the shipped one with the reach cue)."""
     jobs = ablation.jobs(ablation.STUDY.design.full)
     assert len(jobs) == len(ablation.ROWS) * 20
     by_row: dict[str, list[tuple[Any, ...]]] = {}
@@ -93,6 +94,11 @@ def test_every_row_runs_the_same_worker_layout_seed_triples() -> None:
         assert (pol[r].display_threshold, pol[r].display_k) == (None, None), r
     assert pol["no_network"] == shipped.with_changes({"intention": "other"})
     assert pol["no_held"] == shipped.with_changes({"held_block": False})
+    assert pol["no_cue"] == shipped
+    cue = {j.tags.row: j.scenario.reach_cue.enabled for j in jobs}
+    assert cue["proactive"] and cue["no_network"] and cue["no_held"]
+    for r in ("paper", "hysteresis", "anticipation", "preposition", "goal", "no_cue"):
+        assert not cue[r], r
 
 
 def test_tuning_and_evaluation_populations_share_no_worker_layout_or_seed() -> None:

@@ -12,9 +12,12 @@ population, `proact.experiments.common.POPULATIONS`, so every comparison is pair
 - `preposition`: + pre-positioning between surfaces (still on the argmax class);
 - `goal`: + the goal-marginal decision (`PolicyConfig.aggregate = "goal"`: the threshold
   sees the summed probability of the classes giving one goal);
-- `proactive`: + the quicker turn between surfaces (`PolicyConfig.display_threshold`,
-  `display_k`: a display goal is adopted on one frame at 0.6, alerts keep 0.7 and k = 2):
-  the shipped proactive system (the scenario's policy as it is);
+- `no_cue`: + the quicker turn between surfaces (`PolicyConfig.display_threshold`,
+  `display_k`: a display goal is adopted on one frame at 0.6, alerts keep 0.7 and k = 2),
+  on the network's probabilities alone (the reach cue off; every row above is too);
+- `proactive`: + the early reach-direction cue fused with the network
+  (`proact.intention.cue`, `Scenario.reach_cue`): the shipped proactive system (the
+  scenario as it is);
 - `no_network`: the shipped system with the intention network off: the policy is fed the
   constant class 0 ("other"); the block seen leaving the table and anticipation still act;
 - `no_held`: the shipped system without the held-block override (the network alone says
@@ -102,12 +105,15 @@ class RowSpec:
     label: str
     system: str  # "baseline", "proactive" or "oracle"
     policy: tuple[tuple[str, Any], ...] = ()  # PolicyConfig changes
+    cue: bool = True  # False: the reach cue off (`Scenario.reach_cue.enabled`), the network alone
 
     def scenario(self, base: Scenario) -> Scenario:
-        """`base` with this row's system and policy changes (validated)."""
+        """`base` with this row's system, policy and cue changes (validated)."""
         changes: dict[str, Any] = {"system": self.system, "name": f"ablation-{self.name}"}
         if self.policy:
             changes["policy"] = dict(self.policy)
+        if not self.cue:
+            changes["reach_cue"] = {"enabled": False}
         return vary(base, changes)
 
 
@@ -123,22 +129,36 @@ ROWS: tuple[RowSpec, ...] = (
         "paper f0/f1 only",
         "proactive",
         (("threshold", 0.0), ("k", 1), *_NO_ANTICIPATION, _CLASS, *_SAME_TURN),
+        cue=False,
     ),
-    RowSpec("hysteresis", "+ hysteresis", "proactive", (*_NO_ANTICIPATION, _CLASS, *_SAME_TURN)),
+    RowSpec(
+        "hysteresis",
+        "+ hysteresis",
+        "proactive",
+        (*_NO_ANTICIPATION, _CLASS, *_SAME_TURN),
+        cue=False,
+    ),
     RowSpec(
         "anticipation",
         "+ anticipation (last surface)",
         "proactive",
         (("anticipate", True), ("preposition", False), _CLASS, *_SAME_TURN),
+        cue=False,
     ),
     RowSpec(
         "preposition",
         "+ pre-positioning",
         "proactive",
         (("anticipate", True), ("preposition", True), _CLASS, *_SAME_TURN),
+        cue=False,
     ),
-    RowSpec("goal", "+ goal-marginal decision", "proactive", _SAME_TURN),
-    RowSpec("proactive", "+ quicker turn between surfaces (= shipped proactive)", "proactive"),
+    RowSpec("goal", "+ goal-marginal decision", "proactive", _SAME_TURN, cue=False),
+    RowSpec(
+        "no_cue", "+ quicker turn between surfaces (the network alone)", "proactive", cue=False
+    ),
+    RowSpec(
+        "proactive", "+ the reach cue fused with the network (= shipped proactive)", "proactive"
+    ),
     RowSpec(
         "no_network",
         "intention network off (constant 'other')",

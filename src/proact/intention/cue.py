@@ -14,7 +14,8 @@ velocity noise. So the cue is read from the wrist's *velocity*, fitted over a sh
 and accumulated over frames. Per hand h (wrist keypoint) at time t:
 
 - velocity v [m/s]: the least-squares slope of the wrist's positions over the last
-  `window` [s] (world frame); its gate g = clip((|v| - speed_min) / (speed_full -
+  `window` [s] (world frame; with `horizontal`, its x, y part, and every direction below
+  likewise in the horizontal plane); its gate g = clip((|v| - speed_min) / (speed_full -
   speed_min), 0, 1);
 - for each candidate block k (seen on the table, allowed by the task graph in the believed
   state, at least `min_block_distance` from the wrist), cos_k = v . (b_k - w) / (|v| |b_k -
@@ -36,7 +37,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from pydantic import Field, model_validator
 
 from proact.config import Config
@@ -47,6 +48,7 @@ __all__ = ["ReachCue", "ReachCueConfig", "fit_velocity", "fuse", "reach_loglik"]
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
+_XY = np.array([1.0, 1.0, 0.0])  # the horizontal plane's components (world z is up)
 _P_FLOOR = 1e-12  # probabilities are floored here before the log (a 0 stays ~0 after fusion)
 
 
@@ -55,15 +57,30 @@ class ReachCueConfig(Config):
     (`benchmarks/intention_lag.py --cue-replay`, README "What each part buys")."""
 
     enabled: bool = True  # False: the network's probabilities reach the policy unchanged
-    gain: float = Field(8.0, ge=0.0)  # [nats] per unit of cosine above `cos0`, at full gate
+    gain: float = Field(12.0, ge=0.0)  # [nats] per unit of cosine above `cos0`, at full gate
     cos0: float = Field(0.8, ge=-1.0, lt=1.0)  # cosine neither raised nor lowered
     window: float = Field(0.2, gt=0.0)  # [s] the velocity fit's span
-    speed_min: float = Field(0.25, ge=0.0)  # [m/s] below: no cue (the filter's noise)
+    speed_min: float = Field(0.3, ge=0.0)  # [m/s] below: no cue (the filter's noise)
     speed_full: float = Field(0.6, gt=0.0)  # [m/s] from here the cue is fully on
     decay: float = Field(0.5, ge=0.0, lt=1.0)  # evidence kept from one frame to the next
     max_evidence: float = Field(6.0, gt=0.0)  # [nats] |E| clip
     min_block_distance: float = Field(0.08, ge=0.0)  # [m] blocks nearer the wrist: no cue
     hands: tuple[int, ...] = (4, 7)  # keypoint indices of the wrists (r_wrist, l_wrist)
+    # Velocity and block directions in the horizontal plane only (world x, y): a reach lowers
+    # the hand toward the table whichever block it goes to, so the vertical part of the
+    # motion says nothing about which one; offline on tuning workers the horizontal cosine
+    # put the right surface first at +0.27 s in 78 % of surface changes (3-D: 70 %).
+    horizontal: bool = True
+    # The reach releases the held block (`proact.sim.system.FusedIntention.released`): while
+    # the block believed in the hand is the last of the surface believed in progress and is
+    # not on the table, a moving hand (gate >= `release_gate`) and a fused probability >=
+    # `release_threshold` on blocks of other surfaces on `release_k` consecutive frames mean
+    # the hand is free, so the held block went in (its insertion report was missed). Chosen
+    # on tuning workers (benchmarks/intention_lag.py; README "What each part buys").
+    release: bool = True
+    release_threshold: float = Field(0.9, gt=0.0, le=1.0)
+    release_k: int = Field(2, ge=1)
+    release_gate: float = Field(0.5, ge=0.0, le=1.0)
 
     @model_validator(mode="after")
     def _ordered(self) -> ReachCueConfig:
@@ -89,12 +106,14 @@ def reach_loglik(
     `wrist` (3,) [m], `velocity` (3,) [m/s], world frame; `blocks` (n_blocks, 3) [m] (NaN:
     not seen; block i is class i + 1); `candidate` (n_blocks,) the blocks the task allows
     now; `gate` in [0, 1]. Non-candidates, unseen blocks and blocks nearer the wrist than
-    `min_block_distance` get 0."""
+    `min_block_distance` get 0. With `config.horizontal` only the x, y parts count."""
     wrist = np.asarray(wrist, dtype=np.float64)
     v = np.asarray(velocity, dtype=np.float64)
     blocks = np.asarray(blocks, dtype=np.float64)
     n = blocks.shape[0]
     out = np.zeros(n + 1)
+    if config.horizontal:
+        v, wrist, blocks = v * _XY, wrist * _XY, blocks * _XY[None, :]
     vn = float(np.linalg.norm(v))
     if gate <= 0.0 or not np.isfinite(vn) or vn <= 0.0:
         return out
@@ -109,7 +128,7 @@ def reach_loglik(
     return out
 
 
-def fit_velocity(times: FloatArray, points: FloatArray) -> FloatArray | None:
+def fit_velocity(times: ArrayLike, points: ArrayLike) -> FloatArray | None:
     """(3,) [m/s] the least-squares slope of `points` (n, 3) [m] over `times` (n,) [s];
     None with fewer than two distinct times."""
     t = np.asarray(times, dtype=np.float64)
@@ -152,6 +171,7 @@ class ReachCue:
     not a candidate now)."""
 
     config: ReachCueConfig = field(default_factory=ReachCueConfig)
+    gate: float = 0.0  # the last update's gate in [0, 1] (the moving hand's; 0: none moves)
     _hist: dict[int, list[tuple[float, FloatArray]]] = field(default_factory=dict)
     _evidence: FloatArray | None = None
 
@@ -185,11 +205,13 @@ class ReachCue:
             got = self.velocity(i, t)
             if got is None:
                 continue
-            g = (float(np.linalg.norm(got[1])) - cfg.speed_min) / (cfg.speed_full - cfg.speed_min)
+            vel = got[1] * _XY if cfg.horizontal else got[1]
+            g = (float(np.linalg.norm(vel)) - cfg.speed_min) / (cfg.speed_full - cfg.speed_min)
             g = float(np.clip(g, 0.0, 1.0))
             if best is None or g > best[0]:
                 best = (g, got[0], got[1])
         ll = np.zeros(n + 1)
+        self.gate = best[0] if best is not None else 0.0
         if best is not None and best[0] > 0.0:
             ll = reach_loglik(best[1], best[2], blocks, candidate, best[0], cfg)
         e = np.clip(cfg.decay * self._evidence + ll, -cfg.max_evidence, cfg.max_evidence)

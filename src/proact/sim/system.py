@@ -379,6 +379,7 @@ class FusedIntention:
     graph: TaskGraph
     progress: ProgressTracker
     _candidates: dict[int, BoolArray] = field(default_factory=dict)  # state index -> (12,)
+    _release_streak: int = 0
 
     def candidates(self, state: TaskState) -> BoolArray:
         """(12,) the blocks whose operation the task graph allows in `state`."""
@@ -395,6 +396,48 @@ class FusedIntention:
         p = self.network.update(t, keypoints, objects)
         ll = self.cue.update(t, keypoints, objects, self.candidates(self.progress.state))
         return fuse(p, ll)
+
+    def released(self, held: int | None, objects: FloatArray, probs: FloatArray) -> int | None:
+        """The held block, if this frame's reach shows the hand is free of it
+        (`ReachCueConfig.release`): `held` is the last block of the surface believed in
+        progress, not on the table (`objects` (12, 3) [m], NaN: not seen), the hand moves
+        (the cue's gate >= `release_gate`) and `probs` (13,) put >= `release_threshold` on
+        blocks of other surfaces on the table, on `release_k` consecutive frames. Else None.
+        Call once per intention frame, after `update`."""
+        cfg = self.cue.config
+        block = self._release_block(held, objects)
+        if not cfg.release or block is None or self.cue.gate < cfg.release_gate:
+            self._release_streak = 0
+            return None
+        on_table = np.isfinite(objects).all(axis=1)
+        mine = set(self._group_blocks(block))
+        other = [b for b in range(1, N_BLOCKS + 1) if on_table[b - 1] and b not in mine]
+        mass = float(np.sum(probs[other])) if other else 0.0
+        self._release_streak = self._release_streak + 1 if mass >= cfg.release_threshold else 0
+        if self._release_streak >= cfg.release_k:
+            self._release_streak = 0
+            return block
+        return None
+
+    def _group_blocks(self, block: int) -> list[int]:
+        """The blocks (intention classes) of the operations of `block`'s group."""
+        g = self.graph
+        op = g.operation_of_intention(block)
+        grp = next((k for k in g.groups if op in k.operations), None)
+        if grp is None:
+            return [block]
+        return [b for b in range(1, N_BLOCKS + 1) if g.operation_of_intention(b) in grp.operations]
+
+    def _release_block(self, held: int | None, objects: FloatArray) -> int | None:
+        """`held` if it is the one operation left of the group in progress and off the table."""
+        if held is None or not 1 <= held <= N_BLOCKS or np.isfinite(objects[held - 1]).all():
+            return None
+        g, state = self.graph, self.progress.state
+        gid = g.group_in_progress(state)
+        if gid is None:
+            return None
+        left = [op for op in g.group(gid).operations if op not in state.done]
+        return held if left == [g.operation_of_intention(held)] else None
 
 
 # ---------------------------------------------------------------------- plan, track
@@ -717,6 +760,13 @@ class System:
         if self.intention is not None:
             keypoints = self.perception.keypoints_now(t)
             self._probs = self.intention.update(t, keypoints, self._objects)
+            if isinstance(self.intention, FusedIntention) and self.objects is not None:
+                # with perceived objects, a reach that frees the hand recovers a missed
+                # insertion report (its in-hand test, started here, takes a wrong one back)
+                b = self.intention.released(self.held.held, self._objects, self._probs)
+                if b is not None:
+                    self.held.update(self._objects, (b,))
+                    self._observe_insert(t, b, "inferred")
         return True
 
 
