@@ -90,3 +90,59 @@ def test_scenario_dump_keeps_a_default_cue_out() -> None:
     dump = changed.model_dump()
     assert dump["reach_cue"]["gain"] == 3.0
     assert Scenario.model_validate(dump).reach_cue == ReachCueConfig(gain=3.0)
+
+
+def _fused_in_state(done: list[int]) -> FusedIntention:
+    graph = container_task()
+    progress = ProgressTracker(graph)
+    for b in done:
+        progress.update(b)
+    net = ModelIntention(OnlineIntentionPredictor(load_default()))
+    return FusedIntention(net, ReachCue(), graph, progress)
+
+
+def _release_inputs() -> tuple[np.ndarray, np.ndarray]:
+    """Blocks 1-3 off the table (inserted, or 3 in the hand), the rest on it; a frame that
+    puts 0.95 on block 5 (surface 2)."""
+    _, blocks = _scene()
+    blocks[0:3] = np.nan
+    probs = np.full(13, 0.05 / 12)
+    probs[5] = 0.95
+    return blocks, probs
+
+
+def test_a_reach_for_another_surface_releases_the_last_held_block() -> None:
+    """Blocks 1 and 2 believed in, block 3 believed held and off the table: a moving hand and
+    0.95 on a block of surface 2 on two frames release block 3 (its report was missed), on
+    the second frame only."""
+    fused = _fused_in_state([1, 2])
+    fused.cue.gate = 1.0
+    blocks, probs = _release_inputs()
+    assert fused.released(3, blocks, probs) is None
+    assert fused.released(3, blocks, probs) == 3
+
+
+def test_no_release_without_every_condition() -> None:
+    """No release for a still hand, a held block that is not the last of its surface, a held
+    block seen on the table, a reach within the same surface, or the option off."""
+    blocks, probs = _release_inputs()
+    still = _fused_in_state([1, 2])
+    still.cue.gate = 0.0
+    assert [still.released(3, blocks, probs) for _ in range(4)] == [None] * 4
+    early = _fused_in_state([1])  # blocks 2 and 3 both left: block 3 is not the last
+    early.cue.gate = 1.0
+    assert [early.released(3, blocks, probs) for _ in range(4)] == [None] * 4
+    seen = _fused_in_state([1, 2])
+    seen.cue.gate = 1.0
+    on_table = blocks.copy()
+    on_table[2] = [0.6, 0.0, 0.8]
+    assert [seen.released(3, on_table, probs) for _ in range(4)] == [None] * 4
+    same = _fused_in_state([1, 2])
+    same.cue.gate = 1.0
+    p_same = np.full(13, 0.05 / 12)
+    p_same[3] = 0.95
+    assert [same.released(3, blocks, p_same) for _ in range(4)] == [None] * 4
+    off = _fused_in_state([1, 2])
+    off.cue = ReachCue(ReachCueConfig(release=False))
+    off.cue.gate = 1.0
+    assert [off.released(3, blocks, probs) for _ in range(4)] == [None] * 4

@@ -160,7 +160,10 @@ def build_intention(
     nothing)."""
     if scenario.system == "proactive":
         net = ModelIntention(OnlineIntentionPredictor(_classifier(scenario.intention_model)))
-        if scenario.reach_cue.enabled and progress is not None:
+        # the cue (and its release inference) only where the policy is fed the prediction:
+        # the ablation's constant "other" must not use the network through the cue either
+        fed = scenario.policy.intention == "predicted"
+        if scenario.reach_cue.enabled and progress is not None and fed:
             return FusedIntention(net, ReachCue(scenario.reach_cue), progress.graph, progress)
         return net
     if scenario.system == "oracle":
