@@ -20,7 +20,9 @@ oracle) on the same (worker, layout, seed) triples of one population
   reduction vs the baseline when a baseline row is there.
 
 Rows the logs do not hold (e.g. baseline and oracle, which a policy change does not touch) can
-be read from a Table I run of the same population (``--table1 runs/<out>/table1/episodes.csv``:
+be read from an ablation run of the same population (``--ablation
+runs/<out>/ablation/episodes.csv``) or from a Table I run of the same population (``--table1
+runs/<out>/table1/episodes.csv``:
 its random-layout workers are the ablation's triples, layout 1000 + i, seed 5000 + i on the
 evaluation population); such rows have no per-surface-change figures.
 
@@ -358,6 +360,22 @@ def _table1_rows(path: Path, workers: list[int]) -> dict[str, dict[int, dict[str
     return out
 
 
+def _ablation_rows(path: Path, workers: list[int]) -> dict[str, dict[int, dict[str, float]]]:
+    """row -> worker -> record of an ablation study's episodes.csv (`proact study ablation`
+    of the same population and build for the rows this build does not change)."""
+    out: dict[str, dict[int, dict[str, float]]] = {}
+    with path.open(encoding="utf-8") as fh:
+        for row in csv.DictReader(fh):
+            if int(row["worker"]) not in workers:
+                continue
+            rec = {
+                k: float(row[k] == "True") if k == "completed" else float(row[k])
+                for k in _RECORD_KEYS
+            }
+            out.setdefault(row["row"], {})[int(row["worker"])] = rec
+    return out
+
+
 def _mean(x: list[float]) -> float:
     a = np.asarray(x, dtype=np.float64)
     a = a[np.isfinite(a)]
@@ -434,6 +452,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--table1", type=Path, help="Table I episodes.csv for rows not in --out")
+    ap.add_argument("--ablation", type=Path, help="ablation episodes.csv for rows not in --out")
     ap.add_argument("--analyse", action="store_true", help="only read the logs in --out")
     ap.add_argument("--replay", action="store_true", help="replay turn bars on proactive logs")
     ap.add_argument("--record", action="store_true", help="record the intention stage's inputs")
@@ -478,6 +497,11 @@ def main() -> None:
             if system in rows:  # fills the workers the logs do not hold
                 for w, rec in recs.items():
                     records.setdefault(system, {}).setdefault(w, rec)
+    if a.ablation is not None:
+        for name, recs in _ablation_rows(a.ablation, list(range(a.workers))).items():
+            if name in rows:
+                for w, rec in recs.items():
+                    records.setdefault(name, {}).setdefault(w, rec)
     print(json.dumps(analyse(records, changes), indent=1, default=float))
 
 

@@ -409,7 +409,7 @@ class FusedIntention:
         if not cfg.release or block is None or self.cue.gate < cfg.release_gate:
             self._release_streak = 0
             return None
-        on_table = np.isfinite(objects).all(axis=1)
+        on_table: BoolArray = np.asarray(np.isfinite(objects).all(axis=1))
         mine = set(self._group_blocks(block))
         other = [b for b in range(1, N_BLOCKS + 1) if on_table[b - 1] and b not in mine]
         mass = float(np.sum(probs[other])) if other else 0.0
