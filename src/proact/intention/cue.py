@@ -53,8 +53,15 @@ _P_FLOOR = 1e-12  # probabilities are floored here before the log (a 0 stays ~0 
 
 
 class ReachCueConfig(Config):
-    """Settings of the reach-direction cue (module docstring); chosen on tuning workers
-    (`benchmarks/intention_lag.py --cue-replay`, README "What each part buys")."""
+    """Settings of the reach-direction cue (module docstring), chosen on tuning workers 0-23
+    only: first open loop, replaying settings on the intention stage's recorded inputs
+    (`benchmarks/intention_lag.py --record`, then ``--cue-replay``; 39 surface changes the
+    robot had to turn for: the turn 0.707 -> 0.682 s after the reach start, false turns 31
+    -> 27; the 3-D direction, gain 4-20, cos0 0.7-0.9, windows 0.1-0.3 s and no evidence
+    memory were no better), then in closed loop (`benchmarks/intention_lag.py --workers 24
+    --population tuning`, with the release inference): the turn 0.71 -> 0.52 s, the worker's
+    wait 6.98 -> 6.19 s per episode (constant "other" 8.95, oracle 5.47), task 69.86 ->
+    69.20 s (README "What each part buys")."""
 
     enabled: bool = True  # False: the network's probabilities reach the policy unchanged
     gain: float = Field(12.0, ge=0.0)  # [nats] per unit of cosine above `cos0`, at full gate
@@ -75,8 +82,13 @@ class ReachCueConfig(Config):
     # the block believed in the hand is the last of the surface believed in progress and is
     # not on the table, a moving hand (gate >= `release_gate`) and a fused probability >=
     # `release_threshold` on blocks of other surfaces on `release_k` consecutive frames mean
-    # the hand is free, so the held block went in (its insertion report was missed). Chosen
-    # on tuning workers (benchmarks/intention_lag.py; README "What each part buys").
+    # the hand is free, so the held block went in (its insertion report was missed). On the
+    # main build 6 of 39 surface turns of tuning workers 0-23 waited 1.6-2.5 s for a missed
+    # report of the previous surface's last block (recovered only at the next grasp). Chosen
+    # on the same recordings: the network alone put >= 0.7 (0.8, 0.9) on another surface's
+    # blocks for 2 frames while the worker still held such a last block 6 (4, 2) times in
+    # 24 episodes; of the 2 at 0.9, one was with the hand still (the worker waiting), which
+    # the gate removes.
     release: bool = True
     release_threshold: float = Field(0.9, gt=0.0, le=1.0)
     release_k: int = Field(2, ge=1)
