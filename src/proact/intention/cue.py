@@ -30,6 +30,14 @@ the network's probabilities as they are; a reach toward block k raises k and the
 its direction, and lowers the blocks the hand moves away from. Blocks of surfaces already done,
 or of another surface while one is in progress, are not candidates: the cue can turn the
 robot only toward a surface the task allows, and never raises an alert on its own.
+
+Release (`ReachCueConfig.release`, used by `proact.sim.system.FusedIntention.released`): a
+missed insertion report of a surface's last block leaves the robot believing that surface
+still in progress and that block still in the hand, so the next surface's reach is ignored
+until the worker's next grasp. A moving hand and a confident reach for another surface's
+block say the hand is free, so the system takes the held block as inserted then (one hand,
+one block: the held-block tracker's own inference, ~1.5 s earlier); the object map's
+in-hand test takes a wrong one back.
 """
 
 from __future__ import annotations

@@ -20,7 +20,9 @@
   believed in already starts its in-hand test again);
 - intend: `Intention.update(t, keypoints, objects) -> probs (13,)` (`ModelIntention`, a trained
   classifier; `FusedIntention`, it fused with the early reach-direction cue; `OracleIntention`,
-  the truth, for the oracle only; None: the system predicts nothing);
+  the truth, for the oracle only; None: the system predicts nothing); with perceived objects
+  a `FusedIntention` reach that frees the hand of the last block of the surface in progress
+  recovers that block's missed insertion report (`FusedIntention.released`);
 - decide: `proact.sim.deciders.Decider.decide(DecisionInputs) -> Decision`;
 - present: `proact.planning.Presenter.update(...) -> Presentation` (the joint goal, if new);
 - fail-safe: `proact.control.failsafe.FailSafe.update(t, human, state) -> retreat goal | None`:
