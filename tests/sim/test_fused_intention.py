@@ -86,6 +86,7 @@ def test_scenario_dump_keeps_a_default_cue_out() -> None:
     a changed one is, and reads back."""
     sc = Scenario()
     assert "reach_cue" not in sc.model_dump()
+    assert "reach_cue" not in sc.model_dump(mode="json")  # as episode metas write it
     changed = sc.with_changes({"reach_cue": {"gain": 3.0}})
     dump = changed.model_dump()
     assert dump["reach_cue"]["gain"] == 3.0

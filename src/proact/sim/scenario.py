@@ -354,7 +354,7 @@ class LayoutConfig(Config):
         return self
 
 
-_DEFAULT_CUE = ReachCueConfig().model_dump()
+_DEFAULT_CUE = ReachCueConfig()
 
 
 class Scenario(Config):
@@ -405,7 +405,7 @@ class Scenario(Config):
         out: dict[str, Any] = handler(self)
         if out.get("memory", 0) is None:
             del out["memory"]
-        if out.get("reach_cue") == _DEFAULT_CUE:  # likewise (added with the reach cue)
+        if self.reach_cue == _DEFAULT_CUE and "reach_cue" in out:  # likewise (the reach cue)
             del out["reach_cue"]
         return out
 
