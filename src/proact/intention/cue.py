@@ -96,7 +96,8 @@ class ReachCueConfig(Config):
     # on the same recordings: the network alone put >= 0.7 (0.8, 0.9) on another surface's
     # blocks for 2 frames while the worker still held such a last block 6 (4, 2) times in
     # 24 episodes; of the 2 at 0.9, one was with the hand still (the worker waiting), which
-    # the gate removes.
+    # the gate removes. In closed loop on the same 24 tuning workers (with the cue) it bought
+    # little: with it 69.20 s, wait 6.19 s, turn 0.52 s; without it 69.19 s, 6.20 s, 0.55 s.
     release: bool = True
     release_threshold: float = Field(0.9, gt=0.0, le=1.0)
     release_k: int = Field(2, ge=1)
