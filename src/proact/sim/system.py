@@ -19,8 +19,10 @@
   (`ObjectMap.watch` / `in_hand`), is retracted from the tracker; a second report of a block
   believed in already starts its in-hand test again);
 - intend: `Intention.update(t, keypoints, objects) -> probs (13,)` (`ModelIntention`, a trained
-  classifier; `OracleIntention`, the truth, for the oracle only; None: the system predicts
-  nothing);
+  classifier; `FusedIntention`, it fused with the early reach-direction cue; `OracleIntention`,
+  the truth, for the oracle only; None: the system predicts nothing); with perceived objects
+  a `FusedIntention` reach that frees the hand of the last block of the surface in progress
+  recovers that block's missed insertion report (`FusedIntention.released`);
 - decide: `proact.sim.deciders.Decider.decide(DecisionInputs) -> Decision`;
 - present: `proact.planning.Presenter.update(...) -> Presentation` (the joint goal, if new);
 - fail-safe: `proact.control.failsafe.FailSafe.update(t, human, state) -> retreat goal | None`:
@@ -60,6 +62,7 @@ from proact.control.failsafe import FailSafe, FailSafeMode
 from proact.geometry import Capsules, capsule_distance
 from proact.human.body import BodyModel
 from proact.human.estimate import HumanEstimate
+from proact.intention.cue import ReachCue, fuse
 from proact.intention.model import OnlineIntentionPredictor
 from proact.memory import InsertSource, TrialObservation
 from proact.perception.filter import FilterConfig
@@ -71,12 +74,14 @@ from proact.planning.presenter import Presenter
 from proact.sim.deciders import Decider, DecisionInputs
 from proact.sim.world import World
 from proact.task import ProgressTracker
+from proact.task.graph import TaskGraph, TaskState
 
 __all__ = [
     "FILTER_STATUSES",
     "N_CLASSES",
     "ExactPerception",
     "FilteredPerception",
+    "FusedIntention",
     "Intention",
     "ModelIntention",
     "OracleIntention",
@@ -95,6 +100,7 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 N_CLASSES = N_BLOCKS + 1  # 0 other, 1..12 reach block i
 FILTER_STATUSES: tuple[str, ...] = get_args(FilterStatus)  # log code = index in this tuple
 
@@ -361,6 +367,79 @@ class OracleIntention:
     def update(self, t: float, keypoints: FloatArray, objects: FloatArray) -> FloatArray:
         del t, keypoints, objects
         return np.eye(N_CLASSES)[self.truth.intention]
+
+
+@dataclass
+class FusedIntention:
+    """The network (`ModelIntention`) fused with the early reach-direction cue
+    (`proact.intention.cue`): only perceived inputs, the keypoints and blocks the network sees
+    and the task state the `progress` tracker believes (its allowed blocks are the cue's
+    candidates: surfaces not done, one surface at a time)."""
+
+    network: ModelIntention
+    cue: ReachCue
+    graph: TaskGraph
+    progress: ProgressTracker
+    _candidates: dict[int, BoolArray] = field(default_factory=dict)  # state index -> (12,)
+    _release_streak: int = 0
+
+    def candidates(self, state: TaskState) -> BoolArray:
+        """(12,) the blocks whose operation the task graph allows in `state`."""
+        got = self._candidates.get(state.index)
+        if got is None:
+            ops = [self.graph.operation_of_intention(b) for b in range(1, N_BLOCKS + 1)]
+            got = np.array(
+                [op is not None and self.graph.violation(state, op) is None for op in ops]
+            )
+            self._candidates[state.index] = got
+        return got
+
+    def update(self, t: float, keypoints: FloatArray, objects: FloatArray) -> FloatArray:
+        p = self.network.update(t, keypoints, objects)
+        ll = self.cue.update(t, keypoints, objects, self.candidates(self.progress.state))
+        return fuse(p, ll)
+
+    def released(self, held: int | None, objects: FloatArray, probs: FloatArray) -> int | None:
+        """The held block, if this frame's reach shows the hand is free of it
+        (`ReachCueConfig.release`): `held` is the last block of the surface believed in
+        progress, not on the table (`objects` (12, 3) [m], NaN: not seen), the hand moves
+        (the cue's gate >= `release_gate`) and `probs` (13,) put >= `release_threshold` on
+        blocks of other surfaces on the table, on `release_k` consecutive frames. Else None.
+        Call once per intention frame, after `update`."""
+        cfg = self.cue.config
+        block = self._release_block(held, objects)
+        if not cfg.release or block is None or self.cue.gate < cfg.release_gate:
+            self._release_streak = 0
+            return None
+        on_table: BoolArray = np.asarray(np.isfinite(objects).all(axis=1))
+        mine = set(self._group_blocks(block))
+        other = [b for b in range(1, N_BLOCKS + 1) if on_table[b - 1] and b not in mine]
+        mass = float(np.sum(probs[other])) if other else 0.0
+        self._release_streak = self._release_streak + 1 if mass >= cfg.release_threshold else 0
+        if self._release_streak >= cfg.release_k:
+            self._release_streak = 0
+            return block
+        return None
+
+    def _group_blocks(self, block: int) -> list[int]:
+        """The blocks (intention classes) of the operations of `block`'s group."""
+        g = self.graph
+        op = g.operation_of_intention(block)
+        grp = next((k for k in g.groups if op in k.operations), None)
+        if grp is None:
+            return [block]
+        return [b for b in range(1, N_BLOCKS + 1) if g.operation_of_intention(b) in grp.operations]
+
+    def _release_block(self, held: int | None, objects: FloatArray) -> int | None:
+        """`held` if it is the one operation left of the group in progress and off the table."""
+        if held is None or not 1 <= held <= N_BLOCKS or np.isfinite(objects[held - 1]).all():
+            return None
+        g, state = self.graph, self.progress.state
+        gid = g.group_in_progress(state)
+        if gid is None:
+            return None
+        left = [op for op in g.group(gid).operations if op not in state.done]
+        return held if left == [g.operation_of_intention(held)] else None
 
 
 # ---------------------------------------------------------------------- plan, track
@@ -683,6 +762,13 @@ class System:
         if self.intention is not None:
             keypoints = self.perception.keypoints_now(t)
             self._probs = self.intention.update(t, keypoints, self._objects)
+            if isinstance(self.intention, FusedIntention) and self.objects is not None:
+                # with perceived objects, a reach that frees the hand recovers a missed
+                # insertion report (its in-hand test, started here, takes a wrong one back)
+                b = self.intention.released(self.held.held, self._objects, self._probs)
+                if b is not None:
+                    self.held.update(self._objects, (b,))
+                    self._observe_insert(t, b, "inferred")
         return True
 
 
