@@ -10,9 +10,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from proact.control.separation import (
+    margin_time,
     protective_separation,
     retreat_lambda,
     separation_speed,
+    speed_margin,
     ssa_lambda,
     ssa_parameters,
     supported_robot_speed,
@@ -152,7 +154,14 @@ def test_retreat_lambda_with_slack_closed_form() -> None:
 
 
 def _head_on_loop(
-    d: float, lam: float, v_h: float, a_r: float, dt: float = 0.03, t_end: float = 4.0
+    d: float,
+    lam: float,
+    v_h: float,
+    a_r: float,
+    dt: float = 0.03,
+    t_end: float = 4.0,
+    tau: float = 0.0,
+    v_0: float = 0.0,
 ) -> float:
     """The smallest separation [m] of a 1-D closed loop: a point part approaching head-on at
     constant `v_h` [m/s] from 1.5 m, an arm at rest that a PD (kp 20, kd 9) holds at its start,
@@ -160,11 +169,14 @@ def _head_on_loop(
     D^2 - lam Ddot, D'' = u the arm's acceleration away from the part; a row when phi >=
     -0.05 m^2: phi_dot = -2 D Ddot - lam u <= -eta - phi / tau (phi >= 0; eta 0.02, tau 0.1 s)
     or -phi / dt (phi < 0)), |u| <= `a_r` [m/s^2] and the row's least violation (u = a_r) when
-    the box cannot meet it; the command is held over the period (exact integration)."""
+    the box cannot meet it; the command is held over the period (exact integration). With a
+    speed margin (`tau` [s], deadband `v_0` [m/s]) the index's d is d + tau max(v_h - v_0, 0),
+    the part's own speed toward the arm (`speed_margin`)."""
     D, Dd, x, v = 1.5, -v_h, 0.0, 0.0
     smallest = D
+    d_eff = d + float(speed_margin(v_h, tau, v_0))
     for _ in range(int(t_end / dt)):
-        phi = d * d - D * D - lam * Dd
+        phi = d_eff * d_eff - D * D - lam * Dd
         u = -20.0 * x - 9.0 * v
         if phi >= -0.05:
             b = -0.02 - phi / 0.1 if phi >= 0.0 else -phi / dt
@@ -196,3 +208,54 @@ def test_the_shipped_lambda_does_not_keep_d_min_against_a_1_m_s_body_head_on() -
     can fail)."""
     assert _head_on_loop(0.35, 0.05, 1.0, 2.5) < 0.3
     assert _head_on_loop(0.35, retreat_lambda(0.35, 1.0, 0.03, 2.5, slack=0.02), 1.0, 2.5) > 0.33
+
+
+def test_speed_margin_closed_form() -> None:
+    """m = tau max(v_n - v_0, 0): zero for a part that is still, slow (inside the deadband) or
+    moving away, linear above; broadcasts; an unknown (NaN) speed gives no margin."""
+    v = np.array([[-1.0, 0.0, 0.2, 0.3, 0.8, 2.0, np.nan]])
+    got = speed_margin(v, 0.25, 0.3)
+    np.testing.assert_allclose(got, [[0.0, 0.0, 0.0, 0.0, 0.125, 0.425, 0.0]], atol=1e-15)
+    per_part = speed_margin(np.array([[1.0], [1.0]]) * np.ones((2, 3)), np.array([0.0, 0.1, 0.2]))
+    np.testing.assert_allclose(per_part, [[0.0, 0.1, 0.2]] * 2)
+    with pytest.raises(ValueError, match="tau >= 0"):
+        speed_margin(1.0, -0.1)
+    with pytest.raises(ValueError, match="v_0 >= 0"):
+        speed_margin(1.0, 0.1, -0.1)
+
+
+def test_margin_time_closed_form() -> None:
+    """tau = (sqrt((d - s + x)^2 - lam v) - d) / (v - v_0), x = v T_r + v^2 / (2 a_r): the
+    numbers the README states (d 0.35, s 0.02, T_r 0.03, a_r 2.5, lam 0.05, v_0 0.3)."""
+    d, s, tr, a, lam, v0 = 0.35, 0.02, 0.03, 2.5, 0.05, 0.3
+    for v in (0.5, 1.0, 2.0):
+        x = v * tr + v * v / (2 * a)
+        want = (math.sqrt((d - s + x) ** 2 - lam * v) - d) / (v - v0)
+        assert margin_time(d, v, tr, a, lam, v0, slack=s) == pytest.approx(want, rel=1e-12)
+    assert margin_time(d, 1.0, tr, a, lam, v0, slack=s) == pytest.approx(0.233, abs=1e-3)
+    assert margin_time(d, 2.0, tr, a, lam, v0, slack=s) == pytest.approx(0.469, abs=1e-3)
+    assert margin_time(d, 0.1, tr, a, 0.05, 0.0, slack=s) == 0.0  # the index alone suffices
+    assert margin_time(d, 0.2, tr, a, 0.0, 0.3) == math.inf  # needed, but inside the deadband
+    with pytest.raises(ValueError):
+        margin_time(d, 1.0, tr, 0.0, lam)
+    with pytest.raises(ValueError):
+        margin_time(d, 1.0, tr, a, lam, slack=0.5)
+
+
+@settings(max_examples=25, deadline=None)
+@given(v_h=st.floats(0.5, 2.0), a_r=st.floats(2.0, 4.0))
+def test_margin_time_keeps_d_min_minus_slack_head_on(v_h: float, a_r: float) -> None:
+    """The 1-D closed loop of SSA's rows with the shipped lambda 0.05 s and the speed margin
+    of `margin_time` (deadband 0.3 m/s) keeps D >= d_min - 2 cm against a part head-on at v_h
+    (the same loop without the margin lets a 1 m/s part to ~0.22 m, the test below)."""
+    d, s, dt, lam, v0 = 0.35, 0.02, 0.03, 0.05, 0.3
+    tau = margin_time(d, v_h, dt, a_r, lam, v0, slack=s)
+    assert math.isfinite(tau)
+    assert _head_on_loop(d, lam, v_h, a_r, dt, tau=tau, v_0=v0) >= d - s - 1e-3
+
+
+def test_a_margin_below_margin_time_does_not_keep_it() -> None:
+    """Half the margin time lets the 2 m/s part in past d_min - 2 cm (so the test above can
+    fail)."""
+    tau = margin_time(0.35, 2.0, 0.03, 2.5, 0.05, 0.3, slack=0.02)
+    assert _head_on_loop(0.35, 0.05, 2.0, 2.5, tau=0.5 * tau, v_0=0.3) < 0.32

@@ -165,3 +165,27 @@ def test_an_empty_part_d_min_is_left_out_of_the_dump() -> None:
     dump = opt.model_dump(mode="json")
     assert dump["safety"]["part_d_min"] == {"head": 0.37}
     assert Scenario.model_validate(dump) == opt
+
+
+def test_part_margin_time_reaches_the_spec_and_is_checked() -> None:
+    """`safety.part_margin_time` (with `margin_deadband`) sets avoided parts' speed margin
+    (mirrored for a left-handed worker); an unknown or working-hand part or a time beyond
+    1 s is named. Without it the dump has neither key (identity fingerprints); with it the
+    dump loads back equal."""
+    from proact.sim.build import safety_spec
+    from proact.sim.scenario import vary
+
+    base = Scenario.preset("safety_upright")
+    sc = vary(base, {"safety": {"part_margin_time": {"l_hand": 0.45}, "margin_deadband": 0.2}})
+    right, left = safety_spec(sc, "right"), safety_spec(sc, "left")
+    assert right.rule("l_hand").margin_time == 0.45 and right.rule("l_hand").margin_deadband == 0.2
+    assert left.rule("r_hand").margin_time == 0.45 and left.rule("head").margin_time is None
+    for bad, match in (({"nose": 0.2}, "nose"), ({"r_forearm": 0.2}, "working hand"),
+                       ({"head": 2.0}, "head")):  # fmt: skip
+        with pytest.raises(ScenarioError, match=match):
+            vary(base, {"safety": {"part_margin_time": bad}})
+    dump = base.model_dump(mode="json")["safety"]
+    assert "part_margin_time" not in dump and "margin_deadband" not in dump
+    got = sc.model_dump(mode="json")
+    assert got["safety"]["part_margin_time"] == {"l_hand": 0.45}
+    assert Scenario.model_validate(got) == sc

@@ -353,6 +353,10 @@ class HumanColumns(NamedTuple):
     lam: FloatArray  # (n_avoided,) [s] the part's own lambda, NaN where the spec sets none
     kappa: FloatArray  # (n_avoided,) [s^2] the part's speed-squared term (0 where none)
     speed: FloatArray  # (n_avoided,) [m/s] the part's speed envelope (NaN where none)
+    # (n_avoided,) [s] the speed margin's time (`PartRule.margin_time`, 0 where none) and its
+    # deadband [m/s] (`PartRule.margin_deadband`)
+    margin_time: FloatArray = np.zeros(0)
+    margin_deadband: FloatArray = np.zeros(0)
 
 
 def human_columns(spec: SafetySpec, names: tuple[str, ...] | None, n: int) -> HumanColumns:
@@ -391,6 +395,15 @@ def human_columns(spec: SafetySpec, names: tuple[str, ...] | None, n: int) -> Hu
         rule = spec.rules.get(names[i]) if names is not None else None
         s = None if rule is None else rule.speed
         speed.append(np.nan if s is None else float(s))
+    # an unknown part (a second person's): the largest margin any avoided part has
+    worst_tau = max(((r.margin_time or 0.0), -r.margin_deadband) for r in spec.rules.values())
+    m_time, m_band = [], []
+    for i in avoid:
+        rule = spec.rules.get(names[i]) if names is not None else None
+        tau, band = (worst_tau[0], -worst_tau[1]) if rule is None else (
+            rule.margin_time or 0.0, rule.margin_deadband)  # fmt: skip
+        m_time.append(float(tau))
+        m_band.append(float(band))
     caps = []
     for i in allow:
         v = spec.rules[names[i]].max_approach_speed if names is not None else None
@@ -403,6 +416,8 @@ def human_columns(spec: SafetySpec, names: tuple[str, ...] | None, n: int) -> Hu
         np.asarray(lam, dtype=np.float64).reshape(-1),
         np.asarray(kappa, dtype=np.float64).reshape(-1),
         np.asarray(speed, dtype=np.float64).reshape(-1),
+        np.asarray(m_time, dtype=np.float64).reshape(-1),
+        np.asarray(m_band, dtype=np.float64).reshape(-1),
     )
 
 

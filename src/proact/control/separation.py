@@ -106,6 +106,29 @@ the free hand and forearm) did not help (0.26-0.28 m at 1.0-2.0 m/s), the faster
 (`SSAConfig` recovery_time 0.01 s, eta 0.5; with the head at lambda 0.5 s) holds it up to
 1.0 m/s (0.345 m; 0.323 m at 1.2),
 and only the per-part lambda option with it holds it at 2.0 m/s, at +22-35 % task time.
+
+A margin that grows with the part's approach speed (`speed_margin`, `PartRule.margin_time`).
+The estimate's error along the separation has two parts (closed loop, red-team attacks and
+tuning episodes, `benchmarks/estimate_error.py`): a speed-independent e0 (sensor noise through
+the Kalman filter and its ~0.1 s prediction to the command time: zero when the simulated
+sensor has no noise) and a lag that grows with the part's speed toward the arm v_n, e ~ tau_e
+v_n (tau_e ~0.03 s for the head, 0.06-0.09 s for the free hand's fingertip end, whose
+direction the filter extrapolates from the forearm). And the person travels S_h = v_n T while
+the arm reacts and gets going (T ~ T_r + v_n / (2 a_r) for an arm that has to retreat). Both
+grow with v_n, so a margin on the index's d_min that does too,
+
+    d(v_n) = d_min + m(v_n),   m(v_n) = tau max(v_n - v_0, 0)                          [m]
+
+with v_n the part's *estimated* velocity toward the arm at the pair's witness point (positive:
+approaching) and a deadband v_0 above the estimate's velocity noise (~0.17 m/s per axis at
+the shipped filter), costs nothing where the person is still or slow near the arm (a lean, an
+insertion) and gives a lunging or swiping part its room. phi = d(v_n)^2 - D^2 - lambda Ddot
+turns positive at D_trig^2 = (d + m)^2 + lambda v, for a part closing at v_n = v head-on:
+D_trig = sqrt((d + tau (v - v_0))^2 + lambda v). The rows treat m as given (its rate is the
+part's acceleration, which the index ignores as it ignores the part's), so m acts like a
+speed-dependent d_min, which SSA holds (the 1-D closed loop in tests/control/test_separation.py
+checks D_est >= d(v_n) - a step's travel). Closed-loop figures: README "Safety under
+uncertainty".
 """
 
 from __future__ import annotations
@@ -120,9 +143,11 @@ FloatArray = NDArray[np.float64]
 
 __all__ = [
     "SSAParameters",
+    "margin_time",
     "protective_separation",
     "retreat_lambda",
     "separation_speed",
+    "speed_margin",
     "ssa_lambda",
     "ssa_parameters",
     "supported_robot_speed",
@@ -203,6 +228,52 @@ def retreat_lambda(
     x = v_h * t_react + v_h * v_h / (2.0 * a_r)
     floor = d - slack
     return max((2.0 * floor + x) * x - (d * d - floor * floor), 0.0) / v_h
+
+
+def speed_margin(v_n: ArrayLike, tau: ArrayLike, v_0: ArrayLike = 0.0) -> FloatArray:
+    """The index margin m [m] = `tau` max(`v_n` - `v_0`, 0) (module docstring, "A margin that
+    grows"): `v_n` [m/s] the part's speed toward the arm (positive: approaching), `tau` [s] >= 0
+    the margin time, `v_0` [m/s] >= 0 the deadband. Broadcasts; NaN speeds give 0 (no speed
+    known: no speed margin; stale parts are covered by their grown regions instead)."""
+    v, t, v0 = (np.asarray(x, dtype=np.float64) for x in (v_n, tau, v_0))
+    if (t < 0).any() or (v0 < 0).any():
+        raise ValueError("speed_margin: needs tau >= 0 and v_0 >= 0")
+    with np.errstate(invalid="ignore"):
+        excess = np.where(np.isfinite(v), np.maximum(v - v0, 0.0), 0.0)
+    return np.asarray(t * excess, dtype=np.float64)
+
+
+def margin_time(
+    d: float,
+    v_h: float,
+    t_react: float,
+    a_r: float,
+    lam: float,
+    v_0: float = 0.0,
+    *,
+    slack: float = 0.0,
+) -> float:
+    """The smallest speed-margin time tau [s] (`speed_margin`) with which the index (d + m,
+    `lam`) lets a robot at rest keep `d` - `slack` [m] from a part approaching head-on at `v_h`
+    [m/s] by retreating (as `retreat_lambda`, with the margin instead of a larger lambda): it
+    loses x = v_h t_react + v_h^2 / (2 a_r) (`t_react` [s], `a_r` [m/s^2]), so the index must
+    trigger at D_trig >= d - slack + x, D_trig^2 = (d + m)^2 + lam v_h:
+
+        m >= sqrt((d - slack + x)^2 - lam v_h) - d,   tau = m / (v_h - v_0)   (>= 0)
+
+    0 when the index alone triggers early enough; inf when v_h <= `v_0` (the deadband) yet a
+    margin is needed."""
+    if a_r <= 0 or t_react < 0 or v_h < 0 or d < 0 or lam < 0 or v_0 < 0:
+        raise ValueError("margin_time: needs a_r > 0 and non-negative d, v_h, t_react, lam, v_0")
+    if not 0.0 <= slack <= d:
+        raise ValueError("margin_time: needs 0 <= slack <= d")
+    x = v_h * t_react + v_h * v_h / (2.0 * a_r)
+    need = math.sqrt(max((d - slack + x) ** 2 - lam * v_h, 0.0)) - d
+    if need <= 0.0:
+        return 0.0
+    if v_h <= v_0:
+        return math.inf
+    return need / (v_h - v_0)
 
 
 def supported_robot_speed(

@@ -208,7 +208,7 @@ from proact.control.safety_index import (
     coasting_point_acceleration,
     robust_terms,
 )
-from proact.control.separation import separation_speed
+from proact.control.separation import separation_speed, speed_margin
 from proact.environment import (
     DEFAULT_ENVIRONMENT,
     EnvironmentConfig,
@@ -677,10 +677,14 @@ class SSA(SafetyFilter):
         all (`_part_lam`)."""
         D, Ddot = pairs.D[:, av], pairs.Ddot[:, av]
         phi = self.index.compute_barrier(D, Ddot, d_min, lam)
-        kappa = self._part_kappa(self._human_columns(human))
+        cols = self._human_columns(human)
+        kappa = self._part_kappa(cols)
         if kappa is not None:  # + kappa max(-Ddot, 0)^2 (`PartRule.kappa`)
             closing = np.maximum(-Ddot, 0.0)
             phi = phi + kappa[None, :] * closing * closing
+        if bool((cols.margin_time > 0.0).any()):  # d_min -> d_min + m (`PartRule.margin_time`)
+            m = _speed_margin(pairs, av, human, cols)
+            phi = phi + (2.0 * np.asarray(d_min)[None, :] + m) * m
         return (_IndexTerms(phi, D, D, Ddot, Ddot, None, lam, kappa=kappa),)
 
     def _part_kappa(self, cols: HumanColumns) -> FloatArray | None:
@@ -1372,6 +1376,18 @@ class _IndexTerms(NamedTuple):
     kappa: FloatArray | None = None
     # (n, m_avoided) [m/s] the approach speed a "hold" row still allows (None: 0 everywhere)
     hold_allow: FloatArray | None = None
+
+
+def _speed_margin(
+    pairs: PairState, av: NDArray[np.intp], human: HumanEstimate, cols: HumanColumns
+) -> FloatArray:
+    """(n, len(av)) [m] the index margin of each pair (`separation.speed_margin`): the part's
+    estimated velocity at its witness point, (1 - t) vel_a + t vel_b, along the normal toward
+    the robot capsule, through each column's margin time and deadband."""
+    t = pairs.t[:, av, None]
+    v = (1.0 - t) * human.vel_a[av][None] + t * human.vel_b[av][None]  # (n, m, 3) [m/s]
+    v_n = np.einsum("nmk,nmk->nm", v, pairs.normal[:, av])
+    return speed_margin(v_n, cols.margin_time[None, :], cols.margin_deadband[None, :])
 
 
 def _worst_2DDdot(terms: _IndexTerms, ii: NDArray[np.intp], jj: NDArray[np.intp]) -> FloatArray:

@@ -47,6 +47,13 @@ needs to retreat from a part that keeps coming grows with v^2 (`retreat_lambda`)
 lean-in toward the held container (v ~0.3 m/s) is barely affected. None (or 0): the paper's
 index. (`proact.sim.scenario.SafetyConfig.part_kappa`.)
 
+Speed margin (`PartRule.margin_time` [s], `margin_deadband` [m/s]): the index's d_min of an
+avoided part may grow with the part's own estimated speed toward the arm v_n,
+d_min + margin_time max(v_n - margin_deadband, 0) (`proact.control.separation.speed_margin`:
+the estimate's lag and the person's travel while the arm reacts grow with v_n, Z_d + S_h of
+ISO/TS 15066), so a part that is still or moves slowly near the arm costs nothing. None: the
+paper's index. (`proact.sim.scenario.SafetyConfig.part_margin_time`.)
+
 Speed envelope (`PartRule.speed` [m/s]): the fastest the part is modelled to move, the envelope
 the safety layer is stated for (`proact.human.adversary`: `BODY_SPEED`, `HAND_SPEED`). The
 paper's spec (`SafetySpec.default`) gives the body (head, torso, upper arms) 1.0 m/s and the
@@ -100,6 +107,11 @@ class PartRule(Config):
     lam: float | None = Field(None, ge=0.0, le=2.0)  # [s] this part's lambda (None: the filter's)
     kappa: float | None = Field(None, ge=0.0, le=5.0)  # [s^2] speed-squared term (None: none)
     speed: float | None = Field(None, gt=0.0, le=5.0)  # [m/s] the part's speed envelope
+    # [s] the speed margin's time (`proact.control.separation.speed_margin`): the index's
+    # d_min grows by margin_time x max(v_n - margin_deadband, 0), v_n [m/s] the part's
+    # estimated speed toward the arm (None: no speed margin)
+    margin_time: float | None = Field(None, ge=0.0, le=1.0)
+    margin_deadband: float = Field(0.0, ge=0.0, le=2.0)  # [m/s]
 
     @model_validator(mode="after")
     def _speed_only_for_allowed(self) -> PartRule:
@@ -107,8 +119,10 @@ class PartRule(Config):
             raise ValueError(
                 "max_approach_speed applies only to parts where contact is allowed (avoid: false)"
             )
-        if not self.avoid and (self.lam is not None or self.kappa is not None):
-            raise ValueError("lam and kappa apply only to avoided parts (avoid: true)")
+        if not self.avoid and (
+            self.lam is not None or self.kappa is not None or self.margin_time is not None
+        ):
+            raise ValueError("lam, kappa and margin_time apply only to avoided parts (avoid: true)")
         return self
 
 

@@ -106,7 +106,14 @@ from proact.perception.bodyprior import (
 )
 from proact.perception.sources import RawFrame
 
-__all__ = ["FilterConfig", "FilterStats", "KeypointFilter", "KeypointState", "part_geometry"]
+__all__ = [
+    "FilterConfig",
+    "FilterStats",
+    "KeypointFilter",
+    "KeypointState",
+    "part_geometry",
+    "plan_velocity_gain",
+]
 
 FloatArray = NDArray[np.float64]
 N_KP = len(KEYPOINTS)
@@ -180,6 +187,10 @@ class FilterConfig(Config):
     use_segment_caps: bool = True
     plausibility_tol: float = Field(0.05, ge=0.0)  # [m] slack of the body-plausibility gate
     max_range: float = Field(10.0, gt=0.0)  # [m] farther from the origin: not a keypoint
+    # Planning centres extrapolate the velocity shrunk by its own noise, v g with
+    # g = max(0, 1 - plan_shrink P_vv / |v|^2) (`plan_velocity_gain`; 0: off, the plain
+    # Kalman prediction). The safety balls keep the plain prediction.
+    plan_shrink: float = Field(0.0, ge=0.0, le=20.0)
 
 
 @dataclass
@@ -782,8 +793,15 @@ class KeypointFilter:
         full = idx.size == N_KP  # every keypoint believed (the usual case): no gather, no scatter
         x_t = self._trk.x if full else self._trk.x[idx]
         v_t = self._trk.v if full else self._trk.v[idx]
-        # Planning centre: the Kalman prediction, extrapolated no further than the model horizon.
-        p = x_t + v_t * np.minimum(pr.tau, h)[..., None]
+        # Planning centre: the Kalman prediction, extrapolated no further than the model horizon
+        # (with `plan_shrink`, along the velocity shrunk toward 0 by its own noise).
+        k = self.config.plan_shrink
+        if k > 0.0:
+            P11 = self._trk.P[:, 1, 1] if full else self._trk.P[idx, 1, 1]
+            v_plan = v_t * plan_velocity_gain(v_t, P11, k)[:, None]
+        else:
+            v_plan = v_t
+        p = x_t + v_plan * np.minimum(pr.tau, h)[..., None]
         v = np.empty_like(centre)
         v[...] = v_t  # the velocities at every time (a broadcast copy)
         r_vel = pr.r_vel
@@ -817,7 +835,10 @@ class KeypointFilter:
                 np.maximum(pa.r_vel, vsep + rv_own),
                 np.maximum(rv_own, vsep + pa.r_vel),
             )
-            pa_plan = self._anc.x[ti] + self._anc.v[ti] * np.minimum(pa.tau, h)[..., None]
+            va_plan = self._anc.v[ti]
+            if k > 0.0:
+                va_plan = va_plan * plan_velocity_gain(va_plan, self._anc.P[ti, 1, 1], k)[:, None]
+            pa_plan = self._anc.x[ti] + va_plan * np.minimum(pa.tau, h)[..., None]
             p[..., tent, :] = np.where(on_anchor[:, None], pa_plan, p[..., tent, :])
             v[..., tent, :] = np.where(on_anchor[:, None], va, v[..., tent, :])
         if full:
@@ -1055,6 +1076,19 @@ def _next_floor(
         pos_b, vel_b = np.maximum(pos_b, floor[2]), np.maximum(vel_b, floor[3])
         end_a, end_b = np.maximum(end_a, floor[4]), np.maximum(end_b, floor[5])
     return (version, te, pos_b, vel_b, end_a, end_b)
+
+
+def plan_velocity_gain(v: FloatArray, var: FloatArray, k: float) -> FloatArray:
+    """Shrinkage gain (n,) in [0, 1] of velocities `v` (n, 3) [m/s] with per-axis variance
+    `var` (n,) [m^2/s^2]: g = max(0, 1 - k var / |v|^2), the positive-part James-Stein factor
+    (k = 1 for three axes; larger shrinks more). The planning centre x + g v tau then leaves
+    a still keypoint nearly where it was measured (its velocity estimate is mostly noise:
+    E|v|^2 = 3 var) while a fast one (|v|^2 >> var) is extrapolated nearly in full, its lag
+    (1 - g) |v| tau <= k var tau / |v|. 0 for |v| = 0."""
+    sq = _einsum("ij,ij->i", v, v)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = 1.0 - k * var / sq
+    return np.asarray(np.where(sq > 0.0, np.clip(g, 0.0, 1.0), 0.0))
 
 
 def part_axes(position: FloatArray, body: BodyModel) -> tuple[FloatArray, FloatArray]:

@@ -103,7 +103,8 @@ class Episode:
 
 def safety_spec(scenario: Scenario, handedness: str) -> SafetySpec:
     """The paper's specification for the worker's hand, with the scenario's d_min on every
-    avoided part (or its `part_d_min`) and its `part_lam` and `part_kappa` (named as for a
+    avoided part (or its `part_d_min`) and its `part_lam`, `part_kappa` and `part_margin_time`
+    (with `margin_deadband`) (named as for a
     right-handed worker, mirrored for a left-handed one)."""
     spec = SafetySpec.default(handedness)
     d = scenario.safety.d_min
@@ -112,11 +113,14 @@ def safety_spec(scenario: Scenario, handedness: str) -> SafetySpec:
         ("lam", scenario.safety.part_lam),
         ("kappa", scenario.safety.part_kappa),
         ("d_min", scenario.safety.part_d_min),
+        ("margin_time", scenario.safety.part_margin_time),
     )
     for key, values in per_part:
         for part, v in values.items():
             p = part if handedness == "right" else mirror_part(part)
             rules.setdefault(p, {})[key] = v
+            if key == "margin_time":
+                rules[p]["margin_deadband"] = scenario.safety.margin_deadband
     return spec.with_changes({"rules": rules}, source="safety.part_lam")
 
 

@@ -141,6 +141,11 @@ class SafetyConfig(Config):
     # (+2.8 %), but three episodes > +10 % (proactive worker 4 +14.8 %, baseline workers 1 and
     # 4 +13.5 / +14.9 %); the closest ordinary approach rose from 0.322 to 0.356 m.
     part_d_min: dict[str, float] = Field(default_factory=dict)
+    # [s] a d_min that grows with the part's estimated speed toward the arm v_n (named the
+    # same way): d_min + part_margin_time x max(v_n - margin_deadband, 0)
+    # (proact.control.separation.speed_margin; `PartRule.margin_time`). Empty: none.
+    part_margin_time: dict[str, float] = Field(default_factory=dict)
+    margin_deadband: float = Field(0.3, ge=0.0, le=2.0)  # [m/s] of the speed margin
     # Measured (red-team attacks at the envelope, seed 0, no sensor fault): SSA keeps
     # d_min - 2 cm against a 1.0 m/s head-first lunge and 2.0 m/s swipes of either hand only
     # with part_lam {head: 0.5, l_hand: 0.4, l_forearm: 0.4, l_upper_arm: 0.4,
@@ -188,7 +193,24 @@ class SafetyConfig(Config):
         out: dict[str, Any] = handler(self)
         if out.get("part_d_min", 0) == {}:
             del out["part_d_min"]
+        if out.get("part_margin_time", 0) == {}:  # the speed margin is off: as before it existed
+            del out["part_margin_time"]
+            out.pop("margin_deadband", None)
         return out
+
+    @field_validator("part_margin_time")
+    @classmethod
+    def _known_parts_margin(cls, value: dict[str, float]) -> dict[str, float]:
+        unknown = sorted(k for k in value if k not in PARTS)
+        if unknown:
+            raise ValueError(f"unknown body part(s) {unknown}; parts are {list(PARTS)}")
+        allowed = sorted(k for k in value if k in ("r_hand", "r_forearm"))
+        if allowed:
+            raise ValueError(f"{allowed} are the working hand's parts (contact allowed, no index)")
+        bad = sorted(k for k, v in value.items() if not 0.0 <= v <= 1.0)
+        if bad:
+            raise ValueError(f"the margin time of {bad} must be in [0, 1] s")
+        return value
 
     @field_validator("part_d_min")
     @classmethod

@@ -1,0 +1,97 @@
+"""The speed margin of the safety index (`PartRule.margin_time`, `separation.speed_margin`):
+d_min grows with the part's estimated speed toward the arm; closed-form checks on SSA's build."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from proact.control import SSA, RobotState, SSAConfig
+from proact.control.base import human_columns
+from proact.control.safety_index import evaluate_pairs
+from proact.errors import ConfigError
+from proact.human.body import PARTS
+from proact.human.safety_spec import SafetySpec
+from tests.control.scenes import Q_HOME, container_robot, estimate, worker_keypoints
+
+ROBOT = container_robot()
+SPEC = SafetySpec.default()
+CFG = SSAConfig(environment=None, activation_margin=1.0)
+
+
+def _build(spec: SafetySpec, v: float) -> tuple[object, object, object]:
+    state = RobotState(Q_HOME, np.zeros(ROBOT.dof))
+    human = estimate(worker_keypoints(1.02), np.array([v, 0.0, 0.0]))
+    prob = SSA(ROBOT, spec, CFG).build(state, human, 0.03)
+    pairs = evaluate_pairs(ROBOT, state.q, state.dq, human.capsules, human.vel_a, human.vel_b)
+    return prob, pairs, human
+
+
+@pytest.mark.parametrize("v", [-0.8, -0.2, 0.0, 0.5])
+def test_phi_gains_the_margin_of_the_parts_own_approach_speed(v: float) -> None:
+    """phi = (d + m)^2 - D^2 - lambda Ddot with m = tau max(v_n - v_0, 0), v_n the head's
+    velocity along the pair's normal toward the arm (the worker translating at v along x, the
+    robot toward -x: v < 0 approaches); the torso, without a margin, keeps the plain index."""
+    tau, v0, d = 0.3, 0.3, 0.35
+    spec = SPEC.with_changes({"rules": {"head": {"margin_time": tau, "margin_deadband": v0}}})
+    prob, pairs, human = _build(spec, v)
+    plain, _, _ = _build(SPEC, v)
+    names = human.capsules.names or ()
+    avoided = list(SPEC.avoided_parts)
+    jh, col = names.index("head"), avoided.index("head")
+    v_n = np.array([v, 0.0, 0.0]) @ pairs.normal[:, jh].T  # (n,) toward each robot capsule
+    m = tau * np.maximum(v_n - v0, 0.0)
+    want = plain.phi[:, col] + (2 * d + m) * m
+    np.testing.assert_allclose(prob.phi[:, col], want, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(
+        prob.phi[:, col], (d + m) ** 2 - pairs.D[:, jh] ** 2 - CFG.lam * pairs.Ddot[:, jh],
+        rtol=1e-12, atol=1e-14,
+    )  # fmt: skip
+    ct = avoided.index("torso")
+    np.testing.assert_array_equal(prob.phi[:, ct], plain.phi[:, ct])
+    if v < -v0:
+        assert (m > 0).any()  # the approaching case does test a margin
+    else:
+        np.testing.assert_array_equal(prob.phi, plain.phi)
+
+
+def test_rows_demand_more_where_the_margin_raises_phi() -> None:
+    """The rows' gradients are SSA's (the margin is a given, like the part's velocity): each
+    row's G is the plain row's, its h lower by (2 d + m) m / tau_rec (phi >= 0 rows)."""
+    spec = SPEC.with_changes({"rules": {"head": {"margin_time": 0.3, "margin_deadband": 0.0}}})
+    prob, _, human = _build(spec, -0.8)
+    plain, _, _ = _build(SPEC, -0.8)
+    jh = (human.capsules.names or ()).index("head")
+    mine = {tuple(r): k for k, r in enumerate(prob.rows) if prob.kind[k] == 0 and r[1] == jh}
+    theirs = {tuple(r): k for k, r in enumerate(plain.rows) if plain.kind[k] == 0 and r[1] == jh}
+    assert mine and set(theirs) <= set(mine)
+    for key, k in theirs.items():
+        np.testing.assert_allclose(prob.G[mine[key]], plain.G[k], atol=1e-14)
+        assert prob.h[mine[key]] <= plain.h[k] + 1e-12
+
+
+def test_columns_carry_the_margin_and_unknown_parts_take_the_largest() -> None:
+    """`human_columns`: each avoided part's margin time and deadband (0 where none); a
+    capsule the spec does not know (a second person's) takes the largest margin time."""
+    spec = SPEC.with_changes(
+        {"rules": {"head": {"margin_time": 0.2, "margin_deadband": 0.3},
+                   "l_hand": {"margin_time": 0.45, "margin_deadband": 0.25}}}
+    )  # fmt: skip
+    names = (*PARTS, "head#1")
+    cols = human_columns(spec, names, len(names))
+    got = {
+        names[i]: (t, b)
+        for i, t, b in zip(cols.avoid, cols.margin_time, cols.margin_deadband, strict=True)
+    }
+    assert got["head"] == (0.2, 0.3) and got["l_hand"] == (0.45, 0.25)
+    assert got["torso"] == (0.0, 0.0) and got["head#1"] == (0.45, 0.25)
+    off = human_columns(SPEC, names, len(names))
+    assert not off.margin_time.any()
+
+
+def test_margin_only_on_avoided_parts() -> None:
+    """An allowed part (the working hand) has no index, so no margin: ConfigError naming it."""
+    with pytest.raises(ConfigError, match="margin_time"):
+        SPEC.with_changes({"rules": {"r_hand": {"margin_time": 0.2}}})
+    with pytest.raises(ConfigError, match="margin_time"):
+        SPEC.with_changes({"rules": {"head": {"margin_time": 1.5}}})
