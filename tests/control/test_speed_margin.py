@@ -95,3 +95,46 @@ def test_margin_only_on_avoided_parts() -> None:
         SPEC.with_changes({"rules": {"r_hand": {"margin_time": 0.2}}})
     with pytest.raises(ConfigError, match="margin_time"):
         SPEC.with_changes({"rules": {"head": {"margin_time": 1.5}}})
+
+
+def _approach(v: float, tau: float | None) -> float:
+    """The smallest true distance [m] to the avoided parts while the (exactly seen) worker
+    walks head-first at `v` [m/s] from 1.6 m toward the still Gen3 and stops where, at rest,
+    the arm would be inside d_min (neck at x = 0.85 m); the arm's PD holds its start pose,
+    SSA (lambda 0.05 s, 33 Hz) filters, with the speed margin `tau` [s] (deadband 0.3 m/s)
+    on every avoided part or none."""
+    from tests.control.scenes import avoided_distance, simulate
+
+    avoided = SPEC.avoided_parts
+    spec = SPEC
+    if tau is not None:
+        spec = SPEC.with_changes(
+            {"rules": {p: {"margin_time": tau, "margin_deadband": 0.3} for p in avoided}}
+        )
+
+    def human_at(t: float) -> tuple[np.ndarray, np.ndarray]:
+        x = max(1.6 - v * t, 0.85)
+        return worker_keypoints(x), np.array([-v if x > 0.85 else 0.0, 0.0, 0.0])
+
+    trace = simulate(
+        SSA(ROBOT, spec, SSAConfig(lam=0.05)),
+        Q_HOME.copy(),
+        human_at,
+        lambda s: -20.0 * (s.q - Q_HOME) - 9.0 * s.dq,
+        dt=0.03,
+        steps=100,
+        true_distance=lambda q, kp: avoided_distance(ROBOT, avoided, q, kp),
+    )
+    return float(trace.true_min_distance.min())
+
+
+def test_margin_time_keeps_d_min_minus_2_cm_on_the_gen3_closed_loop() -> None:
+    """On the Gen3 (its own joint limits, not the 1-D model): a worker coming head-first at
+    the body envelope, 1.0 m/s, at the still arm. With the shipped lambda alone SSA lets the
+    body to ~0.27 m; with `margin_time(0.35, 1.0, 0.03, 2.5, 0.05, 0.3, slack=0.02)`
+    (0.233 s) on every avoided part it keeps >= d_min - 2 cm (measured 0.350 m)."""
+    from proact.control.separation import margin_time
+
+    tau = margin_time(0.35, 1.0, 0.03, 2.5, 0.05, 0.3, slack=0.02)
+    assert _approach(1.0, None) < 0.3
+    assert _approach(1.0, tau) >= 0.33
