@@ -127,8 +127,30 @@ turns positive at D_trig^2 = (d + m)^2 + lambda v, for a part closing at v_n = v
 D_trig = sqrt((d + tau (v - v_0))^2 + lambda v). The rows treat m as given (its rate is the
 part's acceleration, which the index ignores as it ignores the part's), so m acts like a
 speed-dependent d_min, which SSA holds (the 1-D closed loop in tests/control/test_separation.py
-checks D_est >= d(v_n) - a step's travel). Closed-loop figures: README "Safety under
-uncertainty".
+shows that `margin_time` keeps d_min - slack head-on, tests/control/test_speed_margin.py the
+same on the Gen3 against a worker walking in at 1.0 m/s: 0.350 m with tau 0.233 s, 0.272 m
+without). For d = 0.35 m, slack 0.02 m, T_r 0.03 s, a_r 2.5 m/s^2, lambda 0.05 s and v_0
+0.3 m/s, `margin_time` is 0.23 s at 1.0 m/s and 0.47 s at 2.0 m/s.
+
+Measured (closed loop, `benchmarks/estimate_error.py`; seed 0, no sensor fault). Where the
+red-team attacks come closest the part is nearly still: the long lean's head (0.323 m true,
+0.314 m estimated) and the 1.0 m/s lunge's head once it has arrived (0.327 / 0.343 m) are lost
+to the index's chatter with the arm that the tracking pulls back in and to estimate noise
+(head error along the separation p90 2.2 cm at < 0.25 m/s, 0 without sensor noise, 1.3 cm
+without latency), not to lag; the 2.0 m/s left swipe passes the free hand across the
+container while the head holds the arm (0.253 m). A speed margin does not move these (the
+part is slow where it comes closest). It does what it is for where a fast part comes at the
+arm: the touching worker of `proact study safety` (seed 0) brings the free hand at ~1.45 m/s
+at the still arm, and SSA, whose index turns positive 0.06 s before d_min there, let it to
+0.204 m (the estimate was right: 0.205 m); with 0.45 s on the free forearm and hand and
+v_0 = 0.6 m/s the arm starts its retreat 0.2 s earlier and the hand comes to 0.318 m (the
+arm's retreat is then braked by the tracking once the index, separating, turns negative).
+Margins on every avoided part (0.25 s on the body, 0.45 s on the free forearm and hand, v_0
+0.3 m/s) cost +7.3 % / +4.6 % mean task time (baseline / proactive, tuning workers 0-7,
+Table I preset; one episode +25.7 %), the free-hand margin alone (v_0 0.6 m/s) nothing
+(all 16 episodes bit-identical in time): the free hand never comes at the arm at > 0.6 m/s
+in that work. So the free-hand margin ships (`SafetyConfig.part_margin_time`), the body
+margin does not.
 """
 
 from __future__ import annotations

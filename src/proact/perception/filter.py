@@ -84,11 +84,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy._core.multiarray as _multiarray
 from numpy.typing import NDArray
-from pydantic import Field
+from pydantic import Field, SerializerFunctionWrapHandler, model_serializer
 
 from proact.config import Config
 from proact.errors import GeometryError
@@ -191,6 +192,16 @@ class FilterConfig(Config):
     # g = max(0, 1 - plan_shrink P_vv / |v|^2) (`plan_velocity_gain`; 0: off, the plain
     # Kalman prediction). The safety balls keep the plain prediction.
     plan_shrink: float = Field(0.0, ge=0.0, le=20.0)
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """The dump without `plan_shrink` while it is off: an episode's meta holds its
+        scenario's dump (fingerprinted in tests/data/identity), so a filter without the option
+        dumps as it did before the key existed (as `SafetyConfig.part_d_min`)."""
+        out: dict[str, Any] = handler(self)
+        if out.get("plan_shrink", 1.0) == 0.0:
+            del out["plan_shrink"]
+        return out
 
 
 @dataclass
