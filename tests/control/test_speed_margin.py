@@ -11,6 +11,7 @@ from proact.control.base import human_columns
 from proact.control.safety_index import evaluate_pairs
 from proact.errors import ConfigError
 from proact.human.body import PARTS
+from proact.human.estimate import HumanEstimate
 from proact.human.safety_spec import SafetySpec
 from tests.control.scenes import Q_HOME, container_robot, estimate, worker_keypoints
 
@@ -138,3 +139,60 @@ def test_margin_time_keeps_d_min_minus_2_cm_on_the_gen3_closed_loop() -> None:
     tau = margin_time(0.35, 1.0, 0.03, 2.5, 0.05, 0.3, slack=0.02)
     assert _approach(1.0, None) < 0.3
     assert _approach(1.0, tau) >= 0.33
+
+
+_DIR = np.array([-0.8, -0.3, 0.5]) / np.linalg.norm([-0.8, -0.3, 0.5])  # toward the container
+
+
+def _free_hand_at_the_arm(v: float, margin: bool) -> float:
+    """The smallest true distance [m] to the avoided parts while the worker (neck at x =
+    1.3 m, exactly seen) stands still and throws the free (left) forearm and hand 0.7 m at
+    `v` [m/s] toward the container the still Gen3 holds (the touching worker of `proact study
+    safety`), under SSA (lambda 0.05 s, 33 Hz) with the shipped free-hand speed margin
+    (`SafetyConfig.part_margin_time`, `margin_deadband`) or without."""
+    from proact.human.body import keypoint_index
+    from proact.sim.scenario import SafetyConfig
+    from tests.control.scenes import BODY, avoided_distance, simulate
+
+    el, wr = keypoint_index("l_elbow"), keypoint_index("l_wrist")
+    shipped = SafetyConfig()
+    spec = SPEC
+    if margin:
+        rules = {p: {"margin_time": t, "margin_deadband": shipped.margin_deadband}
+                 for p, t in shipped.part_margin_time.items()}  # fmt: skip
+        spec = SPEC.with_changes({"rules": rules})
+
+    def human_at(t: float) -> tuple[np.ndarray, np.ndarray]:
+        kp = worker_keypoints(1.3)
+        s = min(v * t, 0.7)
+        kp[[el, wr]] += s * _DIR
+        return kp, (v * _DIR if s < 0.7 else np.zeros(3))
+
+    def perceive(t: float, kp: np.ndarray, vel: np.ndarray) -> HumanEstimate:
+        caps = BODY.capsules(kp)
+        names = caps.names or ()
+        va = np.zeros((len(caps), 3))
+        va[[names.index("l_forearm"), names.index("l_hand")]] = vel
+        n = len(caps)
+        return HumanEstimate(caps, va, va.copy(), np.zeros(n), np.zeros(n), True, t, 0.0)
+
+    trace = simulate(
+        SSA(ROBOT, spec, SSAConfig(lam=0.05)),
+        Q_HOME.copy(),
+        human_at,
+        lambda s: -20.0 * (s.q - Q_HOME) - 9.0 * s.dq,
+        dt=0.03,
+        steps=80,
+        perceive=perceive,
+        true_distance=lambda q, kp: avoided_distance(ROBOT, SPEC.avoided_parts, q, kp),
+    )
+    return float(trace.true_min_distance.min())
+
+
+@pytest.mark.parametrize("v", [1.5, 2.0])
+def test_the_shipped_free_hand_margin_keeps_d_min_minus_2_cm_at_the_arm(v: float) -> None:
+    """The free hand thrown at the still arm at 1.5 and 2.0 m/s (the hand envelope): the
+    shipped margin keeps the true distance >= d_min - 2 cm (measured 0.350 m both); the
+    plain index lets it to 0.321 / 0.261 m."""
+    assert _free_hand_at_the_arm(v, margin=False) < 0.33
+    assert _free_hand_at_the_arm(v, margin=True) >= 0.33

@@ -170,8 +170,8 @@ def test_an_empty_part_d_min_is_left_out_of_the_dump() -> None:
 def test_part_margin_time_reaches_the_spec_and_is_checked() -> None:
     """`safety.part_margin_time` (with `margin_deadband`) sets avoided parts' speed margin
     (mirrored for a left-handed worker); an unknown or working-hand part or a time beyond
-    1 s is named. Without it the dump has neither key (identity fingerprints); with it the
-    dump loads back equal."""
+    1 s is named. The default is the free hand's (0.45 s, 0.6 m/s); switched off (empty) the
+    dump has neither key (as before the keys existed); with it the dump loads back equal."""
     from proact.sim.build import safety_spec
     from proact.sim.scenario import vary
 
@@ -184,8 +184,14 @@ def test_part_margin_time_reaches_the_spec_and_is_checked() -> None:
                        ({"head": 2.0}, "head")):  # fmt: skip
         with pytest.raises(ScenarioError, match=match):
             vary(base, {"safety": {"part_margin_time": bad}})
-    dump = base.model_dump(mode="json")["safety"]
+    assert base.safety.part_margin_time == {"l_forearm": 0.45, "l_hand": 0.45}
+    assert base.safety.margin_deadband == 0.6
+    from proact.sim.scenario import SafetyConfig
+
+    dump = SafetyConfig(part_margin_time={}).model_dump(mode="json")
     assert "part_margin_time" not in dump and "margin_deadband" not in dump
+    zero = vary(base, {"safety": {"part_margin_time": {"l_forearm": 0.0, "l_hand": 0.0}}})
+    assert safety_spec(zero, "right").rule("l_hand").margin_time == 0.0  # zeros: no margin
     got = sc.model_dump(mode="json")
-    assert got["safety"]["part_margin_time"] == {"l_hand": 0.45}
+    assert got["safety"]["part_margin_time"] == {"l_forearm": 0.45, "l_hand": 0.45}
     assert Scenario.model_validate(got) == sc

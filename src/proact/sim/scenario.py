@@ -143,9 +143,19 @@ class SafetyConfig(Config):
     part_d_min: dict[str, float] = Field(default_factory=dict)
     # [s] a d_min that grows with the part's estimated speed toward the arm v_n (named the
     # same way): d_min + part_margin_time x max(v_n - margin_deadband, 0)
-    # (proact.control.separation.speed_margin; `PartRule.margin_time`). Empty: none.
-    part_margin_time: dict[str, float] = Field(default_factory=dict)
-    margin_deadband: float = Field(0.3, ge=0.0, le=2.0)  # [m/s] of the speed margin
+    # (proact.control.separation.speed_margin, "A margin that grows"; `PartRule.margin_time`;
+    # zeros or an empty mapping: none). Shipped on the free forearm and hand, 0.45 s above
+    # 0.6 m/s (`margin_time` for a 2 m/s hand is 0.47 s): the touching worker of `proact study
+    # safety` (seed 0) threw the free hand at ~1.45 m/s at the still arm and came to 0.204 m
+    # under SSA; with it 0.318 m. Free: tuning workers 0-7 (Table I preset, baseline and
+    # proactive) finish in exactly the same time (the free hand never comes at the arm faster
+    # than 0.6 m/s in that work). The same margin on the body (0.25 s above 0.3 m/s) cost
+    # +7.3 % / +4.6 % mean (one episode +25.7 %) and did not lift the red-team attacks (their
+    # closest approach is where the part is nearly still), so it is not shipped.
+    part_margin_time: dict[str, float] = Field(
+        default_factory=lambda: {"l_forearm": 0.45, "l_hand": 0.45}
+    )
+    margin_deadband: float = Field(0.6, ge=0.0, le=2.0)  # [m/s] of the speed margin
     # Measured (red-team attacks at the envelope, seed 0, no sensor fault): SSA keeps
     # d_min - 2 cm against a 1.0 m/s head-first lunge and 2.0 m/s swipes of either hand only
     # with part_lam {head: 0.5, l_hand: 0.4, l_forearm: 0.4, l_upper_arm: 0.4,
