@@ -186,3 +186,20 @@ def test_attack_names_take_any_speed_suffix() -> None:
     for bad in ("swipe_left_x", "dance_1.0", "lunge_-1", "lunge_inf"):
         with pytest.raises(KeyError, match=bad):
             attack_variant(bad)
+
+
+@pytest.mark.parametrize(
+    ("attack", "slack"), [("lunge_1.0", 0.03), ("swipe_left_2.0", 0.12), ("swipe_right_2.0", 0.12)]
+)
+def test_ssa_at_the_envelope_keeps_what_the_readme_states(attack: str, slack: float) -> None:
+    """The shipped SSA (no option) at the modelled envelope, no sensor fault: no contact, and
+    the true distance stays >= d_min - `slack`: 3 cm against the 1.0 m/s head-first lunge
+    (measured 0.331 m in this 15 s episode), 12 cm against 2.0 m/s swipes of either hand
+    (0.239 / 0.273 m; the free hand passes across the container while the head holds the arm,
+    README "Keeping d_min - 2 cm"). The issue's d_min - 2 cm is not met there."""
+    log = _episode(attack, "none")
+    d_min = min(float(v) for p, v in log.meta["d_min"].items() if p in log.meta["avoided_parts"])
+    c = M.contacts(log)
+    assert c.avoided == 0 and c.avoided_unknown == 0
+    d = M.min_distance(log)
+    assert math.isfinite(d) and d >= d_min - slack
