@@ -49,8 +49,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from proact.config import Config
 from proact.geometry import Capsules
-from proact.human.estimate import HumanEstimate
-from proact.human.safety_spec import SafetySpec
+from proact.human.estimate import HumanEstimate, base_part
+from proact.human.safety_spec import PartRule, SafetySpec, mirror_part
 from proact.robot.model import Robot
 
 __all__ = [
@@ -395,13 +395,25 @@ def human_columns(spec: SafetySpec, names: tuple[str, ...] | None, n: int) -> Hu
         rule = spec.rules.get(names[i]) if names is not None else None
         s = None if rule is None else rule.speed
         speed.append(np.nan if s is None else float(s))
-    # an unknown part (a second person's): the largest margin any avoided part has
-    worst_tau = max(((r.margin_time or 0.0), -r.margin_deadband) for r in spec.rules.values())
+
+    # The speed margin of a part the spec does not know: a second person's part takes the
+    # larger margin of its kind on either side (``l_hand#1``: l_hand's or r_hand's), a capsule
+    # without a name the largest of any part.
+    def margin(rules: list[PartRule]) -> tuple[float, float]:
+        best = max(rules, key=lambda r: (r.margin_time or 0.0, -r.margin_deadband), default=None)
+        return (0.0, 0.0) if best is None else (best.margin_time or 0.0, best.margin_deadband)
+
     m_time, m_band = [], []
     for i in avoid:
-        rule = spec.rules.get(names[i]) if names is not None else None
-        tau, band = (worst_tau[0], -worst_tau[1]) if rule is None else (
-            rule.margin_time or 0.0, rule.margin_deadband)  # fmt: skip
+        if names is None:
+            tau, band = margin(list(spec.rules.values()))
+        elif names[i] in spec.rules:
+            tau, band = margin([spec.rules[names[i]]])
+        else:
+            kind = base_part(names[i])
+            tau, band = margin(
+                [spec.rules[k] for k in (kind, mirror_part(kind)) if k in spec.rules]
+            )
         m_time.append(float(tau))
         m_band.append(float(band))
     caps = []
