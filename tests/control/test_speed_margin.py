@@ -73,8 +73,7 @@ def test_rows_demand_more_where_the_margin_raises_phi() -> None:
 
 def test_columns_carry_the_margin_and_unknown_parts_take_the_largest() -> None:
     """`human_columns`: each avoided part's margin time and deadband (0 where none); a
-    second person's part takes the larger margin of its kind on either side (a ghost's head
-    no hand margin, either of its hands the free hand's)."""
+    capsule the spec does not know (a second person's, a ghost's) has none."""
     spec = SPEC.with_changes(
         {"rules": {"head": {"margin_time": 0.2, "margin_deadband": 0.3},
                    "l_hand": {"margin_time": 0.45, "margin_deadband": 0.25}}}
@@ -86,8 +85,8 @@ def test_columns_carry_the_margin_and_unknown_parts_take_the_largest() -> None:
         for i, t, b in zip(cols.avoid, cols.margin_time, cols.margin_deadband, strict=True)
     }
     assert got["head"] == (0.2, 0.3) and got["l_hand"] == (0.45, 0.25)
-    assert got["torso"] == (0.0, 0.0) and got["head#1"] == (0.2, 0.3)
-    assert got["l_hand#1"] == got["r_hand#1"] == (0.45, 0.25)
+    assert got["torso"] == (0.0, 0.0) and got["head#1"] == (0.0, 0.0)
+    assert got["l_hand#1"] == got["r_hand#1"] == (0.0, 0.0)
     off = human_columns(SPEC, names, len(names))
     assert not off.margin_time.any()
 

@@ -49,8 +49,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from proact.config import Config
 from proact.geometry import Capsules
-from proact.human.estimate import HumanEstimate, base_part
-from proact.human.safety_spec import PartRule, SafetySpec, mirror_part
+from proact.human.estimate import HumanEstimate
+from proact.human.safety_spec import SafetySpec
 from proact.robot.model import Robot
 
 __all__ = [
@@ -396,24 +396,13 @@ def human_columns(spec: SafetySpec, names: tuple[str, ...] | None, n: int) -> Hu
         s = None if rule is None else rule.speed
         speed.append(np.nan if s is None else float(s))
 
-    # The speed margin of a part the spec does not know: a second person's part takes the
-    # larger margin of its kind on either side (``l_hand#1``: l_hand's or r_hand's), a capsule
-    # without a name the largest of any part.
-    def margin(rules: list[PartRule]) -> tuple[float, float]:
-        best = max(rules, key=lambda r: (r.margin_time or 0.0, -r.margin_deadband), default=None)
-        return (0.0, 0.0) if best is None else (best.margin_time or 0.0, best.margin_deadband)
-
+    # The speed margin only on the tracked worker's parts the spec names: a capsule the spec
+    # does not know (a second person's, a ghost's) has none (with the free hand's on a ghost's
+    # hands, the red-team walk-in with a ghost finished within 25 s under neither filter).
     m_time, m_band = [], []
     for i in avoid:
-        if names is None:
-            tau, band = margin(list(spec.rules.values()))
-        elif names[i] in spec.rules:
-            tau, band = margin([spec.rules[names[i]]])
-        else:
-            kind = base_part(names[i])
-            tau, band = margin(
-                [spec.rules[k] for k in (kind, mirror_part(kind)) if k in spec.rules]
-            )
+        rule = spec.rules.get(names[i]) if names is not None else None
+        tau, band = (0.0, 0.0) if rule is None else (rule.margin_time or 0.0, rule.margin_deadband)
         m_time.append(float(tau))
         m_band.append(float(band))
     caps = []
