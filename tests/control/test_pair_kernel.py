@@ -20,6 +20,8 @@ from proact.control import SSA, RobotState, _pair_kernel
 from proact.control import safety_index as si
 from proact.control.base import FilterInfo
 from proact.human.safety_spec import SafetySpec
+from proact.sim import Scenario
+from proact.sim.build import safety_spec
 
 from .scenes import Q_HOME, container_robot, estimate, worker_keypoints
 
@@ -117,6 +119,9 @@ def test_switch_names_the_variable(monkeypatch: pytest.MonkeyPatch) -> None:
     assert _pair_kernel._wanted() is True
 
 
+_SHIPPED_SPEC = safety_spec(Scenario.preset("table1"), "right")
+
+
 def _reference(monkeypatch: pytest.MonkeyPatch) -> None:
     """Switch every compiled path off (as PROACT_PAIR_KERNEL=numpy does at start-up)."""
     monkeypatch.setattr(_pair_kernel, "_get", lambda: None)
@@ -140,13 +145,24 @@ def _bits(info: FilterInfo) -> tuple[object, ...]:
     jitter=st.lists(st.floats(-0.4, 0.4), min_size=7, max_size=7),
     bound=st.sampled_from([0.0, 0.05, 0.3]),
 )
+@pytest.mark.parametrize("spec_name", ["paper", "shipped"])
 def test_screened_filter_equals_reference(
-    x0: float, y0: float, v: list, dq: list, dqz: list, u: list, jitter: list, bound: float
+    spec_name: str,
+    x0: float,
+    y0: float,
+    v: list,
+    dq: list,
+    dqz: list,
+    u: list,
+    jitter: list,
+    bound: float,
 ) -> None:
     """SSA's tick with the compiled screens gives the reference's command and info bit for bit
-    (idle ticks, approach rows, candidate rows near activation, the table rows)."""
+    (idle ticks, approach rows, candidate rows near activation, the table rows), with the
+    paper's specification and with the shipped one (the free hand's speed margin, which the
+    compiled index has not: the screen must step aside when a margin can be > 0)."""
     mp = pytest.MonkeyPatch()
-    spec = SafetySpec.default()
+    spec = SafetySpec.default() if spec_name == "paper" else _SHIPPED_SPEC
     state = RobotState(Q_HOME + np.array(jitter), np.where(dqz, 0.0, dq))
     human = estimate(worker_keypoints(x0, y0), np.array(v), pos_bound=bound, vel_bound=bound)
     fast = SSA(ROBOT, spec)
@@ -209,3 +225,27 @@ def test_lowest_and_reach_equals_numpy(pts: list, lift: st.DataObject) -> None:
     low -= lf
     assert got[0] == float(low.min())
     assert got[1] == max(float(np.abs(a).max()), float(np.abs(b).max()))
+
+
+def test_screen_steps_aside_where_the_speed_margin_makes_rows() -> None:
+    """A worker coming at the arm at 1.5 m/s, at distances where the shipped free-hand speed
+    margin turns pairs into rows that the index without it would not have: the screened tick
+    equals the reference there (the compiled index has no margin, so it must not be used)."""
+    mp = pytest.MonkeyPatch()
+    no_margin = SafetySpec.default()
+    state = RobotState(Q_HOME.copy(), np.zeros(7))
+    differs = 0
+    for x0 in np.linspace(1.2, 1.7, 21):  # the body far, the free hand nearest
+        human = estimate(worker_keypoints(float(x0), 0.0), np.array([-1.5, 0.0, 0.0]))
+        u = np.zeros(7)
+        out = SSA(ROBOT, _SHIPPED_SPEC).filter(state, human, u, 0.03)
+        try:
+            _reference(mp)
+            ref = SSA(ROBOT, _SHIPPED_SPEC).filter(state, human, u, 0.03)
+            plain = SSA(ROBOT, no_margin).filter(state, human, u, 0.03)
+        finally:
+            mp.undo()
+        assert out[0].tobytes() == ref[0].tobytes()
+        assert _bits(out[1]) == _bits(ref[1])
+        differs += ref[1].n_active != plain[1].n_active
+    assert differs > 0  # the margin made rows somewhere in the sweep

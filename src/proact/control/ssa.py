@@ -875,6 +875,8 @@ class SSA(SafetyFilter):
         avoided part, or a subclass's own index layers)."""
         if not self._plain_index or cols.avoid.size == 0:
             return None
+        if _speed_margin_possible(human, cols):
+            return None  # the compiled index has no speed margin (`PartRule.margin_time`)
         got = self._screen_cols.get(id(cols))
         if got is None or got[0] is not cols:
             part_lam = self._part_lam(cols)
@@ -1492,6 +1494,23 @@ def _speed_margin(
     v = (1.0 - t) * human.vel_a[av][None] + t * human.vel_b[av][None]  # (n, m, 3) [m/s]
     v_n = np.einsum("nmk,nmk->nm", v, pairs.normal[:, av])
     return speed_margin(v_n, cols.margin_time[None, :], cols.margin_deadband[None, :])
+
+
+def _speed_margin_possible(human: HumanEstimate, cols: HumanColumns) -> bool:
+    """Whether `_speed_margin` can be > 0 for some pair this tick: an avoided part with a
+    margin time whose capsule end moves faster than its deadband (the witness velocity is a
+    convex combination of the ends', its normal component no larger; a relative 1e-9 covers
+    the rounding; NaN speeds give no margin, as in `speed_margin`). When False every margin is
+    exactly 0 and the index is the one without it."""
+    on = cols.margin_time > 0.0
+    if not bool(on.any()):
+        return False
+    av = cols.avoid[on]
+    with np.errstate(invalid="ignore"):
+        speed = np.maximum(
+            np.linalg.norm(human.vel_a[av], axis=1), np.linalg.norm(human.vel_b[av], axis=1)
+        )
+        return bool((speed * (1.0 + 1e-9) > cols.margin_deadband[on]).any())
 
 
 def _worst_2DDdot(terms: _IndexTerms, ii: NDArray[np.intp], jj: NDArray[np.intp]) -> FloatArray:
