@@ -214,12 +214,7 @@ class SafetyConfig(Config):
     @field_validator("part_margin_time")
     @classmethod
     def _known_parts_margin(cls, value: dict[str, float]) -> dict[str, float]:
-        unknown = sorted(k for k in value if k not in PARTS)
-        if unknown:
-            raise ValueError(f"unknown body part(s) {unknown}; parts are {list(PARTS)}")
-        allowed = sorted(k for k in value if k in ("r_hand", "r_forearm"))
-        if allowed:
-            raise ValueError(f"{allowed} are the working hand's parts (contact allowed, no index)")
+        _check_part_names(value, working_hand="no index")
         bad = sorted(k for k, v in value.items() if not 0.0 <= v <= 1.0)
         if bad:
             raise ValueError(f"the margin time of {bad} must be in [0, 1] s")
@@ -228,12 +223,7 @@ class SafetyConfig(Config):
     @field_validator("part_d_min")
     @classmethod
     def _known_parts_d_min(cls, value: dict[str, float]) -> dict[str, float]:
-        unknown = sorted(k for k in value if k not in PARTS)
-        if unknown:
-            raise ValueError(f"unknown body part(s) {unknown}; parts are {list(PARTS)}")
-        allowed = sorted(k for k in value if k in ("r_hand", "r_forearm"))
-        if allowed:
-            raise ValueError(f"{allowed} are the working hand's parts (contact allowed, no d_min)")
+        _check_part_names(value, working_hand="no d_min")
         bad = sorted(k for k, v in value.items() if not 0.0 < v <= 2.0)
         if bad:
             raise ValueError(f"the d_min of {bad} must be in (0, 2] m")
@@ -249,13 +239,26 @@ class SafetyConfig(Config):
     @field_validator("part_lam", "part_kappa")
     @classmethod
     def _known_parts(cls, value: dict[str, float]) -> dict[str, float]:
-        unknown = sorted(k for k in value if k not in PARTS)
-        if unknown:
-            raise ValueError(f"unknown body part(s) {unknown}; parts are {list(PARTS)}")
+        _check_part_names(value)
         bad = sorted(k for k, v in value.items() if not 0.0 <= v <= 2.0)
         if bad:
             raise ValueError(f"the values of {bad} must be in [0, 2]")
         return value
+
+
+def _check_part_names(value: dict[str, float], working_hand: str | None = None) -> None:
+    """Raise ValueError for a key of `value` that is no body part (`PARTS`) or, with
+    `working_hand` (what such a part lacks, for the message), for the working hand's parts
+    (contact allowed: they have no index)."""
+    unknown = sorted(k for k in value if k not in PARTS)
+    if unknown:
+        raise ValueError(f"unknown body part(s) {unknown}; parts are {list(PARTS)}")
+    if working_hand is not None:
+        allowed = sorted(k for k in value if k in ("r_hand", "r_forearm"))
+        if allowed:
+            raise ValueError(
+                f"{allowed} are the working hand's parts (contact allowed, {working_hand})"
+            )
 
 
 class PlanningConfig(Config):
